@@ -1,0 +1,165 @@
+"""The ``bha`` command: thin. It parses arguments, calls the library, sets exit codes.
+
+Exit status: 0 success, 2 bad input (a configuration or argument error, one message on stderr
+naming the file, the key and the rule), 1 a run that failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .model.params import ConfigError, load_params, parse_override
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits with status 2 and one line, like a configuration error."""
+
+    def error(self, message: str) -> None:  # noqa: D102
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_BAD_INPUT, f"bha: error: {message}\n")
+
+
+def _floats(text: str, count: int | None, what: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip() != ""]
+    except ValueError:
+        raise ConfigError(what, f"must be comma-separated numbers, got {text!r}", "command line") from None
+    if count is not None and len(values) != count:
+        raise ConfigError(what, f"needs exactly {count} comma-separated numbers, got {len(values)}", "command line")
+    if not all(math.isfinite(v) for v in values):
+        raise ConfigError(what, f"must be finite numbers, got {text!r}", "command line")
+    return values
+
+
+def _add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", type=Path, default=None, help="BHA configuration YAML (default: configs/bha.yaml)")
+    parser.add_argument("--medium", default="air", help="medium preset: air (default) or mud")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a dotted config key, e.g. --set operation.rpm=50 (repeatable)")
+
+
+def _load_from_args(args: argparse.Namespace):
+    overrides = dict(parse_override(text) for text in args.overrides)
+    return load_params(args.config, medium=args.medium, overrides=overrides)
+
+
+# ------------------------------------------------------------------------------------------
+def _cmd_trajectory(args: argparse.Namespace) -> int:
+    from .io import write_trajectory
+    from .model.solver import RunSettings, simulate_ensemble
+    from .sampling import phase_sequence, validate_phase_sequence
+
+    params = _load_from_args(args)
+    try:
+        settings = RunSettings(t_end=args.t_end, dt=args.dt, burn_in=args.burn_in, record_every=args.every)
+    except ValueError as exc:
+        raise ConfigError("--t-end/--dt/--every/--burn-in", str(exc), "command line") from None
+    if args.phi is not None:
+        try:
+            phases = validate_phase_sequence(_floats(args.phi, None, "--phi"))
+        except ValueError as exc:
+            raise ConfigError("--phi", str(exc), "command line") from None
+        phase_source = {"phi": phases.tolist()}
+    else:
+        seed = 0 if args.seed is None else args.seed
+        if seed < 0:
+            raise ConfigError("--seed", "must be a non-negative integer", "command line")
+        phases = phase_sequence(seed, 0, settings.t_end, params.excitation_collision_frequency)
+        phase_source = {"seed": seed, "realization": 0}
+    initial = None
+    if args.initial is not None:
+        initial = np.array([_floats(args.initial, 4, "--initial")])
+    result = simulate_ensemble(params, [phases], settings, record=[0], initial_state=initial)
+    summary = result.quantities.iloc[0].to_dict()
+    write_trajectory(args.out, result.trajectories[0], params, settings, summary, phase_source)
+    print(f"wrote {args.out} ({len(result.trajectories[0])} rows, every {settings.record_every} steps)")
+    _print_summary(summary, params)
+    return 0 if summary["status"] == "ok" else 1
+
+
+def _print_summary(summary: dict, params) -> None:
+    units = {
+        "r_max": "m", "x_max": "m", "y_max": "m", "v_max": "m/s", "first_contact_time": "s",
+        "peak_contact_force": "N", "r_max_after_burn_in": "m", "first_contact_time_after_burn_in": "s",
+        "peak_contact_force_after_burn_in": "N", "mean_whirl_speed": "rad/s", "failure_time": "s",
+    }
+    width = max(len(k) for k in summary)
+    for key, value in summary.items():
+        if isinstance(value, float):
+            text = f"{value:.6g}"
+        else:
+            text = str(value)
+        print(f"  {key:<{width}}  {text} {units.get(key, '')}".rstrip())
+    print(f"  {'c_0 (collar-wall clearance)':<{width}}  {params.derived.collar_clearance:.6g} m")
+    print(f"  {'rolling whirl speed':<{width}}  {params.derived.rolling_whirl_speed:.6g} rad/s")
+
+
+def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
+    from .io import read_trajectory
+    from .report.figures import trajectory_panels
+
+    frame, meta = read_trajectory(args.trajectory)
+    params = meta["params"]
+    title = args.title or (
+        f"rpm {params['operation.rpm']:g}, f = "
+        f"{params['excitation.collision_frequency']:g} Hz, rho_c = {params['fluid.density']:g} kg/m^3, "
+        f"law {params['model.restoring_law']}"
+    )
+    fig = trajectory_panels(frame, meta["derived"]["collar_clearance"], title)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=args.dpi)
+    print(f"wrote {args.out}")
+    return 0
+
+
+# ------------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="bha", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("trajectory", help="simulate one realization and write its trajectory (Parquet)")
+    _add_config_arguments(p)
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--phi", default=None, help="explicit phase angles P0,P1,... (rad); value k holds on [k/f, (k+1)/f), the last to the end")
+    group.add_argument("--seed", type=int, default=None, help="seed of the random phase sequence (default 0)")
+    p.add_argument("--initial", default=None, metavar="X,Y,VX,VY", help="initial state, m and m/s (default: the config's initial.*)")
+    p.add_argument("--t-end", type=float, required=True, help="horizon T, s")
+    p.add_argument("--dt", type=float, required=True, help="RK4 step, s")
+    p.add_argument("--every", type=int, default=10, help="record every K steps (default 10)")
+    p.add_argument("--burn-in", type=float, default=None, help="start of the analysis window, s (default min(20, T/2))")
+    p.add_argument("--out", type=Path, required=True, help="output Parquet file")
+    p.set_defaults(func=_cmd_trajectory)
+
+    p = sub.add_parser("plot-trajectory", help="draw a trajectory as the paper's Fig. 4 panels")
+    p.add_argument("trajectory", type=Path, help="Parquet file written by bha trajectory")
+    p.add_argument("--out", type=Path, required=True, help="output image (PNG, SVG, PDF)")
+    p.add_argument("--title", default=None)
+    p.add_argument("--dpi", type=int, default=110)
+    p.set_defaults(func=_cmd_plot_trajectory)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except ConfigError as exc:
+        print(f"bha: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except FileNotFoundError as exc:
+        print(f"bha: error: {exc.filename}: no such file", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,277 @@
+"""Readable wrappers around the kernel: run settings, ensemble in, tables out.
+
+:func:`simulate_ensemble` takes validated parameters (one :class:`BhaParams` per member, or one
+for all), the members' phase-angle sequences and a :class:`RunSettings`, packs them into the
+kernel's float64 arrays, runs :func:`pipeline.model.kernel.integrate_ensemble` and returns an
+:class:`EnsembleResult`: a DataFrame of the per-realization quantities of MODEL.md section 6 and
+the decimated trajectories of the members asked for.
+"""
+
+from __future__ import annotations
+
+import math
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Iterator, Sequence
+
+import numba
+import numpy as np
+import pandas as pd
+
+from . import kernel as K
+from .params import BhaParams
+
+STATUS_NAMES = {K.STATUS_OK: "ok", K.STATUS_NON_FINITE: "non_finite", K.STATUS_PENETRATION: "penetration"}
+
+#: Default burn-in (MODEL.md section 6): from rest at the centre the first beats of the free
+#: vibration reach nearly twice the steady orbit; measured, none touch the wall after 20 s.
+DEFAULT_BURN_IN = 20.0
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How one ensemble is integrated and summarized (lifetime: one run).
+
+    Parameters
+    ----------
+    t_end : horizon T, s.
+    dt : RK4 step, s.
+    burn_in : start of the analysis window [t_burn, T], s; ``None`` means
+        ``min(DEFAULT_BURN_IN, t_end / 2)``. Contact quantities are reported over [0, T] and
+        over the window; the mean whirl speed over the window only.
+    max_penetration : penetration beyond the wall, m, that marks a member as failed. 2 mm is
+        the Hertz penetration of a head-on impact at about 7 m/s (``delta = (5 m v^2 /
+        (4 k_h))^(2/5)`` with m = 3014 kg, k_h = 6.78e11), several times any lateral speed the
+        model produces: deeper means the integration, not the collar, has gone wrong.
+    record_every : decimation of recorded trajectories, steps.
+    rolling_tolerance : relative distance of the mean whirl speed from -Omega R_o / c_0 within
+        which a member in contact counts as rolling.
+    rolling_contact_fraction : share of the analysis window a rolling member spends on the wall.
+    """
+
+    t_end: float
+    dt: float
+    burn_in: float | None = None
+    max_penetration: float = 2e-3
+    record_every: int = 10
+    rolling_tolerance: float = 0.05
+    rolling_contact_fraction: float = 0.9
+
+    def __post_init__(self) -> None:
+        for name in ("t_end", "dt", "max_penetration", "rolling_tolerance", "rolling_contact_fraction"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+        if self.dt > self.t_end:
+            raise ValueError(f"dt = {self.dt} s is longer than t_end = {self.t_end} s")
+        if self.burn_in is not None and not (0 <= self.burn_in < self.t_end):
+            raise ValueError(f"burn_in must lie in [0, t_end), got {self.burn_in!r} with t_end = {self.t_end}")
+        if int(self.record_every) != self.record_every or self.record_every < 1:
+            raise ValueError(f"record_every must be a positive integer, got {self.record_every!r}")
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.t_end / self.dt))
+
+    @property
+    def burn_in_time(self) -> float:
+        return min(DEFAULT_BURN_IN, self.t_end / 2) if self.burn_in is None else float(self.burn_in)
+
+    @property
+    def n_burn(self) -> int:
+        return int(round(self.burn_in_time / self.dt))
+
+
+@dataclass
+class EnsembleResult:
+    """Output of :func:`simulate_ensemble`.
+
+    ``quantities``: one row per member (MODEL.md section 6 names, SI). ``trajectories``:
+    ``{member index: DataFrame}`` with columns t, x, y, vx, vy, r, theta, whirl_speed, phi.
+    ``final_state``: (n, 4) array x, y, vx, vy at T (zeros for failed members).
+    """
+
+    quantities: pd.DataFrame
+    trajectories: dict[int, pd.DataFrame] = field(default_factory=dict)
+    final_state: np.ndarray | None = None
+
+
+def member_param_column(params: BhaParams) -> np.ndarray:
+    """One member's column of the kernel's ``member_params`` array."""
+    d = params.derived
+    column = np.empty(K.N_PARAM_ROWS)
+    column[K.ROW_INV_MASS] = 1.0 / d.mass
+    column[K.ROW_BENDING_STIFFNESS] = d.bending_stiffness
+    column[K.ROW_PAPER_LAW] = 1.0 if params.model_restoring_law == "paper" else 0.0
+    column[K.ROW_GYROSCOPIC] = d.gyroscopic
+    column[K.ROW_ECCENTRIC_FORCE] = d.eccentric_force
+    column[K.ROW_DAMPING] = d.damping
+    column[K.ROW_STABILIZER_CLEARANCE] = d.stabilizer_clearance
+    column[K.ROW_COLLAR_CLEARANCE] = d.collar_clearance
+    column[K.ROW_OUTER_RADIUS] = d.outer_radius
+    column[K.ROW_HERTZ] = params.contact_hertz_coefficient
+    column[K.ROW_FRICTION] = params.contact_friction_coefficient
+    column[K.ROW_OMEGA] = d.omega
+    column[K.ROW_COLLISION_FREQUENCY] = params.excitation_collision_frequency
+    return column
+
+
+@contextmanager
+def numba_threads(threads: int | None) -> Iterator[int]:
+    """Run the kernel on ``threads`` threads (``None``: all numba has)."""
+    previous = numba.get_num_threads()
+    wanted = numba.config.NUMBA_NUM_THREADS if threads is None else int(threads)
+    if not 1 <= wanted <= numba.config.NUMBA_NUM_THREADS:
+        raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
+    numba.set_num_threads(wanted)
+    try:
+        yield wanted
+    finally:
+        numba.set_num_threads(previous)
+
+
+def simulate_ensemble(
+    params: BhaParams | Sequence[BhaParams],
+    phases: Sequence[np.ndarray],
+    settings: RunSettings,
+    record: Sequence[int] = (),
+    initial_state: np.ndarray | None = None,
+    threads: int | None = None,
+) -> EnsembleResult:
+    """Integrate an ensemble and summarize each member.
+
+    Parameters
+    ----------
+    params : one :class:`BhaParams` for all members or one per member.
+    phases : per member, phase angles phi_k (rad); phi_k holds on [k/f, (k+1)/f) and the last
+        value holds to the end (so a one-value sequence is a fixed phase).
+    settings : horizon, step and summary options.
+    record : member indices whose decimated trajectory to return.
+    initial_state : (n, 4) x, y, vx, vy; default each member's ``initial.*`` keys.
+    threads : numba threads (default all).
+    """
+    n = len(phases)
+    if n == 0:
+        raise ValueError("an ensemble needs at least one member")
+    members = [params] * n if isinstance(params, BhaParams) else list(params)
+    if len(members) != n:
+        raise ValueError(f"{len(members)} parameter sets for {n} phase sequences")
+    record = sorted(set(int(i) for i in record))
+    if any(not 0 <= i < n for i in record):
+        raise ValueError(f"record indices must lie in 0..{n - 1}")
+
+    width = K.BLOCK_WIDTH
+    padded = -(-n // width) * width  # pad to whole blocks with copies of the last member
+    source = np.minimum(np.arange(padded), n - 1)
+
+    columns = [member_param_column(p) for p in members]
+    member_params = np.ascontiguousarray(np.stack(columns, axis=1)[:, source])
+
+    if initial_state is None:
+        initial = np.array([p.initial_state for p in members], dtype=np.float64)
+    else:
+        initial = np.asarray(initial_state, dtype=np.float64).reshape(n, 4)
+    initial = np.ascontiguousarray(initial[source].T)
+
+    n_phases = max(len(phi) for phi in phases)
+    h_sin = np.empty((n_phases, n))
+    h_cos = np.empty((n_phases, n))
+    for i, (p, phi) in enumerate(zip(members, phases)):
+        phi = np.asarray(phi, dtype=np.float64)
+        held = np.concatenate([phi, np.full(n_phases - len(phi), phi[-1])])
+        h = p.derived.stabilizer_clearance * (1.0 + np.cos(held)) / 2.0  # eqs. (17)-(19)
+        h_sin[:, i] = h * math.sin(p.derived.friction_angle)
+        h_cos[:, i] = h * math.cos(p.derived.friction_angle)
+    h_sin = np.ascontiguousarray(h_sin[:, source])
+    h_cos = np.ascontiguousarray(h_cos[:, source])
+
+    n_steps, every = settings.n_steps, int(settings.record_every)
+    record_slot = np.full(padded, -1, dtype=np.int64)
+    record_slot[record] = np.arange(len(record))
+    trajectories = np.zeros((len(record), n_steps // every + 1, K.N_RECORD_COLUMNS))
+    quantities = np.zeros((K.N_QUANTITY_ROWS, padded))
+
+    with numba_threads(threads):
+        K.integrate_ensemble(member_params, initial, h_sin, h_cos, float(settings.dt), n_steps,
+                             settings.n_burn, float(settings.max_penetration), every, record_slot,
+                             quantities, trajectories)
+
+    quantities = quantities[:, :n]
+    table = summarize(quantities, members, settings)
+    final = quantities[[K.Q_FINAL_X, K.Q_FINAL_Y, K.Q_FINAL_VX, K.Q_FINAL_VY]].T.copy()
+    traj = {
+        i: trajectory_frame(trajectories[slot], phases[i], settings.dt * every)
+        for slot, i in enumerate(record)
+    }
+    return EnsembleResult(quantities=table, trajectories=traj, final_state=final)
+
+
+def summarize(quantities: np.ndarray, members: Sequence[BhaParams], settings: RunSettings) -> pd.DataFrame:
+    """Turn the kernel's raw accumulators into the per-realization quantities of MODEL.md 6."""
+    q = quantities
+    n_steps, n_burn = settings.n_steps, settings.n_burn
+    window = (n_steps - n_burn) * settings.dt
+    status_code = q[K.Q_STATUS].astype(int)
+    failed = status_code != K.STATUS_OK
+    first = np.where(q[K.Q_FIRST_CONTACT] >= 0, q[K.Q_FIRST_CONTACT], np.nan)
+    first_after = np.where(q[K.Q_FIRST_CONTACT_AFTER] >= 0, q[K.Q_FIRST_CONTACT_AFTER], np.nan)
+    mean_whirl = np.where(failed, np.nan, q[K.Q_WHIRL_ANGLE] / window)
+    rolling_speed = np.array([p.derived.rolling_whirl_speed for p in members])
+    fraction_after = q[K.Q_CONTACT_STEPS_AFTER] / max(n_steps - n_burn, 1)
+    rolling = (
+        (fraction_after >= settings.rolling_contact_fraction)
+        & (np.abs(mean_whirl - rolling_speed) <= settings.rolling_tolerance * np.abs(rolling_speed))
+    )
+    table = pd.DataFrame(
+        {
+            "r_max": q[K.Q_R_MAX],
+            "x_max": q[K.Q_X_MAX],
+            "y_max": q[K.Q_Y_MAX],
+            "v_max": q[K.Q_V_MAX],
+            "contacted": q[K.Q_CONTACT_STEPS] > 0,
+            "contact_time_fraction": q[K.Q_CONTACT_STEPS] / n_steps,
+            "impact_count": q[K.Q_IMPACTS].astype(np.int64),
+            "first_contact_time": first,
+            "peak_contact_force": q[K.Q_PEAK_FORCE],
+            "r_max_after_burn_in": q[K.Q_R_MAX_AFTER],
+            "contacted_after_burn_in": q[K.Q_CONTACT_STEPS_AFTER] > 0,
+            "contact_time_fraction_after_burn_in": fraction_after,
+            "impact_count_after_burn_in": q[K.Q_IMPACTS_AFTER].astype(np.int64),
+            "first_contact_time_after_burn_in": first_after,
+            "peak_contact_force_after_burn_in": q[K.Q_PEAK_FORCE_AFTER],
+            "mean_whirl_speed": mean_whirl,
+            "backward_whirl": mean_whirl < 0,
+            "rolling": rolling,
+            "status": pd.Categorical([STATUS_NAMES[c] for c in status_code], categories=list(STATUS_NAMES.values())),
+            "failure_time": np.where(q[K.Q_FAILURE_TIME] >= 0, q[K.Q_FAILURE_TIME], np.nan),
+        }
+    )
+    return table
+
+
+def trajectory_frame(record: np.ndarray, phases: np.ndarray, interval: float) -> pd.DataFrame:
+    """A recorded trajectory as the table of ``bha trajectory``.
+
+    ``theta`` is the unwrapped whirl angle (rad, continuous), ``whirl_speed`` is
+    ``theta_dot = (vx y - vy x) / r^2`` (rad/s, MODEL.md section 1), ``phi`` the phase angle in
+    force during the step that ends at ``t``.
+    """
+    x, y, vx, vy = record[:, 0], record[:, 1], record[:, 2], record[:, 3]
+    r = np.hypot(x, y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        whirl_speed = np.where(r > 0, (vx * y - vy * x) / (r * r), 0.0)
+    phase_index = record[:, 4].astype(np.int64)
+    phases = np.asarray(phases, dtype=np.float64)
+    return pd.DataFrame(
+        {
+            "t": np.arange(len(x)) * interval,
+            "x": x,
+            "y": y,
+            "vx": vx,
+            "vy": vy,
+            "r": r,
+            "theta": np.unwrap(np.arctan2(x, y)),
+            "whirl_speed": whirl_speed,
+            "phi": phases[np.minimum(phase_index, len(phases) - 1)],
+        }
+    )

@@ -1,0 +1,150 @@
+"""The ensemble kernel against reference solutions (MODEL.md section 5) and its invariants."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from pipeline.model import RunSettings, load_params, simulate_ensemble
+from pipeline.sampling import phase_sequence
+
+FIXED_PI = [np.array([math.pi])]  # phi held at pi: h = 0, alpha = 0
+
+
+def circular_orbit_radius(params):
+    """Stable radius A of the exact circular orbit (MODEL.md 5.1), solved independently."""
+    d = params.derived
+    if params.model_restoring_law == "bending":
+        return d.eccentric_force / (d.bending_stiffness + d.gyroscopic * d.omega - d.mass * d.omega**2)
+    s_0 = d.stabilizer_clearance
+
+    def residual(A):
+        return A * (d.bending_stiffness * A / (A - s_0) + d.gyroscopic * d.omega - d.mass * d.omega**2) - d.eccentric_force
+
+    return brentq(residual, 2 * s_0, d.collar_clearance, xtol=1e-15)
+
+
+@pytest.mark.parametrize("law, expected_mm", [("bending", 14.4909), ("paper", 10.9359)])
+def test_exact_circular_orbit(law, expected_mm):
+    params = load_params(overrides={"fluid.drag_coefficient": 0.0, "model.restoring_law": law})
+    A = circular_orbit_radius(params)
+    assert A * 1e3 == pytest.approx(expected_mm, abs=5e-5)  # MODEL.md 5.1 values
+    omega = params.derived.omega
+    start = np.array([[0.0, A, A * omega, 0.0]])
+    result = simulate_ensemble(params, FIXED_PI, RunSettings(t_end=10.0, dt=1e-3, record_every=1),
+                               record=[0], initial_state=start)
+    tr = result.trajectories[0]
+    deviation = np.hypot(tr.x - A * np.sin(omega * tr.t), tr.y - A * np.cos(omega * tr.t))
+    assert deviation.max() < 1e-9
+    q = result.quantities.iloc[0]
+    assert q.r_max == pytest.approx(A, abs=1e-9)
+    assert q.mean_whirl_speed == pytest.approx(omega, rel=1e-9)  # forward whirl at Omega
+    assert q.v_max == pytest.approx(A * omega, rel=1e-8)
+
+
+def test_rk4_fourth_order():
+    """Perturbed forced orbit (free vibration on top, no contact, phi fixed): error ~ dt^4."""
+    params = load_params()
+    A = circular_orbit_radius(params)
+    omega = params.derived.omega
+    start = np.array([[0.0, A + 3e-3, A * omega, 0.05]])  # r stays within (s_0, c_0): smooth
+    t_end = 5.0
+
+    def final_state(dt):
+        res = simulate_ensemble(params, FIXED_PI, RunSettings(t_end=t_end, dt=dt), initial_state=start)
+        assert res.quantities.r_max.iloc[0] < params.derived.collar_clearance
+        return res.final_state[0]
+
+    reference = final_state(1e-4)
+    steps = [8e-3, 4e-3, 2e-3]
+    errors = [np.max(np.abs(final_state(dt)[:2] - reference[:2])) for dt in steps]
+    orders = [math.log2(errors[i] / errors[i + 1]) for i in range(len(errors) - 1)]
+    assert all(3.7 < order < 4.3 for order in orders), (errors, orders)
+
+
+@pytest.mark.parametrize("law", ["bending", "paper"])
+def test_rolling_backward_whirl(law):
+    """MODEL.md 5.2: started on the wall moving backwards, the collar locks into rolling."""
+    params = load_params(overrides={"model.restoring_law": law})
+    d = params.derived
+    start = np.array([[0.0, d.collar_clearance, -0.8 * d.outer_radius * d.omega, 0.0]])
+    phases = [phase_sequence(3, 0, 30.0, params.excitation_collision_frequency)]
+    result = simulate_ensemble(params, phases, RunSettings(t_end=30.0, dt=1e-5, burn_in=15.0), initial_state=start)
+    q = result.quantities.iloc[0]
+    ideal = -d.omega * d.outer_radius / d.collar_clearance
+    assert ideal == pytest.approx(-13.0418, abs=1e-4)
+    # Hertz penetration makes the rolling radius slightly larger than c_0: 0.03 % below ideal
+    assert q.mean_whirl_speed == pytest.approx(-13.039, abs=2e-3)
+    assert q.mean_whirl_speed > ideal
+    assert q.contact_time_fraction_after_burn_in == 1.0
+    assert q.rolling and q.backward_whirl and q.status == "ok"
+
+
+def test_mud_stays_off_the_wall_and_whirls_forward(mud):
+    """MODEL.md 5.4 and paper 3.1.2: in mud, no contact, forward whirl near Omega, v < 0.2 m/s."""
+    phases = [phase_sequence(seed, 0, 60.0, mud.excitation_collision_frequency) for seed in range(6)]
+    q = simulate_ensemble(mud, phases, RunSettings(t_end=60.0, dt=1e-4)).quantities
+    assert not q.contacted.any()
+    assert (q.status == "ok").all()
+    assert (q.mean_whirl_speed > 0).all()
+    assert np.allclose(q.mean_whirl_speed, mud.derived.omega, rtol=0.25)
+    assert (q.v_max < 0.2).all()
+
+
+def test_same_seed_bit_identical(air):
+    phases = [phase_sequence(11, i, 5.0, 1.0) for i in range(3)]
+    settings = RunSettings(t_end=5.0, dt=1e-4)
+    a = simulate_ensemble(air, phases, settings).quantities
+    b = simulate_ensemble(air, [p.copy() for p in phases], settings).quantities
+    assert a.equals(b)
+
+
+def test_member_independent_of_ensemble_size_position_and_threads(air):
+    settings = RunSettings(t_end=4.0, dt=1e-4, burn_in=1.0)
+    target = [phase_sequence(5, i, 4.0, 5.0) for i in range(3)]
+    params = load_params(overrides={"excitation.collision_frequency": 5.0, "operation.rpm": 55})
+    alone = simulate_ensemble(params, target, settings, threads=1)
+    # same members at other lanes and blocks, among 67 others, on 2 threads
+    others = [phase_sequence(9, i, 4.0, 5.0) for i in range(67)]
+    mixed = others[:37] + target[:1] + others[37:50] + target[1:] + others[50:]
+    positions = [37, 51, 52]
+    crowd = simulate_ensemble(params, mixed, settings, threads=2)
+    expected = alone.quantities.reset_index(drop=True)
+    got = crowd.quantities.iloc[positions].reset_index(drop=True)
+    assert expected.equals(got)
+    assert np.array_equal(alone.final_state, crowd.final_state[positions])
+
+
+def test_explicit_phase_sequence_replays_and_holds_last_value(air):
+    """An explicit sequence is used as given; its last value holds to the end."""
+    settings = RunSettings(t_end=3.0, dt=1e-3, record_every=100)
+    res = simulate_ensemble(air, [np.array([0.5, 2.5])], settings, record=[0])
+    tr = res.trajectories[0]
+    # the phase of the step ending at t is the one in force at its start, t - dt
+    assert np.all(tr.phi[(tr.t > 0.001) & (tr.t <= 1.0)] == 0.5)
+    assert np.all(tr.phi[tr.t > 1.001] == 2.5)
+    again = simulate_ensemble(air, [np.array([0.5, 2.5, 2.5, 2.5])], settings)
+    assert again.quantities.equals(res.quantities)
+
+
+def test_non_finite_member_is_flagged_alone(air):
+    """A member started absurdly fast blows up; it is flagged and its neighbours are unharmed."""
+    settings = RunSettings(t_end=1.0, dt=1e-4)
+    phases = [np.array([1.0])] * 3
+    start = np.array([[0, 0, 0, 0], [0, 0.01, 1e200, 0], [0, 0, 0, 0]], dtype=float)
+    res = simulate_ensemble(air, phases, settings, initial_state=start)
+    q = res.quantities
+    assert list(q.status) == ["ok", "non_finite", "ok"]
+    assert q.failure_time.iloc[1] == pytest.approx(1e-4)
+    assert np.isnan(q.mean_whirl_speed.iloc[1])
+    assert q.iloc[0].equals(q.iloc[2])
+
+
+def test_penetration_beyond_bound_is_flagged(air):
+    """Driven into the wall at 30 m/s the collar penetrates more than 2 mm: status penetration."""
+    d = air.derived
+    start = np.array([[0.0, d.collar_clearance - 1e-4, 0.0, 30.0]])
+    q = simulate_ensemble(air, [np.array([1.0])], RunSettings(t_end=0.1, dt=1e-6), initial_state=start).quantities
+    assert q.status.iloc[0] == "penetration"
+    assert 0 < q.failure_time.iloc[0] < 1e-3
