@@ -5,15 +5,31 @@ It advances a whole ensemble of realizations of the Cartesian form of eqs. (34)-
 accumulates the per-realization quantities of MODEL.md section 6 on the fly, so memory does not
 grow with the number of steps. Readable wrappers live in :mod:`pipeline.model.solver`.
 
-Layout, chosen for speed (issue 3): members are processed in blocks of ``BLOCK_WIDTH`` lanes,
-one block per thread (``prange``); inside a block the time loop is outermost and every inner
-loop runs over the block's lanes with struct-of-arrays state, branch-free force evaluation
-(contact and restoring terms as selects) and no transcendental functions in the step: the
-eccentric forcing's ``sin/cos(Omega t)`` advance by a rotation recurrence, resynchronized
-exactly every ``RESYNC_STEPS`` steps, and the whirl angle is accumulated by counting crossings of
-the branch cut of ``atan2`` instead of calling it. No ``fastmath``: every lane does the same
-IEEE operations in the same order, so a member's result does not depend on its lane, its block,
-the ensemble size or the thread count.
+Layout, chosen for speed (issue 3; ``bha bench`` measures it): members are processed in blocks
+of ``BLOCK_WIDTH`` lanes, one block per thread (``prange``). Inside a block the time loop is
+outermost and every inner loop runs over the block's lanes with struct-of-arrays state, so LLVM
+vectorizes across members. What makes that possible, and what it costs to keep:
+
+- ``error_model="numpy"``: no Python ZeroDivisionError checks, whose branches stop vectorization
+  (divisors here are positive by construction);
+- all per-lane arrays are rows of one buffer, so LLVM sees every access as one base plus a
+  constant offset and needs no runtime alias checks (with separate arrays it gives up);
+- branch-free force evaluation: restoring and contact terms are computed for every lane and
+  selected by masks; blocks are full, so there is no scalar remainder loop;
+- the step is bound by square roots and divisions, so it does as few as the physics allows:
+  ``r cos(alpha) = sqrt(r^2 - (h sin beta)^2)`` (eq. 19) instead of ``cos(alpha)`` and a second
+  projection, one division per evaluation, the mass folded into the force constants, and the
+  state's ``r`` and speed computed once per step for both the observation of the state and
+  the first RK4 stage; one set of accumulators serves both the whole run and the analysis
+  window (saved and reset at the window's start);
+- no transcendental functions in the step: the eccentric forcing's ``sin/cos(Omega t)`` advance
+  by a rotation recurrence, resynchronized exactly every ``RESYNC_STEPS`` steps, and the whirl
+  angle is accumulated by counting crossings of the branch cut of ``atan2`` instead of calling
+  it every step.
+
+No ``fastmath``: every lane does the same IEEE operations in the same order (no contraction into
+FMAs, which would differ between machines), so a member's result does not depend on its lane,
+its block, the ensemble size, the thread count or the worker it runs on.
 """
 
 from __future__ import annotations
@@ -24,38 +40,42 @@ import numpy as np
 from numba import njit, prange
 
 # ---- rows of the member-parameter array ``member_params`` (shape (N_PARAM_ROWS, n_members)) ----
-ROW_INV_MASS = 0  # 1/m, 1/kg
-ROW_BENDING_STIFFNESS = 1  # K_b, N/m
-ROW_PAPER_LAW = 2  # 1.0 for the paper's k = K_b r/(r - s_0) (eq. 13), 0.0 for k = K_b
-ROW_GYROSCOPIC = 3  # G, kg/s (eq. 29)
-ROW_ECCENTRIC_FORCE = 4  # F_e, N
-ROW_DAMPING = 5  # c_f, kg/m (eqs. 26-27)
-ROW_STABILIZER_CLEARANCE = 6  # s_0, m
-ROW_COLLAR_CLEARANCE = 7  # c_0, m
-ROW_OUTER_RADIUS = 8  # R_o, m
-ROW_HERTZ = 9  # k_h, N/m^1.5 (eq. 22)
-ROW_FRICTION = 10  # mu_h (eq. 23)
-ROW_OMEGA = 11  # Omega, rad/s
-ROW_COLLISION_FREQUENCY = 12  # f, Hz (eq. 36)
-N_PARAM_ROWS = 13
+# Forces enter per unit modal mass m, so that no step multiplies by 1/m.
+ROW_STIFFNESS = 0  # K_b / m, 1/s^2 (eq. 12)
+ROW_PAPER_GAP = 1  # s_0 for the paper's k = K_b r/(r - s_0) = K_b (1 + s_0/(r - s_0)) (eq. 13), 0 for k = K_b
+ROW_GYROSCOPIC = 2  # G / m, 1/s (eq. 29)
+ROW_ECCENTRIC_FORCE = 3  # F_e / m, m/s^2
+ROW_DAMPING = 4  # c_f / m, 1/m (eqs. 26-27)
+ROW_STABILIZER_CLEARANCE = 5  # s_0, m
+ROW_COLLAR_CLEARANCE = 6  # c_0, m
+ROW_SURFACE_SPEED = 7  # R_o Omega, m/s: the collar surface speed in eq. (23)
+ROW_HERTZ = 8  # k_h / m, 1/(s^2 m^0.5) (eq. 22)
+ROW_FRICTION = 9  # mu_h (eq. 23)
+ROW_OMEGA = 10  # Omega, rad/s
+ROW_COLLISION_FREQUENCY = 11  # f, Hz (eq. 36)
+ROW_MASS = 12  # m, kg: only to report the contact force in N
+ROW_SIN2_BETA = 13  # sin^2(beta): decides whether the series for cos(alpha) is exact
+N_PARAM_ROWS = 14
 
 # ---- rows of the output array ``quantities`` (shape (N_QUANTITY_ROWS, n_members)) ----
-Q_R_MAX = 0  # max r over [0, T], m
+# "States" are the N + 1 states at t = 0, dt, ..., N dt; the analysis window holds the states at
+# and after step n_burn.
+Q_R_MAX = 0  # max r over all states, m
 Q_X_MAX = 1  # max |x|, m
 Q_Y_MAX = 2  # max |y|, m
 Q_V_MAX = 3  # max lateral speed, m/s
-Q_CONTACT_STEPS = 4  # number of step ends with r > c_0
-Q_IMPACTS = 5  # onsets of r > c_0
-Q_FIRST_CONTACT = 6  # first step-end time with r > c_0, s (-1: none)
+Q_CONTACT_STATES = 4  # number of states with r > c_0
+Q_IMPACTS = 5  # onsets of r > c_0 (a state in contact after one that is not)
+Q_FIRST_CONTACT = 6  # time of the first state with r > c_0, s (-1: none)
 Q_PEAK_FORCE = 7  # max Hertz normal force, N
-Q_R_MAX_AFTER = 8  # the same five over the analysis window (t_burn, T]
-Q_CONTACT_STEPS_AFTER = 9
-Q_IMPACTS_AFTER = 10
-Q_FIRST_CONTACT_AFTER = 11
-Q_PEAK_FORCE_AFTER = 12
+Q_R_MAX_WINDOW = 8  # the same five over the analysis window
+Q_CONTACT_STATES_WINDOW = 9
+Q_IMPACTS_WINDOW = 10
+Q_FIRST_CONTACT_WINDOW = 11
+Q_PEAK_FORCE_WINDOW = 12
 Q_WHIRL_ANGLE = 13  # unwrapped change of theta over the analysis window, rad
-Q_STATUS = 14  # 0 ok, 1 non-finite state, 2 penetration beyond max_penetration
-Q_FAILURE_TIME = 15  # time the member failed, s (-1: never)
+Q_STATUS = 14  # STATUS_*
+Q_FAILURE_TIME = 15  # time of the state at which the member failed, s (-1: never)
 Q_FINAL_X = 16  # final state (m, m/s); zero for failed members
 Q_FINAL_Y = 17
 Q_FINAL_VX = 18
@@ -69,55 +89,257 @@ STATUS_PENETRATION = 2
 # Trajectory record columns: x, y, vx, vy (SI) and the index k of the phase angle in force.
 N_RECORD_COLUMNS = 5
 
-#: Lanes per block. 32 float64 lanes fill AVX2/AVX-512 registers several times over, so LLVM's
-#: vectorized loop body carries the whole block; blocks are the unit of thread parallelism.
+#: Lanes per block. A multiple of every vector width (4 for AVX2, 8 for AVX-512) so blocks run
+#: entirely in the vectorized loop body; 32 keeps the block's working set (~20 kB) in L1.
 BLOCK_WIDTH = 32
 
 #: Steps between exact evaluations of sin/cos(Omega t). The rotation recurrence loses about one
 #: rounding error per step, so 1024 steps keep the forcing phase within ~1e-13 rad of exact.
 RESYNC_STEPS = 1024
 
+#: Largest sin^2(beta) for which sqrt(1 - u) = 1 - u/2 - u^2/8 - u^3/16 is exact in double
+#: precision for all u <= sin^2(beta): the first omitted term, 5 u^4 / 128, stays below 2^-53 for
+#: u < 2.3e-4. 2e-4 is beta <= 0.81 degrees; the paper's 0.5 degrees gives u <= 7.6e-5.
+SERIES_MAX_SIN2 = 2e-4
+
 #: Added to ``n dt f`` before flooring to the phase index: a step that starts exactly at k/f must
 #: get phase k even when ``n * dt * f`` rounds to just below k. It moves a switch by 1e-9/f s.
 PHASE_INDEX_GUARD = 1e-9
 
+# ---- rows of the per-block lane buffer (shape (N_LANE_ROWS, BLOCK_WIDTH)) ----
+_L = N_PARAM_ROWS
+L_X, L_Y, L_VX, L_VY = _L, _L + 1, _L + 2, _L + 3  # state
+L_SX, L_SY, L_SVX, L_SVY = _L + 4, _L + 5, _L + 6, _L + 7  # RK4 stage state
+L_SUM_X, L_SUM_Y, L_SUM_VX, L_SUM_VY = _L + 8, _L + 9, _L + 10, _L + 11  # k1 + 2 k2 + 2 k3
+L_SIN, L_COS, L_SIN_MID, L_COS_MID = _L + 12, _L + 13, _L + 14, _L + 15  # sin/cos(Omega t)
+L_HALF_COS, L_HALF_SIN = _L + 16, _L + 17  # rotation by Omega dt / 2
+L_H_SIN, L_H_COS, L_PHASE = _L + 18, _L + 19, _L + 20  # phase in force (eqs. 18-19, 36)
+L_PREV_X, L_PREV_Y = _L + 21, _L + 22  # previous state's position (winding count)
+L_IN_CONTACT, L_ALIVE = _L + 23, _L + 24
+L_R_MAX, L_X_MAX, L_Y_MAX, L_V_MAX = _L + 25, _L + 26, _L + 27, _L + 28  # accumulators
+L_CONTACTS, L_IMPACTS, L_FIRST, L_PEAK = _L + 29, _L + 30, _L + 31, _L + 32  # L_PEAK: penetration
+L_CROSSINGS, L_STATUS, L_FAILURE = _L + 33, _L + 34, _L + 35
+L_SAVED_R_MAX, L_SAVED_CONTACTS, L_SAVED_IMPACTS = _L + 36, _L + 37, _L + 38  # before the window
+L_SAVED_FIRST, L_SAVED_PEAK, L_SAVED_CROSSINGS, L_THETA_START = _L + 39, _L + 40, _L + 41, _L + 42
+N_LANE_ROWS = _L + 43
+
+
+@njit(inline="always", error_model="numpy")
+def _accelerations(x, y, vx, vy, r, speed, sin_t, cos_t, h_sin_beta, h_cos_beta, stiffness,
+                   paper_gap, gyroscopic, eccentric_force, damping, s_0, c_0, surface_speed,
+                   hertz, friction, sin2_beta, series):
+    """Cartesian accelerations of MODEL.md section 3 at one state, branch-free, m/s^2.
+
+    ``r = |(x, y)|`` and ``speed = |(vx, vy)|`` come from the caller (it needs them anyway).
+    ``h_sin_beta, h_cos_beta`` are ``h sin(beta)`` and ``h cos(beta)`` with
+    ``h = s_0 (1 + cos(phi))/2`` (eqs. 18-19). Force constants are per unit mass (``ROW_*``).
+    ``series`` is a compile-time constant after inlining (see the comment on r cos(alpha)).
+    """
+    r2 = x * x + y * y
+    stabilizers_loaded = r > s_0
+    # One division gives both 1/r^2 and 1/(r - s_0). The gap is any positive value (1 m) in
+    # lanes where the stabilizer term is masked off, and r^2 is floored at 1e-300 m^2 because at
+    # r = 0 only the unit vectors are undefined: every radial force vanishes there (r <= s_0).
+    gap = r - s_0 if stabilizers_loaded else 1.0
+    inverse = 1.0 / (max(r2, 1e-300) * gap)
+    inv_r2 = gap * inverse
+    # Restoring force, eqs. (18)-(21). With r sin(alpha) = h sin(beta) (eq. 19),
+    # r cos(alpha) = sqrt(r^2 - (h sin beta)^2) and F_1 e_r + F_2 e_theta =
+    # -k (r cos(alpha) - h cos(beta)) (r cos(alpha) (x, y) + h sin(beta) (y, -x)) / r^2.
+    # r cos(alpha): for sin^2(beta) <= SERIES_MAX_SIN2, u = sin^2(alpha) <= sin^2(beta) wherever
+    # the term is active, and the series r (1 - u/2 - u^2/8 - u^3/16) of r sqrt(1 - u) is exact
+    # to double precision. Each lane uses the series exactly when its own beta allows it, so its
+    # result does not depend on its neighbours; ``series`` (True when every lane of the block
+    # allows it) only spares the square root. The clamp keeps masked lanes (r <= s_0) finite.
+    u = min(h_sin_beta * h_sin_beta * inv_r2, 1.0)
+    r_cos_alpha = r * (1.0 - u * (0.5 + u * (0.125 + u * 0.0625)))
+    if not series:
+        exact = math.sqrt(max(r2 - h_sin_beta * h_sin_beta, 0.0))
+        r_cos_alpha = r_cos_alpha if sin2_beta <= SERIES_MAX_SIN2 else exact
+    k = stiffness + stiffness * paper_gap * (r2 * inverse)  # K_b (1 + s_0/(r - s_0)) or K_b
+    bracket = k * (r_cos_alpha - h_cos_beta) * inv_r2 if stabilizers_loaded else 0.0
+    ax = -bracket * (r_cos_alpha * x + h_sin_beta * y)
+    ay = -bracket * (r_cos_alpha * y - h_sin_beta * x)
+    # Wall contact, eqs. (22)-(23): -N e_r - sign(slip) mu N e_theta with e_theta = (y, -x)/r;
+    # sign(r theta_dot + R_o Omega) = sign((vx y - vy x) + R_o Omega r) since r > 0 in contact.
+    penetration = max(r - c_0, 0.0)
+    normal = hertz * penetration * math.sqrt(penetration) * (r * inv_r2)
+    slip = vx * y - vy * x + surface_speed * r
+    sign = 1.0 if slip > 0.0 else (-1.0 if slip < 0.0 else 0.0)
+    ax -= normal * (x + sign * friction * y)
+    ay -= normal * (y - sign * friction * x)
+    # eccentric forcing, quadratic damping (eqs. 26-27), gyroscopic moment (eq. 29)
+    ax += eccentric_force * sin_t - damping * speed * vx + gyroscopic * vy
+    ay += eccentric_force * cos_t - damping * speed * vy - gyroscopic * vx
+    return ax, ay
+
+
+@njit(inline="always", error_model="numpy")
+def _observe(L, j, t, max_penetration):
+    """Fold the state of lane ``j`` at time ``t`` into its accumulators; return (r, speed).
+
+    Branch-free, so the lane loop stays vectorized. A state that is non-finite or deeper than
+    ``max_penetration`` into the wall fails its member: the time and the reason are kept, and
+    the member is frozen at rest at the centre, where it adds nothing to any accumulator and its
+    arithmetic stays finite.
+    """
+    x = L[L_X, j]
+    y = L[L_Y, j]
+    vx = L[L_VX, j]
+    vy = L[L_VY, j]
+    c_0 = L[ROW_COLLAR_CLEARANCE, j]
+    r = math.sqrt(x * x + y * y)
+    speed = math.sqrt(vx * vx + vy * vy)
+    finite = (r < math.inf) & (speed < math.inf)  # NaN fails both comparisons
+    healthy = finite & (r - c_0 <= max_penetration)
+    newly_failed = (L[L_ALIVE, j] > 0.0) & (not healthy)
+    L[L_STATUS, j] = (STATUS_PENETRATION if finite else STATUS_NON_FINITE) if newly_failed else L[L_STATUS, j]
+    L[L_FAILURE, j] = t if newly_failed else L[L_FAILURE, j]
+    L[L_ALIVE, j] = L[L_ALIVE, j] if healthy else 0.0
+    x = x if healthy else 0.0
+    y = y if healthy else 0.0
+    L[L_X, j] = x
+    L[L_Y, j] = y
+    L[L_VX, j] = vx if healthy else 0.0
+    L[L_VY, j] = vy if healthy else 0.0
+    r = r if healthy else 0.0
+    speed = speed if healthy else 0.0
+    penetration = r - c_0
+    touching = penetration > 0.0
+    L[L_R_MAX, j] = max(L[L_R_MAX, j], r)
+    L[L_X_MAX, j] = max(L[L_X_MAX, j], abs(x))
+    L[L_Y_MAX, j] = max(L[L_Y_MAX, j], abs(y))
+    L[L_V_MAX, j] = max(L[L_V_MAX, j], speed)
+    L[L_CONTACTS, j] += 1.0 if touching else 0.0
+    L[L_IMPACTS, j] += 1.0 if touching & (L[L_IN_CONTACT, j] == 0.0) else 0.0
+    L[L_FIRST, j] = t if touching & (L[L_FIRST, j] < 0.0) else L[L_FIRST, j]
+    L[L_PEAK, j] = max(L[L_PEAK, j], penetration)  # the Hertz force grows with it (eq. 22)
+    # theta = atan2(x, y) jumps by -2 pi where the orbit crosses the negative y axis clockwise
+    # (x from + to -, y < 0): count those crossings instead of unwrapping atan2 every step
+    below = L[L_PREV_Y, j] + y < 0.0
+    clockwise = below & (L[L_PREV_X, j] >= 0.0) & (x < 0.0)
+    anticlockwise = below & (L[L_PREV_X, j] < 0.0) & (x >= 0.0)
+    L[L_CROSSINGS, j] += 1.0 if clockwise else (-1.0 if anticlockwise else 0.0)
+    L[L_IN_CONTACT, j] = 1.0 if touching else 0.0
+    L[L_PREV_X, j] = x
+    L[L_PREV_Y, j] = y
+    return r, speed
+
 
 @njit(inline="always")
-def _accelerations(x, y, vx, vy, sin_t, cos_t, h_sin_beta, h_cos_beta, inv_mass, stiffness,
-                   paper_law, gyroscopic, eccentric_force, damping, s_0, c_0, outer_radius,
-                   hertz, friction, omega):
-    """Cartesian accelerations of MODEL.md section 3 at one state, branch-free.
-
-    ``h_sin_beta, h_cos_beta`` are ``h sin(beta)`` and ``h cos(beta)`` with
-    ``h = s_0 (1 + cos(phi))/2`` (eqs. 18-19). Returns ``(ax, ay)`` in m/s^2.
-    """
-    r = math.sqrt(x * x + y * y)
-    # r = 0 only matters to the unit vectors; every radial force vanishes there (r <= s_0).
-    inv_r = 1.0 / max(r, 1e-300)
-    stabilizers_loaded = r > s_0
-    # eq. (19): sin(alpha) = h sin(beta)/r <= sin(beta) whenever the term is active (r > s_0 >= h)
-    sin_alpha = h_sin_beta * inv_r
-    cos_alpha = math.sqrt(max(1.0 - sin_alpha * sin_alpha, 0.0))
-    gap = r - s_0 if stabilizers_loaded else 1.0  # any positive value: the lane is masked below
-    k = stiffness * (1.0 + paper_law * s_0 / gap)  # eq. (13) when paper_law = 1, else K_b
-    bracket = k * (r * cos_alpha - h_cos_beta)  # eq. (18)
-    F_1 = -bracket * cos_alpha if stabilizers_loaded else 0.0  # eq. (20)
-    F_2 = -bracket * sin_alpha if stabilizers_loaded else 0.0  # eq. (21)
-    # Wall contact, eqs. (22)-(23): Hertz normal force and Coulomb friction on e_theta.
-    penetration = max(r - c_0, 0.0)
-    normal = hertz * penetration * math.sqrt(penetration)
-    slip = (vx * y - vy * x) * inv_r + outer_radius * omega  # r theta_dot + R_o Omega
-    sign = 1.0 if slip > 0.0 else (-1.0 if slip < 0.0 else 0.0)
-    F_1 -= normal
-    F_2 -= sign * friction * normal
-    # e_r = (x, y)/r, e_theta = (y, -x)/r
-    speed = math.sqrt(vx * vx + vy * vy)
-    fx = (F_1 * x + F_2 * y) * inv_r + eccentric_force * sin_t - damping * speed * vx + gyroscopic * vy
-    fy = (F_1 * y - F_2 * x) * inv_r + eccentric_force * cos_t - damping * speed * vy - gyroscopic * vx
-    return fx * inv_mass, fy * inv_mass
+def _phase_index(n, dt, frequency, n_phases):
+    """Index of the phase in force during step n: phase k holds on [k/f, (k+1)/f) (eq. 36)."""
+    return min(int(n * dt * frequency + PHASE_INDEX_GUARD), n_phases - 1)
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(inline="always")
+def _next_switch(n, k, dt, frequency, n_phases, n_steps):
+    """First step after n whose phase index differs from k (n_steps + 1 if none): the same rule
+    as :func:`_phase_index`, so the lookup can skip every step in between."""
+    if k >= n_phases - 1:
+        return n_steps + 1
+    m = max(int((k + 1 - PHASE_INDEX_GUARD) / (frequency * dt)), n + 1)
+    while _phase_index(m, dt, frequency, n_phases) <= k:
+        m += 1
+    while m - 1 > n and _phase_index(m - 1, dt, frequency, n_phases) > k:
+        m -= 1
+    return m
+
+
+@njit(inline="always")
+def _hertz_force(L, j, penetration):
+    """Hertz normal force k_h delta^1.5 (eq. 22) in N, for the largest penetration delta."""
+    return L[ROW_HERTZ, j] * L[ROW_MASS, j] * penetration * math.sqrt(penetration)
+
+
+@njit(inline="always")
+def _open_window(L):
+    """At the window's start: keep the run's accumulators so far and restart the window's."""
+    for j in range(L.shape[1]):
+        L[L_SAVED_R_MAX, j] = L[L_R_MAX, j]
+        L[L_SAVED_CONTACTS, j] = L[L_CONTACTS, j]
+        L[L_SAVED_IMPACTS, j] = L[L_IMPACTS, j]
+        L[L_SAVED_FIRST, j] = L[L_FIRST, j]
+        L[L_SAVED_PEAK, j] = L[L_PEAK, j]
+        L[L_R_MAX, j] = 0.0
+        L[L_CONTACTS, j] = 0.0
+        L[L_IMPACTS, j] = 0.0
+        L[L_FIRST, j] = -1.0
+        L[L_PEAK, j] = 0.0
+
+
+@njit(inline="always")
+def _start_whirl_angle(L):
+    """Right after observing the window's first state: the whirl angle starts here."""
+    for j in range(L.shape[1]):
+        L[L_SAVED_CROSSINGS, j] = L[L_CROSSINGS, j]
+        L[L_THETA_START, j] = math.atan2(L[L_X, j], L[L_Y, j])
+
+
+@njit(inline="always", error_model="numpy")
+def _observe_and_step(L, n, n_burn, dt, max_penetration, series):
+    """Observe the state at t = n dt, then advance it by one RK4 step. Inlined twice, with the
+    literal ``series`` True and False, so each copy is specialized at compile time."""
+    W = BLOCK_WIDTH
+    t = n * dt
+    sixth = dt / 6.0
+    # ---- observe the state at t, then RK4 stage 1 (t) ----
+    for j in range(W):
+        r, speed = _observe(L, j, t, max_penetration)
+        x = L[L_X, j]; y = L[L_Y, j]; vx = L[L_VX, j]; vy = L[L_VY, j]
+        ax, ay = _accelerations(
+            x, y, vx, vy, r, speed, L[L_SIN, j], L[L_COS, j], L[L_H_SIN, j], L[L_H_COS, j],
+            L[ROW_STIFFNESS, j], L[ROW_PAPER_GAP, j], L[ROW_GYROSCOPIC, j],
+            L[ROW_ECCENTRIC_FORCE, j], L[ROW_DAMPING, j], L[ROW_STABILIZER_CLEARANCE, j],
+            L[ROW_COLLAR_CLEARANCE, j], L[ROW_SURFACE_SPEED, j], L[ROW_HERTZ, j],
+            L[ROW_FRICTION, j], L[ROW_SIN2_BETA, j], series)
+        L[L_SUM_X, j] = vx; L[L_SUM_Y, j] = vy; L[L_SUM_VX, j] = ax; L[L_SUM_VY, j] = ay
+        L[L_SX, j] = x + 0.5 * dt * vx; L[L_SY, j] = y + 0.5 * dt * vy
+        L[L_SVX, j] = vx + 0.5 * dt * ax; L[L_SVY, j] = vy + 0.5 * dt * ay
+    if n == n_burn:
+        _start_whirl_angle(L)
+    # ---- stages 2 and 3 (t + dt/2) ----
+    for stage in range(2):
+        step = 0.5 * dt if stage == 0 else dt
+        for j in range(W):
+            x = L[L_SX, j]; y = L[L_SY, j]; vx = L[L_SVX, j]; vy = L[L_SVY, j]
+            ax, ay = _accelerations(
+                x, y, vx, vy, math.sqrt(x * x + y * y), math.sqrt(vx * vx + vy * vy),
+                L[L_SIN_MID, j], L[L_COS_MID, j], L[L_H_SIN, j], L[L_H_COS, j],
+                L[ROW_STIFFNESS, j], L[ROW_PAPER_GAP, j], L[ROW_GYROSCOPIC, j],
+                L[ROW_ECCENTRIC_FORCE, j], L[ROW_DAMPING, j],
+                L[ROW_STABILIZER_CLEARANCE, j], L[ROW_COLLAR_CLEARANCE, j],
+                L[ROW_SURFACE_SPEED, j], L[ROW_HERTZ, j], L[ROW_FRICTION, j], L[ROW_SIN2_BETA, j], series)
+            L[L_SUM_X, j] += 2.0 * vx; L[L_SUM_Y, j] += 2.0 * vy
+            L[L_SUM_VX, j] += 2.0 * ax; L[L_SUM_VY, j] += 2.0 * ay
+            L[L_SX, j] = L[L_X, j] + step * vx; L[L_SY, j] = L[L_Y, j] + step * vy
+            L[L_SVX, j] = L[L_VX, j] + step * ax; L[L_SVY, j] = L[L_VY, j] + step * ay
+    # ---- forcing phase at t + dt: exact every RESYNC_STEPS, else one more rotation ----
+    if (n + 1) % RESYNC_STEPS == 0:
+        for j in range(W):
+            L[L_SIN, j] = math.sin(L[ROW_OMEGA, j] * ((n + 1) * dt))
+            L[L_COS, j] = math.cos(L[ROW_OMEGA, j] * ((n + 1) * dt))
+    else:
+        for j in range(W):
+            L[L_SIN, j] = L[L_SIN_MID, j] * L[L_HALF_COS, j] + L[L_COS_MID, j] * L[L_HALF_SIN, j]
+            L[L_COS, j] = L[L_COS_MID, j] * L[L_HALF_COS, j] - L[L_SIN_MID, j] * L[L_HALF_SIN, j]
+    # ---- stage 4 (t + dt) and the update ----
+    for j in range(W):
+        x = L[L_SX, j]; y = L[L_SY, j]; vx = L[L_SVX, j]; vy = L[L_SVY, j]
+        ax, ay = _accelerations(
+            x, y, vx, vy, math.sqrt(x * x + y * y), math.sqrt(vx * vx + vy * vy),
+            L[L_SIN, j], L[L_COS, j], L[L_H_SIN, j], L[L_H_COS, j],
+            L[ROW_STIFFNESS, j], L[ROW_PAPER_GAP, j], L[ROW_GYROSCOPIC, j],
+            L[ROW_ECCENTRIC_FORCE, j], L[ROW_DAMPING, j], L[ROW_STABILIZER_CLEARANCE, j],
+            L[ROW_COLLAR_CLEARANCE, j], L[ROW_SURFACE_SPEED, j], L[ROW_HERTZ, j],
+            L[ROW_FRICTION, j], L[ROW_SIN2_BETA, j], series)
+        L[L_X, j] += sixth * (L[L_SUM_X, j] + vx)
+        L[L_Y, j] += sixth * (L[L_SUM_Y, j] + vy)
+        L[L_VX, j] += sixth * (L[L_SUM_VX, j] + ax)
+        L[L_VY, j] += sixth * (L[L_SUM_VY, j] + ay)
+
+
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta, dt,
                        n_steps, n_burn, max_penetration, record_every, record_slot, quantities,
                        trajectories):
@@ -131,7 +353,7 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
     phase_h_sin_beta, phase_h_cos_beta : (n_phases, n) float64, ``h_k sin(beta)`` and
         ``h_k cos(beta)`` of phase k; phase k holds on [k/f, (k+1)/f), the last one to the end.
         The phase of a step is the one in force at the step's start.
-    dt : step, s.  n_steps : number of steps.  n_burn : steps before the analysis window.
+    dt : step, s.  n_steps : number of steps N.  n_burn : index of the window's first state.
     max_penetration : penetration beyond c_0 (m) that marks a member as failed.
     record_every : trajectory decimation, steps.
     record_slot : (n,) int64, row of ``trajectories`` for recorded members, -1 for the others.
@@ -140,216 +362,105 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
     """
     n_members = member_params.shape[1]
     n_phases = phase_h_sin_beta.shape[0]
-    n_blocks = n_members // BLOCK_WIDTH
-    two_pi = 2.0 * math.pi
-    for block in prange(n_blocks):
-        lo = block * BLOCK_WIDTH
-        W = BLOCK_WIDTH
-        # ---- per-lane constants (contiguous copies so the lane loops vectorize) ----
-        inv_mass = member_params[ROW_INV_MASS, lo:lo + W].copy()
-        stiffness = member_params[ROW_BENDING_STIFFNESS, lo:lo + W].copy()
-        paper_law = member_params[ROW_PAPER_LAW, lo:lo + W].copy()
-        gyroscopic = member_params[ROW_GYROSCOPIC, lo:lo + W].copy()
-        eccentric_force = member_params[ROW_ECCENTRIC_FORCE, lo:lo + W].copy()
-        damping = member_params[ROW_DAMPING, lo:lo + W].copy()
-        s_0 = member_params[ROW_STABILIZER_CLEARANCE, lo:lo + W].copy()
-        c_0 = member_params[ROW_COLLAR_CLEARANCE, lo:lo + W].copy()
-        outer_radius = member_params[ROW_OUTER_RADIUS, lo:lo + W].copy()
-        hertz = member_params[ROW_HERTZ, lo:lo + W].copy()
-        friction = member_params[ROW_FRICTION, lo:lo + W].copy()
-        omega = member_params[ROW_OMEGA, lo:lo + W].copy()
-        frequency = member_params[ROW_COLLISION_FREQUENCY, lo:lo + W].copy()
-        half_cos = np.cos(omega * (0.5 * dt))
-        half_sin = np.sin(omega * (0.5 * dt))
-        # ---- state and RK4 work arrays ----
-        x = initial_state[0, lo:lo + W].copy()
-        y = initial_state[1, lo:lo + W].copy()
-        vx = initial_state[2, lo:lo + W].copy()
-        vy = initial_state[3, lo:lo + W].copy()
-        sx = np.empty(W); sy = np.empty(W); svx = np.empty(W); svy = np.empty(W)
-        acc_x = np.empty(W); acc_y = np.empty(W); acc_vx = np.empty(W); acc_vy = np.empty(W)
-        sin_t = np.sin(omega * 0.0); cos_t = np.cos(omega * 0.0)
-        sin_mid = np.empty(W); cos_mid = np.empty(W)
-        hs = np.empty(W); hc = np.empty(W); phase_index = np.empty(W)
-        # ---- accumulators ----
-        r_max = np.zeros(W); x_max = np.zeros(W); y_max = np.zeros(W); v_max = np.zeros(W)
-        contact_steps = np.zeros(W); impacts = np.zeros(W)
-        first_contact = np.full(W, -1.0); peak_force = np.zeros(W)
-        r_max_after = np.zeros(W); contact_steps_after = np.zeros(W)
-        impacts_after = np.zeros(W); first_contact_after = np.full(W, -1.0)
-        peak_force_after = np.zeros(W)
-        crossings = np.zeros(W)  # net clockwise crossings of the negative y axis in the window
-        theta_start = np.zeros(W)
-        in_contact = np.zeros(W)
-        status = np.zeros(W); failure_time = np.full(W, -1.0); alive = np.ones(W)
+    W = BLOCK_WIDTH
+    sixth = dt / 6.0
+    for block in prange(n_members // W):
+        lo = block * W
+        L = np.zeros((N_LANE_ROWS, W))
+        L[:N_PARAM_ROWS] = member_params[:, lo:lo + W]
+        L[L_X:L_X + 4] = initial_state[:, lo:lo + W]
+        recording = False
+        series = True
         for j in range(W):
-            r0 = math.sqrt(x[j] * x[j] + y[j] * y[j])
-            in_contact[j] = 1.0 if r0 > c_0[j] else 0.0
-            r_max[j] = r0; x_max[j] = abs(x[j]); y_max[j] = abs(y[j])
-            v_max[j] = math.sqrt(vx[j] * vx[j] + vy[j] * vy[j])
-            if n_burn == 0:
-                theta_start[j] = math.atan2(x[j], y[j])
-                r_max_after[j] = r0
-        slot_any = False
-        for j in range(W):
-            if record_slot[lo + j] >= 0:
-                slot_any = True
-        if slot_any:
-            _record(trajectories, record_slot, lo, 0, x, y, vx, vy, np.zeros(W))
+            series = series and L[ROW_SIN2_BETA, j] <= SERIES_MAX_SIN2
+            L[L_HALF_COS, j] = math.cos(L[ROW_OMEGA, j] * (0.5 * dt))
+            L[L_HALF_SIN, j] = math.sin(L[ROW_OMEGA, j] * (0.5 * dt))
+            L[L_COS, j] = 1.0  # cos(Omega t) at t = 0
+            L[L_ALIVE, j] = 1.0
+            L[L_FIRST, j] = -1.0
+            L[L_FAILURE, j] = -1.0
+            L[L_PREV_X, j] = L[L_X, j]
+            L[L_PREV_Y, j] = L[L_Y, j]
+            L[L_IN_CONTACT, j] = 0.0  # so that a start on the wall counts as an impact at t = 0
+            recording = recording or record_slot[lo + j] >= 0
+        if recording:
+            _record(trajectories, record_slot, lo, 0, L)
 
+        next_switch = 0  # first step at which some lane's phase index changes
         for n in range(n_steps):
             t = n * dt
-            # ---- phase angle in force during this step (eq. 36) ----
-            for j in range(W):
-                k = min(int(t * frequency[j] + PHASE_INDEX_GUARD), n_phases - 1)
-                hs[j] = phase_h_sin_beta[k, lo + j]
-                hc[j] = phase_h_cos_beta[k, lo + j]
-                phase_index[j] = k
+            if n == n_burn:
+                _open_window(L)
+            # ---- phase angle in force during this step (eq. 36), looked up only when some
+            # lane's phase changes ----
+            if n >= next_switch:
+                next_switch = n_steps + 1
+                for j in range(W):
+                    f = L[ROW_COLLISION_FREQUENCY, j]
+                    k = _phase_index(n, dt, f, n_phases)
+                    L[L_H_SIN, j] = phase_h_sin_beta[k, lo + j]
+                    L[L_H_COS, j] = phase_h_cos_beta[k, lo + j]
+                    L[L_PHASE, j] = k
+                    next_switch = min(next_switch, _next_switch(n, k, dt, f, n_phases, n_steps))
             # ---- forcing phase at t + dt/2 by rotation ----
             for j in range(W):
-                sin_mid[j] = sin_t[j] * half_cos[j] + cos_t[j] * half_sin[j]
-                cos_mid[j] = cos_t[j] * half_cos[j] - sin_t[j] * half_sin[j]
-            # ---- RK4 stage 1 (t) ----
-            for j in range(W):
-                ax, ay = _accelerations(x[j], y[j], vx[j], vy[j], sin_t[j], cos_t[j], hs[j], hc[j],
-                                        inv_mass[j], stiffness[j], paper_law[j], gyroscopic[j],
-                                        eccentric_force[j], damping[j], s_0[j], c_0[j],
-                                        outer_radius[j], hertz[j], friction[j], omega[j])
-                acc_x[j] = vx[j]; acc_y[j] = vy[j]; acc_vx[j] = ax; acc_vy[j] = ay
-                sx[j] = x[j] + 0.5 * dt * vx[j]; sy[j] = y[j] + 0.5 * dt * vy[j]
-                svx[j] = vx[j] + 0.5 * dt * ax; svy[j] = vy[j] + 0.5 * dt * ay
-            # ---- stage 2 (t + dt/2) ----
-            for j in range(W):
-                ax, ay = _accelerations(sx[j], sy[j], svx[j], svy[j], sin_mid[j], cos_mid[j], hs[j],
-                                        hc[j], inv_mass[j], stiffness[j], paper_law[j],
-                                        gyroscopic[j], eccentric_force[j], damping[j], s_0[j],
-                                        c_0[j], outer_radius[j], hertz[j], friction[j], omega[j])
-                acc_x[j] += 2.0 * svx[j]; acc_y[j] += 2.0 * svy[j]
-                acc_vx[j] += 2.0 * ax; acc_vy[j] += 2.0 * ay
-                px = svx[j]; py = svy[j]
-                svx[j] = vx[j] + 0.5 * dt * ax; svy[j] = vy[j] + 0.5 * dt * ay
-                sx[j] = x[j] + 0.5 * dt * px; sy[j] = y[j] + 0.5 * dt * py
-            # ---- stage 3 (t + dt/2) ----
-            for j in range(W):
-                ax, ay = _accelerations(sx[j], sy[j], svx[j], svy[j], sin_mid[j], cos_mid[j], hs[j],
-                                        hc[j], inv_mass[j], stiffness[j], paper_law[j],
-                                        gyroscopic[j], eccentric_force[j], damping[j], s_0[j],
-                                        c_0[j], outer_radius[j], hertz[j], friction[j], omega[j])
-                acc_x[j] += 2.0 * svx[j]; acc_y[j] += 2.0 * svy[j]
-                acc_vx[j] += 2.0 * ax; acc_vy[j] += 2.0 * ay
-                px = svx[j]; py = svy[j]
-                svx[j] = vx[j] + dt * ax; svy[j] = vy[j] + dt * ay
-                sx[j] = x[j] + dt * px; sy[j] = y[j] + dt * py
-            # ---- forcing phase at t + dt: exact every RESYNC_STEPS, else one more rotation ----
-            if (n + 1) % RESYNC_STEPS == 0:
-                for j in range(W):
-                    sin_t[j] = math.sin(omega[j] * ((n + 1) * dt))
-                    cos_t[j] = math.cos(omega[j] * ((n + 1) * dt))
+                L[L_SIN_MID, j] = L[L_SIN, j] * L[L_HALF_COS, j] + L[L_COS, j] * L[L_HALF_SIN, j]
+                L[L_COS_MID, j] = L[L_COS, j] * L[L_HALF_COS, j] - L[L_SIN, j] * L[L_HALF_SIN, j]
+            if series:
+                _observe_and_step(L, n, n_burn, dt, max_penetration, True)
             else:
-                for j in range(W):
-                    sin_t[j] = sin_mid[j] * half_cos[j] + cos_mid[j] * half_sin[j]
-                    cos_t[j] = cos_mid[j] * half_cos[j] - sin_mid[j] * half_sin[j]
-            # ---- stage 4 (t + dt) and the update ----
-            for j in range(W):
-                ax, ay = _accelerations(sx[j], sy[j], svx[j], svy[j], sin_t[j], cos_t[j], hs[j],
-                                        hc[j], inv_mass[j], stiffness[j], paper_law[j],
-                                        gyroscopic[j], eccentric_force[j], damping[j], s_0[j],
-                                        c_0[j], outer_radius[j], hertz[j], friction[j], omega[j])
-                sixth = dt / 6.0
-                x_old = x[j]
-                y_old = y[j]
-                x[j] = x[j] + sixth * (acc_x[j] + svx[j])
-                y[j] = y[j] + sixth * (acc_y[j] + svy[j])
-                vx[j] = vx[j] + sixth * (acc_vx[j] + ax)
-                vy[j] = vy[j] + sixth * (acc_vy[j] + ay)
-                sx[j] = x_old  # keep the previous position for the winding count below
-                sy[j] = y_old
-            # ---- on-the-fly quantities at t + dt ----
-            t_end_step = (n + 1) * dt
-            after = n + 1 > n_burn
-            for j in range(W):
-                r = math.sqrt(x[j] * x[j] + y[j] * y[j])
-                speed = math.sqrt(vx[j] * vx[j] + vy[j] * vy[j])
-                penetration = r - c_0[j]
-                # NaN fails both comparisons, so non-finite states land here too
-                finite = r < math.inf and speed < math.inf
-                healthy = finite and penetration <= max_penetration
-                live = alive[j] > 0.0
-                if live and not healthy:
-                    status[j] = STATUS_PENETRATION if finite else STATUS_NON_FINITE
-                    failure_time[j] = t_end_step
-                    alive[j] = 0.0
-                    live = False
-                if not live:
-                    # frozen at the centre, at rest: keeps the lane's arithmetic finite
-                    x[j] = 0.0; y[j] = 0.0; vx[j] = 0.0; vy[j] = 0.0
-                    continue
-                touching = penetration > 0.0
-                onset = touching and in_contact[j] == 0.0
-                force = hertz[j] * penetration * math.sqrt(penetration) if touching else 0.0
-                r_max[j] = max(r_max[j], r)
-                x_max[j] = max(x_max[j], abs(x[j]))
-                y_max[j] = max(y_max[j], abs(y[j]))
-                v_max[j] = max(v_max[j], speed)
-                contact_steps[j] += 1.0 if touching else 0.0
-                impacts[j] += 1.0 if onset else 0.0
-                if touching and first_contact[j] < 0.0:
-                    first_contact[j] = t_end_step
-                peak_force[j] = max(peak_force[j], force)
-                if after:
-                    r_max_after[j] = max(r_max_after[j], r)
-                    contact_steps_after[j] += 1.0 if touching else 0.0
-                    impacts_after[j] += 1.0 if onset else 0.0
-                    if touching and first_contact_after[j] < 0.0:
-                        first_contact_after[j] = t_end_step
-                    peak_force_after[j] = max(peak_force_after[j], force)
-                    # theta = atan2(x, y) jumps by -2 pi where the orbit crosses the negative y
-                    # axis clockwise (x from + to -); count those crossings instead of unwrapping
-                    below = sy[j] + y[j] < 0.0
-                    if below and sx[j] >= 0.0 and x[j] < 0.0:
-                        crossings[j] += 1.0
-                    elif below and sx[j] < 0.0 and x[j] >= 0.0:
-                        crossings[j] -= 1.0
-                elif n + 1 == n_burn:
-                    theta_start[j] = math.atan2(x[j], y[j])
-                    r_max_after[j] = r
-                in_contact[j] = 1.0 if touching else 0.0
-            if slot_any and (n + 1) % record_every == 0:
-                _record(trajectories, record_slot, lo, (n + 1) // record_every, x, y, vx, vy,
-                        phase_index)
+                _observe_and_step(L, n, n_burn, dt, max_penetration, False)
+            if recording and (n + 1) % record_every == 0:
+                # a failed member's record shows its failing state once, then rest at the centre
+                _record(trajectories, record_slot, lo, (n + 1) // record_every, L)
 
+        # ---- observe the final state, close the window ----
+        if n_steps == n_burn:
+            _open_window(L)
+        for j in range(W):
+            _observe(L, j, n_steps * dt, max_penetration)
+        if n_steps == n_burn:
+            _start_whirl_angle(L)
         for j in range(W):
             i = lo + j
-            quantities[Q_R_MAX, i] = r_max[j]
-            quantities[Q_X_MAX, i] = x_max[j]
-            quantities[Q_Y_MAX, i] = y_max[j]
-            quantities[Q_V_MAX, i] = v_max[j]
-            quantities[Q_CONTACT_STEPS, i] = contact_steps[j]
-            quantities[Q_IMPACTS, i] = impacts[j]
-            quantities[Q_FIRST_CONTACT, i] = first_contact[j]
-            quantities[Q_PEAK_FORCE, i] = peak_force[j]
-            quantities[Q_R_MAX_AFTER, i] = r_max_after[j]
-            quantities[Q_CONTACT_STEPS_AFTER, i] = contact_steps_after[j]
-            quantities[Q_IMPACTS_AFTER, i] = impacts_after[j]
-            quantities[Q_FIRST_CONTACT_AFTER, i] = first_contact_after[j]
-            quantities[Q_PEAK_FORCE_AFTER, i] = peak_force_after[j]
-            theta_end = math.atan2(x[j], y[j])
-            quantities[Q_WHIRL_ANGLE, i] = theta_end - theta_start[j] + two_pi * crossings[j]
-            quantities[Q_STATUS, i] = status[j]
-            quantities[Q_FAILURE_TIME, i] = failure_time[j]
-            quantities[Q_FINAL_X, i] = x[j]
-            quantities[Q_FINAL_Y, i] = y[j]
-            quantities[Q_FINAL_VX, i] = vx[j]
-            quantities[Q_FINAL_VY, i] = vy[j]
+            if n_burn == 0:  # the window is the whole run: nothing was saved before it
+                quantities[Q_R_MAX, i] = L[L_R_MAX, j]
+                quantities[Q_CONTACT_STATES, i] = L[L_CONTACTS, j]
+                quantities[Q_IMPACTS, i] = L[L_IMPACTS, j]
+                quantities[Q_FIRST_CONTACT, i] = L[L_FIRST, j]
+                quantities[Q_PEAK_FORCE, i] = _hertz_force(L, j, L[L_PEAK, j])
+            else:
+                quantities[Q_R_MAX, i] = max(L[L_SAVED_R_MAX, j], L[L_R_MAX, j])
+                quantities[Q_CONTACT_STATES, i] = L[L_SAVED_CONTACTS, j] + L[L_CONTACTS, j]
+                quantities[Q_IMPACTS, i] = L[L_SAVED_IMPACTS, j] + L[L_IMPACTS, j]
+                quantities[Q_FIRST_CONTACT, i] = L[L_SAVED_FIRST, j] if L[L_SAVED_FIRST, j] >= 0.0 else L[L_FIRST, j]
+                quantities[Q_PEAK_FORCE, i] = _hertz_force(L, j, max(L[L_SAVED_PEAK, j], L[L_PEAK, j]))
+            quantities[Q_X_MAX, i] = L[L_X_MAX, j]
+            quantities[Q_Y_MAX, i] = L[L_Y_MAX, j]
+            quantities[Q_V_MAX, i] = L[L_V_MAX, j]
+            quantities[Q_R_MAX_WINDOW, i] = L[L_R_MAX, j]
+            quantities[Q_CONTACT_STATES_WINDOW, i] = L[L_CONTACTS, j]
+            quantities[Q_IMPACTS_WINDOW, i] = L[L_IMPACTS, j]
+            quantities[Q_FIRST_CONTACT_WINDOW, i] = L[L_FIRST, j]
+            quantities[Q_PEAK_FORCE_WINDOW, i] = _hertz_force(L, j, L[L_PEAK, j])
+            theta_end = math.atan2(L[L_X, j], L[L_Y, j])
+            crossings = L[L_CROSSINGS, j] - L[L_SAVED_CROSSINGS, j]
+            quantities[Q_WHIRL_ANGLE, i] = theta_end - L[L_THETA_START, j] + 2.0 * math.pi * crossings
+            quantities[Q_STATUS, i] = L[L_STATUS, j]
+            quantities[Q_FAILURE_TIME, i] = L[L_FAILURE, j]
+            quantities[Q_FINAL_X, i] = L[L_X, j]
+            quantities[Q_FINAL_Y, i] = L[L_Y, j]
+            quantities[Q_FINAL_VX, i] = L[L_VX, j]
+            quantities[Q_FINAL_VY, i] = L[L_VY, j]
 
 
 @njit(inline="always")
-def _record(trajectories, record_slot, lo, row, x, y, vx, vy, phase_index):
-    for j in range(x.shape[0]):
+def _record(trajectories, record_slot, lo, row, L):
+    for j in range(L.shape[1]):
         slot = record_slot[lo + j]
         if slot >= 0:
-            trajectories[slot, row, 0] = x[j]
-            trajectories[slot, row, 1] = y[j]
-            trajectories[slot, row, 2] = vx[j]
-            trajectories[slot, row, 3] = vy[j]
-            trajectories[slot, row, 4] = phase_index[j]
+            trajectories[slot, row, 0] = L[L_X, j]
+            trajectories[slot, row, 1] = L[L_Y, j]
+            trajectories[slot, row, 2] = L[L_VX, j]
+            trajectories[slot, row, 3] = L[L_VY, j]
+            trajectories[slot, row, 4] = L[L_PHASE, j]

@@ -97,22 +97,23 @@ class EnsembleResult:
 
 
 def member_param_column(params: BhaParams) -> np.ndarray:
-    """One member's column of the kernel's ``member_params`` array."""
+    """One member's column of the kernel's ``member_params`` array (rows ``kernel.ROW_*``)."""
     d = params.derived
     column = np.empty(K.N_PARAM_ROWS)
-    column[K.ROW_INV_MASS] = 1.0 / d.mass
-    column[K.ROW_BENDING_STIFFNESS] = d.bending_stiffness
-    column[K.ROW_PAPER_LAW] = 1.0 if params.model_restoring_law == "paper" else 0.0
-    column[K.ROW_GYROSCOPIC] = d.gyroscopic
-    column[K.ROW_ECCENTRIC_FORCE] = d.eccentric_force
-    column[K.ROW_DAMPING] = d.damping
+    column[K.ROW_STIFFNESS] = d.bending_stiffness / d.mass
+    column[K.ROW_PAPER_GAP] = d.stabilizer_clearance if params.model_restoring_law == "paper" else 0.0
+    column[K.ROW_GYROSCOPIC] = d.gyroscopic / d.mass
+    column[K.ROW_ECCENTRIC_FORCE] = d.eccentric_force / d.mass
+    column[K.ROW_DAMPING] = d.damping / d.mass
     column[K.ROW_STABILIZER_CLEARANCE] = d.stabilizer_clearance
     column[K.ROW_COLLAR_CLEARANCE] = d.collar_clearance
-    column[K.ROW_OUTER_RADIUS] = d.outer_radius
-    column[K.ROW_HERTZ] = params.contact_hertz_coefficient
+    column[K.ROW_SURFACE_SPEED] = d.outer_radius * d.omega
+    column[K.ROW_HERTZ] = params.contact_hertz_coefficient / d.mass
     column[K.ROW_FRICTION] = params.contact_friction_coefficient
     column[K.ROW_OMEGA] = d.omega
     column[K.ROW_COLLISION_FREQUENCY] = params.excitation_collision_frequency
+    column[K.ROW_MASS] = d.mass
+    column[K.ROW_SIN2_BETA] = math.sin(d.friction_angle) ** 2
     return column
 
 
@@ -214,10 +215,11 @@ def summarize(quantities: np.ndarray, members: Sequence[BhaParams], settings: Ru
     status_code = q[K.Q_STATUS].astype(int)
     failed = status_code != K.STATUS_OK
     first = np.where(q[K.Q_FIRST_CONTACT] >= 0, q[K.Q_FIRST_CONTACT], np.nan)
-    first_after = np.where(q[K.Q_FIRST_CONTACT_AFTER] >= 0, q[K.Q_FIRST_CONTACT_AFTER], np.nan)
+    first_after = np.where(q[K.Q_FIRST_CONTACT_WINDOW] >= 0, q[K.Q_FIRST_CONTACT_WINDOW], np.nan)
     mean_whirl = np.where(failed, np.nan, q[K.Q_WHIRL_ANGLE] / window)
     rolling_speed = np.array([p.derived.rolling_whirl_speed for p in members])
-    fraction_after = q[K.Q_CONTACT_STEPS_AFTER] / max(n_steps - n_burn, 1)
+    # contact fractions count states: N + 1 in the run, N - n_burn + 1 in the window
+    fraction_after = q[K.Q_CONTACT_STATES_WINDOW] / (n_steps - n_burn + 1)
     rolling = (
         (fraction_after >= settings.rolling_contact_fraction)
         & (np.abs(mean_whirl - rolling_speed) <= settings.rolling_tolerance * np.abs(rolling_speed))
@@ -228,17 +230,17 @@ def summarize(quantities: np.ndarray, members: Sequence[BhaParams], settings: Ru
             "x_max": q[K.Q_X_MAX],
             "y_max": q[K.Q_Y_MAX],
             "v_max": q[K.Q_V_MAX],
-            "contacted": q[K.Q_CONTACT_STEPS] > 0,
-            "contact_time_fraction": q[K.Q_CONTACT_STEPS] / n_steps,
+            "contacted": q[K.Q_CONTACT_STATES] > 0,
+            "contact_time_fraction": q[K.Q_CONTACT_STATES] / (n_steps + 1),
             "impact_count": q[K.Q_IMPACTS].astype(np.int64),
             "first_contact_time": first,
             "peak_contact_force": q[K.Q_PEAK_FORCE],
-            "r_max_after_burn_in": q[K.Q_R_MAX_AFTER],
-            "contacted_after_burn_in": q[K.Q_CONTACT_STEPS_AFTER] > 0,
+            "r_max_after_burn_in": q[K.Q_R_MAX_WINDOW],
+            "contacted_after_burn_in": q[K.Q_CONTACT_STATES_WINDOW] > 0,
             "contact_time_fraction_after_burn_in": fraction_after,
-            "impact_count_after_burn_in": q[K.Q_IMPACTS_AFTER].astype(np.int64),
+            "impact_count_after_burn_in": q[K.Q_IMPACTS_WINDOW].astype(np.int64),
             "first_contact_time_after_burn_in": first_after,
-            "peak_contact_force_after_burn_in": q[K.Q_PEAK_FORCE_AFTER],
+            "peak_contact_force_after_burn_in": q[K.Q_PEAK_FORCE_WINDOW],
             "mean_whirl_speed": mean_whirl,
             "backward_whirl": mean_whirl < 0,
             "rolling": rolling,

@@ -12,7 +12,7 @@ from pipeline.model.solver import member_param_column
 from pipeline.model import kernel as K
 
 
-def kernel_polar_accelerations(params, t, r, theta, r_dot, theta_dot, phi):
+def kernel_polar_accelerations(params, t, r, theta, r_dot, theta_dot, phi, series):
     """Evaluate the kernel's Cartesian accelerations and project them on e_r, e_theta."""
     x, y = r * math.sin(theta), r * math.cos(theta)
     e_r = np.array([math.sin(theta), math.cos(theta)])
@@ -23,11 +23,11 @@ def kernel_polar_accelerations(params, t, r, theta, r_dot, theta_dot, phi):
     h = d.stabilizer_clearance * (1 + math.cos(phi)) / 2
     omega = d.omega
     ax, ay = _accelerations(
-        x, y, vx, vy, math.sin(omega * t), math.cos(omega * t),
+        x, y, vx, vy, math.hypot(x, y), math.hypot(vx, vy), math.sin(omega * t), math.cos(omega * t),
         h * math.sin(d.friction_angle), h * math.cos(d.friction_angle),
-        c[K.ROW_INV_MASS], c[K.ROW_BENDING_STIFFNESS], c[K.ROW_PAPER_LAW], c[K.ROW_GYROSCOPIC],
-        c[K.ROW_ECCENTRIC_FORCE], c[K.ROW_DAMPING], c[K.ROW_STABILIZER_CLEARANCE],
-        c[K.ROW_COLLAR_CLEARANCE], c[K.ROW_OUTER_RADIUS], c[K.ROW_HERTZ], c[K.ROW_FRICTION], omega,
+        c[K.ROW_STIFFNESS], c[K.ROW_PAPER_GAP], c[K.ROW_GYROSCOPIC], c[K.ROW_ECCENTRIC_FORCE],
+        c[K.ROW_DAMPING], c[K.ROW_STABILIZER_CLEARANCE], c[K.ROW_COLLAR_CLEARANCE],
+        c[K.ROW_SURFACE_SPEED], c[K.ROW_HERTZ], c[K.ROW_FRICTION], c[K.ROW_SIN2_BETA], series,
     )
     a = np.array([ax, ay])
     # a = (r'' - r theta'^2) e_r + (r theta'' + 2 r' theta') e_theta
@@ -39,8 +39,10 @@ def kernel_polar_accelerations(params, t, r, theta, r_dot, theta_dot, phi):
 @pytest.mark.parametrize("medium", ["air", "mud"])
 @pytest.mark.parametrize("law", ["bending", "paper"])
 @pytest.mark.parametrize("branch", ["inside_s0", "stabilizers", "wall"])
-def test_polar_equals_cartesian(medium, law, branch):
-    params = load_params(medium=medium, overrides={"model.restoring_law": law})
+@pytest.mark.parametrize("beta_deg, series", [(0.5, True), (0.5, False), (5.0, False)])
+def test_polar_equals_cartesian(medium, law, branch, beta_deg, series):
+    """Both forms of r cos(alpha) in the kernel: the series (small beta) and the square root."""
+    params = load_params(medium=medium, overrides={"model.restoring_law": law, "contact.friction_angle_deg": beta_deg})
     d = params.derived
     rng = np.random.default_rng(12345)
     bounds = {
@@ -56,9 +58,10 @@ def test_polar_equals_cartesian(medium, law, branch):
         theta_dot = rng.normal(0, 15)
         phi = rng.uniform(0, math.pi)
         polar = equations_of_motion(params, t, r, theta, r_dot, theta_dot, phi)
-        cartesian = kernel_polar_accelerations(params, t, r, theta, r_dot, theta_dot, phi)
+        cartesian = kernel_polar_accelerations(params, t, r, theta, r_dot, theta_dot, phi, series)
         # both are sums of forces of up to ~1e7 N (Hertz) over m ~ 3e3 kg evaluated in a different
-        # order: agreement to 1e-9 relative of the largest term is round-off, not physics
+        # order: agreement to 1e-9 relative of the largest term is round-off, not physics (a sign
+        # error in the gyroscopic term, the smallest, would show as ~1e-4 m/s^2)
         scale_r = 1 + abs(polar[0])
         scale_theta = 1 + abs(polar[1])
         assert cartesian[0] == pytest.approx(polar[0], rel=1e-9, abs=1e-9 * scale_r)

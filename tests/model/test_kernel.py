@@ -132,11 +132,12 @@ def test_non_finite_member_is_flagged_alone(air):
     """A member started absurdly fast blows up; it is flagged and its neighbours are unharmed."""
     settings = RunSettings(t_end=1.0, dt=1e-4)
     phases = [np.array([1.0])] * 3
-    start = np.array([[0, 0, 0, 0], [0, 0.01, 1e200, 0], [0, 0, 0, 0]], dtype=float)
+    start = np.array([[0, 0, 0, 0], [0, 0.01, 1e150, 0], [0, 0, 0, 0]], dtype=float)
     res = simulate_ensemble(air, phases, settings, initial_state=start)
     q = res.quantities
     assert list(q.status) == ["ok", "non_finite", "ok"]
-    assert q.failure_time.iloc[1] == pytest.approx(1e-4)
+    # quadratic damping squares the speed every step until it overflows, within a few steps
+    assert 0 < q.failure_time.iloc[1] <= 5e-4
     assert np.isnan(q.mean_whirl_speed.iloc[1])
     assert q.iloc[0].equals(q.iloc[2])
 
@@ -148,3 +149,16 @@ def test_penetration_beyond_bound_is_flagged(air):
     q = simulate_ensemble(air, [np.array([1.0])], RunSettings(t_end=0.1, dt=1e-6), initial_state=start).quantities
     assert q.status.iloc[0] == "penetration"
     assert 0 < q.failure_time.iloc[0] < 1e-3
+
+
+def test_member_independent_of_neighbours_friction_angle():
+    """The series for cos(alpha) is chosen per member by its own beta, so a small-beta member
+    gives the same bits in a block with a large-beta neighbour as alone."""
+    settings = RunSettings(t_end=3.0, dt=1e-4)
+    small = load_params()
+    large = load_params(overrides={"contact.friction_angle_deg": 3.0})
+    phases = [phase_sequence(2, i, 3.0, 1.0) for i in range(2)]
+    alone = simulate_ensemble(small, phases[:1], settings).quantities
+    mixed = simulate_ensemble([small, large], phases, settings).quantities
+    assert alone.iloc[0].equals(mixed.iloc[0])
+    assert not mixed.iloc[0].equals(mixed.iloc[1])
