@@ -110,7 +110,7 @@ PHASE_INDEX_GUARD = 1e-9
 _L = N_PARAM_ROWS
 L_X, L_Y, L_VX, L_VY = _L, _L + 1, _L + 2, _L + 3  # state
 L_SX, L_SY, L_SVX, L_SVY = _L + 4, _L + 5, _L + 6, _L + 7  # RK4 stage state
-L_SUM_X, L_SUM_Y, L_SUM_VX, L_SUM_VY = _L + 8, _L + 9, _L + 10, _L + 11  # k1 + 2 k2 + 2 k3
+L_SUM_X, L_SUM_Y, L_SUM_VX, L_SUM_VY = _L + 8, _L + 9, _L + 10, _L + 11  # k1 + 2 k2 + 2 k3 + k4
 L_SIN, L_COS, L_SIN_MID, L_COS_MID = _L + 12, _L + 13, _L + 14, _L + 15  # sin/cos(Omega t)
 L_HALF_COS, L_HALF_SIN = _L + 16, _L + 17  # rotation by Omega dt / 2
 L_H_SIN, L_H_COS, L_PHASE = _L + 18, _L + 19, _L + 20  # phase in force (eqs. 18-19, 36)
@@ -121,19 +121,28 @@ L_CONTACTS, L_IMPACTS, L_FIRST, L_PEAK = _L + 29, _L + 30, _L + 31, _L + 32  # L
 L_CROSSINGS, L_STATUS, L_FAILURE = _L + 33, _L + 34, _L + 35
 L_SAVED_R_MAX, L_SAVED_CONTACTS, L_SAVED_IMPACTS = _L + 36, _L + 37, _L + 38  # before the window
 L_SAVED_FIRST, L_SAVED_PEAK, L_SAVED_CROSSINGS, L_THETA_START = _L + 39, _L + 40, _L + 41, _L + 42
-N_LANE_ROWS = _L + 43
+L_SIN_END, L_COS_END, L_SIN_STAGE, L_COS_STAGE = _L + 43, _L + 44, _L + 45, _L + 46
+L_SR, L_SSPEED = _L + 47, _L + 48  # r and speed of the stage state
+N_LANE_ROWS = _L + 49
+
+#: A stage state counts as possibly touching the wall when r^2 > c_0^2 (1 - CONTACT_TEST_MARGIN):
+#: the margin absorbs the rounding of r^2 and c_0^2 (~1e-16 each), so a stage that skips the
+#: contact terms never skips a nonzero force.
+CONTACT_TEST_MARGIN = 1e-12
 
 
 @njit(inline="always", error_model="numpy")
 def _accelerations(x, y, vx, vy, r, speed, sin_t, cos_t, h_sin_beta, h_cos_beta, stiffness,
                    paper_gap, gyroscopic, eccentric_force, damping, s_0, c_0, surface_speed,
-                   hertz, friction, sin2_beta, series):
+                   hertz, friction, sin2_beta, series, contact):
     """Cartesian accelerations of MODEL.md section 3 at one state, branch-free, m/s^2.
 
     ``r = |(x, y)|`` and ``speed = |(vx, vy)|`` come from the caller (it needs them anyway).
     ``h_sin_beta, h_cos_beta`` are ``h sin(beta)`` and ``h cos(beta)`` with
     ``h = s_0 (1 + cos(phi))/2`` (eqs. 18-19). Force constants are per unit mass (``ROW_*``).
-    ``series`` is a compile-time constant after inlining (see the comment on r cos(alpha)).
+    ``series`` and ``contact`` are compile-time constants after inlining: ``series`` (see the
+    comment on r cos(alpha)); ``contact=False`` leaves out the wall-contact terms, for blocks in
+    which no lane's state can touch the wall (the terms are exactly zero there).
     """
     r2 = x * x + y * y
     stabilizers_loaded = r > s_0
@@ -160,14 +169,15 @@ def _accelerations(x, y, vx, vy, r, speed, sin_t, cos_t, h_sin_beta, h_cos_beta,
     bracket = k * (r_cos_alpha - h_cos_beta) * inv_r2 if stabilizers_loaded else 0.0
     ax = -bracket * (r_cos_alpha * x + h_sin_beta * y)
     ay = -bracket * (r_cos_alpha * y - h_sin_beta * x)
-    # Wall contact, eqs. (22)-(23): -N e_r - sign(slip) mu N e_theta with e_theta = (y, -x)/r;
-    # sign(r theta_dot + R_o Omega) = sign((vx y - vy x) + R_o Omega r) since r > 0 in contact.
-    penetration = max(r - c_0, 0.0)
-    normal = hertz * penetration * math.sqrt(penetration) * (r * inv_r2)
-    slip = vx * y - vy * x + surface_speed * r
-    sign = 1.0 if slip > 0.0 else (-1.0 if slip < 0.0 else 0.0)
-    ax -= normal * (x + sign * friction * y)
-    ay -= normal * (y - sign * friction * x)
+    if contact:
+        # Wall contact, eqs. (22)-(23): -N e_r - sign(slip) mu N e_theta, e_theta = (y, -x)/r;
+        # sign(r theta_dot + R_o Omega) = sign((vx y - vy x) + R_o Omega r) as r > 0 in contact.
+        penetration = max(r - c_0, 0.0)
+        normal = hertz * penetration * math.sqrt(penetration) * (r * inv_r2)
+        slip = vx * y - vy * x + surface_speed * r
+        sign = 1.0 if slip > 0.0 else (-1.0 if slip < 0.0 else 0.0)
+        ax -= normal * (x + sign * friction * y)
+        ay -= normal * (y - sign * friction * x)
     # eccentric forcing, quadratic damping (eqs. 26-27), gyroscopic moment (eq. 29)
     ax += eccentric_force * sin_t - damping * speed * vx + gyroscopic * vy
     ay += eccentric_force * cos_t - damping * speed * vy - gyroscopic * vx
@@ -176,7 +186,8 @@ def _accelerations(x, y, vx, vy, r, speed, sin_t, cos_t, h_sin_beta, h_cos_beta,
 
 @njit(inline="always", error_model="numpy")
 def _observe(L, j, t, max_penetration):
-    """Fold the state of lane ``j`` at time ``t`` into its accumulators; return (r, speed).
+    """Fold the state of lane ``j`` at time ``t`` (r and speed in rows ``L_SR, L_SSPEED``) into
+    its accumulators; return (r, speed), zero for a failed lane.
 
     Branch-free, so the lane loop stays vectorized. A state that is non-finite or deeper than
     ``max_penetration`` into the wall fails its member: the time and the reason are kept, and
@@ -188,8 +199,8 @@ def _observe(L, j, t, max_penetration):
     vx = L[L_VX, j]
     vy = L[L_VY, j]
     c_0 = L[ROW_COLLAR_CLEARANCE, j]
-    r = math.sqrt(x * x + y * y)
-    speed = math.sqrt(vx * vx + vy * vy)
+    r = L[L_SR, j]  # computed with the state, by the last RK4 stage
+    speed = L[L_SSPEED, j]
     finite = (r < math.inf) & (speed < math.inf)  # NaN fails both comparisons
     healthy = finite & (r - c_0 <= max_penetration)
     newly_failed = (L[L_ALIVE, j] > 0.0) & (not healthy)
@@ -277,66 +288,55 @@ def _start_whirl_angle(L):
 
 
 @njit(inline="always", error_model="numpy")
-def _observe_and_step(L, n, n_burn, dt, max_penetration, series):
-    """Observe the state at t = n dt, then advance it by one RK4 step. Inlined twice, with the
-    literal ``series`` True and False, so each copy is specialized at compile time."""
-    W = BLOCK_WIDTH
-    t = n * dt
-    sixth = dt / 6.0
-    # ---- observe the state at t, then RK4 stage 1 (t) ----
-    for j in range(W):
-        r, speed = _observe(L, j, t, max_penetration)
-        x = L[L_X, j]; y = L[L_Y, j]; vx = L[L_VX, j]; vy = L[L_VY, j]
-        ax, ay = _accelerations(
-            x, y, vx, vy, r, speed, L[L_SIN, j], L[L_COS, j], L[L_H_SIN, j], L[L_H_COS, j],
-            L[ROW_STIFFNESS, j], L[ROW_PAPER_GAP, j], L[ROW_GYROSCOPIC, j],
-            L[ROW_ECCENTRIC_FORCE, j], L[ROW_DAMPING, j], L[ROW_STABILIZER_CLEARANCE, j],
-            L[ROW_COLLAR_CLEARANCE, j], L[ROW_SURFACE_SPEED, j], L[ROW_HERTZ, j],
-            L[ROW_FRICTION, j], L[ROW_SIN2_BETA, j], series)
-        L[L_SUM_X, j] = vx; L[L_SUM_Y, j] = vy; L[L_SUM_VX, j] = ax; L[L_SUM_VY, j] = ay
-        L[L_SX, j] = x + 0.5 * dt * vx; L[L_SY, j] = y + 0.5 * dt * vy
-        L[L_SVX, j] = vx + 0.5 * dt * ax; L[L_SVY, j] = vy + 0.5 * dt * ay
-    if n == n_burn:
-        _start_whirl_angle(L)
-    # ---- stages 2 and 3 (t + dt/2) ----
-    for stage in range(2):
-        step = 0.5 * dt if stage == 0 else dt
-        for j in range(W):
-            x = L[L_SX, j]; y = L[L_SY, j]; vx = L[L_SVX, j]; vy = L[L_SVY, j]
-            ax, ay = _accelerations(
-                x, y, vx, vy, math.sqrt(x * x + y * y), math.sqrt(vx * vx + vy * vy),
-                L[L_SIN_MID, j], L[L_COS_MID, j], L[L_H_SIN, j], L[L_H_COS, j],
-                L[ROW_STIFFNESS, j], L[ROW_PAPER_GAP, j], L[ROW_GYROSCOPIC, j],
-                L[ROW_ECCENTRIC_FORCE, j], L[ROW_DAMPING, j],
-                L[ROW_STABILIZER_CLEARANCE, j], L[ROW_COLLAR_CLEARANCE, j],
-                L[ROW_SURFACE_SPEED, j], L[ROW_HERTZ, j], L[ROW_FRICTION, j], L[ROW_SIN2_BETA, j], series)
-            L[L_SUM_X, j] += 2.0 * vx; L[L_SUM_Y, j] += 2.0 * vy
-            L[L_SUM_VX, j] += 2.0 * ax; L[L_SUM_VY, j] += 2.0 * ay
-            L[L_SX, j] = L[L_X, j] + step * vx; L[L_SY, j] = L[L_Y, j] + step * vy
-            L[L_SVX, j] = L[L_VX, j] + step * ax; L[L_SVY, j] = L[L_VY, j] + step * ay
-    # ---- forcing phase at t + dt: exact every RESYNC_STEPS, else one more rotation ----
-    if (n + 1) % RESYNC_STEPS == 0:
-        for j in range(W):
-            L[L_SIN, j] = math.sin(L[ROW_OMEGA, j] * ((n + 1) * dt))
-            L[L_COS, j] = math.cos(L[ROW_OMEGA, j] * ((n + 1) * dt))
-    else:
-        for j in range(W):
-            L[L_SIN, j] = L[L_SIN_MID, j] * L[L_HALF_COS, j] + L[L_COS_MID, j] * L[L_HALF_SIN, j]
-            L[L_COS, j] = L[L_COS_MID, j] * L[L_HALF_COS, j] - L[L_SIN_MID, j] * L[L_HALF_SIN, j]
-    # ---- stage 4 (t + dt) and the update ----
-    for j in range(W):
+def _stage(L, step, weight, sixth, last, series, contact):
+    """One RK4 stage for every lane of a block; returns how many lanes' next state may touch.
+
+    The stage state (rows ``L_S*``, its r and speed in ``L_SR, L_SSPEED``, the forcing phase in
+    ``L_SIN_STAGE, L_COS_STAGE``) gives k = (v, a); ``weight * k`` joins the RK4 sum, and the
+    next stage state is ``X + step * k`` or, for the ``last`` stage, the new state
+    ``X + dt/6 (k1 + 2 k2 + 2 k3 + k4)``. ``last``, ``series`` and ``contact`` are literals.
+    """
+    touching = 0
+    for j in range(BLOCK_WIDTH):
         x = L[L_SX, j]; y = L[L_SY, j]; vx = L[L_SVX, j]; vy = L[L_SVY, j]
         ax, ay = _accelerations(
-            x, y, vx, vy, math.sqrt(x * x + y * y), math.sqrt(vx * vx + vy * vy),
-            L[L_SIN, j], L[L_COS, j], L[L_H_SIN, j], L[L_H_COS, j],
-            L[ROW_STIFFNESS, j], L[ROW_PAPER_GAP, j], L[ROW_GYROSCOPIC, j],
-            L[ROW_ECCENTRIC_FORCE, j], L[ROW_DAMPING, j], L[ROW_STABILIZER_CLEARANCE, j],
-            L[ROW_COLLAR_CLEARANCE, j], L[ROW_SURFACE_SPEED, j], L[ROW_HERTZ, j],
-            L[ROW_FRICTION, j], L[ROW_SIN2_BETA, j], series)
-        L[L_X, j] += sixth * (L[L_SUM_X, j] + vx)
-        L[L_Y, j] += sixth * (L[L_SUM_Y, j] + vy)
-        L[L_VX, j] += sixth * (L[L_SUM_VX, j] + ax)
-        L[L_VY, j] += sixth * (L[L_SUM_VY, j] + ay)
+            x, y, vx, vy, L[L_SR, j], L[L_SSPEED, j], L[L_SIN_STAGE, j], L[L_COS_STAGE, j],
+            L[L_H_SIN, j], L[L_H_COS, j], L[ROW_STIFFNESS, j], L[ROW_PAPER_GAP, j],
+            L[ROW_GYROSCOPIC, j], L[ROW_ECCENTRIC_FORCE, j], L[ROW_DAMPING, j],
+            L[ROW_STABILIZER_CLEARANCE, j], L[ROW_COLLAR_CLEARANCE, j], L[ROW_SURFACE_SPEED, j],
+            L[ROW_HERTZ, j], L[ROW_FRICTION, j], L[ROW_SIN2_BETA, j], series, contact)
+        if last:
+            nx = L[L_X, j] + sixth * (L[L_SUM_X, j] + vx)
+            ny = L[L_Y, j] + sixth * (L[L_SUM_Y, j] + vy)
+            nvx = L[L_VX, j] + sixth * (L[L_SUM_VX, j] + ax)
+            nvy = L[L_VY, j] + sixth * (L[L_SUM_VY, j] + ay)
+            L[L_X, j] = nx; L[L_Y, j] = ny; L[L_VX, j] = nvx; L[L_VY, j] = nvy
+        else:
+            L[L_SUM_X, j] += weight * vx; L[L_SUM_Y, j] += weight * vy
+            L[L_SUM_VX, j] += weight * ax; L[L_SUM_VY, j] += weight * ay
+            nx = L[L_X, j] + step * vx
+            ny = L[L_Y, j] + step * vy
+            nvx = L[L_VX, j] + step * ax
+            nvy = L[L_VY, j] + step * ay
+        L[L_SX, j] = nx; L[L_SY, j] = ny; L[L_SVX, j] = nvx; L[L_SVY, j] = nvy
+        r2 = nx * nx + ny * ny
+        L[L_SR, j] = math.sqrt(r2)
+        L[L_SSPEED, j] = math.sqrt(nvx * nvx + nvy * nvy)
+        c_0 = L[ROW_COLLAR_CLEARANCE, j]
+        touching += 1 if r2 > c_0 * c_0 * (1.0 - CONTACT_TEST_MARGIN) else 0
+    return touching
+
+
+@njit(inline="always", error_model="numpy")
+def _run_stage(L, step, weight, sixth, last, series, contact):
+    """:func:`_stage` with ``series`` and ``contact`` turned into literals (block-uniform)."""
+    if series:
+        if contact:
+            return _stage(L, step, weight, sixth, last, True, True)
+        return _stage(L, step, weight, sixth, last, True, False)
+    if contact:
+        return _stage(L, step, weight, sixth, last, False, True)
+    return _stage(L, step, weight, sixth, last, False, False)
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
@@ -386,6 +386,13 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
         if recording:
             _record(trajectories, record_slot, lo, 0, L)
 
+        touching = 0  # lanes whose current stage state may touch the wall
+        for j in range(W):
+            x = L[L_X, j]; y = L[L_Y, j]
+            L[L_SR, j] = math.sqrt(x * x + y * y)
+            L[L_SSPEED, j] = math.sqrt(L[L_VX, j] * L[L_VX, j] + L[L_VY, j] * L[L_VY, j])
+            c_0 = L[ROW_COLLAR_CLEARANCE, j]
+            touching += 1 if x * x + y * y > c_0 * c_0 * (1.0 - CONTACT_TEST_MARGIN) else 0
         next_switch = 0  # first step at which some lane's phase index changes
         for n in range(n_steps):
             t = n * dt
@@ -402,14 +409,42 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
                     L[L_H_COS, j] = phase_h_cos_beta[k, lo + j]
                     L[L_PHASE, j] = k
                     next_switch = min(next_switch, _next_switch(n, k, dt, f, n_phases, n_steps))
-            # ---- forcing phase at t + dt/2 by rotation ----
+            # ---- forcing phase sin/cos(Omega t) at t + dt/2 and t + dt by rotation, exact
+            # every RESYNC_STEPS steps ----
+            resync = (n + 1) % RESYNC_STEPS == 0
             for j in range(W):
-                L[L_SIN_MID, j] = L[L_SIN, j] * L[L_HALF_COS, j] + L[L_COS, j] * L[L_HALF_SIN, j]
-                L[L_COS_MID, j] = L[L_COS, j] * L[L_HALF_COS, j] - L[L_SIN, j] * L[L_HALF_SIN, j]
-            if series:
-                _observe_and_step(L, n, n_burn, dt, max_penetration, True)
-            else:
-                _observe_and_step(L, n, n_burn, dt, max_penetration, False)
+                sin_mid = L[L_SIN, j] * L[L_HALF_COS, j] + L[L_COS, j] * L[L_HALF_SIN, j]
+                cos_mid = L[L_COS, j] * L[L_HALF_COS, j] - L[L_SIN, j] * L[L_HALF_SIN, j]
+                L[L_SIN_MID, j] = sin_mid
+                L[L_COS_MID, j] = cos_mid
+                L[L_SIN_END, j] = sin_mid * L[L_HALF_COS, j] + cos_mid * L[L_HALF_SIN, j]
+                L[L_COS_END, j] = cos_mid * L[L_HALF_COS, j] - sin_mid * L[L_HALF_SIN, j]
+            if resync:
+                for j in range(W):
+                    L[L_SIN_END, j] = math.sin(L[ROW_OMEGA, j] * ((n + 1) * dt))
+                    L[L_COS_END, j] = math.cos(L[ROW_OMEGA, j] * ((n + 1) * dt))
+            # ---- observe the state at t; it is the first stage state ----
+            for j in range(W):
+                r, speed = _observe(L, j, t, max_penetration)
+                L[L_SX, j] = L[L_X, j]; L[L_SY, j] = L[L_Y, j]
+                L[L_SVX, j] = L[L_VX, j]; L[L_SVY, j] = L[L_VY, j]
+                L[L_SR, j] = r; L[L_SSPEED, j] = speed
+                L[L_SUM_X, j] = 0.0; L[L_SUM_Y, j] = 0.0; L[L_SUM_VX, j] = 0.0; L[L_SUM_VY, j] = 0.0
+                L[L_SIN_STAGE, j] = L[L_SIN, j]; L[L_COS_STAGE, j] = L[L_COS, j]
+            if n == n_burn:
+                _start_whirl_angle(L)
+            # ---- RK4: stages 1-3 (t, t + dt/2, t + dt/2), then stage 4 (t + dt) and the update ----
+            for stage in range(3):
+                if stage == 1:
+                    for j in range(W):
+                        L[L_SIN_STAGE, j] = L[L_SIN_MID, j]; L[L_COS_STAGE, j] = L[L_COS_MID, j]
+                step = dt if stage == 2 else 0.5 * dt
+                weight = 1.0 if stage == 0 else 2.0
+                touching = _run_stage(L, step, weight, sixth, False, series, touching > 0)
+            for j in range(W):
+                L[L_SIN_STAGE, j] = L[L_SIN_END, j]; L[L_COS_STAGE, j] = L[L_COS_END, j]
+                L[L_SIN, j] = L[L_SIN_END, j]; L[L_COS, j] = L[L_COS_END, j]
+            touching = _run_stage(L, dt, 1.0, sixth, True, series, touching > 0)
             if recording and (n + 1) % record_every == 0:
                 # a failed member's record shows its failing state once, then rest at the centre
                 _record(trajectories, record_slot, lo, (n + 1) // record_every, L)

@@ -27,7 +27,7 @@ def kernel_polar_accelerations(params, t, r, theta, r_dot, theta_dot, phi, serie
         h * math.sin(d.friction_angle), h * math.cos(d.friction_angle),
         c[K.ROW_STIFFNESS], c[K.ROW_PAPER_GAP], c[K.ROW_GYROSCOPIC], c[K.ROW_ECCENTRIC_FORCE],
         c[K.ROW_DAMPING], c[K.ROW_STABILIZER_CLEARANCE], c[K.ROW_COLLAR_CLEARANCE],
-        c[K.ROW_SURFACE_SPEED], c[K.ROW_HERTZ], c[K.ROW_FRICTION], c[K.ROW_SIN2_BETA], series,
+        c[K.ROW_SURFACE_SPEED], c[K.ROW_HERTZ], c[K.ROW_FRICTION], c[K.ROW_SIN2_BETA], series, True,
     )
     a = np.array([ax, ay])
     # a = (r'' - r theta'^2) e_r + (r theta'' + 2 r' theta') e_theta

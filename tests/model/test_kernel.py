@@ -162,3 +162,19 @@ def test_member_independent_of_neighbours_friction_angle():
     mixed = simulate_ensemble([small, large], phases, settings).quantities
     assert alone.iloc[0].equals(mixed.iloc[0])
     assert not mixed.iloc[0].equals(mixed.iloc[1])
+
+
+def test_member_independent_of_a_neighbour_on_the_wall(air):
+    """Blocks where no lane can touch the wall skip the contact terms; that must change no bit
+    of a member that stays off the wall when a neighbour rolls on it."""
+    d = air.derived
+    settings = RunSettings(t_end=3.0, dt=1e-4)
+    phases = [phase_sequence(4, i, 3.0, 1.0) for i in range(2)]
+    free = np.array([[0.0, 0.0, 0.0, 0.0]])
+    on_wall = np.array([[0.0, d.collar_clearance, -0.8 * d.outer_radius * d.omega, 0.0]])
+    alone = simulate_ensemble(air, phases[:1], settings, initial_state=free)
+    together = simulate_ensemble(air, phases, settings, initial_state=np.vstack([free, on_wall]))
+    assert not alone.quantities.contacted.iloc[0]
+    assert together.quantities.contacted.iloc[1]
+    assert alone.quantities.iloc[0].equals(together.quantities.iloc[0])
+    assert np.array_equal(alone.final_state[0], together.final_state[0])
