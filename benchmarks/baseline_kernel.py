@@ -16,15 +16,20 @@ from numba import njit, prange
 
 from pipeline.model import kernel as K
 
+# rows of the baseline's parameter array: the physical constants as the paper names them
+B_MASS, B_STIFFNESS, B_PAPER_LAW, B_GYROSCOPIC, B_ECCENTRIC_FORCE, B_DAMPING = 0, 1, 2, 3, 4, 5
+B_S0, B_C0, B_OUTER_RADIUS, B_HERTZ, B_FRICTION, B_OMEGA, B_FREQUENCY, B_BETA = 6, 7, 8, 9, 10, 11, 12, 13
+N_B_ROWS = 14
+
 
 @njit(cache=True)
 def _force(x, y, vx, vy, t, phi, p):
     """Total force / m at one state, eqs. (34)-(35) in Cartesian form, written plainly."""
-    m = 1.0 / p[K.ROW_INV_MASS]
-    s_0 = p[K.ROW_STABILIZER_CLEARANCE]
-    c_0 = p[K.ROW_COLLAR_CLEARANCE]
-    omega = p[K.ROW_OMEGA]
-    beta = p[13]
+    m = p[B_MASS]
+    s_0 = p[B_S0]
+    c_0 = p[B_C0]
+    omega = p[B_OMEGA]
+    beta = p[B_BETA]
     r = math.sqrt(x * x + y * y)
     F_1 = 0.0
     F_2 = 0.0
@@ -32,97 +37,72 @@ def _force(x, y, vx, vy, t, phi, p):
         h = s_0 * (1.0 + math.cos(phi)) / 2.0
         sin_alpha = h * math.sin(beta) / r
         cos_alpha = math.sqrt(1.0 - sin_alpha * sin_alpha)
-        if p[K.ROW_PAPER_LAW] > 0.5:
-            k = p[K.ROW_BENDING_STIFFNESS] * r / (r - s_0)
+        if p[B_PAPER_LAW] > 0.5:
+            k = p[B_STIFFNESS] * r / (r - s_0)
         else:
-            k = p[K.ROW_BENDING_STIFFNESS]
+            k = p[B_STIFFNESS]
         bracket = k * (r * cos_alpha - h * math.cos(beta))
         F_1 = -bracket * cos_alpha
         F_2 = -bracket * sin_alpha
         if r > c_0:
-            normal = p[K.ROW_HERTZ] * (r - c_0) ** 1.5
-            slip = (vx * y - vy * x) / r + p[K.ROW_OUTER_RADIUS] * omega
+            normal = p[B_HERTZ] * (r - c_0) ** 1.5
+            slip = (vx * y - vy * x) / r + p[B_OUTER_RADIUS] * omega
             F_1 -= normal
             if slip > 0:
-                F_2 -= p[K.ROW_FRICTION] * normal
+                F_2 -= p[B_FRICTION] * normal
             elif slip < 0:
-                F_2 += p[K.ROW_FRICTION] * normal
+                F_2 += p[B_FRICTION] * normal
     fx = 0.0
     fy = 0.0
     if r > 0:
         fx = (F_1 * x + F_2 * y) / r
         fy = (F_1 * y - F_2 * x) / r
     speed = math.sqrt(vx * vx + vy * vy)
-    fx += p[K.ROW_ECCENTRIC_FORCE] * math.sin(omega * t) - p[K.ROW_DAMPING] * speed * vx + p[K.ROW_GYROSCOPIC] * vy
-    fy += p[K.ROW_ECCENTRIC_FORCE] * math.cos(omega * t) - p[K.ROW_DAMPING] * speed * vy - p[K.ROW_GYROSCOPIC] * vx
+    fx += p[B_ECCENTRIC_FORCE] * math.sin(omega * t) - p[B_DAMPING] * speed * vx + p[B_GYROSCOPIC] * vy
+    fy += p[B_ECCENTRIC_FORCE] * math.cos(omega * t) - p[B_DAMPING] * speed * vy - p[B_GYROSCOPIC] * vx
     return fx / m, fy / m
 
 
 @njit(cache=True)
 def _member(p, state0, phases, dt, n_steps, n_burn, max_penetration, out):
+    """Integrate one realization; write the same raw quantities as the production kernel."""
     x, y, vx, vy = state0[0], state0[1], state0[2], state0[3]
-    f = p[K.ROW_COLLISION_FREQUENCY]
-    c_0 = p[K.ROW_COLLAR_CLEARANCE]
-    r_max = math.sqrt(x * x + y * y)
-    x_max = abs(x)
-    y_max = abs(y)
-    v_max = math.sqrt(vx * vx + vy * vy)
-    contact_steps = 0.0
+    f = p[B_FREQUENCY]
+    c_0 = p[B_C0]
+    r_max = 0.0
+    x_max = 0.0
+    y_max = 0.0
+    v_max = 0.0
+    contact_states = 0.0
     impacts = 0.0
     first_contact = -1.0
     peak = 0.0
-    contact_after = 0.0
-    touching_before = r_max > c_0
+    r_max_window = 0.0
+    contact_window = 0.0
+    impacts_window = 0.0
+    first_window = -1.0
+    peak_window = 0.0
+    touching_before = False
     theta = math.atan2(x, y)
     theta_unwrapped = theta
     theta_start = theta
     status = 0.0
     failure_time = -1.0
-    for n in range(n_steps):
+    for n in range(n_steps + 1):
         t = n * dt
-        k = int(t * f + K.PHASE_INDEX_GUARD)
-        if k > phases.shape[0] - 1:
-            k = phases.shape[0] - 1
-        phi = phases[k]
-        a1x, a1y = _force(x, y, vx, vy, t, phi, p)
-        a2x, a2y = _force(x + 0.5 * dt * vx, y + 0.5 * dt * vy, vx + 0.5 * dt * a1x, vy + 0.5 * dt * a1y, t + 0.5 * dt, phi, p)
-        v2x = vx + 0.5 * dt * a1x
-        v2y = vy + 0.5 * dt * a1y
-        a3x, a3y = _force(x + 0.5 * dt * v2x, y + 0.5 * dt * v2y, vx + 0.5 * dt * a2x, vy + 0.5 * dt * a2y, t + 0.5 * dt, phi, p)
-        v3x = vx + 0.5 * dt * a2x
-        v3y = vy + 0.5 * dt * a2y
-        a4x, a4y = _force(x + dt * v3x, y + dt * v3y, vx + dt * a3x, vy + dt * a3y, t + dt, phi, p)
-        v4x = vx + dt * a3x
-        v4y = vy + dt * a3y
-        x += dt / 6.0 * (vx + 2.0 * v2x + 2.0 * v3x + v4x)
-        y += dt / 6.0 * (vy + 2.0 * v2y + 2.0 * v3y + v4y)
-        vx += dt / 6.0 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x)
-        vy += dt / 6.0 * (a1y + 2.0 * a2y + 2.0 * a3y + a4y)
+        # observe the state at t (states 0..N, the window from state n_burn on)
         r = math.sqrt(x * x + y * y)
         speed = math.sqrt(vx * vx + vy * vy)
         if not (math.isfinite(r) and math.isfinite(speed)):
             status = 1.0
-            failure_time = (n + 1) * dt
+            failure_time = t
+            x = y = vx = vy = 0.0
             break
         if r - c_0 > max_penetration:
             status = 2.0
-            failure_time = (n + 1) * dt
+            failure_time = t
+            x = y = vx = vy = 0.0
             break
-        r_max = max(r_max, r)
-        x_max = max(x_max, abs(x))
-        y_max = max(y_max, abs(y))
-        v_max = max(v_max, speed)
-        touching = r > c_0
-        if touching:
-            contact_steps += 1.0
-            peak = max(peak, p[K.ROW_HERTZ] * (r - c_0) ** 1.5)
-            if first_contact < 0:
-                first_contact = (n + 1) * dt
-            if not touching_before:
-                impacts += 1.0
-            if n + 1 > n_burn:
-                contact_after += 1.0
-        touching_before = touching
         new_theta = math.atan2(x, y)
         step = new_theta - theta
         if step > math.pi:
@@ -131,17 +111,65 @@ def _member(p, state0, phases, dt, n_steps, n_burn, max_penetration, out):
             step += 2.0 * math.pi
         theta_unwrapped += step
         theta = new_theta
-        if n + 1 == n_burn:
+        if n == n_burn:
             theta_start = theta_unwrapped
+        r_max = max(r_max, r)
+        x_max = max(x_max, abs(x))
+        y_max = max(y_max, abs(y))
+        v_max = max(v_max, speed)
+        touching = r > c_0
+        force = p[B_HERTZ] * (r - c_0) ** 1.5 if touching else 0.0
+        if touching:
+            contact_states += 1.0
+            peak = max(peak, force)
+            if first_contact < 0:
+                first_contact = t
+            if not touching_before:
+                impacts += 1.0
+        if n >= n_burn:
+            r_max_window = max(r_max_window, r)
+            if touching:
+                contact_window += 1.0
+                peak_window = max(peak_window, force)
+                if first_window < 0:
+                    first_window = t
+                if not touching_before:
+                    impacts_window += 1.0
+        touching_before = touching
+        if n == n_steps:
+            break
+        # one RK4 step, the phase angle of eq. (36) held over it
+        k = int(t * f + K.PHASE_INDEX_GUARD)
+        if k > phases.shape[0] - 1:
+            k = phases.shape[0] - 1
+        phi = phases[k]
+        a1x, a1y = _force(x, y, vx, vy, t, phi, p)
+        v2x = vx + 0.5 * dt * a1x
+        v2y = vy + 0.5 * dt * a1y
+        a2x, a2y = _force(x + 0.5 * dt * vx, y + 0.5 * dt * vy, v2x, v2y, t + 0.5 * dt, phi, p)
+        v3x = vx + 0.5 * dt * a2x
+        v3y = vy + 0.5 * dt * a2y
+        a3x, a3y = _force(x + 0.5 * dt * v2x, y + 0.5 * dt * v2y, v3x, v3y, t + 0.5 * dt, phi, p)
+        v4x = vx + dt * a3x
+        v4y = vy + dt * a3y
+        a4x, a4y = _force(x + dt * v3x, y + dt * v3y, v4x, v4y, t + dt, phi, p)
+        x += dt / 6.0 * (vx + 2.0 * v2x + 2.0 * v3x + v4x)
+        y += dt / 6.0 * (vy + 2.0 * v2y + 2.0 * v3y + v4y)
+        vx += dt / 6.0 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x)
+        vy += dt / 6.0 * (a1y + 2.0 * a2y + 2.0 * a3y + a4y)
     out[K.Q_R_MAX] = r_max
     out[K.Q_X_MAX] = x_max
     out[K.Q_Y_MAX] = y_max
     out[K.Q_V_MAX] = v_max
-    out[K.Q_CONTACT_STEPS] = contact_steps
+    out[K.Q_CONTACT_STATES] = contact_states
     out[K.Q_IMPACTS] = impacts
     out[K.Q_FIRST_CONTACT] = first_contact
     out[K.Q_PEAK_FORCE] = peak
-    out[K.Q_CONTACT_STEPS_AFTER] = contact_after
+    out[K.Q_R_MAX_WINDOW] = r_max_window
+    out[K.Q_CONTACT_STATES_WINDOW] = contact_window
+    out[K.Q_IMPACTS_WINDOW] = impacts_window
+    out[K.Q_FIRST_CONTACT_WINDOW] = first_window
+    out[K.Q_PEAK_FORCE_WINDOW] = peak_window
     out[K.Q_WHIRL_ANGLE] = theta_unwrapped - theta_start
     out[K.Q_STATUS] = status
     out[K.Q_FAILURE_TIME] = failure_time
@@ -153,22 +181,39 @@ def _member(p, state0, phases, dt, n_steps, n_burn, max_penetration, out):
 
 @njit(cache=True, parallel=True)
 def baseline_ensemble(member_params, initial_state, phases, dt, n_steps, n_burn, max_penetration, quantities):
-    """One realization per thread. ``member_params``: (N_PARAM_ROWS + 1, n), the extra last row
-    is the friction angle beta (rad); ``phases``: (n, n_phases) phase angles; outputs rows ``Q_*``
-    of ``quantities`` (n quantities that the production kernel also has)."""
+    """One realization per thread. ``member_params``: (N_B_ROWS, n), rows ``B_*``;
+    ``phases``: (n, n_phases) phase angles (rad); fills ``quantities`` rows ``kernel.Q_*``."""
     for i in prange(member_params.shape[1]):
         _member(member_params[:, i].copy(), initial_state[:, i].copy(), phases[i], dt, n_steps, n_burn,
                 max_penetration, quantities[:, i])
 
 
-def run_baseline(params_list, phases_list, settings, initial_state=None):
-    """Pack like :func:`pipeline.model.simulate_ensemble` and run the baseline; returns the
-    (N_QUANTITY_ROWS, n) raw quantities."""
-    from pipeline.model.solver import member_param_column
+def baseline_param_column(params) -> np.ndarray:
+    """The physical constants of one member, in the baseline's rows ``B_*``."""
+    d = params.derived
+    column = np.empty(N_B_ROWS)
+    column[B_MASS] = d.mass
+    column[B_STIFFNESS] = d.bending_stiffness
+    column[B_PAPER_LAW] = 1.0 if params.model_restoring_law == "paper" else 0.0
+    column[B_GYROSCOPIC] = d.gyroscopic
+    column[B_ECCENTRIC_FORCE] = d.eccentric_force
+    column[B_DAMPING] = d.damping
+    column[B_S0] = d.stabilizer_clearance
+    column[B_C0] = d.collar_clearance
+    column[B_OUTER_RADIUS] = d.outer_radius
+    column[B_HERTZ] = params.contact_hertz_coefficient
+    column[B_FRICTION] = params.contact_friction_coefficient
+    column[B_OMEGA] = d.omega
+    column[B_FREQUENCY] = params.excitation_collision_frequency
+    column[B_BETA] = d.friction_angle
+    return column
 
+
+def run_baseline(params_list, phases_list, settings, initial_state=None) -> np.ndarray:
+    """Pack like :func:`pipeline.model.simulate_ensemble` and run the baseline; returns the
+    (N_QUANTITY_ROWS, n) raw quantities of :mod:`pipeline.model.kernel`."""
     n = len(phases_list)
-    columns = [np.append(member_param_column(p), p.derived.friction_angle) for p in params_list]
-    member_params = np.ascontiguousarray(np.stack(columns, axis=1))
+    member_params = np.ascontiguousarray(np.stack([baseline_param_column(p) for p in params_list], axis=1))
     if initial_state is None:
         initial = np.array([p.initial_state for p in params_list], dtype=np.float64)
     else:

@@ -121,6 +121,17 @@ def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from benchmarks.harness import as_json, format_table, run_bench
+
+    if args.realizations < 1 or args.t_end <= 0 or args.dt <= 0 or args.dt > args.t_end or args.repeats < 1:
+        raise ConfigError("--realizations/--t-end/--dt/--repeats", "must be positive, with dt <= t-end", "command line")
+    result = run_bench(realizations=args.realizations, t_end=args.t_end, dt=args.dt, law=args.law,
+                       repeats=args.repeats, threads=args.threads, scipy_realizations=args.scipy)
+    print(json.dumps(as_json(result)) if args.json else format_table(result))
+    return 0
+
+
 # ------------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="bha", description=__doc__.splitlines()[0])
@@ -145,6 +156,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--title", default=None)
     p.add_argument("--dpi", type=int, default=110)
     p.set_defaults(func=_cmd_plot_trajectory)
+
+    p = sub.add_parser("bench", help="time the production kernel against the baseline kernel")
+    p.add_argument("--realizations", type=int, default=256)
+    p.add_argument("--t-end", type=float, default=20.0, help="horizon, s (default 20)")
+    p.add_argument("--dt", type=float, default=1e-4, help="step, s (default 1e-4)")
+    p.add_argument("--law", choices=["bending", "paper"], default="bending")
+    p.add_argument("--repeats", type=int, default=3, help="timed runs of each kernel; medians are reported")
+    p.add_argument("--threads", type=int, default=None, help="numba threads (default all cores)")
+    p.add_argument("--scipy", type=int, default=0, metavar="K", help="also time K realizations with scipy solve_ivp (RK45)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_bench)
     return parser
 
 

@@ -1,0 +1,61 @@
+"""The production kernel against the straightforward baseline kernel of benchmarks/, and the
+``bha bench`` command."""
+
+import json
+
+import numpy as np
+import pytest
+
+from benchmarks.baseline_kernel import run_baseline
+from pipeline.cli import main
+from pipeline.model import RunSettings, load_params, simulate_ensemble
+from pipeline.model.solver import summarize
+from pipeline.sampling import phase_sequence
+
+
+# The paper law starts on its circular orbit (r = 10.9 mm): from rest it would cross r = s_0,
+# where its singular force turns rounding differences into O(1) kicks (MODEL.md section 4).
+CASES = {
+    "benchmark-case": {},
+    "55rpm-contact": {"operation.rpm": 55},
+    "paper-law-5Hz": {"model.restoring_law": "paper", "excitation.collision_frequency": 5.0,
+                      "initial.y": 0.0109359, "initial.vx": 0.0109359 * 4.71238898},
+}
+
+
+@pytest.mark.parametrize("overrides", CASES.values(), ids=CASES.keys())
+def test_production_agrees_with_baseline(overrides):
+    """Same physics, different arithmetic order (mass folded into constants, series for
+    cos(alpha), one division per evaluation): the two differ by rounding, ~1e-16, amplified by
+    the orbit's sensitivity. Over 3 s that stays below ~1e-13 (measured 3e-14); 1e-9 leaves
+    four orders of margin, while any physics difference is far larger (the smallest force, the
+    gyroscopic term, changes r_max by ~1e-4 relative when its sign is flipped)."""
+    params = load_params(overrides=overrides)
+    settings = RunSettings(t_end=3.0, dt=1e-4, burn_in=1.0)
+    phases = [phase_sequence(8, i, 3.0, params.excitation_collision_frequency) for i in range(40)]
+    members = [params] * len(phases)
+    production = simulate_ensemble(members, phases, settings).quantities
+    baseline = summarize(run_baseline(members, phases, settings), members, settings)
+    for column in ["r_max", "x_max", "y_max", "v_max", "r_max_after_burn_in", "mean_whirl_speed"]:
+        np.testing.assert_allclose(production[column], baseline[column], rtol=1e-9, err_msg=column)
+    # counts and flags are discrete: equal unless a state sits within rounding of the wall
+    for column in ["contacted", "impact_count", "contact_time_fraction", "backward_whirl", "status"]:
+        assert (production[column] == baseline[column]).mean() >= 0.95, column
+    if overrides.get("operation.rpm") == 55:
+        assert production.contacted.all()  # the contact code paths were exercised
+        np.testing.assert_allclose(production.peak_contact_force, baseline.peak_contact_force, rtol=1e-6)
+
+
+def test_bench_json(capsys):
+    code = main(["bench", "--realizations", "32", "--t-end", "0.05", "--repeats", "1", "--json"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in ("production_core_ns", "baseline_core_ns", "speedup", "threads"):
+        assert key in data
+    assert data["production_core_ns"] > 0 and data["baseline_core_ns"] > 0
+    assert data["speedup"] == pytest.approx(data["baseline_core_ns"] / data["production_core_ns"])
+    assert data["max_relative_difference"] < 1e-9
+
+
+def test_bench_rejects_bad_arguments(capsys):
+    assert main(["bench", "--realizations", "0"]) == 2
