@@ -121,6 +121,42 @@ def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load_study_and_design(args: argparse.Namespace, need_design: bool = True):
+    from .study import load_study
+
+    study = load_study(args.study)
+    if not need_design:
+        return study, None
+    from .io import read_design
+
+    return study, read_design(study)
+
+
+def _cmd_sample(args: argparse.Namespace) -> int:
+    from .io import write_design
+    from .model.params import load_params
+    from .sampling import build_design
+
+    study, _ = _load_study_and_design(args, need_design=False)
+    design = build_design(study, load_params(study.bha_path))
+    path = write_design(study, design)
+    counts = design.groupby("kind").size().to_dict()
+    print(f"wrote {path}: {len(design)} realizations ({', '.join(f'{v} {k}' for k, v in counts.items())})")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .simulate import simulate_study
+
+    study, design = _load_study_and_design(args)
+    run = simulate_study(study, design, scheduler=args.scheduler, workers=args.workers,
+                         chunk_size=args.chunk_size, progress=not args.no_progress)
+    share = 1 - run["kernel_seconds"] / max(run["wall_seconds"] * (run["workers"] or 1), 1e-9)
+    print(f"simulated {run['realizations_run']} of {run['realizations']} realizations in {run['wall_seconds']:.1f} s "
+          f"({run['chunks_run']} of {run['chunks']} chunks; kernel {run['kernel_seconds']:.1f} core-s)")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from benchmarks.harness import as_json, format_table, run_bench
 
@@ -156,6 +192,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--title", default=None)
     p.add_argument("--dpi", type=int, default=110)
     p.set_defaults(func=_cmd_plot_trajectory)
+
+    p = sub.add_parser("sample", help="draw the study design: one row per realization (Parquet)")
+    p.add_argument("--study", type=Path, default=Path("configs/study.yaml"), help="study file (default configs/study.yaml)")
+    p.set_defaults(func=_cmd_sample)
+
+    p = sub.add_parser("simulate", help="simulate the design in chunks through dask (resumes)")
+    p.add_argument("--study", type=Path, default=Path("configs/study.yaml"))
+    p.add_argument("--scheduler", default=None,
+                   help="dask scheduler address (tcp://host:8786), 'threads' or 'synchronous'; default a LocalCluster on all cores")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default one per core)")
+    p.add_argument("--chunk-size", type=int, default=None, help="realizations per chunk (default from the study)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("bench", help="time the production kernel against the baseline kernel")
     p.add_argument("--realizations", type=int, default=256)

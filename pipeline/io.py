@@ -84,3 +84,27 @@ def read_trajectory(path: str | Path) -> tuple[pd.DataFrame, dict]:
 
         raise ConfigError("<file>", "is not a trajectory written by bha trajectory", str(path))
     return pd.read_parquet(path), meta
+
+
+def write_design(study, design: pd.DataFrame) -> Path:
+    """The sample stage's output, with the study and its design hash in the metadata."""
+    from .model.params import load_params
+    from .simulate import design_hash
+    from .study import study_as_dict
+
+    study_dict = study_as_dict(study)
+    digest = design_hash(design, study_dict, load_params(study.bha_path))
+    return write_parquet(design, study.design_path, {"kind": "design", "design_hash": digest, "study": study_dict})
+
+
+def read_design(study) -> pd.DataFrame:
+    """The design of a study; refuses a missing file or one drawn from another study file."""
+    from .model.params import ConfigError
+
+    path = study.design_path
+    if not path.exists():
+        raise ConfigError(str(path), "does not exist: run `bha sample` first", "design")
+    meta = read_metadata(path)
+    if meta.get("kind") != "design":
+        raise ConfigError(str(path), "is not a design written by bha sample", "design")
+    return pd.read_parquet(path)

@@ -57,3 +57,103 @@ def validate_phase_sequence(phi: np.ndarray) -> np.ndarray:
     if np.any(phi < 0) or np.any(phi > math.pi):
         raise ValueError("phase angles must lie in [0, pi] rad (eq. 36)")
     return phi
+
+
+# ------------------------------------------------------------------------------------------
+# Designs: one row per realization.
+# ------------------------------------------------------------------------------------------
+import zlib  # noqa: E402
+
+import pandas as pd  # noqa: E402
+from scipy import stats  # noqa: E402
+
+#: Columns every design carries (then one column per varying dotted BHA key).
+DESIGN_COLUMNS = ("realization", "kind", "scenario", "sample_index", "replicate", "seed", "medium", "record")
+
+
+def identity_seed(study_seed: int, kind: str, scenario: str, sample_index: int, replicate: int) -> int:
+    """The seed of one realization: a pure function of the study seed and its identity.
+
+    ``SeedSequence(study_seed, spawn_key=(crc32(kind/scenario), sample_index + 1, replicate))``
+    reduced to one 64-bit integer; ``numpy.random.default_rng(seed)`` then reproduces the
+    realization's collision sequence. Adding or removing other scenarios or samples changes
+    no other realization's seed.
+    """
+    name_key = zlib.crc32(f"{kind}/{scenario}".encode())
+    sequence = np.random.SeedSequence(int(study_seed), spawn_key=(name_key, int(sample_index) + 1, int(replicate)))
+    return int(sequence.generate_state(1, np.uint64)[0])
+
+
+def phases_from_seed(seed: int, t_end: float, collision_frequency: float) -> np.ndarray:
+    """The phase sequence of a design row (eq. 36): ``pi * U(0,1)`` from ``default_rng(seed)``."""
+    return draw_phase_sequence(np.random.default_rng(int(seed)), phase_count(t_end, collision_frequency))
+
+
+def _unit_to_distribution(u: np.ndarray, spec) -> np.ndarray:
+    """Map U(0,1) samples to a parameter distribution by its inverse CDF."""
+    kind = spec.distribution
+    if kind == "uniform":
+        return spec.low + u * (spec.high - spec.low)
+    if kind == "loguniform":
+        return np.exp(np.log(spec.low) + u * (np.log(spec.high) - np.log(spec.low)))
+    if kind == "truncnormal":
+        a, b = (spec.low - spec.mean) / spec.sd, (spec.high - spec.mean) / spec.sd
+        return stats.truncnorm.ppf(u, a, b, loc=spec.mean, scale=spec.sd)
+    return np.full_like(u, spec.value)
+
+
+def sobol_unit_sample(n_parameters: int, n: int, seed: int) -> np.ndarray:
+    """SALib's Saltelli/Sobol sample on the unit hypercube, (n (D + 2), D), first order only."""
+    from SALib.sample import sobol
+
+    problem = {"num_vars": n_parameters, "names": [f"u{i}" for i in range(n_parameters)], "bounds": [[0.0, 1.0]] * n_parameters}
+    return sobol.sample(problem, n, calc_second_order=False, scramble=True, seed=int(seed) % (2**32))
+
+
+def build_design(study, base_params) -> pd.DataFrame:
+    """Every realization of the study, validated: scenarios then the sensitivity design.
+
+    Each distinct parameter point is validated with the same rules as a BHA configuration;
+    a point outside the physical range raises ConfigError naming the scenario or sample.
+    """
+    from .model.params import ConfigError, MEDIUM_PRESETS, with_overrides
+
+    rows: list[dict] = []
+    points: dict[tuple, dict] = {}
+
+    def point_values(medium: str, overrides: dict, where: str) -> dict:
+        merged = {**MEDIUM_PRESETS[medium], **overrides}
+        try:
+            params = with_overrides(base_params, merged, source=where)
+        except ConfigError as exc:
+            raise ConfigError(exc.key, f"{exc.rule} [{where}]", "study design") from None
+        return params.to_dict()
+
+    record = study.simulation.record_per_scenario
+    for name, case in study.scenarios.cases.items():
+        values = point_values(case.medium, dict(case.set), f"scenario '{name}'")
+        for replicate in range(study.scenarios.replicates):
+            rows.append({"kind": "scenario", "scenario": name, "sample_index": -1, "replicate": replicate,
+                         "medium": case.medium, "record": replicate < record, **values})
+    sensitivity = study.sensitivity
+    if sensitivity is not None:
+        names = list(sensitivity.parameters)
+        unit = sobol_unit_sample(len(names), sensitivity.n, study.seed)
+        columns = {key: _unit_to_distribution(unit[:, i], sensitivity.parameters[key]) for i, key in enumerate(names)}
+        for index in range(unit.shape[0]):
+            overrides = {key: float(columns[key][index]) for key in names}
+            where = "sensitivity sample " + str(index) + " (" + ", ".join(f"{k}={v:.6g}" for k, v in overrides.items()) + ")"
+            values = point_values(sensitivity.medium, overrides, where)
+            for replicate in range(sensitivity.replicates):
+                rows.append({"kind": "sensitivity", "scenario": "sensitivity", "sample_index": index,
+                             "replicate": replicate, "medium": sensitivity.medium, "record": False, **values})
+    design = pd.DataFrame(rows)
+    design.insert(0, "realization", np.arange(len(design), dtype=np.int64))
+    design["seed"] = [
+        identity_seed(study.seed, k, s, i, r)
+        for k, s, i, r in zip(design.kind, design.scenario, design.sample_index, design.replicate)
+    ]
+    design["seed"] = design["seed"].astype(np.uint64)
+    parameter_columns = [c for c in design.columns if c not in DESIGN_COLUMNS]
+    varying = [c for c in parameter_columns if design[c].nunique(dropna=False) > 1]
+    return design[list(DESIGN_COLUMNS) + varying].reset_index(drop=True)

@@ -499,3 +499,9 @@ def _record(trajectories, record_slot, lo, row, L):
             trajectories[slot, row, 2] = L[L_VX, j]
             trajectories[slot, row, 3] = L[L_VY, j]
             trajectories[slot, row, 4] = L[L_PHASE, j]
+
+
+#: The same kernel compiled without numba's thread pool, for callers that run several kernels
+#: at once in threads of one process (numba's default workqueue threading layer is not
+#: thread-safe) or that want one thread anyway (dask workers). Same code, same bits.
+integrate_ensemble_serial = njit(cache=True, nogil=True, error_model="numpy")(integrate_ensemble.py_func)

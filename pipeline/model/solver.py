@@ -149,7 +149,8 @@ def simulate_ensemble(
     settings : horizon, step and summary options.
     record : member indices whose decimated trajectory to return.
     initial_state : (n, 4) x, y, vx, vy; default each member's ``initial.*`` keys.
-    threads : numba threads (default all).
+    threads : numba threads (default all); 1 runs the serial build of the same kernel, which
+        is safe to call from several threads at once.
     """
     n = len(phases)
     if n == 0:
@@ -192,10 +193,10 @@ def simulate_ensemble(
     trajectories = np.zeros((len(record), n_steps // every + 1, K.N_RECORD_COLUMNS))
     quantities = np.zeros((K.N_QUANTITY_ROWS, padded))
 
+    kernel = K.integrate_ensemble_serial if threads == 1 else K.integrate_ensemble
     with numba_threads(threads):
-        K.integrate_ensemble(member_params, initial, h_sin, h_cos, float(settings.dt), n_steps,
-                             settings.n_burn, float(settings.max_penetration), every, record_slot,
-                             quantities, trajectories)
+        kernel(member_params, initial, h_sin, h_cos, float(settings.dt), n_steps, settings.n_burn,
+               float(settings.max_penetration), every, record_slot, quantities, trajectories)
 
     quantities = quantities[:, :n]
     table = summarize(quantities, members, settings)

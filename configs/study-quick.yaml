@@ -1,0 +1,46 @@
+# The quick profile: the same kinds of results in about two minutes on a 2-core machine (the
+# README's demo and the pipeline tests). Small M, N and T: its intervals are wide on purpose;
+# the report's convergence section says how many realizations each target needs.
+name: quick
+seed: 20261213
+bha: configs/bha.yaml
+
+simulation:
+  t_end: 30.0
+  dt: 1.0e-4
+  burn_in: 10.0
+  max_penetration: 2.0e-3
+  record_per_scenario: 1
+  record_every: 50
+
+execution:
+  chunk_size: 64
+  scheduler: null
+  workers: null
+
+analysis:
+  confidence: 0.95
+  target_half_width: 0.05
+  bootstrap: 200
+  max_failed_fraction: 0.01
+  sobol_quantities: [r_max, contact_time_fraction_after_burn_in, mean_whirl_speed, contacted_after_burn_in]
+
+scenarios:
+  replicates: 32
+  cases:
+    air-f1: {medium: air, set: {excitation.collision_frequency: 1.0}}
+    air-f5: {medium: air, set: {excitation.collision_frequency: 5.0}}
+    mud-f1: {medium: mud, set: {excitation.collision_frequency: 1.0}}
+
+sensitivity:
+  medium: air
+  n: 16
+  replicates: 2
+  parameters:
+    stabilizer.diameter:          {distribution: uniform, low: 0.306, high: 0.310}
+    operation.rpm:                {distribution: uniform, low: 35.0, high: 70.0}
+    operation.weight_on_bit:      {distribution: uniform, low: 10000.0, high: 25000.0}
+    collar.length:                {distribution: uniform, low: 12.0, high: 25.5}
+    collar.eccentricity:          {distribution: truncnormal, mean: 0.0127, sd: 0.003, low: 0.005, high: 0.02}
+    contact.friction_coefficient: {distribution: uniform, low: 0.1, high: 0.3}
+    excitation.collision_frequency: {distribution: loguniform, low: 0.2, high: 5.0}

@@ -1,0 +1,263 @@
+"""The study configuration (``configs/study.yaml``): schema, validation and where outputs go.
+
+A study names its scenarios (parameter points with M random-collision realizations each) and,
+optionally, a Sobol sensitivity design (uncertain parameters with distributions, N base points,
+each replicated R times). It fixes the horizon, step and burn-in of every realization, how the
+simulation is chunked and scheduled, and what the analysis reports. One seed drives everything.
+
+Errors are :class:`~pipeline.model.params.ConfigError`: one message with the file, the key and
+the rule, raised before anything runs.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .model.params import MEDIUM_PRESETS, ConfigError, _suggest, config_keys, read_yaml_mapping
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+DATA_ROOT = PROJECT_ROOT / "data"
+REPORTS_ROOT = PROJECT_ROOT / "reports"
+
+#: Quantities the Sobol analysis can be asked for (replicate means of these columns).
+SOBOL_QUANTITIES = (
+    "r_max", "x_max", "y_max", "v_max", "contact_time_fraction", "contact_time_fraction_after_burn_in",
+    "mean_whirl_speed", "contacted", "contacted_after_burn_in", "backward_whirl", "rolling",
+    "impact_count", "peak_contact_force",
+)
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Simulation(_Section):
+    t_end: float = Field(120.0, gt=0, allow_inf_nan=False)  # s
+    dt: float = Field(1e-4, gt=0, allow_inf_nan=False)  # s
+    burn_in: float = Field(20.0, ge=0, allow_inf_nan=False)  # s, start of the analysis window
+    max_penetration: float = Field(2e-3, gt=0, allow_inf_nan=False)  # m, see RunSettings
+    record_per_scenario: int = Field(1, ge=0)  # trajectories kept per scenario (first replicates)
+    record_every: int = Field(50, ge=1)  # steps between recorded trajectory samples
+
+    @model_validator(mode="after")
+    def _window(self):
+        if self.dt >= self.t_end:
+            raise ValueError(f"dt = {self.dt} s must be smaller than t_end = {self.t_end} s")
+        if self.burn_in >= self.t_end:
+            raise ValueError(f"burn_in = {self.burn_in} s must be smaller than t_end = {self.t_end} s")
+        return self
+
+
+class Execution(_Section):
+    chunk_size: int = Field(128, ge=1)  # realizations per Parquet part and dask task
+    scheduler: str | None = None  # None: LocalCluster on all cores; 'threads'; or tcp://host:port
+    workers: int | None = Field(None, ge=1)  # LocalCluster workers (default: one per core)
+
+
+class Analysis(_Section):
+    confidence: float = Field(0.95, gt=0, lt=1)
+    target_half_width: float = Field(0.05, gt=0, lt=0.5)  # of probabilities and Sobol indices
+    bootstrap: int = Field(1000, ge=10)  # SALib resamples for Sobol confidence intervals
+    max_failed_fraction: float = Field(0.01, ge=0, le=1)  # above it the analysis fails loudly
+    sobol_quantities: tuple[str, ...] = ("r_max", "contact_time_fraction_after_burn_in", "mean_whirl_speed", "contacted_after_burn_in")
+
+    @field_validator("sobol_quantities")
+    @classmethod
+    def _known(cls, value):
+        for name in value:
+            if name not in SOBOL_QUANTITIES:
+                raise ValueError(f"unknown quantity '{name}'{_suggest(name, list(SOBOL_QUANTITIES))}")
+        return value
+
+
+class Scenario(_Section):
+    medium: str = "air"
+    set: dict[str, Any] = Field(default_factory=dict)  # dotted BHA keys
+
+
+class Scenarios(_Section):
+    replicates: int = Field(64, ge=1)  # M, realizations per scenario
+    cases: dict[str, Scenario] = Field(default_factory=dict)
+
+
+class Distribution(_Section):
+    distribution: Literal["uniform", "loguniform", "truncnormal", "fixed"]
+    low: float | None = Field(None, allow_inf_nan=False)
+    high: float | None = Field(None, allow_inf_nan=False)
+    mean: float | None = Field(None, allow_inf_nan=False)
+    sd: float | None = Field(None, gt=0, allow_inf_nan=False)
+    value: float | None = Field(None, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _shape(self):
+        kind = self.distribution
+        needs = {"uniform": ("low", "high"), "loguniform": ("low", "high"),
+                 "truncnormal": ("mean", "sd", "low", "high"), "fixed": ("value",)}[kind]
+        missing = [name for name in needs if getattr(self, name) is None]
+        if missing:
+            raise ValueError(f"a {kind} distribution needs {', '.join(needs)}; missing {', '.join(missing)}")
+        if kind != "fixed" and not self.low < self.high:
+            raise ValueError(f"inverted bounds: low = {self.low} must be smaller than high = {self.high}")
+        if kind == "loguniform" and self.low <= 0:
+            raise ValueError(f"a loguniform distribution needs low > 0, got {self.low}")
+        if kind == "truncnormal" and not self.low <= self.mean <= self.high:
+            raise ValueError(f"mean = {self.mean} must lie within [low, high] = [{self.low}, {self.high}]")
+        return self
+
+
+class Sensitivity(_Section):
+    medium: str = "air"
+    n: int = Field(64, ge=2)  # N, base points of the Sobol design (a power of two)
+    replicates: int = Field(4, ge=1)  # R, realizations per design point
+    parameters: dict[str, Distribution]
+
+    @field_validator("n")
+    @classmethod
+    def _power_of_two(cls, value):
+        if value & (value - 1):
+            lower = 1 << (value.bit_length() - 1)
+            raise ValueError(f"must be a power of two for the Sobol sequence, got {value} (try {lower} or {2 * lower})")
+        return value
+
+
+class Study(_Section):
+    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_-]*$")  # outputs go to data/<name>/, reports/<name>.html
+    seed: int = Field(ge=0)
+    bha: str = "configs/bha.yaml"  # base BHA configuration, relative to the project root
+    simulation: Simulation = Simulation()
+    execution: Execution = Execution()
+    analysis: Analysis = Analysis()
+    scenarios: Scenarios = Scenarios()
+    sensitivity: Sensitivity | None = None
+
+    @model_validator(mode="after")
+    def _something_to_do(self):
+        if not self.scenarios.cases and self.sensitivity is None:
+            raise ValueError("the study has neither scenarios.cases nor a sensitivity design")
+        return self
+
+    # ---- where things go (always inside the project's data/ and reports/ folders) ----
+    @property
+    def data_dir(self) -> Path:
+        return DATA_ROOT / self.name
+
+    @property
+    def design_path(self) -> Path:
+        return self.data_dir / "design.parquet"
+
+    @property
+    def results_dir(self) -> Path:
+        return self.data_dir / "results"
+
+    @property
+    def analysis_dir(self) -> Path:
+        return self.data_dir / "analysis"
+
+    @property
+    def report_path(self) -> Path:
+        return REPORTS_ROOT / f"{self.name}.html"
+
+    @property
+    def bha_path(self) -> Path:
+        return confined_path(self.bha, PROJECT_ROOT / "configs", "bha")
+
+
+def confined_path(text: str, folder: Path, key: str, source: str | None = None) -> Path:
+    """Resolve a path from a config relative to the project root and refuse anything outside
+    ``folder`` (no absolute paths elsewhere, no ``..`` escapes)."""
+    path = (PROJECT_ROOT / text).resolve()
+    if folder.resolve() not in path.parents and path != folder.resolve():
+        raise ConfigError(key, f"must name a file inside {folder.relative_to(PROJECT_ROOT)}/, got {text!r}", source)
+    return path
+
+
+def _explain(error: dict) -> tuple[str, str]:
+    loc = [str(part) for part in error["loc"]]
+    key = ".".join(loc)
+    if error["type"] == "extra_forbidden":
+        model: Any = Study
+        for part in loc[:-1]:
+            field = model.model_fields.get(part) if hasattr(model, "model_fields") else None
+            if field is None:
+                model = None
+                break
+            annotation = field.annotation
+            model = next((a for a in getattr(annotation, "__args__", (annotation,)) if hasattr(a, "model_fields")), None)
+            if model is None:
+                break
+        candidates = list(model.model_fields) if model is not None else []
+        return key, "unknown key" + _suggest(loc[-1], candidates)
+    message = error["msg"]
+    message = message[len("Value error, "):] if message.startswith("Value error, ") else message
+    rule = message[0].lower() + message[1:]
+    if error["type"] not in ("value_error",) and "input" in error and not isinstance(error["input"], dict):
+        rule += f", got {error['input']!r}"
+    return key or "<study>", rule
+
+
+def load_study(path: str | Path) -> Study:
+    """Read, validate and freeze a study file (schema and the physics of its BHA parameters)."""
+    source = str(path)
+    tree = read_yaml_mapping(path)
+    try:
+        study = Study.model_validate(tree)
+    except ValidationError as exc:
+        key, rule = _explain(exc.errors()[0])
+        raise ConfigError(key, rule, source) from None
+    study.bha_path  # confined to configs/
+    keys = set(config_keys())
+    for name, case in study.scenarios.cases.items():
+        _check_point(f"scenarios.cases.{name}", case.medium, case.set, keys, source)
+    if study.sensitivity is not None:
+        _check_point("sensitivity", study.sensitivity.medium, {}, keys, source)
+        for key in study.sensitivity.parameters:
+            if key not in keys:
+                raise ConfigError(f"sensitivity.parameters.{key}", "unknown BHA key" + _suggest(key, sorted(keys)), source)
+            if key in ("model.restoring_law",):
+                raise ConfigError(f"sensitivity.parameters.{key}", "is not a number and cannot vary in a Sobol design", source)
+    _check_time_step(study, source)
+    return study
+
+
+def _check_point(where: str, medium: str, overrides: dict, keys: set[str], source: str) -> None:
+    if medium not in MEDIUM_PRESETS:
+        raise ConfigError(f"{where}.medium", f"unknown medium '{medium}', expected one of {sorted(MEDIUM_PRESETS)}", source)
+    for key in overrides:
+        if key not in keys:
+            raise ConfigError(f"{where}.set.{key}", "unknown BHA key" + _suggest(key, sorted(keys)), source)
+
+
+def _check_time_step(study: Study, source: str) -> None:
+    """Refuse a step that cannot resolve the Hertz contact (it would alias a stiff impact).
+
+    Linearized at the penetration delta of a head-on impact at speed v, the contact stiffness is
+    1.5 k_h delta^0.5 with delta = (5 m v^2 / (4 k_h))^(2/5); its period 2 pi / omega_c must span
+    at least 10 steps for RK4 to follow the impact (classical RK4 is stable to omega dt < 2.8;
+    at omega dt = 0.63 its amplitude error is ~1e-3 per period, and an impact lasts half a
+    period). v = 1 m/s is above the lateral speeds the model produces at the paper's operating
+    points (medians 0.2-0.6 m/s in air).
+    """
+    from .model.params import load_params
+
+    params = load_params(study.bha_path)
+    d = params.derived
+    speed = 1.0
+    delta = (5 * d.mass * speed**2 / (4 * params.contact_hertz_coefficient)) ** 0.4
+    omega_c = math.sqrt(1.5 * params.contact_hertz_coefficient * math.sqrt(delta) / d.mass)
+    largest = 2 * math.pi / omega_c / 10
+    if study.simulation.dt > largest:
+        raise ConfigError(
+            "simulation.dt",
+            f"{study.simulation.dt:g} s cannot resolve the Hertz contact (period {2 * math.pi / omega_c:.3g} s "
+            f"for an impact at {speed:g} m/s): use dt <= {largest:.3g} s",
+            source,
+        )
+
+
+def study_as_dict(study: Study) -> dict:
+    """The validated study as plain data (for metadata, hashes and the report)."""
+    return study.model_dump(mode="json")
