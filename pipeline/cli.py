@@ -157,6 +157,31 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from .analysis.stage import StudyFailed, run_analysis
+
+    study, _ = _load_study_and_design(args, need_design=False)
+    try:
+        tables = run_analysis(study)
+    except StudyFailed as exc:
+        print(f"bha: study failed: {exc}", file=sys.stderr)
+        return 1
+    targets = tables["targets"]
+    print(f"wrote {study.analysis_dir} and {study.data_dir / 'metrics.json'}: "
+          f"{int(targets.meets_target.sum())} of {len(targets)} estimates meet the target half-width "
+          f"{study.analysis.target_half_width}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report.stage import run_report
+
+    study, _ = _load_study_and_design(args, need_design=False)
+    path = run_report(study)
+    print(f"wrote {path}")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from benchmarks.harness import as_json, format_table, run_bench
 
@@ -205,6 +230,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--chunk-size", type=int, default=None, help="realizations per chunk (default from the study)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("analyze", help="probabilities, quantiles, Sobol indices and convergence of a study")
+    p.add_argument("--study", type=Path, default=Path("configs/study.yaml"))
+    p.set_defaults(func=_cmd_analyze)
+
+    p = sub.add_parser("report", help="render the study's self-contained HTML report")
+    p.add_argument("--study", type=Path, default=Path("configs/study.yaml"))
+    p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("bench", help="time the production kernel against the baseline kernel")
     p.add_argument("--realizations", type=int, default=256)

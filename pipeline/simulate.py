@@ -181,6 +181,8 @@ def simulate_study(study, design: pd.DataFrame, *, scheduler: str | None = None,
             pending.append(index)
             if reason != "missing":
                 reasons[index] = reason
+    for leftover in out_dir.glob(".*.tmp-*"):  # a write interrupted before its rename
+        leftover.unlink()
     planned = {PART_PATTERN.format(i) for i in range(len(chunks))} | {TRAJECTORY_PATTERN.format(i) for i in range(len(chunks))}
     for stale in sorted(out_dir.glob("*.parquet")):
         if stale.name not in planned:

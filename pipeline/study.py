@@ -19,9 +19,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .model.params import MEDIUM_PRESETS, ConfigError, _suggest, config_keys, read_yaml_mapping
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-DATA_ROOT = PROJECT_ROOT / "data"
-REPORTS_ROOT = PROJECT_ROOT / "reports"
+
+
+def project_root() -> Path:
+    """The project a command works in: the current directory (commands, and DVC's stages, run
+    from the repository root). Config paths are resolved against it and confined to it."""
+    return Path.cwd().resolve()
 
 #: Quantities the Sobol analysis can be asked for (replicate means of these columns).
 SOBOL_QUANTITIES = (
@@ -143,7 +146,7 @@ class Study(_Section):
     # ---- where things go (always inside the project's data/ and reports/ folders) ----
     @property
     def data_dir(self) -> Path:
-        return DATA_ROOT / self.name
+        return project_root() / "data" / self.name
 
     @property
     def design_path(self) -> Path:
@@ -159,19 +162,20 @@ class Study(_Section):
 
     @property
     def report_path(self) -> Path:
-        return REPORTS_ROOT / f"{self.name}.html"
+        return project_root() / "reports" / f"{self.name}.html"
 
     @property
     def bha_path(self) -> Path:
-        return confined_path(self.bha, PROJECT_ROOT / "configs", "bha")
+        return confined_path(self.bha, project_root() / "configs", "bha")
 
 
 def confined_path(text: str, folder: Path, key: str, source: str | None = None) -> Path:
     """Resolve a path from a config relative to the project root and refuse anything outside
     ``folder`` (no absolute paths elsewhere, no ``..`` escapes)."""
-    path = (PROJECT_ROOT / text).resolve()
-    if folder.resolve() not in path.parents and path != folder.resolve():
-        raise ConfigError(key, f"must name a file inside {folder.relative_to(PROJECT_ROOT)}/, got {text!r}", source)
+    root = project_root()
+    path = (root / text).resolve()
+    if folder.resolve() not in path.parents:
+        raise ConfigError(key, f"must name a file inside {folder.resolve().relative_to(root)}/, got {text!r}", source)
     return path
 
 
@@ -208,7 +212,10 @@ def load_study(path: str | Path) -> Study:
     except ValidationError as exc:
         key, rule = _explain(exc.errors()[0])
         raise ConfigError(key, rule, source) from None
-    study.bha_path  # confined to configs/
+    try:
+        study.bha_path  # confined to configs/
+    except ConfigError as exc:
+        raise ConfigError(exc.key, exc.rule, source) from None
     keys = set(config_keys())
     for name, case in study.scenarios.cases.items():
         _check_point(f"scenarios.cases.{name}", case.medium, case.set, keys, source)

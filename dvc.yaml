@@ -1,0 +1,105 @@
+# The study pipeline: sample -> simulate -> analyze -> report, for the full study
+# (configs/study.yaml) and the quick profile (configs/study-quick.yaml).
+#   dvc repro                 everything (the full study takes several minutes, see README)
+#   dvc repro report@quick    the quick profile only (about two minutes)
+#   dvc exp run -S configs/study.yaml:simulation.t_end=60   a parameter change
+# Each stage's deps include its own code; params list only the keys the stage reads.
+stages:
+  sample:
+    foreach:
+      full: {study: configs/study.yaml}
+      quick: {study: configs/study-quick.yaml}
+    do:
+      cmd: bha sample --study ${item.study}
+      deps:
+        - pipeline/sampling.py
+        - pipeline/study.py
+        - pipeline/model/params.py
+        - configs/bha.yaml
+      params:
+        - ${item.study}:
+            - seed
+            - bha
+            - simulation
+            - scenarios
+            - sensitivity
+      outs:
+        - data/${key}/design.parquet
+  simulate:
+    foreach:
+      full: {study: configs/study.yaml}
+      quick: {study: configs/study-quick.yaml}
+    do:
+      cmd: bha simulate --study ${item.study} --no-progress
+      deps:
+        - data/${key}/design.parquet
+        - pipeline/simulate.py
+        - pipeline/model
+      params:
+        - ${item.study}:
+            - simulation
+      outs:
+        # persist: a rerun keeps finished parts; simulate itself checks them against the design
+        - data/${key}/results:
+            persist: true
+        - data/${key}/simulate.json:
+            cache: false
+  analyze:
+    foreach:
+      full: {study: configs/study.yaml}
+      quick: {study: configs/study-quick.yaml}
+    do:
+      cmd: bha analyze --study ${item.study}
+      deps:
+        - data/${key}/design.parquet
+        - data/${key}/results
+        - data/${key}/simulate.json
+        - pipeline/analysis
+      params:
+        - ${item.study}:
+            - analysis
+      outs:
+        - data/${key}/analysis
+        - data/${key}/metrics.json:
+            cache: false
+        - data/${key}/plots:
+            cache: false
+  report:
+    foreach:
+      full: {study: configs/study.yaml}
+      quick: {study: configs/study-quick.yaml}
+    do:
+      cmd: bha report --study ${item.study}
+      deps:
+        - data/${key}/analysis
+        - data/${key}/results
+        - pipeline/report
+      outs:
+        - reports/${key}.html:
+            cache: false
+
+metrics:
+  - data/full/metrics.json
+  - data/quick/metrics.json
+
+plots:
+  - P(contact) convergence, quick:
+      template: linear
+      x: sample_size
+      y:
+        data/quick/plots/convergence_probability.csv: half_width
+  - P(contact) convergence, full:
+      template: linear
+      x: sample_size
+      y:
+        data/full/plots/convergence_probability.csv: half_width
+  - Sobol total indices, full:
+      template: bar_horizontal
+      x: ST
+      y:
+        data/full/plots/sobol.csv: label
+  - Sobol total indices, quick:
+      template: bar_horizontal
+      x: ST
+      y:
+        data/quick/plots/sobol.csv: label

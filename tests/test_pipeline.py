@@ -1,0 +1,170 @@
+"""The pipeline for real on a tiny study: every stage, resume after a SIGKILL, bit-identical
+results across chunk sizes, worker counts and schedulers (a real dask LocalCluster reached by
+its address), and `dvc repro` of the project's own dvc.yaml."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from pipeline.cli import main
+from pipeline.io import read_design
+from pipeline.simulate import read_results, simulate_study
+from pipeline.study import load_study
+
+REPO = Path(__file__).resolve().parents[1]
+STUDY = "configs/study-tiny.yaml"
+# columns that say how a result was computed, not what it is
+BOOKKEEPING = ["chunk"]
+
+
+def data_columns(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame.drop(columns=BOOKKEEPING).sort_values("realization").reset_index(drop=True)
+
+
+def test_every_stage_and_the_readme_example(project, capsys):
+    assert main(["sample", "--study", STUDY]) == 0
+    assert main(["simulate", "--study", STUDY, "--no-progress"]) == 0
+    assert main(["analyze", "--study", STUDY]) == 0
+    assert main(["report", "--study", STUDY]) == 0
+
+    design = pd.read_parquet("data/tiny/design.parquet")
+    assert len(design) == 2 * 12 + 8 * (3 + 2) * 2
+    assert {"operation.rpm", "collar.length", "excitation.collision_frequency", "seed"} <= set(design.columns)
+    # the README's pandas example, verbatim in spirit: all parts, one probability
+    results = pd.concat(pd.read_parquet(p) for p in sorted(Path("data/tiny/results").glob("part-*.parquet")))
+    p_contact = results[results.scenario == "air-50rpm"].contacted_after_burn_in.mean()
+    assert 0 <= p_contact <= 1 and len(results) == len(design)
+    assert (results.status == "ok").all()
+
+    tables = {p.stem: pd.read_parquet(p) for p in Path("data/tiny/analysis").glob("*.parquet")}
+    assert {"probabilities", "quantiles", "sobol", "convergence_probability", "targets", "failures"} <= set(tables)
+    probabilities = tables["probabilities"]
+    row = probabilities[(probabilities.scenario == "air-50rpm") & (probabilities.event == "contact_after_burn_in")].iloc[0]
+    assert row.estimate == pytest.approx(p_contact)
+    assert row.ci_low <= row.estimate <= row.ci_high
+    # mud at 45 rpm stays off the wall (MODEL.md 5.4)
+    mud = probabilities[(probabilities.scenario == "mud-45rpm") & (probabilities.event == "contact")].iloc[0]
+    assert mud.successes == 0
+    metrics = json.loads(Path("data/tiny/metrics.json").read_text())
+    assert "air-50rpm" in metrics and "sobol_ST" in metrics
+    html = Path("reports/tiny.html").read_text()
+    assert html.count("data:image/png;base64,") >= 4
+    assert "http://" not in html and "https://" not in html
+
+
+def test_results_identical_across_chunking_workers_and_schedulers(project):
+    from dask.distributed import LocalCluster
+
+    assert main(["sample", "--study", STUDY]) == 0
+    study = load_study(STUDY)
+    design = read_design(study)
+    runs = {}
+    for label, kwargs in {
+        "synchronous, chunks of 16": dict(scheduler="synchronous", chunk_size=16),
+        "threads, 2 workers, chunks of 7": dict(scheduler="threads", workers=2, chunk_size=7),
+        "threads, 1 worker, chunks of 50": dict(scheduler="threads", workers=1, chunk_size=50),
+    }.items():
+        shutil.rmtree(study.results_dir, ignore_errors=True)
+        simulate_study(study, design, progress=False, log=lambda *a: None, **kwargs)
+        runs[label] = data_columns(read_results(study, design))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        shutil.rmtree(study.results_dir, ignore_errors=True)
+        simulate_study(study, design, scheduler=cluster.scheduler_address, chunk_size=32, progress=False, log=lambda *a: None)
+        runs["LocalCluster by address, 2 workers, chunks of 32"] = data_columns(read_results(study, design))
+    reference = runs.pop("synchronous, chunks of 16")
+    for label, frame in runs.items():
+        assert frame.equals(reference), label
+    # a different seed draws different collision sequences
+    other = load_study(STUDY).model_copy(update={"seed": 8})
+    from pipeline.model.params import load_params
+    from pipeline.sampling import build_design
+
+    assert not np.array_equal(build_design(other, load_params(other.bha_path)).seed, design.seed)
+
+
+def test_resume_after_sigkill(project):
+    """Kill `bha simulate` with SIGKILL after some parts are written; the rerun keeps them
+    (same inode and mtime) and the final results equal an uninterrupted run's."""
+    text = Path(STUDY).read_text().replace("t_end: 3.0", "t_end: 40.0").replace("chunk_size: 16", "chunk_size: 8")
+    Path(STUDY).write_text(text)
+    assert main(["sample", "--study", STUDY]) == 0
+    results_dir = Path("data/tiny/results")
+    command = [sys.executable, "-m", "pipeline", "simulate", "--study", STUDY, "--scheduler", "synchronous", "--no-progress"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(results_dir.glob("part-*.parquet"))) < 2:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    finished = {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in results_dir.glob("part-*.parquet")}
+    n_chunks = -(-len(pd.read_parquet("data/tiny/design.parquet")) // 8)
+    assert 2 <= len(finished) < n_chunks, "the kill must land part-way"
+
+    assert subprocess.run(command, capture_output=True).returncode == 0
+    for name, stamp in finished.items():
+        path = results_dir / name
+        assert (path.stat().st_ino, path.stat().st_mtime_ns) == stamp, f"{name} was recomputed"
+    study = load_study(STUDY)
+    design = read_design(study)
+    resumed = data_columns(read_results(study, design))
+    shutil.rmtree(results_dir)
+    simulate_study(study, design, scheduler="threads", progress=False, log=lambda *a: None)
+    assert resumed.equals(data_columns(read_results(study, design)))
+
+
+def test_corrupt_and_foreign_parts_are_recomputed(project):
+    assert main(["sample", "--study", STUDY]) == 0
+    assert main(["simulate", "--study", STUDY, "--no-progress"]) == 0
+    study = load_study(STUDY)
+    design = read_design(study)
+    reference = data_columns(read_results(study, design))
+    part = study.results_dir / "part-00001.parquet"
+    part.write_bytes(part.read_bytes()[:500])  # truncated
+    pd.DataFrame({"a": [1]}).to_parquet(study.results_dir / "part-00002.parquet")  # foreign
+    messages = []
+    simulate_study(study, design, progress=False, log=messages.append)
+    assert any("part-00001" in m and "unreadable" in m for m in messages)
+    assert any("part-00002" in m for m in messages)
+    assert data_columns(read_results(study, design)).equals(reference)
+
+
+def test_analyze_refuses_results_of_another_design(project, capsys):
+    assert main(["sample", "--study", STUDY]) == 0
+    assert main(["simulate", "--study", STUDY, "--no-progress"]) == 0
+    Path(STUDY).write_text(Path(STUDY).read_text().replace("seed: 7", "seed: 9"))
+    assert main(["sample", "--study", STUDY]) == 0
+    assert main(["analyze", "--study", STUDY]) == 2
+    assert "design" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(shutil.which("dvc") is None, reason="dvc is not installed")
+def test_dvc_repro_runs_the_pipeline(project):
+    """The project's own dvc.yaml, restricted to the tiny study, run for real by DVC."""
+    pipeline = yaml.safe_load((REPO / "dvc.yaml").read_text())
+    for stage in pipeline["stages"].values():
+        stage["foreach"] = {"tiny": {"study": STUDY}}
+    pipeline["metrics"] = ["data/tiny/metrics.json"]
+    pipeline["plots"] = [{"P(contact) convergence": {"x": "sample_size", "y": {"data/tiny/plots/convergence_probability.csv": "half_width"}}}]
+    Path("dvc.yaml").write_text(yaml.safe_dump(pipeline, sort_keys=False))
+    shutil.copytree(REPO / "pipeline", "pipeline", ignore=shutil.ignore_patterns("__pycache__"))  # the stages' code deps
+    env = {**os.environ, "DVC_NO_ANALYTICS": "1"}
+    run = lambda *args: subprocess.run(args, capture_output=True, text=True, env=env, timeout=600)  # noqa: E731
+    assert run("git", "init", "-q").returncode == 0
+    assert run("dvc", "init", "-q").returncode == 0
+    repro = run("dvc", "repro")
+    assert repro.returncode == 0, repro.stdout + repro.stderr
+    assert Path("reports/tiny.html").exists() and Path("data/tiny/metrics.json").exists()
+    shown = run("dvc", "metrics", "show")
+    assert shown.returncode == 0 and "air-50rpm" in shown.stdout
+    again = run("dvc", "repro")
+    assert "didn't change" in again.stdout or "up to date" in again.stdout.lower()
