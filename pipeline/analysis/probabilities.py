@@ -1,0 +1,296 @@
+"""Ensemble statistics of the scenario runs: event probabilities with Wilson intervals, quantiles
+of the continuous quantities, failure counts and the first-contact-time curve.
+
+Every function takes the per-realization results table (one row per member, the columns of
+MODEL.md section 6 plus ``kind``, ``scenario``, ``sample_index``, ``replicate``, ``status``) and
+returns a new DataFrame. Failed members (``status != 'ok'``) never enter a probability or a
+quantile, and they are never dropped silently: every table carries how many there were.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+#: The status of a member whose quantities are valid.
+STATUS_OK = "ok"
+
+#: The statuses of failed members, in the order the failure table reports them.
+FAILURE_STATUSES = ("non_finite", "penetration")
+
+
+def _bool_column(name: str) -> Callable[[pd.DataFrame], pd.Series]:
+    def event(results: pd.DataFrame) -> pd.Series:
+        require_columns(results, [name], "the event on column '" + name + "'")
+        return results[name].fillna(False).astype(bool)
+
+    event.__doc__ = f"Members with ``{name}`` true."
+    return event
+
+
+def _backward_whirl_in_contact(results: pd.DataFrame) -> pd.Series:
+    """Backward whirl of members on the wall during the analysis window (MODEL.md section 6)."""
+    return _bool_column("backward_whirl")(results) & _bool_column("contacted_after_burn_in")(results)
+
+
+#: Event name -> function of the results table returning one bool per member (row).
+#: ``backward_whirl_in_contact`` is the backward whirl that matters for drilling: rolling or
+#: sliding on the wall during the analysis window [t_burn, T] (MODEL.md section 6); plain
+#: ``backward_whirl`` also counts orbits that wind backwards about the centre off the wall.
+EVENTS: dict[str, Callable[[pd.DataFrame], pd.Series]] = {
+    "contact": _bool_column("contacted"),
+    "contact_after_burn_in": _bool_column("contacted_after_burn_in"),
+    "backward_whirl": _bool_column("backward_whirl"),
+    "backward_whirl_in_contact": _backward_whirl_in_contact,
+    "rolling": _bool_column("rolling"),
+}
+
+#: Continuous quantities summarized by :func:`scenario_quantiles` unless told otherwise.
+DEFAULT_QUANTITIES = ("r_max", "v_max", "contact_time_fraction", "mean_whirl_speed", "x_max", "y_max")
+
+#: Probabilities of the quantiles reported by :func:`scenario_quantiles` unless told otherwise.
+DEFAULT_QUANTILE_PROBABILITIES = (0.05, 0.25, 0.5, 0.75, 0.95)
+
+
+def require_columns(results: pd.DataFrame, columns: Sequence[str], what: str) -> None:
+    """Raise ``KeyError`` naming the missing columns when ``results`` lacks any of ``columns``."""
+    missing = [c for c in columns if c not in results.columns]
+    if missing:
+        raise KeyError(f"{what} needs the result column(s) {missing}; the table has {list(results.columns)}")
+
+
+def ok_mask(results: pd.DataFrame) -> pd.Series:
+    """True for members whose status is ``'ok'`` (works on str and categorical columns)."""
+    require_columns(results, ["status"], "ok_mask")
+    return (results["status"].astype(str) == STATUS_OK).to_numpy()
+
+
+def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion.
+
+    Parameters
+    ----------
+    successes : number of members in which the event happened, 0 <= successes <= trials.
+    trials : number of (ok) members.
+    confidence : two-sided confidence level in (0, 1).
+
+    Returns
+    -------
+    (low, high) : the interval's bounds, within [0, 1]; ``(nan, nan)`` when ``trials == 0``.
+    """
+    successes, trials = int(successes), int(trials)
+    if trials < 0 or successes < 0 or successes > trials:
+        raise ValueError(f"need 0 <= successes <= trials, got successes={successes}, trials={trials}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
+    if trials == 0:
+        return (float("nan"), float("nan"))
+    ci = stats.binomtest(successes, trials).proportion_ci(confidence_level=confidence, method="wilson")
+    return (float(ci.low), float(ci.high))
+
+
+def scenario_rows(results: pd.DataFrame) -> pd.DataFrame:
+    """The rows with ``kind == 'scenario'``."""
+    require_columns(results, ["kind", "scenario", "status"], "scenario statistics")
+    return results[results["kind"].astype(str) == "scenario"]
+
+
+def groups_in_order(frame: pd.DataFrame, key: str):
+    """(name, sub-frame) pairs in order of first appearance, no empty categorical groups."""
+    return frame.groupby(frame[key].astype(str), sort=False, observed=True)
+
+
+def scenario_probabilities(
+    results: pd.DataFrame,
+    confidence: float = 0.95,
+    target_half_width: float = 0.05,
+    events: Mapping[str, Callable[[pd.DataFrame], pd.Series]] | None = None,
+) -> pd.DataFrame:
+    """Probability of each event in each scenario, over the scenario's ok members.
+
+    Parameters
+    ----------
+    results : per-realization results; only rows with ``kind == 'scenario'`` are used.
+    confidence : level of the Wilson intervals.
+    target_half_width : the half-width the study aims for; ``meets_target`` compares with it.
+    events : event name -> bool function of the rows; default :data:`EVENTS`.
+
+    Returns
+    -------
+    DataFrame with one row per (scenario, event) and columns ``scenario, event, successes,
+    trials, estimate, ci_low, ci_high, half_width, meets_target, n_failed``: ``trials`` is the
+    number of ok members, ``estimate = successes / trials`` (NaN when no member is ok),
+    ``half_width = (ci_high - ci_low) / 2`` and ``n_failed`` the number of members excluded
+    because their status is not ok.
+    """
+    events = EVENTS if events is None else events
+    rows = []
+    for scenario, group in groups_in_order(scenario_rows(results), "scenario"):
+        ok = ok_mask(group)
+        members = group[ok]
+        n_failed = int((~ok).sum())
+        for event, indicator in events.items():
+            trials = int(len(members))
+            successes = int(indicator(members).sum()) if trials else 0
+            low, high = wilson_interval(successes, trials, confidence)
+            half_width = (high - low) / 2.0
+            rows.append({
+                "scenario": scenario,
+                "event": event,
+                "successes": successes,
+                "trials": trials,
+                "estimate": successes / trials if trials else float("nan"),
+                "ci_low": low,
+                "ci_high": high,
+                "half_width": half_width,
+                "meets_target": bool(half_width <= target_half_width),
+                "n_failed": n_failed,
+            })
+    columns = ["scenario", "event", "successes", "trials", "estimate", "ci_low", "ci_high", "half_width",
+               "meets_target", "n_failed"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def quantile_column(probability: float) -> str:
+    """Column name of a quantile: 0.05 -> 'q05', 0.5 -> 'q50', 0.975 -> 'q97_5'."""
+    percent = probability * 100.0
+    if abs(percent - round(percent)) < 1e-9:
+        return f"q{int(round(percent)):02d}"
+    return "q" + f"{percent:g}".replace(".", "_")
+
+
+def scenario_quantiles(
+    results: pd.DataFrame,
+    quantities: Sequence[str] = DEFAULT_QUANTITIES,
+    probabilities: Sequence[float] = DEFAULT_QUANTILE_PROBABILITIES,
+) -> pd.DataFrame:
+    """Mean and quantiles of continuous quantities per scenario, over ok members.
+
+    NaN values of ok members (e.g. ``first_contact_time`` of a member that never touches) are
+    left out; ``n`` says how many finite values each row rests on.
+
+    Parameters
+    ----------
+    results : per-realization results; only rows with ``kind == 'scenario'`` are used.
+    quantities : result columns to summarize (SI units as in the results).
+    probabilities : quantile probabilities in [0, 1].
+
+    Returns
+    -------
+    DataFrame with one row per (scenario, quantity) and columns ``scenario, quantity, n, mean``,
+    one column per probability (``q05, q25, q50, q75, q95`` by default, see
+    :func:`quantile_column`), then ``n_failed``. Rows with ``n == 0`` have NaN statistics.
+    """
+    require_columns(results, list(quantities), "scenario_quantiles")
+    names = [quantile_column(p) for p in probabilities]
+    rows = []
+    for scenario, group in groups_in_order(scenario_rows(results), "scenario"):
+        ok = ok_mask(group)
+        for quantity in quantities:
+            values = group.loc[ok, quantity].to_numpy(dtype=np.float64)
+            values = values[np.isfinite(values)]
+            row = {"scenario": scenario, "quantity": quantity, "n": int(values.size)}
+            if values.size:
+                row["mean"] = float(values.mean())
+                row.update(zip(names, (float(q) for q in np.quantile(values, probabilities))))
+            else:
+                row["mean"] = float("nan")
+                row.update({name: float("nan") for name in names})
+            row["n_failed"] = int((~ok).sum())
+            rows.append(row)
+    return pd.DataFrame(rows, columns=["scenario", "quantity", "n", "mean", *names, "n_failed"])
+
+
+def failure_counts(results: pd.DataFrame) -> pd.DataFrame:
+    """How many members of each scenario (and of the sensitivity design) failed, and how.
+
+    Parameters
+    ----------
+    results : per-realization results, scenario and sensitivity rows (the latter carry
+        ``scenario == 'sensitivity'`` and are reported under that name).
+
+    Returns
+    -------
+    DataFrame with columns ``scenario, n, ok, non_finite, penetration, failed_fraction``:
+    ``n`` members, ``failed_fraction = (n - ok) / n``. A status other than the three known ones
+    counts in ``n`` and in the failed fraction but in neither failure column.
+    """
+    require_columns(results, ["scenario", "status"], "failure_counts")
+    rows = []
+    for scenario, group in groups_in_order(results, "scenario"):
+        status = group["status"].astype(str)
+        n = int(len(group))
+        ok = int((status == STATUS_OK).sum())
+        row = {"scenario": scenario, "n": n, "ok": ok}
+        row.update({name: int((status == name).sum()) for name in FAILURE_STATUSES})
+        row["failed_fraction"] = (n - ok) / n if n else float("nan")
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["scenario", "n", "ok", *FAILURE_STATUSES, "failed_fraction"])
+
+
+def first_contact_curve(results: pd.DataFrame, t_end: float, scenario: str, confidence: float = 0.95) -> pd.DataFrame:
+    """Probability that a member has touched the wall by time t, with a pointwise interval.
+
+    The Kaplan-Meier estimate (``scipy.stats.ecdf``) of the first-contact time over the ok
+    members of ``scenario``: a member with a finite ``first_contact_time <= t_end`` is an
+    observed event, every other member (never touched, or touched after ``t_end``) is
+    right-censored at ``t_end``. Since every censoring time is ``t_end`` the estimate equals the
+    fraction of members that touched by t; the interval is scipy's Greenwood ('linear') interval.
+    Where the estimate reaches 1 that interval is undefined: ``ci_high`` is then 1 and ``ci_low``
+    holds the last defined lower bound (the CDF cannot decrease).
+
+    When no ok member touches, the curve is 0 at ``t = 0`` and ``t = t_end``; its ``ci_high`` at
+    ``t_end`` is the Wilson upper bound of 0 successes in the members' number (the Greenwood
+    interval would be the empty interval [0, 0]).
+
+    Parameters
+    ----------
+    results : per-realization results.
+    t_end : end of the simulated interval, s.
+    scenario : value of the ``scenario`` column to use.
+    confidence : level of the pointwise interval.
+
+    Returns
+    -------
+    DataFrame with columns ``t, probability, ci_low, ci_high, n_members, n_failed``: one row at
+    ``t = 0``, one at each distinct first-contact time, one at ``t = t_end``; the curve is a right-
+    continuous step function (``probability`` at t is P(first contact <= t)). ``n_members`` is the
+    number of ok members the curve rests on, ``n_failed`` the number left out.
+    """
+    require_columns(results, ["scenario", "status", "first_contact_time"], "first_contact_curve")
+    if not t_end > 0:
+        raise ValueError(f"t_end must be positive, got {t_end}")
+    group = results[results["scenario"].astype(str) == str(scenario)]
+    ok = ok_mask(group)
+    n_failed = int((~ok).sum())
+    times = group.loc[ok, "first_contact_time"].to_numpy(dtype=np.float64)
+    n_members = int(times.size)
+    columns = ["t", "probability", "ci_low", "ci_high", "n_members", "n_failed"]
+    if n_members == 0:
+        nan = float("nan")
+        return pd.DataFrame({"t": [0.0, float(t_end)], "probability": [nan, nan], "ci_low": [nan, nan],
+                             "ci_high": [nan, nan], "n_members": 0, "n_failed": n_failed}, columns=columns)
+    touched = np.isfinite(times) & (times <= t_end)
+    if not touched.any():
+        _, upper = wilson_interval(0, n_members, confidence)
+        return pd.DataFrame({"t": [0.0, float(t_end)], "probability": [0.0, 0.0], "ci_low": [0.0, 0.0],
+                             "ci_high": [0.0, upper], "n_members": n_members, "n_failed": n_failed},
+                            columns=columns)
+    data = stats.CensoredData(uncensored=times[touched], right=np.full(int((~touched).sum()), float(t_end)))
+    cdf = stats.ecdf(data).cdf
+    grid = np.unique(np.concatenate([[0.0], times[touched], [float(t_end)]]))
+    with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # "undefined at some observations": handled below
+        interval = cdf.confidence_interval(confidence_level=confidence)
+        low = interval.low.evaluate(grid)
+        high = interval.high.evaluate(grid)
+    probability = cdf.evaluate(grid)
+    undefined = ~np.isfinite(low) | ~np.isfinite(high)
+    high = np.where(undefined, 1.0, high)
+    low = pd.Series(np.where(undefined, np.nan, low)).ffill().fillna(0.0).to_numpy()
+    return pd.DataFrame({"t": grid, "probability": probability, "ci_low": low, "ci_high": high,
+                         "n_members": n_members, "n_failed": n_failed}, columns=columns)
