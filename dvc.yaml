@@ -1,7 +1,9 @@
 # The study pipeline: sample -> simulate -> analyze -> report, for the full study
 # (configs/study.yaml) and the quick profile (configs/study-quick.yaml).
-#   dvc repro                 everything (the full study takes several minutes, see README)
-#   dvc repro report@quick    the quick profile only (about two minutes)
+#   dvc repro                      everything (the full and reproduction studies take minutes,
+#                                  see README)
+#   dvc repro report@quick         the quick profile only (about two minutes)
+#   dvc repro report@reproduction  the paper's studies as Monte Carlo studies
 #   dvc exp run -S configs/study.yaml:simulation.t_end=60   a parameter change
 # Each stage's deps include its own code; params list only the keys the stage reads.
 stages:
@@ -9,6 +11,7 @@ stages:
     foreach:
       full: {study: configs/study.yaml}
       quick: {study: configs/study-quick.yaml}
+      reproduction: {study: configs/reproduction.yaml}
     do:
       cmd: bha sample --study ${item.study}
       deps:
@@ -22,6 +25,9 @@ stages:
             - bha
             - simulation
             - scenarios
+            - sweeps
+            - grids
+            - audit
             - sensitivity
       outs:
         - data/${key}/design.parquet
@@ -29,6 +35,7 @@ stages:
     foreach:
       full: {study: configs/study.yaml}
       quick: {study: configs/study-quick.yaml}
+      reproduction: {study: configs/reproduction.yaml}
     do:
       cmd: bha simulate --study ${item.study} --no-progress
       deps:
@@ -42,12 +49,15 @@ stages:
         # persist: a rerun keeps finished parts; simulate itself checks them against the design
         - data/${key}/results:
             persist: true
+        - data/${key}/trajectories:
+            persist: true
         - data/${key}/simulate.json:
             cache: false
   analyze:
     foreach:
       full: {study: configs/study.yaml}
       quick: {study: configs/study-quick.yaml}
+      reproduction: {study: configs/reproduction.yaml}
     do:
       cmd: bha analyze --study ${item.study}
       deps:
@@ -68,11 +78,13 @@ stages:
     foreach:
       full: {study: configs/study.yaml}
       quick: {study: configs/study-quick.yaml}
+      reproduction: {study: configs/reproduction.yaml}
     do:
       cmd: bha report --study ${item.study}
       deps:
         - data/${key}/analysis
         - data/${key}/results
+        - data/${key}/trajectories
         - pipeline/report
       outs:
         - reports/${key}.html:
@@ -81,6 +93,7 @@ stages:
 metrics:
   - data/full/metrics.json
   - data/quick/metrics.json
+  - data/reproduction/metrics.json
 
 plots:
   - P(contact) convergence, quick:

@@ -32,6 +32,11 @@ scenarios:
     air-f5: {medium: air, set: {excitation.collision_frequency: 5.0}}
     mud-f1: {medium: mud, set: {excitation.collision_frequency: 1.0}}
 
+# no paper-reproduction sweeps, grids or time-step audit in this study (configs/reproduction.yaml has them)
+sweeps: {}
+grids: {}
+audit: null
+
 sensitivity:
   medium: air
   n: 16

@@ -38,6 +38,11 @@ scenarios:
     mud-f1:   {medium: mud, set: {excitation.collision_frequency: 1.0}}
     mud-f5:   {medium: mud, set: {excitation.collision_frequency: 5.0}}
 
+# no paper-reproduction sweeps, grids or time-step audit in this study (configs/reproduction.yaml has them)
+sweeps: {}
+grids: {}
+audit: null
+
 sensitivity:
   # N = 512 base points x (D + 2) = 9 rows x R = 4 replicates = 18432 realizations. Indices of
   # E[Y|X] come from replicate means; R = 4 estimates the aleatory share E[Var(Y|X)]/Var(Y)

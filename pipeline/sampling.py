@@ -68,15 +68,17 @@ import pandas as pd  # noqa: E402
 from scipy import stats  # noqa: E402
 
 #: Columns every design carries (then one column per varying dotted BHA key).
-DESIGN_COLUMNS = ("realization", "kind", "scenario", "sample_index", "replicate", "seed", "medium", "record")
+DESIGN_COLUMNS = ("realization", "kind", "scenario", "group", "sample_index", "replicate", "seed", "medium", "dt", "record")
 
 
 def identity_seed(study_seed: int, kind: str, scenario: str, sample_index: int, replicate: int) -> int:
     """The seed of one realization: a pure function of the study seed and its identity.
 
-    ``SeedSequence(study_seed, spawn_key=(crc32(kind/scenario), sample_index + 1, replicate))``
+    ``SeedSequence(study_seed, spawn_key=(crc32(kind/name), sample_index + 1, replicate))``
     reduced to one 64-bit integer; ``numpy.random.default_rng(seed)`` then reproduces the
-    realization's collision sequence. Adding or removing other scenarios or samples changes
+    realization's collision sequence. ``name`` is the scenario's seed name: scenarios that
+    share it (both laws at one point, one case at several time steps) share their collision
+    sequences (common random numbers). Adding or removing other scenarios or samples changes
     no other realization's seed.
     """
     name_key = zlib.crc32(f"{kind}/{scenario}".encode())
@@ -129,12 +131,14 @@ def build_design(study, base_params) -> pd.DataFrame:
             raise ConfigError(exc.key, f"{exc.rule} [{where}]", "study design") from None
         return params.to_dict()
 
-    record = study.simulation.record_per_scenario
-    for name, case in study.scenarios.cases.items():
-        values = point_values(case.medium, dict(case.set), f"scenario '{name}'")
-        for replicate in range(study.scenarios.replicates):
-            rows.append({"kind": "scenario", "scenario": name, "sample_index": -1, "replicate": replicate,
-                         "medium": case.medium, "record": replicate < record, **values})
+    seed_names: list[str] = []
+    for spec in study.expanded_scenarios():
+        values = point_values(spec.medium, spec.overrides, f"scenario '{spec.name}'")
+        for replicate in range(spec.replicates):
+            rows.append({"kind": "scenario", "scenario": spec.name, "group": spec.group, "sample_index": -1,
+                         "replicate": replicate, "medium": spec.medium, "dt": spec.dt,
+                         "record": replicate < spec.record, **values})
+            seed_names.append(spec.seed_name)
     sensitivity = study.sensitivity
     if sensitivity is not None:
         names = list(sensitivity.parameters)
@@ -145,13 +149,15 @@ def build_design(study, base_params) -> pd.DataFrame:
             where = "sensitivity sample " + str(index) + " (" + ", ".join(f"{k}={v:.6g}" for k, v in overrides.items()) + ")"
             values = point_values(sensitivity.medium, overrides, where)
             for replicate in range(sensitivity.replicates):
-                rows.append({"kind": "sensitivity", "scenario": "sensitivity", "sample_index": index,
-                             "replicate": replicate, "medium": sensitivity.medium, "record": False, **values})
+                rows.append({"kind": "sensitivity", "scenario": "sensitivity", "group": "sensitivity",
+                             "sample_index": index, "replicate": replicate, "medium": sensitivity.medium,
+                             "dt": study.simulation.dt, "record": False, **values})
+                seed_names.append("sensitivity")
     design = pd.DataFrame(rows)
     design.insert(0, "realization", np.arange(len(design), dtype=np.int64))
     design["seed"] = [
         identity_seed(study.seed, k, s, i, r)
-        for k, s, i, r in zip(design.kind, design.scenario, design.sample_index, design.replicate)
+        for k, s, i, r in zip(design.kind, seed_names, design.sample_index, design.replicate)
     ]
     design["seed"] = design["seed"].astype(np.uint64)
     parameter_columns = [c for c in design.columns if c not in DESIGN_COLUMNS]

@@ -4,7 +4,7 @@ Chunk k holds design rows [k c, (k + 1) c) for chunk size c. Each chunk is one d
 rebuilds its members' parameters and collision sequences from the design (nothing random is
 drawn here that the design does not fix), runs the kernel on one thread, and writes
 ``results/part-0000k.parquet`` (design columns + per-realization quantities + status) and, for
-recorded members, ``results/trajectories-0000k.parquet``, each atomically (temporary name, then
+recorded members, ``trajectories/trajectories-0000k.parquet``, each atomically (temporary name, then
 rename). A rerun skips every part that is complete and valid (readable, same design hash, same
 realizations) and recomputes the rest, so an interrupted study resumes without losing finished
 work. A member's numbers do not depend on its chunk, the chunk size, the worker or the
@@ -58,6 +58,7 @@ class ChunkTask:
     study: dict
     base_params: dict  # BHA dotted keys of the base configuration
     out_dir: str
+    trajectories_dir: str
     design_hash: str
 
 
@@ -90,11 +91,26 @@ def run_chunk(task: ChunkTask) -> dict:
         members.append(params)
         phases.append(phases_from_seed(row["seed"], settings.t_end, params.excitation_collision_frequency))
     record = np.flatnonzero(rows["record"].to_numpy())
+    dts = rows["dt"].to_numpy()
+    pieces = []
+    trajectories = {}
     start = time.perf_counter()
-    result = simulate_ensemble(members, phases, settings, record=record, threads=1)
+    for dt in np.unique(dts):  # one kernel call per time step (only the dt audit mixes them)
+        index = np.flatnonzero(dts == dt)
+        step_settings = RunSettings(t_end=settings.t_end, dt=float(dt), burn_in=settings.burn_in,
+                                    max_penetration=settings.max_penetration,
+                                    record_every=max(1, int(round(settings.record_every * settings.dt / dt))))
+        recorded = set(int(i) for i in record)
+        local_record = [k for k, i in enumerate(index) if int(i) in recorded]
+        result = simulate_ensemble([members[i] for i in index], [phases[i] for i in index], step_settings,
+                                   record=local_record, threads=1)
+        pieces.append(result.quantities.set_axis(index))
+        for k in local_record:
+            trajectories[int(index[k])] = result.trajectories[k]
     kernel_seconds = time.perf_counter() - start
 
-    table = pd.concat([rows.reset_index(drop=True), result.quantities], axis=1)
+    quantities = pd.concat(pieces).sort_index().reset_index(drop=True)
+    table = pd.concat([rows.reset_index(drop=True), quantities], axis=1)
     table["chunk"] = np.int64(task.index)
     table["design_hash"] = task.design_hash
     metadata = {"kind": "results", "design_hash": task.design_hash, "chunk": task.index,
@@ -103,18 +119,18 @@ def run_chunk(task: ChunkTask) -> dict:
     if len(record):
         frames = []
         for position in record:
-            frame = result.trajectories[int(position)].copy()
+            frame = trajectories[int(position)].copy()
             for column in ("realization", "scenario", "replicate"):
                 frame.insert(0, column, rows.iloc[position][column])
             frames.append(frame)
-        write_parquet(pd.concat(frames, ignore_index=True), out_dir / TRAJECTORY_PATTERN.format(task.index),
+        write_parquet(pd.concat(frames, ignore_index=True), Path(task.trajectories_dir) / TRAJECTORY_PATTERN.format(task.index),
                       {"kind": "trajectories", "design_hash": task.design_hash, "chunk": task.index})
     # the part is written last: its presence marks the chunk complete
     write_parquet(table, out_dir / PART_PATTERN.format(task.index), metadata)
     return {"chunk": task.index, "rows": len(rows), "kernel_seconds": kernel_seconds}
 
 
-def part_is_valid(path: Path, realizations: list[int], expected_hash: str, has_trajectories: bool) -> str | None:
+def part_is_valid(path: Path, realizations: list[int], expected_hash: str, trajectories: Path | None) -> str | None:
     """None if the part at ``path`` is complete and belongs to this design, else the reason."""
     if not path.exists():
         return "missing"
@@ -130,10 +146,8 @@ def part_is_valid(path: Path, realizations: list[int], expected_hash: str, has_t
         return f"design hash {meta.get('design_hash')} != {expected_hash}"
     if meta.get("realizations") != realizations or n_rows != len(realizations):
         return "rows do not match the design chunk"
-    if has_trajectories:
-        trajectories = path.with_name(path.name.replace("part-", "trajectories-"))
-        if not trajectories.exists():
-            return "trajectories missing"
+    if trajectories is not None and not trajectories.exists():
+        return "trajectories missing"
     return None
 
 
@@ -171,31 +185,35 @@ def simulate_study(study, design: pd.DataFrame, *, scheduler: str | None = None,
     chunk_size = chunk_size or study.execution.chunk_size
     out_dir = study.results_dir
     out_dir.mkdir(parents=True, exist_ok=True)
+    trajectories_dir = study.trajectories_dir
+    trajectories_dir.mkdir(parents=True, exist_ok=True)
 
     chunks = plan_chunks(design, chunk_size)
     pending, reasons = [], {}
     for index, rows in enumerate(chunks):
+        trajectories = trajectories_dir / TRAJECTORY_PATTERN.format(index) if rows["record"].any() else None
         reason = part_is_valid(out_dir / PART_PATTERN.format(index), [int(r) for r in rows["realization"]],
-                               expected_hash, bool(rows["record"].any()))
+                               expected_hash, trajectories)
         if reason is not None:
             pending.append(index)
             if reason != "missing":
                 reasons[index] = reason
-    for leftover in out_dir.glob(".*.tmp-*"):  # a write interrupted before its rename
-        leftover.unlink()
-    planned = {PART_PATTERN.format(i) for i in range(len(chunks))} | {TRAJECTORY_PATTERN.format(i) for i in range(len(chunks))}
-    for stale in sorted(out_dir.glob("*.parquet")):
-        if stale.name not in planned:
-            log(f"removing {stale.name}: not part of the current chunking")
-            stale.unlink()
+    for folder, pattern in ((out_dir, PART_PATTERN), (trajectories_dir, TRAJECTORY_PATTERN)):
+        for leftover in folder.glob(".*.tmp-*"):  # a write interrupted before its rename
+            leftover.unlink()
+        planned = {pattern.format(i) for i in range(len(chunks))}
+        for stale in sorted(folder.iterdir()):
+            if stale.is_file() and stale.name not in planned:
+                log(f"removing {folder.name}/{stale.name}: not part of the current chunking")
+                stale.unlink()
     for index, reason in reasons.items():
         log(f"recomputing {PART_PATTERN.format(index)}: {reason}")
-        for name in (PART_PATTERN.format(index), TRAJECTORY_PATTERN.format(index)):
-            (out_dir / name).unlink(missing_ok=True)
+        (out_dir / PART_PATTERN.format(index)).unlink(missing_ok=True)
+        (trajectories_dir / TRAJECTORY_PATTERN.format(index)).unlink(missing_ok=True)
     log(f"{len(chunks)} chunks of up to {chunk_size} realizations: {len(chunks) - len(pending)} complete, {len(pending)} to run")
 
     base_dict = base.to_dict()
-    tasks = [ChunkTask(i, chunks[i], study_dict, base_dict, str(out_dir), expected_hash) for i in pending]
+    tasks = [ChunkTask(i, chunks[i], study_dict, base_dict, str(out_dir), str(trajectories_dir), expected_hash) for i in pending]
     start = time.perf_counter()
     summaries = _execute(tasks, scheduler, workers, progress)
     wall = time.perf_counter() - start
@@ -279,7 +297,7 @@ def read_results(study, design: pd.DataFrame | None = None) -> pd.DataFrame:
 
 
 def read_trajectories(study) -> pd.DataFrame:
-    parts = sorted(study.results_dir.glob("trajectories-*.parquet"))
+    parts = sorted(study.trajectories_dir.glob("trajectories-*.parquet"))
     if not parts:
         return pd.DataFrame(columns=["realization", "scenario", "replicate", "t", "x", "y", "vx", "vy", "r", "theta", "whirl_speed", "phi"])
     return pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)

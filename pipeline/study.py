@@ -15,6 +15,8 @@ import math
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
+from dataclasses import dataclass
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .model.params import MEDIUM_PRESETS, ConfigError, _suggest, config_keys, read_yaml_mapping
@@ -46,13 +48,13 @@ class Simulation(_Section):
     record_per_scenario: int = Field(1, ge=0)  # trajectories kept per scenario (first replicates)
     record_every: int = Field(50, ge=1)  # steps between recorded trajectory samples
 
-    @model_validator(mode="after")
-    def _window(self):
-        if self.dt >= self.t_end:
-            raise ValueError(f"dt = {self.dt} s must be smaller than t_end = {self.t_end} s")
-        if self.burn_in >= self.t_end:
-            raise ValueError(f"burn_in = {self.burn_in} s must be smaller than t_end = {self.t_end} s")
-        return self
+    @field_validator("dt", "burn_in")
+    @classmethod
+    def _within_horizon(cls, value, info):
+        t_end = info.data.get("t_end")
+        if t_end is not None and value >= t_end:
+            raise ValueError(f"must be smaller than t_end = {t_end} s, got {value} s")
+        return value
 
 
 class Execution(_Section):
@@ -85,6 +87,84 @@ class Scenario(_Section):
 class Scenarios(_Section):
     replicates: int = Field(64, ge=1)  # M, realizations per scenario
     cases: dict[str, Scenario] = Field(default_factory=dict)
+
+
+class Axis(_Section):
+    """Values of one swept BHA key: an explicit list or ``linspace: [first, last, count]``."""
+
+    parameter: str
+    values: tuple[float, ...] | None = None
+    linspace: tuple[float, float, int] | None = None
+
+    @model_validator(mode="after")
+    def _one_of(self):
+        if (self.values is None) == (self.linspace is None):
+            raise ValueError("give exactly one of values or linspace")
+        if self.linspace is not None and self.linspace[2] < 2:
+            raise ValueError("linspace needs at least 2 points")
+        return self
+
+    def points(self) -> list[float]:
+        if self.values is not None:
+            return [float(v) for v in self.values]
+        first, last, count = self.linspace
+        return [float(v) for v in np.linspace(first, last, int(count))]
+
+
+class Sweep(_Section):
+    """One BHA key over a list of values, for each medium and restoring law (a paper study)."""
+
+    axis: Axis
+    media: tuple[str, ...] = ("air",)
+    laws: tuple[Literal["bending", "paper"], ...] = ("bending",)
+    set: dict[str, Any] = Field(default_factory=dict)  # fixed overrides for every point
+    replicates: int | None = Field(None, ge=1)  # default scenarios.replicates
+    record: int = Field(0, ge=0)  # trajectories kept per point
+
+
+class Grid(_Section):
+    """Two BHA keys on a grid (the regime map)."""
+
+    x: Axis
+    y: Axis
+    media: tuple[str, ...] = ("air",)
+    laws: tuple[Literal["bending", "paper"], ...] = ("bending",)
+    set: dict[str, Any] = Field(default_factory=dict)
+    replicates: int | None = Field(None, ge=1)
+
+
+class Audit(_Section):
+    """Time-step convergence: each case at dt times each factor, common random numbers."""
+
+    cases: dict[str, Scenario]
+    dt_factors: tuple[float, ...] = (1.0, 0.5, 0.25)
+    laws: tuple[Literal["bending", "paper"], ...] = ("bending", "paper")
+    replicates: int | None = Field(None, ge=1)
+
+    @field_validator("dt_factors")
+    @classmethod
+    def _positive(cls, value):
+        if not value or any(not (0 < f <= 1) for f in value):
+            raise ValueError("dt_factors must be numbers in (0, 1]")
+        return value
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """One expanded scenario: what the design needs to draw its realizations."""
+
+    name: str
+    medium: str
+    overrides: dict
+    replicates: int
+    record: int
+    dt: float
+    seed_name: str  # scenarios with the same seed_name share collision sequences
+    group: str = ""
+    parameter: str = ""
+    value: float = float("nan")
+    parameter2: str = ""
+    value2: float = float("nan")
 
 
 class Distribution(_Section):
@@ -135,13 +215,56 @@ class Study(_Section):
     execution: Execution = Execution()
     analysis: Analysis = Analysis()
     scenarios: Scenarios = Scenarios()
+    sweeps: dict[str, Sweep] = Field(default_factory=dict)
+    grids: dict[str, Grid] = Field(default_factory=dict)
+    audit: Audit | None = None
     sensitivity: Sensitivity | None = None
 
     @model_validator(mode="after")
     def _something_to_do(self):
-        if not self.scenarios.cases and self.sensitivity is None:
-            raise ValueError("the study has neither scenarios.cases nor a sensitivity design")
+        if not (self.scenarios.cases or self.sweeps or self.grids or self.audit) and self.sensitivity is None:
+            raise ValueError("the study has no scenarios, sweeps, grids, audit or sensitivity design")
         return self
+
+    def expanded_scenarios(self) -> list[ScenarioSpec]:
+        """Every scenario of the study: the named cases, then sweeps, grids and the audit."""
+        M, dt = self.scenarios.replicates, self.simulation.dt
+        specs = [ScenarioSpec(name, case.medium, dict(case.set), M, self.simulation.record_per_scenario, dt, name)
+                 for name, case in self.scenarios.cases.items()]
+        for group, sweep in self.sweeps.items():
+            short = sweep.axis.parameter.split(".")[-1]
+            for medium in sweep.media:
+                for value in sweep.axis.points():
+                    point = f"{group}/{medium}/{short}={value:g}"
+                    for law in sweep.laws:
+                        specs.append(ScenarioSpec(
+                            f"{group}/{medium}/{law}/{short}={value:g}", medium,
+                            {**sweep.set, sweep.axis.parameter: value, "model.restoring_law": law},
+                            sweep.replicates or M, sweep.record, dt, point, group, sweep.axis.parameter, value))
+        for group, grid in self.grids.items():
+            short_x, short_y = grid.x.parameter.split(".")[-1], grid.y.parameter.split(".")[-1]
+            for medium in grid.media:
+                for x in grid.x.points():
+                    for y in grid.y.points():
+                        point = f"{group}/{medium}/{short_x}={x:g},{short_y}={y:g}"
+                        for law in grid.laws:
+                            specs.append(ScenarioSpec(
+                                f"{group}/{medium}/{law}/{short_x}={x:g},{short_y}={y:g}", medium,
+                                {**grid.set, grid.x.parameter: x, grid.y.parameter: y, "model.restoring_law": law},
+                                grid.replicates or M, 0, dt, point, group, grid.x.parameter, x, grid.y.parameter, y))
+        if self.audit is not None:
+            for case_name, case in self.audit.cases.items():
+                for law in self.audit.laws:
+                    for factor in self.audit.dt_factors:
+                        specs.append(ScenarioSpec(
+                            f"audit/{case_name}/{law}/dt={dt * factor:g}", case.medium,
+                            {**case.set, "model.restoring_law": law}, self.audit.replicates or M, 0, dt * factor,
+                            f"audit/{case_name}", "audit", "simulation.dt", dt * factor))
+        names = [spec.name for spec in specs]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ConfigError("scenarios", f"duplicate scenario names {duplicates}", None)
+        return specs
 
     # ---- where things go (always inside the project's data/ and reports/ folders) ----
     @property
@@ -155,6 +278,10 @@ class Study(_Section):
     @property
     def results_dir(self) -> Path:
         return self.data_dir / "results"
+
+    @property
+    def trajectories_dir(self) -> Path:
+        return self.data_dir / "trajectories"
 
     @property
     def analysis_dir(self) -> Path:
@@ -219,6 +346,15 @@ def load_study(path: str | Path) -> Study:
     keys = set(config_keys())
     for name, case in study.scenarios.cases.items():
         _check_point(f"scenarios.cases.{name}", case.medium, case.set, keys, source)
+    for group, sweep in study.sweeps.items():
+        for medium in sweep.media:
+            _check_point(f"sweeps.{group}", medium, {**sweep.set, sweep.axis.parameter: 0}, keys, source)
+    for group, grid in study.grids.items():
+        for medium in grid.media:
+            _check_point(f"grids.{group}", medium, {**grid.set, grid.x.parameter: 0, grid.y.parameter: 0}, keys, source)
+    if study.audit is not None:
+        for name, case in study.audit.cases.items():
+            _check_point(f"audit.cases.{name}", case.medium, case.set, keys, source)
     if study.sensitivity is not None:
         _check_point("sensitivity", study.sensitivity.medium, {}, keys, source)
         for key in study.sensitivity.parameters:

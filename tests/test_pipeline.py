@@ -168,3 +168,26 @@ def test_dvc_repro_runs_the_pipeline(project):
     assert shown.returncode == 0 and "air-50rpm" in shown.stdout
     again = run("dvc", "repro")
     assert "didn't change" in again.stdout or "up to date" in again.stdout.lower()
+
+
+def test_reproduction_study_end_to_end(project):
+    """Sweeps, a grid and the time-step audit through every stage: the claims table, the
+    crossings, the envelope and the audit come out of the data, and the report shows them."""
+    shutil.copy(REPO / "tests" / "data" / "study-tiny-repro.yaml", "configs/study-tiny-repro.yaml")
+    study_file = "configs/study-tiny-repro.yaml"
+    for stage in ("sample", "simulate", "analyze", "report"):
+        assert main([stage, "--study", study_file] + (["--no-progress"] if stage == "simulate" else [])) == 0, stage
+    tables = {p.stem: pd.read_parquet(p) for p in Path("data/tinyrepro/analysis").glob("*.parquet")}
+    assert {"points", "crossings", "envelope", "audit", "claims", "scenarios"} <= set(tables)
+    design = pd.read_parquet("data/tinyrepro/design.parquet")
+    # common random numbers: both laws at one point, and one audit case at every dt, share seeds
+    point = design[design.group == "frequency"]
+    by_law = {law: point[point.scenario.str.contains(f"/{law}/")].sort_values(["medium", "replicate"]) for law in ("bending", "paper")}
+    assert np.array_equal(by_law["bending"].seed.to_numpy()[:6], by_law["paper"].seed.to_numpy()[:6])
+    audit = design[(design.group == "audit") & design.scenario.str.contains("/bending/")]
+    assert audit.groupby("replicate").seed.nunique().max() == 1 and audit.dt.nunique() == 2
+    claims = tables["claims"]
+    assert set(claims.law) == {"bending", "paper"}
+    assert set(claims.verdict) <= {"agrees", "disagrees", "inconclusive", "not testable"}
+    html = Path("reports/tinyrepro.html").read_text()
+    assert "claims" in html.lower() and "envelope" in html.lower()

@@ -52,6 +52,10 @@ def targets_table(probability_table: pd.DataFrame, sobol_table: pd.DataFrame | N
                      "target": target, "meets_target": met, "statement": statement})
     if sobol_table is not None and len(sobol_table):
         for row in sobol_table.itertuples():
+            if str(row.status).startswith("undefined"):
+                rows.append({"estimate": f"ST {row.quantity} {row.parameter}", "value": float("nan"), "half_width": float("nan"),
+                             "target": target, "meets_target": False, "statement": f"{row.quantity}: {row.status}"})
+                continue
             if row.status == "constant":
                 rows.append({"estimate": f"ST {row.quantity} {row.parameter}", "value": 0.0, "half_width": 0.0,
                              "target": target, "meets_target": True,
@@ -89,30 +93,77 @@ def analyze_tables(study, results: pd.DataFrame) -> dict[str, pd.DataFrame]:
     if study.sensitivity is not None:
         names = list(study.sensitivity.parameters)
         sensitivity = results[results.kind == "sensitivity"]
-        sobol_table = sobol.sobol_table(names, sensitivity, list(options.sobol_quantities), confidence=options.confidence,
-                                        bootstrap=options.bootstrap, seed=study.seed % (2**32))
+        try:
+            sobol_table = sobol.sobol_table(names, sensitivity, list(options.sobol_quantities), confidence=options.confidence,
+                                            bootstrap=options.bootstrap, seed=study.seed % (2**32))
+            tables["convergence_sobol"] = pd.concat(
+                [convergence.sobol_convergence(names, sensitivity, quantity, confidence=options.confidence,
+                                               bootstrap=options.bootstrap, seed=study.seed % (2**32))
+                 for quantity in options.sobol_quantities], ignore_index=True)
+        except ValueError as exc:
+            # e.g. every replicate of a design point failed: the indices are undefined, say why
+            sobol_table = pd.DataFrame([{"quantity": q, "parameter": p, "S1": float("nan"), "S1_conf": float("nan"),
+                                         "ST": float("nan"), "ST_conf": float("nan"), "status": f"undefined: {exc}",
+                                         "aleatory_share": float("nan"), "n_base": study.sensitivity.n,
+                                         "replicates": study.sensitivity.replicates}
+                                        for q in options.sobol_quantities for p in names])
         tables["sobol"] = sobol_table
-        tables["convergence_sobol"] = pd.concat(
-            [convergence.sobol_convergence(names, sensitivity, quantity, confidence=options.confidence,
-                                           bootstrap=options.bootstrap, seed=study.seed % (2**32))
-             for quantity in options.sobol_quantities], ignore_index=True)
+    specs = study.expanded_scenarios()
+    if specs:
+        tables["scenarios"] = scenarios_table(study)
+    if study.sweeps or study.grids or study.audit is not None:
+        tables.update(reproduction_tables(study, results, tables["scenarios"]))
     tables["targets"] = targets_table(tables.get("probabilities", pd.DataFrame(columns=["event"])), sobol_table,
                                       options.target_half_width, options.confidence)
     return tables
+
+
+def scenarios_table(study) -> pd.DataFrame:
+    """One row per scenario: how it was generated (group, swept keys, law, medium, dt)."""
+    rows = []
+    for spec in study.expanded_scenarios():
+        law = spec.overrides.get("model.restoring_law", "bending")
+        rows.append({"scenario": spec.name, "group": spec.group, "medium": spec.medium, "law": law,
+                     "parameter": spec.parameter, "value": spec.value, "parameter2": spec.parameter2,
+                     "value2": spec.value2, "dt": spec.dt, "seed_name": spec.seed_name, "replicates": spec.replicates})
+    return pd.DataFrame(rows)
+
+
+def reproduction_tables(study, results: pd.DataFrame, scenarios: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """The paper-reproduction tables: per-point summary, crossings, envelope, audit, claims."""
+    from . import reproduction
+
+    options = study.analysis
+    out: dict[str, pd.DataFrame] = {}
+    points = reproduction.point_summary(results, scenarios, confidence=options.confidence)
+    out["points"] = points
+    crossings = reproduction.crossings_table(points, results, seed=study.seed % (2**32))
+    out["crossings"] = crossings
+    regime = points[points.group == "regime"]
+    if len(regime):
+        out["envelope"] = reproduction.operating_envelope(regime, target=0.1)
+    if (points.group == "audit").any():
+        out["audit"] = reproduction.timestep_audit(points, results)
+    out["claims"] = reproduction.claims_table(points, crossings)
+    return out
 
 
 def metrics(study, tables: dict[str, pd.DataFrame], run: dict | None) -> dict:
     """The headline numbers, nested for ``dvc metrics show``."""
     out: dict = {"realizations": int(tables["failures"]["n"].sum()),
                  "failed_fraction": float(1 - tables["failures"]["ok"].sum() / max(tables["failures"]["n"].sum(), 1))}
-    if "probabilities" in tables:
+    if "probabilities" in tables and tables["probabilities"].scenario.nunique() <= 20:
         table = tables["probabilities"]
         for row in table[table.event.isin(HEADLINE_EVENTS + ("contact", "backward_whirl"))].itertuples():
             out.setdefault(row.scenario, {})[f"P_{row.event}"] = {
                 "estimate": round(float(row.estimate), 4), "ci_low": round(float(row.ci_low), 4), "ci_high": round(float(row.ci_high), 4)}
+    if "claims" in tables:
+        counts = tables["claims"].groupby(["law", "verdict"]).size()
+        out["claims"] = {law: {verdict: int(n) for (l, verdict), n in counts.items() if l == law} for law in counts.index.get_level_values(0).unique()}
     if "sobol" in tables:
         for row in tables["sobol"].itertuples():
-            out.setdefault("sobol_ST", {}).setdefault(row.quantity, {})[row.parameter] = round(float(row.ST), 4)
+            if math.isfinite(row.ST):
+                out.setdefault("sobol_ST", {}).setdefault(row.quantity, {})[row.parameter] = round(float(row.ST), 4)
     targets = tables["targets"]
     out["targets_met"] = f"{int(targets.meets_target.sum())} of {len(targets)}"
     if run:

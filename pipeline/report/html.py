@@ -6,6 +6,11 @@ a Jinja2 template (``template.html.j2`` next to this module) filled from the ana
 figures come from :mod:`pipeline.report.study_figures` and :func:`pipeline.report.figures.trajectory_panels`
 and each is closed as soon as it is embedded, so memory does not grow with the number of figures.
 
+The paper-reproduction sections (claims, the studies of the paper's Figs. 4-11, regime map and
+operating envelope, the time-step and horizon audit; figures from
+:mod:`pipeline.report.reproduction_figures`) are added only when one of their tables (``points``,
+``claims``, ``crossings``, ``envelope``, ``audit``) is given; without them the report is the same.
+
 Public functions: :func:`render_report` (write the file), :func:`build_context` (what the template
 gets), :func:`figure_to_data_uri`, :func:`format_probability`.
 """
@@ -32,6 +37,7 @@ import pandas as pd
 import yaml
 from matplotlib.figure import Figure
 
+from . import reproduction_figures as rf
 from . import study_figures as sf
 from .figures import trajectory_panels
 
@@ -533,6 +539,470 @@ def _trajectories_section(trajectories: pd.DataFrame, clearance: float) -> dict[
 
 
 # ------------------------------------------------------------------------------------------
+# the paper-reproduction study (rendered only when its tables are given)
+REPRODUCTION_TABLES = ("points", "claims", "crossings", "envelope", "audit")
+VERDICTS: tuple[str, ...] = ("agrees", "disagrees", "inconclusive", "not testable")
+VERDICT_CLASSES = {"agrees": "v-agrees", "disagrees": "v-disagrees", "inconclusive": "v-inconclusive",
+                   "not testable": "v-not-testable"}
+MAX_HORIZON_SCENARIOS = 8
+MONTE_CARLO_NOTE = (
+    "Every probability here is a Monte Carlo estimate over random collision sequences (the stabilizer "
+    "contact phase angle redrawn at random every 1/f s, eq. 36) with its 95 % Wilson interval, and every "
+    "displacement a quantile over those realizations: not the outcome of one trajectory, which is what "
+    "each of the paper's figures shows.")
+
+#: the discrete studies: group, anchor, heading, what the paper reports
+DISCRETE_STUDIES: tuple[tuple[str, str, str, str], ...] = (
+    ("frequency", "repro-frequency", "Collision frequency, air and mud (Figs. 4-5)",
+     "The paper (one trajectory per case) finds wall contact and a late backward whirl in air at 0.2, 1 and "
+     "5 Hz, the displacement growing with f, and in mud no wall contact, forward whirl and a lateral speed "
+     "below 0.2 m/s."),
+    ("stabilizer", "repro-stabilizer", "Stabilizer diameter (Fig. 6)",
+     "The paper finds the collar on the wall at 306 and 307 mm and inside the clearance at 309 and 310 mm: "
+     "the larger the stabilizer, the smaller the lateral vibration."),
+    ("rpm", "repro-rpm", "Rotation speed (Fig. 7)",
+     "The paper finds no contact at 35 rpm, rare collisions at 40 rpm, growing displacement at 45 rpm and "
+     "permanent contact at 50 rpm: increasing the rotation speed promotes the lateral vibration."),
+    ("wob", "repro-wob", "Weight on bit (Fig. 8)",
+     "The paper finds the orbit inside the clearance at 10 kN, several collisions at 15 kN and the "
+     "displacement growing with the weight on bit up to contact at 20 and 25 kN."),
+    ("length", "repro-length", "Collar length (Fig. 9)",
+     "The paper finds a circular orbit inside the clearance at 12 and 16.5 m, a chaotic orbit growing to "
+     "the wall at 21 m and permanent contact at 25.5 m: the longer the collar, the larger the displacement."),
+)
+SWEEPS: tuple[tuple[str, str, str], ...] = (
+    ("rpm_sweep", "rotation speed (Fig. 10)",
+     "The paper reads three regions off Fig. 10: the air displacement reaches the clearance at 50.5 rpm "
+     "and stays there; the boundary between regions II and III is 67.5 rpm; in mud the displacement stays "
+     "far below the clearance at 50.5 rpm."),
+    ("length_sweep", "collar length (Fig. 11)",
+     "The paper reads three regions off Fig. 11: the air displacement reaches c\u2080 = 41.3 mm at 22.2 m; "
+     "the boundary between regions II and III is 23.3 m; in mud it is 24 mm at 22.2 m."),
+)
+
+
+def _laws_of(frame: pd.DataFrame) -> list[str]:
+    return [str(v) for v in sf._ordered([str(v) for v in frame["law"].dropna()], rf.LAWS)]
+
+
+def _law_heading(law: str) -> str:
+    return rf.LAW_LABELS.get(law, law)
+
+
+def _group_points(points: pd.DataFrame | None, group: str) -> pd.DataFrame | None:
+    if points is None or "group" not in points:
+        return None
+    rows = points[points["group"].astype(str) == group]
+    return rows if len(rows) else None
+
+
+def _sample_text(rows: pd.DataFrame) -> str:
+    """``M = 400 realizations per point`` (or a range), from the points' ``n``."""
+    n = pd.to_numeric(rows["n"], errors="coerce").dropna() if "n" in rows else pd.Series(dtype=float)
+    if not len(n):
+        return "the realizations of each point"
+    low, high = int(n.min()), int(n.max())
+    return f"M = {low} realizations per point" if low == high else f"M = {low} to {high} realizations per point"
+
+
+def _probability_cell(row: Mapping[str, Any], event: str) -> str:
+    return format_probability(row.get(f"p_{event}"), row.get(f"p_{event}_low"), row.get(f"p_{event}_high"))
+
+
+def _quantile_cell(row: Mapping[str, Any], quantity: str, scale: float = 1e3) -> str:
+    values = [row.get(f"{quantity}_q{q}") for q in ("50", "05", "95")]
+    if _is_missing(values[0]):
+        return DASH
+    shown = [DASH if _is_missing(v) else f"{float(v) * scale:.3g}" for v in values]
+    return f"{shown[0]} [{shown[1]}, {shown[2]}]"
+
+
+def _points_table(rows: pd.DataFrame) -> HtmlTable:
+    """The numbers behind a study figure: one row per scenario."""
+    parameter = str(rows["parameter"].dropna().iloc[0]) if rows["parameter"].notna().any() else None
+    two = "value2" in rows and rows["value2"].notna().any()
+    parameter2 = str(rows["parameter2"].dropna().iloc[0]) if two and rows["parameter2"].notna().any() else None
+    table = HtmlTable([rf.parameter_axis_label(parameter)] + ([rf.parameter_axis_label(parameter2)] if two else [])
+                      + ["law", "medium", "n", "failed", "P(contact after burn-in)", "P(backward whirl in contact)",
+                         "P(backward whirl)", "r_max (mm): median [5 %, 95 %]", "v_max (m/s): median"],
+                      [True] + ([True] if two else []) + [False, False, True, True, True, True, True, True, True])
+    frame = rows.copy()
+    frame["_law"] = frame["law"].astype(str).map(lambda v: rf.LAWS.index(v) if v in rf.LAWS else len(rf.LAWS))
+    frame["_medium"] = frame["medium"].astype(str).map(lambda v: rf.MEDIA.index(v) if v in rf.MEDIA else len(rf.MEDIA))
+    frame["_value"] = pd.to_numeric(frame["value"], errors="coerce")
+    frame["_value2"] = pd.to_numeric(frame["value2"], errors="coerce") if two else 0.0
+    for _, row in frame.sort_values(["_law", "_medium", "_value", "_value2"], kind="stable").iterrows():
+        failed = row.get("n_failed")
+        table.add([rf.format_parameter_value(parameter, row["value"])]
+                  + ([rf.format_parameter_value(parameter2, row["value2"])] if two else [])
+                  + [row["law"], row["medium"], _num(row.get("n")), _num(failed),
+                     _probability_cell(row, "contact_after_burn_in"),
+                     _probability_cell(row, "backward_whirl_in_contact"),
+                     _probability_cell(row, "backward_whirl"), _quantile_cell(row, "r_max"),
+                     _num(row.get("v_max_q50"), 3)],
+                  "miss" if not _is_missing(failed) and float(failed) > 0 else "")
+    table.flag = 4 + (1 if two else 0)  # the failed column
+    return table
+
+
+def _claims_section(claims: pd.DataFrame | None) -> dict[str, Any]:
+    section: dict[str, Any] = {"available": claims is not None, "laws": [], "rows": [], "counts": None}
+    if claims is None:
+        return section
+    frame = claims.copy()
+    frame["law"] = frame["law"].astype(str)
+    laws = _laws_of(frame)
+    section["laws"] = [_law_heading(law) for law in laws]
+    for claim_id in sf._ordered(frame["claim_id"].astype(str).tolist()):
+        rows = frame[frame["claim_id"].astype(str) == claim_id]
+        statements = [str(s) for s in rows["statement"].dropna()] if "statement" in rows else []
+        sections = [str(s) for s in rows["section"].dropna()] if "section" in rows else []
+        cells = []
+        for law in laws:
+            mine = rows[rows["law"] == law]
+            if mine.empty:
+                cells.append({"measured": DASH, "verdict": DASH, "css": "v-none"})
+                continue
+            row = mine.iloc[0]
+            verdict = DASH if _is_missing(row.get("verdict")) else str(row["verdict"]).strip()
+            cells.append({"measured": DASH if _is_missing(row.get("measured")) else str(row["measured"]),
+                          "verdict": verdict, "css": VERDICT_CLASSES.get(verdict.lower(), "v-none")})
+        section["rows"].append({"id": claim_id, "section": sections[0] if sections else DASH,
+                                "statement": statements[0] if statements else DASH, "cells": cells})
+    words = list(VERDICTS) + sorted({str(v).strip() for v in frame["verdict"].dropna()
+                                     if str(v).strip().lower() not in VERDICTS})
+    counts = HtmlTable(["law"] + words + ["claims"], [False] + [True] * (len(words) + 1))
+    for law in laws:
+        verdicts = frame.loc[frame["law"] == law, "verdict"].dropna().astype(str).str.strip()
+        lowered = verdicts.str.lower()
+        counts.add([_law_heading(law)] + [str(int((lowered == w.lower()).sum())) for w in words]
+                   + [str(int((frame["law"] == law).sum()))])
+    section["counts"] = counts
+    section["words"] = words
+    return section
+
+
+def _discrete_sections(points: pd.DataFrame | None, clearance: float) -> list[dict[str, Any]]:
+    sections = []
+    for group, anchor, heading, paper in DISCRETE_STUDIES:
+        rows = _group_points(points, group)
+        section: dict[str, Any] = {"group": group, "anchor": anchor, "heading": heading, "figure": None,
+                                   "table": None, "paper": paper}
+        if rows is not None:
+            parameter = str(rows["parameter"].dropna().iloc[0]) if rows["parameter"].notna().any() else None
+            name = rf.parameter_display(parameter)[0]
+            media = sf._ordered([str(m) for m in rows["medium"].dropna()], rf.MEDIA)
+            section["figure"] = _figure(
+                lambda rows=rows: rf.study_bars(rows, group, clearance),
+                f"(a) P(contact after burn-in) and (b) P(backward whirl in contact) per {name}, bars with their "
+                f"95 % Wilson intervals; (c) median maximum displacement r_max with 5-95 % whiskers against the "
+                f"collar-wall clearance c\u2080 = {clearance * 1e3:.1f} mm (red). One bar per restoring law "
+                f"(bending and paper)" + (f" and medium ({', '.join(media)}; the second hatched or hollow)"
+                                          if len(media) > 1 else f", {media[0] if media else 'one medium'}")
+                + f", {_sample_text(rows)}. These are Monte Carlo probabilities over random collision "
+                  f"sequences, not the paper's single trajectory per case. {paper}",
+                f"bar charts of contact and backward-whirl probabilities and of r_max per {name}, both laws")
+            section["table"] = _points_table(rows)
+        sections.append(section)
+    return sections
+
+
+def _crossing_table(crossings: pd.DataFrame) -> HtmlTable:
+    table = HtmlTable(["sweep", "medium", "law", "P(contact after burn-in) = 0.5 at [95 % interval]",
+                       "paper's critical value", "paper value inside the interval", "status"],
+                      [False, False, False, True, True, False, False], flag=5)
+    frame = crossings.copy()
+    rank = {"rpm_sweep": 0, "rpm": 0, "length_sweep": 1, "length": 1}
+    frame["_group"] = frame["group"].astype(str).map(lambda g: rank.get(g, 2))
+    frame["_medium"] = frame["medium"].astype(str).map(lambda v: rf.MEDIA.index(v) if v in rf.MEDIA else 9)
+    frame["_law"] = frame["law"].astype(str).map(lambda v: rf.LAWS.index(v) if v in rf.LAWS else 9)
+    for _, row in frame.sort_values(["_group", "_medium", "_law"], kind="stable").iterrows():
+        parameter = None if _is_missing(row.get("parameter")) else str(row["parameter"])
+        _, unit, scale = rf.parameter_display(parameter)
+        estimate, low, high, paper = (row.get(c) for c in ("estimate", "low", "high", "paper_value"))
+        suffix = f" {unit}" if unit else ""
+
+        def shown(value: Any) -> str:
+            return DASH if _is_missing(value) else f"{float(value) * scale:.4g}"
+
+        if not _is_missing(estimate):
+            text = shown(estimate)
+            if not (_is_missing(low) and _is_missing(high)):
+                text += f" [{shown(low)}, {shown(high)}]"
+            text += suffix
+        elif not _is_missing(low) and _is_missing(high):  # status 'never': the crossing lies above the range
+            text = f"> {shown(low)}{suffix} (P stays below 0.5)"
+        elif not _is_missing(high) and _is_missing(low):  # status 'always': below the range
+            text = f"< {shown(high)}{suffix} (P stays above 0.5)"
+        else:
+            text = DASH
+        inside = DASH
+        if not _is_missing(paper) and not (_is_missing(low) and _is_missing(high)):
+            lower = -math.inf if _is_missing(low) else float(low)
+            upper = math.inf if _is_missing(high) else float(high)
+            inside = "yes" if lower <= float(paper) <= upper else "no"
+        group = str(row.get("group"))
+        table.add([{"rpm_sweep": "rotation speed", "rpm": "rotation speed", "length_sweep": "collar length",
+                    "length": "collar length"}.get(group, group),
+                   row.get("medium"), row.get("law"), text,
+                   DASH if _is_missing(paper) else (f"{float(paper) * scale:.4g} {unit}".strip()),
+                   inside, DASH if _is_missing(row.get("status")) else str(row["status"])],
+                  "miss" if inside == "no" else "")
+    return table
+
+
+def _sweeps_section(points: pd.DataFrame | None, crossings: pd.DataFrame | None, clearance: float) -> dict[str, Any]:
+    figures = []
+    for group, name, paper in SWEEPS:
+        rows = _group_points(points, group)
+        if rows is None:
+            continue
+        media = " and ".join(sf._ordered([str(m) for m in rows["medium"].dropna()], rf.MEDIA)) or "each medium"
+        figures.append(_figure(
+            lambda rows=rows, group=group: rf.sweep_panels(rows, group, crossings, clearance),
+            f"Sweep of the {name}, in the style of the paper's figure, one column per restoring law: median "
+            f"(line) and 5-95 % band of max|x| and max|y| in {media} against the collar-wall clearance "
+            f"c\u2080 = {clearance * 1e3:.1f} mm (red), and P(contact after burn-in) with its 95 % Wilson band, "
+            f"the 0.5 level (dashed), the crossing of 0.5 with its interval (diamond) and the paper's critical "
+            f"value (dotted); {_sample_text(rows)}. The curves are Monte Carlo quantiles and probabilities over "
+            f"random collision sequences, not the paper's single trajectory per point. {paper}",
+            f"sweep of max|x|, max|y| and P(contact after burn-in) against the {name}, both laws"))
+    return {"figures": figures, "crossings": _crossing_table(crossings) if crossings is not None else None}
+
+
+def _envelope_table(envelope: pd.DataFrame) -> HtmlTable:
+    has_law = "law" in envelope
+    table = HtmlTable((["law"] if has_law else []) + ["weight on bit (kN)", "largest rpm, estimate",
+                                                      "conservative", "optimistic", "target", "note"],
+                      ([False] if has_law else []) + [True, True, True, True, False, False])
+    for _, row in envelope.sort_values("weight_on_bit", kind="stable").iterrows():
+        wob = row.get("weight_on_bit")
+        table.add(([row.get("law")] if has_law else [])
+                  + [DASH if _is_missing(wob) else f"{float(wob) / 1e3:.4g}",
+                     _num(row.get("rpm_estimate"), 3), _num(row.get("rpm_conservative"), 3),
+                     _num(row.get("rpm_optimistic"), 3), _num(row.get("target"), 3),
+                     DASH if _is_missing(row.get("note")) else str(row["note"])])
+    return table
+
+
+def _regime_section(points: pd.DataFrame | None, envelope: pd.DataFrame | None) -> dict[str, Any]:
+    rows = _group_points(points, "regime")
+    section: dict[str, Any] = {"heatmap": None, "envelope_figure": None, "envelope": None,
+                               "has_regime": rows is not None}
+    if rows is not None:
+        section["heatmap"] = _figure(
+            lambda: rf.regime_heatmaps(rows, envelope),
+            "Regime map over rotation speed (rpm) and weight on bit (kN), one row per restoring law: "
+            "P(contact after burn-in), P(backward whirl) over all members and P(backward whirl in contact), each "
+            f"cell annotated with its estimate ({_sample_text(rows)}). The white star is the paper's operating "
+            "point (45 rpm, 20 kN); the cyan line, where drawn, is the envelope's largest rpm per weight on bit. "
+            "Each cell is a Monte Carlo probability over random collision sequences, not the outcome of one "
+            "trajectory as in the paper.",
+            "heatmaps of contact and backward-whirl probabilities over rpm and weight on bit")
+    if envelope is not None:
+        section["envelope"] = _envelope_table(envelope)
+        section["envelope_figure"] = _figure(
+            lambda: rf.envelope_curve(envelope),
+            "Operating envelope: the largest rotation speed (rpm) at each weight on bit (kN) for which the "
+            "target in the table below holds, as an estimate (line) with the conservative-to-optimistic range "
+            "(band; dashed: the conservative limit). Operate below the line. The limit comes from Monte Carlo "
+            "probabilities over random collision sequences, so it carries their sampling uncertainty.",
+            "largest rotation speed against weight on bit with its conservative and optimistic band")
+    return section
+
+
+def _audit_value(value: Any, scale: float, probability: bool) -> str:
+    if _is_missing(value):
+        return DASH
+    return f"{float(value):.3f}" if probability else f"{float(value) * scale:.4g}"
+
+
+def _audit_section(audit: pd.DataFrame | None, points: pd.DataFrame | None) -> dict[str, Any]:
+    section: dict[str, Any] = {"available": audit is not None, "laws": [], "figure": None, "points": None}
+    if audit is not None:
+        frame = audit.copy()
+        for column in ("law", "case", "quantity"):
+            frame[column] = frame[column].astype(str)
+        frame["medium"] = frame["medium"].astype(str) if "medium" in frame else ""
+        frame["_dt"] = pd.to_numeric(frame["dt"], errors="coerce")
+        for law in _laws_of(frame):
+            rows = frame[frame["law"] == law]
+            dts = sorted(rows["_dt"].dropna().unique(), reverse=True)
+            table = HtmlTable(["case", "medium", "quantity", "unit"] + [f"dt = {dt:g} s" for dt in dts] + ["converged"],
+                              [False, False, False, False] + [True] * len(dts) + [False], flag=4 + len(dts))
+            total = unconverged = 0
+            for (case, medium, quantity), part in rows.groupby(["case", "medium", "quantity"], sort=False):
+                label, unit, scale = rf.quantity_display(quantity)
+                probability = unit == ""
+                by_dt = part.drop_duplicates("_dt").set_index("_dt")
+                finest_dt = by_dt.index.min()
+                cells = []
+                for dt in dts:
+                    if dt not in by_dt.index:
+                        cells.append(DASH)
+                        continue
+                    r = by_dt.loc[dt]
+                    text = _audit_value(r.get("value"), scale, probability)
+                    change = r.get("change")
+                    if dt != finest_dt and not _is_missing(change):
+                        text += (f" ({float(change):+.3f})" if probability else f" ({float(change) * scale:+.3g})")
+                    if not _is_missing(r.get("converged")) and not bool(r.get("converged")):
+                        text += " ✗"  # this step's value is not within the tolerance of the finest
+                    cells.append(text)
+                # a quantity has converged when every step agrees with the finest within the tolerance
+                flags = [bool(v) for v in part["converged"] if not _is_missing(v)] if "converged" in part else []
+                verdict = None if not flags else all(flags)
+                total += 1
+                if verdict is False:
+                    unconverged += 1
+                table.add([case, medium, label, unit or "-"] + cells + [_yes_no(verdict)],
+                          "miss" if verdict is False else "")
+            converged = total - unconverged
+            sentence = (f"{_law_heading(law)}: {converged} of {total} quantities converged (every step within the "
+                        f"tolerance of the finest)"
+                        + (f"; {unconverged} move by more than the tolerance as dt shrinks, so their values are set "
+                           f"by the step, not by the model." if unconverged else "."))
+            section["laws"].append({"name": _law_heading(law), "table": table, "sentence": sentence,
+                                    "good": unconverged == 0})
+        paper = [entry for entry in section["laws"] if entry["name"] == _law_heading("paper")]
+        if paper:
+            section["prediction"] = (
+                "MODEL.md section 4 predicts that the paper law does not converge as dt \u2192 0 (its restoring "
+                "force K_b r/(r - s\u2080) is singular at r = s\u2080 and each RK4 step over it gives a kick that "
+                "depends on where the step lands); " + (
+                    "the audit confirms it: the paper law's rows in red do not settle." if not paper[0]["good"] else
+                    "in this audit every quantity of the paper law settled, contrary to that prediction."))
+        else:
+            section["prediction"] = ""
+        section["figure"] = _figure(
+            lambda: rf.timestep_audit(frame),
+            "Time-step audit with common random numbers (the same collision sequences at every dt, so every "
+            "change between steps is discretization, not sampling): each quantity against dt on a log axis, one "
+            "colour per restoring law, one dash per case; hollow markers: not within the tolerance of the value "
+            "at the finest step. A converged quantity is "
+            "flat as dt shrinks. The probabilities are Monte Carlo estimates over random collision sequences, "
+            "not the paper's single trajectory.",
+            "contact probability and median r_max against the time step for both laws")
+    rows = _group_points(points, "audit")
+    if rows is not None:
+        table = HtmlTable(["scenario", "law", "medium", "dt (s)", "n", "P(contact after burn-in)", "P(contact, [0, T])",
+                           "r_max (mm): median [5 %, 95 %]"], [False, False, False, True, True, True, True, True])
+        frame = rows.assign(_dt=pd.to_numeric(rows["dt"], errors="coerce")).sort_values(
+            ["law", "medium", "_dt"], ascending=[True, True, False], kind="stable")
+        for _, row in frame.iterrows():
+            table.add([row["scenario"], row["law"], row["medium"], _num(row.get("dt")), _num(row.get("n")),
+                       _probability_cell(row, "contact_after_burn_in"), _probability_cell(row, "contact"),
+                       _quantile_cell(row, "r_max")])
+        section["points"] = table
+    return section
+
+
+def _horizon_scenarios(first_contact: pd.DataFrame, points: pd.DataFrame | None) -> tuple[list[str], dict[str, str]]:
+    """The scenarios of the horizon figure and their legend labels: the 'frequency' scenarios in air,
+    both laws, when the points table has them; else the first scenarios of the curve table."""
+    available = set(first_contact["scenario"].astype(str))
+    labels: dict[str, str] = {}
+    if points is not None and "scenario" in points:
+        frame = points[points["scenario"].astype(str).isin(available)].copy()
+        candidates = frame[(frame["group"].astype(str) == "frequency") & (frame["medium"].astype(str) == "air")]
+        if candidates.empty:
+            candidates = frame[frame["group"].astype(str) == "frequency"]
+        if candidates.empty:
+            candidates = frame[frame["group"].astype(str) != "audit"]
+        candidates = candidates.assign(
+            _law=candidates["law"].astype(str).map(lambda v: rf.LAWS.index(v) if v in rf.LAWS else 9),
+            _value=pd.to_numeric(candidates["value"], errors="coerce")).sort_values(["_law", "_value"], kind="stable")
+        for _, row in candidates.head(MAX_HORIZON_SCENARIOS).iterrows():
+            parameter = None if _is_missing(row.get("parameter")) else str(row["parameter"])
+            name = {"excitation.collision_frequency": "f"}.get(parameter, rf.parameter_display(parameter)[0])
+            labels[str(row["scenario"])] = (f"{row['law']}, {row['medium']}, {name} = "
+                                            f"{rf.format_parameter_value(parameter, row['value'])}")
+        if labels:
+            return list(labels), labels
+    order = sf._ordered(first_contact["scenario"].astype(str).tolist())[:MAX_HORIZON_SCENARIOS]
+    return order, {s: s for s in order}
+
+
+def _step_value(t: np.ndarray, p: np.ndarray, at: float) -> float:
+    """A right-continuous step function's value at ``at``."""
+    index = np.searchsorted(t, at, side="right") - 1
+    return float(p[index]) if index >= 0 else float("nan")
+
+
+def _horizon_section(tables, points: pd.DataFrame | None, simulation: Mapping[str, Any]) -> dict[str, Any]:
+    first_contact = _table(tables, "first_contact")
+    section: dict[str, Any] = {"figure": None, "table": None}
+    if first_contact is None or "scenario" not in first_contact:
+        return section
+    scenarios, labels = _horizon_scenarios(first_contact, points)
+    if not scenarios:
+        return section
+    t_end = simulation.get("t_end")
+    t_end = None if _is_missing(t_end) else float(t_end)
+    burn = simulation.get("burn_in")
+    if _is_missing(burn):  # the default burn-in, min(20 s, T/2)
+        burn = None if t_end is None else min(20.0, t_end / 2)
+    else:
+        burn = float(burn)
+    table = HtmlTable(["scenario", "curve", "P(first contact \u2264 T/2)", "P(first contact \u2264 T)",
+                       "rise over the last quarter of T", "last first contact (s)"],
+                      [False, False, True, True, True, True], flag=4)
+    rising = 0
+    for scenario in scenarios:
+        part = first_contact[first_contact["scenario"].astype(str) == scenario].sort_values("t")
+        t = pd.to_numeric(part["t"], errors="coerce").to_numpy(float)
+        p = pd.to_numeric(part["probability"], errors="coerce").to_numpy(float)
+        horizon_t = t_end if t_end is not None else (float(np.nanmax(t)) if len(t) else float("nan"))
+        final, half, late = (_step_value(t, p, horizon_t * k) for k in (1.0, 0.5, 0.75))
+        rise = final - late
+        steps = t[1:][np.diff(p) > 0] if len(p) > 1 else np.array([])
+        last = float(steps.max()) if steps.size else float("nan")
+        if np.isfinite(rise) and rise > 0:
+            rising += 1
+        table.add([scenario, labels.get(scenario, scenario), _num(half, 3), _num(final, 3), _num(rise, 2),
+                   _num(last, 4)], "miss" if np.isfinite(rise) and rise > 0 else "")
+    section["table"] = table
+    section["verdict"] = (
+        f"In {rising} of the {len(scenarios)} scenarios drawn the probability of a first contact still rises over "
+        f"the last quarter of T (marked in red): there T may be too short to reach every contact that would happen."
+        if rising else
+        f"In none of the {len(scenarios)} scenarios drawn does the probability of a first contact rise over the last "
+        f"quarter of T: a longer horizon would not have found new contacts at this sample size.")
+    section["good"] = rising == 0
+    section["figure"] = _figure(
+        lambda: rf.horizon(first_contact, scenarios, labels, burn, t_end),
+        "Horizon check: the empirical probability that a realization has touched the wall by time t, "
+        "P(first contact \u2264 t), with its pointwise 95 % interval, censored at T (solid: bending law, dashed: "
+        "paper law). A curve that is flat well before T says T was long enough for the contact probability to "
+        "settle. The curves are Monte Carlo estimates over random collision sequences, not one trajectory.",
+        "probability of a first wall contact by time t for representative scenarios")
+    return section
+
+
+def _reproduction_section(study: Mapping[str, Any], tables, clearance: float) -> dict[str, Any]:
+    """The paper-reproduction part of the report; ``enabled`` only when one of its tables is given."""
+    present = {name: _table(tables, name) for name in REPRODUCTION_TABLES}
+    if all(frame is None for frame in present.values()):
+        return {"enabled": False}
+    points = present["points"]
+    simulation = study.get("simulation") or {}
+    return {
+        "enabled": True,
+        "note": MONTE_CARLO_NOTE,
+        "claims": _claims_section(present["claims"]),
+        "studies": _discrete_sections(points, clearance),
+        "sweeps": _sweeps_section(points, present["crossings"], clearance),
+        "regime": _regime_section(points, present["envelope"]),
+        "audit": _audit_section(present["audit"], points),
+        "horizon": _horizon_section(tables, points, simulation),
+    }
+
+
+# ------------------------------------------------------------------------------------------
+#: Per-scenario sections (probabilities, distributions) list at most this many scenarios.
+MAX_BASE_SCENARIOS = 16
+
+
 def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], results: pd.DataFrame,
                   trajectories: pd.DataFrame) -> dict[str, Any]:
     """Everything the template needs, figures already embedded (and closed)."""
@@ -542,6 +1012,19 @@ def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], 
     clearance = study.get("derived_collar_clearance")
     clearance = DEFAULT_COLLAR_CLEARANCE if _is_missing(clearance) else float(clearance)
     scenarios = _scenario_order(tables, results)
+    if len(scenarios) > MAX_BASE_SCENARIOS and _table(tables, "points") is not None:
+        # a reproduction study has hundreds of generated scenarios: the per-scenario sections
+        # show the collision-frequency study (Figs. 4-5) and the named cases; the reproduction
+        # sections below show the rest by study
+        points = tables["points"]
+        keep = set(points.loc[points["group"].isin(["", "frequency"]), "scenario"].astype(str))
+        scenarios = [name for name in scenarios if name in keep][:MAX_BASE_SCENARIOS]
+        keep = set(scenarios)
+        for name in ("probabilities", "quantiles", "convergence_probability"):
+            if _table(tables, name) is not None and "scenario" in tables[name]:
+                tables[name] = tables[name][tables[name]["scenario"].astype(str).isin(keep)]
+        if "scenario" in results:
+            results = results[results["scenario"].astype(str).isin(keep) | (results.get("kind") != "scenario")]
     config_yaml = yaml.safe_dump(_plain(study), sort_keys=False, default_flow_style=False, allow_unicode=True)
     return {
         "title": f"BHA vibration-collision study: {study.get('name', 'unnamed study')}",
@@ -554,6 +1037,7 @@ def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], 
         "convergence": _convergence_section(tables),
         "failures": _failures_section(tables, results),
         "trajectories": _trajectories_section(trajectories, clearance),
+        "reproduction": _reproduction_section(study, tables, clearance),
     }
 
 
@@ -578,7 +1062,11 @@ def render_report(study: dict, tables: dict[str, pd.DataFrame], results: pd.Data
     tables : the analysis tables by name: ``probabilities``, ``quantiles``, ``sobol`` (optional),
         ``convergence_probability``, ``convergence_sobol`` (optional), ``targets``, ``failures``
         (derived from ``results`` when missing) and ``run`` (optional, one row). A missing or
-        empty table leaves its section with a sentence saying so.
+        empty table leaves its section with a sentence saying so. The reproduction study adds
+        ``points`` (one row per scenario: group, medium, law, parameter values, probabilities with
+        Wilson bounds, quantiles), ``claims``, ``crossings``, ``envelope`` and ``audit``; with any
+        of them the report gets the reproduction sections (each part whose rows are missing says so
+        in a sentence), and ``first_contact`` then gives the horizon figure.
     results : one row per realization (scenario, kind, replicate, status, quantities in SI).
     trajectories : long table of recorded realizations (realization, scenario, replicate, t, x,
         y, vx, vy, r, theta, whirl_speed, phi); at most six are drawn, one per scenario first.

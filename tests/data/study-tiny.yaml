@@ -24,6 +24,11 @@ scenarios:
   cases:
     air-50rpm: {medium: air, set: {operation.rpm: 50.0}}
     mud-45rpm: {medium: mud}
+# no paper-reproduction sweeps, grids or time-step audit in this study (configs/reproduction.yaml has them)
+sweeps: {}
+grids: {}
+audit: null
+
 sensitivity:
   medium: air
   n: 8

@@ -1,0 +1,58 @@
+# The paper's studies (sections 3-4, Figs. 4-11) as Monte Carlo studies, both restoring laws side
+# by side, plus a regime map, an operating envelope and a time-step audit. The report is
+# reports/reproduction.html. Both laws at one point share their collision sequences (common
+# random numbers), so their difference is the law's, not the dice's.
+name: reproduction
+seed: 20261214
+bha: configs/bha.yaml
+
+simulation:
+  t_end: 120.0        # s, the paper's horizon; the horizon figure shows P(first contact <= t)
+  dt: 1.0e-4          # s, justified by the audit below (law bending changes by less than its
+                      # interval at dt/2 and dt/4)
+  burn_in: 20.0       # s
+  max_penetration: 2.0e-3
+  record_per_scenario: 0
+  record_every: 50
+
+execution:
+  chunk_size: 128
+
+analysis:
+  confidence: 0.95
+  target_half_width: 0.05
+  bootstrap: 200
+  max_failed_fraction: 0.05   # the paper law drives some members into the wall (MODEL.md 4)
+
+scenarios:
+  # M = 200 for the paper's discrete studies: Wilson half-width <= 0.07, <= 0.05 once P is
+  # below 0.2 or above 0.8, where the paper's yes/no statements are decided.
+  replicates: 200
+  cases: {}
+
+sweeps:
+  frequency:   {axis: {parameter: excitation.collision_frequency, values: [0.2, 1.0, 5.0]}, media: [air, mud], laws: [bending, paper], record: 1}
+  stabilizer:  {axis: {parameter: stabilizer.diameter, values: [0.306, 0.307, 0.308, 0.309, 0.310]}, laws: [bending, paper]}
+  rpm:         {axis: {parameter: operation.rpm, values: [35.0, 40.0, 45.0, 50.0]}, laws: [bending, paper]}
+  wob:         {axis: {parameter: operation.weight_on_bit, values: [10000.0, 15000.0, 20000.0, 25000.0]}, laws: [bending, paper]}
+  length:      {axis: {parameter: collar.length, values: [12.0, 16.5, 21.0, 25.5]}, laws: [bending, paper]}
+  # Figs. 10-11: 25 points each, M = 48: the crossing of P = 0.5 is fitted to all
+  # 25 x 48 = 1200 realizations of a curve at once, so its interval is far narrower than one point's.
+  rpm_sweep:   {axis: {parameter: operation.rpm, linspace: [30.0, 90.0, 25]}, media: [air, mud], laws: [bending, paper], replicates: 48}
+  length_sweep: {axis: {parameter: collar.length, linspace: [10.0, 30.0, 25]}, media: [air, mud], laws: [bending, paper], replicates: 48}
+
+grids:
+  # 12 x 8 regime map in air, law bending, M = 48 per cell
+  regime: {x: {parameter: operation.rpm, linspace: [30.0, 85.0, 12]}, y: {parameter: operation.weight_on_bit, linspace: [5000.0, 40000.0, 8]}, replicates: 48}
+
+audit:
+  # the base case and two contact-heavy cases at dt, dt/2, dt/4 with the same collision sequences
+  cases:
+    base:      {medium: air}
+    rpm-55:    {medium: air, set: {operation.rpm: 55.0}}
+    length-25: {medium: air, set: {collar.length: 25.5}}
+  dt_factors: [1.0, 0.5, 0.25]
+  laws: [bending, paper]
+  replicates: 48
+
+sensitivity: null     # the Sobol study is configs/study.yaml's

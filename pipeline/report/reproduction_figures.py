@@ -1,0 +1,528 @@
+"""Figures of the paper-reproduction study: one function per figure, DataFrame in, Figure out.
+
+The tables stay in SI (m, N, s) with rpm and Hz where the parameter's key names them
+(``operation.rpm``, ``excitation.collision_frequency``); millimetres, rpm and kN appear only on the
+axes. Each function returns an open Figure; whoever embeds it closes it (``pipeline.report.html``
+does, right after saving it as PNG). Seaborn styles are applied in local contexts only.
+
+The inputs (contract of the reproduction tables):
+
+- ``points``: one row per scenario, ``scenario, group, medium, law, parameter, value, parameter2,
+  value2, dt, ..., n, n_failed``, ``p_E, p_E_low, p_E_high`` for the events E and the quantiles
+  ``x_max_q05 ... r_max_q95`` (m);
+- ``crossings``: ``group, medium, law, parameter, estimate, low, high, status, paper_value``;
+- ``envelope``: ``weight_on_bit, rpm_estimate, rpm_conservative, rpm_optimistic, target, note``;
+- ``audit``: ``case, law, medium, dt, quantity, value, change, converged``;
+- ``first_contact``: ``scenario, t, probability, ci_low, ci_high``.
+
+Functions: :func:`sweep_panels` (Figs. 10-11), :func:`study_bars` (Figs. 4-9),
+:func:`regime_heatmaps`, :func:`envelope_curve`, :func:`timestep_audit`, :func:`horizon`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Mapping, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: no display on servers, CI or DVC runs
+
+import matplotlib.pyplot as plt
+import matplotlib.ticker
+import numpy as np
+import pandas as pd
+import seaborn as sns
+from matplotlib.figure import Figure
+
+from .study_figures import SHORT_EVENT_LABELS, _ordered
+
+MM = 1e3  # m -> mm, labels only
+KN = 1e-3  # N -> kN, labels only
+DEFAULT_COLLAR_CLEARANCE = 0.0413  # m, c_0
+OPERATING_POINT = (45.0, 20000.0)  # the paper's rpm and weight on bit (N)
+
+LAWS: tuple[str, ...] = ("bending", "paper")
+LAW_LABELS: dict[str, str] = {"bending": "bending law (k = K_b)", "paper": "paper law (eq. 13)"}
+MEDIA: tuple[str, ...] = ("air", "mud")
+EVENTS: tuple[str, ...] = ("contact_after_burn_in", "contact", "backward_whirl", "backward_whirl_in_contact")
+
+#: display name, unit and scale of each study parameter (data stay SI or in the key's unit)
+PARAMETERS: dict[str, tuple[str, str, float]] = {
+    "excitation.collision_frequency": ("collision frequency f", "Hz", 1.0),
+    "stabilizer.diameter": ("stabilizer diameter D_s", "mm", MM),
+    "operation.rpm": ("rotation speed", "rpm", 1.0),
+    "operation.weight_on_bit": ("weight on bit", "kN", KN),
+    "collar.length": ("collar length L", "m", 1.0),
+}
+
+_MEDIUM_COLOURS = dict(zip(MEDIA, sns.color_palette("colorblind", 2)))
+_LAW_COLOURS = dict(zip(LAWS, (sns.color_palette("colorblind", 4)[2], sns.color_palette("colorblind", 4)[3])))
+
+
+def parameter_display(parameter: str | None) -> tuple[str, str, float]:
+    """(axis name, unit, scale from the table's value to the displayed one) of a parameter key."""
+    if parameter is None or (isinstance(parameter, float) and math.isnan(parameter)):
+        return ("parameter", "", 1.0)
+    return PARAMETERS.get(str(parameter), (str(parameter), "", 1.0))
+
+
+def parameter_axis_label(parameter: str | None) -> str:
+    name, unit, _ = parameter_display(parameter)
+    return f"{name} ({unit})" if unit else name
+
+
+def format_parameter_value(parameter: str | None, value: float) -> str:
+    """A parameter value in its display unit, without trailing zeros (``308 mm``, ``20 kN``)."""
+    _, unit, scale = parameter_display(parameter)
+    try:
+        shown = float(value) * scale
+    except (TypeError, ValueError):
+        return str(value)
+    if not math.isfinite(shown):
+        return "\u2013"
+    text = f"{shown:.4g}"
+    return f"{text} {unit}" if unit else text
+
+
+def quantity_display(quantity: str) -> tuple[str, str, float]:
+    """(label, unit, scale) of an audit quantity: ``p_E`` or an event name is a probability,
+    ``r_max_q50`` the median of r_max in mm, and so on; unknown names are shown as they are."""
+    name = str(quantity)
+    event = name[2:] if name.startswith("p_") else name
+    if event in SHORT_EVENT_LABELS:
+        return SHORT_EVENT_LABELS[event], "", 1.0
+    match = re.fullmatch(r"(.+?)_q(\d{2})", name)
+    base, level = (match.group(1), int(match.group(2))) if match else (name, None)
+    suffix = "median" if level == 50 else (f"{level} % quantile" if level is not None else "")
+    if base in ("r_max", "x_max", "y_max"):
+        label, unit, scale = base, "mm", MM
+    elif base == "v_max":
+        label, unit, scale = base, "m/s", 1.0
+    elif "whirl_speed" in base:
+        label, unit, scale = base.replace("_", " "), "rad/s", 1.0
+    else:
+        label, unit, scale = base, "", 1.0
+    return (f"{suffix} {label}".strip() if suffix else label), unit, scale
+
+
+def _laws(frame: pd.DataFrame) -> list[str]:
+    """The laws present, bending and paper first."""
+    return [str(v) for v in _ordered([str(v) for v in frame["law"].dropna()], LAWS)]
+
+
+def _media(frame: pd.DataFrame) -> list[str]:
+    """The media present, air and mud first."""
+    return [str(v) for v in _ordered([str(v) for v in frame["medium"].dropna()], MEDIA)]
+
+
+def _medium_colour(medium: str, index: int = 0):
+    return _MEDIUM_COLOURS.get(medium, sns.color_palette("colorblind", 8)[(index + 4) % 8])
+
+
+def _group_rows(points: pd.DataFrame, group: str) -> pd.DataFrame:
+    rows = points[points["group"].astype(str) == group].copy()
+    if rows.empty:
+        raise ValueError(f"no rows of group {group!r} in the points table")
+    rows["law"] = rows["law"].astype(str)
+    rows["medium"] = rows["medium"].astype(str)
+    return rows
+
+
+def _column(frame: pd.DataFrame, name: str) -> np.ndarray:
+    if name not in frame:
+        return np.full(len(frame), np.nan)
+    return pd.to_numeric(frame[name], errors="coerce").to_numpy(float)
+
+
+def _yerr(estimate: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    return np.vstack([np.clip(np.nan_to_num(estimate - low), 0, None),
+                      np.clip(np.nan_to_num(high - estimate), 0, None)])
+
+
+# ------------------------------------------------------------------------------------------
+def _crossings_of(crossings: pd.DataFrame | None, group: str, parameter: str | None) -> pd.DataFrame | None:
+    """The crossings of a sweep: rows whose group is the sweep's (``rpm_sweep`` or ``rpm``), else
+    rows of the sweep's parameter."""
+    if crossings is None or len(crossings) == 0:
+        return None
+    names = {group, group.removesuffix("_sweep")}
+    rows = crossings[crossings["group"].astype(str).isin(names)] if "group" in crossings else crossings.iloc[0:0]
+    if rows.empty and parameter is not None and "parameter" in crossings:
+        rows = crossings[crossings["parameter"].astype(str) == parameter]
+    return rows if len(rows) else None
+
+
+def sweep_panels(points: pd.DataFrame, group: str, crossings: pd.DataFrame | None = None,
+                 collar_clearance: float = DEFAULT_COLLAR_CLEARANCE) -> Figure:
+    """The paper's Figs. 10/11 for a sweep group (``rpm_sweep``, ``length_sweep``), one column per
+    restoring law: (top) median and 5-95 % band of max|x|, (middle) of max|y|, in mm, air and mud
+    in two colours, with the collar-wall clearance c_0 as a red line; (bottom) P(contact after
+    burn-in) with its Wilson band, the 0.5 level, the crossing of 0.5 from ``crossings`` (a dot at
+    0.5 with its interval) and the paper's critical value (a dotted vertical line).
+    """
+    rows = _group_rows(points, group)
+    laws = _laws(rows)
+    media = _media(rows)
+    parameter = str(rows["parameter"].dropna().iloc[0]) if rows["parameter"].notna().any() else None
+    _, _, scale = parameter_display(parameter)
+    c0 = collar_clearance * MM
+    cross = _crossings_of(crossings, group, parameter)
+    panels = (("x_max", "max |x| (mm)"), ("y_max", "max |y| (mm)"))
+    with sns.axes_style("whitegrid"):
+        fig, axes = plt.subplots(3, len(laws), figsize=(6.2 * len(laws), 10.5), layout="constrained",
+                                 squeeze=False, sharex=True, gridspec_kw={"height_ratios": (1.0, 1.0, 0.9)})
+        for j, law in enumerate(laws):
+            for i, (quantity, label) in enumerate(panels):
+                ax = axes[i, j]
+                for k, medium in enumerate(media):
+                    part = rows[(rows["law"] == law) & (rows["medium"] == medium)].sort_values("value")
+                    if part.empty:
+                        continue
+                    xs = _column(part, "value") * scale
+                    colour = _medium_colour(medium, k)
+                    ax.fill_between(xs, _column(part, f"{quantity}_q05") * MM, _column(part, f"{quantity}_q95") * MM,
+                                    color=colour, alpha=0.22, lw=0, label=f"{medium}: 5-95 %")
+                    ax.plot(xs, _column(part, f"{quantity}_q50") * MM, color=colour, marker="o", ms=3, lw=1.5,
+                            label=f"{medium}: median")
+                ax.axhline(c0, color="red", lw=1.3, label=f"c$_0$ = {c0:.1f} mm")
+                ax.set_ylabel(label)
+                ax.set_ylim(bottom=0)
+                ax.set_title(f"{LAW_LABELS.get(law, law)}: {label.split(' (')[0]}", fontsize=10)
+                if i == 0:
+                    ax.legend(fontsize=7, loc="upper left")
+            ax = axes[2, j]
+            for k, medium in enumerate(media):
+                part = rows[(rows["law"] == law) & (rows["medium"] == medium)].sort_values("value")
+                if part.empty:
+                    continue
+                colour = _medium_colour(medium, k)
+                xs = _column(part, "value") * scale
+                ax.fill_between(xs, _column(part, "p_contact_after_burn_in_low"),
+                                _column(part, "p_contact_after_burn_in_high"), color=colour, alpha=0.22, lw=0)
+                ax.plot(xs, _column(part, "p_contact_after_burn_in"), color=colour, marker="o", ms=3, lw=1.5,
+                        label=f"{medium}")
+                if cross is not None:
+                    mine = cross[(cross["law"].astype(str) == law) & (cross["medium"].astype(str) == medium)]
+                    for _, c in mine.iterrows():
+                        est, low, high = (pd.to_numeric(pd.Series([c.get(n)]), errors="coerce").iloc[0]
+                                          for n in ("estimate", "low", "high"))
+                        if np.isfinite(est):
+                            lo = est - low if np.isfinite(low) else 0.0
+                            hi = high - est if np.isfinite(high) else 0.0
+                            ax.errorbar([est * scale], [0.5], xerr=[[max(lo, 0) * scale], [max(hi, 0) * scale]],
+                                        fmt="D", ms=6, color=colour, capsize=4, lw=1.6, zorder=5,
+                                        label=f"{medium}: crossing {est * scale:.3g}")
+                        elif np.isfinite(low) != np.isfinite(high):  # 'never' (above the range) or 'always'
+                            bound, above = (low, True) if np.isfinite(low) else (high, False)
+                            ax.plot([bound * scale], [0.5], marker=">" if above else "<", ms=9, color=colour,
+                                    ls="none", zorder=5,
+                                    label=f"{medium}: crossing {'>' if above else '<'} {bound * scale:.3g}")
+                        paper = pd.to_numeric(pd.Series([c.get("paper_value")]), errors="coerce").iloc[0]
+                        if np.isfinite(paper):
+                            ax.axvline(paper * scale, color=colour, ls=":", lw=1.6,
+                                       label=f"paper ({medium}): {paper * scale:.3g}")
+            ax.axhline(0.5, color="grey", ls="--", lw=1.0)
+            ax.set_ylim(-0.03, 1.03)
+            ax.set_ylabel("P(contact after burn-in)")
+            ax.set_xlabel(parameter_axis_label(parameter))
+            ax.legend(fontsize=7, loc="upper left")
+        for j in range(len(laws)):  # the same y range for the two laws, so they compare by eye
+            for i in range(2):
+                top = max(axes[i, jj].get_ylim()[1] for jj in range(len(laws)))
+                axes[i, j].set_ylim(0, top)
+    return fig
+
+
+def _series(rows: pd.DataFrame) -> list[tuple[str, str]]:
+    laws, media = _laws(rows), _media(rows)
+    return [(law, medium) for law in laws for medium in media
+            if ((rows["law"] == law) & (rows["medium"] == medium)).any()]
+
+
+def study_bars(points: pd.DataFrame, group: str,
+               collar_clearance: float = DEFAULT_COLLAR_CLEARANCE) -> Figure:
+    """The discrete studies (``frequency``, ``stabilizer``, ``rpm``, ``wob``, ``length``; the
+    paper's Figs. 4-9): per parameter value, bars of P(contact after burn-in) and of P(backward
+    whirl in contact) with their Wilson intervals, and the median r_max with 5-95 % whiskers
+    against c_0; one bar per law and medium (both media where the group has them)."""
+    rows = _group_rows(points, group)
+    parameter = str(rows["parameter"].dropna().iloc[0]) if rows["parameter"].notna().any() else None
+    values = sorted({float(v) for v in pd.to_numeric(rows["value"], errors="coerce").dropna()})
+    series = _series(rows)
+    several_media = len(_media(rows)) > 1
+    colours = {s: _LAW_COLOURS.get(s[0], "grey") for s in series}
+    # the second medium (mud) hatched and lighter, hollow markers: same colour per law everywhere
+    second = {s: several_media and s[1] != _media(rows)[0] for s in series}
+    width = 0.8 / max(len(series), 1)
+    offsets = (np.arange(len(series)) - (len(series) - 1) / 2) * width
+    xs = np.arange(len(values))
+    labels = [format_parameter_value(parameter, v) for v in values]
+    panels = (("contact_after_burn_in", SHORT_EVENT_LABELS["contact_after_burn_in"]),
+              ("backward_whirl_in_contact", SHORT_EVENT_LABELS["backward_whirl_in_contact"]))
+    with sns.axes_style("whitegrid"):
+        fig, axes = plt.subplots(1, 3, figsize=(max(13.0, 2.2 * len(values) * 3), 4.4), layout="constrained")
+        for ax, (event, title) in zip(axes[:2], panels):
+            for offset, s in zip(offsets, series):
+                part = rows[(rows["law"] == s[0]) & (rows["medium"] == s[1])].copy()
+                part["_v"] = pd.to_numeric(part["value"], errors="coerce")
+                part = part.drop_duplicates("_v").set_index("_v").reindex(values)
+                est = _column(part, f"p_{event}")
+                err = _yerr(est, _column(part, f"p_{event}_low"), _column(part, f"p_{event}_high"))
+                ax.bar(xs + offset, np.nan_to_num(est), width=width * 0.92, color=colours[s],
+                       alpha=0.45 if second[s] else 0.85, hatch="///" if second[s] else None,
+                       edgecolor=colours[s], yerr=err, capsize=3, error_kw={"lw": 1.0}, label=f"{s[0]}, {s[1]}")
+            ax.set_ylim(0, 1.05)
+            ax.set_ylabel("probability (95 % Wilson interval)")
+            ax.set_title(title, fontsize=10)
+        ax = axes[2]
+        for offset, s in zip(offsets, series):
+            part = rows[(rows["law"] == s[0]) & (rows["medium"] == s[1])].copy()
+            part["_v"] = pd.to_numeric(part["value"], errors="coerce")
+            part = part.drop_duplicates("_v").set_index("_v").reindex(values)
+            median = _column(part, "r_max_q50") * MM
+            err = _yerr(median, _column(part, "r_max_q05") * MM, _column(part, "r_max_q95") * MM)
+            ax.errorbar(xs + offset, median, yerr=err, fmt="o", ms=6, capsize=4, lw=1.4, color=colours[s],
+                        mfc="white" if second[s] else colours[s], mew=1.5, label=f"{s[0]}, {s[1]}")
+        c0 = collar_clearance * MM
+        ax.axhline(c0, color="red", lw=1.3, label=f"c$_0$ = {c0:.1f} mm")
+        ax.set_ylim(bottom=0)
+        ax.set_ylabel("r_max (mm): median, 5-95 %")
+        ax.set_title("maximum displacement r_max", fontsize=10)
+        for ax in axes:
+            ax.set_xticks(xs, labels)
+            ax.set_xlim(-0.6, len(values) - 0.4)
+            ax.set_xlabel(parameter_axis_label(parameter))
+        axes[0].legend(fontsize=7, loc="upper left")
+        axes[2].legend(fontsize=7, loc="upper left")
+    return fig
+
+
+def _index_position(levels: np.ndarray, value: float) -> float:
+    """Where ``value`` falls on a heatmap axis whose cell k (centre k + 0.5) holds ``levels[k]``
+    (ascending or descending); NaN outside the levels' range."""
+    levels = np.asarray(levels, float)
+    if levels.size == 0 or not np.isfinite(value):
+        return float("nan")
+    if levels.size == 1:
+        return 0.5 if math.isclose(levels[0], value) else float("nan")
+    ascending = levels[0] < levels[-1]
+    grid = levels if ascending else levels[::-1]
+    if value < grid[0] or value > grid[-1]:
+        return float("nan")
+    position = float(np.interp(value, grid, np.arange(grid.size)))
+    if not ascending:
+        position = levels.size - 1 - position
+    return position + 0.5
+
+
+def _clipped_position(levels: np.ndarray, value: float) -> float:
+    """As :func:`_index_position`, but a value beyond the levels sits on the map's edge."""
+    position = _index_position(levels, value)
+    if np.isfinite(position) or not np.isfinite(value) or len(levels) == 0:
+        return position
+    return float(len(levels)) if value > np.max(levels) else 0.0
+
+
+def _envelope_for(envelope: pd.DataFrame | None, law: str, medium: str, default_law: str | None) -> pd.DataFrame | None:
+    """The envelope rows that belong on the map of (law, medium): those naming the law (and
+    medium) when the table has such columns, else the whole table on the default law's map."""
+    if envelope is None or len(envelope) == 0:
+        return None
+    env = envelope
+    if "law" in env:
+        env = env[env["law"].astype(str) == law]
+    elif law != default_law:
+        return None
+    if "medium" in env:
+        env = env[env["medium"].astype(str) == medium]
+    return env.sort_values("weight_on_bit") if len(env) else None
+
+
+def regime_heatmaps(points: pd.DataFrame, envelope: pd.DataFrame | None = None,
+                    operating_point: tuple[float, float] = OPERATING_POINT) -> Figure:
+    """The regime map: P(contact after burn-in), P(backward whirl) and P(backward whirl in
+    contact) over rpm x weight on bit (the ``regime`` group: value = rpm, value2 = WOB in N), one
+    row per law (and medium), annotated seaborn heatmaps; the paper's operating point (45 rpm,
+    20 kN) as a white star, and the envelope's largest rpm per WOB (``envelope``) as a line on
+    the contact panels of the bending law (or of the law its ``law`` column names)."""
+    rows = _group_rows(points, "regime")
+    rows["_rpm"] = pd.to_numeric(rows["value"], errors="coerce")
+    rows["_wob"] = pd.to_numeric(rows["value2"], errors="coerce")
+    rpms = np.array(sorted(rows["_rpm"].dropna().unique()), float)
+    wobs = np.array(sorted(rows["_wob"].dropna().unique(), reverse=True), float)  # top row: largest WOB
+    combos = _series(rows)
+    events = [e for e in ("contact_after_burn_in", "backward_whirl", "backward_whirl_in_contact")
+              if f"p_{e}" in rows]
+    cell = 0.55
+    width = max(4.5, cell * len(rpms) + 1.8)
+    height = max(3.2, cell * len(wobs) + 1.4)
+    laws = [law for law, _ in combos]
+    default_law = "bending" if "bending" in laws else (laws[0] if laws else None)
+    with sns.axes_style("white"):
+        fig, axes = plt.subplots(len(combos), len(events), figsize=(width * len(events), height * len(combos)),
+                                 layout="constrained", squeeze=False)
+        for i, (law, medium) in enumerate(combos):
+            part = rows[(rows["law"] == law) & (rows["medium"] == medium)]
+            for j, event in enumerate(events):
+                ax = axes[i, j]
+                grid = part.pivot_table(index="_wob", columns="_rpm", values=f"p_{event}", aggfunc="first")
+                grid = grid.reindex(index=wobs, columns=rpms)
+                sns.heatmap(grid.to_numpy(float), ax=ax, vmin=0.0, vmax=1.0, cmap="rocket_r", annot=True,
+                            fmt=".2f", annot_kws={"fontsize": 7}, cbar=j == len(events) - 1, linewidths=0.4,
+                            linecolor="white", cbar_kws={"label": "probability"} if j == len(events) - 1 else None,
+                            xticklabels=[f"{v:.4g}" for v in rpms], yticklabels=[f"{v * KN:.4g}" for v in wobs])
+                ax.set_xlabel("rotation speed (rpm)")
+                ax.set_ylabel("weight on bit (kN)")
+                ax.set_title(f"{SHORT_EVENT_LABELS.get(event, event)}\n{LAW_LABELS.get(law, law)}, {medium}",
+                             fontsize=9)
+                px = _index_position(rpms, operating_point[0])
+                py = _index_position(wobs, operating_point[1])
+                if np.isfinite(px) and np.isfinite(py):
+                    ax.plot([px], [py], marker="*", ms=15, color="white", mec="black", mew=1.0,
+                            label="paper's operating point (45 rpm, 20 kN)", zorder=6)
+                if event == "contact_after_burn_in":
+                    env = _envelope_for(envelope, law, medium, default_law)
+                    if env is not None:
+                        ex = [_clipped_position(rpms, v) for v in _column(env, "rpm_estimate")]
+                        ey = [_index_position(wobs, v) for v in _column(env, "weight_on_bit")]
+                        ax.plot(ex, ey, color="cyan", lw=2.2, marker="o", ms=4, mec="black", zorder=5,
+                                label="envelope: largest rpm")
+        handles: dict[str, object] = {}
+        for ax in axes.ravel():
+            for handle, label in zip(*ax.get_legend_handles_labels()):
+                handles.setdefault(label, handle)
+        if handles:
+            fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncols=len(handles),
+                       fontsize=8, frameon=False)
+    return fig
+
+
+def envelope_curve(envelope: pd.DataFrame, operating_point: tuple[float, float] = OPERATING_POINT) -> Figure:
+    """The operating envelope for a driller: the largest rotation speed (rpm) against weight on
+    bit (kN) that keeps the target (``target``), the estimate as a line and the conservative-to-
+    optimistic range as a band, the paper's operating point as a star."""
+    env = envelope.copy()
+    env["_wob"] = pd.to_numeric(env["weight_on_bit"], errors="coerce") * KN
+    env = env.sort_values("_wob")
+    laws = [str(v) for v in _ordered(env["law"].astype(str).tolist(), LAWS)] if "law" in env else [None]
+    palette = sns.color_palette("colorblind", 4)
+    with sns.axes_style("whitegrid"):
+        fig, ax = plt.subplots(figsize=(7.5, 4.6), layout="constrained")
+        for k, law in enumerate(laws):
+            part = env if law is None else env[env["law"].astype(str) == law]
+            suffix = "" if law is None else f" ({law})"
+            colour = palette[k]
+            wob = part["_wob"].to_numpy(float)
+            ax.fill_between(wob, _column(part, "rpm_conservative"), _column(part, "rpm_optimistic"),
+                            color=colour, alpha=0.22, lw=0, label="conservative to optimistic" + suffix)
+            ax.plot(wob, _column(part, "rpm_estimate"), color=colour, marker="o", lw=2.0,
+                    label="largest rpm, estimate" + suffix)
+            ax.plot(wob, _column(part, "rpm_conservative"), color=colour, ls="--", lw=1.0)
+        ax.plot([operating_point[1] * KN], [operating_point[0]], marker="*", ms=15, color="gold", mec="black",
+                ls="none", label=f"paper's operating point ({operating_point[0]:g} rpm, "
+                                 f"{operating_point[1] * KN:g} kN)")
+        targets = sorted({str(t) for t in env["target"].dropna()}) if "target" in env else []
+        target = f" (target: P \u2264 {', '.join(targets)})" if targets else ""
+        ax.set_title("operating envelope: stay below the line" + target, fontsize=10)
+        ax.set_xlabel("weight on bit (kN)")
+        ax.set_ylabel("largest rotation speed (rpm)")
+        ax.legend(fontsize=8, loc="best")
+    return fig
+
+
+def timestep_audit(audit: pd.DataFrame, quantities: Sequence[str] | None = None, max_panels: int = 4) -> Figure:
+    """The time-step audit: each quantity (P(contact) first, then the median r_max, ...) against
+    dt on a log axis, one line per law (colour) and case (marker, dash); with common random
+    numbers every change between steps is discretization, not sampling. Unconverged points
+    (``converged`` false) are drawn hollow."""
+    frame = audit.copy()
+    frame["law"] = frame["law"].astype(str)
+    frame["case"] = frame["case"].astype(str)
+    frame["quantity"] = frame["quantity"].astype(str)
+    present = _ordered(frame["quantity"].tolist())
+    if quantities is None:
+        probabilities = [q for q in present if quantity_display(q)[1] == "" and "contact" in q]
+        rest = [q for q in present if q not in probabilities]
+        rest.sort(key=lambda q: (0 if q.startswith("r_max") else 1))
+        quantities = (probabilities + rest)[:max_panels]
+    quantities = [q for q in quantities if q in present]
+    if not quantities:
+        raise ValueError("no audit quantity to draw")
+    laws = _laws(frame)
+    cases = _ordered(frame["case"].tolist())
+    markers = ("o", "s", "^", "v", "D", "P")
+    dashes = ("-", "--", "-.", ":")
+    with sns.axes_style("whitegrid"):
+        fig, axes = plt.subplots(1, len(quantities), figsize=(4.8 * len(quantities) + 1.5, 4.2),
+                                 layout="constrained", squeeze=False)
+        for ax, quantity in zip(axes[0], quantities):
+            label, unit, scale = quantity_display(quantity)
+            for law in laws:
+                for c, case in enumerate(cases):
+                    part = frame[(frame["law"] == law) & (frame["case"] == case) & (frame["quantity"] == quantity)]
+                    if part.empty:
+                        continue
+                    part = part.sort_values("dt")
+                    dt = _column(part, "dt")
+                    value = _column(part, "value") * scale
+                    colour = _LAW_COLOURS.get(law, "grey")
+                    marker = markers[c % len(markers)]
+                    medium = str(part["medium"].iloc[0]) if "medium" in part else ""
+                    ax.plot(dt, value, color=colour, ls=dashes[c % len(dashes)], lw=1.5,
+                            label=f"{law}: {case}" + (f" ({medium})" if medium and medium not in case else ""))
+                    converged = part["converged"] if "converged" in part else pd.Series(True, index=part.index)
+                    ok = converged.fillna(True).astype(bool).to_numpy()
+                    ax.plot(dt[ok], value[ok], ls="none", marker=marker, color=colour, ms=6)
+                    ax.plot(dt[~ok], value[~ok], ls="none", marker=marker, mfc="white", mec=colour, mew=1.5, ms=7)
+            ax.set_xscale("log")
+            steps = np.sort(pd.to_numeric(frame["dt"], errors="coerce").dropna().unique())
+            ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+            ax.set_xticks(steps, [f"{dt:g}" for dt in steps])
+            ax.set_xlabel("time step dt (s)")
+            ax.set_ylabel(f"{label} ({unit})" if unit else label)
+            if not unit and "contact" in quantity:
+                ax.set_ylim(-0.03, 1.03)
+            ax.set_title(label, fontsize=10)
+        axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
+    return fig
+
+
+def horizon(first_contact: pd.DataFrame, scenarios: Sequence[str], labels: Mapping[str, str] | None = None,
+            t_burn: float | None = None, t_end: float | None = None) -> Figure:
+    """The horizon check: P(first contact <= t) against t with its pointwise interval (a step
+    function, censored at T) for ``scenarios``; a curve still rising at T says T was too short
+    for the contact probability to settle. ``labels`` names the scenarios on the legend; the
+    burn-in and T are drawn as vertical lines when given."""
+    labels = dict(labels or {})
+    names = [labels.get(str(s), str(s)) for s in scenarios]
+
+    def law_of(name: str) -> str | None:
+        return next((law for law in LAWS if name.startswith(law + ",") or name.startswith(law + " ")), None)
+
+    # one colour per case (the label without its law), solid for the bending law, dashed for the paper law
+    keys = [name.split(", ", 1)[1] if law_of(name) and ", " in name else name for name in names]
+    palette = dict(zip(_ordered(keys), sns.color_palette("colorblind", max(len(set(keys)), 1))))
+    with sns.axes_style("whitegrid"):
+        fig, ax = plt.subplots(figsize=(9.5, 4.4), layout="constrained")
+        for scenario, name, key in zip(scenarios, names, keys):
+            part = first_contact[first_contact["scenario"].astype(str) == str(scenario)].sort_values("t")
+            if part.empty:
+                continue
+            t = _column(part, "t")
+            colour = palette[key]
+            style = "--" if law_of(name) == "paper" else "-"
+            ax.fill_between(t, _column(part, "ci_low"), _column(part, "ci_high"), step="post", color=colour,
+                            alpha=0.12, lw=0)
+            ax.step(t, _column(part, "probability"), where="post", color=colour, ls=style, lw=1.6, label=name)
+        if t_burn is not None and np.isfinite(t_burn):
+            ax.axvline(t_burn, color="grey", ls=":", lw=1.2, label=f"burn-in {t_burn:g} s")
+        if t_end is not None and np.isfinite(t_end):
+            ax.axvline(t_end, color="black", ls="-", lw=0.8, label=f"T = {t_end:g} s")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_xlim(left=0)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("P(first contact \u2264 t)")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    return fig
