@@ -151,7 +151,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     study, design = _load_study_and_design(args)
     run = simulate_study(study, design, scheduler=args.scheduler, workers=args.workers,
                          chunk_size=args.chunk_size, progress=not args.no_progress)
-    share = 1 - run["kernel_seconds"] / max(run["wall_seconds"] * (run["workers"] or 1), 1e-9)
     print(f"simulated {run['realizations_run']} of {run['realizations']} realizations in {run['wall_seconds']:.1f} s "
           f"({run['chunks_run']} of {run['chunks']} chunks; kernel {run['kernel_seconds']:.1f} core-s)")
     return 0

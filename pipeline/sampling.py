@@ -121,7 +121,6 @@ def build_design(study, base_params) -> pd.DataFrame:
     from .model.params import ConfigError, MEDIUM_PRESETS, with_overrides
 
     rows: list[dict] = []
-    points: dict[tuple, dict] = {}
 
     def point_values(medium: str, overrides: dict, where: str) -> dict:
         merged = {**MEDIUM_PRESETS[medium], **overrides}

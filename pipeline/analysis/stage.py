@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import math
 
-import numpy as np
 import pandas as pd
 
 from ..io import read_metadata, write_parquet

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Mapping
 
@@ -417,7 +417,3 @@ def with_overrides(params: BhaParams, overrides: Mapping[str, Any], source: str 
         _set_dotted(tree, key, value, source)
     return params_from_tree(tree, source)
 
-
-def field_names() -> list[str]:
-    """Attribute names of :class:`BhaParams` inputs (dotted keys with '_' for '.')."""
-    return [f.name for f in fields(BhaParams) if f.init]
