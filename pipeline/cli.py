@@ -58,11 +58,17 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     from .model.solver import RunSettings, simulate_ensemble
     from .sampling import phase_sequence, validate_phase_sequence
 
+    from .model.params import largest_contact_time_step
+
     params = _load_from_args(args)
     try:
         settings = RunSettings(t_end=args.t_end, dt=args.dt, burn_in=args.burn_in, record_every=args.every)
     except ValueError as exc:
         raise ConfigError("--t-end/--dt/--every/--burn-in", str(exc), "command line") from None
+    largest = largest_contact_time_step(params)
+    if args.dt > largest:
+        raise ConfigError("--dt", f"{args.dt:g} s cannot resolve the Hertz contact of an impact at 1 m/s: "
+                          f"use dt <= {largest:.3g} s", "command line")
     if args.phi is not None:
         try:
             phases = validate_phase_sequence(_floats(args.phi, None, "--phi"))

@@ -375,30 +375,14 @@ def _check_point(where: str, medium: str, overrides: dict, keys: set[str], sourc
 
 
 def _check_time_step(study: Study, source: str) -> None:
-    """Refuse a step that cannot resolve the Hertz contact (it would alias a stiff impact).
+    """Refuse a step that cannot resolve the Hertz contact (it would alias a stiff impact);
+    see :func:`pipeline.model.params.largest_contact_time_step`."""
+    from .model.params import largest_contact_time_step, load_params
 
-    Linearized at the penetration delta of a head-on impact at speed v, the contact stiffness is
-    1.5 k_h delta^0.5 with delta = (5 m v^2 / (4 k_h))^(2/5); its period 2 pi / omega_c must span
-    at least 10 steps for RK4 to follow the impact (classical RK4 is stable to omega dt < 2.8;
-    at omega dt = 0.63 its amplitude error is ~1e-3 per period, and an impact lasts half a
-    period). v = 1 m/s is above the lateral speeds the model produces at the paper's operating
-    points (medians 0.2-0.6 m/s in air).
-    """
-    from .model.params import load_params
-
-    params = load_params(study.bha_path)
-    d = params.derived
-    speed = 1.0
-    delta = (5 * d.mass * speed**2 / (4 * params.contact_hertz_coefficient)) ** 0.4
-    omega_c = math.sqrt(1.5 * params.contact_hertz_coefficient * math.sqrt(delta) / d.mass)
-    largest = 2 * math.pi / omega_c / 10
+    largest = largest_contact_time_step(load_params(study.bha_path))
     if study.simulation.dt > largest:
-        raise ConfigError(
-            "simulation.dt",
-            f"{study.simulation.dt:g} s cannot resolve the Hertz contact (period {2 * math.pi / omega_c:.3g} s "
-            f"for an impact at {speed:g} m/s): use dt <= {largest:.3g} s",
-            source,
-        )
+        raise ConfigError("simulation.dt", f"{study.simulation.dt:g} s cannot resolve the Hertz contact of an impact at "
+                          f"1 m/s: use dt <= {largest:.3g} s", source)
 
 
 def study_as_dict(study: Study) -> dict:

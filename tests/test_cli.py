@@ -40,8 +40,8 @@ def test_trajectory_and_plot(tmp_path, capsys):
 
 def test_trajectory_with_explicit_phi_and_initial(tmp_path):
     out = tmp_path / "t.parquet"
-    code = main(["trajectory", "--phi", "0.5,1.5", "--initial", "0,0.01,0,0", "--t-end", "2", "--dt", "1e-3",
-                 "--every", "1", "--set", "operation.rpm=50", "--out", str(out)])
+    code = main(["trajectory", "--phi", "0.5,1.5", "--initial", "0,0.01,0,0", "--t-end", "2", "--dt", "2e-4",
+                 "--every", "5", "--set", "operation.rpm=50", "--out", str(out)])
     assert code == 0
     frame = pd.read_parquet(out)
     assert frame.y.iloc[0] == 0.01
@@ -56,13 +56,20 @@ def test_trajectory_with_explicit_phi_and_initial(tmp_path):
     (["--set", "collar.length"], "KEY=VALUE"),
 ])
 def test_bad_arguments_exit_2(tmp_path, capsys, argv, needle):
-    base = {"--t-end": "1", "--dt": "1e-3", "--out": str(tmp_path / "t.parquet")}
+    base = {"--t-end": "1", "--dt": "2e-4", "--out": str(tmp_path / "t.parquet")}
     for flag in ("--dt",):
         if flag in argv:
             base.pop(flag)
     args = ["trajectory", *argv, *[item for pair in base.items() for item in pair]]
     assert main(args) == 2
     assert needle in capsys.readouterr().err
+
+
+def test_time_step_too_coarse_for_the_contact(tmp_path, capsys):
+    """The largest dt that resolves a 1 m/s Hertz impact at the defaults is about 2.3e-4 s."""
+    assert main(["trajectory", "--t-end", "1", "--dt", "1e-3", "--out", str(tmp_path / "t.parquet")]) == 2
+    err = capsys.readouterr().err
+    assert "--dt" in err and "use dt <= 0.000229 s" in err
 
 
 def test_plot_refuses_a_foreign_file(tmp_path, capsys):

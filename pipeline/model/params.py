@@ -352,6 +352,23 @@ def _check_physics(p: BhaParams, source: str | None) -> None:
         )
 
 
+def largest_contact_time_step(params: BhaParams, impact_speed: float = 1.0, steps_per_period: int = 10) -> float:
+    """The largest RK4 step (s) that resolves the Hertz contact of an impact at ``impact_speed``.
+
+    Linearized at the penetration delta of a head-on impact at speed v, the contact stiffness is
+    1.5 k_h delta^0.5 with delta = (5 m v^2 / (4 k_h))^(2/5) (eq. 22 and energy balance); its
+    period 2 pi / omega_c must span ``steps_per_period`` steps for RK4 to follow the impact
+    (classical RK4 is stable to omega dt < 2.8; at omega dt = 0.63 its amplitude error is ~1e-3
+    per period, and an impact lasts half a period). v = 1 m/s is above the lateral speeds the
+    model produces at the paper's operating points (medians 0.2-0.6 m/s in air). Default
+    parameters: 2.3e-4 s.
+    """
+    k_h, m = params.contact_hertz_coefficient, params.derived.mass
+    delta = (5 * m * impact_speed**2 / (4 * k_h)) ** 0.4
+    omega_c = math.sqrt(1.5 * k_h * math.sqrt(delta) / m)
+    return 2 * math.pi / omega_c / steps_per_period
+
+
 def params_from_tree(tree: Mapping[str, Any], source: str | None = None) -> BhaParams:
     """Validate a nested ``{section: {name: value}}`` mapping into a :class:`BhaParams`."""
     try:

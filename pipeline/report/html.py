@@ -1023,6 +1023,10 @@ def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], 
         for name in ("probabilities", "quantiles", "convergence_probability"):
             if _table(tables, name) is not None and "scenario" in tables[name]:
                 tables[name] = tables[name][tables[name]["scenario"].astype(str).isin(keep)]
+        if _table(tables, "targets") is not None:  # labels read "P(event) <scenario>"
+            labels = tables["targets"]["estimate"].astype(str)
+            tables["targets"] = tables["targets"][
+                ~labels.str.startswith("P(") | labels.map(lambda text: text.rsplit(" ", 1)[-1] in keep)]
         if "scenario" in results:
             results = results[results["scenario"].astype(str).isin(keep) | (results.get("kind") != "scenario")]
     config_yaml = yaml.safe_dump(_plain(study), sort_keys=False, default_flow_style=False, allow_unicode=True)
