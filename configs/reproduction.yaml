@@ -25,9 +25,9 @@ analysis:
   max_failed_fraction: 0.05   # the paper law drives some members into the wall (MODEL.md 4)
 
 scenarios:
-  # M = 200 for the paper's discrete studies: Wilson half-width <= 0.07, <= 0.05 once P is
-  # below 0.2 or above 0.8, where the paper's yes/no statements are decided.
-  replicates: 200
+  # M = 400 for the paper's discrete studies (Figs. 4-9): the Wilson 95 % half-width is at most
+  # 1.96 sqrt(0.25/400) = 0.049 at any P, so every yes/no statement is decided to +-0.05.
+  replicates: 400
   cases: {}
 
 sweeps:
