@@ -15,8 +15,10 @@ stages:
     do:
       cmd: bha sample --study ${item.study}
       deps:
+        - pipeline/stages/sample.py
         - pipeline/sampling.py
         - pipeline/study.py
+        - pipeline/store.py
         - pipeline/model/params.py
         - configs/bha.yaml
       params:
@@ -40,19 +42,20 @@ stages:
       cmd: bha simulate --study ${item.study} --no-progress
       deps:
         - data/${key}/design.parquet
-        - pipeline/simulate.py
+        - pipeline/stages/simulate.py
+        - pipeline/store.py
+        - pipeline/sampling.py
         - pipeline/model
       params:
         - ${item.study}:
             - simulation
       outs:
-        # persist: a rerun keeps finished parts; simulate itself checks them against the design
+        # persist: a rerun reuses every realization the parts hold; the store checks them
+        # against the design
         - data/${key}/results:
             persist: true
         - data/${key}/trajectories:
             persist: true
-        - data/${key}/simulate.json:
-            cache: false
   analyze:
     foreach:
       full: {study: configs/study.yaml}
@@ -63,7 +66,9 @@ stages:
       deps:
         - data/${key}/design.parquet
         - data/${key}/results
-        - data/${key}/simulate.json
+        - pipeline/stages/analyze.py
+        - pipeline/store.py
+        - pipeline/study.py
         - pipeline/analysis
       params:
         - ${item.study}:
@@ -82,9 +87,12 @@ stages:
     do:
       cmd: bha report --study ${item.study}
       deps:
+        - data/${key}/design.parquet
         - data/${key}/analysis
         - data/${key}/results
         - data/${key}/trajectories
+        - pipeline/stages/report.py
+        - pipeline/store.py
         - pipeline/report
       outs:
         - reports/${key}.html:

@@ -16,6 +16,7 @@ from typing import Sequence
 import numpy as np
 
 from .model.params import ConfigError, load_params, parse_override
+from .store import StoreError, display_path
 
 EXIT_BAD_INPUT = 2
 
@@ -26,6 +27,17 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # noqa: D102
         self.print_usage(sys.stderr)
         self.exit(EXIT_BAD_INPUT, f"bha: error: {message}\n")
+
+
+def _positive_int(text: str) -> int:
+    """argparse type of a count: a positive integer (no booleans, no floats, no zero)."""
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
 
 
 def _floats(text: str, count: int | None, what: str) -> list[float]:
@@ -54,7 +66,7 @@ def _load_from_args(args: argparse.Namespace):
 
 # ------------------------------------------------------------------------------------------
 def _cmd_trajectory(args: argparse.Namespace) -> int:
-    from .io import write_trajectory
+    from .store import write_trajectory_file
     from .model.solver import RunSettings, simulate_ensemble
     from .sampling import phase_sequence, validate_phase_sequence
 
@@ -86,7 +98,7 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
         initial = np.array([_floats(args.initial, 4, "--initial")])
     result = simulate_ensemble(params, [phases], settings, record=[0], initial_state=initial)
     summary = result.quantities.iloc[0].to_dict()
-    write_trajectory(args.out, result.trajectories[0], params, settings, summary, phase_source)
+    write_trajectory_file(args.out, result.trajectories[0], params, settings, summary, phase_source)
     print(f"wrote {args.out} ({len(result.trajectories[0])} rows, every {settings.record_every} steps)")
     _print_summary(summary, params)
     return 0 if summary["status"] == "ok" else 1
@@ -110,10 +122,10 @@ def _print_summary(summary: dict, params) -> None:
 
 
 def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
-    from .io import read_trajectory
+    from .store import read_trajectory_file
     from .report.figures import trajectory_panels
 
-    frame, meta = read_trajectory(args.trajectory)
+    frame, meta = read_trajectory_file(args.trajectory)
     params = meta["params"]
     title = args.title or (
         f"rpm {params['operation.rpm']:g}, f = "
@@ -127,63 +139,53 @@ def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
     return 0
 
 
-def _load_study_and_design(args: argparse.Namespace, need_design: bool = True):
+def _load_study(args: argparse.Namespace):
     from .study import load_study
 
-    study = load_study(args.study)
-    if not need_design:
-        return study, None
-    from .io import read_design
-
-    return study, read_design(study)
+    return load_study(args.study)
 
 
 def _cmd_sample(args: argparse.Namespace) -> int:
-    from .io import write_design
-    from .model.params import load_params
-    from .sampling import build_design
+    from .stages.sample import run_sample
 
-    study, _ = _load_study_and_design(args, need_design=False)
-    design = build_design(study, load_params(study.bha_path))
-    path = write_design(study, design)
+    store, design = run_sample(_load_study(args), args.study)
     counts = design.groupby("kind").size().to_dict()
-    print(f"wrote {path}: {len(design)} realizations ({', '.join(f'{v} {k}' for k, v in counts.items())})")
+    print(f"wrote {display_path(store.design_path)}: {len(design)} realizations "
+          f"({', '.join(f'{v} {k}' for k, v in counts.items())})")
     return 0
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .simulate import simulate_study
+    from .stages.simulate import run_simulate
 
-    study, design = _load_study_and_design(args)
-    run = simulate_study(study, design, scheduler=args.scheduler, workers=args.workers,
-                         chunk_size=args.chunk_size, progress=not args.no_progress)
+    run = run_simulate(_load_study(args), args.study, scheduler=args.scheduler, workers=args.workers,
+                       chunk_size=args.chunk_size, progress=not args.no_progress)
     print(f"simulated {run['realizations_run']} of {run['realizations']} realizations in {run['wall_seconds']:.1f} s "
-          f"({run['chunks_run']} of {run['chunks']} chunks; kernel {run['kernel_seconds']:.1f} core-s)")
+          f"({run['chunks_run']} chunks; kernel {run['kernel_seconds']:.1f} core-s); the results hold all of them")
     return 0
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    from .analysis.stage import StudyFailed, run_analysis
+    from .stages.analyze import StudyFailed, run_analyze
 
-    study, _ = _load_study_and_design(args, need_design=False)
+    study = _load_study(args)
     try:
-        tables = run_analysis(study)
+        tables = run_analyze(study, args.study)
     except StudyFailed as exc:
         print(f"bha: study failed: {exc}", file=sys.stderr)
         return 1
     targets = tables["targets"]
-    print(f"wrote {study.analysis_dir} and {study.data_dir / 'metrics.json'}: "
+    print(f"wrote data/{study.name}/analysis and data/{study.name}/metrics.json: "
           f"{int(targets.meets_target.sum())} of {len(targets)} estimates meet the target half-width "
           f"{study.analysis.target_half_width}")
     return 0
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from .report.stage import run_report
+    from .stages.report import run_report
 
-    study, _ = _load_study_and_design(args, need_design=False)
-    path = run_report(study)
-    print(f"wrote {path}")
+    path = run_report(_load_study(args), args.study)
+    print(f"wrote {display_path(path)}")
     return 0
 
 
@@ -231,8 +233,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--study", type=Path, default=Path("configs/study.yaml"))
     p.add_argument("--scheduler", default=None,
                    help="dask scheduler address (tcp://host:8786), 'threads' or 'synchronous'; default a LocalCluster on all cores")
-    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default one per core)")
-    p.add_argument("--chunk-size", type=int, default=None, help="realizations per chunk (default from the study)")
+    p.add_argument("--workers", type=_positive_int, default=None, help="LocalCluster workers (default one per core)")
+    p.add_argument("--chunk-size", type=_positive_int, default=None,
+                   help="realizations per chunk of the work still to do (default from the study); finished "
+                        "realizations are reused whatever the chunk size")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
 
@@ -262,7 +266,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except ConfigError as exc:
+    except (ConfigError, StoreError) as exc:
         print(f"bha: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except FileNotFoundError as exc:

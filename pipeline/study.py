@@ -11,7 +11,6 @@ the rule, raised before anything runs.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any, Literal
 
@@ -266,31 +265,7 @@ class Study(_Section):
             raise ConfigError("scenarios", f"duplicate scenario names {duplicates}", None)
         return specs
 
-    # ---- where things go (always inside the project's data/ and reports/ folders) ----
-    @property
-    def data_dir(self) -> Path:
-        return project_root() / "data" / self.name
-
-    @property
-    def design_path(self) -> Path:
-        return self.data_dir / "design.parquet"
-
-    @property
-    def results_dir(self) -> Path:
-        return self.data_dir / "results"
-
-    @property
-    def trajectories_dir(self) -> Path:
-        return self.data_dir / "trajectories"
-
-    @property
-    def analysis_dir(self) -> Path:
-        return self.data_dir / "analysis"
-
-    @property
-    def report_path(self) -> Path:
-        return project_root() / "reports" / f"{self.name}.html"
-
+    # ---- the base BHA file (always inside the project's configs/ folder) ----
     @property
     def bha_path(self) -> Path:
         return confined_path(self.bha, project_root() / "configs", "bha")

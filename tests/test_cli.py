@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from pipeline.cli import main
-from pipeline.io import read_metadata
+from pipeline.store import read_metadata
 
 COLUMNS = ["t", "x", "y", "vx", "vy", "r", "theta", "whirl_speed", "phi"]
 

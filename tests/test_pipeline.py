@@ -17,18 +17,12 @@ import pytest
 import yaml
 
 from pipeline.cli import main
-from pipeline.io import read_design
-from pipeline.simulate import read_results, simulate_study
+from pipeline.stages.simulate import run_simulate
 from pipeline.study import load_study
+from tests.helpers import data_columns, quiet, read_results, store_of
 
 REPO = Path(__file__).resolve().parents[1]
 STUDY = "configs/study-tiny.yaml"
-# columns that say how a result was computed, not what it is
-BOOKKEEPING = ["chunk"]
-
-
-def data_columns(frame: pd.DataFrame) -> pd.DataFrame:
-    return frame.drop(columns=BOOKKEEPING).sort_values("realization").reset_index(drop=True)
 
 
 def test_every_stage_and_the_readme_example(project, capsys):
@@ -40,8 +34,9 @@ def test_every_stage_and_the_readme_example(project, capsys):
     design = pd.read_parquet("data/tiny/design.parquet")
     assert len(design) == 2 * 12 + 8 * (3 + 2) * 2
     assert {"operation.rpm", "collar.length", "excitation.collision_frequency", "seed"} <= set(design.columns)
-    # the README's pandas example, verbatim in spirit: all parts, one probability
-    results = pd.concat(pd.read_parquet(p) for p in sorted(Path("data/tiny/results").glob("part-*.parquet")))
+    # the README's pandas example: the results folder as one table, one probability
+    results = pd.read_parquet("data/tiny/results")
+    results = results[results.status == "ok"]
     p_contact = results[results.scenario == "air-50rpm"].contacted_after_burn_in.mean()
     assert 0 <= p_contact <= 1 and len(results) == len(design)
     assert (results.status == "ok").all()
@@ -67,20 +62,20 @@ def test_results_identical_across_chunking_workers_and_schedulers(project):
 
     assert main(["sample", "--study", STUDY]) == 0
     study = load_study(STUDY)
-    design = read_design(study)
+    store = store_of(STUDY)
     runs = {}
     for label, kwargs in {
         "synchronous, chunks of 16": dict(scheduler="synchronous", chunk_size=16),
         "threads, 2 workers, chunks of 7": dict(scheduler="threads", workers=2, chunk_size=7),
         "threads, 1 worker, chunks of 50": dict(scheduler="threads", workers=1, chunk_size=50),
     }.items():
-        shutil.rmtree(study.results_dir, ignore_errors=True)
-        simulate_study(study, design, progress=False, log=lambda *a: None, **kwargs)
-        runs[label] = data_columns(read_results(study, design))
+        shutil.rmtree(store.results_dir, ignore_errors=True)
+        run_simulate(study, STUDY, progress=False, log=quiet, **kwargs)
+        runs[label] = data_columns(read_results(STUDY))
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        shutil.rmtree(study.results_dir, ignore_errors=True)
-        simulate_study(study, design, scheduler=cluster.scheduler_address, chunk_size=32, progress=False, log=lambda *a: None)
-        runs["LocalCluster by address, 2 workers, chunks of 32"] = data_columns(read_results(study, design))
+        shutil.rmtree(store.results_dir, ignore_errors=True)
+        run_simulate(study, STUDY, scheduler=cluster.scheduler_address, chunk_size=32, progress=False, log=quiet)
+        runs["LocalCluster by address, 2 workers, chunks of 32"] = data_columns(read_results(STUDY))
     reference = runs.pop("synchronous, chunks of 16")
     for label, frame in runs.items():
         assert frame.equals(reference), label
@@ -89,7 +84,7 @@ def test_results_identical_across_chunking_workers_and_schedulers(project):
     from pipeline.model.params import load_params
     from pipeline.sampling import build_design
 
-    assert not np.array_equal(build_design(other, load_params(other.bha_path)).seed, design.seed)
+    assert not np.array_equal(build_design(other, load_params(other.bha_path)).seed, store.read_design()[0].seed)
 
 
 def test_resume_after_sigkill(project):
@@ -110,32 +105,31 @@ def test_resume_after_sigkill(project):
     n_chunks = -(-len(pd.read_parquet("data/tiny/design.parquet")) // 8)
     assert 2 <= len(finished) < n_chunks, "the kill must land part-way"
 
-    assert subprocess.run(command, capture_output=True).returncode == 0
+    resumed_run = subprocess.run(command, capture_output=True, text=True)
+    assert resumed_run.returncode == 0, resumed_run.stderr
+    assert "taking over the lock" in resumed_run.stdout  # the killed run left its lock file
     for name, stamp in finished.items():
         path = results_dir / name
         assert (path.stat().st_ino, path.stat().st_mtime_ns) == stamp, f"{name} was recomputed"
-    study = load_study(STUDY)
-    design = read_design(study)
-    resumed = data_columns(read_results(study, design))
+    resumed = data_columns(read_results(STUDY))
     shutil.rmtree(results_dir)
-    simulate_study(study, design, scheduler="threads", progress=False, log=lambda *a: None)
-    assert resumed.equals(data_columns(read_results(study, design)))
+    run_simulate(load_study(STUDY), STUDY, scheduler="threads", progress=False, log=quiet)
+    assert resumed.equals(data_columns(read_results(STUDY)))
 
 
 def test_corrupt_and_foreign_parts_are_recomputed(project):
     assert main(["sample", "--study", STUDY]) == 0
     assert main(["simulate", "--study", STUDY, "--no-progress"]) == 0
-    study = load_study(STUDY)
-    design = read_design(study)
-    reference = data_columns(read_results(study, design))
-    part = study.results_dir / "part-00001.parquet"
-    part.write_bytes(part.read_bytes()[:500])  # truncated
-    pd.DataFrame({"a": [1]}).to_parquet(study.results_dir / "part-00002.parquet")  # foreign
+    store = store_of(STUDY)
+    reference = data_columns(read_results(STUDY))
+    parts = sorted(store.results_dir.glob("part-*.parquet"))
+    parts[1].write_bytes(parts[1].read_bytes()[:500])  # truncated
+    pd.DataFrame({"a": [1]}).to_parquet(parts[2])  # foreign: not written by bha
     messages = []
-    simulate_study(study, design, progress=False, log=messages.append)
-    assert any("part-00001" in m and "unreadable" in m for m in messages)
-    assert any("part-00002" in m for m in messages)
-    assert data_columns(read_results(study, design)).equals(reference)
+    run_simulate(load_study(STUDY), STUDY, progress=False, log=messages.append)
+    assert any(parts[1].name in m and "unreadable" in m for m in messages), messages
+    assert any(parts[2].name in m and "not a results file" in m for m in messages), messages
+    assert data_columns(read_results(STUDY)).equals(reference)
 
 
 def test_analyze_refuses_results_of_another_design(project, capsys):

@@ -15,10 +15,10 @@ import yaml
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from pipeline.cli import main
-from pipeline.io import read_design
 from pipeline.model.params import ConfigError, load_params
-from pipeline.simulate import read_results, simulate_study
+from pipeline.stages.simulate import run_simulate
 from pipeline.study import load_study
+from tests.helpers import data_columns, quiet, read_results, store_of
 
 REPO = Path(__file__).resolve().parents[1]
 STUDY = "configs/study-tiny.yaml"
@@ -131,35 +131,34 @@ def test_yaml_is_loaded_safely(project, capsys):
 
 
 def test_killed_worker_changes_nothing(project):
-    """SIGKILL one LocalCluster worker process mid-study: dask reruns its chunks elsewhere and
-    the results equal those of an undisturbed run."""
-    from dask.distributed import Client, LocalCluster
+    """SIGKILL one LocalCluster worker process mid-study, after it finished a chunk the client
+    has not gathered yet: dask recomputes what it lost elsewhere and the results equal those of
+    an undisturbed run. (No second client in this process: bha simulate is the only one.)"""
+    from dask.distributed import LocalCluster
 
     path = edited(STUDY, lambda tree: (tree["simulation"].update(t_end=20.0), tree["execution"].update(chunk_size=8)))
     assert main(["sample", "--study", path]) == 0
     study = load_study(path)
-    design = read_design(study)
-    simulate_study(study, design, scheduler="threads", progress=False, log=lambda *a: None)
-    reference = read_results(study, design).drop(columns=["chunk"])
-    shutil.rmtree(study.results_dir)
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
-        pids = client.run(os.getpid)
-        victim = sorted(pids.values())[0]
+    results_dir = store_of(path).results_dir
+    run_simulate(study, path, scheduler="threads", progress=False, log=quiet)
+    reference = data_columns(read_results(path))
+    shutil.rmtree(results_dir)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        victim = sorted(nanny.process.process.pid for nanny in cluster.workers.values())[0]
 
         def kill_when_busy():
             deadline = time.time() + 60
-            while time.time() < deadline and len(list(study.results_dir.glob("part-*.parquet"))) < 1:
+            while time.time() < deadline and len(list(results_dir.glob("part-*.parquet"))) < 1:
                 time.sleep(0.05)
             os.kill(victim, signal.SIGKILL)
 
         killer = threading.Thread(target=kill_when_busy)
         killer.start()
-        simulate_study(study, design, scheduler=cluster.scheduler_address, progress=False, log=lambda *a: None)
+        run_simulate(study, path, scheduler=cluster.scheduler_address, progress=False, log=quiet)
         killer.join()
-        client.wait_for_workers(2, timeout=60)  # the nanny restarts the killed worker
-        assert victim not in client.run(os.getpid, on_error="ignore").values()  # it really died
-    assert read_results(study, design).drop(columns=["chunk"]).equals(reference)
+    with pytest.raises(ProcessLookupError):  # it really died
+        os.kill(victim, 0)
+    assert data_columns(read_results(path)).equals(reference)
 
 
 def test_diverged_members_are_counted_and_fail_the_study_loudly(project, capsys):
@@ -168,7 +167,7 @@ def test_diverged_members_are_counted_and_fail_the_study_loudly(project, capsys)
     path = edited(STUDY, lambda tree: tree["simulation"].update(max_penetration=1e-9))
     for stage in ("sample", "simulate"):
         assert main([stage, "--study", path] + (["--no-progress"] if stage == "simulate" else [])) == 0
-    results = read_results(load_study(path))
+    results = read_results(path)
     failed = results[results.status != "ok"]
     assert len(failed) > 0 and (failed.status == "penetration").all()
     assert failed.failure_time.notna().all() and (failed.failure_time <= 3.0).all()

@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from .probabilities import EVENTS, groups_in_order, ok_mask, require_columns, scenario_rows, wilson_interval
+from .probabilities import EVENTS, event_outcomes, groups_in_order, require_columns, scenario_rows, wilson_interval
 from .sobol import sensitivity_rows, sobol_indices
 
 #: The smallest sample size of the default size ladders.
@@ -68,19 +68,17 @@ def probability_convergence(
     Returns
     -------
     DataFrame with columns ``scenario, event, sample_size, estimate, ci_low, ci_high,
-    half_width, trials, n_failed, confidence``: ``sample_size`` members, ``trials`` of them ok,
-    ``n_failed`` not.
+    half_width, trials, n_failed, confidence``: ``sample_size`` members, ``trials`` of them
+    counted (:func:`~pipeline.analysis.probabilities.event_outcomes`), ``n_failed`` not.
     """
     if event not in EVENTS:
         raise KeyError(f"unknown event '{event}'; known events: {list(EVENTS)}")
-    indicator = EVENTS[event]
     rows = []
     for scenario, group in groups_in_order(scenario_rows(results), "scenario"):
         require_columns(group, ["replicate"], "probability_convergence")
         group = group.sort_values("replicate", kind="stable")
-        ok = ok_mask(group)
-        happened = indicator(group).to_numpy(dtype=bool) & ok
-        ok_so_far, happened_so_far = np.cumsum(ok), np.cumsum(happened)
+        counted, happened = event_outcomes(group, event)
+        ok_so_far, happened_so_far = np.cumsum(counted), np.cumsum(happened)
         for size in _ladder(sizes, len(group)):
             trials, successes = int(ok_so_far[size - 1]), int(happened_so_far[size - 1])
             low, high = wilson_interval(successes, trials, confidence)

@@ -3,8 +3,11 @@ of the continuous quantities, failure counts and the first-contact-time curve.
 
 Every function takes the per-realization results table (one row per member, the columns of
 MODEL.md section 6 plus ``kind``, ``scenario``, ``sample_index``, ``replicate``, ``status``) and
-returns a new DataFrame. Failed members (``status != 'ok'``) never enter a probability or a
-quantile, and they are never dropped silently: every table carries how many there were.
+returns a new DataFrame. Failed members are never dropped silently: every table carries how
+many there were. They enter no quantile; a probability counts them only where their outcome is
+known (:func:`event_outcomes`): a member that failed by penetrating the wall is a contact in
+every window that holds its failing state, so the contact events count it as a success; every
+other failed member is left out of the trials.
 """
 
 from __future__ import annotations
@@ -21,6 +24,10 @@ STATUS_OK = "ok"
 
 #: The statuses of failed members, in the order the failure table reports them.
 FAILURE_STATUSES = ("non_finite", "penetration")
+
+#: The status of a member that failed by going deeper than ``simulation.max_penetration`` into
+#: the wall: whatever the integration did next, the collar was in contact there.
+STATUS_PENETRATION = "penetration"
 
 
 def _bool_column(name: str) -> Callable[[pd.DataFrame], pd.Series]:
@@ -48,6 +55,32 @@ EVENTS: dict[str, Callable[[pd.DataFrame], pd.Series]] = {
     "backward_whirl_in_contact": _backward_whirl_in_contact,
     "rolling": _bool_column("rolling"),
 }
+
+#: The events a penetration failure decides: the kernel folds the failing state (deeper than
+#: the wall) into its accumulators, so a member's flag is true exactly when the flag's window
+#: holds its failure; such a member counts as a success, one that failed before the window
+#: opened is left out (its outcome in the window is unknown).
+CONTACT_EVENTS = ("contact", "contact_after_burn_in")
+
+
+def event_outcomes(results: pd.DataFrame, event: str) -> tuple[np.ndarray, np.ndarray]:
+    """Which members a probability of ``event`` counts, and in which it happened.
+
+    Returns
+    -------
+    counted, happened : bool arrays, one entry per row. ``counted``: ok members, and for the
+    :data:`CONTACT_EVENTS` the penetration failures whose flag is true; ``happened`` is true
+    only where ``counted`` is.
+    """
+    if event not in EVENTS:
+        raise KeyError(f"unknown event '{event}'; known events: {list(EVENTS)}")
+    ok = ok_mask(results)
+    indicator = EVENTS[event](results).to_numpy(dtype=bool)
+    counted = ok.copy()
+    if event in CONTACT_EVENTS:
+        counted |= (results["status"].astype(str) == STATUS_PENETRATION).to_numpy() & indicator
+    return counted, indicator & counted
+
 
 #: Continuous quantities summarized by :func:`scenario_quantiles` unless told otherwise.
 DEFAULT_QUANTITIES = ("r_max", "v_max", "contact_time_fraction", "mean_whirl_speed", "x_max", "y_max")
@@ -110,7 +143,7 @@ def scenario_probabilities(
     target_half_width: float = 0.05,
     events: Mapping[str, Callable[[pd.DataFrame], pd.Series]] | None = None,
 ) -> pd.DataFrame:
-    """Probability of each event in each scenario, over the scenario's ok members.
+    """Probability of each event in each scenario, over the members whose outcome is known.
 
     Parameters
     ----------
@@ -122,20 +155,27 @@ def scenario_probabilities(
     Returns
     -------
     DataFrame with one row per (scenario, event) and columns ``scenario, event, successes,
-    trials, estimate, ci_low, ci_high, half_width, meets_target, n_failed``: ``trials`` is the
-    number of ok members, ``estimate = successes / trials`` (NaN when no member is ok),
-    ``half_width = (ci_high - ci_low) / 2`` and ``n_failed`` the number of members excluded
-    because their status is not ok.
+    trials, estimate, ci_low, ci_high, half_width, meets_target, n_failed, failures_counted``:
+    ``trials`` is the number of members counted (:func:`event_outcomes`: the ok members, and for
+    the contact events the penetration failures in the window), ``estimate = successes /
+    trials`` (NaN when none is counted), ``half_width = (ci_high - ci_low) / 2``, ``n_failed``
+    the scenario's failed members and ``failures_counted`` how many of them the row counts (as
+    contacts). Events given in ``events`` that are not in :data:`EVENTS` count ok members only.
     """
     events = EVENTS if events is None else events
     rows = []
     for scenario, group in groups_in_order(scenario_rows(results), "scenario"):
         ok = ok_mask(group)
-        members = group[ok]
         n_failed = int((~ok).sum())
         for event, indicator in events.items():
-            trials = int(len(members))
-            successes = int(indicator(members).sum()) if trials else 0
+            if event in EVENTS and indicator is EVENTS[event]:
+                counted, happened = event_outcomes(group, event)
+            else:
+                counted = ok
+                happened = (indicator(group[ok]).reindex(group.index, fill_value=False).to_numpy(dtype=bool)
+                            if ok.any() else np.zeros(len(group), dtype=bool))
+            trials = int(counted.sum())
+            successes = int(happened.sum())
             low, high = wilson_interval(successes, trials, confidence)
             half_width = (high - low) / 2.0
             rows.append({
@@ -149,9 +189,10 @@ def scenario_probabilities(
                 "half_width": half_width,
                 "meets_target": bool(half_width <= target_half_width),
                 "n_failed": n_failed,
+                "failures_counted": int((counted & ~ok).sum()),
             })
     columns = ["scenario", "event", "successes", "trials", "estimate", "ci_low", "ci_high", "half_width",
-               "meets_target", "n_failed"]
+               "meets_target", "n_failed", "failures_counted"]
     return pd.DataFrame(rows, columns=columns)
 
 

@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
-from .probabilities import EVENTS, ok_mask, require_columns, wilson_interval
+from .probabilities import EVENTS, event_outcomes, ok_mask, require_columns, wilson_interval
 
 #: The events whose probabilities :func:`point_summary` reports (definitions: ``EVENTS``).
 SUMMARY_EVENTS = ("contact_after_burn_in", "contact", "backward_whirl", "backward_whirl_in_contact")
@@ -79,7 +79,7 @@ LOGISTIC_RIDGE = 1e-3
 
 POINT_SUMMARY_STAT_COLUMNS = (
     ["n", "n_failed"]
-    + [f"p_{e}{s}" for e in SUMMARY_EVENTS for s in ("", "_low", "_high")]
+    + [f"p_{e}{s}" for e in SUMMARY_EVENTS for s in ("", "_low", "_high", "_trials")]
     + [f"{q}_{s}" for q in SUMMARY_QUANTITIES for s in ("q05", "q50", "q50_low", "q50_high", "q95")]
     + ["v_max_max", "mean_whirl_speed_q50", "mean_whirl_speed_q50_low", "mean_whirl_speed_q50_high",
        "backward_whirl_speed_q50", "backward_whirl_speed_q50_low", "backward_whirl_speed_q50_high",
@@ -140,15 +140,19 @@ def median_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[float
     return (float(np.median(x)), float(x[l - 1]), float(x[n - l]))
 
 
-def _scenario_statistics(members: pd.DataFrame, n_failed: int, confidence: float) -> dict:
+def _scenario_statistics(group: pd.DataFrame, confidence: float) -> dict:
+    ok = ok_mask(group) if len(group) else np.zeros(0, dtype=bool)
+    members = group[ok]
     n = int(len(members))
-    row: dict = {"n": n, "n_failed": int(n_failed)}
+    row: dict = {"n": n, "n_failed": int((~ok).sum())}
     for event in SUMMARY_EVENTS:
-        k = int(EVENTS[event](members).sum()) if n else 0
-        low, high = wilson_interval(k, n, confidence)
-        row[f"p_{event}"] = k / n if n else math.nan
+        counted, happened = event_outcomes(group, event) if len(group) else (ok, ok)
+        trials, k = int(counted.sum()), int(happened.sum())
+        low, high = wilson_interval(k, trials, confidence)
+        row[f"p_{event}"] = k / trials if trials else math.nan
         row[f"p_{event}_low"] = low
         row[f"p_{event}_high"] = high
+        row[f"p_{event}_trials"] = trials
     for quantity in SUMMARY_QUANTITIES:
         values = members[quantity].to_numpy(dtype=np.float64) if n else np.empty(0)
         values = values[np.isfinite(values)]
@@ -181,7 +185,9 @@ def point_summary(results: pd.DataFrame, scenarios: pd.DataFrame, confidence: fl
     results : per-realization results (one row per member) with columns ``scenario, status,
         contacted, contacted_after_burn_in, backward_whirl, x_max, y_max, r_max`` (m), ``v_max``
         (m/s), ``mean_whirl_speed`` (rad/s); when a ``kind`` column is present only rows with
-        ``kind == 'scenario'`` are used. Only ``status == 'ok'`` members enter a statistic.
+        ``kind == 'scenario'`` are used. Only ``status == 'ok'`` members enter a quantile; the
+        probabilities count members as :func:`~pipeline.analysis.probabilities.event_outcomes`
+        says (penetration failures are contacts).
     scenarios : one row per scenario, at least ``scenario``; every column is carried over
         (``group, medium, law, parameter, value, parameter2, value2, dt, seed_name, replicates``).
     confidence : level of every interval.
@@ -193,7 +199,7 @@ def point_summary(results: pd.DataFrame, scenarios: pd.DataFrame, confidence: fl
     - ``n`` (ok members), ``n_failed`` (members with another status);
     - for each event ``e`` of :data:`SUMMARY_EVENTS` (``contact_after_burn_in, contact,
       backward_whirl, backward_whirl_in_contact``, definitions in ``EVENTS``): ``p_e`` (successes
-      / n, NaN when n == 0), ``p_e_low``, ``p_e_high`` (Wilson);
+      / trials, NaN when there are none), ``p_e_low``, ``p_e_high`` (Wilson), ``p_e_trials``;
     - for ``q`` in ``x_max, y_max, r_max`` (m) and ``v_max`` (m/s): ``q_q05, q_q50, q_q50_low,
       q_q50_high, q_q95`` (the ``_low/_high`` pair: distribution-free interval of the median,
       :func:`median_interval`);
@@ -214,9 +220,7 @@ def point_summary(results: pd.DataFrame, scenarios: pd.DataFrame, confidence: fl
     by_name = {name: group for name, group in results.groupby(names, sort=False, observed=True)}
     rows = []
     for name in scenarios["scenario"].astype(str):
-        group = by_name.get(name, results.iloc[0:0])
-        ok = ok_mask(group) if len(group) else np.zeros(0, dtype=bool)
-        rows.append(_scenario_statistics(group[ok], int((~ok).sum()), confidence))
+        rows.append(_scenario_statistics(by_name.get(name, results.iloc[0:0]), confidence))
     stats_frame = pd.DataFrame(rows, columns=POINT_SUMMARY_STAT_COLUMNS, index=scenarios.index)
     overlap = [c for c in stats_frame.columns if c in scenarios.columns]
     if overlap:
@@ -273,8 +277,9 @@ def _series_counts(summary_subset: pd.DataFrame, event: str, results: pd.DataFra
     """(x, k, n) per point of the series, points with no ok member left out, sorted by x."""
     require_columns(summary_subset, ["value"], "crossing")
     if results is None:
-        require_columns(summary_subset, [f"p_{event}", "n"], "crossing (counts from the summary)")
-        n = summary_subset["n"].to_numpy(dtype=np.float64)
+        trials = f"p_{event}_trials" if f"p_{event}_trials" in summary_subset else "n"
+        require_columns(summary_subset, [f"p_{event}", trials], "crossing (counts from the summary)")
+        n = summary_subset[trials].to_numpy(dtype=np.float64)
         p = summary_subset[f"p_{event}"].to_numpy(dtype=np.float64)
         n = np.where(np.isfinite(n), n, 0.0)
         k = np.where(n > 0, np.rint(np.nan_to_num(p) * n), 0.0)
@@ -285,11 +290,10 @@ def _series_counts(summary_subset: pd.DataFrame, event: str, results: pd.DataFra
         if "kind" in results.columns:
             results = results[results["kind"].astype(str) == "scenario"]
         names = results["scenario"].astype(str).to_numpy()
-        ok = ok_mask(results)
-        indicator = EVENTS[event](results).to_numpy()
+        counted, indicator = event_outcomes(results, event)
         x, k, n = [], [], []
         for name, value in zip(summary_subset["scenario"].astype(str), summary_subset["value"]):
-            members = (names == name) & ok
+            members = (names == name) & counted
             x.append(float(value))
             n.append(float(members.sum()))
             k.append(float((indicator & members).sum()))

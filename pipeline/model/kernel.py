@@ -191,8 +191,10 @@ def _observe(L, j, t, max_penetration):
 
     Branch-free, so the lane loop stays vectorized. A state that is non-finite or deeper than
     ``max_penetration`` into the wall fails its member: the time and the reason are kept, and
-    the member is frozen at rest at the centre, where it adds nothing to any accumulator and its
-    arithmetic stays finite.
+    from then on the member is frozen. Its accumulators stop at the failing state (a finite
+    failing state, i.e. a penetration, is folded in: it is a contact), and its state is held at
+    rest at the centre so that its arithmetic stays finite; nothing it does after the failure
+    reaches an accumulator, because a lane that is no longer alive is never healthy again.
     """
     x = L[L_X, j]
     y = L[L_Y, j]
@@ -201,22 +203,21 @@ def _observe(L, j, t, max_penetration):
     c_0 = L[ROW_COLLAR_CLEARANCE, j]
     r = L[L_SR, j]  # computed with the state, by the last RK4 stage
     speed = L[L_SSPEED, j]
+    alive = L[L_ALIVE, j] > 0.0
     finite = (r < math.inf) & (speed < math.inf)  # NaN fails both comparisons
-    healthy = finite & (r - c_0 <= max_penetration)
-    newly_failed = (L[L_ALIVE, j] > 0.0) & (not healthy)
+    healthy = alive & finite & (r - c_0 <= max_penetration)
+    newly_failed = alive & (not healthy)
+    # the states this member's accumulators see: every healthy one and a finite failing one
+    folded = alive & finite
     L[L_STATUS, j] = (STATUS_PENETRATION if finite else STATUS_NON_FINITE) if newly_failed else L[L_STATUS, j]
     L[L_FAILURE, j] = t if newly_failed else L[L_FAILURE, j]
-    L[L_ALIVE, j] = L[L_ALIVE, j] if healthy else 0.0
-    x = x if healthy else 0.0
-    y = y if healthy else 0.0
-    L[L_X, j] = x
-    L[L_Y, j] = y
-    L[L_VX, j] = vx if healthy else 0.0
-    L[L_VY, j] = vy if healthy else 0.0
-    r = r if healthy else 0.0
-    speed = speed if healthy else 0.0
+    L[L_ALIVE, j] = 1.0 if healthy else 0.0
+    x = x if folded else 0.0
+    y = y if folded else 0.0
+    r = r if folded else 0.0
+    speed = speed if folded else 0.0
     penetration = r - c_0
-    touching = penetration > 0.0
+    touching = folded & (penetration > 0.0)
     L[L_R_MAX, j] = max(L[L_R_MAX, j], r)
     L[L_X_MAX, j] = max(L[L_X_MAX, j], abs(x))
     L[L_Y_MAX, j] = max(L[L_Y_MAX, j], abs(y))
@@ -227,13 +228,23 @@ def _observe(L, j, t, max_penetration):
     L[L_PEAK, j] = max(L[L_PEAK, j], penetration)  # the Hertz force grows with it (eq. 22)
     # theta = atan2(x, y) jumps by -2 pi where the orbit crosses the negative y axis clockwise
     # (x from + to -, y < 0): count those crossings instead of unwrapping atan2 every step
-    below = L[L_PREV_Y, j] + y < 0.0
+    below = folded & (L[L_PREV_Y, j] + y < 0.0)
     clockwise = below & (L[L_PREV_X, j] >= 0.0) & (x < 0.0)
     anticlockwise = below & (L[L_PREV_X, j] < 0.0) & (x >= 0.0)
     L[L_CROSSINGS, j] += 1.0 if clockwise else (-1.0 if anticlockwise else 0.0)
     L[L_IN_CONTACT, j] = 1.0 if touching else 0.0
     L[L_PREV_X, j] = x
     L[L_PREV_Y, j] = y
+    # a failed member rests at the centre from here on: finite arithmetic, zero in every
+    # accumulator (the rest state is not folded: ``alive`` is now false)
+    x = x if healthy else 0.0
+    y = y if healthy else 0.0
+    L[L_X, j] = x
+    L[L_Y, j] = y
+    L[L_VX, j] = vx if healthy else 0.0
+    L[L_VY, j] = vy if healthy else 0.0
+    r = r if healthy else 0.0
+    speed = speed if healthy else 0.0
     return r, speed
 
 
@@ -446,7 +457,8 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
                 L[L_SIN, j] = L[L_SIN_END, j]; L[L_COS, j] = L[L_COS_END, j]
             touching = _run_stage(L, dt, 1.0, sixth, True, series, touching > 0)
             if recording and (n + 1) % record_every == 0:
-                # a failed member's record shows its failing state once, then rest at the centre
+                # a failed member's record shows its failing state once, then rest at the
+                # centre: the wrapper cuts every row after the failure time
                 _record(trajectories, record_slot, lo, (n + 1) // record_every, L)
 
         # ---- observe the final state, close the window ----

@@ -201,10 +201,13 @@ def simulate_ensemble(
     quantities = quantities[:, :n]
     table = summarize(quantities, members, settings)
     final = quantities[[K.Q_FINAL_X, K.Q_FINAL_Y, K.Q_FINAL_VX, K.Q_FINAL_VY]].T.copy()
-    traj = {
-        i: trajectory_frame(trajectories[slot], phases[i], settings.dt * every)
-        for slot, i in enumerate(record)
-    }
+    traj = {}
+    for slot, i in enumerate(record):
+        rows = trajectories[slot]
+        failed_at = quantities[K.Q_FAILURE_TIME, i]
+        if failed_at >= 0.0:  # a failed member is frozen: no rows after its failing state
+            rows = rows[: int(round(failed_at / settings.dt)) // every + 1]
+        traj[i] = trajectory_frame(rows, phases[i], settings.dt * every)
     return EnsembleResult(quantities=table, trajectories=traj, final_state=final)
 
 

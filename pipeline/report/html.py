@@ -293,6 +293,10 @@ def _summary(study: Mapping[str, Any], tables, results: pd.DataFrame, scenarios:
         if parts:
             text += " (" + ", ".join(parts) + ")"
         facts.append(("run time", text))
+    provenance = study.get("provenance") or {}
+    if provenance:
+        facts.append(("made from", f"design {provenance.get('design_hash', DASH)}, results "
+                      f"{provenance.get('results_hash', DASH)}, analysis {provenance.get('analysis_digest', DASH)}"))
 
     headline: list[str] = []
     probabilities = _table(tables, "probabilities")
@@ -329,7 +333,9 @@ def _summary(study: Mapping[str, Any], tables, results: pd.DataFrame, scenarios:
     )
     if n_total - n_ok:
         paragraph += (f" {n_total - n_ok} realization{'s' if n_total - n_ok != 1 else ''} did not finish with "
-                      f"status ok; see Failed members.")
+                      f"status ok; see Failed members. A member that failed by penetrating the wall counts as "
+                      f"a contact in P(contact) (and after burn-in when it failed then); every other "
+                      f"probability and every quantile leaves failed members out.")
     return {"facts": facts, "paragraph": paragraph, "headline": headline}
 
 
@@ -1032,6 +1038,7 @@ def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], 
     config_yaml = yaml.safe_dump(_plain(study), sort_keys=False, default_flow_style=False, allow_unicode=True)
     return {
         "title": f"BHA vibration-collision study: {study.get('name', 'unnamed study')}",
+        "provenance": dict(study.get("provenance") or {}),
         "summary": _summary(study, tables, results, scenarios),
         "config_yaml": config_yaml,
         "clearance_mm": clearance * 1e3,

@@ -81,13 +81,14 @@ def member_rows(scenario, status, contacted, after=None, backward=None, rolling=
 @pytest.fixture
 def constructed():
     # Scenario A: 6 ok members, 2 non_finite and 2 penetration; the failed ones carry True
-    # everywhere, so counting them would change every number below.
+    # everywhere but in the last one's after-burn-in flag (it failed before the window opened),
+    # so counting a failure where its outcome is unknown would change every number below.
     ok = ["ok"] * 6
     failed = ["non_finite", "non_finite", "penetration", "penetration"]
     a = member_rows(
         "A", ok + failed,
         contacted=[True, True, True, False, False, False] + [True] * 4,
-        after=[True, True, False, False, False, False] + [True] * 4,
+        after=[True, True, False, False, False, False] + [True] * 3 + [False],
         backward=[True, False, True, False, True, False] + [True] * 4,
         rolling=[True, False, False, False, False, False] + [True] * 4,
         r_max=[1.0, 2.0, 3.0, 4.0, 5.0, 6.0] + [1e6] * 4,
@@ -104,22 +105,27 @@ def constructed():
     return pd.concat([a, b, s], ignore_index=True)
 
 
-def test_scenario_probabilities_counts_ok_members_only(constructed):
+def test_scenario_probabilities_count_penetration_failures_as_contacts(constructed):
+    """ok members count everywhere; a penetration failure counts as a contact in every window
+    that holds its failing state (its flag is true there) and nowhere else; a non-finite
+    failure never counts."""
     table = scenario_probabilities(constructed, confidence=0.95, target_half_width=0.05)
     assert list(table.columns) == ["scenario", "event", "successes", "trials", "estimate", "ci_low", "ci_high",
-                                   "half_width", "meets_target", "n_failed"]
+                                   "half_width", "meets_target", "n_failed", "failures_counted"]
     assert set(table.scenario) == {"A", "B"}
     assert len(table) == 2 * len(EVENTS)
     a = table[table.scenario == "A"].set_index("event")
-    expected = {"contact": 3, "contact_after_burn_in": 2, "backward_whirl": 3, "backward_whirl_in_contact": 1,
-                "rolling": 1}
-    for event, successes in expected.items():
+    # event: (successes, trials): 3 ok contacts + 2 penetrations of 6 + 2; after burn-in 2 ok + 1
+    # penetration of 6 + 1 (the other failed before the window); the rest: ok members only
+    expected = {"contact": (5, 8), "contact_after_burn_in": (3, 7), "backward_whirl": (3, 6),
+                "backward_whirl_in_contact": (1, 6), "rolling": (1, 6)}
+    for event, (successes, trials) in expected.items():
         row = a.loc[event]
-        assert row.successes == successes
-        assert row.trials == 6
+        assert (row.successes, row.trials) == (successes, trials), event
         assert row.n_failed == 4
-        assert row.estimate == pytest.approx(successes / 6)
-        low, high = wilson_closed_form(successes, 6, 0.95)
+        assert row.failures_counted == trials - 6
+        assert row.estimate == pytest.approx(successes / trials)
+        low, high = wilson_closed_form(successes, trials, 0.95)
         assert row.ci_low == pytest.approx(low, abs=1e-9)
         assert row.ci_high == pytest.approx(high, abs=1e-9)
         assert row.half_width == pytest.approx((high - low) / 2)

@@ -80,14 +80,16 @@ def test_point_summary_counts_intervals_and_quantiles():
     a = summary.iloc[0]
     assert (a["n"], a["n_failed"]) == (10, 2)
     assert a["group"] == "frequency" and a["value"] == 1.0
-    assert a["p_contact_after_burn_in"] == pytest.approx(0.3)
-    assert a["p_contact"] == pytest.approx(0.5)
+    # the penetration failure is a contact (its flags are true), the non-finite one counts nowhere
+    assert a["p_contact_after_burn_in"] == pytest.approx(4 / 11)
+    assert a["p_contact"] == pytest.approx(6 / 11)
     assert a["p_backward_whirl"] == pytest.approx(0.3)
     assert a["p_backward_whirl_in_contact"] == pytest.approx(0.2)  # members 0 and 1
-    for column, k in (("p_contact_after_burn_in", 3), ("p_contact", 5), ("p_backward_whirl_in_contact", 2)):
-        low, high = wilson_by_hand(k, 10)
+    for column, k, n in (("p_contact_after_burn_in", 4, 11), ("p_contact", 6, 11), ("p_backward_whirl_in_contact", 2, 10)):
+        low, high = wilson_by_hand(k, n)
         assert a[column + "_low"] == pytest.approx(low, abs=1e-9)
         assert a[column + "_high"] == pytest.approx(high, abs=1e-9)
+        assert a[column + "_trials"] == n
     # quantiles of the ok members only (the failed member's r_max = 1 m must not enter)
     assert a["r_max_q50"] == pytest.approx(np.median(r_max))
     assert a["r_max_q95"] == pytest.approx(0.010 + 0.95 * 9 * (0.035 / 9))

@@ -1,23 +1,25 @@
-"""The analyze stage: results Parquet -> probability, quantile, Sobol and convergence tables.
+"""The analyze stage: results -> probability, quantile, Sobol and convergence tables.
 
-Reads the design and the result parts (pandas and pyarrow only), refuses results that belong
-to another design, and writes every table as Parquet under ``data/<study>/analysis/``, the
-headline figures as ``data/<study>/metrics.json`` (``dvc metrics show``) and CSV copies of the
-convergence and Sobol tables under ``data/<study>/plots/`` (``dvc plots show``). Members that
-failed are counted in every table; a study whose failed share exceeds
-``analysis.max_failed_fraction`` fails loudly after writing them.
+Reads the design and the result parts through the store, which refuses a design older than the
+study file and results that are incomplete, corrupt or of another design. Writes every table
+as Parquet under ``data/<study>/analysis/`` with a manifest naming the results and options it
+was made from (tables this study does not produce are removed), the headline figures as
+``data/<study>/metrics.json`` (``dvc metrics show``) and CSV copies of the convergence and
+Sobol tables under ``data/<study>/plots/`` (``dvc plots show``).
+
+Failed members are counted in every table. A scenario, or the Sobol design, whose failed share
+exceeds ``analysis.max_failed_fraction`` fails the study loudly (exit status 1) after the
+tables are written.
 """
 
 from __future__ import annotations
 
-import json
 import math
 
 import pandas as pd
 
-from ..io import read_metadata, write_parquet
-from ..model.params import ConfigError
-from . import convergence, probabilities, sobol
+from ..analysis import convergence, probabilities, sobol
+from ..store import StudyStore
 
 #: The events whose probabilities the headline metrics and targets speak about: steady contact
 #: (after burn-in) and the backward whirl that matters for drilling (on the wall).
@@ -26,15 +28,6 @@ HEADLINE_EVENTS = ("contact_after_burn_in", "backward_whirl_in_contact")
 
 class StudyFailed(RuntimeError):
     """Too many members of the study diverged for its statistics to be trusted."""
-
-
-def check_design_hash(study, results: pd.DataFrame) -> str:
-    expected = read_metadata(study.design_path).get("design_hash")
-    found = sorted(set(results["design_hash"].unique()))
-    if found != [expected]:
-        raise ConfigError(str(study.results_dir), f"results were computed for design {found}, the current design is "
-                          f"{expected}: run `bha simulate` again", "analysis")
-    return expected
 
 
 def targets_table(probability_table: pd.DataFrame, sobol_table: pd.DataFrame | None, target: float, confidence: float) -> pd.DataFrame:
@@ -130,7 +123,7 @@ def scenarios_table(study) -> pd.DataFrame:
 
 def reproduction_tables(study, results: pd.DataFrame, scenarios: pd.DataFrame) -> dict[str, pd.DataFrame]:
     """The paper-reproduction tables: per-point summary, crossings, envelope, audit, claims."""
-    from . import reproduction
+    from ..analysis import reproduction
 
     options = study.analysis
     out: dict[str, pd.DataFrame] = {}
@@ -147,7 +140,7 @@ def reproduction_tables(study, results: pd.DataFrame, scenarios: pd.DataFrame) -
     return out
 
 
-def metrics(study, tables: dict[str, pd.DataFrame], run: dict | None) -> dict:
+def metrics(study, tables: dict[str, pd.DataFrame]) -> dict:
     """The headline numbers, nested for ``dvc metrics show``."""
     out: dict = {"realizations": int(tables["failures"]["n"].sum()),
                  "failed_fraction": float(1 - tables["failures"]["ok"].sum() / max(tables["failures"]["n"].sum(), 1))}
@@ -165,44 +158,48 @@ def metrics(study, tables: dict[str, pd.DataFrame], run: dict | None) -> dict:
                 out.setdefault("sobol_ST", {}).setdefault(row.quantity, {})[row.parameter] = round(float(row.ST), 4)
     targets = tables["targets"]
     out["targets_met"] = f"{int(targets.meets_target.sum())} of {len(targets)}"
-    if run:
-        out["simulate_wall_seconds"] = round(run.get("wall_seconds", 0.0), 1)
     return out
 
 
-def run_analysis(study) -> dict[str, pd.DataFrame]:
-    """The stage: read, check, analyze, write; raise StudyFailed above the failure threshold."""
-    from ..io import read_design
-    from ..simulate import read_results
+def failure_verdicts(failures: pd.DataFrame, limit: float) -> list[str]:
+    """The scenarios (and the Sobol design, reported as ``sensitivity``) whose failed share
+    exceeds ``limit``, each as ``name: share (k of n)``."""
+    over = failures[failures["failed_fraction"] > limit]
+    return [f"{row.scenario}: {row.failed_fraction:.1%} ({row.n - row.ok} of {row.n})" for row in over.itertuples()]
 
-    design = read_design(study)
-    results = read_results(study, design)
-    digest = check_design_hash(study, results)
-    tables = analyze_tables(study, results)
-    run_path = study.data_dir / "simulate.json"
-    run = json.loads(run_path.read_text()) if run_path.exists() else None
-    if run:
-        tables["run"] = pd.DataFrame([{k: run[k] for k in ("wall_seconds", "kernel_seconds", "realizations", "chunks", "workers")}])
-    out = study.analysis_dir
-    for name, table in tables.items():
-        write_parquet(table, out / f"{name}.parquet", {"kind": f"analysis/{name}", "design_hash": digest})
-    plots = study.data_dir / "plots"
-    plots.mkdir(parents=True, exist_ok=True)
+
+def plot_tables(tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
+    """The CSV files ``dvc plots`` draws."""
+    plots = {}
     if "convergence_probability" in tables:
         conv = tables["convergence_probability"]
-        conv[conv.event == "contact_after_burn_in"].to_csv(plots / "convergence_probability.csv", index=False)
+        plots["convergence_probability"] = conv[conv.event == "contact_after_burn_in"]
     else:
-        pd.DataFrame(columns=["scenario", "sample_size", "half_width"]).to_csv(plots / "convergence_probability.csv", index=False)
+        plots["convergence_probability"] = pd.DataFrame(columns=["scenario", "sample_size", "half_width"])
     if "sobol" in tables:
         table = tables["sobol"].copy()
         table["label"] = table["quantity"] + ": " + table["parameter"]
-        table[["label", "quantity", "parameter", "S1", "ST", "ST_conf"]].to_csv(plots / "sobol.csv", index=False)
+        plots["sobol"] = table[["label", "quantity", "parameter", "S1", "ST", "ST_conf"]]
     else:
-        pd.DataFrame(columns=["label", "ST"]).to_csv(plots / "sobol.csv", index=False)
-    (study.data_dir / "metrics.json").write_text(json.dumps(metrics(study, tables, run), indent=2))
-    failed = float(1 - tables["failures"]["ok"].sum() / max(tables["failures"]["n"].sum(), 1))
-    if failed > study.analysis.max_failed_fraction:
-        raise StudyFailed(f"{failed:.1%} of the realizations failed (non-finite or penetrating the wall), more than "
-                          f"analysis.max_failed_fraction = {study.analysis.max_failed_fraction:.1%}; see "
-                          f"{out / 'failures.parquet'}")
+        plots["sobol"] = pd.DataFrame(columns=["label", "ST"])
+    return plots
+
+
+def run_analyze(study, study_file, log=print) -> dict[str, pd.DataFrame]:
+    """The stage: verify, read, analyze, write; raise StudyFailed above the failure threshold."""
+    store = StudyStore(study, study_file)
+    with store.lock("bha analyze", log=log):
+        design, meta = store.read_design()
+        digest = meta["design_hash"]
+        results = store.read_results(design, digest)
+        store.begin_analysis()
+        tables = analyze_tables(study, results.frame)
+        store.write_analysis(tables, {"design_hash": digest, "results_hash": results.digest})
+        store.write_metrics(metrics(study, tables), plot_tables(tables))
+    over = failure_verdicts(tables["failures"], study.analysis.max_failed_fraction)
+    if over:
+        raise StudyFailed(f"failed members (non-finite or penetrating the wall) above analysis.max_failed_fraction = "
+                          f"{study.analysis.max_failed_fraction:.1%} in {len(over)} of {len(tables['failures'])} "
+                          f"groups: {'; '.join(over[:5])}{' ...' if len(over) > 5 else ''}; see "
+                          f"{store.analysis_dir.relative_to(store.root) / 'failures.parquet'}")
     return tables

@@ -1,0 +1,42 @@
+"""The report stage: analysis tables, results and recorded trajectories -> reports/<name>.html.
+
+Before rendering it verifies the whole chain through the store: the design against the study
+file, the results against the design (complete and verified), the analysis manifest against
+those results and the study's analysis options. So the report can only show the analysis of
+the current design; a stale link is refused with the command that brings it up to date. The
+report records the digests it was made from (in its header and its ``<meta name="bha:...">``
+tags).
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from ..model.params import load_params
+from ..report.html import render_report
+from ..store import StudyStore
+
+
+def run_report(study, study_file, log=print):
+    """Verify the chain and write the self-contained report; returns its path."""
+    store = StudyStore(study, study_file)
+    with store.lock("bha report", log=log):
+        design, meta = store.read_design()
+        digest = meta["design_hash"]
+        results = store.read_results(design, digest)
+        tables, manifest = store.read_analysis(digest, results.digest)
+        trajectories = store.read_trajectories(results.parts)
+        runs = store.runs(digest)
+        if runs:
+            tables["run"] = pd.DataFrame([{
+                "wall_seconds": sum(r.get("wall_seconds", 0.0) for r in runs),
+                "kernel_seconds": sum(r.get("kernel_seconds", 0.0) for r in runs),
+                "realizations": int(len(design)),
+                "chunks": len(results.parts),
+                "workers": runs[-1].get("workers"),
+            }])
+        info = study.model_dump(mode="json")
+        info["derived_collar_clearance"] = load_params(study.bha_path).derived.collar_clearance
+        info["provenance"] = {"design_hash": digest, "results_hash": results.digest,
+                              "analysis_digest": manifest["digest"], "study_hash": meta["study_hash"]}
+        return render_report(info, tables, results.frame, trajectories, store.report_path)

@@ -1,0 +1,276 @@
+"""The simulate stage: design -> kernel -> ``results/`` parts and ``trajectories/``, through dask.
+
+The realizations the results do not hold yet are cut into chunks of consecutive realizations
+(``--chunk-size``). Each chunk is one task that carries everything it needs (its design rows,
+the base BHA parameters, the simulation settings) and names no file: a worker rebuilds its
+members' parameters and collision sequences from the rows (nothing random is drawn here that
+the design does not fix), runs the kernel on one thread and returns the tables. The client, the
+study's one writer (it holds the study lock), verifies each returned chunk and writes its part
+and trajectory file atomically as it arrives, so an interruption loses at most the chunks in
+flight.
+
+A rerun reuses every realization a verified part already holds, whatever the chunk size then
+and now, and computes only the rest; a part is deleted only when the store proves it unusable
+(unreadable, of another design, overlapping), and the message names it. A member's numbers do
+not depend on its chunk, the chunk size, the worker or the scheduler, so the results are the
+same bit for bit however the study is split.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from ..model.params import MEDIUM_PRESETS, BhaParams, load_params, params_from_tree, with_overrides
+from ..model.solver import RunSettings, simulate_ensemble
+from ..sampling import DESIGN_COLUMNS, phases_from_seed
+from ..store import StoreError, StudyStore, display_path
+
+#: Schedulers that run in this process instead of on a dask cluster.
+LOCAL_SCHEDULERS = ("threads", "synchronous")
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """What one task needs, as plain data (it pickles to any worker and names no file)."""
+
+    first: int  # first realization, inclusive
+    last: int  # last realization, inclusive
+    rows: pd.DataFrame  # the design rows first..last
+    base_params: dict  # BHA dotted keys of the base configuration
+    simulation: dict  # the study's simulation section
+
+
+@dataclass
+class ChunkOutput:
+    """What a task returns: the part's table, its trajectories and the kernel time."""
+
+    first: int
+    last: int
+    table: pd.DataFrame
+    trajectories: pd.DataFrame | None
+    kernel_seconds: float
+
+
+def run_settings(simulation: dict, dt: float | None = None) -> RunSettings:
+    """The kernel settings of a study's simulation section, at step ``dt`` (default its dt).
+
+    The trajectory decimation is kept in time, not in steps, when a scenario runs at another
+    step (the time-step audit).
+    """
+    step = simulation["dt"] if dt is None else float(dt)
+    every = max(1, int(round(simulation["record_every"] * simulation["dt"] / step)))
+    return RunSettings(t_end=simulation["t_end"], dt=step, burn_in=simulation["burn_in"],
+                       max_penetration=simulation["max_penetration"], record_every=every)
+
+
+def member_params(base: BhaParams, row: pd.Series, parameter_columns: list[str]) -> BhaParams:
+    """A design row's parameters: base config, then its medium preset, then its own values."""
+    overrides = dict(MEDIUM_PRESETS[row["medium"]])
+    overrides.update({key: row[key] for key in parameter_columns})
+    return with_overrides(base, overrides, source=f"design row {row['realization']}")
+
+
+def compute_chunk(task: ChunkTask) -> ChunkOutput:
+    """Simulate one chunk (runs on a worker; reads and writes no file)."""
+    tree: dict[str, dict] = {}
+    for key, value in task.base_params.items():
+        section, name = key.split(".")
+        tree.setdefault(section, {})[name] = value
+    base = params_from_tree(tree, "base configuration")
+    rows = task.rows.reset_index(drop=True)
+    parameter_columns = [c for c in rows.columns if c not in DESIGN_COLUMNS]
+    cache: dict[tuple, BhaParams] = {}
+    members, phases = [], []
+    t_end = task.simulation["t_end"]
+    for _, row in rows.iterrows():
+        key = (row["medium"], *(row[c] for c in parameter_columns))
+        if key not in cache:
+            cache[key] = member_params(base, row, parameter_columns)
+        params = cache[key]
+        members.append(params)
+        phases.append(phases_from_seed(row["seed"], t_end, params.excitation_collision_frequency))
+    record = np.flatnonzero(rows["record"].to_numpy())
+    dts = rows["dt"].to_numpy()
+    pieces, trajectories = [], {}
+    start = time.perf_counter()
+    recorded_positions = set(record.tolist())
+    for dt in np.unique(dts):  # one kernel call per time step (only the dt audit mixes them)
+        index = np.flatnonzero(dts == dt)
+        local_record = [k for k, i in enumerate(index) if int(i) in recorded_positions]
+        result = simulate_ensemble([members[i] for i in index], [phases[i] for i in index],
+                                   run_settings(task.simulation, dt), record=local_record, threads=1)
+        pieces.append(result.quantities.set_axis(index))
+        for k in local_record:
+            trajectories[int(index[k])] = result.trajectories[k]
+    kernel_seconds = time.perf_counter() - start
+
+    quantities = pd.concat(pieces).sort_index().reset_index(drop=True)
+    table = pd.concat([rows, quantities], axis=1)
+    recorded = None
+    if len(record):
+        frames = []
+        for position in record:
+            frame = trajectories[int(position)].copy()
+            for column in ("replicate", "scenario", "realization"):
+                frame.insert(0, column, rows.iloc[position][column])
+            frames.append(frame)
+        recorded = pd.concat(frames, ignore_index=True)
+    return ChunkOutput(task.first, task.last, table, recorded, kernel_seconds)
+
+
+def plan_ranges(missing: np.ndarray, chunk_size: int) -> list[tuple[int, int]]:
+    """Cut sorted realization numbers into runs of consecutive numbers, each in pieces of at
+    most ``chunk_size``: the (first, last) ranges of the parts to compute."""
+    if chunk_size < 1:
+        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size}")
+    ranges = []
+    if missing.size == 0:
+        return ranges
+    breaks = np.flatnonzero(np.diff(missing) != 1) + 1
+    for run in np.split(missing, breaks):
+        for start in range(0, run.size, chunk_size):
+            piece = run[start:start + chunk_size]
+            ranges.append((int(piece[0]), int(piece[-1])))
+    return ranges
+
+
+def run_simulate(study, study_file, *, scheduler: str | None = None, workers: int | None = None,
+                 chunk_size: int | None = None, progress: bool = True, log=print) -> dict:
+    """Simulate every realization of the design that the results do not hold; returns the
+    run summary.
+
+    ``scheduler``: None (the study's ``execution.scheduler``, else a dask LocalCluster on all
+    cores), the address of a running dask.distributed scheduler (``tcp://host:8786``),
+    ``"threads"`` (a thread pool in this process; the kernel releases the GIL) or
+    ``"synchronous"`` (one chunk after the other, for debugging).
+    """
+    for name, value in (("workers", workers), ("chunk_size", chunk_size)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    store = StudyStore(study, study_file)
+    with store.lock("bha simulate", log=log):
+        design, meta = store.read_design()
+        digest = meta["design_hash"]
+        scheduler = scheduler if scheduler is not None else study.execution.scheduler
+        workers = workers if workers is not None else study.execution.workers
+        chunk_size = chunk_size if chunk_size is not None else study.execution.chunk_size
+
+        scan = store.scan_results(design, digest)
+        for path in scan.leftovers:  # writes interrupted before their rename (we hold the lock)
+            store.remove(path)
+        for path, reason in scan.rejected:
+            log(f"removing {display_path(path)}: {reason}")
+            store.remove(path)
+        for path in scan.ignored:
+            log(f"ignoring {display_path(path)}: not written by bha")
+        held = np.zeros(len(design), dtype=bool)
+        held[scan.covered()] = True
+        ranges = plan_ranges(np.flatnonzero(~held), chunk_size)
+        log(f"{len(design)} realizations: {int(held.sum())} held by {len(scan.parts)} parts, "
+            f"{int((~held).sum())} to run in {len(ranges)} chunks of up to {chunk_size}")
+
+        base = load_params(study.bha_path).to_dict()
+        simulation = study.model_dump(mode="json")["simulation"]
+        tasks = [ChunkTask(first, last, design.iloc[first:last + 1], base, simulation) for first, last in ranges]
+        start = time.perf_counter()
+        kernel_seconds, written = 0.0, 0
+
+        def accept(output: ChunkOutput) -> None:
+            nonlocal kernel_seconds, written
+            expected = np.arange(output.first, output.last + 1)
+            if not np.array_equal(output.table["realization"].to_numpy(), expected):
+                raise StoreError(store.results_dir, f"a worker returned other rows than realizations "
+                                 f"{output.first}..{output.last}")
+            table = output.table.copy()
+            table["design_hash"] = digest
+            store.write_part(digest, output.first, output.last, table, output.trajectories)
+            kernel_seconds += output.kernel_seconds
+            written += len(expected)
+
+        try:
+            _execute(tasks, scheduler, workers, progress, accept)
+        finally:
+            run = {
+                "design_hash": digest,
+                "realizations": int(len(design)),
+                "realizations_run": int(written),
+                "chunks_run": len(tasks),
+                "chunk_size": int(chunk_size),
+                "wall_seconds": time.perf_counter() - start,
+                "kernel_seconds": kernel_seconds,
+                "scheduler": scheduler or "LocalCluster",
+                "workers": workers or os.cpu_count(),
+                "finished": written == int((~held).sum()),
+                "at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            }
+            if tasks:
+                store.log_run(run)
+        store.complete_parts(design, digest)  # never report complete what the disk does not hold
+    return run
+
+
+def _warm_up() -> None:
+    """Compile the kernel (or load it from numba's cache) once here, before workers start, so
+    that they load the cached machine code instead of each compiling it."""
+    simulate_ensemble(load_params(), [np.array([1.0])], RunSettings(t_end=1e-3, dt=1e-4), threads=1)
+
+
+def _client(scheduler: str | None, workers: int | None):
+    """A dask client: an existing cluster by address, or a LocalCluster on this machine."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler), None
+    n_workers = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    return Client(cluster), cluster
+
+
+def _execute(tasks: list[ChunkTask], scheduler: str | None, workers: int | None, progress: bool, accept) -> None:
+    """Run the tasks and hand each output to ``accept`` (in this thread) as it arrives."""
+    if not tasks:
+        return
+    from tqdm import tqdm
+
+    _warm_up()
+    total = sum(task.last - task.first + 1 for task in tasks)
+    with tqdm(total=total, desc="realizations", unit="realization", disable=not progress) as bar:
+        if scheduler == "synchronous":
+            for task in tasks:
+                accept(compute_chunk(task))
+                bar.update(task.last - task.first + 1)
+            return
+        if scheduler == "threads":
+            from concurrent.futures import ThreadPoolExecutor, as_completed
+
+            with ThreadPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
+                futures = [pool.submit(compute_chunk, task) for task in tasks]
+                try:
+                    for future in as_completed(futures):
+                        output = future.result()
+                        accept(output)
+                        bar.update(output.last - output.first + 1)
+                finally:
+                    for future in futures:
+                        future.cancel()
+            return
+        from dask.distributed import as_completed as dask_completed
+
+        client, cluster = _client(scheduler, workers)
+        try:
+            futures = [client.submit(compute_chunk, task, pure=False, retries=3, key=f"chunk-{task.first}-{task.last}")
+                       for task in tasks]
+            for future in dask_completed(futures):
+                output = future.result()
+                accept(output)
+                bar.update(output.last - output.first + 1)
+                future.release()  # the client keeps no result it has written
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()

@@ -1,0 +1,670 @@
+"""The study's files on disk: the one module that reads and writes ``data/<name>/``.
+
+Every stage goes through a :class:`StudyStore`; nothing else opens a file under ``data/``. The
+store owns the layout, the provenance chain, the schemas (what each file's metadata must say),
+atomic writes, validation on read and the study lock.
+
+Layout under ``data/<name>/``::
+
+    design.parquet                         bha sample: one row per realization
+    results/part-FFFFFFF-LLLLLLL.parquet   bha simulate: realizations F..L (inclusive)
+    trajectories/trajectories-F-L.parquet  bha simulate: the recorded members of that part
+    analysis/*.parquet, analysis/manifest.json, metrics.json, plots/*.csv   bha analyze
+    runs.jsonl                             one line per bha simulate run (timings; a log)
+    .lock                                  held by the one process writing the study
+
+The provenance chain: each file records what it was made from, and each stage checks the
+links it reads before it does anything.
+
+- ``design.parquet`` records the *study hash*: a digest of the study's sampling-relevant
+  content (seed, simulation, scenarios, sweeps, grids, audit, sensitivity) and of the BHA
+  file's bytes, and the *design hash* (:func:`design_hash`). A study file changed since
+  ``bha sample`` in any of those keys makes the design stale.
+- every part and trajectory file records the design hash and its realization range.
+- ``analysis/manifest.json`` (written last) records the design hash, the *results hash* (a
+  digest of the parts' content digests), the *options hash* (of the study's ``analysis``
+  section) and the digest of every table it lists; a table it does not list is never read.
+- the report records the manifest's digest.
+
+Every Parquet file carries, in its metadata key ``bha``, its ``kind``, its provenance and the
+digest of its content as a reader sees it (:func:`frame_digest`); reading verifies the footer,
+Parquet's page checksums and that digest, so a truncated, corrupt, foreign or edited file is
+named in one line instead of surfacing as a traceback.
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import hashlib
+import json
+import os
+import re
+import socket
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+#: Metadata key of the provenance document in every Parquet file the project writes.
+METADATA_KEY = b"bha"
+
+#: Version of the on-disk format; a file written with another version is not reused.
+FORMAT_VERSION = 2
+
+#: The study keys that decide the design (and, through it, the results).
+SAMPLING_KEYS = ("seed", "simulation", "scenarios", "sweeps", "grids", "audit", "sensitivity")
+
+PART_NAME = re.compile(r"^part-(\d{7})-(\d{7})\.parquet$")
+TRAJECTORY_NAME = re.compile(r"^trajectories-(\d{7})-(\d{7})\.parquet$")
+
+
+class StoreError(Exception):
+    """A file of a study that is missing, unreadable, foreign or out of date.
+
+    The message is one line: the file (relative to the project), what is wrong with it and,
+    where one exists, the command that brings it up to date.
+    """
+
+    def __init__(self, path: str | Path, problem: str, remedy: str | None = None):
+        self.path, self.problem, self.remedy = display_path(path), problem, remedy
+        super().__init__(f"{self.path}: {problem}" + (f": {remedy}" if remedy else ""))
+
+
+class StudyLocked(StoreError):
+    """Another process holds the study lock."""
+
+
+def display_path(path: str | Path) -> str:
+    """``path`` relative to the current directory (the project root) where it lies inside it."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+# ------------------------------------------------------------------------------------------
+# Digests
+# ------------------------------------------------------------------------------------------
+def _sha(*chunks: bytes) -> str:
+    digest = hashlib.sha256()
+    for chunk in chunks:
+        digest.update(chunk)
+    return digest.hexdigest()[:16]
+
+
+def json_digest(value: Any) -> str:
+    """Digest of a JSON-able value, independent of key order."""
+    return _sha(json.dumps(_jsonable(value), sort_keys=True).encode())
+
+
+def frame_digest(frame: pd.DataFrame) -> str:
+    """Digest of a table's content: column names, dtypes and every value, row by row."""
+    signature = json.dumps([[str(c), str(t)] for c, t in zip(frame.columns, frame.dtypes)]).encode()
+    values = pd.util.hash_pandas_object(frame, index=False).to_numpy().tobytes() if len(frame.columns) else b""
+    return _sha(signature, values)
+
+
+def file_digest(path: Path) -> str:
+    return _sha(Path(path).read_bytes())
+
+
+def design_hash(design: pd.DataFrame, simulation: dict, base_params: dict) -> str:
+    """A digest of everything that decides the results: the design rows, the simulation
+    settings and the base BHA parameters (not the execution or analysis options)."""
+    digest = hashlib.sha256()
+    digest.update(pd.util.hash_pandas_object(design, index=False).to_numpy().tobytes())
+    digest.update(json.dumps(simulation, sort_keys=True).encode())
+    digest.update(json.dumps(base_params, sort_keys=True, default=str).encode())
+    return digest.hexdigest()[:16]
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        return None if not np.isfinite(value) else float(value)
+    return value if isinstance(value, (int, str)) or value is None else str(value)
+
+
+# ------------------------------------------------------------------------------------------
+# Parquet with provenance, written atomically, verified when read
+# ------------------------------------------------------------------------------------------
+def write_table(frame: pd.DataFrame, path: str | Path, metadata: dict) -> str:
+    """Write ``frame`` to ``path`` atomically with ``metadata`` and its content digest.
+
+    The file is written under a temporary name in the same folder, flushed to disk and
+    renamed into place, so a reader sees either the old file or the whole new one. Returns
+    the content digest (of the table as a reader will see it).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    digest = frame_digest(table.to_pandas())
+    document = {**metadata, "format": FORMAT_VERSION, "digest": digest}
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                           METADATA_KEY: json.dumps(_jsonable(document)).encode()})
+    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        pq.write_table(table, temporary, compression="zstd", write_page_checksum=True)
+        with open(temporary, "rb") as handle:
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    finally:
+        if temporary.exists():
+            temporary.unlink()
+    return digest
+
+
+def read_metadata(path: str | Path) -> dict:
+    """The ``bha`` metadata document of a Parquet file (empty if it has none)."""
+    schema = pq.read_schema(path)
+    raw = (schema.metadata or {}).get(METADATA_KEY)
+    return json.loads(raw) if raw else {}
+
+
+def read_table(path: str | Path, kind: str, remedy: str | None = None) -> tuple[pd.DataFrame, dict]:
+    """Read and verify a table written by :func:`write_table`; return (frame, metadata).
+
+    Raises :class:`StoreError` naming ``path`` when it is missing, not a file, not Parquet
+    (truncated, corrupt), not of ``kind``, of another format version, or when its content no
+    longer matches its digest.
+    """
+    path = Path(path)
+    meta = inspect_table(path, kind, remedy)
+    try:
+        frame = pq.read_table(path, page_checksum_verification=True).to_pandas()
+    except (OSError, pa.ArrowException, ValueError) as exc:
+        raise StoreError(path, f"is unreadable ({_reason(exc)})", remedy) from None
+    if frame_digest(frame) != meta.get("digest"):
+        raise StoreError(path, "does not match its content digest (edited or corrupt)", remedy)
+    return frame, meta
+
+
+def inspect_table(path: str | Path, kind: str, remedy: str | None = None) -> dict:
+    """The metadata of a table file, checked for existence, readability, kind and version."""
+    path = Path(path)
+    if not path.exists():
+        raise StoreError(path, "does not exist", remedy)
+    if not path.is_file():
+        raise StoreError(path, "is not a file", remedy)
+    try:
+        meta = read_metadata(path)
+    except (OSError, pa.ArrowException, ValueError) as exc:
+        raise StoreError(path, f"is unreadable ({_reason(exc)})", remedy) from None
+    if meta.get("kind") != kind:
+        found = meta.get("kind")
+        raise StoreError(path, f"is not a {kind} file written by bha" + (f" (it holds {found})" if found else ""), remedy)
+    if meta.get("format") != FORMAT_VERSION:
+        raise StoreError(path, f"was written by another version of bha (format {meta.get('format')}, "
+                         f"this one reads {FORMAT_VERSION})", remedy)
+    return meta
+
+
+def _reason(exc: BaseException) -> str:
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    text = text if len(text) <= 120 else text[:117] + "..."
+    return f"truncated or not Parquet: {text}"
+
+
+# ------------------------------------------------------------------------------------------
+# Parts of the results
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PartInfo:
+    """A results part that belongs to the current design."""
+
+    path: Path
+    first: int  # first realization, inclusive
+    last: int  # last realization, inclusive
+    digest: str
+    trajectories: Path | None  # its trajectory file, when it has recorded members
+
+    @property
+    def size(self) -> int:
+        return self.last - self.first + 1
+
+
+@dataclass
+class ResultsScan:
+    """What ``results/`` and ``trajectories/`` hold, judged against a design."""
+
+    parts: list[PartInfo] = field(default_factory=list)  # valid, non-overlapping, by first
+    rejected: list[tuple[Path, str]] = field(default_factory=list)  # (file, why it is not usable)
+    ignored: list[Path] = field(default_factory=list)  # files bha did not write
+    leftovers: list[Path] = field(default_factory=list)  # temporary files of interrupted writes
+
+    def covered(self) -> np.ndarray:
+        """The realizations held by valid parts, sorted."""
+        if not self.parts:
+            return np.empty(0, dtype=np.int64)
+        return np.concatenate([np.arange(p.first, p.last + 1) for p in self.parts])
+
+
+@dataclass(frozen=True)
+class Results:
+    """The complete results of a design: one row per realization, their digest, their parts."""
+
+    frame: pd.DataFrame
+    digest: str
+    parts: list[PartInfo]
+
+
+def results_hash(parts: list[PartInfo]) -> str:
+    """Digest of the results: the ranges and content digests of the parts, in order."""
+    return json_digest([[p.first, p.last, p.digest] for p in sorted(parts, key=lambda p: p.first)])
+
+
+# ------------------------------------------------------------------------------------------
+# The study lock
+# ------------------------------------------------------------------------------------------
+def _holder_text(fd: int) -> str:
+    try:
+        os.lseek(fd, 0, os.SEEK_SET)
+        raw = os.read(fd, 4096).decode(errors="replace")
+        holder = json.loads(raw) if raw.strip() else None
+    except (OSError, ValueError):
+        return "an unknown process (the lock file is not readable)"
+    if not isinstance(holder, dict):
+        return "" if holder is None else "an unknown process"
+    return (f"`{holder.get('command', 'bha')}` (pid {holder.get('pid', '?')} on {holder.get('host', '?')}, "
+            f"since {holder.get('since', '?')})")
+
+
+# ------------------------------------------------------------------------------------------
+# The store of one study
+# ------------------------------------------------------------------------------------------
+class StudyStore:
+    """The files of one study.
+
+    Parameters
+    ----------
+    study : the validated :class:`~pipeline.study.Study`.
+    study_file : the study file as the user named it, for the commands in messages.
+    root : the project root (default: the current directory).
+    """
+
+    def __init__(self, study, study_file: str | Path, root: str | Path | None = None):
+        self.study = study
+        self.study_file = display_path(study_file)
+        self.root = Path.cwd().resolve() if root is None else Path(root).resolve()
+        self.data_dir = self.root / "data" / study.name
+        self.design_path = self.data_dir / "design.parquet"
+        self.results_dir = self.data_dir / "results"
+        self.trajectories_dir = self.data_dir / "trajectories"
+        self.analysis_dir = self.data_dir / "analysis"
+        self.manifest_path = self.analysis_dir / "manifest.json"
+        self.metrics_path = self.data_dir / "metrics.json"
+        self.plots_dir = self.data_dir / "plots"
+        self.run_log_path = self.data_dir / "runs.jsonl"
+        self.lock_path = self.data_dir / ".lock"
+        self.report_path = self.root / "reports" / f"{study.name}.html"
+
+    # ---- commands that bring a file up to date ----
+    def command(self, stage: str) -> str:
+        return f"run `bha {stage} --study {self.study_file}`"
+
+    # ---- the study's sampling-relevant content ----
+    def sampling_content(self) -> dict:
+        """What the design is drawn from: the sampling keys of the study and the BHA file's bytes."""
+        study = self.study.model_dump(mode="json")
+        content = {key: study.get(key) for key in SAMPLING_KEYS}
+        content["bha_file"] = file_digest(self.study.bha_path)
+        return content
+
+    def study_hash(self) -> str:
+        return json_digest(self.sampling_content())
+
+    # ---- the lock ----
+    @contextmanager
+    def lock(self, command: str, log=print) -> Iterator[None]:
+        """Hold the study's lock while ``command`` writes or reads the study.
+
+        A second process asking for it is refused with :class:`StudyLocked` naming the holder.
+        The lock is an ``flock`` on ``data/<name>/.lock``, which the kernel releases when its
+        process dies; a lock file left behind by a process that died is detected (it still
+        names that process) and taken over with a message.
+        """
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        while True:
+            fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                holder = _holder_text(fd)
+                os.close(fd)
+                if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    raise StudyLocked(self.data_dir, f"is in use by {holder or 'another process'}",
+                                      "wait for it to finish (one process writes a study at a time)") from None
+                raise StoreError(self.lock_path, f"cannot be locked ({exc.strerror})") from None
+            try:  # the holder before us unlinks the file when it finishes: lock the file that is there
+                same = os.fstat(fd).st_ino == os.stat(self.lock_path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        try:
+            previous = _holder_text(fd)
+            if previous:
+                log(f"taking over the lock of {display_path(self.data_dir)} left by {previous}: "
+                    "that process is no longer running")
+            holder = {"command": command, "pid": os.getpid(), "host": socket.gethostname(),
+                      "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+            os.ftruncate(fd, 0)
+            os.lseek(fd, 0, os.SEEK_SET)
+            os.write(fd, json.dumps(holder).encode())
+            os.fsync(fd)
+            yield
+        finally:
+            try:
+                os.unlink(self.lock_path)
+            except FileNotFoundError:
+                pass
+            os.close(fd)
+
+    # ---- design ----
+    def write_design(self, design: pd.DataFrame, base_params: dict) -> str:
+        """Write the design with its study hash and design hash; returns the design hash."""
+        simulation = self.study.model_dump(mode="json")["simulation"]
+        digest = design_hash(design, simulation, base_params)
+        write_table(design, self.design_path, {
+            "kind": "design", "design_hash": digest, "study_hash": self.study_hash(),
+            "sampling": self.sampling_content(), "study": self.study.model_dump(mode="json")})
+        return digest
+
+    def read_design(self) -> tuple[pd.DataFrame, dict]:
+        """The design, verified and checked against the current study file."""
+        remedy = self.command("sample")
+        design, meta = read_table(self.design_path, "design", remedy)
+        if "realization" not in design or not np.array_equal(design["realization"].to_numpy(), np.arange(len(design))):
+            raise StoreError(self.design_path, "does not number its realizations 0..n-1", remedy)
+        if meta.get("study_hash") != self.study_hash():
+            changed = self._changed_keys(meta.get("sampling") or {})
+            raise StoreError(self.study_file, f"changed since `bha sample` drew {display_path(self.design_path)} "
+                             f"({', '.join(changed) or 'sampling content'})", remedy)
+        return design, meta
+
+    def _changed_keys(self, recorded: dict) -> list[str]:
+        now = self.sampling_content()
+        names = {"bha_file": f"the BHA file {self.study.bha}"}
+        return [names.get(key, key) for key in now if json_digest(now.get(key)) != json_digest(recorded.get(key))]
+
+    # ---- results ----
+    @staticmethod
+    def part_name(first: int, last: int) -> str:
+        return f"part-{first:07d}-{last:07d}.parquet"
+
+    @staticmethod
+    def trajectory_name(first: int, last: int) -> str:
+        return f"trajectories-{first:07d}-{last:07d}.parquet"
+
+    def scan_results(self, design: pd.DataFrame, design_digest: str) -> ResultsScan:
+        """Judge every file in ``results/`` and ``trajectories/`` against the design.
+
+        A part is usable when it is readable and verified, was written for this design hash,
+        covers a range of realizations of the design with exactly those rows, and (when the
+        range holds recorded members) has a verified trajectory file with exactly those
+        members. Usable parts that overlap an earlier usable part are rejected (their
+        realizations are held already). Nothing is deleted here.
+        """
+        scan = ResultsScan()
+        n = len(design)
+        recorded = design["realization"].to_numpy()[design["record"].to_numpy(dtype=bool)]
+        candidates: list[PartInfo] = []
+        trajectory_files: dict[tuple[int, int], Path] = {}
+        if self.trajectories_dir.is_dir():
+            for path in sorted(self.trajectories_dir.iterdir()):
+                match = TRAJECTORY_NAME.match(path.name)
+                if path.name.startswith(".") and ".tmp-" in path.name:
+                    scan.leftovers.append(path)
+                elif match:
+                    trajectory_files[(int(match[1]), int(match[2]))] = path
+                else:
+                    scan.ignored.append(path)
+        if self.results_dir.is_dir():
+            for path in sorted(self.results_dir.iterdir()):
+                if path.name.startswith(".") and ".tmp-" in path.name:
+                    scan.leftovers.append(path)
+                    continue
+                match = PART_NAME.match(path.name)
+                if not match:
+                    if path.name.startswith("part-") and path.name.endswith(".parquet"):
+                        scan.rejected.append((path, "is not named part-FIRST-LAST.parquet (an older layout)"))
+                    else:
+                        scan.ignored.append(path)
+                    continue
+                first, last = int(match[1]), int(match[2])
+                reason, digest = self._check_part(path, first, last, n, design, design_digest)
+                wanted = recorded[(recorded >= first) & (recorded <= last)]
+                trajectory = trajectory_files.get((first, last))
+                if reason is None and len(wanted):
+                    if trajectory is None:
+                        reason = f"its trajectory file {self.trajectory_name(first, last)} is missing"
+                    else:
+                        reason = self._check_trajectories(trajectory, first, last, wanted, design_digest)
+                if reason is not None:
+                    scan.rejected.append((path, reason))
+                    continue
+                candidates.append(PartInfo(path, first, last, digest, trajectory if len(wanted) else None))
+        taken = np.zeros(n, dtype=bool)
+        for part in sorted(candidates, key=lambda p: (p.first, -p.size)):
+            if taken[part.first:part.last + 1].any():
+                holder = next(p for p in scan.parts if p.first <= part.last and part.first <= p.last)
+                scan.rejected.append((part.path, f"its realizations are held by {holder.path.name} already"))
+                continue
+            taken[part.first:part.last + 1] = True
+            scan.parts.append(part)
+        kept = {p.trajectories for p in scan.parts}
+        for path in trajectory_files.values():
+            if path not in kept:
+                scan.rejected.append((path, "belongs to no usable part"))
+        return scan
+
+    def _check_part(self, path: Path, first: int, last: int, n: int, design: pd.DataFrame,
+                    design_digest: str) -> tuple[str | None, str]:
+        if not (0 <= first <= last < n):
+            return f"realizations {first}..{last} are not in the design (0..{n - 1})", ""
+        try:
+            frame, meta = read_table(path, "results")
+        except StoreError as exc:
+            return exc.problem, ""
+        if meta.get("design_hash") != design_digest:
+            return f"was computed for design {meta.get('design_hash')}, the current design is {design_digest}", ""
+        if meta.get("first") != first or meta.get("last") != last:
+            return "its metadata does not match its name", ""
+        expected = design["realization"].to_numpy()[first:last + 1]
+        if "realization" not in frame or not np.array_equal(frame["realization"].to_numpy(), expected):
+            return f"does not hold exactly realizations {first}..{last}", ""
+        return None, meta["digest"]
+
+    def _check_trajectories(self, path: Path, first: int, last: int, wanted: np.ndarray, design_digest: str) -> str | None:
+        try:
+            frame, meta = read_table(path, "trajectories")
+        except StoreError as exc:
+            return f"its trajectory file {path.name} {exc.problem}"
+        if meta.get("design_hash") != design_digest or meta.get("first") != first or meta.get("last") != last:
+            return f"its trajectory file {path.name} belongs to another design or range"
+        if "realization" not in frame or not np.array_equal(np.unique(frame["realization"].to_numpy()), np.sort(wanted)):
+            return f"its trajectory file {path.name} does not hold exactly the recorded members {wanted.tolist()}"
+        return None
+
+    def remove(self, path: Path) -> None:
+        """Delete a file the caller has proven unusable (the caller says why)."""
+        path.unlink(missing_ok=True)
+
+    def write_part(self, design_digest: str, first: int, last: int, table: pd.DataFrame,
+                   trajectories: pd.DataFrame | None) -> PartInfo:
+        """Write one part (and, first, its trajectory file), each atomically."""
+        trajectory_path = None
+        if trajectories is not None and len(trajectories):
+            trajectory_path = self.trajectories_dir / self.trajectory_name(first, last)
+            write_table(trajectories, trajectory_path,
+                        {"kind": "trajectories", "design_hash": design_digest, "first": first, "last": last})
+        # the part is written last: its presence marks the range complete
+        path = self.results_dir / self.part_name(first, last)
+        digest = write_table(table, path, {"kind": "results", "design_hash": design_digest, "first": first,
+                                           "last": last, "rows": int(len(table))})
+        return PartInfo(path, first, last, digest, trajectory_path)
+
+    def complete_parts(self, design: pd.DataFrame, design_digest: str) -> list[PartInfo]:
+        """The parts, refusing anything but a complete, verified set for the design."""
+        remedy = self.command("simulate")
+        if not self.results_dir.is_dir():
+            raise StoreError(self.results_dir, "does not exist", remedy)
+        scan = self.scan_results(design, design_digest)
+        if scan.rejected:
+            path, reason = scan.rejected[0]
+            more = f" (and {len(scan.rejected) - 1} more)" if len(scan.rejected) > 1 else ""
+            raise StoreError(path, reason + more, remedy)
+        held = len(scan.covered())
+        if held != len(design):
+            raise StoreError(self.results_dir, f"holds {held} of the design's {len(design)} realizations", remedy)
+        return scan.parts
+
+    def read_results(self, design: pd.DataFrame, design_digest: str) -> "Results":
+        """All results of the design, verified and complete, with their results hash."""
+        parts = self.complete_parts(design, design_digest)
+        remedy = self.command("simulate")
+        frames = [read_table(p.path, "results", remedy)[0] for p in parts]
+        frame = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+        return Results(frame.sort_values("realization").reset_index(drop=True), results_hash(parts), parts)
+
+    def read_trajectories(self, parts: list[PartInfo]) -> pd.DataFrame:
+        """The recorded trajectories of verified parts, as one long table."""
+        remedy = self.command("simulate")
+        frames = [read_table(p.trajectories, "trajectories", remedy)[0] for p in parts if p.trajectories is not None]
+        if not frames:
+            return pd.DataFrame(columns=["realization", "scenario", "replicate", "t", "x", "y", "vx", "vy", "r",
+                                         "theta", "whirl_speed", "phi"])
+        return pd.concat(frames, ignore_index=True)
+
+    def log_run(self, record: dict) -> None:
+        """Append one simulate run's record (timings, counts) to ``runs.jsonl``: a log that no
+        stage depends on."""
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        with open(self.run_log_path, "a") as handle:
+            handle.write(json.dumps(_jsonable(record)) + "\n")
+
+    def runs(self, design_digest: str) -> list[dict]:
+        """The logged simulate runs of the current design (unreadable lines are skipped)."""
+        if not self.run_log_path.is_file():
+            return []
+        runs = []
+        for line in self.run_log_path.read_text(errors="replace").splitlines():
+            try:
+                record = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(record, dict) and record.get("design_hash") == design_digest:
+                runs.append(record)
+        return runs
+
+    # ---- analysis ----
+    def analysis_options_hash(self) -> str:
+        return json_digest(self.study.model_dump(mode="json")["analysis"])
+
+    def begin_analysis(self) -> None:
+        """Invalidate the current analysis before rewriting it: an interrupted analyze leaves
+        no manifest, and the report refuses to run on what it left."""
+        self.manifest_path.unlink(missing_ok=True)
+
+    def write_analysis(self, tables: dict[str, pd.DataFrame], provenance: dict) -> dict:
+        """Write every table, remove the tables this analysis does not produce, then the
+        manifest. ``provenance``: design_hash, results_hash (the options and study hashes are
+        added here). Returns the manifest."""
+        provenance = {**provenance, "options_hash": self.analysis_options_hash(), "study_hash": self.study_hash()}
+        digests = {}
+        for name, table in tables.items():
+            digests[name] = write_table(table, self.analysis_dir / f"{name}.parquet",
+                                        {"kind": f"analysis/{name}", **provenance})
+        for path in self.analysis_dir.glob("*.parquet"):
+            if path.stem not in tables:
+                path.unlink()
+        manifest = {"kind": "analysis", "format": FORMAT_VERSION, **provenance, "tables": digests}
+        manifest["digest"] = json_digest(manifest)
+        temporary = self.manifest_path.with_name(f".manifest.json.tmp-{os.getpid()}")
+        temporary.write_text(json.dumps(manifest, indent=2, sort_keys=True))
+        os.replace(temporary, self.manifest_path)
+        return manifest
+
+    def write_metrics(self, metrics: dict, plots: dict[str, pd.DataFrame]) -> None:
+        """``metrics.json`` and the plot CSVs, for ``dvc metrics`` and ``dvc plots``."""
+        self.plots_dir.mkdir(parents=True, exist_ok=True)
+        for name, frame in plots.items():
+            temporary = self.plots_dir / f".{name}.csv.tmp-{os.getpid()}"
+            frame.to_csv(temporary, index=False)
+            os.replace(temporary, self.plots_dir / f"{name}.csv")
+        for path in self.plots_dir.glob("*.csv"):
+            if path.stem not in plots:
+                path.unlink()
+        temporary = self.metrics_path.with_name(f".metrics.json.tmp-{os.getpid()}")
+        temporary.write_text(json.dumps(_jsonable(metrics), indent=2))
+        os.replace(temporary, self.metrics_path)
+
+    def read_analysis(self, design_digest: str, results_digest: str) -> tuple[dict[str, pd.DataFrame], dict]:
+        """The analysis tables the manifest lists, verified to be made from the current
+        results with the current options; returns (tables, manifest)."""
+        remedy = self.command("analyze")
+        where = display_path(self.analysis_dir)
+        if not self.manifest_path.is_file():
+            raise StoreError(self.analysis_dir, "holds no complete analysis (never run, or interrupted)", remedy)
+        try:
+            manifest = json.loads(self.manifest_path.read_text())
+            if not isinstance(manifest, dict) or manifest.get("kind") != "analysis":
+                raise ValueError
+        except (OSError, ValueError):
+            raise StoreError(self.manifest_path, "is not an analysis manifest written by bha", remedy) from None
+        recorded = {k: v for k, v in manifest.items() if k != "digest"}
+        if manifest.get("digest") != json_digest(recorded) or manifest.get("format") != FORMAT_VERSION:
+            raise StoreError(self.manifest_path, "does not match its digest (edited, or another version of bha)", remedy)
+        if manifest.get("design_hash") != design_digest:
+            raise StoreError(self.analysis_dir, f"is older than {display_path(self.design_path)}", remedy)
+        if manifest.get("results_hash") != results_digest:
+            raise StoreError(self.analysis_dir, f"is older than {display_path(self.results_dir)}", remedy)
+        if manifest.get("options_hash") != self.analysis_options_hash():
+            raise StoreError(self.analysis_dir, f"was made with other analysis options than {self.study_file} "
+                             "holds now", remedy)
+        tables = {}
+        for name, digest in sorted((manifest.get("tables") or {}).items()):
+            frame, meta = read_table(self.analysis_dir / f"{name}.parquet", f"analysis/{name}", remedy)
+            if meta.get("digest") != digest or meta.get("results_hash") != results_digest:
+                raise StoreError(self.analysis_dir / f"{name}.parquet", f"is not the table {where}/manifest.json lists",
+                                 remedy)
+            tables[name] = frame
+        return tables, manifest
+
+
+# ------------------------------------------------------------------------------------------
+# Files outside a study: `bha trajectory`
+# ------------------------------------------------------------------------------------------
+def write_trajectory_file(path, trajectory: pd.DataFrame, params, settings, summary: dict, phase_source: dict) -> Path:
+    """A ``bha trajectory`` file: the table plus parameters, derived quantities and summary."""
+    metadata = {
+        "kind": "trajectory",
+        "params": params.to_dict(),
+        "derived": asdict(params.derived),
+        "settings": asdict(settings),
+        "summary": summary,
+        "phases": phase_source,
+    }
+    write_table(trajectory, path, metadata)
+    return Path(path)
+
+
+def read_trajectory_file(path: str | Path) -> tuple[pd.DataFrame, dict]:
+    """Read a ``bha trajectory`` file and its metadata, verified."""
+    return read_table(path, "trajectory", "write it with `bha trajectory`")
