@@ -263,7 +263,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a bad flag (status 2, message printed) or --help (status 0)
+        return int(exc.code or 0)
     try:
         return int(args.func(args))
     except (ConfigError, StoreError) as exc:

@@ -503,7 +503,10 @@ class StudyStore:
         return None
 
     def remove(self, path: Path) -> None:
-        """Delete a file the caller has proven unusable (the caller says why)."""
+        """Delete a file the caller has proven unusable (the caller says why). Anything that is
+        not a plain file (a folder, say) is never removed: it is refused by name."""
+        if path.is_symlink() or (path.exists() and not path.is_file()):
+            raise StoreError(path, "is not a file", "remove it (bha removes only files it can prove unusable)")
         path.unlink(missing_ok=True)
 
     def write_part(self, design_digest: str, first: int, last: int, table: pd.DataFrame,

@@ -178,3 +178,59 @@ def test_member_independent_of_a_neighbour_on_the_wall(air):
     assert together.quantities.contacted.iloc[1]
     assert alone.quantities.iloc[0].equals(together.quantities.iloc[0])
     assert np.array_equal(alone.final_state[0], together.final_state[0])
+
+
+# ---- failed members are frozen (issue 9) ----
+#: Two members of law paper at 50 rpm (seed 1, realizations 33 and 82 of a 128-member search)
+#: that go deeper than 2 mm into the wall: one during the start-up transient, one after the
+#: burn-in. Their phase sequences make the test independent of how they were found.
+FAILING = {"seed": 1, "members": (33, 82), "rpm": 50.0}
+
+
+def failing_run(t_end, record=(0, 1), every=10):
+    params = load_params(overrides={"model.restoring_law": "paper", "operation.rpm": FAILING["rpm"]})
+    phases = [phase_sequence(FAILING["seed"], i, 25.0, 1.0) for i in FAILING["members"]]
+    settings = RunSettings(t_end=t_end, dt=1e-4, burn_in=10.0 if t_end > 10.0 else 0.0, record_every=every)
+    return params, simulate_ensemble(params, phases, settings, record=list(record), threads=1)
+
+
+ACCUMULATED = ["r_max", "x_max", "y_max", "v_max", "contacted", "impact_count", "first_contact_time",
+               "peak_contact_force", "r_max_after_burn_in", "contacted_after_burn_in", "impact_count_after_burn_in",
+               "status", "failure_time"]
+
+
+def test_a_failed_member_is_frozen_at_its_failure():
+    """A member that fails stops there: its accumulators equal those of the same member
+    integrated only up to its failure time (an independent run whose last state is the failing
+    one), its trajectory has no row after the failure, and the failing state, deeper than the
+    wall, is a contact in every window that holds it."""
+    params, long_run = failing_run(25.0)
+    q = long_run.quantities
+    assert list(q.status) == ["penetration", "penetration"]
+    early, late = q.failure_time
+    assert early < 10.0 < late < 25.0  # one fails before the burn-in ends, one after
+    c_0 = params.derived.collar_clearance
+    for member, failed_at in enumerate(q.failure_time):
+        stopped = failing_run(failed_at, record=())[1].quantities.iloc[member]
+        frozen = q.iloc[member]
+        for column in ACCUMULATED:
+            if column in ("r_max_after_burn_in", "contacted_after_burn_in", "impact_count_after_burn_in") and failed_at < 10.0:
+                continue  # the stopped run's window [10 s, T] does not exist
+            assert frozen[column] == stopped[column], (member, column)
+        assert frozen.r_max > c_0 + 2e-3 and frozen.contacted  # the failing state is folded in
+        rows = long_run.trajectories[member]
+        assert rows.t.iloc[-1] <= failed_at and len(rows) == int(round(failed_at / 1e-4)) // 10 + 1
+        assert rows.r.max() <= frozen.r_max
+    assert not q.contacted_after_burn_in.iloc[0]  # frozen at the centre after its early failure
+    assert q.contacted_after_burn_in.iloc[1]
+
+
+def test_a_start_outside_the_wall_fails_at_once_and_says_how_far():
+    """Started 1 m out (far beyond the wall): the member fails at t = 0 with r_max = 1 m, not
+    with the millimetres of some motion integrated after a reset."""
+    params = load_params()
+    result = simulate_ensemble(params, [np.array([1.0])], RunSettings(t_end=1.0, dt=1e-4), record=[0],
+                               initial_state=np.array([[1.0, 0.0, 0.0, 0.0]]), threads=1)
+    q = result.quantities.iloc[0]
+    assert (q.status, q.failure_time, q.r_max) == ("penetration", 0.0, 1.0)
+    assert len(result.trajectories[0]) == 1

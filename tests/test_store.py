@@ -1,0 +1,464 @@
+"""The storage contract (issue 9), tried as a hostile user would: every stage verifies what it
+reads, nothing finished is lost to a flag, one writer per study, every file validated when
+read, failed members counted per scenario. Every case runs the real stages on the tiny study."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from pipeline.cli import main
+from pipeline.stages import analyze as analyze_stage
+from pipeline.stages.analyze import failure_verdicts
+from pipeline.stages.simulate import plan_ranges, run_simulate
+from pipeline.store import StudyStore, write_table
+from pipeline.study import load_study
+from tests.helpers import data_columns, quiet, read_results, store_of
+
+STUDY = "configs/study-tiny.yaml"
+STAGES = ("sample", "simulate", "analyze", "report")
+
+
+def run_all(study=STUDY, stages=STAGES):
+    for stage in stages:
+        assert main([stage, "--study", study] + (["--no-progress"] if stage == "simulate" else [])) == 0, stage
+
+
+def edit_study(edit, path=STUDY):
+    tree = yaml.safe_load(Path(path).read_text())
+    edit(tree)
+    Path(path).write_text(yaml.safe_dump(tree, sort_keys=False))
+
+
+def stamps(folder) -> dict:
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in Path(folder).glob("*.parquet")}
+
+
+def one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err and len(err.splitlines()) == 1, err
+    return err
+
+
+# ---- 3. nothing finished is thrown away by a flag --------------------------------------------
+@pytest.mark.parametrize("flag, value", [("--chunk-size", "-5"), ("--chunk-size", "0"), ("--chunk-size", "2.5"),
+                                         ("--workers", "0"), ("--workers", "-1"), ("--chunk-size", "true")])
+def test_counts_must_be_positive_integers_and_nothing_is_deleted(project, capsys, flag, value):
+    run_all(stages=("sample", "simulate"))
+    before = stamps("data/tiny/results")
+    capsys.readouterr()
+    assert main(["simulate", "--study", STUDY, flag, value]) == 2
+    err = capsys.readouterr().err
+    assert flag in err and "positive integer" in err
+    assert stamps("data/tiny/results") == before
+
+
+def test_a_new_chunk_size_reuses_every_finished_realization(project):
+    """Parts of chunk size 16 survive a rerun at chunk size 5 (same inode and mtime); only the
+    realizations no part holds are computed, in chunks of at most 5, and the data columns equal
+    an uninterrupted run's."""
+    run_all(stages=("sample", "simulate"))
+    reference = data_columns(read_results(STUDY))
+    parts = sorted(Path("data/tiny/results").glob("part-*.parquet"))
+    for lost in (parts[1], parts[4]):  # two chunks of 16 lost (realizations 16-31 and 64-79)
+        lost.unlink()
+    kept = stamps("data/tiny/results")
+    messages = []
+    run = run_simulate(load_study(STUDY), STUDY, chunk_size=5, progress=False, log=messages.append)
+    assert run["realizations_run"] == 32 and run["chunks_run"] == 8  # 2 x (5 + 5 + 5 + 1)
+    after = stamps("data/tiny/results")
+    assert all(after[name] == stamp for name, stamp in kept.items()), "a finished part was rewritten"
+    assert not any("removing" in m for m in messages)
+    assert data_columns(read_results(STUDY)).equals(reference)
+
+
+def test_plan_ranges_cuts_runs_of_consecutive_realizations():
+    missing = np.array([0, 1, 2, 3, 4, 5, 6, 10, 11, 20])
+    assert plan_ranges(missing, 3) == [(0, 2), (3, 5), (6, 6), (10, 11), (20, 20)]
+    assert plan_ranges(np.array([], dtype=int), 4) == []
+    with pytest.raises(ValueError):
+        plan_ranges(missing, 0)
+
+
+# ---- 2. the provenance chain ---------------------------------------------------------------
+def test_analyze_removes_tables_the_study_no_longer_produces(project):
+    run_all()
+    assert Path("data/tiny/analysis/sobol.parquet").exists()
+    edit_study(lambda tree: tree.pop("sensitivity"))
+    run_all()
+    assert not Path("data/tiny/analysis/sobol.parquet").exists()
+    assert not Path("data/tiny/analysis/convergence_sobol.parquet").exists()
+    html = Path("reports/tiny.html").read_text()
+    assert "This study has no sensitivity design" in html and "Sobol indices as numbers" not in html
+
+
+def test_report_refuses_an_analysis_of_another_design(project, capsys):
+    run_all()
+    edit_study(lambda tree: tree.update(seed=99))
+    run_all(stages=("sample", "simulate"))
+    capsys.readouterr()
+    assert main(["report", "--study", STUDY]) == 2
+    err = one_line_error(capsys)
+    assert "data/tiny/analysis" in err and "is older than data/tiny/design.parquet" in err
+    assert "run `bha analyze --study configs/study-tiny.yaml`" in err
+
+
+def test_report_refuses_incomplete_results(project, capsys):
+    run_all()
+    report = Path("reports/tiny.html").stat().st_mtime_ns
+    sorted(Path("data/tiny/results").glob("part-*.parquet"))[3].unlink()
+    capsys.readouterr()
+    assert main(["report", "--study", STUDY]) == 2
+    err = one_line_error(capsys)
+    assert "data/tiny/results: holds 88 of the design's 104 realizations" in err
+    assert "run `bha simulate --study configs/study-tiny.yaml`" in err
+    assert Path("reports/tiny.html").stat().st_mtime_ns == report  # the old report is not replaced
+
+
+def test_analysis_made_with_other_options_is_refused(project, capsys):
+    run_all()
+    edit_study(lambda tree: tree["analysis"].update(confidence=0.9))
+    capsys.readouterr()
+    assert main(["report", "--study", STUDY]) == 2
+    assert "other analysis options than configs/study-tiny.yaml" in one_line_error(capsys)
+
+
+def test_the_report_records_what_it_was_made_from(project):
+    run_all()
+    manifest = json.loads(Path("data/tiny/analysis/manifest.json").read_text())
+    html = Path("reports/tiny.html").read_text()
+    for key in ("design_hash", "results_hash"):
+        assert f'<meta name="bha:{key}" content="{manifest[key]}">' in html
+    assert f'<meta name="bha:analysis_digest" content="{manifest["digest"]}">' in html
+
+
+@pytest.mark.parametrize("edit, changed", [
+    (lambda tree: tree["sensitivity"]["parameters"].pop("collar.length"), "sensitivity"),
+    (lambda tree: tree["simulation"].update(t_end=2.0), "simulation"),
+    (lambda tree: tree["scenarios"]["cases"]["air-50rpm"]["set"].update({"operation.rpm": 51.0}), "scenarios"),
+])
+def test_a_study_changed_since_sample_is_refused_by_every_later_stage(project, capsys, edit, changed):
+    run_all()
+    edit_study(edit)
+    before = stamps("data/tiny/results")
+    for stage in ("simulate", "analyze", "report"):
+        capsys.readouterr()
+        assert main([stage, "--study", STUDY]) == 2, stage
+        err = one_line_error(capsys)
+        assert "configs/study-tiny.yaml: changed since `bha sample`" in err and changed in err, err
+        assert "run `bha sample --study configs/study-tiny.yaml`" in err
+    assert stamps("data/tiny/results") == before  # nothing was recomputed or removed
+
+
+def test_a_changed_bha_file_makes_the_design_stale(project, capsys):
+    run_all(stages=("sample",))
+    Path("configs/bha.yaml").write_text(Path("configs/bha.yaml").read_text().replace("rpm: 45.0", "rpm: 46.0"))
+    capsys.readouterr()
+    assert main(["simulate", "--study", STUDY]) == 2
+    assert "the BHA file configs/bha.yaml" in one_line_error(capsys)
+
+
+# ---- 4. one writer per study -----------------------------------------------------------------
+def slow_study():
+    edit_study(lambda tree: (tree["simulation"].update(t_end=40.0), tree["execution"].update(chunk_size=8)))
+
+
+def start_simulate(*extra):
+    command = [sys.executable, "-m", "pipeline", "simulate", "--study", STUDY, "--scheduler", "synchronous",
+               "--no-progress", *extra]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lock = Path("data/tiny/.lock")
+    deadline = time.time() + 120
+    while time.time() < deadline and not (lock.exists() and lock.read_text().strip()):
+        time.sleep(0.02)
+    assert lock.exists(), "the first simulate never took the lock"
+    return process
+
+
+def test_a_second_simulate_is_refused_while_one_runs(project, capsys):
+    slow_study()
+    run_all(stages=("sample",))
+    first = start_simulate("--chunk-size", "8")
+    try:
+        capsys.readouterr()
+        assert main(["simulate", "--study", STUDY, "--chunk-size", "16", "--scheduler", "synchronous"]) == 2
+        err = one_line_error(capsys)
+        assert "data/tiny: is in use by `bha simulate` (pid" in err and f"pid {first.pid} " in err
+        assert main(["analyze", "--study", STUDY]) == 2  # no stage reads a study being written
+        assert "is in use by `bha simulate`" in one_line_error(capsys)
+    finally:
+        out, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    results = read_results(STUDY)
+    assert len(results) == len(pd.read_parquet("data/tiny/design.parquet")) == results.realization.nunique()
+    assert not Path("data/tiny/.lock").exists()  # released
+
+
+def test_a_lock_left_by_a_dead_process_is_taken_over(project):
+    slow_study()
+    run_all(stages=("sample",))
+    first = start_simulate()
+    first.send_signal(signal.SIGKILL)
+    first.wait()
+    holder = json.loads(Path("data/tiny/.lock").read_text())
+    assert holder["pid"] == first.pid and holder["command"] == "bha simulate"
+    messages = []
+    run_simulate(load_study(STUDY), STUDY, progress=False, log=messages.append)
+    assert any("taking over the lock" in m and f"pid {first.pid} " in m for m in messages), messages
+    assert len(read_results(STUDY)) == 104
+
+
+def test_a_garbled_lock_file_is_taken_over(project):
+    run_all(stages=("sample",))
+    Path("data/tiny/.lock").write_bytes(b"\x00\xffnot json")
+    messages = []
+    run_simulate(load_study(STUDY), STUDY, progress=False, log=messages.append)
+    assert any("taking over the lock" in m and "unknown process" in m for m in messages), messages
+
+
+def test_an_interrupted_simulate_keeps_what_it_wrote_and_releases_the_lock(project, monkeypatch):
+    """Ctrl-C in the middle of a run (raised while the client writes the third part)."""
+    run_all(stages=("sample",))
+    from pipeline import store as store_module
+
+    original, calls = store_module.StudyStore.write_part, []
+
+    def interrupted(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return original(self, *args, **kwargs)
+
+    with monkeypatch.context() as patch, pytest.raises(KeyboardInterrupt):
+        patch.setattr(store_module.StudyStore, "write_part", interrupted)
+        run_simulate(load_study(STUDY), STUDY, scheduler="synchronous", progress=False, log=quiet)
+    assert not Path("data/tiny/.lock").exists()
+    kept = stamps("data/tiny/results")
+    assert len(kept) == 2
+    run = run_simulate(load_study(STUDY), STUDY, progress=False, log=quiet)
+    assert run["realizations_run"] == 104 - 32
+    assert all(stamps("data/tiny/results")[name] == stamp for name, stamp in kept.items())
+    runs = [json.loads(line) for line in Path("data/tiny/runs.jsonl").read_text().splitlines()]
+    assert [r["finished"] for r in runs] == [False, True]
+
+
+def test_an_interrupted_analyze_leaves_no_analysis_the_report_would_show(project, capsys, monkeypatch):
+    run_all()
+    from pipeline import store as store_module
+
+    calls = []
+
+    def dies_after_two(frame, path, metadata):
+        calls.append(path)
+        if len(calls) > 2:
+            raise KeyboardInterrupt
+        return write_table(frame, path, metadata)
+
+    with monkeypatch.context() as patch, pytest.raises(KeyboardInterrupt):
+        patch.setattr(store_module, "write_table", dies_after_two)
+        analyze_stage.run_analyze(load_study(STUDY), STUDY, log=quiet)
+    assert len(calls) == 3
+    capsys.readouterr()
+    assert main(["report", "--study", STUDY]) == 2
+    assert "holds no complete analysis" in one_line_error(capsys)
+
+
+# ---- 5. every file validated when read -------------------------------------------------------
+def test_a_truncated_trajectory_file_is_recomputed(project):
+    run_all()
+    trajectories = sorted(Path("data/tiny/trajectories").glob("*.parquet"))[0]
+    trajectories.write_bytes(trajectories.read_bytes()[:1000])
+    messages = []
+    run_simulate(load_study(STUDY), STUDY, progress=False, log=messages.append)
+    assert any("part-0000000-0000015" in m and trajectories.name in m and "unreadable" in m for m in messages), messages
+    run_all(stages=("analyze", "report"))
+
+
+@pytest.mark.parametrize("victim, named, command", [
+    ("data/tiny/results/part-0000016-0000031.parquet", "data/tiny/results/part-0000016-0000031.parquet", "simulate"),
+    ("data/tiny/design.parquet", "data/tiny/design.parquet", "sample"),
+])
+def test_a_truncated_input_is_named_by_analyze(project, capsys, victim, named, command):
+    run_all(stages=("sample", "simulate"))
+    Path(victim).write_bytes(Path(victim).read_bytes()[:700])
+    capsys.readouterr()
+    assert main(["analyze", "--study", STUDY]) == 2
+    err = one_line_error(capsys)
+    assert f"{named}: is unreadable" in err and f"run `bha {command} --study" in err
+
+
+def test_an_edited_part_is_caught_by_its_digest(project):
+    """A part whose numbers were changed and rewritten with its metadata intact."""
+    run_all(stages=("sample", "simulate"))
+    path = sorted(Path("data/tiny/results").glob("part-*.parquet"))[2]
+    table = pd.read_parquet(path)
+    table.loc[0, "r_max"] = 1.0
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    original = pq.read_schema(path).metadata
+    pq.write_table(pa.Table.from_pandas(table, preserve_index=False).replace_schema_metadata(original), path)
+    messages = []
+    run_simulate(load_study(STUDY), STUDY, progress=False, log=messages.append)
+    assert any(path.name in m and "content digest" in m for m in messages), messages
+    assert read_results(STUDY).loc[32, "r_max"] != 1.0
+
+
+def test_a_design_replaced_by_another_kind_of_file(project, capsys):
+    run_all(stages=("sample", "simulate"))
+    part = sorted(Path("data/tiny/results").glob("part-*.parquet"))[0]
+    Path("data/tiny/design.parquet").write_bytes(part.read_bytes())
+    capsys.readouterr()
+    assert main(["simulate", "--study", STUDY]) == 2
+    assert "is not a design file written by bha (it holds results)" in one_line_error(capsys)
+
+
+def test_a_directory_in_the_way_of_a_part(project, capsys):
+    run_all(stages=("sample",))
+    Path("data/tiny/results/part-0000000-0000015.parquet").mkdir(parents=True)
+    capsys.readouterr()
+    assert main(["simulate", "--study", STUDY, "--no-progress"]) == 2
+    err = one_line_error(capsys)
+    assert "part-0000000-0000015.parquet: is not a file" in err and "remove it" in err
+
+
+@pytest.mark.parametrize("damage", ["garbage", "edited", "table missing"])
+def test_a_damaged_analysis_is_refused_by_the_report(project, capsys, damage):
+    run_all()
+    manifest = Path("data/tiny/analysis/manifest.json")
+    if damage == "garbage":
+        manifest.write_text("{not json")
+    elif damage == "edited":
+        document = json.loads(manifest.read_text())
+        document["results_hash"] = "0" * 16
+        manifest.write_text(json.dumps(document))
+    else:
+        Path("data/tiny/analysis/quantiles.parquet").unlink()
+    capsys.readouterr()
+    assert main(["report", "--study", STUDY]) == 2
+    err = one_line_error(capsys)
+    assert "run `bha analyze --study configs/study-tiny.yaml`" in err
+
+
+def test_files_bha_did_not_write_are_left_alone(project):
+    run_all(stages=("sample", "simulate"))
+    note = Path("data/tiny/results/NOTES.txt")
+    note.write_text("mine")
+    messages = []
+    run_simulate(load_study(STUDY), STUDY, progress=False, log=messages.append)
+    assert note.read_text() == "mine" and any("ignoring data/tiny/results/NOTES.txt" in m for m in messages)
+    assert len(read_results(STUDY)) == 104
+
+
+# ---- 6. failed members per scenario ------------------------------------------------------------
+def failures_of(counts: dict) -> pd.DataFrame:
+    from pipeline.analysis import failure_counts
+
+    rows = []
+    for scenario, (n, failed) in counts.items():
+        rows += [{"scenario": scenario, "status": "penetration" if i < failed else "ok"} for i in range(n)]
+    return failure_counts(pd.DataFrame(rows))
+
+
+def test_max_failed_fraction_is_checked_per_scenario():
+    """1 of 64 failed in one scenario is 1.56 %, above a 1 % limit, although the study as a
+    whole (1 of 128) is at 0.78 %."""
+    failures = failures_of({"A": (64, 1), "B": (64, 0)})
+    assert failure_verdicts(failures, 0.01) == ["A: 1.6% (1 of 64)"]
+    assert failure_verdicts(failures, 0.02) == []
+    sobol = failures_of({"A": (64, 0), "sensitivity": (80, 1)})
+    assert failure_verdicts(sobol, 0.01) == ["sensitivity: 1.2% (1 of 80)"]
+
+
+def test_a_scenario_over_the_failure_limit_fails_the_study(project, capsys):
+    """A bound of 1 nm fails every member that touches: air at 50 rpm touches, mud at 45 rpm
+    does not; the message names the scenario over the limit."""
+    edit_study(lambda tree: (tree["simulation"].update(max_penetration=1e-9), tree.pop("sensitivity")))
+    run_all(stages=("sample", "simulate"))
+    capsys.readouterr()
+    assert main(["analyze", "--study", STUDY]) == 1
+    err = capsys.readouterr().err
+    assert "air-50rpm" in err and "mud-45rpm" not in err
+    table = pd.read_parquet("data/tiny/analysis/probabilities.parquet")
+    contact = table[(table.scenario == "air-50rpm") & (table.event == "contact")].iloc[0]
+    failed = int((read_results(STUDY).query("scenario == 'air-50rpm'").status == "penetration").sum())
+    assert failed > 0 and contact.failures_counted == failed and contact.successes >= failed
+
+
+# ---- 1. one module owns the data on disk --------------------------------------------------------
+PIPELINE = Path(__file__).resolve().parents[1] / "pipeline"
+
+
+def imports_of(path: Path) -> set[str]:
+    """The pipeline modules a module imports (module level and inside functions)."""
+    import ast
+
+    package = ".".join(path.relative_to(PIPELINE.parent).with_suffix("").parts)
+    if path.name == "__init__.py":
+        package = package.rsplit(".", 1)[0] + "." + "__init__"
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: -node.level]
+                name = ".".join(base + ([node.module] if node.module else []))
+            else:
+                name = node.module or ""
+            if name.startswith("pipeline"):
+                found.add(name)
+                found.update(f"{name}.{alias.name}" for alias in node.names)
+        elif isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names if alias.name.startswith("pipeline"))
+    modules = {".".join(p.relative_to(PIPELINE.parent).with_suffix("").parts).removesuffix(".__init__")
+               for p in PIPELINE.rglob("*.py")}
+    return {name for name in found if name in modules}
+
+
+def test_no_import_cycle_and_no_stage_imports_another():
+    graph = {".".join(p.relative_to(PIPELINE.parent).with_suffix("").parts).removesuffix(".__init__"): imports_of(p)
+             for p in PIPELINE.rglob("*.py")}
+    stages = {name for name in graph if name.startswith("pipeline.stages.")}
+    for stage in stages:
+        assert not (graph[stage] & (stages - {stage})), f"{stage} imports another stage"
+    for name, targets in graph.items():
+        if not name.startswith("pipeline.stages") and name not in ("pipeline.cli", "pipeline.__main__"):
+            assert not any(t.startswith("pipeline.stages") for t in targets), f"{name} imports a stage"
+    state = {}
+
+    def visit(node, trail):
+        if state.get(node) == "done":
+            return
+        assert state.get(node) != "open", "import cycle: " + " -> ".join(trail + [node])
+        state[node] = "open"
+        for target in sorted(graph.get(node, ())):
+            if target != node and not node.startswith(target + "."):  # a package's own __init__
+                visit(target, trail + [node])
+        state[node] = "done"
+
+    for name in sorted(graph):
+        visit(name, [])
+
+
+def test_only_the_store_reads_or_writes_parquet():
+    for path in PIPELINE.rglob("*.py"):
+        if path.name == "store.py":
+            continue
+        text = path.read_text()
+        for word in ("read_parquet", "to_parquet", "pyarrow.parquet", "write_table(", "read_table("):
+            assert word not in text, f"{path.relative_to(PIPELINE.parent)} uses {word}"
+
+
+def test_store_paths_are_inside_the_project(project):
+    store = StudyStore(load_study(STUDY), STUDY)
+    root = Path.cwd().resolve()
+    for path in (store.design_path, store.results_dir, store.analysis_dir, store.lock_path, store.report_path):
+        assert root in path.parents
+    assert store_of(STUDY).command("analyze") == "run `bha analyze --study configs/study-tiny.yaml`"
