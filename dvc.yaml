@@ -15,12 +15,15 @@ stages:
     do:
       cmd: bha sample --study ${item.study}
       deps:
+        - configs/bha.yaml
+        - pipeline/__init__.py
+        - pipeline/stages/__init__.py
         - pipeline/stages/sample.py
         - pipeline/sampling.py
         - pipeline/study.py
-        - pipeline/store.py
-        - pipeline/model/params.py
-        - configs/bha.yaml
+        - pipeline/paper.py
+        - pipeline/store
+        - pipeline/model
       params:
         - ${item.study}:
             - seed
@@ -42,9 +45,13 @@ stages:
       cmd: bha simulate --study ${item.study} --no-progress
       deps:
         - data/${key}/design.parquet
+        - pipeline/__init__.py
+        - pipeline/stages/__init__.py
         - pipeline/stages/simulate.py
-        - pipeline/store.py
+        - pipeline/store
         - pipeline/sampling.py
+        - pipeline/study.py
+        - pipeline/paper.py
         - pipeline/model
       params:
         - ${item.study}:
@@ -66,10 +73,15 @@ stages:
       deps:
         - data/${key}/design.parquet
         - data/${key}/results
+        - pipeline/__init__.py
+        - pipeline/stages/__init__.py
         - pipeline/stages/analyze.py
-        - pipeline/store.py
-        - pipeline/study.py
+        - pipeline/store
         - pipeline/analysis
+        - pipeline/model
+        - pipeline/study.py
+        - pipeline/paper.py
+        - pipeline/vocabulary.py
       params:
         - ${item.study}:
             - analysis
@@ -91,9 +103,20 @@ stages:
         - data/${key}/analysis
         - data/${key}/results
         - data/${key}/trajectories
+        - pipeline/__init__.py
+        - pipeline/stages/__init__.py
         - pipeline/stages/report.py
-        - pipeline/store.py
+        - pipeline/store
         - pipeline/report
+        - pipeline/analysis/__init__.py
+        - pipeline/analysis/convergence.py
+        - pipeline/analysis/probabilities.py
+        - pipeline/analysis/sobol.py
+        - pipeline/analysis/summary.py
+        - pipeline/model
+        - pipeline/study.py
+        - pipeline/paper.py
+        - pipeline/vocabulary.py
       outs:
         - reports/${key}.html:
             cache: false

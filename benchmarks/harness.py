@@ -21,7 +21,7 @@ import numpy as np
 
 from pipeline.model import RunSettings, load_params, simulate_ensemble
 from pipeline.model.solver import summarize
-from pipeline.sampling import phase_sequence
+from pipeline.sampling import replicate_phases
 
 from .baseline_kernel import run_baseline
 
@@ -66,7 +66,8 @@ def run_bench(realizations: int = 256, t_end: float = 20.0, dt: float = 1e-4, la
     params = load_params(overrides={"model.restoring_law": law})
     settings = RunSettings(t_end=t_end, dt=dt)
     threads = numba.config.NUMBA_NUM_THREADS if threads is None else threads
-    phases = [phase_sequence(seed, i, t_end, params.excitation_collision_frequency) for i in range(realizations)]
+    phases = replicate_phases(seed, "benchmark", realizations, t_end, params.excitation_collision_frequency,
+                              kind="bench")
     members = [params] * realizations
 
     warm = RunSettings(t_end=10 * dt, dt=dt)

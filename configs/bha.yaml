@@ -26,7 +26,7 @@ contact:
 excitation:
   collision_frequency: 1.0     # f, Hz: the stabilizer phase angle is redrawn every 1/f s (eq. 36)
 model:
-  restoring_law: bending       # bending (default, finite) or paper (eq. 13 literally); MODEL.md 4
+  restoring_law: bending       # bending (default, finite) or paper (eq. 13 literally); docs/model.md section 4
 initial:                       # state at t = 0: at rest, centred
   x: 0.0                       # m
   y: 0.0                       # m

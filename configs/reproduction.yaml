@@ -22,7 +22,7 @@ analysis:
   confidence: 0.95
   target_half_width: 0.05
   bootstrap: 200
-  max_failed_fraction: 0.05   # the paper law drives some members into the wall (MODEL.md 4)
+  max_failed_fraction: 0.05   # the paper law drives some members into the wall (docs/model.md section 4)
 
 scenarios:
   # M = 400 for the paper's discrete studies (Figs. 4-9): the Wilson 95 % half-width is at most
@@ -30,20 +30,23 @@ scenarios:
   replicates: 400
   cases: {}
 
+# Each sweep and grid names the part of the paper it reproduces with its role (pipeline/paper.py):
+# the claims and the report find their data by role, whatever the group is called. The group
+# names are part of each scenario's name, hence of its seed: renaming one draws new sequences.
 sweeps:
-  frequency:   {axis: {parameter: excitation.collision_frequency, values: [0.2, 1.0, 5.0]}, media: [air, mud], laws: [bending, paper], record: 1}
-  stabilizer:  {axis: {parameter: stabilizer.diameter, values: [0.306, 0.307, 0.308, 0.309, 0.310]}, laws: [bending, paper]}
-  rpm:         {axis: {parameter: operation.rpm, values: [35.0, 40.0, 45.0, 50.0]}, laws: [bending, paper]}
-  wob:         {axis: {parameter: operation.weight_on_bit, values: [10000.0, 15000.0, 20000.0, 25000.0]}, laws: [bending, paper]}
-  length:      {axis: {parameter: collar.length, values: [12.0, 16.5, 21.0, 25.5]}, laws: [bending, paper]}
+  frequency:   {role: collision_frequency, axis: {parameter: excitation.collision_frequency, values: [0.2, 1.0, 5.0]}, media: [air, mud], laws: [bending, paper], record: 1}
+  stabilizer:  {role: stabilizer_diameter, axis: {parameter: stabilizer.diameter, values: [0.306, 0.307, 0.308, 0.309, 0.310]}, laws: [bending, paper]}
+  rpm:         {role: rotation_speed, axis: {parameter: operation.rpm, values: [35.0, 40.0, 45.0, 50.0]}, laws: [bending, paper]}
+  wob:         {role: weight_on_bit, axis: {parameter: operation.weight_on_bit, values: [10000.0, 15000.0, 20000.0, 25000.0]}, laws: [bending, paper]}
+  length:      {role: collar_length, axis: {parameter: collar.length, values: [12.0, 16.5, 21.0, 25.5]}, laws: [bending, paper]}
   # Figs. 10-11: 25 points each, M = 48: the crossing of P = 0.5 is fitted to all
   # 25 x 48 = 1200 realizations of a curve at once, so its interval is far narrower than one point's.
-  rpm_sweep:   {axis: {parameter: operation.rpm, linspace: [30.0, 90.0, 25]}, media: [air, mud], laws: [bending, paper], replicates: 48}
-  length_sweep: {axis: {parameter: collar.length, linspace: [10.0, 30.0, 25]}, media: [air, mud], laws: [bending, paper], replicates: 48}
+  rpm_sweep:   {role: rpm_critical, axis: {parameter: operation.rpm, linspace: [30.0, 90.0, 25]}, media: [air, mud], laws: [bending, paper], replicates: 48}
+  length_sweep: {role: length_critical, axis: {parameter: collar.length, linspace: [10.0, 30.0, 25]}, media: [air, mud], laws: [bending, paper], replicates: 48}
 
 grids:
   # 12 x 8 regime map in air, law bending, M = 48 per cell
-  regime: {x: {parameter: operation.rpm, linspace: [30.0, 85.0, 12]}, y: {parameter: operation.weight_on_bit, linspace: [5000.0, 40000.0, 8]}, replicates: 48}
+  regime: {role: regime_map, x: {parameter: operation.rpm, linspace: [30.0, 85.0, 12]}, y: {parameter: operation.weight_on_bit, linspace: [5000.0, 40000.0, 8]}, replicates: 48}
 
 audit:
   # the base case and two contact-heavy cases at dt, dt/2, dt/4 with the same collision sequences

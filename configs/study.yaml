@@ -8,10 +8,10 @@ bha: configs/bha.yaml            # Table 1 / Table 2 of the paper (air); mud via
 simulation:
   t_end: 120.0        # s: the paper's horizon; the first-contact curve in the report shows
                       # whether later contacts would still change P(contact)
-  dt: 1.0e-4          # s: P(contact) of law bending is the same at 4e-4 .. 5e-5 (MODEL.md 4);
+  dt: 1.0e-4          # s: P(contact) of law bending is the same at 4e-4 .. 5e-5 (docs/model.md section 4);
                       # 1e-4 resolves an impact at 1 m/s in 23 steps per Hertz period
   burn_in: 20.0       # s: start-up transient from rest; none touch the wall after 20 s in mud
-  max_penetration: 2.0e-3  # m: deeper is an integration failure (impact at ~7 m/s), see README
+  max_penetration: 2.0e-3  # m: deeper is an integration failure (impact at 5.7 m/s), see README
   record_per_scenario: 1   # trajectories kept per scenario, drawn in the report
   record_every: 50         # steps between trajectory samples (5 ms: 40 per revolution at 45 rpm)
 

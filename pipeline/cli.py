@@ -68,7 +68,7 @@ def _load_from_args(args: argparse.Namespace):
 def _cmd_trajectory(args: argparse.Namespace) -> int:
     from .store import write_trajectory_file
     from .model.solver import RunSettings, simulate_ensemble
-    from .sampling import phase_sequence, validate_phase_sequence
+    from .sampling import phases_from_seed, validate_phase_sequence
 
     from .model.params import largest_contact_time_step
 
@@ -91,8 +91,8 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
         seed = 0 if args.seed is None else args.seed
         if seed < 0:
             raise ConfigError("--seed", "must be a non-negative integer", "command line")
-        phases = phase_sequence(seed, 0, settings.t_end, params.excitation_collision_frequency)
-        phase_source = {"seed": seed, "realization": 0}
+        phases = phases_from_seed(seed, settings.t_end, params.excitation_collision_frequency)
+        phase_source = {"seed": seed}
     initial = None
     if args.initial is not None:
         initial = np.array([_floats(args.initial, 4, "--initial")])
@@ -209,7 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_arguments(p)
     group = p.add_mutually_exclusive_group()
     group.add_argument("--phi", default=None, help="explicit phase angles P0,P1,... (rad); value k holds on [k/f, (k+1)/f), the last to the end")
-    group.add_argument("--seed", type=int, default=None, help="seed of the random phase sequence (default 0)")
+    group.add_argument("--seed", type=int, default=None,
+                       help="realization seed of the random phase sequence (default 0); the seed column of a "
+                            "study's design replays that member")
     p.add_argument("--initial", default=None, metavar="X,Y,VX,VY", help="initial state, m and m/s (default: the config's initial.*)")
     p.add_argument("--t-end", type=float, required=True, help="horizon T, s")
     p.add_argument("--dt", type=float, required=True, help="RK4 step, s")

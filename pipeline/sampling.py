@@ -1,31 +1,49 @@
-"""Randomness of the study: seeds per realization and the random phase-angle sequences of eq. (36).
+"""Randomness of the study, in one scheme, and the study design: one row per realization.
 
-Every random number of the project comes from a :class:`numpy.random.Generator` whose
-:class:`~numpy.random.SeedSequence` is a pure function of the study seed and the realization's
-index (``SeedSequence(study_seed, spawn_key=(index,))``, which is exactly the ``index``-th child
-of ``SeedSequence(study_seed).spawn``). A realization's draws therefore never depend on how many
-other realizations run beside it, on chunking or on worker count.
+Every random number of a realization comes from its *realization seed*, a 64-bit integer that is
+a pure function of the study seed and the realization's identity (its kind, the seed name of its
+scenario, its Sobol sample index and its replicate)::
+
+    realization seed = SeedSequence(study_seed,
+                                    spawn_key=(crc32(kind/name), sample_index + 1, replicate))
+                       .generate_state(1, uint64)[0]
+    phases           = pi * default_rng(realization seed).random(n_phases)        (eq. 36)
+
+The design stores the realization seed of every row (column ``seed``), so ``bha trajectory
+--seed S`` with a row's seed replays that member, and adding or removing other scenarios, samples
+or replicates changes no other realization's draws; nor do chunking, worker count or lanes.
+Scenarios that share a seed name (both restoring laws at one point, one audit case at several
+time steps) share their collision sequences: common random numbers. The benchmark and the tests
+draw their ensembles the same way (:func:`replicate_phases`).
 """
 
 from __future__ import annotations
 
 import math
+import zlib
 
 import numpy as np
+import pandas as pd
+from scipy import stats
 
 from .model.kernel import PHASE_INDEX_GUARD
 
-
-def realization_seed(study_seed: int, index: int) -> np.random.SeedSequence:
-    """The seed sequence of realization ``index`` of the study seeded with ``study_seed``."""
-    if study_seed < 0 or index < 0:
-        raise ValueError("seeds and realization indices must be non-negative integers")
-    return np.random.SeedSequence(int(study_seed), spawn_key=(int(index),))
+#: Columns every design carries (then one column per varying dotted BHA key).
+DESIGN_COLUMNS = ("realization", "kind", "scenario", "group", "sample_index", "replicate", "seed", "medium", "dt", "record")
 
 
-def realization_rng(study_seed: int, index: int) -> np.random.Generator:
-    """A fresh generator for realization ``index``."""
-    return np.random.Generator(np.random.PCG64(realization_seed(study_seed, index)))
+def realization_seed(study_seed: int, kind: str, name: str, sample_index: int, replicate: int) -> int:
+    """The realization seed of one realization: a pure function of the study seed and its identity.
+
+    ``kind`` is ``scenario`` or ``sensitivity`` (or another word for ensembles outside a study),
+    ``name`` the scenario's seed name, ``sample_index`` the Sobol sample (-1 for scenarios),
+    ``replicate`` the replicate number.
+    """
+    if int(study_seed) < 0 or int(replicate) < 0 or int(sample_index) < -1:
+        raise ValueError("seeds and replicates must be non-negative integers, sample indices >= -1")
+    name_key = zlib.crc32(f"{kind}/{name}".encode())
+    sequence = np.random.SeedSequence(int(study_seed), spawn_key=(name_key, int(sample_index) + 1, int(replicate)))
+    return int(sequence.generate_state(1, np.uint64)[0])
 
 
 def phase_count(t_end: float, collision_frequency: float) -> int:
@@ -33,18 +51,20 @@ def phase_count(t_end: float, collision_frequency: float) -> int:
     return int(t_end * collision_frequency + PHASE_INDEX_GUARD) + 1
 
 
-def draw_phase_sequence(rng: np.random.Generator, n_phases: int) -> np.ndarray:
-    """``phi_k = pi * U(0, 1)``, k = 0..n_phases-1 (eq. 36), rad, shape (n_phases,).
+def phases_from_seed(seed: int, t_end: float, collision_frequency: float) -> np.ndarray:
+    """The phase sequence of a realization seed (eq. 36): ``phi_k = pi U(0, 1)``, rad, for the
+    phases on [0, t_end]. ``Generator.random`` consumes one 64-bit draw per value, so a longer
+    horizon extends the sequence without changing its first values."""
+    rng = np.random.default_rng(int(seed))
+    return math.pi * rng.random(phase_count(t_end, collision_frequency))
 
-    ``Generator.random`` consumes one 64-bit draw per value, so a longer horizon extends the
-    sequence without changing its first values.
-    """
-    return math.pi * rng.random(n_phases)
 
-
-def phase_sequence(study_seed: int, index: int, t_end: float, collision_frequency: float) -> np.ndarray:
-    """The phase-angle sequence of realization ``index`` over [0, t_end]."""
-    return draw_phase_sequence(realization_rng(study_seed, index), phase_count(t_end, collision_frequency))
+def replicate_phases(study_seed: int, name: str, replicates: int, t_end: float, collision_frequency: float,
+                     kind: str = "scenario") -> list[np.ndarray]:
+    """The phase sequences of replicates 0 .. ``replicates``-1 of the scenario ``name``: what a
+    design with this study seed gives them."""
+    return [phases_from_seed(realization_seed(study_seed, kind, name, -1, r), t_end, collision_frequency)
+            for r in range(int(replicates))]
 
 
 def validate_phase_sequence(phi: np.ndarray) -> np.ndarray:
@@ -62,35 +82,6 @@ def validate_phase_sequence(phi: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------------------------------
 # Designs: one row per realization.
 # ------------------------------------------------------------------------------------------
-import zlib  # noqa: E402
-
-import pandas as pd  # noqa: E402
-from scipy import stats  # noqa: E402
-
-#: Columns every design carries (then one column per varying dotted BHA key).
-DESIGN_COLUMNS = ("realization", "kind", "scenario", "group", "sample_index", "replicate", "seed", "medium", "dt", "record")
-
-
-def identity_seed(study_seed: int, kind: str, scenario: str, sample_index: int, replicate: int) -> int:
-    """The seed of one realization: a pure function of the study seed and its identity.
-
-    ``SeedSequence(study_seed, spawn_key=(crc32(kind/name), sample_index + 1, replicate))``
-    reduced to one 64-bit integer; ``numpy.random.default_rng(seed)`` then reproduces the
-    realization's collision sequence. ``name`` is the scenario's seed name: scenarios that
-    share it (both laws at one point, one case at several time steps) share their collision
-    sequences (common random numbers). Adding or removing other scenarios or samples changes
-    no other realization's seed.
-    """
-    name_key = zlib.crc32(f"{kind}/{scenario}".encode())
-    sequence = np.random.SeedSequence(int(study_seed), spawn_key=(name_key, int(sample_index) + 1, int(replicate)))
-    return int(sequence.generate_state(1, np.uint64)[0])
-
-
-def phases_from_seed(seed: int, t_end: float, collision_frequency: float) -> np.ndarray:
-    """The phase sequence of a design row (eq. 36): ``pi * U(0,1)`` from ``default_rng(seed)``."""
-    return draw_phase_sequence(np.random.default_rng(int(seed)), phase_count(t_end, collision_frequency))
-
-
 def _unit_to_distribution(u: np.ndarray, spec) -> np.ndarray:
     """Map U(0,1) samples to a parameter distribution by its inverse CDF."""
     kind = spec.distribution
@@ -155,7 +146,7 @@ def build_design(study, base_params) -> pd.DataFrame:
     design = pd.DataFrame(rows)
     design.insert(0, "realization", np.arange(len(design), dtype=np.int64))
     design["seed"] = [
-        identity_seed(study.seed, k, s, i, r)
+        realization_seed(study.seed, k, s, i, r)
         for k, s, i, r in zip(design.kind, seed_names, design.sample_index, design.replicate)
     ]
     design["seed"] = design["seed"].astype(np.uint64)

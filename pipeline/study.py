@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .model.params import MEDIUM_PRESETS, ConfigError, _suggest, config_keys, read_yaml_mapping
+from .paper import ROLES, Role
 
 
 
@@ -26,6 +27,9 @@ def project_root() -> Path:
     """The project a command works in: the current directory (commands, and DVC's stages, run
     from the repository root). Config paths are resolved against it and confined to it."""
     return Path.cwd().resolve()
+
+#: The group of the audit's scenarios (fixed by the schema's ``audit`` section).
+AUDIT_GROUP = "audit"
 
 #: Quantities the Sobol analysis can be asked for (replicate means of these columns).
 SOBOL_QUANTITIES = (
@@ -110,26 +114,59 @@ class Axis(_Section):
         return [float(v) for v in np.linspace(first, last, int(count))]
 
 
+#: The roles a sweep or grid may name (the audit's is set by the schema itself).
+SWEEP_ROLES = tuple(r.value for r, spec in ROLES.items() if spec.kind in ("study", "sweep"))
+GRID_ROLES = tuple(r.value for r, spec in ROLES.items() if spec.kind == "grid")
+
+
+def _check_role(role: str | None, parameters: tuple[str, ...], allowed: tuple[str, ...]) -> str | None:
+    if role is None:
+        return None
+    if role not in allowed:
+        raise ValueError(f"unknown role '{role}'{_suggest(role, list(allowed))}; roles: {', '.join(allowed)}")
+    wanted = ROLES[Role(role)].parameters
+    if tuple(parameters) != wanted:
+        raise ValueError(f"role '{role}' reproduces a study of {' x '.join(wanted)}, "
+                         f"but the axis sweeps {' x '.join(parameters)}")
+    return role
+
+
 class Sweep(_Section):
-    """One BHA key over a list of values, for each medium and restoring law (a paper study)."""
+    """One BHA key over a list of values, for each medium and restoring law (a paper study).
+
+    ``role`` names the part of the paper the sweep reproduces (:class:`pipeline.paper.Role`):
+    the claims and the report find their data by it, whatever the sweep is called.
+    """
 
     axis: Axis
+    role: str | None = None
     media: tuple[str, ...] = ("air",)
     laws: tuple[Literal["bending", "paper"], ...] = ("bending",)
     set: dict[str, Any] = Field(default_factory=dict)  # fixed overrides for every point
     replicates: int | None = Field(None, ge=1)  # default scenarios.replicates
     record: int = Field(0, ge=0)  # trajectories kept per point
 
+    @model_validator(mode="after")
+    def _role_fits(self):
+        _check_role(self.role, (self.axis.parameter,), SWEEP_ROLES)
+        return self
+
 
 class Grid(_Section):
-    """Two BHA keys on a grid (the regime map)."""
+    """Two BHA keys on a grid (the regime map); ``role`` as for a sweep."""
 
     x: Axis
     y: Axis
+    role: str | None = None
     media: tuple[str, ...] = ("air",)
     laws: tuple[Literal["bending", "paper"], ...] = ("bending",)
     set: dict[str, Any] = Field(default_factory=dict)
     replicates: int | None = Field(None, ge=1)
+
+    @model_validator(mode="after")
+    def _role_fits(self):
+        _check_role(self.role, (self.x.parameter, self.y.parameter), GRID_ROLES)
+        return self
 
 
 class Audit(_Section):
@@ -164,6 +201,7 @@ class ScenarioSpec:
     value: float = float("nan")
     parameter2: str = ""
     value2: float = float("nan")
+    role: str = ""  # the part of the paper it reproduces (pipeline.paper.Role), "" for none
 
 
 class Distribution(_Section):
@@ -223,6 +261,15 @@ class Study(_Section):
     def _something_to_do(self):
         if not (self.scenarios.cases or self.sweeps or self.grids or self.audit) and self.sensitivity is None:
             raise ValueError("the study has no scenarios, sweeps, grids, audit or sensitivity design")
+        seen: dict[str, str] = {}
+        for kind, groups in (("sweeps", self.sweeps), ("grids", self.grids)):
+            for name, group in groups.items():
+                if group.role is None:
+                    continue
+                if group.role in seen:
+                    raise ValueError(f"role '{group.role}' is given to both {seen[group.role]} and {kind}.{name}: "
+                                     "a role names one part of the paper")
+                seen[group.role] = f"{kind}.{name}"
         return self
 
     def expanded_scenarios(self) -> list[ScenarioSpec]:
@@ -239,7 +286,8 @@ class Study(_Section):
                         specs.append(ScenarioSpec(
                             f"{group}/{medium}/{law}/{short}={value:g}", medium,
                             {**sweep.set, sweep.axis.parameter: value, "model.restoring_law": law},
-                            sweep.replicates or M, sweep.record, dt, point, group, sweep.axis.parameter, value))
+                            sweep.replicates or M, sweep.record, dt, point, group, sweep.axis.parameter, value,
+                            role=sweep.role or ""))
         for group, grid in self.grids.items():
             short_x, short_y = grid.x.parameter.split(".")[-1], grid.y.parameter.split(".")[-1]
             for medium in grid.media:
@@ -250,7 +298,8 @@ class Study(_Section):
                             specs.append(ScenarioSpec(
                                 f"{group}/{medium}/{law}/{short_x}={x:g},{short_y}={y:g}", medium,
                                 {**grid.set, grid.x.parameter: x, grid.y.parameter: y, "model.restoring_law": law},
-                                grid.replicates or M, 0, dt, point, group, grid.x.parameter, x, grid.y.parameter, y))
+                                grid.replicates or M, 0, dt, point, group, grid.x.parameter, x, grid.y.parameter, y,
+                                role=grid.role or ""))
         if self.audit is not None:
             for case_name, case in self.audit.cases.items():
                 for law in self.audit.laws:
@@ -258,7 +307,8 @@ class Study(_Section):
                         specs.append(ScenarioSpec(
                             f"audit/{case_name}/{law}/dt={dt * factor:g}", case.medium,
                             {**case.set, "model.restoring_law": law}, self.audit.replicates or M, 0, dt * factor,
-                            f"audit/{case_name}", "audit", "simulation.dt", dt * factor))
+                            f"audit/{case_name}", AUDIT_GROUP, "simulation.dt", dt * factor,
+                            role=Role.TIME_STEP_AUDIT.value))
         names = [spec.name for spec in specs]
         duplicates = sorted({n for n in names if names.count(n) > 1})
         if duplicates:

@@ -28,3 +28,53 @@ def data_columns(frame: pd.DataFrame) -> pd.DataFrame:
 
 def quiet(*args, **kwargs) -> None:
     """A log function that drops the message."""
+
+
+# ---- the import graph of the pipeline package (for the architecture tests) ----
+def pipeline_modules(root):
+    """{module name: path} of every module of the package at ``root`` (the folder ``pipeline``)."""
+    from pathlib import Path
+
+    root = Path(root)
+    modules = {}
+    for path in root.rglob("*.py"):
+        parts = path.relative_to(root.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        modules[name] = path
+    return modules
+
+
+def direct_imports(path, name, modules):
+    """The pipeline modules ``path`` (module ``name``) imports, at module level or in functions."""
+    import ast
+
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if target.startswith("pipeline"):
+                found.add(target)
+                found.update(f"{target}.{alias.name}" for alias in node.names)
+        elif isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names if alias.name.startswith("pipeline"))
+    return {t for t in found if t in modules}
+
+
+def import_closure(start, modules):
+    """Every pipeline module importing ``start`` runs: its imports, transitively, and the
+    packages above each (importing a.b.c runs a/__init__ and a/b/__init__ first)."""
+    seen, stack = set(), [start]
+    while stack:
+        name = stack.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        parts = name.split(".")
+        stack.extend(".".join(parts[:i]) for i in range(1, len(parts)) if ".".join(parts[:i]) in modules)
+        stack.extend(direct_imports(modules[name], name, modules))
+    return seen

@@ -10,11 +10,11 @@ from benchmarks.baseline_kernel import run_baseline
 from pipeline.cli import main
 from pipeline.model import RunSettings, load_params, simulate_ensemble
 from pipeline.model.solver import summarize
-from pipeline.sampling import phase_sequence
+from pipeline.sampling import replicate_phases
 
 
 # The paper law starts on its circular orbit (r = 10.9 mm): from rest it would cross r = s_0,
-# where its singular force turns rounding differences into O(1) kicks (MODEL.md section 4).
+# where its singular force turns rounding differences into O(1) kicks (docs/model.md section 4).
 CASES = {
     "benchmark-case": {},
     "55rpm-contact": {"operation.rpm": 55},
@@ -32,7 +32,7 @@ def test_production_agrees_with_baseline(overrides):
     gyroscopic term, changes r_max by ~1e-4 relative when its sign is flipped)."""
     params = load_params(overrides=overrides)
     settings = RunSettings(t_end=3.0, dt=1e-4, burn_in=1.0)
-    phases = [phase_sequence(8, i, 3.0, params.excitation_collision_frequency) for i in range(40)]
+    phases = replicate_phases(8, "test", 40, 3.0, params.excitation_collision_frequency)
     members = [params] * len(phases)
     production = simulate_ensemble(members, phases, settings).quantities
     baseline = summarize(run_baseline(members, phases, settings), members, settings)
@@ -59,3 +59,21 @@ def test_bench_json(capsys):
 
 def test_bench_rejects_bad_arguments(capsys):
     assert main(["bench", "--realizations", "0"]) == 2
+
+
+def test_scipy_reference_agrees_with_the_kernel():
+    """solve_ivp (RK45, rtol 1e-8) on the readable reference equations and the production kernel
+    at dt = 1e-5 s reach the same final state over 2 s off the wall (no contact, so no Hertz
+    stiffness): the two differ by the integrators' errors, ~1e-9 m, far below any physics change."""
+    from benchmarks.scipy_reference import solve_with_scipy
+
+    params = load_params()
+    phases = replicate_phases(8, "test", 1, 2.0, params.excitation_collision_frequency)
+    reference = solve_with_scipy(params, phases[0], 2.0)
+    kernel = simulate_ensemble(params, phases, RunSettings(t_end=2.0, dt=1e-5))
+    assert kernel.quantities.r_max.iloc[0] < params.derived.collar_clearance
+    np.testing.assert_allclose(kernel.final_state[0][:2], reference["final_state"][:2], atol=1e-8)
+    # solve_ivp samples r only at its own (long) steps, so its r_max can only fall short of the
+    # kernel's, which samples every 1e-5 s; by the curvature over one RK45 step, ~1e-6 m
+    assert reference["r_max"] <= kernel.quantities.r_max.iloc[0] + 1e-9
+    assert reference["r_max"] == pytest.approx(kernel.quantities.r_max.iloc[0], abs=2e-6)

@@ -24,7 +24,7 @@ def test_trajectory_and_plot(tmp_path, capsys):
     assert list(frame.columns) == COLUMNS
     assert len(frame) == 2 / 1e-4 / 5 + 1
     assert frame.t.iloc[-1] == pytest.approx(2.0)
-    # derived columns agree with the state columns (MODEL.md section 1)
+    # derived columns agree with the state columns (docs/model.md section 1)
     assert np.allclose(frame.r, np.hypot(frame.x, frame.y))
     nonzero = frame.r > 1e-6
     expected_speed = (frame.vx * frame.y - frame.vy * frame.x) / frame.r**2

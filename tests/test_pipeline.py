@@ -47,7 +47,7 @@ def test_every_stage_and_the_readme_example(project, capsys):
     row = probabilities[(probabilities.scenario == "air-50rpm") & (probabilities.event == "contact_after_burn_in")].iloc[0]
     assert row.estimate == pytest.approx(p_contact)
     assert row.ci_low <= row.estimate <= row.ci_high
-    # mud at 45 rpm stays off the wall (MODEL.md 5.4)
+    # mud at 45 rpm stays off the wall (docs/model.md section 6.4)
     mud = probabilities[(probabilities.scenario == "mud-45rpm") & (probabilities.event == "contact")].iloc[0]
     assert mud.successes == 0
     metrics = json.loads(Path("data/tiny/metrics.json").read_text())

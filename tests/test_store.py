@@ -17,7 +17,7 @@ import yaml
 
 from pipeline.cli import main
 from pipeline.stages import analyze as analyze_stage
-from pipeline.stages.analyze import failure_verdicts
+from pipeline.analysis.study_tables import failure_verdicts
 from pipeline.stages.simulate import plan_ranges, run_simulate
 from pipeline.store import StudyStore, write_table
 from pipeline.study import load_study
@@ -252,7 +252,7 @@ def test_an_interrupted_simulate_keeps_what_it_wrote_and_releases_the_lock(proje
 
 def test_an_interrupted_analyze_leaves_no_analysis_the_report_would_show(project, capsys, monkeypatch):
     run_all()
-    from pipeline import store as store_module
+    from pipeline.store import layout as store_module
 
     calls = []
 
@@ -393,63 +393,13 @@ def test_a_scenario_over_the_failure_limit_fails_the_study(project, capsys):
     assert failed > 0 and contact.failures_counted == failed and contact.successes >= failed
 
 
-# ---- 1. one module owns the data on disk --------------------------------------------------------
+# ---- 1. one package owns the data on disk (the import rules: tests/test_architecture.py) ----------
 PIPELINE = Path(__file__).resolve().parents[1] / "pipeline"
-
-
-def imports_of(path: Path) -> set[str]:
-    """The pipeline modules a module imports (module level and inside functions)."""
-    import ast
-
-    package = ".".join(path.relative_to(PIPELINE.parent).with_suffix("").parts)
-    if path.name == "__init__.py":
-        package = package.rsplit(".", 1)[0] + "." + "__init__"
-    found = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")[: -node.level]
-                name = ".".join(base + ([node.module] if node.module else []))
-            else:
-                name = node.module or ""
-            if name.startswith("pipeline"):
-                found.add(name)
-                found.update(f"{name}.{alias.name}" for alias in node.names)
-        elif isinstance(node, ast.Import):
-            found.update(alias.name for alias in node.names if alias.name.startswith("pipeline"))
-    modules = {".".join(p.relative_to(PIPELINE.parent).with_suffix("").parts).removesuffix(".__init__")
-               for p in PIPELINE.rglob("*.py")}
-    return {name for name in found if name in modules}
-
-
-def test_no_import_cycle_and_no_stage_imports_another():
-    graph = {".".join(p.relative_to(PIPELINE.parent).with_suffix("").parts).removesuffix(".__init__"): imports_of(p)
-             for p in PIPELINE.rglob("*.py")}
-    stages = {name for name in graph if name.startswith("pipeline.stages.")}
-    for stage in stages:
-        assert not (graph[stage] & (stages - {stage})), f"{stage} imports another stage"
-    for name, targets in graph.items():
-        if not name.startswith("pipeline.stages") and name not in ("pipeline.cli", "pipeline.__main__"):
-            assert not any(t.startswith("pipeline.stages") for t in targets), f"{name} imports a stage"
-    state = {}
-
-    def visit(node, trail):
-        if state.get(node) == "done":
-            return
-        assert state.get(node) != "open", "import cycle: " + " -> ".join(trail + [node])
-        state[node] = "open"
-        for target in sorted(graph.get(node, ())):
-            if target != node and not node.startswith(target + "."):  # a package's own __init__
-                visit(target, trail + [node])
-        state[node] = "done"
-
-    for name in sorted(graph):
-        visit(name, [])
 
 
 def test_only_the_store_reads_or_writes_parquet():
     for path in PIPELINE.rglob("*.py"):
-        if path.name == "store.py":
+        if "store" in path.relative_to(PIPELINE).parts:
             continue
         text = path.read_text()
         for word in ("read_parquet", "to_parquet", "pyarrow.parquet", "write_table(", "read_table("):

@@ -1,19 +1,24 @@
 """Analysis of the per-realization results: pure functions from DataFrames to DataFrames.
 
-- :mod:`.probabilities`: event probabilities with Wilson intervals, quantiles of the continuous
-  quantities, failure counts, the first-contact-time curve (Kaplan-Meier).
+- :mod:`.probabilities`: event probabilities with Wilson intervals (the study's one probability
+  table), quantiles, failure counts, the first-contact-time curve (Kaplan-Meier).
 - :mod:`.sobol`: Sobol indices of the stochastic simulator from replicate means, with the
   aleatory share E[Var(Y | X)] / Var(Y) (Hart, Alexanderian and Gremaud 2017).
-- :mod:`.convergence`: interval widths against sample size, and whether the study's size meets
-  a target width.
+- :mod:`.convergence`: interval widths against sample size, and whether a size meets a target.
+- :mod:`.summary`: per-scenario quantiles of generated scenarios and the scenario view that lays
+  the probability table beside them.
+- :mod:`.crossing`, :mod:`.envelope`, :mod:`.audit`, :mod:`.claims`: the paper-reproduction
+  capabilities (critical values, operating envelope, time-step audit, verdicts of the claims).
+- :mod:`.study_tables`: every table of a study, the analyze stage's whole computation.
 
-Nothing here reads or writes files, starts dask or plots. Failed members (status != 'ok') are
-excluded from every estimate and counted in every table.
+Nothing here reads or writes files, starts dask or plots. Failed members are counted in every
+table; which of them a probability counts is :func:`.probabilities.event_outcomes`' rule.
 """
 
 from .convergence import default_sizes, meets_target, probability_convergence, sobol_convergence
 from .probabilities import (
     EVENTS,
+    event_outcomes,
     failure_counts,
     first_contact_curve,
     scenario_probabilities,
@@ -25,6 +30,7 @@ from .sobol import replicate_statistics, sobol_indices, sobol_table
 __all__ = [
     "EVENTS",
     "default_sizes",
+    "event_outcomes",
     "failure_counts",
     "first_contact_curve",
     "meets_target",

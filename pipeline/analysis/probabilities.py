@@ -2,7 +2,7 @@
 of the continuous quantities, failure counts and the first-contact-time curve.
 
 Every function takes the per-realization results table (one row per member, the columns of
-MODEL.md section 6 plus ``kind``, ``scenario``, ``sample_index``, ``replicate``, ``status``) and
+docs/model.md section 7 plus ``kind``, ``scenario``, ``sample_index``, ``replicate``, ``status``) and
 returns a new DataFrame. Failed members are never dropped silently: every table carries how
 many there were. They enter no quantile; a probability counts them only where their outcome is
 known (:func:`event_outcomes`): a member that failed by penetrating the wall is a contact in
@@ -19,48 +19,45 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from ..vocabulary import EVENTS as EVENT_WORDS
+from ..vocabulary import FAILURE_STATUSES as _FAILURES
+from ..vocabulary import Status
+
 #: The status of a member whose quantities are valid.
-STATUS_OK = "ok"
+STATUS_OK = Status.OK.value
 
 #: The statuses of failed members, in the order the failure table reports them.
-FAILURE_STATUSES = ("non_finite", "penetration")
+FAILURE_STATUSES = tuple(s.value for s in _FAILURES)
 
 #: The status of a member that failed by going deeper than ``simulation.max_penetration`` into
 #: the wall: whatever the integration did next, the collar was in contact there.
-STATUS_PENETRATION = "penetration"
+STATUS_PENETRATION = Status.PENETRATION.value
 
 
-def _bool_column(name: str) -> Callable[[pd.DataFrame], pd.Series]:
+def _indicator(columns: tuple[str, ...]) -> Callable[[pd.DataFrame], pd.Series]:
     def event(results: pd.DataFrame) -> pd.Series:
-        require_columns(results, [name], "the event on column '" + name + "'")
-        return results[name].fillna(False).astype(bool)
+        require_columns(results, list(columns), f"the event on {' and '.join(columns)}")
+        happened = pd.Series(True, index=results.index)
+        for name in columns:
+            happened &= results[name].fillna(False).astype(bool)
+        return happened
 
-    event.__doc__ = f"Members with ``{name}`` true."
+    event.__doc__ = f"Members with {' and '.join(f'``{c}``' for c in columns)} true."
     return event
 
 
-def _backward_whirl_in_contact(results: pd.DataFrame) -> pd.Series:
-    """Backward whirl of members on the wall during the analysis window (MODEL.md section 6)."""
-    return _bool_column("backward_whirl")(results) & _bool_column("contacted_after_burn_in")(results)
-
-
-#: Event name -> function of the results table returning one bool per member (row).
-#: ``backward_whirl_in_contact`` is the backward whirl that matters for drilling: rolling or
-#: sliding on the wall during the analysis window [t_burn, T] (MODEL.md section 6); plain
+#: Event name -> function of the results table returning one bool per member (row), built from
+#: the definitions of :data:`pipeline.vocabulary.EVENTS`. ``backward_whirl_in_contact`` is the
+#: backward whirl that matters for drilling (on the wall during the analysis window); plain
 #: ``backward_whirl`` also counts orbits that wind backwards about the centre off the wall.
 EVENTS: dict[str, Callable[[pd.DataFrame], pd.Series]] = {
-    "contact": _bool_column("contacted"),
-    "contact_after_burn_in": _bool_column("contacted_after_burn_in"),
-    "backward_whirl": _bool_column("backward_whirl"),
-    "backward_whirl_in_contact": _backward_whirl_in_contact,
-    "rolling": _bool_column("rolling"),
-}
+    name: _indicator(event.columns) for name, event in EVENT_WORDS.items()}
 
 #: The events a penetration failure decides: the kernel folds the failing state (deeper than
 #: the wall) into its accumulators, so a member's flag is true exactly when the flag's window
 #: holds its failure; such a member counts as a success, one that failed before the window
 #: opened is left out (its outcome in the window is unknown).
-CONTACT_EVENTS = ("contact", "contact_after_burn_in")
+CONTACT_EVENTS = tuple(name for name, event in EVENT_WORDS.items() if event.decided_by_penetration)
 
 
 def event_outcomes(results: pd.DataFrame, event: str) -> tuple[np.ndarray, np.ndarray]:

@@ -2,9 +2,9 @@
 
 This module is the one to hold against the paper. It evaluates one state at a time in plain
 Python; the ensemble kernel (:mod:`pipeline.model.kernel`) integrates the equivalent Cartesian
-form of MODEL.md section 3, and ``tests/model/test_equations.py`` shows the two agree.
+form of docs/model.md section 3, and ``tests/model/test_equations.py`` shows the two agree.
 
-Conventions (MODEL.md section 1): ``x = r sin(theta)``, ``y = r cos(theta)``; theta grows
+Conventions (docs/model.md section 1): ``x = r sin(theta)``, ``y = r cos(theta)``; theta grows
 clockwise seen from +z, the sense of the string's rotation, so ``theta_dot > 0`` is forward
 whirl.
 """
@@ -25,7 +25,7 @@ def restoring_stiffness(params: BhaParams, r: float) -> float:
     """Equivalent stiffness k (N/m) of the chosen restoring law, for r > s_0.
 
     ``paper``: eq. (13), ``k = (dU/dr)/(r - s_0) = K_b r / (r - s_0)`` with U of eq. (12).
-    ``bending``: ``k = K_b`` (MODEL.md section 4), finite at r = s_0.
+    ``bending``: ``k = K_b`` (docs/model.md section 4), finite at r = s_0.
     """
     K_b = params.derived.bending_stiffness
     if params.model_restoring_law == "paper":
@@ -56,7 +56,7 @@ def generalized_forces(
     if r > c_0:
         normal = params.contact_hertz_coefficient * (r - c_0) ** 1.5  # eq. (22)
         slip_speed = r * theta_dot + d.outer_radius * d.omega  # collar surface vs wall, eq. (23)
-        sign = (slip_speed > 0) - (slip_speed < 0)  # sign(.) of eq. (23), 0 in pure rolling
+        sign = float(slip_speed > 0) - float(slip_speed < 0)  # sign(.) of eq. (23), 0 in pure rolling
         F_1 -= normal
         F_2 -= sign * params.contact_friction_coefficient * normal
     return F_1, F_2
@@ -100,3 +100,25 @@ def equations_of_motion(
         -F_e * math.sin(theta - omega * t) + F_2 - 2 * m * r_dot * theta_dot + G * r_dot - c_f * r * theta_dot * speed
     ) / (m * r)
     return r_ddot, theta_ddot
+
+
+def cartesian_accelerations(params: BhaParams, t: float, x: float, y: float, vx: float, vy: float,
+                            phi: float) -> tuple[float, float]:
+    """Accelerations ``(ax, ay)`` (m/s^2) of the Cartesian form (docs/model.md section 3):
+
+        m a = F_e (sin(Omega t), cos(Omega t)) - c_f |v| v + G (vy, -vx) + F_1 e_r + F_2 e_theta
+
+    with ``F_1, F_2`` of :func:`generalized_forces` (the same force laws as the polar form) and
+    ``e_r = (x, y)/r``, ``e_theta = (y, -x)/r``. Regular at r = 0, where ``F_1 = F_2 = 0``.
+    """
+    d = params.derived
+    r = math.hypot(x, y)
+    speed = math.hypot(vx, vy)
+    fx = d.eccentric_force * math.sin(d.omega * t) - d.damping * speed * vx + d.gyroscopic * vy
+    fy = d.eccentric_force * math.cos(d.omega * t) - d.damping * speed * vy - d.gyroscopic * vx
+    if r > 0:
+        theta_dot = (vx * y - vy * x) / (r * r)
+        F_1, F_2 = generalized_forces(params, r, theta_dot, phi)
+        fx += (F_1 * x + F_2 * y) / r
+        fy += (F_1 * y - F_2 * x) / r
+    return fx / d.mass, fy / d.mass

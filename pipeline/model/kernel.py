@@ -1,9 +1,13 @@
 """The ensemble RK4 kernel: all numba code of the project, float64 arrays and scalars only.
 
 It advances a whole ensemble of realizations of the Cartesian form of eqs. (34)-(35)
-(MODEL.md section 3), each member with its own parameters and its own phase-angle sequence, and
-accumulates the per-realization quantities of MODEL.md section 6 on the fly, so memory does not
+(docs/model.md section 3), each member with its own parameters and its own phase-angle sequence, and
+accumulates the per-realization quantities of docs/model.md section 7 on the fly, so memory does not
 grow with the number of steps. Readable wrappers live in :mod:`pipeline.model.solver`.
+
+This module is long because all numba code lives in one place, as in ROSS: the row layout of
+the lane buffer, the force evaluation, the observation of a state and the time loop must be
+read (and changed) together, since LLVM vectorizes only what it sees as one piece.
 
 Layout, chosen for speed (issue 3; ``bha bench`` measures it): members are processed in blocks
 of ``BLOCK_WIDTH`` lanes, one block per thread (``prange``). Inside a block the time loop is
@@ -135,7 +139,7 @@ CONTACT_TEST_MARGIN = 1e-12
 def _accelerations(x, y, vx, vy, r, speed, sin_t, cos_t, h_sin_beta, h_cos_beta, stiffness,
                    paper_gap, gyroscopic, eccentric_force, damping, s_0, c_0, surface_speed,
                    hertz, friction, sin2_beta, series, contact):
-    """Cartesian accelerations of MODEL.md section 3 at one state, branch-free, m/s^2.
+    """Cartesian accelerations of docs/model.md section 3 at one state, branch-free, m/s^2.
 
     ``r = |(x, y)|`` and ``speed = |(vx, vy)|`` come from the caller (it needs them anyway).
     ``h_sin_beta, h_cos_beta`` are ``h sin(beta)`` and ``h cos(beta)`` with

@@ -3,7 +3,7 @@
 A BHA configuration is a nested YAML mapping (``configs/bha.yaml``) whose keys are the dotted
 names of the table below (``collar.length``, ``operation.rpm``, ...). :func:`load_params` reads
 it, applies a medium preset and dotted-key overrides, validates schema and physics, and returns
-a frozen :class:`BhaParams` whose :attr:`BhaParams.derived` holds the quantities of MODEL.md
+a frozen :class:`BhaParams` whose :attr:`BhaParams.derived` holds the quantities of docs/model.md
 section 2, computed once. Everything is SI except the three keys whose unit is in their name
 (``operation.rpm``, ``contact.friction_angle_deg``) and the collision frequency in Hz.
 
@@ -21,7 +21,7 @@ from typing import Any, Literal, Mapping
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-#: Restoring-force laws (MODEL.md section 4).
+#: Restoring-force laws (docs/model.md section 4).
 RESTORING_LAWS = ("bending", "paper")
 
 #: Medium presets (paper section 3.1.2): what changes relative to Table 2 (air).
@@ -200,7 +200,7 @@ def read_yaml_mapping(path: Path | str) -> dict:
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class DerivedQuantities:
-    """Quantities of MODEL.md section 2, SI units, computed once from a :class:`BhaParams`."""
+    """Quantities of docs/model.md section 2, SI units, computed once from a :class:`BhaParams`."""
 
     annulus_area: float  # A_a, m^2, steel cross-section
     bore_area: float  # A_c, m^2, fluid inside the collar
@@ -217,7 +217,7 @@ class DerivedQuantities:
     friction_angle: float  # beta, rad
     omega: float  # Omega, rad/s
     rolling_whirl_speed: float  # -Omega R_o / c_0, rad/s: pure rolling backward whirl
-    forced_orbit_radius: float  # F_e/(K_b + G Omega - m Omega^2), m: MODEL.md 5.1 (law bending)
+    forced_orbit_radius: float  # F_e/(K_b + G Omega - m Omega^2), m: docs/model.md section 6.1 (law bending)
 
 
 @dataclass(frozen=True)
@@ -358,8 +358,9 @@ def largest_contact_time_step(params: BhaParams, impact_speed: float = 1.0, step
     Linearized at the penetration delta of a head-on impact at speed v, the contact stiffness is
     1.5 k_h delta^0.5 with delta = (5 m v^2 / (4 k_h))^(2/5) (eq. 22 and energy balance); its
     period 2 pi / omega_c must span ``steps_per_period`` steps for RK4 to follow the impact
-    (classical RK4 is stable to omega dt < 2.8; at omega dt = 0.63 its amplitude error is ~1e-3
-    per period, and an impact lasts half a period). v = 1 m/s is above the lateral speeds the
+    (classical RK4 is stable to omega dt < 2.8; at omega dt = 0.63 its amplification factor
+    |R(i omega dt)| = 0.99959 per step loses 4.1e-3 of the amplitude per period, and an impact
+    lasts half a period). v = 1 m/s is above the lateral speeds the
     model produces at the paper's operating points (medians 0.2-0.6 m/s in air). Default
     parameters: 2.3e-4 s.
     """

@@ -3,7 +3,7 @@
 :func:`simulate_ensemble` takes validated parameters (one :class:`BhaParams` per member, or one
 for all), the members' phase-angle sequences and a :class:`RunSettings`, packs them into the
 kernel's float64 arrays, runs :func:`pipeline.model.kernel.integrate_ensemble` and returns an
-:class:`EnsembleResult`: a DataFrame of the per-realization quantities of MODEL.md section 6 and
+:class:`EnsembleResult`: a DataFrame of the per-realization quantities of docs/model.md section 7 and
 the decimated trajectories of the members asked for.
 """
 
@@ -23,7 +23,7 @@ from .params import BhaParams
 
 STATUS_NAMES = {K.STATUS_OK: "ok", K.STATUS_NON_FINITE: "non_finite", K.STATUS_PENETRATION: "penetration"}
 
-#: Default burn-in (MODEL.md section 6): from rest at the centre the first beats of the free
+#: Default burn-in (docs/model.md section 7): from rest at the centre the first beats of the free
 #: vibration reach nearly twice the steady orbit; measured, none touch the wall after 20 s.
 DEFAULT_BURN_IN = 20.0
 
@@ -40,7 +40,7 @@ class RunSettings:
         ``min(DEFAULT_BURN_IN, t_end / 2)``. Contact quantities are reported over [0, T] and
         over the window; the mean whirl speed over the window only.
     max_penetration : penetration beyond the wall, m, that marks a member as failed. 2 mm is
-        the Hertz penetration of a head-on impact at about 7 m/s (``delta = (5 m v^2 /
+        the Hertz penetration of a head-on impact at 5.7 m/s (``delta = (5 m v^2 /
         (4 k_h))^(2/5)`` with m = 3014 kg, k_h = 6.78e11), several times any lateral speed the
         model produces: deeper means the integration, not the collar, has gone wrong.
     record_every : decimation of recorded trajectories, steps.
@@ -86,7 +86,7 @@ class RunSettings:
 class EnsembleResult:
     """Output of :func:`simulate_ensemble`.
 
-    ``quantities``: one row per member (MODEL.md section 6 names, SI). ``trajectories``:
+    ``quantities``: one row per member (docs/model.md section 7 names, SI). ``trajectories``:
     ``{member index: DataFrame}`` with columns t, x, y, vx, vy, r, theta, whirl_speed, phi.
     ``final_state``: (n, 4) array x, y, vx, vy at T (zeros for failed members).
     """
@@ -212,7 +212,7 @@ def simulate_ensemble(
 
 
 def summarize(quantities: np.ndarray, members: Sequence[BhaParams], settings: RunSettings) -> pd.DataFrame:
-    """Turn the kernel's raw accumulators into the per-realization quantities of MODEL.md 6."""
+    """Turn the kernel's raw accumulators into the per-realization quantities of docs/model.md section 7."""
     q = quantities
     n_steps, n_burn = settings.n_steps, settings.n_burn
     window = (n_steps - n_burn) * settings.dt
@@ -259,7 +259,7 @@ def trajectory_frame(record: np.ndarray, phases: np.ndarray, interval: float) ->
     """A recorded trajectory as the table of ``bha trajectory``.
 
     ``theta`` is the unwrapped whirl angle (rad, continuous), ``whirl_speed`` is
-    ``theta_dot = (vx y - vy x) / r^2`` (rad/s, MODEL.md section 1), ``phi`` the phase angle in
+    ``theta_dot = (vx y - vy x) / r^2`` (rad/s, docs/model.md section 1), ``phi`` the phase angle in
     force during the step that ends at ``t``.
     """
     x, y, vx, vy = record[:, 0], record[:, 1], record[:, 2], record[:, 3]

@@ -1,12 +1,11 @@
-"""Reports: figures and the self-contained HTML report of a study.
+"""Reports: a pure view of a study's analysis tables, rendered as one self-contained HTML page.
 
-- ``figures``: one realization as the paper's Fig. 4 panels (``trajectory_panels``).
-- ``study_figures``: the ensemble figures (probabilities with Wilson intervals, distributions per
-  scenario, Sobol indices, convergence of the interval half-widths); one function per figure,
-  DataFrame in, matplotlib Figure out, SI in the data and mm/rpm only on the axes.
-- ``html``: ``render_report(study, tables, results, trajectories, out_path)`` fills
-  ``template.html.j2`` and writes one HTML file, figures embedded as PNG data: URIs, CSS inline,
-  no script and nothing fetched from the network, so it opens from disk.
+- :mod:`.cells`: one cell's text, the HTML table, figures embedded as ``data:`` URIs;
+- :mod:`.study_sections`, :mod:`.reproduction_sections`: one function per section of the page;
+- :mod:`.figures` (one realization as the paper's Fig. 4 panels), :mod:`.study_figures`,
+  :mod:`.reproduction_figures`: one function per figure, DataFrame in, matplotlib Figure out, SI
+  in the data and mm/rpm/kN only on the axes;
+- :mod:`.render`: the context of ``template.html.j2`` and the page as text.
 
 The template is a non-Python file of this package: a non-editable install needs it listed as
 package data (``[tool.setuptools.package-data] "pipeline.report" = ["*.j2"]``).

@@ -2,15 +2,17 @@
 
 The tables stay in SI (m, N, s) with rpm and Hz where the parameter's key names them
 (``operation.rpm``, ``excitation.collision_frequency``); millimetres, rpm and kN appear only on the
-axes. Each function returns an open Figure; whoever embeds it closes it (``pipeline.report.html``
-does, right after saving it as PNG). Seaborn styles are applied in local contexts only.
+axes, with the words and scales of :mod:`pipeline.vocabulary`. Each function returns an open
+Figure; whoever embeds it closes it (:func:`pipeline.report.cells.embed_figure` does, right after
+saving it). Seaborn styles are applied in local contexts only.
 
 The inputs (contract of the reproduction tables):
 
-- ``points``: one row per scenario, ``scenario, group, medium, law, parameter, value, parameter2,
-  value2, dt, ..., n, n_failed``, ``p_E, p_E_low, p_E_high`` for the events E and the quantiles
-  ``x_max_q05 ... r_max_q95`` (m);
-- ``crossings``: ``group, medium, law, parameter, estimate, low, high, status, paper_value``;
+- the scenario view (:func:`pipeline.analysis.summary.scenario_view`): one row per scenario,
+  ``scenario, group, role, medium, law, parameter, value, parameter2, value2, dt, ..., n,
+  n_failed``, ``p_E, p_E_low, p_E_high`` for the events E and the quantiles ``x_max_q05 ...
+  r_max_q95`` (m); a figure selects its rows by role (:class:`pipeline.paper.Role`);
+- ``crossings``: ``role, group, medium, law, parameter, estimate, low, high, status, paper_value``;
 - ``envelope``: ``weight_on_bit, rpm_estimate, rpm_conservative, rpm_optimistic, target, note``;
 - ``audit``: ``case, law, medium, dt, quantity, value, change, converged``;
 - ``first_contact``: ``scenario, t, probability, ci_low, ci_high``.
@@ -22,7 +24,6 @@ Functions: :func:`sweep_panels` (Figs. 10-11), :func:`study_bars` (Figs. 4-9),
 from __future__ import annotations
 
 import math
-import re
 from typing import Mapping, Sequence
 
 import matplotlib
@@ -36,75 +37,20 @@ import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
 
-from .study_figures import SHORT_EVENT_LABELS, _ordered
-
-MM = 1e3  # m -> mm, labels only
-KN = 1e-3  # N -> kN, labels only
-DEFAULT_COLLAR_CLEARANCE = 0.0413  # m, c_0
-OPERATING_POINT = (45.0, 20000.0)  # the paper's rpm and weight on bit (N)
+from ..paper import OPERATING_POINT, Role
+from ..vocabulary import EVENTS as EVENT_WORDS
+from ..vocabulary import KN, MM, column_display, law_label, parameter
+from .study_figures import _ordered
 
 LAWS: tuple[str, ...] = ("bending", "paper")
-LAW_LABELS: dict[str, str] = {"bending": "bending law (k = K_b)", "paper": "paper law (eq. 13)"}
 MEDIA: tuple[str, ...] = ("air", "mud")
-EVENTS: tuple[str, ...] = ("contact_after_burn_in", "contact", "backward_whirl", "backward_whirl_in_contact")
-
-#: display name, unit and scale of each study parameter (data stay SI or in the key's unit)
-PARAMETERS: dict[str, tuple[str, str, float]] = {
-    "excitation.collision_frequency": ("collision frequency f", "Hz", 1.0),
-    "stabilizer.diameter": ("stabilizer diameter D_s", "mm", MM),
-    "operation.rpm": ("rotation speed", "rpm", 1.0),
-    "operation.weight_on_bit": ("weight on bit", "kN", KN),
-    "collar.length": ("collar length L", "m", 1.0),
-}
 
 _MEDIUM_COLOURS = dict(zip(MEDIA, sns.color_palette("colorblind", 2)))
 _LAW_COLOURS = dict(zip(LAWS, (sns.color_palette("colorblind", 4)[2], sns.color_palette("colorblind", 4)[3])))
 
 
-def parameter_display(parameter: str | None) -> tuple[str, str, float]:
-    """(axis name, unit, scale from the table's value to the displayed one) of a parameter key."""
-    if parameter is None or (isinstance(parameter, float) and math.isnan(parameter)):
-        return ("parameter", "", 1.0)
-    return PARAMETERS.get(str(parameter), (str(parameter), "", 1.0))
-
-
-def parameter_axis_label(parameter: str | None) -> str:
-    name, unit, _ = parameter_display(parameter)
-    return f"{name} ({unit})" if unit else name
-
-
-def format_parameter_value(parameter: str | None, value: float) -> str:
-    """A parameter value in its display unit, without trailing zeros (``308 mm``, ``20 kN``)."""
-    _, unit, scale = parameter_display(parameter)
-    try:
-        shown = float(value) * scale
-    except (TypeError, ValueError):
-        return str(value)
-    if not math.isfinite(shown):
-        return "\u2013"
-    text = f"{shown:.4g}"
-    return f"{text} {unit}" if unit else text
-
-
-def quantity_display(quantity: str) -> tuple[str, str, float]:
-    """(label, unit, scale) of an audit quantity: ``p_E`` or an event name is a probability,
-    ``r_max_q50`` the median of r_max in mm, and so on; unknown names are shown as they are."""
-    name = str(quantity)
-    event = name[2:] if name.startswith("p_") else name
-    if event in SHORT_EVENT_LABELS:
-        return SHORT_EVENT_LABELS[event], "", 1.0
-    match = re.fullmatch(r"(.+?)_q(\d{2})", name)
-    base, level = (match.group(1), int(match.group(2))) if match else (name, None)
-    suffix = "median" if level == 50 else (f"{level} % quantile" if level is not None else "")
-    if base in ("r_max", "x_max", "y_max"):
-        label, unit, scale = base, "mm", MM
-    elif base == "v_max":
-        label, unit, scale = base, "m/s", 1.0
-    elif "whirl_speed" in base:
-        label, unit, scale = base.replace("_", " "), "rad/s", 1.0
-    else:
-        label, unit, scale = base, "", 1.0
-    return (f"{suffix} {label}".strip() if suffix else label), unit, scale
+def _short(event: str) -> str:
+    return EVENT_WORDS[event].short if event in EVENT_WORDS else event
 
 
 def _laws(frame: pd.DataFrame) -> list[str]:
@@ -121,10 +67,10 @@ def _medium_colour(medium: str, index: int = 0):
     return _MEDIUM_COLOURS.get(medium, sns.color_palette("colorblind", 8)[(index + 4) % 8])
 
 
-def _group_rows(points: pd.DataFrame, group: str) -> pd.DataFrame:
-    rows = points[points["group"].astype(str) == group].copy()
+def _role_rows(view: pd.DataFrame, role: Role) -> pd.DataFrame:
+    rows = view[view["role"].astype(str) == str(role)].copy() if "role" in view else view.iloc[0:0]
     if rows.empty:
-        raise ValueError(f"no rows of group {group!r} in the points table")
+        raise ValueError(f"no rows of role {str(role)!r} in the scenario view")
     rows["law"] = rows["law"].astype(str)
     rows["medium"] = rows["medium"].astype(str)
     return rows
@@ -142,33 +88,30 @@ def _yerr(estimate: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray
 
 
 # ------------------------------------------------------------------------------------------
-def _crossings_of(crossings: pd.DataFrame | None, group: str, parameter: str | None) -> pd.DataFrame | None:
-    """The crossings of a sweep: rows whose group is the sweep's (``rpm_sweep`` or ``rpm``), else
-    rows of the sweep's parameter."""
-    if crossings is None or len(crossings) == 0:
+def _crossings_of(crossings: pd.DataFrame | None, role: Role) -> pd.DataFrame | None:
+    """The crossings of a sweep, by its role."""
+    if crossings is None or len(crossings) == 0 or "role" not in crossings:
         return None
-    names = {group, group.removesuffix("_sweep")}
-    rows = crossings[crossings["group"].astype(str).isin(names)] if "group" in crossings else crossings.iloc[0:0]
-    if rows.empty and parameter is not None and "parameter" in crossings:
-        rows = crossings[crossings["parameter"].astype(str) == parameter]
+    rows = crossings[crossings["role"].astype(str) == str(role)]
     return rows if len(rows) else None
 
 
-def sweep_panels(points: pd.DataFrame, group: str, crossings: pd.DataFrame | None = None,
-                 collar_clearance: float = DEFAULT_COLLAR_CLEARANCE) -> Figure:
-    """The paper's Figs. 10/11 for a sweep group (``rpm_sweep``, ``length_sweep``), one column per
+def sweep_panels(view: pd.DataFrame, role: Role, crossings: pd.DataFrame | None,
+                 collar_clearance: float) -> Figure:
+    """The paper's Figs. 10/11 for a sweep (role ``rpm_critical``, ``length_critical``) of the
+    scenario view, one column per
     restoring law: (top) median and 5-95 % band of max|x|, (middle) of max|y|, in mm, air and mud
     in two colours, with the collar-wall clearance c_0 as a red line; (bottom) P(contact after
     burn-in) with its Wilson band, the 0.5 level, the crossing of 0.5 from ``crossings`` (a dot at
     0.5 with its interval) and the paper's critical value (a dotted vertical line).
     """
-    rows = _group_rows(points, group)
+    rows = _role_rows(view, role)
     laws = _laws(rows)
     media = _media(rows)
-    parameter = str(rows["parameter"].dropna().iloc[0]) if rows["parameter"].notna().any() else None
-    _, _, scale = parameter_display(parameter)
+    key = parameter(str(rows["parameter"].dropna().iloc[0]) if rows["parameter"].notna().any() else None)
+    scale = key.scale
     c0 = collar_clearance * MM
-    cross = _crossings_of(crossings, group, parameter)
+    cross = _crossings_of(crossings, role)
     panels = (("x_max", "max |x| (mm)"), ("y_max", "max |y| (mm)"))
     with sns.axes_style("whitegrid"):
         fig, axes = plt.subplots(3, len(laws), figsize=(6.2 * len(laws), 10.5), layout="constrained",
@@ -189,7 +132,7 @@ def sweep_panels(points: pd.DataFrame, group: str, crossings: pd.DataFrame | Non
                 ax.axhline(c0, color="red", lw=1.3, label=f"c$_0$ = {c0:.1f} mm")
                 ax.set_ylabel(label)
                 ax.set_ylim(bottom=0)
-                ax.set_title(f"{LAW_LABELS.get(law, law)}: {label.split(' (')[0]}", fontsize=10)
+                ax.set_title(f"{law_label(law)}: {label.split(' (')[0]}", fontsize=10)
                 if i == 0:
                     ax.legend(fontsize=7, loc="upper left")
             ax = axes[2, j]
@@ -226,7 +169,7 @@ def sweep_panels(points: pd.DataFrame, group: str, crossings: pd.DataFrame | Non
             ax.axhline(0.5, color="grey", ls="--", lw=1.0)
             ax.set_ylim(-0.03, 1.03)
             ax.set_ylabel("P(contact after burn-in)")
-            ax.set_xlabel(parameter_axis_label(parameter))
+            ax.set_xlabel(key.axis_label())
             ax.legend(fontsize=7, loc="upper left")
         for j in range(len(laws)):  # the same y range for the two laws, so they compare by eye
             for i in range(2):
@@ -241,14 +184,13 @@ def _series(rows: pd.DataFrame) -> list[tuple[str, str]]:
             if ((rows["law"] == law) & (rows["medium"] == medium)).any()]
 
 
-def study_bars(points: pd.DataFrame, group: str,
-               collar_clearance: float = DEFAULT_COLLAR_CLEARANCE) -> Figure:
-    """The discrete studies (``frequency``, ``stabilizer``, ``rpm``, ``wob``, ``length``; the
-    paper's Figs. 4-9): per parameter value, bars of P(contact after burn-in) and of P(backward
+def study_bars(view: pd.DataFrame, role: Role, collar_clearance: float) -> Figure:
+    """The discrete studies of the scenario view (roles ``collision_frequency`` to
+    ``collar_length``: the paper's Figs. 4-9): per parameter value, bars of P(contact after burn-in) and of P(backward
     whirl in contact) with their Wilson intervals, and the median r_max with 5-95 % whiskers
-    against c_0; one bar per law and medium (both media where the group has them)."""
-    rows = _group_rows(points, group)
-    parameter = str(rows["parameter"].dropna().iloc[0]) if rows["parameter"].notna().any() else None
+    against c_0; one bar per law and medium (both media where the study has them)."""
+    rows = _role_rows(view, role)
+    key = parameter(str(rows["parameter"].dropna().iloc[0]) if rows["parameter"].notna().any() else None)
     values = sorted({float(v) for v in pd.to_numeric(rows["value"], errors="coerce").dropna()})
     series = _series(rows)
     several_media = len(_media(rows)) > 1
@@ -258,9 +200,9 @@ def study_bars(points: pd.DataFrame, group: str,
     width = 0.8 / max(len(series), 1)
     offsets = (np.arange(len(series)) - (len(series) - 1) / 2) * width
     xs = np.arange(len(values))
-    labels = [format_parameter_value(parameter, v) for v in values]
-    panels = (("contact_after_burn_in", SHORT_EVENT_LABELS["contact_after_burn_in"]),
-              ("backward_whirl_in_contact", SHORT_EVENT_LABELS["backward_whirl_in_contact"]))
+    labels = [key.format(v) for v in values]
+    panels = (("contact_after_burn_in", _short("contact_after_burn_in")),
+              ("backward_whirl_in_contact", _short("backward_whirl_in_contact")))
     with sns.axes_style("whitegrid"):
         fig, axes = plt.subplots(1, 3, figsize=(max(13.0, 2.2 * len(values) * 3), 4.4), layout="constrained")
         for ax, (event, title) in zip(axes[:2], panels):
@@ -293,7 +235,7 @@ def study_bars(points: pd.DataFrame, group: str,
         for ax in axes:
             ax.set_xticks(xs, labels)
             ax.set_xlim(-0.6, len(values) - 0.4)
-            ax.set_xlabel(parameter_axis_label(parameter))
+            ax.set_xlabel(key.axis_label())
         axes[0].legend(fontsize=7, loc="upper left")
         axes[2].legend(fontsize=7, loc="upper left")
     return fig
@@ -340,14 +282,14 @@ def _envelope_for(envelope: pd.DataFrame | None, law: str, medium: str, default_
     return env.sort_values("weight_on_bit") if len(env) else None
 
 
-def regime_heatmaps(points: pd.DataFrame, envelope: pd.DataFrame | None = None,
+def regime_heatmaps(view: pd.DataFrame, envelope: pd.DataFrame | None = None,
                     operating_point: tuple[float, float] = OPERATING_POINT) -> Figure:
     """The regime map: P(contact after burn-in), P(backward whirl) and P(backward whirl in
-    contact) over rpm x weight on bit (the ``regime`` group: value = rpm, value2 = WOB in N), one
+    contact) over rpm x weight on bit (role ``regime_map``: value = rpm, value2 = WOB in N), one
     row per law (and medium), annotated seaborn heatmaps; the paper's operating point (45 rpm,
     20 kN) as a white star, and the envelope's largest rpm per WOB (``envelope``) as a line on
     the contact panels of the bending law (or of the law its ``law`` column names)."""
-    rows = _group_rows(points, "regime")
+    rows = _role_rows(view, Role.REGIME_MAP)
     rows["_rpm"] = pd.to_numeric(rows["value"], errors="coerce")
     rows["_wob"] = pd.to_numeric(rows["value2"], errors="coerce")
     rpms = np.array(sorted(rows["_rpm"].dropna().unique()), float)
@@ -375,13 +317,14 @@ def regime_heatmaps(points: pd.DataFrame, envelope: pd.DataFrame | None = None,
                             xticklabels=[f"{v:.4g}" for v in rpms], yticklabels=[f"{v * KN:.4g}" for v in wobs])
                 ax.set_xlabel("rotation speed (rpm)")
                 ax.set_ylabel("weight on bit (kN)")
-                ax.set_title(f"{SHORT_EVENT_LABELS.get(event, event)}\n{LAW_LABELS.get(law, law)}, {medium}",
+                ax.set_title(f"{_short(event)}\n{law_label(law)}, {medium}",
                              fontsize=9)
                 px = _index_position(rpms, operating_point[0])
                 py = _index_position(wobs, operating_point[1])
                 if np.isfinite(px) and np.isfinite(py):
                     ax.plot([px], [py], marker="*", ms=15, color="white", mec="black", mew=1.0,
-                            label="paper's operating point (45 rpm, 20 kN)", zorder=6)
+                            label=f"paper's operating point ({operating_point[0]:g} rpm, "
+                                  f"{operating_point[1] * KN:g} kN)", zorder=6)
                 if event == "contact_after_burn_in":
                     env = _envelope_for(envelope, law, medium, default_law)
                     if env is not None:
@@ -443,7 +386,7 @@ def timestep_audit(audit: pd.DataFrame, quantities: Sequence[str] | None = None,
     frame["quantity"] = frame["quantity"].astype(str)
     present = _ordered(frame["quantity"].tolist())
     if quantities is None:
-        probabilities = [q for q in present if quantity_display(q)[1] == "" and "contact" in q]
+        probabilities = [q for q in present if column_display(q)[1] == "" and "contact" in q]
         rest = [q for q in present if q not in probabilities]
         rest.sort(key=lambda q: (0 if q.startswith("r_max") else 1))
         quantities = (probabilities + rest)[:max_panels]
@@ -458,7 +401,7 @@ def timestep_audit(audit: pd.DataFrame, quantities: Sequence[str] | None = None,
         fig, axes = plt.subplots(1, len(quantities), figsize=(4.8 * len(quantities) + 1.5, 4.2),
                                  layout="constrained", squeeze=False)
         for ax, quantity in zip(axes[0], quantities):
-            label, unit, scale = quantity_display(quantity)
+            label, unit, scale = column_display(quantity)
             for law in laws:
                 for c, case in enumerate(cases):
                     part = frame[(frame["law"] == law) & (frame["case"] == case) & (frame["quantity"] == quantity)]

@@ -9,7 +9,6 @@ matplotlib's global rcParams for the other figures (``figures.trajectory_panels`
 from __future__ import annotations
 
 import math
-import re
 import warnings
 from typing import Sequence
 
@@ -24,34 +23,13 @@ import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
 
-MM = 1e3  # m -> mm, axis labels only
-RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
+from ..vocabulary import EVENTS, HEADLINE_EVENTS, RAD_S_TO_RPM, QUANTITIES
 
-#: the probability events of the analysis tables, in the order the report shows them
-EVENT_LABELS: dict[str, str] = {
-    "contact": "contact over [0, T] (includes the start-up transient)",
-    "contact_after_burn_in": "contact after burn-in, over [t_burn, T]",
-    "backward_whirl": "backward whirl (all members)",
-    "backward_whirl_in_contact": "backward whirl in wall contact",
-    "rolling": "rolling backward whirl on the wall",
-}
 #: the two events the probability figure shows: steady contact and the whirl that matters
-FIGURE_EVENTS: tuple[str, ...] = ("contact_after_burn_in", "backward_whirl_in_contact")
-SHORT_EVENT_LABELS: dict[str, str] = {
-    "contact": "P(contact, [0, T])",
-    "contact_after_burn_in": "P(contact after burn-in)",
-    "backward_whirl": "P(backward whirl)",
-    "backward_whirl_in_contact": "P(backward whirl in contact)",
-    "rolling": "P(rolling)",
-}
+FIGURE_EVENTS: tuple[str, ...] = HEADLINE_EVENTS
 
-#: the per-realization quantities of the distribution figure: column, axis label, scale to display
-DISTRIBUTION_PANELS: tuple[tuple[str, str, float], ...] = (
-    ("r_max", "maximum displacement r_max (mm)", MM),
-    ("v_max", "maximum lateral speed v_max (m/s)", 1.0),
-    ("contact_time_fraction", "contact time fraction over [0, T] (-)", 1.0),
-    ("mean_whirl_speed", "mean whirl speed (rad/s)", 1.0),
-)
+#: the per-realization quantities of the distribution figure (labels and scales: the vocabulary)
+DISTRIBUTION_QUANTITIES: tuple[str, ...] = ("r_max", "v_max", "contact_time_fraction", "mean_whirl_speed")
 
 _STRIP_POINTS = 1500  # at most this many points per scenario drawn over the boxes
 
@@ -102,7 +80,7 @@ def probability_intervals(probabilities: pd.DataFrame, events: Sequence[str] = F
             low = np.clip(est - rows["ci_low"].to_numpy(float), 0, None)
             high = np.clip(rows["ci_high"].to_numpy(float) - est, 0, None)
             ax.errorbar(xs, est, yerr=[low, high], fmt="o", ms=7, capsize=5, lw=1.6, color=colour,
-                        label=SHORT_EVENT_LABELS.get(event, event))
+                        label=EVENTS[event].short if event in EVENTS else event)
             for x, value in zip(xs, est):
                 if np.isfinite(value):
                     ax.annotate(f"{value:.2g}", (x, value), xytext=(7, 0), textcoords="offset points",
@@ -146,7 +124,8 @@ def quantity_distributions(results: pd.DataFrame, collar_clearance: float,
     height = max(5.0, 0.9 * len(order) * 2 + 2.0)
     with sns.axes_style("whitegrid"):
         fig, axes = plt.subplots(2, 2, figsize=(12, height), layout="constrained")
-        for ax, (column, label, scale) in zip(axes.ravel(), DISTRIBUTION_PANELS):
+        for ax, column in zip(axes.ravel(), DISTRIBUTION_QUANTITIES):
+            label, scale = QUANTITIES[column].axis_label(), QUANTITIES[column].scale
             if column not in frame or frame[column].notna().sum() == 0:
                 ax.text(0.5, 0.5, f"no finite values of {column}", ha="center", va="center",
                         transform=ax.transAxes)
@@ -165,7 +144,7 @@ def quantity_distributions(results: pd.DataFrame, collar_clearance: float,
             ax.set_xlabel(label)
             ax.set_ylabel("")
             if column == "r_max":
-                c0 = collar_clearance * MM
+                c0 = collar_clearance * QUANTITIES["r_max"].scale
                 ax.axvline(c0, color="red", lw=1.4, label=f"c$_0$ = {c0:.1f} mm (wall contact)")
                 ax.legend(loc="lower right", fontsize=8)
             if column == "mean_whirl_speed":
@@ -240,15 +219,12 @@ def sobol_indices(sobol: pd.DataFrame) -> Figure:
     return fig
 
 
-_SOBOL_TARGET = re.compile(r"\b(?:S1|ST|S_1|S_T|Sobol|sobol)\b")
-
-
 def _target_lines(targets: pd.DataFrame | None, sobol: bool) -> list[float]:
-    """Distinct positive half-width targets of the Sobol estimates (``sobol``: the estimate's name
-    mentions S1, ST or Sobol as a word) or of the others (the probabilities)."""
-    if targets is None or len(targets) == 0 or "target" not in targets or "estimate" not in targets:
+    """Distinct positive half-width targets of the Sobol estimates (``sobol``: the targets
+    table's ``kind`` is 'sobol') or of the probabilities."""
+    if targets is None or len(targets) == 0 or "target" not in targets or "kind" not in targets:
         return []
-    is_sobol = targets["estimate"].astype(str).str.contains(_SOBOL_TARGET)
+    is_sobol = targets["kind"].astype(str) == "sobol"
     values = pd.to_numeric(targets.loc[is_sobol == sobol, "target"], errors="coerce").dropna()
     return sorted({float(v) for v in values if v > 0})
 
@@ -301,7 +277,7 @@ def convergence_half_widths(convergence_probability: pd.DataFrame, targets: pd.D
         data = convergence_probability.copy()
         data = data[np.isfinite(data["half_width"].astype(float)) & (data["half_width"].astype(float) > 0)
                     & (data["sample_size"].astype(float) > 0)]
-        data["event"] = data["event"].map(lambda e: SHORT_EVENT_LABELS.get(e, e))
+        data["event"] = data["event"].map(lambda e: EVENTS[e].short if e in EVENTS else e)
         data["scenario"] = data["scenario"].astype(str)
         if len(data):
             sns.lineplot(data=data, x="sample_size", y="half_width", hue="event", style="scenario",

@@ -12,8 +12,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from ..model.params import load_params
-from ..report.html import render_report
+from ..report.render import render_report
 from ..store import StudyStore
 
 
@@ -36,7 +35,6 @@ def run_report(study, study_file, log=print):
                 "workers": runs[-1].get("workers"),
             }])
         info = study.model_dump(mode="json")
-        info["derived_collar_clearance"] = load_params(study.bha_path).derived.collar_clearance
         info["provenance"] = {"design_hash": digest, "results_hash": results.digest,
                               "analysis_digest": manifest["digest"], "study_hash": meta["study_hash"]}
-        return render_report(info, tables, results.frame, trajectories, store.report_path)
+        return store.write_report(render_report(info, tables, results.frame, trajectories))

@@ -1,7 +1,9 @@
 """The reproduction analysis on constructed data with known answers: the point summary's counts
-and intervals, the logistic crossing of a known population, the operating envelope of a grid
-built to have a known limit, the time-step audit of a converged and a non-converged case, and
-the claims' verdicts on summaries built to agree, disagree, overlap or lack the scenarios."""
+and intervals and the scenario view over the study's one probability table, the logistic
+crossing of a known population, the operating envelope of a grid built to have a known limit,
+the time-step audit of a converged and a non-converged case, and the claims' verdicts on views
+built to agree, disagree, overlap or lack the scenarios. Every capability finds its rows by the
+role a study gives its sweep (pipeline.paper.Role), never by the sweep's name."""
 
 import math
 
@@ -12,22 +14,25 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import norm
 
-from pipeline.analysis.reproduction import (
-    AUDIT_COLUMNS,
-    CLAIMS,
-    CLAIMS_COLUMNS,
-    CROSSINGS_COLUMNS,
-    ENVELOPE_COLUMNS,
-    VERDICTS,
-    claims_table,
-    combine_verdicts,
-    crossing,
-    crossings_table,
-    median_interval,
-    operating_envelope,
-    point_summary,
-    timestep_audit,
-)
+from pipeline.analysis.audit import AUDIT_COLUMNS, timestep_audit
+from pipeline.analysis.claims import CLAIMS_COLUMNS, claims_table, combine_verdicts
+from pipeline.analysis.claims import evaluate as evaluate_test
+from pipeline.analysis.crossing import CROSSINGS_COLUMNS, crossing, crossings_table
+from pipeline.analysis.envelope import ENVELOPE_COLUMNS, operating_envelope
+from pipeline.analysis.probabilities import scenario_probabilities
+from pipeline.analysis.summary import median_interval, point_summary, scenario_view
+from pipeline.paper import CLAIMS, Role
+from pipeline.vocabulary import VERDICTS
+
+#: The sweep names of configs/reproduction.yaml and the roles they carry.
+ROLE_OF = {"frequency": "collision_frequency", "stabilizer": "stabilizer_diameter", "rpm": "rotation_speed",
+           "wob": "weight_on_bit", "length": "collar_length", "rpm_sweep": "rpm_critical",
+           "length_sweep": "length_critical", "regime": "regime_map", "audit": "time_step_audit"}
+
+
+def view_of(results, scenarios):
+    """The scenario view a study's analysis builds: quantiles beside the one probability table."""
+    return scenario_view(point_summary(results, scenarios), scenario_probabilities(results))
 
 Z95 = norm.ppf(0.975)
 
@@ -53,9 +58,9 @@ def members(scenario, n, **columns):
 
 
 def scenario_table(rows):
-    base = {"group": "", "medium": "air", "law": "bending", "parameter": "", "value": np.nan, "parameter2": "",
-            "value2": np.nan, "dt": 1e-4, "seed_name": "", "replicates": 0}
-    return pd.DataFrame([{**base, **row} for row in rows])
+    base = {"group": "", "role": "", "medium": "air", "law": "bending", "parameter": "", "value": np.nan,
+            "parameter2": "", "value2": np.nan, "dt": 1e-4, "seed_name": "", "replicates": 0}
+    return pd.DataFrame([{**base, "role": ROLE_OF.get(row.get("group", ""), ""), **row} for row in rows])
 
 
 # ------------------------------------------------------------------------------ point_summary
@@ -74,7 +79,7 @@ def test_point_summary_counts_intervals_and_quantiles():
     results = pd.concat([ok, failed, sensitivity], ignore_index=True)
     scenarios = scenario_table([{"scenario": "A", "group": "frequency", "value": 1.0},
                                 {"scenario": "B", "group": "frequency", "value": 5.0}])
-    summary = point_summary(results, scenarios)
+    summary = view_of(results, scenarios)
 
     assert list(summary["scenario"]) == ["A", "B"]
     a = summary.iloc[0]
@@ -107,7 +112,7 @@ def test_point_summary_counts_intervals_and_quantiles():
 
 def test_point_summary_no_backward_whirl_in_contact_is_nan():
     results = members("A", 6, backward_whirl=True, contacted_after_burn_in=False, mean_whirl_speed=-3.0)
-    summary = point_summary(results, scenario_table([{"scenario": "A"}]))
+    summary = view_of(results, scenario_table([{"scenario": "A"}]))
     assert summary.loc[0, "p_backward_whirl"] == 1.0
     assert summary.loc[0, "p_backward_whirl_in_contact"] == 0.0
     assert math.isnan(summary.loc[0, "backward_whirl_speed_q50"])
@@ -138,7 +143,7 @@ def logistic_population(x50=50.0, scale=3.0, draws=200, seed=1, decreasing=False
         frames.append(members(name, draws, contacted_after_burn_in=outcome))
         rows.append({"scenario": name, "group": "rpm_sweep", "parameter": "operation.rpm", "value": x})
     results = pd.concat(frames, ignore_index=True)
-    return results, point_summary(results, scenario_table(rows))
+    return results, view_of(results, scenario_table(rows))
 
 
 @pytest.fixture(scope="module")
@@ -174,7 +179,7 @@ def test_crossing_at_another_level(population):
 
 
 def counts_summary(values, k, n):
-    return pd.DataFrame({"value": values, "n": n, "p_contact_after_burn_in": np.asarray(k) / np.asarray(n)})
+    return pd.DataFrame({"value": values, "p_contact_after_burn_in_successes": k, "p_contact_after_burn_in_trials": n})
 
 
 def test_crossing_never_always_flat_and_insufficient():
@@ -206,11 +211,13 @@ def test_crossings_table_series_and_paper_values():
     rows = []
     for medium, k in (("air", [0, 40, 100, 100]), ("mud", [0, 0, 1, 3])):
         for v, ki in zip(values, k):
-            rows.append({"scenario": f"{medium}{v}", "group": "rpm_sweep", "medium": medium, "law": "bending",
-                         "parameter": "operation.rpm", "value": v, "n": 100, "p_contact_after_burn_in": ki / 100})
+            rows.append({"scenario": f"{medium}{v}", "group": "renamed", "role": "rpm_critical", "medium": medium,
+                         "law": "bending", "parameter": "operation.rpm", "value": v,
+                         "p_contact_after_burn_in_successes": ki, "p_contact_after_burn_in_trials": 100})
     table = crossings_table(pd.DataFrame(rows), bootstrap=50)
     assert list(table.columns) == CROSSINGS_COLUMNS
-    assert len(table) == 2  # no length_sweep rows: none reported
+    assert len(table) == 2  # no length sweep: none reported
+    assert set(table["role"]) == {"rpm_critical"} and set(table["group"]) == {"renamed"}
     air = table[table.medium == "air"].iloc[0]
     mud = table[table.medium == "mud"].iloc[0]
     assert air["paper_value"] == 50.5 and mud["paper_value"] == 67.5
@@ -297,7 +304,7 @@ def test_operating_envelope_rejects_two_series_on_one_grid():
 # ------------------------------------------------------------------------------ timestep_audit
 
 def audit_row(case, law, dt, p_after, p_contact, r_max, v_max, whirl, half_width=0.05):
-    row = {"scenario": f"{case}-{dt}", "group": "audit", "medium": "air", "law": law, "dt": dt, "seed_name": case,
+    row = {"scenario": f"{case}-{dt}", "role": "time_step_audit", "medium": "air", "law": law, "dt": dt, "seed_name": case,
            "r_max_q50": r_max, "v_max_q50": v_max, "mean_whirl_speed_q50": whirl}
     for event, p in (("contact_after_burn_in", p_after), ("contact", p_contact), ("backward_whirl", 0.1),
                      ("backward_whirl_in_contact", 0.1)):
@@ -318,7 +325,7 @@ def test_timestep_audit_converged_and_not():
         audit_row("div", "paper", 2e-4, 0.30, 0.45, 0.0400, 0.45, 4.0, half_width=0.04),
         audit_row("div", "paper", 1e-4, 0.30, 0.30, 0.0400, 0.40, 4.0, half_width=0.04),
         # not an audit row: ignored
-        {**audit_row("x", "bending", 1e-4, 0.9, 0.9, 0.1, 0.1, 1.0), "group": "frequency"},
+        {**audit_row("x", "bending", 1e-4, 0.9, 0.9, 0.1, 0.1, 1.0), "role": "collision_frequency"},
     ]
     audit = timestep_audit(pd.DataFrame(rows))
     assert list(audit.columns) == AUDIT_COLUMNS
@@ -357,7 +364,7 @@ def test_timestep_audit_from_results():
                          members("a2", 20, contacted_after_burn_in=[True] * 15 + [False] * 5)], ignore_index=True)
     scenarios = scenario_table([{"scenario": "a1", "group": "audit", "dt": 2e-4, "seed_name": "s"},
                                 {"scenario": "a2", "group": "audit", "dt": 1e-4, "seed_name": "s"}])
-    audit = timestep_audit(scenarios, results=results).set_index(["dt", "quantity"])
+    audit = timestep_audit(view_of(results, scenarios)).set_index(["dt", "quantity"])
     assert audit.loc[(2e-4, "p_contact_after_burn_in"), "value"] == pytest.approx(0.25)
     assert audit.loc[(2e-4, "p_contact_after_burn_in"), "change"] == pytest.approx(-0.5)
     assert not audit.loc[(2e-4, "p_contact_after_burn_in"), "converged"]
@@ -367,8 +374,8 @@ def test_timestep_audit_from_results():
 
 def srow(group, medium, value, law="bending", **stats):
     """A summary row with neutral statistics (nothing happened) unless given."""
-    row = {"scenario": f"{group}-{medium}-{value}-{law}", "group": group, "medium": medium, "law": law,
-           "parameter": "", "value": value, "n": 400, "n_failed": 0}
+    row = {"scenario": f"{group}-{medium}-{value}-{law}", "group": group, "role": ROLE_OF[group], "medium": medium,
+           "law": law, "parameter": "", "value": value, "n": 400, "n_failed": 0}
     for event in ("contact_after_burn_in", "contact", "backward_whirl", "backward_whirl_in_contact"):
         row.update({f"p_{event}": 0.0, f"p_{event}_low": 0.0, f"p_{event}_high": 0.01})
     for q in ("x_max", "y_max", "r_max"):
@@ -388,7 +395,7 @@ def srow(group, medium, value, law="bending", **stats):
 
 def evaluate(claim_id, summary, crossings=None, law="bending"):
     claim = next(c for c in CLAIMS if c.claim_id == claim_id)
-    measured, verdict = claim.evaluate(summary, crossings if crossings is not None else {}, law)
+    measured, verdict = evaluate_test(claim.test, summary, crossings if crossings is not None else {}, law)
     assert verdict in VERDICTS
     assert isinstance(measured, str) and measured
     return measured, verdict
@@ -520,7 +527,7 @@ def test_rpm_wob_length_contact_patterns():
 
 def test_critical_values_against_the_crossing_interval():
     def c(estimate, low, high, status="ok"):
-        return {("rpm_sweep", "air", "bending"): {"estimate": estimate, "low": low, "high": high, "status": status}}
+        return {("rpm_critical", "air", "bending"): {"estimate": estimate, "low": low, "high": high, "status": status}}
     assert evaluate("rpm_critical_air", None, c(51.0, 49.8, 52.1))[1] == "agrees"
     assert evaluate("rpm_critical_air", None, c(60.0, 58.0, 62.0))[1] == "disagrees"
     assert evaluate("rpm_critical_air", None, c(50.0, 30.0, 80.0, "non-monotone"))[1] == "inconclusive"
@@ -528,16 +535,16 @@ def test_critical_values_against_the_crossing_interval():
     assert evaluate("rpm_critical_air", None, c(np.nan, 70.0, np.nan, "never"))[1] == "disagrees"
     assert evaluate("rpm_critical_air", None, c(np.nan, 45.0, np.nan, "never"))[1] == "inconclusive"
     assert evaluate("rpm_critical_air", None, {})[1] == "not testable"
-    mud = {("rpm_sweep", "mud", "bending"): {"estimate": 67.0, "low": 65.0, "high": 69.0, "status": "ok"}}
+    mud = {("rpm_critical", "mud", "bending"): {"estimate": 67.0, "low": 65.0, "high": 69.0, "status": "ok"}}
     measured, verdict = evaluate("rpm_critical_mud", None, mud)
     assert verdict == "agrees" and "67.5" in measured
 
 
 def test_crossing_order_mud_above_air_and_table_input():
     table = pd.DataFrame([
-        {"group": "length_sweep", "medium": "air", "law": "bending", "parameter": "collar.length", "estimate": 22.0,
+        {"role": "length_critical", "medium": "air", "law": "bending", "parameter": "collar.length", "estimate": 22.0,
          "low": 21.7, "high": 22.4, "status": "ok", "paper_value": 22.2},
-        {"group": "length_sweep", "medium": "mud", "law": "bending", "parameter": "collar.length", "estimate": np.nan,
+        {"role": "length_critical", "medium": "mud", "law": "bending", "parameter": "collar.length", "estimate": np.nan,
          "low": 26.0, "high": np.nan, "status": "never", "paper_value": 23.3},
     ])
     assert evaluate("length_mud_above_air", None, table)[1] == "agrees"
@@ -564,7 +571,7 @@ def test_claims_table_shape_and_verdicts():
 
 
 def test_every_claim_survives_an_empty_summary():
-    empty = pd.DataFrame(columns=["scenario", "group", "medium", "law", "value", "n"])
+    empty = pd.DataFrame(columns=["scenario", "group", "role", "medium", "law", "value", "n"])
     table = claims_table(empty, crossings={})
     assert (table["verdict"] == "not testable").all()
 
@@ -575,3 +582,13 @@ def test_combine_verdicts():
     assert combine_verdicts(["agrees", "not testable"]) == "inconclusive"
     assert combine_verdicts(["not testable"]) == "not testable"
     assert combine_verdicts([]) == "not testable"
+
+
+def test_claims_find_their_data_by_role_not_by_the_sweep_name():
+    """A study may call its collision-frequency study anything: the claims read the role."""
+    named = frequency_pair((0.44, 0.39, 0.49), (0.0, 0.0, 0.01))
+    renamed = named.assign(group="my-own-name")
+    assert evaluate("air_mud_contact", renamed) == evaluate("air_mud_contact", named)
+    unroled = named.assign(role="")
+    assert evaluate("air_mud_contact", unroled)[1] == "not testable"
+    assert Role("rpm_critical") is Role.RPM_CRITICAL

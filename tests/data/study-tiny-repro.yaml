@@ -8,10 +8,10 @@ execution: {chunk_size: 32, scheduler: synchronous}
 analysis: {confidence: 0.95, target_half_width: 0.05, bootstrap: 20, max_failed_fraction: 0.5}
 scenarios: {replicates: 6, cases: {}}
 sweeps:
-  frequency: {axis: {parameter: excitation.collision_frequency, values: [0.2, 5.0]}, media: [air, mud], laws: [bending, paper], record: 1}
-  rpm_sweep: {axis: {parameter: operation.rpm, linspace: [35.0, 70.0, 4]}, media: [air], laws: [bending, paper]}
+  frequency: {role: collision_frequency, axis: {parameter: excitation.collision_frequency, values: [0.2, 5.0]}, media: [air, mud], laws: [bending, paper], record: 1}
+  rpm_sweep: {role: rpm_critical, axis: {parameter: operation.rpm, linspace: [35.0, 70.0, 4]}, media: [air], laws: [bending, paper]}
 grids:
-  regime: {x: {parameter: operation.rpm, values: [40.0, 60.0]}, y: {parameter: operation.weight_on_bit, values: [10000.0, 25000.0]}}
+  regime: {role: regime_map, x: {parameter: operation.rpm, values: [40.0, 60.0]}, y: {parameter: operation.weight_on_bit, values: [10000.0, 25000.0]}}
 audit:
   cases: {base: {medium: air}}
   dt_factors: [1.0, 0.5]

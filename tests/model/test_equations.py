@@ -96,3 +96,28 @@ def test_paper_law_is_eq13(air):
 def test_polar_form_rejects_r_zero(air):
     with pytest.raises(ValueError):
         equations_of_motion(air, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+@pytest.mark.parametrize("law", ["bending", "paper"])
+@pytest.mark.parametrize("branch", ["inside_s0", "stabilizers", "wall"])
+def test_cartesian_reference_equals_polar_form(law, branch):
+    """``equations.cartesian_accelerations`` (the scipy reference's right-hand side) projected on
+    e_r, e_theta gives the paper's polar accelerations in all three branches of F1/F2."""
+    from pipeline.model.equations import cartesian_accelerations
+
+    params = load_params(overrides={"model.restoring_law": law})
+    d = params.derived
+    bounds = {"inside_s0": (1e-5, d.stabilizer_clearance), "stabilizers": (d.stabilizer_clearance * 1.01, d.collar_clearance),
+              "wall": (d.collar_clearance * (1 + 1e-7), d.collar_clearance + 2e-4)}[branch]
+    rng = np.random.default_rng(7)
+    for _ in range(100):
+        t, r, theta = rng.uniform(0, 100), rng.uniform(*bounds), rng.uniform(-math.pi, math.pi)
+        r_dot, theta_dot, phi = rng.normal(0, 0.3), rng.normal(0, 15), rng.uniform(0, math.pi)
+        e_r = np.array([math.sin(theta), math.cos(theta)])
+        e_theta = np.array([math.cos(theta), -math.sin(theta)])
+        vx, vy = r_dot * e_r + r * theta_dot * e_theta
+        a = np.array(cartesian_accelerations(params, t, r * math.sin(theta), r * math.cos(theta), vx, vy, phi))
+        polar = equations_of_motion(params, t, r, theta, r_dot, theta_dot, phi)
+        assert a @ e_r + r * theta_dot**2 == pytest.approx(polar[0], rel=1e-9, abs=1e-9 * (1 + abs(polar[0])))
+        assert (a @ e_theta - 2 * r_dot * theta_dot) / r == pytest.approx(polar[1], rel=1e-9,
+                                                                          abs=1e-9 * (1 + abs(polar[1])))

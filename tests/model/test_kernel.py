@@ -1,4 +1,4 @@
-"""The ensemble kernel against reference solutions (MODEL.md section 5) and its invariants."""
+"""The ensemble kernel against reference solutions (docs/model.md section 6) and its invariants."""
 
 import math
 
@@ -7,13 +7,13 @@ import pytest
 from scipy.optimize import brentq
 
 from pipeline.model import RunSettings, load_params, simulate_ensemble
-from pipeline.sampling import phase_sequence
+from pipeline.sampling import phases_from_seed, realization_seed, replicate_phases
 
 FIXED_PI = [np.array([math.pi])]  # phi held at pi: h = 0, alpha = 0
 
 
 def circular_orbit_radius(params):
-    """Stable radius A of the exact circular orbit (MODEL.md 5.1), solved independently."""
+    """Stable radius A of the exact circular orbit (docs/model.md section 6.1), solved independently."""
     d = params.derived
     if params.model_restoring_law == "bending":
         return d.eccentric_force / (d.bending_stiffness + d.gyroscopic * d.omega - d.mass * d.omega**2)
@@ -29,7 +29,7 @@ def circular_orbit_radius(params):
 def test_exact_circular_orbit(law, expected_mm):
     params = load_params(overrides={"fluid.drag_coefficient": 0.0, "model.restoring_law": law})
     A = circular_orbit_radius(params)
-    assert A * 1e3 == pytest.approx(expected_mm, abs=5e-5)  # MODEL.md 5.1 values
+    assert A * 1e3 == pytest.approx(expected_mm, abs=5e-5)  # docs/model.md section 6.1 values
     omega = params.derived.omega
     start = np.array([[0.0, A, A * omega, 0.0]])
     result = simulate_ensemble(params, FIXED_PI, RunSettings(t_end=10.0, dt=1e-3, record_every=1),
@@ -65,16 +65,17 @@ def test_rk4_fourth_order():
 
 @pytest.mark.parametrize("law", ["bending", "paper"])
 def test_rolling_backward_whirl(law):
-    """MODEL.md 5.2: started on the wall moving backwards, the collar locks into rolling."""
+    """docs/model.md section 6.2: started on the wall moving backwards, the collar locks into rolling."""
     params = load_params(overrides={"model.restoring_law": law})
     d = params.derived
     start = np.array([[0.0, d.collar_clearance, -0.8 * d.outer_radius * d.omega, 0.0]])
-    phases = [phase_sequence(3, 0, 30.0, params.excitation_collision_frequency)]
+    phases = replicate_phases(3, "test", 1, 30.0, params.excitation_collision_frequency)
     result = simulate_ensemble(params, phases, RunSettings(t_end=30.0, dt=1e-5, burn_in=15.0), initial_state=start)
     q = result.quantities.iloc[0]
     ideal = -d.omega * d.outer_radius / d.collar_clearance
     assert ideal == pytest.approx(-13.0418, abs=1e-4)
-    # Hertz penetration makes the rolling radius slightly larger than c_0: 0.03 % below ideal
+    # Hertz penetration makes the rolling radius slightly larger than c_0: 0.019 % below the
+    # ideal speed (-13.0393 against -13.0418 rad/s)
     assert q.mean_whirl_speed == pytest.approx(-13.039, abs=2e-3)
     assert q.mean_whirl_speed > ideal
     assert q.contact_time_fraction_after_burn_in == 1.0
@@ -82,8 +83,8 @@ def test_rolling_backward_whirl(law):
 
 
 def test_mud_stays_off_the_wall_and_whirls_forward(mud):
-    """MODEL.md 5.4 and paper 3.1.2: in mud, no contact, forward whirl near Omega, v < 0.2 m/s."""
-    phases = [phase_sequence(seed, 0, 60.0, mud.excitation_collision_frequency) for seed in range(6)]
+    """docs/model.md section 6.4 and paper 3.1.2: in mud, no contact, forward whirl near Omega, v < 0.2 m/s."""
+    phases = replicate_phases(0, "test", 6, 60.0, mud.excitation_collision_frequency)
     q = simulate_ensemble(mud, phases, RunSettings(t_end=60.0, dt=1e-4)).quantities
     assert not q.contacted.any()
     assert (q.status == "ok").all()
@@ -93,7 +94,7 @@ def test_mud_stays_off_the_wall_and_whirls_forward(mud):
 
 
 def test_same_seed_bit_identical(air):
-    phases = [phase_sequence(11, i, 5.0, 1.0) for i in range(3)]
+    phases = replicate_phases(11, "test", 3, 5.0, 1.0)
     settings = RunSettings(t_end=5.0, dt=1e-4)
     a = simulate_ensemble(air, phases, settings).quantities
     b = simulate_ensemble(air, [p.copy() for p in phases], settings).quantities
@@ -102,11 +103,11 @@ def test_same_seed_bit_identical(air):
 
 def test_member_independent_of_ensemble_size_position_and_threads(air):
     settings = RunSettings(t_end=4.0, dt=1e-4, burn_in=1.0)
-    target = [phase_sequence(5, i, 4.0, 5.0) for i in range(3)]
+    target = replicate_phases(5, "test", 3, 4.0, 5.0)
     params = load_params(overrides={"excitation.collision_frequency": 5.0, "operation.rpm": 55})
     alone = simulate_ensemble(params, target, settings, threads=1)
     # same members at other lanes and blocks, among 67 others, on 2 threads
-    others = [phase_sequence(9, i, 4.0, 5.0) for i in range(67)]
+    others = replicate_phases(9, "test", 67, 4.0, 5.0)
     mixed = others[:37] + target[:1] + others[37:50] + target[1:] + others[50:]
     positions = [37, 51, 52]
     crowd = simulate_ensemble(params, mixed, settings, threads=2)
@@ -157,7 +158,7 @@ def test_member_independent_of_neighbours_friction_angle():
     settings = RunSettings(t_end=3.0, dt=1e-4)
     small = load_params()
     large = load_params(overrides={"contact.friction_angle_deg": 3.0})
-    phases = [phase_sequence(2, i, 3.0, 1.0) for i in range(2)]
+    phases = replicate_phases(2, "test", 2, 3.0, 1.0)
     alone = simulate_ensemble(small, phases[:1], settings).quantities
     mixed = simulate_ensemble([small, large], phases, settings).quantities
     assert alone.iloc[0].equals(mixed.iloc[0])
@@ -169,7 +170,7 @@ def test_member_independent_of_a_neighbour_on_the_wall(air):
     of a member that stays off the wall when a neighbour rolls on it."""
     d = air.derived
     settings = RunSettings(t_end=3.0, dt=1e-4)
-    phases = [phase_sequence(4, i, 3.0, 1.0) for i in range(2)]
+    phases = replicate_phases(4, "test", 2, 3.0, 1.0)
     free = np.array([[0.0, 0.0, 0.0, 0.0]])
     on_wall = np.array([[0.0, d.collar_clearance, -0.8 * d.outer_radius * d.omega, 0.0]])
     alone = simulate_ensemble(air, phases[:1], settings, initial_state=free)
@@ -181,15 +182,16 @@ def test_member_independent_of_a_neighbour_on_the_wall(air):
 
 
 # ---- failed members are frozen (issue 9) ----
-#: Two members of law paper at 50 rpm (seed 1, realizations 33 and 82 of a 128-member search)
-#: that go deeper than 2 mm into the wall: one during the start-up transient, one after the
-#: burn-in. Their phase sequences make the test independent of how they were found.
-FAILING = {"seed": 1, "members": (33, 82), "rpm": 50.0}
+#: Two members of law paper at 50 rpm that go deeper than 2 mm into the wall, found by searching
+#: 4 x 128 members (scenario "failing", study seeds 0-3): replicate 108 of seed 1 during the
+#: start-up transient, replicate 85 of seed 2 after the burn-in.
+FAILING = {"members": ((1, 108), (2, 85)), "rpm": 50.0}
 
 
 def failing_run(t_end, record=(0, 1), every=10):
     params = load_params(overrides={"model.restoring_law": "paper", "operation.rpm": FAILING["rpm"]})
-    phases = [phase_sequence(FAILING["seed"], i, 25.0, 1.0) for i in FAILING["members"]]
+    phases = [phases_from_seed(realization_seed(seed, "scenario", "failing", -1, replicate), 25.0, 1.0)
+              for seed, replicate in FAILING["members"]]
     settings = RunSettings(t_end=t_end, dt=1e-4, burn_in=10.0 if t_end > 10.0 else 0.0, record_every=every)
     return params, simulate_ensemble(params, phases, settings, record=list(record), threads=1)
 

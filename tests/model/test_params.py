@@ -1,4 +1,4 @@
-"""Derived quantities against MODEL.md section 2, and configuration errors that name their key."""
+"""Derived quantities against docs/model.md section 2, and configuration errors that name their key."""
 
 import math
 
@@ -7,7 +7,7 @@ import pytest
 from pipeline.cli import main
 from pipeline.model import ConfigError, config_keys, load_params
 
-# MODEL.md section 2, to the digits given there (relative tolerance: half a unit in the last digit).
+# docs/model.md section 2, to the digits given there (relative tolerance: half a unit in the last digit).
 REFERENCE_AIR = {
     "annulus_area": (0.036483, 5e-7),
     "bore_area": (0.0045604, 5e-8),
@@ -38,7 +38,7 @@ def test_derived_quantities_mud(mud):
 
 
 def test_reference_orbit_radius_and_rolling_speed(air):
-    # MODEL.md 5.1 and 5.2
+    # docs/model.md sections 6.1 and 6.2
     assert air.derived.forced_orbit_radius == pytest.approx(14.4909e-3, abs=5e-8)
     assert air.derived.rolling_whirl_speed == pytest.approx(-13.04, abs=5e-3)
 

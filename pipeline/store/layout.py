@@ -1,62 +1,36 @@
-"""The study's files on disk: the one module that reads and writes ``data/<name>/``.
+"""The layout of one study under ``data/<name>/`` and the provenance chain between its files.
 
-Every stage goes through a :class:`StudyStore`; nothing else opens a file under ``data/``. The
-store owns the layout, the provenance chain, the schemas (what each file's metadata must say),
-atomic writes, validation on read and the study lock.
-
-Layout under ``data/<name>/``::
-
-    design.parquet                         bha sample: one row per realization
-    results/part-FFFFFFF-LLLLLLL.parquet   bha simulate: realizations F..L (inclusive)
-    trajectories/trajectories-F-L.parquet  bha simulate: the recorded members of that part
-    analysis/*.parquet, analysis/manifest.json, metrics.json, plots/*.csv   bha analyze
-    runs.jsonl                             one line per bha simulate run (timings; a log)
-    .lock                                  held by the one process writing the study
-
-The provenance chain: each file records what it was made from, and each stage checks the
-links it reads before it does anything.
-
-- ``design.parquet`` records the *study hash*: a digest of the study's sampling-relevant
-  content (seed, simulation, scenarios, sweeps, grids, audit, sensitivity) and of the BHA
-  file's bytes, and the *design hash* (:func:`design_hash`). A study file changed since
-  ``bha sample`` in any of those keys makes the design stale.
-- every part and trajectory file records the design hash and its realization range.
-- ``analysis/manifest.json`` (written last) records the design hash, the *results hash* (a
-  digest of the parts' content digests), the *options hash* (of the study's ``analysis``
-  section) and the digest of every table it lists; a table it does not list is never read.
-- the report records the manifest's digest.
-
-Every Parquet file carries, in its metadata key ``bha``, its ``kind``, its provenance and the
-digest of its content as a reader sees it (:func:`frame_digest`); reading verifies the footer,
-Parquet's page checksums and that digest, so a truncated, corrupt, foreign or edited file is
-named in one line instead of surfacing as a traceback.
+:class:`StudyStore` knows where every file of a study lives, what each must say about its
+origin, and how to read a complete, verified set: the design (checked against the study file),
+the parts of the results (each a verified range of realizations of the design), the trajectory
+files, the analysis (checked against the results and the analysis options through its
+manifest) and the report. Every stage goes through it.
 """
 
 from __future__ import annotations
 
-import errno
-import fcntl
-import hashlib
 import json
 import os
 import re
-import socket
-import time
-from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 
-#: Metadata key of the provenance document in every Parquet file the project writes.
-METADATA_KEY = b"bha"
-
-#: Version of the on-disk format; a file written with another version is not reused.
-FORMAT_VERSION = 2
+from .files import (
+    FORMAT_VERSION,
+    StoreError,
+    _jsonable,
+    design_hash,
+    display_path,
+    file_digest,
+    json_digest,
+    read_table,
+    write_table,
+    write_text_atomic,
+)
+from .lock import study_lock
 
 #: The study keys that decide the design (and, through it, the results).
 SAMPLING_KEYS = ("seed", "simulation", "scenarios", "sweeps", "grids", "audit", "sensitivity")
@@ -65,164 +39,6 @@ PART_NAME = re.compile(r"^part-(\d{7})-(\d{7})\.parquet$")
 TRAJECTORY_NAME = re.compile(r"^trajectories-(\d{7})-(\d{7})\.parquet$")
 
 
-class StoreError(Exception):
-    """A file of a study that is missing, unreadable, foreign or out of date.
-
-    The message is one line: the file (relative to the project), what is wrong with it and,
-    where one exists, the command that brings it up to date.
-    """
-
-    def __init__(self, path: str | Path, problem: str, remedy: str | None = None):
-        self.path, self.problem, self.remedy = display_path(path), problem, remedy
-        super().__init__(f"{self.path}: {problem}" + (f": {remedy}" if remedy else ""))
-
-
-class StudyLocked(StoreError):
-    """Another process holds the study lock."""
-
-
-def display_path(path: str | Path) -> str:
-    """``path`` relative to the current directory (the project root) where it lies inside it."""
-    path = Path(path)
-    try:
-        return str(path.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(path)
-
-
-# ------------------------------------------------------------------------------------------
-# Digests
-# ------------------------------------------------------------------------------------------
-def _sha(*chunks: bytes) -> str:
-    digest = hashlib.sha256()
-    for chunk in chunks:
-        digest.update(chunk)
-    return digest.hexdigest()[:16]
-
-
-def json_digest(value: Any) -> str:
-    """Digest of a JSON-able value, independent of key order."""
-    return _sha(json.dumps(_jsonable(value), sort_keys=True).encode())
-
-
-def frame_digest(frame: pd.DataFrame) -> str:
-    """Digest of a table's content: column names, dtypes and every value, row by row."""
-    signature = json.dumps([[str(c), str(t)] for c, t in zip(frame.columns, frame.dtypes)]).encode()
-    values = pd.util.hash_pandas_object(frame, index=False).to_numpy().tobytes() if len(frame.columns) else b""
-    return _sha(signature, values)
-
-
-def file_digest(path: Path) -> str:
-    return _sha(Path(path).read_bytes())
-
-
-def design_hash(design: pd.DataFrame, simulation: dict, base_params: dict) -> str:
-    """A digest of everything that decides the results: the design rows, the simulation
-    settings and the base BHA parameters (not the execution or analysis options)."""
-    digest = hashlib.sha256()
-    digest.update(pd.util.hash_pandas_object(design, index=False).to_numpy().tobytes())
-    digest.update(json.dumps(simulation, sort_keys=True).encode())
-    digest.update(json.dumps(base_params, sort_keys=True, default=str).encode())
-    return digest.hexdigest()[:16]
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        return None if not np.isfinite(value) else float(value)
-    return value if isinstance(value, (int, str)) or value is None else str(value)
-
-
-# ------------------------------------------------------------------------------------------
-# Parquet with provenance, written atomically, verified when read
-# ------------------------------------------------------------------------------------------
-def write_table(frame: pd.DataFrame, path: str | Path, metadata: dict) -> str:
-    """Write ``frame`` to ``path`` atomically with ``metadata`` and its content digest.
-
-    The file is written under a temporary name in the same folder, flushed to disk and
-    renamed into place, so a reader sees either the old file or the whole new one. Returns
-    the content digest (of the table as a reader will see it).
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    table = pa.Table.from_pandas(frame, preserve_index=False)
-    digest = frame_digest(table.to_pandas())
-    document = {**metadata, "format": FORMAT_VERSION, "digest": digest}
-    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
-                                           METADATA_KEY: json.dumps(_jsonable(document)).encode()})
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        pq.write_table(table, temporary, compression="zstd", write_page_checksum=True)
-        with open(temporary, "rb") as handle:
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    finally:
-        if temporary.exists():
-            temporary.unlink()
-    return digest
-
-
-def read_metadata(path: str | Path) -> dict:
-    """The ``bha`` metadata document of a Parquet file (empty if it has none)."""
-    schema = pq.read_schema(path)
-    raw = (schema.metadata or {}).get(METADATA_KEY)
-    return json.loads(raw) if raw else {}
-
-
-def read_table(path: str | Path, kind: str, remedy: str | None = None) -> tuple[pd.DataFrame, dict]:
-    """Read and verify a table written by :func:`write_table`; return (frame, metadata).
-
-    Raises :class:`StoreError` naming ``path`` when it is missing, not a file, not Parquet
-    (truncated, corrupt), not of ``kind``, of another format version, or when its content no
-    longer matches its digest.
-    """
-    path = Path(path)
-    meta = inspect_table(path, kind, remedy)
-    try:
-        frame = pq.read_table(path, page_checksum_verification=True).to_pandas()
-    except (OSError, pa.ArrowException, ValueError) as exc:
-        raise StoreError(path, f"is unreadable ({_reason(exc)})", remedy) from None
-    if frame_digest(frame) != meta.get("digest"):
-        raise StoreError(path, "does not match its content digest (edited or corrupt)", remedy)
-    return frame, meta
-
-
-def inspect_table(path: str | Path, kind: str, remedy: str | None = None) -> dict:
-    """The metadata of a table file, checked for existence, readability, kind and version."""
-    path = Path(path)
-    if not path.exists():
-        raise StoreError(path, "does not exist", remedy)
-    if not path.is_file():
-        raise StoreError(path, "is not a file", remedy)
-    try:
-        meta = read_metadata(path)
-    except (OSError, pa.ArrowException, ValueError) as exc:
-        raise StoreError(path, f"is unreadable ({_reason(exc)})", remedy) from None
-    if meta.get("kind") != kind:
-        found = meta.get("kind")
-        raise StoreError(path, f"is not a {kind} file written by bha" + (f" (it holds {found})" if found else ""), remedy)
-    if meta.get("format") != FORMAT_VERSION:
-        raise StoreError(path, f"was written by another version of bha (format {meta.get('format')}, "
-                         f"this one reads {FORMAT_VERSION})", remedy)
-    return meta
-
-
-def _reason(exc: BaseException) -> str:
-    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-    text = text if len(text) <= 120 else text[:117] + "..."
-    return f"truncated or not Parquet: {text}"
-
-
-# ------------------------------------------------------------------------------------------
-# Parts of the results
-# ------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PartInfo:
     """A results part that belongs to the current design."""
@@ -268,25 +84,6 @@ def results_hash(parts: list[PartInfo]) -> str:
     return json_digest([[p.first, p.last, p.digest] for p in sorted(parts, key=lambda p: p.first)])
 
 
-# ------------------------------------------------------------------------------------------
-# The study lock
-# ------------------------------------------------------------------------------------------
-def _holder_text(fd: int) -> str:
-    try:
-        os.lseek(fd, 0, os.SEEK_SET)
-        raw = os.read(fd, 4096).decode(errors="replace")
-        holder = json.loads(raw) if raw.strip() else None
-    except (OSError, ValueError):
-        return "an unknown process (the lock file is not readable)"
-    if not isinstance(holder, dict):
-        return "" if holder is None else "an unknown process"
-    return (f"`{holder.get('command', 'bha')}` (pid {holder.get('pid', '?')} on {holder.get('host', '?')}, "
-            f"since {holder.get('since', '?')})")
-
-
-# ------------------------------------------------------------------------------------------
-# The store of one study
-# ------------------------------------------------------------------------------------------
 class StudyStore:
     """The files of one study.
 
@@ -329,52 +126,9 @@ class StudyStore:
         return json_digest(self.sampling_content())
 
     # ---- the lock ----
-    @contextmanager
-    def lock(self, command: str, log=print) -> Iterator[None]:
-        """Hold the study's lock while ``command`` writes or reads the study.
-
-        A second process asking for it is refused with :class:`StudyLocked` naming the holder.
-        The lock is an ``flock`` on ``data/<name>/.lock``, which the kernel releases when its
-        process dies; a lock file left behind by a process that died is detected (it still
-        names that process) and taken over with a message.
-        """
-        self.data_dir.mkdir(parents=True, exist_ok=True)
-        while True:
-            fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as exc:
-                holder = _holder_text(fd)
-                os.close(fd)
-                if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                    raise StudyLocked(self.data_dir, f"is in use by {holder or 'another process'}",
-                                      "wait for it to finish (one process writes a study at a time)") from None
-                raise StoreError(self.lock_path, f"cannot be locked ({exc.strerror})") from None
-            try:  # the holder before us unlinks the file when it finishes: lock the file that is there
-                same = os.fstat(fd).st_ino == os.stat(self.lock_path).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-            os.close(fd)
-        try:
-            previous = _holder_text(fd)
-            if previous:
-                log(f"taking over the lock of {display_path(self.data_dir)} left by {previous}: "
-                    "that process is no longer running")
-            holder = {"command": command, "pid": os.getpid(), "host": socket.gethostname(),
-                      "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-            os.ftruncate(fd, 0)
-            os.lseek(fd, 0, os.SEEK_SET)
-            os.write(fd, json.dumps(holder).encode())
-            os.fsync(fd)
-            yield
-        finally:
-            try:
-                os.unlink(self.lock_path)
-            except FileNotFoundError:
-                pass
-            os.close(fd)
+    def lock(self, command: str, log=print):
+        """Hold the study's lock while ``command`` runs (:func:`pipeline.store.lock.study_lock`)."""
+        return study_lock(self.data_dir, self.lock_path, command, log)
 
     # ---- design ----
     def write_design(self, design: pd.DataFrame, base_params: dict) -> str:
@@ -520,7 +274,7 @@ class StudyStore:
         # the part is written last: its presence marks the range complete
         path = self.results_dir / self.part_name(first, last)
         digest = write_table(table, path, {"kind": "results", "design_hash": design_digest, "first": first,
-                                           "last": last, "rows": int(len(table))})
+                                           "last": last, "rows": len(table)})
         return PartInfo(path, first, last, digest, trajectory_path)
 
     def complete_parts(self, design: pd.DataFrame, design_digest: str) -> list[PartInfo]:
@@ -538,7 +292,7 @@ class StudyStore:
             raise StoreError(self.results_dir, f"holds {held} of the design's {len(design)} realizations", remedy)
         return scan.parts
 
-    def read_results(self, design: pd.DataFrame, design_digest: str) -> "Results":
+    def read_results(self, design: pd.DataFrame, design_digest: str) -> Results:
         """All results of the design, verified and complete, with their results hash."""
         parts = self.complete_parts(design, design_digest)
         remedy = self.command("simulate")
@@ -651,23 +405,7 @@ class StudyStore:
         return tables, manifest
 
 
-# ------------------------------------------------------------------------------------------
-# Files outside a study: `bha trajectory`
-# ------------------------------------------------------------------------------------------
-def write_trajectory_file(path, trajectory: pd.DataFrame, params, settings, summary: dict, phase_source: dict) -> Path:
-    """A ``bha trajectory`` file: the table plus parameters, derived quantities and summary."""
-    metadata = {
-        "kind": "trajectory",
-        "params": params.to_dict(),
-        "derived": asdict(params.derived),
-        "settings": asdict(settings),
-        "summary": summary,
-        "phases": phase_source,
-    }
-    write_table(trajectory, path, metadata)
-    return Path(path)
-
-
-def read_trajectory_file(path: str | Path) -> tuple[pd.DataFrame, dict]:
-    """Read a ``bha trajectory`` file and its metadata, verified."""
-    return read_table(path, "trajectory", "write it with `bha trajectory`")
+    # ---- the report ----
+    def write_report(self, html: str) -> Path:
+        """Write ``reports/<name>.html`` atomically (a reader never sees half a report)."""
+        return write_text_atomic(self.report_path, html)

@@ -1,0 +1,229 @@
+"""Every analysis table of a study, from its results: the one place where the analyze stage's
+work is decided, as pure functions (no files).
+
+:func:`analyze_tables` is the contract: a validated study, its per-realization results and the
+base BHA parameters in, a dict of named tables out. The report shows these tables and nothing
+it computes itself: the settings it quotes (``settings``: horizon, step, the burn-in actually
+used, the collar clearance), which scenarios its per-scenario sections show (``scenarios.shown``),
+the precision targets per scenario (``targets``) and the failure counts (``failures``) all come
+from here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+
+from ..model.solver import RunSettings
+from ..paper import Role
+from ..vocabulary import HEADLINE_EVENTS
+from . import audit, claims, convergence, crossing, envelope, probabilities, sobol, summary
+
+#: The per-scenario sections of a report show at most this many scenarios: a reproduction study
+#: has hundreds of generated scenarios, which its own sections show by role.
+MAX_SHOWN_SCENARIOS = 16
+
+#: The envelope's default target: P(contact after burn-in) at most 10 %.
+ENVELOPE_TARGET = 0.1
+
+TARGET_COLUMNS = ["kind", "scenario", "event", "quantity", "parameter", "estimate", "value", "sample_size",
+                  "half_width", "target", "meets_target", "needed_size", "statement"]
+
+
+def burn_in_used(simulation) -> float:
+    """The start of the analysis window, s, as the kernel uses it (``RunSettings.burn_in_time``)."""
+    return RunSettings(t_end=simulation.t_end, dt=simulation.dt, burn_in=simulation.burn_in).burn_in_time
+
+
+def settings_table(study, base_params) -> pd.DataFrame:
+    """One row: the settings a report quotes (SI)."""
+    sim, options = study.simulation, study.analysis
+    return pd.DataFrame([{
+        "study": study.name, "seed": int(study.seed), "t_end": float(sim.t_end), "dt": float(sim.dt),
+        "burn_in": burn_in_used(sim), "burn_in_is_default": sim.burn_in is None,
+        "confidence": float(options.confidence), "target_half_width": float(options.target_half_width),
+        "max_failed_fraction": float(options.max_failed_fraction),
+        "collar_clearance": float(base_params.derived.collar_clearance),
+    }])
+
+
+def scenarios_table(study) -> pd.DataFrame:
+    """One row per scenario: how it was generated, and whether the per-scenario sections show it.
+
+    Shown: every scenario when there are at most :data:`MAX_SHOWN_SCENARIOS`; otherwise the named
+    cases and the collision-frequency study, up to that many.
+    """
+    rows = []
+    for spec in study.expanded_scenarios():
+        law = spec.overrides.get("model.restoring_law", "bending")
+        rows.append({"scenario": spec.name, "group": spec.group, "role": spec.role, "medium": spec.medium,
+                     "law": law, "parameter": spec.parameter, "value": spec.value, "parameter2": spec.parameter2,
+                     "value2": spec.value2, "dt": spec.dt, "seed_name": spec.seed_name, "replicates": spec.replicates})
+    frame = pd.DataFrame(rows, columns=list(summary.SCENARIO_COLUMNS))
+    if len(frame) <= MAX_SHOWN_SCENARIOS:
+        frame["shown"] = True
+    else:
+        wanted = (frame["group"] == "") | (frame["role"] == Role.COLLISION_FREQUENCY.value)
+        frame["shown"] = wanted & (wanted.cumsum() <= MAX_SHOWN_SCENARIOS)
+    return frame
+
+
+def targets_table(probability_table: pd.DataFrame | None, sobol_table: pd.DataFrame | None, target: float,
+                  confidence: float) -> pd.DataFrame:
+    """One row per headline estimate: its half-width against the target, the size that would
+    meet it and a sentence (:func:`pipeline.analysis.convergence.meets_target`). Sobol rows whose
+    quantity is constant or undefined say so instead."""
+    parts = []
+    if probability_table is not None and len(probability_table):
+        headline = probability_table[probability_table["event"].isin(HEADLINE_EVENTS)]
+        if len(headline):
+            part = convergence.meets_target(headline, target, confidence)
+            part.insert(0, "kind", "probability")
+            parts.append(part)
+    if sobol_table is not None and len(sobol_table):
+        status = sobol_table["status"].astype(str)
+        estimable = sobol_table[status == "ok"]
+        if len(estimable):
+            part = convergence.meets_target(estimable, target, confidence)
+            part.insert(0, "kind", "sobol")
+            parts.append(part)
+        rows = []
+        for row in sobol_table[status != "ok"].itertuples():
+            constant = row.status == "constant"
+            rows.append({"kind": "sobol", "quantity": row.quantity, "parameter": row.parameter,
+                         "estimate": f"ST of {row.parameter} for {row.quantity}", "value": 0.0 if constant else math.nan,
+                         "sample_size": row.n_base, "half_width": 0.0 if constant else math.nan, "target": target,
+                         "meets_target": bool(constant), "needed_size": row.n_base if constant else math.nan,
+                         "statement": (f"{row.quantity} is constant over the design: no variance to apportion"
+                                       if constant else f"{row.quantity}: {row.status}")})
+        if rows:
+            parts.append(pd.DataFrame(rows))
+    if not parts:
+        return pd.DataFrame(columns=TARGET_COLUMNS)
+    table = pd.concat(parts, ignore_index=True)
+    for column in TARGET_COLUMNS:
+        if column not in table:
+            table[column] = ""
+    for column in ("scenario", "event", "quantity", "parameter"):
+        table[column] = table[column].fillna("").astype(str)
+    return table[TARGET_COLUMNS]
+
+
+def reproduction_tables(study, results: pd.DataFrame, scenarios: pd.DataFrame,
+                        probability_table: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """The paper-reproduction tables: per-point summary, crossings, envelope, audit, claims."""
+    options = study.analysis
+    points = summary.point_summary(results, scenarios, confidence=options.confidence)
+    view = summary.scenario_view(points, probability_table)
+    out: dict[str, pd.DataFrame] = {"points": points}
+    crossings = crossing.crossings_table(view, results, seed=study.seed % (2**32), confidence=options.confidence)
+    out["crossings"] = crossings
+    regime = view[view["role"].astype(str) == Role.REGIME_MAP.value]
+    if len(regime):
+        out["envelope"] = envelope.operating_envelope(regime, target=ENVELOPE_TARGET)
+    if (view["role"].astype(str) == Role.TIME_STEP_AUDIT.value).any():
+        out["audit"] = audit.timestep_audit(view)
+    out["claims"] = claims.claims_table(view, crossings)
+    return out
+
+
+def sobol_tables(study, results: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """Sobol indices and their convergence; 'undefined' with the reason when they cannot be had."""
+    options, design = study.analysis, study.sensitivity
+    names = list(design.parameters)
+    members = results[results.kind == "sensitivity"]
+    seed = study.seed % (2**32)
+    try:
+        table = sobol.sobol_table(names, members, list(options.sobol_quantities), confidence=options.confidence,
+                                  bootstrap=options.bootstrap, seed=seed)
+        conv = pd.concat([convergence.sobol_convergence(names, members, quantity, confidence=options.confidence,
+                                                        bootstrap=options.bootstrap, seed=seed)
+                          for quantity in options.sobol_quantities], ignore_index=True)
+        return {"sobol": table, "convergence_sobol": conv}
+    except ValueError as exc:
+        # e.g. every replicate of a design point failed: the indices are undefined, say why
+        table = pd.DataFrame([{"quantity": q, "parameter": p, "S1": math.nan, "S1_conf": math.nan, "ST": math.nan,
+                               "ST_conf": math.nan, "status": f"undefined: {exc}", "aleatory_share": math.nan,
+                               "n_base": design.n, "replicates": design.replicates, "n_failed": math.nan}
+                              for q in options.sobol_quantities for p in names], columns=sobol.SOBOL_COLUMNS)
+        return {"sobol": table}
+
+
+def analyze_tables(study, results: pd.DataFrame, base_params) -> dict[str, pd.DataFrame]:
+    """Every analysis table of a study, from its results."""
+    options = study.analysis
+    tables: dict[str, pd.DataFrame] = {"settings": settings_table(study, base_params),
+                                       "failures": probabilities.failure_counts(results)}
+    members = results[results.kind == "scenario"]
+    if len(members):
+        tables["probabilities"] = probabilities.scenario_probabilities(results, options.confidence,
+                                                                       options.target_half_width)
+        tables["quantiles"] = probabilities.scenario_quantiles(results)
+        tables["convergence_probability"] = pd.concat(
+            [convergence.probability_convergence(results, event, confidence=options.confidence)
+             for event in HEADLINE_EVENTS], ignore_index=True)
+        curves = []
+        for name in members.scenario.unique():
+            curve = probabilities.first_contact_curve(results, study.simulation.t_end, name, options.confidence)
+            curve.insert(0, "scenario", name)
+            curves.append(curve)
+        tables["first_contact"] = pd.concat(curves, ignore_index=True)
+    if study.sensitivity is not None:
+        tables.update(sobol_tables(study, results))
+    if study.expanded_scenarios():
+        tables["scenarios"] = scenarios_table(study)
+    if study.sweeps or study.grids or study.audit is not None:
+        tables.update(reproduction_tables(study, results, tables["scenarios"].drop(columns="shown"),
+                                          tables["probabilities"]))
+    tables["targets"] = targets_table(tables.get("probabilities"), tables.get("sobol"), options.target_half_width,
+                                      options.confidence)
+    return tables
+
+
+def failure_verdicts(failures: pd.DataFrame, limit: float) -> list[str]:
+    """The scenarios (and the Sobol design, reported as ``sensitivity``) whose failed share
+    exceeds ``limit``, each as ``name: share (k of n)``."""
+    over = failures[failures["failed_fraction"] > limit]
+    return [f"{row.scenario}: {row.failed_fraction:.1%} ({row.n - row.ok} of {row.n})" for row in over.itertuples()]
+
+
+def metrics(tables: dict[str, pd.DataFrame]) -> dict:
+    """The headline numbers, nested for ``dvc metrics show``."""
+    failures = tables["failures"]
+    out: dict = {"realizations": int(failures["n"].sum()),
+                 "failed_fraction": float(1 - failures["ok"].sum() / max(failures["n"].sum(), 1))}
+    if "probabilities" in tables and tables["probabilities"].scenario.nunique() <= 20:
+        table = tables["probabilities"]
+        for row in table[table.event.isin(HEADLINE_EVENTS + ("contact", "backward_whirl"))].itertuples():
+            out.setdefault(row.scenario, {})[f"P_{row.event}"] = {
+                "estimate": round(float(row.estimate), 4), "ci_low": round(float(row.ci_low), 4),
+                "ci_high": round(float(row.ci_high), 4)}
+    if "claims" in tables:
+        counts = tables["claims"].groupby(["law", "verdict"]).size()
+        out["claims"] = {law: {verdict: int(n) for (of_law, verdict), n in counts.items() if of_law == law}
+                         for law in counts.index.get_level_values(0).unique()}
+    if "sobol" in tables:
+        for row in tables["sobol"].itertuples():
+            if math.isfinite(row.ST):
+                out.setdefault("sobol_ST", {}).setdefault(row.quantity, {})[row.parameter] = round(float(row.ST), 4)
+    targets = tables["targets"]
+    out["targets_met"] = f"{int(targets.meets_target.sum())} of {len(targets)}"
+    return out
+
+
+def plot_tables(tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
+    """The CSV files ``dvc plots`` draws."""
+    plots = {}
+    if "convergence_probability" in tables:
+        conv = tables["convergence_probability"]
+        plots["convergence_probability"] = conv[conv.event == "contact_after_burn_in"]
+    else:
+        plots["convergence_probability"] = pd.DataFrame(columns=["scenario", "sample_size", "half_width"])
+    if "sobol" in tables:
+        table = tables["sobol"].copy()
+        table["label"] = table["quantity"] + ": " + table["parameter"]
+        plots["sobol"] = table[["label", "quantity", "parameter", "S1", "ST", "ST_conf"]]
+    else:
+        plots["sobol"] = pd.DataFrame(columns=["label", "ST"])
+    return plots

@@ -1,0 +1,72 @@
+"""The HTML report of a study: one self-contained page a reviewer opens from disk.
+
+Every figure is a PNG embedded as a ``data:`` URI, the CSS is inline, there is no JavaScript and
+no link, font or image from the network: the page opens with no server and no network. The page
+is the Jinja2 template ``template.html.j2`` next to this module, filled by :func:`build_context`
+from the sections of :mod:`.study_sections` and :mod:`.reproduction_sections`; every number in it
+comes from an analysis table (:mod:`pipeline.analysis.study_tables`). :func:`render_report`
+returns the page as text; the report stage writes it through the store.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+import jinja2
+import pandas as pd
+import yaml
+
+from . import study_sections as sections
+from .cells import plain
+from .reproduction_sections import reproduction_section
+
+TEMPLATE_NAME = "template.html.j2"
+
+
+def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], results: pd.DataFrame,
+                  trajectories: pd.DataFrame) -> dict[str, Any]:
+    """Everything the template needs, figures already embedded (and closed).
+
+    Parameters
+    ----------
+    study : the study configuration as a plain dict (shown as YAML), with ``provenance`` (the
+        digests the report was made from) when the stage knows them.
+    tables : the analysis tables by name, as :func:`pipeline.analysis.study_tables.analyze_tables`
+        makes them (``settings``, ``failures``, ``scenarios``, ``probabilities``, ...), plus
+        ``run`` (the simulate runs' timings) when known.
+    results : one row per realization (the members the distribution figure draws).
+    trajectories : the recorded members (long table), at most six drawn.
+    """
+    tables = dict(tables or {})
+    results = results if results is not None else pd.DataFrame()
+    trajectories = trajectories if trajectories is not None else pd.DataFrame()
+    settings = sections.settings_of(tables)
+    scenarios = sections.shown_scenarios(tables)
+    config = {k: v for k, v in study.items() if k != "provenance"}
+    return {
+        "title": f"BHA vibration-collision study: {study.get('name', 'unnamed study')}",
+        "provenance": dict(study.get("provenance") or {}),
+        "summary": sections.summary_section(study, tables, scenarios),
+        "config_yaml": yaml.safe_dump(plain(config), sort_keys=False, default_flow_style=False, allow_unicode=True),
+        "clearance_mm": float(settings.get("collar_clearance", float("nan"))) * 1e3,
+        "probabilities": sections.probabilities_section(tables, scenarios),
+        "distributions": sections.distributions_section(tables, results, scenarios),
+        "sensitivity": sections.sensitivity_section(tables),
+        "convergence": sections.convergence_section(tables, scenarios),
+        "failures": sections.failures_section(tables, results),
+        "trajectories": sections.trajectories_section(tables, trajectories),
+        "reproduction": reproduction_section(tables),
+    }
+
+
+def _environment() -> jinja2.Environment:
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(Path(__file__).parent)),
+                              autoescape=True, undefined=jinja2.StrictUndefined,
+                              trim_blocks=True, lstrip_blocks=True)
+
+
+def render_report(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], results: pd.DataFrame,
+                  trajectories: pd.DataFrame) -> str:
+    """The self-contained HTML page of a study (see :func:`build_context` for the inputs)."""
+    return _environment().get_template(TEMPLATE_NAME).render(**build_context(study, tables, results, trajectories))

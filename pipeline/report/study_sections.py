@@ -1,0 +1,337 @@
+"""The sections of a study's report: summary, probabilities, distributions, sensitivity,
+convergence, failed members and trajectories. Each function takes the analysis tables (and, for
+the pictures of members, the results and trajectories) and returns what its part of the template
+needs; it formats and draws, and every number it shows comes from a table of
+:mod:`pipeline.analysis.study_tables`. Words and units come from :mod:`pipeline.vocabulary`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import pandas as pd
+
+from ..vocabulary import DASH, EVENTS, QUANTITIES, STATUS_MEANINGS, Status, quantity
+from . import study_figures as sf
+from .cells import TRAJECTORY_DPI, HtmlTable, embed_figure, format_probability, is_missing, num, seconds, table, yes_no
+from .figures import trajectory_panels
+
+MAX_TRAJECTORIES = 6
+MAX_FAILED_LISTED = 50
+
+Tables = Mapping[str, pd.DataFrame]
+
+
+def settings_of(tables: Tables) -> dict[str, Any]:
+    """The one row of the analysis' ``settings`` table as a dict (empty when missing)."""
+    frame = table(tables, "settings")
+    return {} if frame is None else frame.iloc[0].to_dict()
+
+
+def shown_scenarios(tables: Tables) -> list[str]:
+    """The scenarios the per-scenario sections show, in the study's order (the analysis decides)."""
+    frame = table(tables, "scenarios")
+    if frame is None:
+        return []
+    shown = frame[frame["shown"].astype(bool)] if "shown" in frame else frame
+    return [str(s) for s in shown["scenario"]]
+
+
+def scenario_members(results: pd.DataFrame) -> pd.DataFrame:
+    """The members of the scenarios (``kind == 'scenario'``), not of the sensitivity design."""
+    if "kind" not in results or results.empty:
+        return results
+    return results[results["kind"].astype(str) == "scenario"]
+
+
+def _event_rank(event: str) -> int:
+    keys = list(EVENTS)
+    return keys.index(event) if event in keys else len(keys)
+
+
+def _kinds_text(failures: pd.DataFrame) -> str:
+    """``; 24 scenario members, 80 sensitivity-design members`` when there is a Sobol design."""
+    if failures is None or "scenario" not in failures:
+        return ""
+    sensitivity = int(failures.loc[failures["scenario"].astype(str) == "sensitivity", "n"].sum())
+    scenario = int(failures["n"].sum()) - sensitivity
+    if not (sensitivity and scenario):
+        return ""
+    return f"; {scenario} scenario members, {sensitivity} sensitivity-design members"
+
+
+def summary_section(study: Mapping[str, Any], tables: Tables, scenarios: list[str]) -> dict[str, Any]:
+    settings = settings_of(tables)
+    failures = table(tables, "failures")
+    n_total = int(failures["n"].sum()) if failures is not None else 0
+    n_ok = int(failures["ok"].sum()) if failures is not None else 0
+    t_end, dt, burn = settings.get("t_end"), settings.get("dt"), settings.get("burn_in")
+    burn_text = f"{num(burn)} s" + (" (the default, min(20 s, T/2))" if settings.get("burn_in_is_default") else "")
+    facts: list[tuple[str, str]] = [
+        ("study", str(study.get("name", "unnamed study"))),
+        ("seed", num(study.get("seed"))),
+        ("simulated time T", f"{num(t_end)} s" if not is_missing(t_end) else DASH),
+        ("time step dt", f"{num(dt)} s" if not is_missing(dt) else DASH),
+        ("burn-in t_burn", burn_text if not is_missing(burn) else DASH),
+        ("realizations", f"{n_total} ({n_ok} ok, {n_total - n_ok} failed)" + _kinds_text(failures)),
+        ("scenarios", ", ".join(scenarios) if scenarios else DASH),
+    ]
+    run = table(tables, "run")
+    if run is not None:
+        row = run.iloc[0]
+        text = seconds(row.get("wall_seconds")) + " wall"
+        if not is_missing(row.get("kernel_seconds")):
+            text += f", {seconds(row.get('kernel_seconds'))} in the kernel"
+        parts = [f"{num(row.get(key))} {word}" for key, word in (("realizations", "realizations"),
+                                                                 ("chunks", "parts"), ("workers", "workers"))
+                 if not is_missing(row.get(key))]
+        facts.append(("run time", text + (" (" + ", ".join(parts) + ")" if parts else "")))
+    provenance = study.get("provenance") or {}
+    if provenance:
+        facts.append(("made from", f"design {provenance.get('design_hash', DASH)}, results "
+                      f"{provenance.get('results_hash', DASH)}, analysis {provenance.get('analysis_digest', DASH)}"))
+
+    headline: list[str] = []
+    probabilities = table(tables, "probabilities")
+    if probabilities is not None:
+        for scenario in scenarios:
+            rows = probabilities[probabilities["scenario"].astype(str) == scenario].drop_duplicates("event")
+            rows = rows.set_index("event")
+            bits = [f"{EVENTS[e].short} = {format_probability(rows.loc[e, 'estimate'], rows.loc[e, 'ci_low'], rows.loc[e, 'ci_high'])}"
+                    for e in sf.FIGURE_EVENTS if e in rows.index]
+            if bits:
+                headline.append(f"{scenario}: " + "; ".join(bits))
+
+    n_sensitivity = int(failures.loc[failures["scenario"].astype(str) == "sensitivity", "n"].sum()) \
+        if failures is not None else 0
+    n_scenario = n_total - n_sensitivity
+    paragraph = (
+        f"This report covers the Monte Carlo study \u201c{study.get('name', 'unnamed study')}\u201d: "
+        f"{n_total} realizations of the lateral vibration of a drill collar between two stabilizers "
+        f"in a vertical well, with the stabilizer-wall contact phase angle redrawn at random at every "
+        f"collision: {n_scenario} members of {len(scenarios)} scenario{'s' if len(scenarios) != 1 else ''} "
+        f"({', '.join(scenarios) if scenarios else 'none'})"
+        + (f" and {n_sensitivity} members of the sensitivity design" if n_sensitivity else "")
+        + f". Each realization was integrated with fixed-step RK4 over {num(t_end)} s at dt = {num(dt)} s. "
+        f"Wall contact is reported in two variants: over the whole run [0, T], which includes the start-up "
+        f"transient (started from rest, the first beat can reach nearly twice the steady orbit), and after a "
+        f"burn-in of {num(burn)} s, over [t_burn, T]. Claims about steady behaviour use the after-burn-in "
+        f"variant, {EVENTS['contact_after_burn_in'].short}; the backward whirl that matters for drilling is the "
+        f"one in wall contact, {EVENTS['backward_whirl_in_contact'].short}. Probabilities carry "
+        f"{num(100 * settings.get('confidence', 0.95))} % Wilson intervals."
+    )
+    if n_total - n_ok:
+        paragraph += (f" {n_total - n_ok} realization{'s' if n_total - n_ok != 1 else ''} did not finish with "
+                      f"status ok; see Failed members. A member that failed by penetrating the wall counts as "
+                      f"a contact in P(contact) (and after burn-in when it failed then); every other "
+                      f"probability and every quantile leaves failed members out.")
+    return {"facts": facts, "paragraph": paragraph, "headline": headline}
+
+
+def probabilities_section(tables: Tables, scenarios: list[str]) -> dict[str, Any]:
+    probabilities = table(tables, "probabilities")
+    section: dict[str, Any] = {"available": probabilities is not None, "table": None, "figure": None}
+    if probabilities is None:
+        return section
+    frame = probabilities[probabilities["scenario"].astype(str).isin(scenarios)].copy()
+    frame["_scenario_rank"] = frame["scenario"].astype(str).map({s: i for i, s in enumerate(scenarios)})
+    frame["_event_rank"] = frame["event"].astype(str).map(_event_rank)
+    frame = frame.sort_values(["_scenario_rank", "_event_rank"], kind="stable")
+    out = HtmlTable(["scenario", "event", "estimate [95 % Wilson interval]", "successes", "n", "failed",
+                     "half-width", "meets target"],
+                    [False, False, True, True, True, True, True, False], flag=7)
+    for _, row in frame.iterrows():
+        event = str(row["event"])
+        meets = row.get("meets_target")
+        out.add([row["scenario"], EVENTS[event].label if event in EVENTS else event,
+                 format_probability(row["estimate"], row["ci_low"], row["ci_high"]),
+                 num(row.get("successes")), num(row.get("trials")), num(row.get("n_failed")),
+                 num(row.get("half_width"), 2), yes_no(meets)],
+                "" if is_missing(meets) or bool(meets) else "miss")
+    section["table"] = out
+    if frame["event"].isin(sf.FIGURE_EVENTS).any():
+        section["figure"] = embed_figure(
+            lambda: sf.probability_intervals(frame, scenarios=scenarios),
+            f"{EVENTS['contact_after_burn_in'].short} and {EVENTS['backward_whirl_in_contact'].short} per scenario: "
+            f"the dots are the estimates, the bars their 95 % Wilson intervals.",
+            "probabilities of contact after burn-in and of backward whirl in contact per scenario")
+    return section
+
+
+def distributions_section(tables: Tables, results: pd.DataFrame, scenarios: list[str]) -> dict[str, Any]:
+    clearance = settings_of(tables).get("collar_clearance")
+    section: dict[str, Any] = {"figure": None, "table": None, "n_excluded": 0}
+    members = scenario_members(results)
+    members = members[members["scenario"].astype(str).isin(scenarios)] if "scenario" in members else members
+    if not members.empty and clearance is not None:
+        section["n_excluded"] = int((members["status"].astype(str) != Status.OK.value).sum())
+        section["figure"] = embed_figure(
+            lambda: sf.quantity_distributions(members, clearance, scenarios=scenarios),
+            f"Distributions per scenario over the scenario members with status ok (the sensitivity design, "
+            f"which spans the parameter ranges, is not shown here): boxes span the quartiles with the "
+            f"median, whiskers 1.5 interquartile ranges, dots are members (at most {sf._STRIP_POINTS} per "
+            f"scenario). {QUANTITIES['r_max'].axis_label()} with the collar-wall clearance "
+            f"c\u2080 = {clearance * 1e3:.1f} mm in red (right of it: wall contact); "
+            f"{QUANTITIES['v_max'].label}; {QUANTITIES['contact_time_fraction'].label} over [0, T]; "
+            f"{QUANTITIES['mean_whirl_speed'].label} over the analysis window in rad/s and rpm (negative: "
+            f"backward whirl).",
+            "box plots of r_max, v_max, contact time fraction and mean whirl speed per scenario")
+    quantiles = table(tables, "quantiles")
+    if quantiles is not None:
+        out = HtmlTable(["scenario", "quantity", "unit", "n", "mean", "5 %", "25 %", "median", "75 %", "95 %"],
+                        [False, False, False] + [True] * 7)
+        for _, row in quantiles[quantiles["scenario"].astype(str).isin(scenarios)].iterrows():
+            q = quantity(str(row["quantity"]))
+            values = [row.get(c) for c in ("mean", "q05", "q25", "q50", "q75", "q95")]
+            out.add([row["scenario"], q.symbol, q.shown_unit, num(row.get("n"))]
+                    + [num(None if is_missing(v) else float(v) * q.scale) for v in values])
+        section["table"] = out
+    return section
+
+
+def sensitivity_section(tables: Tables) -> dict[str, Any]:
+    sobol = table(tables, "sobol")
+    section: dict[str, Any] = {"available": sobol is not None, "figure": None, "constant": [], "undefined": [],
+                               "shares": None, "numbers": None, "design": ""}
+    if sobol is None:
+        return section
+    drawable, constant, undefined = sf.split_sobol(sobol)
+    section["constant"] = constant
+    section["undefined"] = undefined
+    n_base = sobol["n_base"].dropna() if "n_base" in sobol else pd.Series(dtype=float)
+    replicates = sobol["replicates"].dropna() if "replicates" in sobol else pd.Series(dtype=float)
+    if len(n_base) or len(replicates):
+        section["design"] = (f"base sample N = {num(n_base.iloc[0]) if len(n_base) else DASH}, "
+                             f"R = {num(replicates.iloc[0]) if len(replicates) else DASH} replicates "
+                             f"(collision sequences) per parameter point")
+    if not drawable.empty:
+        section["figure"] = embed_figure(
+            lambda: sf.sobol_indices(sobol),
+            "First-order (S1) and total (ST) Sobol indices of the replicate mean E[Y | X] per parameter, "
+            "one panel per quantity, with their confidence half-widths as error bars. The aleatory share "
+            "E[Var(Y | X)] / Var(Y) in each title is the part of the variance that comes from the random "
+            "collision sequence rather than from the parameters.",
+            "bar charts of first-order and total Sobol indices per quantity")
+        shares = HtmlTable(["quantity", "aleatory share E[Var(Y|X)]/Var(Y)", "largest ST", "status"],
+                           [False, True, False, False])
+        numbers = HtmlTable(["quantity", "parameter", "S1", "S1 conf", "ST", "ST conf"],
+                            [False, False, True, True, True, True])
+        for name, rows in drawable.groupby("quantity", sort=False):
+            share = rows["aleatory_share"].dropna() if "aleatory_share" in rows else pd.Series(dtype=float)
+            top = rows.loc[rows["ST"].astype(float).idxmax()] if rows["ST"].notna().any() else None
+            status = ", ".join(sorted({str(s) for s in rows["status"].dropna()})) if "status" in rows else DASH
+            shares.add([name, num(share.iloc[0], 3) if len(share) else DASH,
+                        f"{top['parameter']} ({num(top['ST'], 3)})" if top is not None else DASH, status])
+            for _, row in rows.iterrows():
+                numbers.add([name, row["parameter"], num(row.get("S1"), 3), num(row.get("S1_conf"), 2),
+                             num(row.get("ST"), 3), num(row.get("ST_conf"), 2)])
+        section["shares"] = shares
+        section["numbers"] = numbers
+    return section
+
+
+def convergence_section(tables: Tables, scenarios: list[str]) -> dict[str, Any]:
+    convergence = table(tables, "convergence_probability")
+    convergence_sobol = table(tables, "convergence_sobol")
+    targets = table(tables, "targets")
+    if targets is not None:  # the probability targets of the scenarios shown, and every Sobol target
+        targets = targets[(targets["scenario"].astype(str) == "") | targets["scenario"].astype(str).isin(scenarios)]
+    if convergence is not None:
+        convergence = convergence[convergence["scenario"].astype(str).isin(scenarios)]
+    section: dict[str, Any] = {"figure": None, "table": None, "verdict": "", "all_met": True}
+    if convergence is not None and len(convergence):
+        section["figure"] = embed_figure(
+            lambda: sf.convergence_half_widths(convergence, targets, convergence_sobol),
+            "Half-width of the 95 % intervals against the number of realizations, log-log"
+            + (" (a: probabilities, b: total Sobol indices)" if convergence_sobol is not None else "")
+            + ". Red dashed: the precision target; dotted: the Monte Carlo rate n^-1/2. An estimate is "
+              "resolved to its target when its line ends below the red one.",
+            "half-width of the confidence intervals against sample size on log-log axes")
+    if targets is not None and len(targets):
+        out = HtmlTable(["estimate", "value", "half-width", "target", "met", "needed size", "statement"],
+                        [False, True, True, True, False, True, False], flag=4)
+        missed = 0
+        for _, row in targets.iterrows():
+            meets = row.get("meets_target")
+            if not is_missing(meets) and not bool(meets):
+                missed += 1
+            out.add([row.get("estimate"), num(row.get("value"), 3), num(row.get("half_width"), 2),
+                     num(row.get("target"), 2), yes_no(meets), num(row.get("needed_size")), row.get("statement", "")],
+                    "" if is_missing(meets) or bool(meets) else "miss")
+        section["table"] = out
+        total = len(targets)
+        section["all_met"] = missed == 0
+        section["verdict"] = (f"All {total} estimates meet their precision targets." if missed == 0 else
+                              f"{missed} of {total} estimates {'does' if missed == 1 else 'do'} not meet "
+                              f"{'its' if missed == 1 else 'their'} precision target yet (marked in red): more "
+                              f"realizations are needed before they support a claim.")
+    return section
+
+
+def failures_section(tables: Tables, results: pd.DataFrame) -> dict[str, Any]:
+    failures = table(tables, "failures")
+    n_total = int(failures["n"].sum()) if failures is not None else 0
+    n_failed = n_total - (int(failures["ok"].sum()) if failures is not None else 0)
+    section: dict[str, Any] = {"n_failed": n_failed, "n_total": n_total, "table": None, "members": None,
+                               "members_truncated": 0}
+    if n_failed == 0:
+        section["sentence"] = (
+            f"All {n_total} realizations finished with status ok: no member diverged to a non-finite state or "
+            f"went deeper than the physical bound into the wall, so every estimate above is over the complete "
+            f"sample.")
+        return section
+    meanings = "; ".join(f"{status.value}: {STATUS_MEANINGS[status]}" for status in (Status.NON_FINITE,
+                                                                                       Status.PENETRATION))
+    section["sentence"] = (
+        f"{n_failed} of {n_total} realizations did not finish with status ok ({meanings}). They are counted in "
+        f"the column failed of the probabilities table and left out of the distribution plots.")
+    out = HtmlTable(["scenario", "n", "ok", "non-finite", "penetration", "failed fraction"],
+                    [False, True, True, True, True, True], flag=5)
+    for _, row in failures.iterrows():
+        failed = not is_missing(row.get("failed_fraction")) and float(row.get("failed_fraction")) > 0
+        out.add([row["scenario"], num(row.get("n")), num(row.get("ok")), num(row.get("non_finite")),
+                 num(row.get("penetration")), num(row.get("failed_fraction"), 3)], "miss" if failed else "")
+    section["table"] = out
+    bad = results[results["status"].astype(str) != Status.OK.value] if "status" in results else results.iloc[0:0]
+    numeric = ("sample_index", "replicate", "failure_time")
+    columns = [c for c in ("scenario", "kind", "sample_index", "replicate", "status", "failure_time") if c in bad]
+    members = HtmlTable([c.replace("_", " ") + (" (s)" if c == "failure_time" else "") for c in columns],
+                        [c in numeric for c in columns])
+    for _, row in bad.head(MAX_FAILED_LISTED).iterrows():
+        members.add([DASH if c == "sample_index" and not is_missing(row[c]) and row[c] < 0 else
+                     num(row[c], 6) if c in numeric else
+                     (DASH if is_missing(row[c]) else row[c]) for c in columns])
+    section["members"] = members
+    section["members_truncated"] = max(0, len(bad) - MAX_FAILED_LISTED)
+    return section
+
+
+def select_trajectories(trajectories: pd.DataFrame, limit: int = MAX_TRAJECTORIES) -> list:
+    """Realization ids to draw: one per scenario first (in order of appearance), then the others,
+    at most ``limit``."""
+    if trajectories is None or trajectories.empty:
+        return []
+    firsts = trajectories.drop_duplicates("realization")[["realization", "scenario"]]
+    chosen = list(firsts.drop_duplicates("scenario")["realization"])
+    chosen += [r for r in firsts["realization"] if r not in chosen]
+    return chosen[:limit]
+
+
+def trajectories_section(tables: Tables, trajectories: pd.DataFrame) -> dict[str, Any]:
+    clearance = settings_of(tables).get("collar_clearance")
+    chosen = select_trajectories(trajectories) if clearance is not None else []
+    total = int(trajectories["realization"].nunique()) if trajectories is not None and not trajectories.empty else 0
+    figures = []
+    for realization in chosen:
+        frame = trajectories[trajectories["realization"] == realization].sort_values("t")
+        scenario = frame["scenario"].iloc[0]
+        replicate = frame["replicate"].iloc[0] if "replicate" in frame else None
+        title = f"{scenario}, replicate {num(replicate)} (realization {realization})"
+        figures.append(embed_figure(
+            lambda frame=frame, title=title: trajectory_panels(frame, clearance, title),
+            f"Realization {realization} ({scenario}, replicate {num(replicate)}), in the style of the paper's "
+            f"Fig. 4: (a) orbit of the collar centre with the clearance circle c\u2080 in red; (b) x(t), y(t) "
+            f"with \u00b1c\u2080 dashed; (c) whirl angle and whirl speed; (d, e) phase portraits; (f) the "
+            f"stabilizer contact phase angle.",
+            f"trajectory panels of realization {realization}", dpi=TRAJECTORY_DPI))
+    return {"figures": figures, "total": total, "shown": len(chosen)}

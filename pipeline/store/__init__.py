@@ -1,0 +1,65 @@
+"""The study's files on disk: the one package that reads and writes ``data/<name>/``.
+
+Every stage goes through a :class:`StudyStore`; nothing else opens a file under ``data/``. The
+store owns the layout (:mod:`.layout`), the provenance chain, the schemas (what each file's
+metadata must say), atomic writes and validation on read (:mod:`.files`) and the study lock
+(:mod:`.lock`).
+
+Layout under ``data/<name>/``::
+
+    design.parquet                         bha sample: one row per realization
+    results/part-FFFFFFF-LLLLLLL.parquet   bha simulate: realizations F..L (inclusive)
+    trajectories/trajectories-F-L.parquet  bha simulate: the recorded members of that part
+    analysis/*.parquet, analysis/manifest.json, metrics.json, plots/*.csv   bha analyze
+    runs.jsonl                             one line per bha simulate run (timings; a log)
+    .lock                                  held by the one process writing the study
+
+The provenance chain: each file records what it was made from, and each stage checks the
+links it reads before it does anything.
+
+- ``design.parquet`` records the *study hash*: a digest of the study's sampling-relevant
+  content (seed, simulation, scenarios, sweeps, grids, audit, sensitivity) and of the BHA
+  file's bytes, and the *design hash* (:func:`design_hash`). A study file changed since
+  ``bha sample`` in any of those keys makes the design stale.
+- every part and trajectory file records the design hash and its realization range.
+- ``analysis/manifest.json`` (written last) records the design hash, the *results hash* (a
+  digest of the parts' content digests), the *options hash* (of the study's ``analysis``
+  section) and the digest of every table it lists; a table it does not list is never read.
+- the report records the manifest's digest.
+
+Every Parquet file carries, in its metadata key ``bha``, its ``kind``, its provenance and the
+digest of its content as a reader sees it (:func:`frame_digest`); reading verifies the footer,
+Parquet's page checksums and that digest, so a truncated, corrupt, foreign or edited file is
+named in one line instead of surfacing as a traceback.
+"""
+
+
+from .files import (
+    FORMAT_VERSION,
+    METADATA_KEY,
+    StoreError,
+    StudyLocked,
+    design_hash,
+    display_path,
+    frame_digest,
+    json_digest,
+    read_metadata,
+    read_table,
+    read_trajectory_file,
+    write_table,
+    write_trajectory_file,
+)
+from .layout import (
+    SAMPLING_KEYS,
+    PartInfo,
+    Results,
+    ResultsScan,
+    StudyStore,
+    results_hash,
+)
+
+__all__ = [
+    "FORMAT_VERSION", "METADATA_KEY", "SAMPLING_KEYS", "PartInfo", "Results", "ResultsScan", "StoreError",
+    "StudyLocked", "StudyStore", "design_hash", "display_path", "frame_digest", "json_digest", "read_metadata",
+    "read_table", "read_trajectory_file", "results_hash", "write_table", "write_trajectory_file",
+]

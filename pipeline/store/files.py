@@ -1,0 +1,215 @@
+"""Files with provenance: Parquet tables written atomically and verified when read, digests,
+and the one-line error that names a file.
+
+Every Parquet file carries, in its metadata key ``bha``, its ``kind``, its provenance and the
+digest of its content as a reader sees it (:func:`frame_digest`); :func:`read_table` verifies the
+footer, Parquet's page checksums and that digest, so a truncated, corrupt, foreign or edited file
+is named in one line (:class:`StoreError`) instead of surfacing as a traceback.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+#: Metadata key of the provenance document in every Parquet file the project writes.
+METADATA_KEY = b"bha"
+
+#: Version of the on-disk format; a file written with another version is not reused.
+FORMAT_VERSION = 2
+
+class StoreError(Exception):
+    """A file of a study that is missing, unreadable, foreign or out of date.
+
+    The message is one line: the file (relative to the project), what is wrong with it and,
+    where one exists, the command that brings it up to date.
+    """
+
+    def __init__(self, path: str | Path, problem: str, remedy: str | None = None):
+        self.path, self.problem, self.remedy = display_path(path), problem, remedy
+        super().__init__(f"{self.path}: {problem}" + (f": {remedy}" if remedy else ""))
+
+
+class StudyLocked(StoreError):
+    """Another process holds the study lock."""
+
+
+def display_path(path: str | Path) -> str:
+    """``path`` relative to the current directory (the project root) where it lies inside it."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def _sha(*chunks: bytes) -> str:
+    digest = hashlib.sha256()
+    for chunk in chunks:
+        digest.update(chunk)
+    return digest.hexdigest()[:16]
+
+
+def json_digest(value: Any) -> str:
+    """Digest of a JSON-able value, independent of key order."""
+    return _sha(json.dumps(_jsonable(value), sort_keys=True).encode())
+
+
+def frame_digest(frame: pd.DataFrame) -> str:
+    """Digest of a table's content: column names, dtypes and every value, row by row."""
+    signature = json.dumps([[str(c), str(t)] for c, t in zip(frame.columns, frame.dtypes)]).encode()
+    values = pd.util.hash_pandas_object(frame, index=False).to_numpy().tobytes() if len(frame.columns) else b""
+    return _sha(signature, values)
+
+
+def file_digest(path: Path) -> str:
+    return _sha(Path(path).read_bytes())
+
+
+def design_hash(design: pd.DataFrame, simulation: dict, base_params: dict) -> str:
+    """A digest of everything that decides the results: the design rows, the simulation
+    settings and the base BHA parameters (not the execution or analysis options)."""
+    digest = hashlib.sha256()
+    digest.update(pd.util.hash_pandas_object(design, index=False).to_numpy().tobytes())
+    digest.update(json.dumps(simulation, sort_keys=True).encode())
+    digest.update(json.dumps(base_params, sort_keys=True, default=str).encode())
+    return digest.hexdigest()[:16]
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        return None if not np.isfinite(value) else float(value)
+    return value if isinstance(value, (int, str)) or value is None else str(value)
+
+
+def write_table(frame: pd.DataFrame, path: str | Path, metadata: dict) -> str:
+    """Write ``frame`` to ``path`` atomically with ``metadata`` and its content digest.
+
+    The file is written under a temporary name in the same folder, flushed to disk and
+    renamed into place, so a reader sees either the old file or the whole new one. Returns
+    the content digest (of the table as a reader will see it).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    digest = frame_digest(table.to_pandas())
+    document = {**metadata, "format": FORMAT_VERSION, "digest": digest}
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                           METADATA_KEY: json.dumps(_jsonable(document)).encode()})
+    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        pq.write_table(table, temporary, compression="zstd", write_page_checksum=True)
+        with open(temporary, "rb") as handle:
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    finally:
+        if temporary.exists():
+            temporary.unlink()
+    return digest
+
+
+def read_metadata(path: str | Path) -> dict:
+    """The ``bha`` metadata document of a Parquet file (empty if it has none)."""
+    schema = pq.read_schema(path)
+    raw = (schema.metadata or {}).get(METADATA_KEY)
+    return json.loads(raw) if raw else {}
+
+
+def read_table(path: str | Path, kind: str, remedy: str | None = None) -> tuple[pd.DataFrame, dict]:
+    """Read and verify a table written by :func:`write_table`; return (frame, metadata).
+
+    Raises :class:`StoreError` naming ``path`` when it is missing, not a file, not Parquet
+    (truncated, corrupt), not of ``kind``, of another format version, or when its content no
+    longer matches its digest.
+    """
+    path = Path(path)
+    meta = inspect_table(path, kind, remedy)
+    try:
+        frame = pq.read_table(path, page_checksum_verification=True).to_pandas()
+    except (OSError, pa.ArrowException, ValueError) as exc:
+        raise StoreError(path, f"is unreadable ({_reason(exc)})", remedy) from None
+    if frame_digest(frame) != meta.get("digest"):
+        raise StoreError(path, "does not match its content digest (edited or corrupt)", remedy)
+    return frame, meta
+
+
+def inspect_table(path: str | Path, kind: str, remedy: str | None = None) -> dict:
+    """The metadata of a table file, checked for existence, readability, kind and version."""
+    path = Path(path)
+    if not path.exists():
+        raise StoreError(path, "does not exist", remedy)
+    if not path.is_file():
+        raise StoreError(path, "is not a file", remedy)
+    try:
+        meta = read_metadata(path)
+    except (OSError, pa.ArrowException, ValueError) as exc:
+        raise StoreError(path, f"is unreadable ({_reason(exc)})", remedy) from None
+    if meta.get("kind") != kind:
+        found = meta.get("kind")
+        raise StoreError(path, f"is not a {kind} file written by bha" + (f" (it holds {found})" if found else ""), remedy)
+    if meta.get("format") != FORMAT_VERSION:
+        raise StoreError(path, f"was written by another version of bha (format {meta.get('format')}, "
+                         f"this one reads {FORMAT_VERSION})", remedy)
+    return meta
+
+
+def _reason(exc: BaseException) -> str:
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    text = text if len(text) <= 120 else text[:117] + "..."
+    return f"truncated or not Parquet: {text}"
+
+
+def write_text_atomic(path: Path, text: str) -> Path:
+    """Write a text file under a temporary name, flush it and rename it into place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(temporary, "w", encoding="utf-8") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.chmod(temporary, 0o644)
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
+    return path
+
+
+# ------------------------------------------------------------------------------------------
+# Files outside a study: `bha trajectory`
+# ------------------------------------------------------------------------------------------
+def write_trajectory_file(path, trajectory: pd.DataFrame, params, settings, summary: dict, phase_source: dict) -> Path:
+    """A ``bha trajectory`` file: the table plus parameters, derived quantities and summary."""
+    metadata = {
+        "kind": "trajectory",
+        "params": params.to_dict(),
+        "derived": asdict(params.derived),
+        "settings": asdict(settings),
+        "summary": summary,
+        "phases": phase_source,
+    }
+    write_table(trajectory, path, metadata)
+    return Path(path)
+
+
+def read_trajectory_file(path: str | Path) -> tuple[pd.DataFrame, dict]:
+    """Read a ``bha trajectory`` file and its metadata, verified."""
+    return read_table(path, "trajectory", "write it with `bha trajectory`")

@@ -1,0 +1,85 @@
+"""The architecture the README draws, checked: every stage of dvc.yaml depends on exactly the code
+it runs (so a change to that code reruns it, and nothing else does), no import cycle, no stage
+imports another, no module of pipeline/ over 500 lines without a reason at its top, and no
+reference to a file outside the repository."""
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.helpers import direct_imports, import_closure, pipeline_modules
+
+REPO = Path(__file__).resolve().parents[1]
+MODULES = pipeline_modules(REPO / "pipeline")
+STAGES = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+
+
+def code_deps(stage: str) -> set[str]:
+    return {d for d in STAGES[stage]["do"]["deps"] if d.startswith("pipeline")}
+
+
+def covered(path: Path, deps: set[str]) -> bool:
+    relative = path.relative_to(REPO).as_posix()
+    return any(relative == d or relative.startswith(d.rstrip("/") + "/") for d in deps)
+
+
+@pytest.mark.parametrize("stage", sorted(STAGES))
+def test_each_stage_depends_on_exactly_the_code_it_runs(stage):
+    # the stage module and the study schema whose object every stage receives (its methods run
+    # inside the stage); the command line itself (pipeline.cli) only parses and dispatches
+    closure = import_closure(f"pipeline.stages.{stage}", MODULES) | import_closure("pipeline.study", MODULES)
+    files = {MODULES[name] for name in closure}
+    deps = code_deps(stage)
+    missing = sorted(p.relative_to(REPO).as_posix() for p in files if not covered(p, deps))
+    assert not missing, f"{stage} runs code its deps do not list: {missing}"
+    for dep in deps:
+        inside = [p for p in files if covered(p, {dep})]
+        assert inside, f"{stage} lists {dep}, which it never imports"
+        if (REPO / dep).is_dir():  # a folder dep: the stage runs every module in it
+            every = {p for p in MODULES.values() if covered(p, {dep})}
+            assert every <= files, f"{stage} lists the folder {dep} but runs only part of it: " \
+                                   f"{sorted(p.name for p in every - files)} are not imported"
+
+
+def test_no_import_cycle_and_no_stage_imports_another():
+    graph = {name: direct_imports(path, name, MODULES) for name, path in MODULES.items()}
+    stages = {name for name in graph if name.startswith("pipeline.stages.")}
+    for stage in stages:
+        assert not (graph[stage] & (stages - {stage})), f"{stage} imports another stage"
+    for name, targets in graph.items():
+        if not name.startswith("pipeline.stages") and name not in ("pipeline.cli", "pipeline.__main__"):
+            assert not any(t.startswith("pipeline.stages") for t in targets), f"{name} imports a stage"
+    state = {}
+
+    def visit(node, trail):
+        if state.get(node) == "done":
+            return
+        assert state.get(node) != "open", "import cycle: " + " -> ".join(trail + [node])
+        state[node] = "open"
+        for target in sorted(graph.get(node, ())):
+            if target != node and not node.startswith(target + "."):  # a package's own __init__
+                visit(target, trail + [node])
+        state[node] = "done"
+
+    for name in sorted(graph):
+        visit(name, [])
+
+
+def test_long_modules_say_why_at_their_top():
+    for name, path in MODULES.items():
+        lines = path.read_text().splitlines()
+        if len(lines) > 500:
+            head = " ".join(lines[:60]).lower()
+            assert "long because" in head, f"{path.relative_to(REPO)} has {len(lines)} lines and no reason at its top"
+
+
+def test_no_reference_outside_the_repository():
+    tracked = [p for p in REPO.rglob("*") if p.is_file() and p.suffix in (".py", ".md", ".yaml", ".j2", ".toml")
+               and ".git" not in p.parts and "egg-info" not in str(p) and ".pytest_cache" not in p.parts]
+    for path in tracked:
+        text = path.read_text(errors="replace")
+        for word in ("MODEL.md", "DESIGN.md", "../shared", "shared/seed"):
+            if path.name == "test_architecture.py":
+                continue
+            assert word not in text, f"{path.relative_to(REPO)} cites {word}"
