@@ -17,6 +17,7 @@ import numpy as np
 
 from .model.params import ConfigError, load_params, parse_override
 from .store import StoreError, display_path
+from .vocabulary import Status
 
 EXIT_BAD_INPUT = 2
 
@@ -101,22 +102,19 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     write_trajectory_file(args.out, result.trajectories[0], params, settings, summary, phase_source)
     print(f"wrote {args.out} ({len(result.trajectories[0])} rows, every {settings.record_every} steps)")
     _print_summary(summary, params)
-    return 0 if summary["status"] == "ok" else 1
+    return 0 if summary["status"] == Status.OK.value else 1
 
 
 def _print_summary(summary: dict, params) -> None:
-    units = {
-        "r_max": "m", "x_max": "m", "y_max": "m", "v_max": "m/s", "first_contact_time": "s",
-        "peak_contact_force": "N", "r_max_after_burn_in": "m", "first_contact_time_after_burn_in": "s",
-        "peak_contact_force_after_burn_in": "N", "mean_whirl_speed": "rad/s", "failure_time": "s",
-    }
+    """The realization's quantities, each with its SI unit (the vocabulary's)."""
+    from .vocabulary import QUANTITIES
+
     width = max(len(k) for k in summary)
     for key, value in summary.items():
-        if isinstance(value, float):
-            text = f"{value:.6g}"
-        else:
-            text = str(value)
-        print(f"  {key:<{width}}  {text} {units.get(key, '')}".rstrip())
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        unit = QUANTITIES[key].unit if key in QUANTITIES else ""
+        unit = "" if unit in ("-", "bool", "count") else unit
+        print(f"  {key:<{width}}  {text} {unit}".rstrip())
     print(f"  {'c_0 (collar-wall clearance)':<{width}}  {params.derived.collar_clearance:.6g} m")
     print(f"  {'rolling whirl speed':<{width}}  {params.derived.rolling_whirl_speed:.6g} rad/s")
 

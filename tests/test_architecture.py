@@ -83,3 +83,19 @@ def test_no_reference_outside_the_repository():
             if path.name == "test_architecture.py":
                 continue
             assert word not in text, f"{path.relative_to(REPO)} cites {word}"
+
+
+def test_the_vocabulary_names_the_kernel_statuses():
+    """The model defines the status words (it must not import the vocabulary, or a label change
+    would rerun the simulation); the vocabulary's Status must say the same words, in order."""
+    from pipeline.model.solver import STATUS_NAMES
+    from pipeline.vocabulary import Status
+
+    assert list(STATUS_NAMES.values()) == [s.value for s in Status]
+
+
+def test_the_model_imports_nothing_above_it():
+    for name, path in MODULES.items():
+        if name.startswith("pipeline.model"):
+            above = {t for t in direct_imports(path, name, MODULES) if not t.startswith("pipeline.model")}
+            assert not above, f"{name} imports {sorted(above)} from a floor above the physics"

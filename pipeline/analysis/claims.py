@@ -38,6 +38,8 @@ INCONCLUSIVE, NOT_TESTABLE = Verdict.INCONCLUSIVE.value, Verdict.NOT_TESTABLE.va
 
 Crossings = Mapping[tuple[str, str, str], Mapping] | pd.DataFrame
 
+P_AFTER = EVENT_WORDS["contact_after_burn_in"].short  # the event every contact claim reads
+
 
 def combine_verdicts(verdicts: Iterable[str]) -> str:
     """One verdict for a claim made of several parts.
@@ -152,15 +154,15 @@ def _crossing_text(c: Mapping, role: Role, medium: str) -> str:
     unit = _unit(role)
     status = c.get("status")
     if status == "never":
-        return f"{medium}: P(contact after burn-in) < {CONTACT_LEVEL:g} over the whole sweep (crossing above " \
+        return f"{medium}: {P_AFTER} < {CONTACT_LEVEL:g} over the whole sweep (crossing above " \
                f"{c['low']:g} {unit})"
     if status == "always":
-        return f"{medium}: P(contact after burn-in) > {CONTACT_LEVEL:g} over the whole sweep (crossing below " \
+        return f"{medium}: {P_AFTER} > {CONTACT_LEVEL:g} over the whole sweep (crossing below " \
                f"{c['high']:g} {unit})"
     if status == "insufficient":
         return f"{medium}: fewer than two points with members"
     extra = ", slope not significant" if status == "non-monotone" else ""
-    return f"{medium}: P(contact after burn-in) = {CONTACT_LEVEL:g} at {c['estimate']:.1f} [{c['low']:.1f}, " \
+    return f"{medium}: {P_AFTER} = {CONTACT_LEVEL:g} at {c['estimate']:.1f} [{c['low']:.1f}, " \
            f"{c['high']:.1f}] {unit}{extra}"
 
 
@@ -230,7 +232,7 @@ def _(test: paper.ContactPattern, view, crossings, law):
         parts.append(f"{_point(test.role, value)}: {_fmt(triple)}")
     expected = "; ".join(f"{'contact' if c else 'none'} at {', '.join(_point(test.role, v) for v in values)}"
                          for c, values in ((True, test.contact), (False, test.no_contact)) if values)
-    text = f"P(contact after burn-in) ({test.medium}; paper: {expected}; read as > / < {CONTACT_LEVEL:g}): " + \
+    text = f"{P_AFTER} ({test.medium}; paper: {expected}; read as > / < {CONTACT_LEVEL:g}): " + \
         "; ".join(parts)
     return text, combine_verdicts(verdicts)
 

@@ -21,6 +21,9 @@ import pandas as pd
 from . import kernel as K
 from .params import BhaParams
 
+#: The kernel's status codes and their words. The physics floor defines them; the vocabulary's
+#: ``Status`` names the same words for every floor above (a test keeps the two equal), so that a
+#: change of a label elsewhere never touches the simulation.
 STATUS_NAMES = {K.STATUS_OK: "ok", K.STATUS_NON_FINITE: "non_finite", K.STATUS_PENETRATION: "penetration"}
 
 #: Default burn-in (docs/model.md section 7): from rest at the centre the first beats of the free

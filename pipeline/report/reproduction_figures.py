@@ -168,7 +168,7 @@ def sweep_panels(view: pd.DataFrame, role: Role, crossings: pd.DataFrame | None,
                                        label=f"paper ({medium}): {paper * scale:.3g}")
             ax.axhline(0.5, color="grey", ls="--", lw=1.0)
             ax.set_ylim(-0.03, 1.03)
-            ax.set_ylabel("P(contact after burn-in)")
+            ax.set_ylabel(_short("contact_after_burn_in"))
             ax.set_xlabel(key.axis_label())
             ax.legend(fontsize=7, loc="upper left")
         for j in range(len(laws)):  # the same y range for the two laws, so they compare by eye

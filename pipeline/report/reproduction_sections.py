@@ -16,7 +16,7 @@ import pandas as pd
 
 from ..analysis.summary import scenario_view
 from ..paper import MONTE_CARLO_NOTE, ROLES, Role
-from ..vocabulary import DASH, VERDICTS, column_display, law_label, parameter
+from ..vocabulary import DASH, EVENTS, QUANTITIES, VERDICTS, column_display, law_label, parameter
 from . import reproduction_figures as rf
 from . import study_figures as sf
 from .cells import HtmlTable, embed_figure, format_probability, is_missing, num, table, yes_no
@@ -27,6 +27,13 @@ REPRODUCTION_TABLES = ("points", "claims", "crossings", "envelope", "audit")
 VERDICT_CLASSES = {"agrees": "v-agrees", "disagrees": "v-disagrees", "inconclusive": "v-inconclusive",
                    "not testable": "v-not-testable"}
 MAX_HORIZON_SCENARIOS = 8
+
+# the words of the events and quantities these sections name (pipeline.vocabulary)
+P_AFTER = EVENTS["contact_after_burn_in"].short
+P_CONTACT = EVENTS["contact"].short
+P_BACKWARD = EVENTS["backward_whirl"].short
+P_BACKWARD_CONTACT = EVENTS["backward_whirl_in_contact"].short
+R_MAX = QUANTITIES["r_max"]
 
 
 def _laws_of(frame: pd.DataFrame) -> list[str]:
@@ -73,8 +80,9 @@ def _points_table(rows: pd.DataFrame) -> HtmlTable:
     two = "value2" in rows and rows["value2"].notna().any()
     key2 = _key_of(rows, "parameter2") if two else None
     out = HtmlTable([key.axis_label()] + ([key2.axis_label()] if two else [])
-                      + ["law", "medium", "n", "failed", "P(contact after burn-in)", "P(backward whirl in contact)",
-                         "P(backward whirl)", "r_max (mm): median [5 %, 95 %]", "v_max (m/s): median"],
+                      + ["law", "medium", "n", "failed", P_AFTER, P_BACKWARD_CONTACT, P_BACKWARD,
+                         f"{R_MAX.symbol} ({R_MAX.shown_unit}): median [5 %, 95 %]",
+                         f"v_max ({QUANTITIES['v_max'].shown_unit}): median"],
                       [True] + ([True] if two else []) + [False, False, True, True, True, True, True, True, True])
     frame = rows.copy()
     frame["_law"] = frame["law"].astype(str).map(lambda v: rf.LAWS.index(v) if v in rf.LAWS else len(rf.LAWS))
@@ -145,7 +153,7 @@ def _discrete_sections(view: pd.DataFrame | None, clearance: float) -> list[dict
             media = sf._ordered([str(m) for m in rows["medium"].dropna()], rf.MEDIA)
             section["figure"] = embed_figure(
                 lambda rows=rows, role=role: rf.study_bars(rows, role, clearance),
-                f"(a) P(contact after burn-in) and (b) P(backward whirl in contact) per {name}, bars with their "
+                f"(a) {P_AFTER} and (b) {P_BACKWARD_CONTACT} per {name}, bars with their "
                 f"95 % Wilson intervals; (c) median maximum displacement r_max with 5-95 % whiskers against the "
                 f"collar-wall clearance c\u2080 = {clearance * 1e3:.1f} mm (red). One bar per restoring law "
                 f"(bending and paper)" + (f" and medium ({', '.join(media)}; the second hatched or hollow)"
@@ -159,7 +167,7 @@ def _discrete_sections(view: pd.DataFrame | None, clearance: float) -> list[dict
 
 
 def _crossing_table(crossings: pd.DataFrame) -> HtmlTable:
-    out = HtmlTable(["sweep", "medium", "law", "P(contact after burn-in) = 0.5 at [95 % interval]",
+    out = HtmlTable(["sweep", "medium", "law", f"{P_AFTER} = 0.5 at [95 % interval]",
                      "paper's critical value", "paper value inside the interval", "status"],
                     [False, False, False, True, True, False, False], flag=5)
     frame = crossings.copy()
@@ -214,11 +222,11 @@ def _sweeps_section(view: pd.DataFrame | None, crossings: pd.DataFrame | None, c
             lambda rows=rows, role=role: rf.sweep_panels(rows, role, crossings, clearance),
             f"Sweep of the {spec.heading}, in the style of the paper's figure, one column per restoring law: "
             f"median (line) and 5-95 % band of max|x| and max|y| in {media} against the collar-wall clearance "
-            f"c\u2080 = {clearance * 1e3:.1f} mm (red), and P(contact after burn-in) with its 95 % Wilson band, "
+            f"c\u2080 = {clearance * 1e3:.1f} mm (red), and {P_AFTER} with its 95 % Wilson band, "
             f"the 0.5 level (dashed), the crossing of 0.5 with its interval (diamond) and the paper's critical "
             f"value (dotted); {_sample_text(rows)}. The curves are Monte Carlo quantiles and probabilities over "
             f"random collision sequences, not the paper's single trajectory per point. {spec.finding}",
-            f"sweep of max|x|, max|y| and P(contact after burn-in) against the {spec.heading}, both laws"))
+            f"sweep of max|x|, max|y| and {P_AFTER} against the {spec.heading}, both laws"))
     return {"figures": figures, "crossings": _crossing_table(crossings) if crossings is not None else None}
 
 
@@ -245,7 +253,7 @@ def _regime_section(view: pd.DataFrame | None, envelope: pd.DataFrame | None) ->
         section["heatmap"] = embed_figure(
             lambda: rf.regime_heatmaps(rows, envelope),
             "Regime map over rotation speed (rpm) and weight on bit (kN), one row per restoring law: "
-            "P(contact after burn-in), P(backward whirl) over all members and P(backward whirl in contact), each "
+            f"{P_AFTER}, {P_BACKWARD} over all members and {P_BACKWARD_CONTACT}, each "
             f"cell annotated with its estimate ({_sample_text(rows)}). The white star is the paper's operating "
             "point (45 rpm, 20 kN); the cyan line, where drawn, is the envelope's largest rpm per weight on bit. "
             "Each cell is a Monte Carlo probability over random collision sequences, not the outcome of one "
@@ -337,8 +345,9 @@ def _audit_section(audit: pd.DataFrame | None, view: pd.DataFrame | None) -> dic
             "contact probability and median r_max against the time step for both laws")
     rows = _role_rows(view, Role.TIME_STEP_AUDIT)
     if rows is not None:
-        out = HtmlTable(["scenario", "law", "medium", "dt (s)", "n", "P(contact after burn-in)", "P(contact, [0, T])",
-                           "r_max (mm): median [5 %, 95 %]"], [False, False, False, True, True, True, True, True])
+        out = HtmlTable(["scenario", "law", "medium", "dt (s)", "n", P_AFTER, P_CONTACT,
+                         f"{R_MAX.symbol} ({R_MAX.shown_unit}): median [5 %, 95 %]"],
+                        [False, False, False, True, True, True, True, True])
         frame = rows.assign(_dt=pd.to_numeric(rows["dt"], errors="coerce")).sort_values(
             ["law", "medium", "_dt"], ascending=[True, True, False], kind="stable")
         for _, row in frame.iterrows():

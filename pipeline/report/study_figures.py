@@ -23,7 +23,7 @@ import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
 
-from ..vocabulary import EVENTS, HEADLINE_EVENTS, RAD_S_TO_RPM, QUANTITIES
+from ..vocabulary import EVENTS, HEADLINE_EVENTS, QUANTITIES, RAD_S_TO_RPM, Status
 
 #: the two events the probability figure shows: steady contact and the whirl that matters
 FIGURE_EVENTS: tuple[str, ...] = HEADLINE_EVENTS
@@ -112,7 +112,7 @@ def quantity_distributions(results: pd.DataFrame, collar_clearance: float,
     frame = results.copy()
     frame["scenario"] = _scenario_labels(frame)
     if "status" in frame:
-        frame = frame[frame["status"] == "ok"]
+        frame = frame[frame["status"].astype(str) == Status.OK.value]
     order = [str(s) for s in _ordered(frame["scenario"].tolist(), scenarios)] or ["(none)"]
     palette = dict(zip(order, sns.color_palette("colorblind", len(order))))
     # a bounded, reproducible subsample for the strip plot: the boxes use every member
