@@ -73,6 +73,14 @@ BAD_STUDIES = [
     (set_in(["bha"], "/etc/passwd"), "bha", "inside configs/"),
     (set_in(["name"], "../escape"), "name", "should match pattern"),
     (set_in(["seed"], -3), "seed", "greater than or equal to 0"),
+    (set_in(["sweeps", "s"], {"role": "rpm_critical", "axis": {"parameter": "collar.length", "values": [12.0, 20.0]}}),
+     "sweeps.s", "role 'rpm_critical' reproduces a study of operation.rpm, but the axis sweeps collar.length"),
+    (set_in(["sweeps", "s"], {"role": "rpm_critcal", "axis": {"parameter": "operation.rpm", "values": [40.0, 50.0]}}),
+     "sweeps.s", "did you mean 'rpm_critical'"),
+    (lambda tree: tree["sweeps"].update({
+        "a": {"role": "rotation_speed", "axis": {"parameter": "operation.rpm", "values": [40.0]}},
+        "b": {"role": "rotation_speed", "axis": {"parameter": "operation.rpm", "values": [50.0]}}}),
+     "<study>", "role 'rotation_speed' is given to both sweeps.a and sweeps.b"),
 ]
 
 
