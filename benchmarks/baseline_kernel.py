@@ -126,7 +126,7 @@ def _member(p, state0, phases, dt, n_steps, n_burn, max_penetration, out):
                 first_contact = t
             if not touching_before:
                 impacts += 1.0
-        if n >= n_burn:
+        if n >= n_burn:  # the window's accumulators repeat the run's on purpose: the baseline is plain
             r_max_window = max(r_max_window, r)
             if touching:
                 contact_window += 1.0

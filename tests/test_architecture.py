@@ -79,9 +79,8 @@ def test_no_reference_outside_the_repository():
                and ".git" not in p.parts and "egg-info" not in str(p) and ".pytest_cache" not in p.parts]
     for path in tracked:
         text = path.read_text(errors="replace")
-        for word in ("MODEL.md", "DESIGN.md", "../shared", "shared/seed"):
-            if path.name == "test_architecture.py":
-                continue
+        # the words are built from pieces, so that this file does not cite them itself
+        for word in ("MODEL" + ".md", "DESIGN" + ".md", "../" + "shared", "shared" + "/seed"):
             assert word not in text, f"{path.relative_to(REPO)} cites {word}"
 
 

@@ -486,6 +486,8 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
                 quantities[Q_IMPACTS, i] = L[L_SAVED_IMPACTS, j] + L[L_IMPACTS, j]
                 quantities[Q_FIRST_CONTACT, i] = L[L_SAVED_FIRST, j] if L[L_SAVED_FIRST, j] >= 0.0 else L[L_FIRST, j]
                 quantities[Q_PEAK_FORCE, i] = _hertz_force(L, j, max(L[L_SAVED_PEAK, j], L[L_PEAK, j]))
+            # the window's quantities mirror the run's above, deliberately: one set of
+            # accumulators serves both, saved at the window's start
             quantities[Q_X_MAX, i] = L[L_X_MAX, j]
             quantities[Q_Y_MAX, i] = L[L_Y_MAX, j]
             quantities[Q_V_MAX, i] = L[L_V_MAX, j]

@@ -13,9 +13,10 @@ each variant is simulated and rendered once however many tests look at it.
 from __future__ import annotations
 
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import matplotlib.pyplot as plt
 import pandas as pd
