@@ -20,7 +20,7 @@ stages:
         - pipeline/stages/__init__.py
         - pipeline/stages/sample.py
         - pipeline/sampling.py
-        - pipeline/study.py
+        - pipeline/study
         - pipeline/paper.py
         - pipeline/store
         - pipeline/model
@@ -50,7 +50,7 @@ stages:
         - pipeline/stages/simulate.py
         - pipeline/store
         - pipeline/sampling.py
-        - pipeline/study.py
+        - pipeline/study
         - pipeline/paper.py
         - pipeline/model
       params:
@@ -79,7 +79,7 @@ stages:
         - pipeline/store
         - pipeline/analysis
         - pipeline/model
-        - pipeline/study.py
+        - pipeline/study
         - pipeline/paper.py
         - pipeline/vocabulary.py
       params:
@@ -114,7 +114,7 @@ stages:
         - pipeline/analysis/sobol.py
         - pipeline/analysis/summary.py
         - pipeline/model
-        - pipeline/study.py
+        - pipeline/study
         - pipeline/paper.py
         - pipeline/vocabulary.py
       outs:

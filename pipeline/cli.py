@@ -1,7 +1,9 @@
-"""The ``bha`` command: thin. It parses arguments, calls the library, sets exit codes.
+"""The ``bha`` command: thin. It parses and validates every flag, calls a stage, sets exit codes.
 
-Exit status: 0 success, 2 bad input (a configuration or argument error, one message on stderr
-naming the file, the key and the rule), 1 a run that failed.
+Exit status: 0 success, 2 bad input (a configuration, file or argument error: one line on stderr
+naming the file or flag, the key and the rule, before anything runs), 1 a run that failed (a
+diverged member, a failed study), 130 interrupted. An unexpected error is reported in one line
+too (``BHA_TRACEBACK=1`` shows its traceback).
 """
 
 from __future__ import annotations
@@ -9,48 +11,139 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
 
-import numpy as np
-
-from .model.params import ConfigError, load_params, parse_override
+from .model.params import ConfigError, load_params, one_line, parse_override, short_repr
 from .store import StoreError, display_path
 from .vocabulary import Status
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+#: Most RK4 steps one ``bha trajectory`` or ``bha bench`` member may take: 10^9 steps is
+#: 10^5 s at dt = 1e-4 s, some minutes of one core; a larger count is a mistyped --dt or --t-end.
+MAX_STEPS = 10**9
+
+#: Most memory a recorded trajectory may take, bytes: its rows (t_end / dt / every) times the
+#: kernel's record (5 floats) and the table's 9 columns, with a copy (about 200 bytes a row).
+MAX_TRAJECTORY_BYTES = 2 << 30
+TRAJECTORY_ROW_BYTES = 8 * (5 + 2 * 9 + 2)
+
+#: Image formats ``bha plot-trajectory`` writes, by file suffix.
+IMAGE_SUFFIXES = (".png", ".svg", ".pdf")
+
+#: The largest realization seed: the seed of a Generator is a 64-bit unsigned integer.
+MAX_SEED = 2**64 - 1
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse that exits with status 2 and one line, like a configuration error."""
 
     def error(self, message: str) -> None:  # noqa: D102
-        self.print_usage(sys.stderr)
-        self.exit(EXIT_BAD_INPUT, f"bha: error: {message}\n")
+        self.exit(EXIT_BAD_INPUT, f"bha: error: {one_line(message, 300)} (see bha {self.prog.split()[-1]} --help)\n")
+
+
+def _number(text: str, kind: str, low: float | None = None, high: float | None = None, strict_low: bool = False):
+    """argparse type: a finite number (``kind`` float) or an integer (``kind`` int) in range."""
+    try:
+        value = int(text, 10) if kind == "int" else float(text)
+    except (TypeError, ValueError):
+        raise argparse.ArgumentTypeError(f"must be {'an integer' if kind == 'int' else 'a number'}, got "
+                                         f"{short_repr(text)}") from None
+    if kind == "float" and not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {short_repr(text)}")
+    if low is not None and (value <= low if strict_low else value < low):
+        raise argparse.ArgumentTypeError(f"must be {'>' if strict_low else '>='} {low:g}, got {short_repr(text)}")
+    if high is not None and value > high:
+        raise argparse.ArgumentTypeError(f"must be <= {high:g}, got {short_repr(text)}")
+    return value
 
 
 def _positive_int(text: str) -> int:
     """argparse type of a count: a positive integer (no booleans, no floats, no zero)."""
     try:
-        value = int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return value
+        return _number(text, "int", low=1)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {short_repr(text)}") from None
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        return _number(text, "int", low=0)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {short_repr(text)}") from None
+
+
+def _positive_float(text: str) -> float:
+    return _number(text, "float", low=0.0, strict_low=True)
+
+
+def _nonnegative_float(text: str) -> float:
+    return _number(text, "float", low=0.0)
+
+
+def _seed(text: str) -> int:
+    return _number(text, "int", low=0, high=MAX_SEED)
+
+
+def _dpi(text: str) -> int:
+    # 10 dpi draws nothing legible, 1200 dpi is a print shop's resolution: beyond it a figure of
+    # the panels' size is hundreds of megabytes
+    return _number(text, "int", low=10, high=1200)
+
+
+def _threads(text: str) -> int:
+    import numba
+
+    return _number(text, "int", low=1, high=numba.config.NUMBA_NUM_THREADS)
+
+
+def _scheduler(text: str) -> str:
+    from .study import check_scheduler
+
+    try:
+        return check_scheduler(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _floats(text: str, count: int | None, what: str) -> list[float]:
+    """Comma-separated finite numbers; ValueError with the rule (the caller names the flag)."""
     try:
         values = [float(v) for v in text.split(",") if v.strip() != ""]
     except ValueError:
-        raise ConfigError(what, f"must be comma-separated numbers, got {text!r}", "command line") from None
+        raise ValueError(f"must be comma-separated numbers, got {short_repr(text)}") from None
     if count is not None and len(values) != count:
-        raise ConfigError(what, f"needs exactly {count} comma-separated numbers, got {len(values)}", "command line")
+        raise ValueError(f"needs exactly {count} comma-separated numbers, got {len(values)}")
     if not all(math.isfinite(v) for v in values):
-        raise ConfigError(what, f"must be finite numbers, got {text!r}", "command line")
+        raise ValueError(f"must be finite numbers, got {short_repr(text)}")
     return values
+
+
+def output_path(text: Path, flag: str, folders: tuple[str, ...], suffixes: tuple[str, ...]) -> Path:
+    """An output file named on the command line, checked before any work: inside one of the
+    project's ``folders``, with one of ``suffixes``, not a folder, in a place we can write."""
+    from .study import project_root
+
+    if "\0" in str(text):
+        raise ConfigError(flag, "the path holds a null byte", "command line")
+    root = project_root()
+    path = (root / text).resolve()
+    if path.is_dir():
+        raise ConfigError(flag, f"{display_path(path)} is a folder, not a file", "command line")
+    allowed = [(root / folder).resolve() for folder in folders]
+    if not any(folder in path.parents for folder in allowed):
+        raise ConfigError(flag, f"must name a file inside {' or '.join(f + '/' for f in folders)} of the project, "
+                          f"got {short_repr(str(text))}", "command line")
+    if path.suffix.lower() not in suffixes:
+        raise ConfigError(flag, f"must end in {' or '.join(suffixes)}, got {short_repr(str(text))}", "command line")
+    existing = next(parent for parent in path.parents if parent.exists())
+    if not existing.is_dir() or not os.access(existing, os.W_OK):
+        raise ConfigError(flag, f"{display_path(existing)} cannot be written", "command line")
+    return path
 
 
 def _add_config_arguments(parser: argparse.ArgumentParser) -> None:
@@ -67,21 +160,46 @@ def _load_from_args(args: argparse.Namespace):
 
 # ------------------------------------------------------------------------------------------
 def _cmd_trajectory(args: argparse.Namespace) -> int:
-    from .store import write_trajectory_file
+    from .model.params import largest_contact_time_step, with_overrides
     from .model.solver import RunSettings, simulate_ensemble
     from .sampling import phases_from_seed, validate_phase_sequence
+    from .store import write_trajectory_file
+    from .study import check_analysis_window
 
-    from .model.params import largest_contact_time_step
-
+    out = output_path(args.out, "--out", ("data",), (".parquet",))
     params = _load_from_args(args)
-    try:
-        settings = RunSettings(t_end=args.t_end, dt=args.dt, burn_in=args.burn_in, record_every=args.every)
-    except ValueError as exc:
-        raise ConfigError("--t-end/--dt/--every/--burn-in", str(exc), "command line") from None
+    if args.initial is not None:
+        try:
+            x, y, vx, vy = _floats(args.initial, 4, "--initial")
+        except ValueError as exc:
+            raise ConfigError("--initial", str(exc), "command line") from None
+        initial = {"initial.x": x, "initial.y": y, "initial.vx": vx, "initial.vy": vy}
+        params = with_overrides(params, initial, source="--initial")  # the same rules as --set initial.*
+    if args.dt > args.t_end:
+        raise ConfigError("--dt", f"{args.dt:g} s is longer than --t-end {args.t_end:g} s", "command line")
+    steps = args.t_end / args.dt
+    if steps > MAX_STEPS:
+        raise ConfigError("--dt", f"--t-end / --dt = {steps:.3g} steps; at most {MAX_STEPS:.0e} (a longer --dt or a "
+                          "shorter --t-end)", "command line")
     largest = largest_contact_time_step(params)
     if args.dt > largest:
         raise ConfigError("--dt", f"{args.dt:g} s cannot resolve the Hertz contact of an impact at 1 m/s: "
                           f"use dt <= {largest:.3g} s", "command line")
+    rows = int(round(steps)) // args.every + 1
+    if rows * TRAJECTORY_ROW_BYTES > MAX_TRAJECTORY_BYTES:
+        need = rows * TRAJECTORY_ROW_BYTES / 2**30
+        raise ConfigError("--every", f"recording {rows:.3g} rows needs about {need:.3g} GiB, more than "
+                          f"{MAX_TRAJECTORY_BYTES >> 30} GiB: record every {math.ceil(args.every * need / 2)} steps "
+                          "or fewer seconds", "command line")
+    try:
+        settings = RunSettings(t_end=args.t_end, dt=args.dt, burn_in=args.burn_in, record_every=args.every)
+    except ValueError as exc:
+        raise ConfigError("--burn-in", str(exc), "command line") from None
+    # an explicit --burn-in must leave a window of a rotation; with the default, min(20 s, T/2), a
+    # short look at a trajectory is allowed (its mean whirl speed then spans less than a turn)
+    problem = check_analysis_window(settings.t_end, settings.burn_in_time, params.operation_rpm)
+    if problem and args.burn_in is not None:
+        raise ConfigError("--burn-in", problem, "command line")
     if args.phi is not None:
         try:
             phases = validate_phase_sequence(_floats(args.phi, None, "--phi"))
@@ -90,17 +208,12 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
         phase_source = {"phi": phases.tolist()}
     else:
         seed = 0 if args.seed is None else args.seed
-        if seed < 0:
-            raise ConfigError("--seed", "must be a non-negative integer", "command line")
         phases = phases_from_seed(seed, settings.t_end, params.excitation_collision_frequency)
         phase_source = {"seed": seed}
-    initial = None
-    if args.initial is not None:
-        initial = np.array([_floats(args.initial, 4, "--initial")])
-    result = simulate_ensemble(params, [phases], settings, record=[0], initial_state=initial)
+    result = simulate_ensemble(params, [phases], settings, record=[0])
     summary = result.quantities.iloc[0].to_dict()
-    write_trajectory_file(args.out, result.trajectories[0], params, settings, summary, phase_source)
-    print(f"wrote {args.out} ({len(result.trajectories[0])} rows, every {settings.record_every} steps)")
+    write_trajectory_file(out, result.trajectories[0], params, settings, summary, phase_source)
+    print(f"wrote {display_path(out)} ({len(result.trajectories[0])} rows, every {settings.record_every} steps)")
     _print_summary(summary, params)
     return 0 if summary["status"] == Status.OK.value else 1
 
@@ -120,20 +233,26 @@ def _print_summary(summary: dict, params) -> None:
 
 
 def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
-    from .store import read_trajectory_file
     from .report.figures import trajectory_panels
+    from .store import read_trajectory_file
 
+    out = output_path(args.out, "--out", ("reports", "data"), IMAGE_SUFFIXES)
     frame, meta = read_trajectory_file(args.trajectory)
-    params = meta["params"]
+    params = meta.get("params") or {}
     title = args.title or (
-        f"rpm {params['operation.rpm']:g}, f = "
-        f"{params['excitation.collision_frequency']:g} Hz, rho_c = {params['fluid.density']:g} kg/m^3, "
-        f"law {params['model.restoring_law']}"
+        f"rpm {params.get('operation.rpm', float('nan')):g}, f = "
+        f"{params.get('excitation.collision_frequency', float('nan')):g} Hz, rho_c = "
+        f"{params.get('fluid.density', float('nan')):g} kg/m^3, law {params.get('model.restoring_law', '?')}"
     )
-    fig = trajectory_panels(frame, meta["derived"]["collar_clearance"], title)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=args.dpi)
-    print(f"wrote {args.out}")
+    fig = trajectory_panels(frame, meta["derived"]["collar_clearance"], one_line(title, 200))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    temporary = out.with_name(f".{out.stem}.tmp-{os.getpid()}{out.suffix}")
+    try:
+        fig.savefig(temporary, dpi=args.dpi)
+        os.replace(temporary, out)
+    finally:
+        temporary.unlink(missing_ok=True)
+    print(f"wrote {display_path(out)}")
     return 0
 
 
@@ -157,7 +276,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .stages.simulate import run_simulate
 
     run = run_simulate(_load_study(args), args.study, scheduler=args.scheduler, workers=args.workers,
-                       chunk_size=args.chunk_size, progress=not args.no_progress)
+                       chunk_size=args.chunk_size, progress=not args.no_progress,
+                       scheduler_timeout=args.scheduler_timeout)
     print(f"simulated {run['realizations_run']} of {run['realizations']} realizations in {run['wall_seconds']:.1f} s "
           f"({run['chunks_run']} chunks; kernel {run['kernel_seconds']:.1f} core-s); the results hold all of them")
     return 0
@@ -190,8 +310,14 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from benchmarks.harness import as_json, format_table, run_bench
 
-    if args.realizations < 1 or args.t_end <= 0 or args.dt <= 0 or args.dt > args.t_end or args.repeats < 1:
-        raise ConfigError("--realizations/--t-end/--dt/--repeats", "must be positive, with dt <= t-end", "command line")
+    if args.dt > args.t_end:
+        raise ConfigError("--dt", f"{args.dt:g} s is longer than --t-end {args.t_end:g} s", "command line")
+    if args.t_end / args.dt * args.realizations > MAX_STEPS * 10:
+        raise ConfigError("--realizations", f"{args.realizations} x {args.t_end / args.dt:.3g} steps is more than "
+                          f"{MAX_STEPS * 10:.0e} member-steps", "command line")
+    if args.scipy > args.realizations:
+        raise ConfigError("--scipy", f"times at most --realizations ({args.realizations}) members, got {args.scipy}",
+                          "command line")
     result = run_bench(realizations=args.realizations, t_end=args.t_end, dt=args.dt, law=args.law,
                        repeats=args.repeats, threads=args.threads, scipy_realizations=args.scipy)
     print(json.dumps(as_json(result)) if args.json else format_table(result))
@@ -207,22 +333,23 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_arguments(p)
     group = p.add_mutually_exclusive_group()
     group.add_argument("--phi", default=None, help="explicit phase angles P0,P1,... (rad); value k holds on [k/f, (k+1)/f), the last to the end")
-    group.add_argument("--seed", type=int, default=None,
+    group.add_argument("--seed", type=_seed, default=None,
                        help="realization seed of the random phase sequence (default 0); the seed column of a "
                             "study's design replays that member")
     p.add_argument("--initial", default=None, metavar="X,Y,VX,VY", help="initial state, m and m/s (default: the config's initial.*)")
-    p.add_argument("--t-end", type=float, required=True, help="horizon T, s")
-    p.add_argument("--dt", type=float, required=True, help="RK4 step, s")
-    p.add_argument("--every", type=int, default=10, help="record every K steps (default 10)")
-    p.add_argument("--burn-in", type=float, default=None, help="start of the analysis window, s (default min(20, T/2))")
-    p.add_argument("--out", type=Path, required=True, help="output Parquet file")
+    p.add_argument("--t-end", type=_positive_float, required=True, help="horizon T, s")
+    p.add_argument("--dt", type=_positive_float, required=True, help="RK4 step, s")
+    p.add_argument("--every", type=_positive_int, default=10, help="record every K steps (default 10)")
+    p.add_argument("--burn-in", type=_nonnegative_float, default=None,
+                   help="start of the analysis window, s (default min(20, T/2))")
+    p.add_argument("--out", type=Path, required=True, help="output Parquet file, inside data/")
     p.set_defaults(func=_cmd_trajectory)
 
     p = sub.add_parser("plot-trajectory", help="draw a trajectory as the paper's Fig. 4 panels")
     p.add_argument("trajectory", type=Path, help="Parquet file written by bha trajectory")
-    p.add_argument("--out", type=Path, required=True, help="output image (PNG, SVG, PDF)")
+    p.add_argument("--out", type=Path, required=True, help="output image (.png, .svg, .pdf), inside reports/ or data/")
     p.add_argument("--title", default=None)
-    p.add_argument("--dpi", type=int, default=110)
+    p.add_argument("--dpi", type=_dpi, default=110, help="resolution of a PNG, 10-1200 (default 110)")
     p.set_defaults(func=_cmd_plot_trajectory)
 
     p = sub.add_parser("sample", help="draw the study design: one row per realization (Parquet)")
@@ -231,8 +358,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="simulate the design in chunks through dask (resumes)")
     p.add_argument("--study", type=Path, default=Path("configs/study.yaml"))
-    p.add_argument("--scheduler", default=None,
+    p.add_argument("--scheduler", type=_scheduler, default=None,
                    help="dask scheduler address (tcp://host:8786), 'threads' or 'synchronous'; default a LocalCluster on all cores")
+    p.add_argument("--scheduler-timeout", type=_positive_float, default=10.0, metavar="S",
+                   help="seconds to wait for a dask scheduler given by address (default 10)")
     p.add_argument("--workers", type=_positive_int, default=None, help="LocalCluster workers (default one per core)")
     p.add_argument("--chunk-size", type=_positive_int, default=None,
                    help="realizations per chunk of the work still to do (default from the study); finished "
@@ -249,13 +378,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("bench", help="time the production kernel against the baseline kernel")
-    p.add_argument("--realizations", type=int, default=256)
-    p.add_argument("--t-end", type=float, default=20.0, help="horizon, s (default 20)")
-    p.add_argument("--dt", type=float, default=1e-4, help="step, s (default 1e-4)")
+    p.add_argument("--realizations", type=_positive_int, default=256)
+    p.add_argument("--t-end", type=_positive_float, default=20.0, help="horizon, s (default 20)")
+    p.add_argument("--dt", type=_positive_float, default=1e-4, help="step, s (default 1e-4)")
     p.add_argument("--law", choices=["bending", "paper"], default="bending")
-    p.add_argument("--repeats", type=int, default=3, help="timed runs of each kernel; medians are reported")
-    p.add_argument("--threads", type=int, default=None, help="numba threads (default all cores)")
-    p.add_argument("--scipy", type=int, default=0, metavar="K", help="also time K realizations with scipy solve_ivp (RK45)")
+    p.add_argument("--repeats", type=_positive_int, default=3, help="timed runs of each kernel; medians are reported")
+    p.add_argument("--threads", type=_threads, default=None, help="numba threads (default all cores)")
+    p.add_argument("--scipy", type=_nonnegative_int, default=0, metavar="K",
+                   help="also time K realizations with scipy solve_ivp (RK45)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_bench)
     return parser
@@ -272,9 +402,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, StoreError) as exc:
         print(f"bha: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except FileNotFoundError as exc:
-        print(f"bha: error: {exc.filename}: no such file", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("bha: interrupted: finished files are kept; rerun the command to go on", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except MemoryError:
+        print("bha: error: out of memory (a smaller study, chunk or recording would fit)", file=sys.stderr)
+        return 1
+    except Exception as exc:  # a bug, not bad input: one line, the traceback on request
+        if os.environ.get("BHA_TRACEBACK"):
+            raise
+        print(f"bha: internal error: {type(exc).__name__}: {one_line(str(exc), 200)} (rerun with BHA_TRACEBACK=1 "
+              "for the traceback, and report it)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -103,13 +103,14 @@ def sobol_unit_sample(n_parameters: int, n: int, seed: int) -> np.ndarray:
     return sobol.sample(problem, n, calc_second_order=False, scramble=True, seed=int(seed) % (2**32))
 
 
-def build_design(study, base_params) -> pd.DataFrame:
+def build_design(study, base_params, source: str = "study design") -> pd.DataFrame:
     """Every realization of the study, validated: scenarios then the sensitivity design.
 
-    Each distinct parameter point is validated with the same rules as a BHA configuration;
-    a point outside the physical range raises ConfigError naming the scenario or sample.
+    Each distinct parameter point is validated with the same rules as a BHA configuration
+    (the study's scenario points already were, by ``load_study``); a Sobol sample outside the
+    physical range raises ConfigError naming ``source`` (the study file) and the sample.
     """
-    from .model.params import ConfigError, MEDIUM_PRESETS, with_overrides
+    from .model.params import MEDIUM_PRESETS, ConfigError, with_overrides
 
     rows: list[dict] = []
 
@@ -118,12 +119,13 @@ def build_design(study, base_params) -> pd.DataFrame:
         try:
             params = with_overrides(base_params, merged, source=where)
         except ConfigError as exc:
-            raise ConfigError(exc.key, f"{exc.rule} [{where}]", "study design") from None
+            key, _, point = where.partition(": ")
+            raise ConfigError(key, f"{point}: {exc.key} {exc.rule}", source) from None
         return params.to_dict()
 
     seed_names: list[str] = []
     for spec in study.expanded_scenarios():
-        values = point_values(spec.medium, spec.overrides, f"scenario '{spec.name}'")
+        values = point_values(spec.medium, spec.overrides, f"scenarios: scenario '{spec.name}'")
         for replicate in range(spec.replicates):
             rows.append({"kind": "scenario", "scenario": spec.name, "group": spec.group, "sample_index": -1,
                          "replicate": replicate, "medium": spec.medium, "dt": spec.dt,
@@ -136,7 +138,8 @@ def build_design(study, base_params) -> pd.DataFrame:
         columns = {key: _unit_to_distribution(unit[:, i], sensitivity.parameters[key]) for i, key in enumerate(names)}
         for index in range(unit.shape[0]):
             overrides = {key: float(columns[key][index]) for key in names}
-            where = "sensitivity sample " + str(index) + " (" + ", ".join(f"{k}={v:.6g}" for k, v in overrides.items()) + ")"
+            where = "sensitivity.parameters: sample " + str(index) + " (" + ", ".join(
+                f"{k}={v:.6g}" for k, v in overrides.items()) + ")"
             values = point_values(sensitivity.medium, overrides, where)
             for replicate in range(sensitivity.replicates):
                 rows.append({"kind": "sensitivity", "scenario": "sensitivity", "group": "sensitivity",

@@ -14,8 +14,8 @@ from pipeline.store import read_metadata
 COLUMNS = ["t", "x", "y", "vx", "vy", "r", "theta", "whirl_speed", "phi"]
 
 
-def test_trajectory_and_plot(tmp_path, capsys):
-    out = tmp_path / "t.parquet"
+def test_trajectory_and_plot(project, capsys):
+    out = project / "data" / "t.parquet"
     code = main(["trajectory", "--medium", "air", "--seed", "1", "--t-end", "2", "--dt", "1e-4", "--every", "5", "--out", str(out)])
     assert code == 0
     printed = capsys.readouterr().out
@@ -33,13 +33,13 @@ def test_trajectory_and_plot(tmp_path, capsys):
     meta = read_metadata(out)
     assert meta["params"]["collar.length"] == 21.0 and meta["phases"]["seed"] == 1
 
-    png = tmp_path / "t.png"
+    png = project / "reports" / "t.png"
     assert main(["plot-trajectory", str(out), "--out", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
 
 
-def test_trajectory_with_explicit_phi_and_initial(tmp_path):
-    out = tmp_path / "t.parquet"
+def test_trajectory_with_explicit_phi_and_initial(project):
+    out = project / "data" / "t.parquet"
     code = main(["trajectory", "--phi", "0.5,1.5", "--initial", "0,0.01,0,0", "--t-end", "2", "--dt", "2e-4",
                  "--every", "5", "--set", "operation.rpm=50", "--out", str(out)])
     assert code == 0
@@ -55,8 +55,8 @@ def test_trajectory_with_explicit_phi_and_initial(tmp_path):
     (["--dt", "0"], "dt"),
     (["--set", "collar.length"], "KEY=VALUE"),
 ])
-def test_bad_arguments_exit_2(tmp_path, capsys, argv, needle):
-    base = {"--t-end": "1", "--dt": "2e-4", "--out": str(tmp_path / "t.parquet")}
+def test_bad_arguments_exit_2(project, capsys, argv, needle):
+    base = {"--t-end": "1", "--dt": "2e-4", "--out": "data/t.parquet"}
     for flag in ("--dt",):
         if flag in argv:
             base.pop(flag)
@@ -65,24 +65,25 @@ def test_bad_arguments_exit_2(tmp_path, capsys, argv, needle):
     assert needle in capsys.readouterr().err
 
 
-def test_time_step_too_coarse_for_the_contact(tmp_path, capsys):
+def test_time_step_too_coarse_for_the_contact(project, capsys):
     """The largest dt that resolves a 1 m/s Hertz impact at the defaults is about 2.3e-4 s."""
-    assert main(["trajectory", "--t-end", "1", "--dt", "1e-3", "--out", str(tmp_path / "t.parquet")]) == 2
+    assert main(["trajectory", "--t-end", "1", "--dt", "1e-3", "--out", "data/t.parquet"]) == 2
     err = capsys.readouterr().err
     assert "--dt" in err and "use dt <= 0.000229 s" in err
 
 
-def test_plot_refuses_a_foreign_file(tmp_path, capsys):
-    path = tmp_path / "foreign.parquet"
+def test_plot_refuses_a_foreign_file(project, capsys):
+    (project / "data").mkdir()
+    path = project / "data" / "foreign.parquet"
     pd.DataFrame({"a": [1, 2]}).to_parquet(path)
-    assert main(["plot-trajectory", str(path), "--out", str(tmp_path / "x.png")]) == 2
+    assert main(["plot-trajectory", str(path), "--out", "reports/x.png"]) == 2
     assert "not a trajectory" in capsys.readouterr().err
 
 
-def test_console_script_runs_as_module(tmp_path):
+def test_console_script_runs_as_module(project):
     """``python -m pipeline``: the real entry point, a real process, a real exit status."""
     bad = subprocess.run([sys.executable, "-m", "pipeline", "trajectory", "--set", "collar.inner_diameter=0.5",
-                          "--t-end", "1", "--dt", "1e-3", "--out", str(tmp_path / "t.parquet")],
+                          "--t-end", "1", "--dt", "1e-3", "--out", "data/t.parquet"],
                          capture_output=True, text=True)
     assert bad.returncode == 2
     assert "collar.inner_diameter" in bad.stderr and "Traceback" not in bad.stderr

@@ -100,7 +100,7 @@ def test_physically_impossible_sample_names_the_sample(project, capsys):
                                 {"distribution": "uniform", "low": 0.305, "high": 0.3125}))
     assert main(["sample", "--study", path]) == 2
     err = capsys.readouterr().err
-    assert "stabilizer.diameter" in err and "sensitivity sample" in err and "borehole.diameter" in err
+    assert "stabilizer.diameter" in err and "sensitivity.parameters: sample" in err and "borehole.diameter" in err
 
 
 def test_buckling_weight_on_bit_in_a_scenario(project, capsys):

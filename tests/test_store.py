@@ -142,7 +142,7 @@ def test_the_report_records_what_it_was_made_from(project):
 
 @pytest.mark.parametrize("edit, changed", [
     (lambda tree: tree["sensitivity"]["parameters"].pop("collar.length"), "sensitivity"),
-    (lambda tree: tree["simulation"].update(t_end=2.0), "simulation"),
+    (lambda tree: tree["simulation"].update(t_end=4.0), "simulation"),
     (lambda tree: tree["scenarios"]["cases"]["air-50rpm"]["set"].update({"operation.rpm": 51.0}), "scenarios"),
 ])
 def test_a_study_changed_since_sample_is_refused_by_every_later_stage(project, capsys, edit, changed):

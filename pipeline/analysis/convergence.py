@@ -14,7 +14,14 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from .probabilities import EVENTS, event_outcomes, groups_in_order, require_columns, scenario_rows, wilson_interval
+from .probabilities import (
+    EVENTS,
+    event_outcomes,
+    groups_in_order,
+    require_columns,
+    scenario_rows,
+    wilson_interval,
+)
 from .sobol import sensitivity_rows, sobol_indices
 
 #: The smallest sample size of the default size ladders.

@@ -18,7 +18,16 @@ import pandas as pd
 from ..model.solver import RunSettings
 from ..paper import Role
 from ..vocabulary import HEADLINE_EVENTS
-from . import audit, claims, convergence, crossing, envelope, probabilities, sobol, summary
+from . import (
+    audit,
+    claims,
+    convergence,
+    crossing,
+    envelope,
+    probabilities,
+    sobol,
+    summary,
+)
 
 #: The per-scenario sections of a report show at most this many scenarios: a reproduction study
 #: has hundreds of generated scenarios, which its own sections show by role.

@@ -3,7 +3,14 @@ the numba ensemble kernel (:mod:`.kernel`) and its readable wrapper (:mod:`.solv
 Nothing here knows about files, dask or plots."""
 
 from .equations import equations_of_motion, generalized_forces
-from .params import BhaParams, ConfigError, DerivedQuantities, config_keys, load_params, with_overrides
+from .params import (
+    BhaParams,
+    ConfigError,
+    DerivedQuantities,
+    config_keys,
+    load_params,
+    with_overrides,
+)
 from .solver import EnsembleResult, RunSettings, simulate_ensemble
 
 __all__ = [

@@ -21,6 +21,14 @@ from typing import Any, Literal, Mapping
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from .config_input import (  # noqa: F401 (re-exported: the model's errors and its file reader)
+    MAX_CONFIG_BYTES,
+    ConfigError,
+    one_line,
+    read_yaml_mapping,
+    short_repr,
+)
+
 #: Restoring-force laws (docs/model.md section 4).
 RESTORING_LAWS = ("bending", "paper")
 
@@ -34,20 +42,13 @@ MEDIUM_PRESETS: dict[str, dict[str, float]] = {
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "bha.yaml"
 
 
-class ConfigError(ValueError):
-    """A configuration that cannot be simulated; the message names the file, the key and the rule."""
-
-    def __init__(self, key: str, rule: str, source: str | None = None):
-        self.key, self.rule, self.source = key, rule, source
-        where = f"{source}: " if source else ""
-        super().__init__(f"{where}{key}: {rule}")
-
-
 # --------------------------------------------------------------------------------------------
 # Schema (pydantic): types, finiteness and sign rules, unknown keys.
 # --------------------------------------------------------------------------------------------
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    # strict: a boolean is not a number (YAML reads yes/no/on/off as booleans) and a float is not
+    # an integer; an integer is still a valid float
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class Collar(_Section):
@@ -125,6 +126,17 @@ def _suggest(bad: str, candidates: list[str]) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
+def explain_type_error(error: Mapping[str, Any]) -> str | None:
+    """The rule of a strict-type error, in words; None for other errors."""
+    value = error.get("input")
+    kind = error["type"]
+    if isinstance(value, bool) and kind in ("float_type", "int_type", "float_parsing", "int_parsing"):
+        return f"must be a number, not a boolean (YAML reads true/false, yes/no, on/off as booleans), got {value!r}"
+    if kind in ("int_type", "int_from_float") and isinstance(value, float):
+        return f"must be an integer, got the float {short_repr(value)}"
+    return None
+
+
 def _explain(error: Mapping[str, Any]) -> tuple[str, str]:
     """Turn one pydantic error into (dotted key, rule) with a suggestion for unknown keys."""
     loc = [str(part) for part in error["loc"]]
@@ -137,8 +149,11 @@ def _explain(error: Mapping[str, Any]) -> tuple[str, str]:
             candidates = [k.split(".", 1)[1] for k in config_keys() if k.startswith(loc[0] + ".")]
         return key, "unknown key" + _suggest(loc[-1], candidates) + _suggest_full(key)
     if kind == "finite_number":
-        return key, f"must be a finite number, got {error.get('input')!r}"
-    return key, f"{error['msg'][0].lower()}{error['msg'][1:]}, got {error.get('input')!r}"
+        return key, f"must be a finite number, got {short_repr(error.get('input'))}"
+    typed = explain_type_error(error)
+    if typed:
+        return key, typed
+    return key, f"{error['msg'][0].lower()}{error['msg'][1:]}, got {short_repr(error.get('input'))}"
 
 
 def _suggest_full(key: str) -> str:
@@ -173,26 +188,6 @@ def parse_override(text: str) -> tuple[str, Any]:
     except yaml.YAMLError:
         value = raw
     return key.strip(), value
-
-
-def read_yaml_mapping(path: Path | str) -> dict:
-    """Read a YAML file with the safe loader; it must hold a mapping (or be empty)."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError("<file>", f"cannot be read ({exc.strerror})", str(path)) from None
-    try:
-        tree = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError("<file>", f"is not valid YAML{where}", str(path)) from None
-    if tree is None:
-        return {}
-    if not isinstance(tree, dict):
-        raise ConfigError("<file>", "must hold a mapping of sections", str(path))
-    return tree
 
 
 # --------------------------------------------------------------------------------------------
@@ -344,8 +339,9 @@ def _check_physics(p: BhaParams, source: str | None) -> None:
     if r > d.collar_clearance + 1e-3:
         # 1 mm beyond the wall is already a Hertz force of k_h (1e-3)^1.5, about 2e7 N at the
         # default k_h: no physical start; the kernel would flag it as penetrating at once.
+        named = [key for key, value in (("initial.x", p.initial_x), ("initial.y", p.initial_y)) if value != 0.0]
         raise ConfigError(
-            "initial.x",
+            ", ".join(named),
             f"the initial position is {r:.6g} m from the centre, more than 1 mm beyond the "
             f"collar-wall clearance c_0 = {d.collar_clearance:.6g} m",
             source,
@@ -370,27 +366,45 @@ def largest_contact_time_step(params: BhaParams, impact_speed: float = 1.0, step
     return 2 * math.pi / omega_c / steps_per_period
 
 
-def params_from_tree(tree: Mapping[str, Any], source: str | None = None) -> BhaParams:
-    """Validate a nested ``{section: {name: value}}`` mapping into a :class:`BhaParams`."""
+def params_from_tree(tree: Mapping[str, Any], source: str | None = None,
+                     origins: Mapping[str, str] | None = None) -> BhaParams:
+    """Validate a nested ``{section: {name: value}}`` mapping into a :class:`BhaParams`.
+
+    ``origins``: ``{dotted key: where it was set}`` (``--set``, a scenario), so that an error
+    on an overridden key names where the value came from instead of the file.
+    """
+    origins = dict(origins or {})
     try:
         config = BhaConfig.model_validate(dict(tree))
     except ValidationError as exc:
         key, rule = _explain(exc.errors()[0])
-        raise ConfigError(key, rule, source) from None
+        raise ConfigError(key, rule, _origin(key, origins, source)) from None
     flat = {
         f"{section}_{name}": value
         for section, sub in config.model_dump().items()
         for name, value in sub.items()
     }
     params = BhaParams(**flat)
-    _check_physics(params, source)
+    try:
+        _check_physics(params, source)
+    except ConfigError as exc:
+        raise ConfigError(exc.key, exc.rule, _origin(exc.key, origins, source)) from None
     return params
+
+
+def _origin(key: str, origins: Mapping[str, str], source: str | None) -> str | None:
+    """Where the value of ``key`` (or of one of the keys it names, ``a, b``) came from."""
+    for part in (k.strip() for k in key.split(",")):
+        if part in origins:
+            return origins[part]
+    return source
 
 
 def load_params(
     path: str | Path | None = None,
     medium: str = "air",
     overrides: Mapping[str, Any] | None = None,
+    override_source: str = "--set",
 ) -> BhaParams:
     """Load, validate and freeze a BHA configuration.
 
@@ -404,6 +418,8 @@ def load_params(
         contact.friction_coefficient 0.1, paper section 3.1.2), applied after the file.
     overrides
         ``{dotted key: value}`` applied last, e.g. ``{"operation.rpm": 50}``.
+    override_source
+        Where the overrides come from, named in their errors (default ``--set``).
 
     Raises
     ------
@@ -420,13 +436,14 @@ def load_params(
     for key, value in MEDIUM_PRESETS[medium].items():
         _set_dotted(tree, key, value, "--medium")
     for key, value in (overrides or {}).items():
-        _set_dotted(tree, key, value, "overrides")
-    # Errors from the merged tree name the file: overrides are named by their key anyway.
-    return params_from_tree(tree, source)
+        _set_dotted(tree, key, value, override_source)
+    # an error on an overridden key names where the override came from, any other the file
+    origins = {key: override_source for key in (overrides or {})}
+    return params_from_tree(tree, source, origins)
 
 
 def with_overrides(params: BhaParams, overrides: Mapping[str, Any], source: str = "overrides") -> BhaParams:
-    """A new validated :class:`BhaParams` with some dotted keys changed."""
+    """A new validated :class:`BhaParams` with some dotted keys changed; errors name ``source``."""
     tree: dict[str, dict[str, Any]] = {}
     for key, value in params.to_dict().items():
         section, name = key.split(".")

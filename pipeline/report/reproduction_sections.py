@@ -16,10 +16,26 @@ import pandas as pd
 
 from ..analysis.summary import scenario_view
 from ..paper import MONTE_CARLO_NOTE, ROLES, Role
-from ..vocabulary import DASH, EVENTS, QUANTITIES, VERDICTS, column_display, law_label, parameter
+from ..vocabulary import (
+    DASH,
+    EVENTS,
+    QUANTITIES,
+    VERDICTS,
+    column_display,
+    law_label,
+    parameter,
+)
 from . import reproduction_figures as rf
 from . import study_figures as sf
-from .cells import HtmlTable, embed_figure, format_probability, is_missing, num, table, yes_no
+from .cells import (
+    HtmlTable,
+    embed_figure,
+    format_probability,
+    is_missing,
+    num,
+    table,
+    yes_no,
+)
 from .study_sections import settings_of
 
 #: The tables whose presence turns the reproduction sections on.

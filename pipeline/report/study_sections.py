@@ -13,7 +13,17 @@ import pandas as pd
 
 from ..vocabulary import DASH, EVENTS, QUANTITIES, STATUS_MEANINGS, Status, quantity
 from . import study_figures as sf
-from .cells import TRAJECTORY_DPI, HtmlTable, embed_figure, format_probability, is_missing, num, seconds, table, yes_no
+from .cells import (
+    TRAJECTORY_DPI,
+    HtmlTable,
+    embed_figure,
+    format_probability,
+    is_missing,
+    num,
+    seconds,
+    table,
+    yes_no,
+)
 from .figures import trajectory_panels
 
 MAX_TRAJECTORIES = 6

@@ -17,7 +17,12 @@ from __future__ import annotations
 
 import pandas as pd
 
-from ..analysis.study_tables import analyze_tables, failure_verdicts, metrics, plot_tables
+from ..analysis.study_tables import (
+    analyze_tables,
+    failure_verdicts,
+    metrics,
+    plot_tables,
+)
 from ..model.params import load_params
 from ..store import StudyStore, display_path
 

@@ -20,6 +20,6 @@ def run_sample(study, study_file, log=print) -> tuple[StudyStore, pd.DataFrame]:
     store = StudyStore(study, study_file)
     with store.lock("bha sample", log=log):
         base = load_params(study.bha_path)
-        design = build_design(study, base)
+        design = build_design(study, base, source=store.study_file)
         store.write_design(design, base.to_dict())
     return store, design

@@ -25,7 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from ..model.params import MEDIUM_PRESETS, BhaParams, load_params, params_from_tree, with_overrides
+from ..model.params import (
+    MEDIUM_PRESETS,
+    BhaParams,
+    load_params,
+    params_from_tree,
+    with_overrides,
+)
 from ..model.solver import RunSettings, simulate_ensemble
 from ..sampling import DESIGN_COLUMNS, phases_from_seed
 from ..store import StoreError, StudyStore, display_path
@@ -140,14 +146,16 @@ def plan_ranges(missing: np.ndarray, chunk_size: int) -> list[tuple[int, int]]:
 
 
 def run_simulate(study, study_file, *, scheduler: str | None = None, workers: int | None = None,
-                 chunk_size: int | None = None, progress: bool = True, log=print) -> dict:
+                 chunk_size: int | None = None, progress: bool = True, log=print,
+                 scheduler_timeout: float = 10.0) -> dict:
     """Simulate every realization of the design that the results do not hold; returns the
     run summary.
 
     ``scheduler``: None (the study's ``execution.scheduler``, else a dask LocalCluster on all
     cores), the address of a running dask.distributed scheduler (``tcp://host:8786``),
     ``"threads"`` (a thread pool in this process; the kernel releases the GIL) or
-    ``"synchronous"`` (one chunk after the other, for debugging).
+    ``"synchronous"`` (one chunk after the other, for debugging). A scheduler given by address
+    that does not answer within ``scheduler_timeout`` seconds is a ConfigError naming it.
     """
     for name, value in (("workers", workers), ("chunk_size", chunk_size)):
         if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
@@ -156,6 +164,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
     with store.lock("bha simulate", log=log):
         design, meta = store.read_design()
         digest = meta["design_hash"]
+        named_by = "--scheduler" if scheduler is not None else "execution.scheduler"
         scheduler = scheduler if scheduler is not None else study.execution.scheduler
         workers = workers if workers is not None else study.execution.workers
         chunk_size = chunk_size if chunk_size is not None else study.execution.chunk_size
@@ -193,7 +202,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             written += len(expected)
 
         try:
-            _execute(tasks, scheduler, workers, progress, accept)
+            _execute(tasks, scheduler, workers, progress, accept, scheduler_timeout, named_by)
         finally:
             run = {
                 "design_hash": digest,
@@ -220,18 +229,27 @@ def _warm_up() -> None:
     simulate_ensemble(load_params(), [np.array([1.0])], RunSettings(t_end=1e-3, dt=1e-4), threads=1)
 
 
-def _client(scheduler: str | None, workers: int | None):
-    """A dask client: an existing cluster by address, or a LocalCluster on this machine."""
+def _client(scheduler: str | None, workers: int | None, timeout: float = 10.0, named_by: str = "--scheduler"):
+    """A dask client: an existing cluster by address (refused in one line when it does not answer
+    within ``timeout`` seconds), or a LocalCluster on this machine."""
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler), None
+        try:
+            return Client(scheduler, timeout=timeout), None
+        except (OSError, TimeoutError) as exc:
+            from ..model.params import ConfigError
+
+            reason = type(exc).__name__ if not str(exc) else str(exc).splitlines()[0]
+            raise ConfigError(named_by, f"no dask scheduler answered at {scheduler} within {timeout:g} s ({reason})",
+                              "command line" if named_by.startswith("--") else None) from None
     n_workers = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None)
     return Client(cluster), cluster
 
 
-def _execute(tasks: list[ChunkTask], scheduler: str | None, workers: int | None, progress: bool, accept) -> None:
+def _execute(tasks: list[ChunkTask], scheduler: str | None, workers: int | None, progress: bool, accept,
+             scheduler_timeout: float = 10.0, named_by: str = "--scheduler") -> None:
     """Run the tasks and hand each output to ``accept`` (in this thread) as it arrives."""
     if not tasks:
         return
@@ -239,6 +257,9 @@ def _execute(tasks: list[ChunkTask], scheduler: str | None, workers: int | None,
 
     _warm_up()
     total = sum(task.last - task.first + 1 for task in tasks)
+    client = cluster = None
+    if scheduler not in ("synchronous", "threads"):  # connect first: an unreachable scheduler is one line
+        client, cluster = _client(scheduler, workers, scheduler_timeout, named_by)
     with tqdm(total=total, desc="realizations", unit="realization", disable=not progress) as bar:
         if scheduler == "synchronous":
             for task in tasks:
@@ -261,7 +282,6 @@ def _execute(tasks: list[ChunkTask], scheduler: str | None, workers: int | None,
             return
         from dask.distributed import as_completed as dask_completed
 
-        client, cluster = _client(scheduler, workers)
         try:
             futures = [client.submit(compute_chunk, task, pure=False, retries=3, key=f"chunk-{task.first}-{task.last}")
                        for task in tasks]

@@ -134,18 +134,18 @@ def test_every_documented_key_is_in_the_schema():
 
 
 @pytest.mark.parametrize("overrides, key, rule", BAD_INPUTS[:6] + BAD_INPUTS[11:13])
-def test_cli_exit_status_2_and_message(capsys, tmp_path, overrides, key, rule):
+def test_cli_exit_status_2_and_message(capsys, project, overrides, key, rule):
     sets = []
     for k, v in overrides.items():
         sets += ["--set", f"{k}={v}"]
-    code = main(["trajectory", *sets, "--t-end", "0.01", "--dt", "1e-3", "--out", str(tmp_path / "t.parquet")])
+    code = main(["trajectory", *sets, "--t-end", "0.01", "--dt", "1e-3", "--out", "data/t.parquet"])
     assert code == 2
     err = capsys.readouterr().err
     assert key in err
-    assert not (tmp_path / "t.parquet").exists()
+    assert not (project / "data" / "t.parquet").exists()
 
 
-def test_cli_unknown_medium_exit_2(capsys, tmp_path):
-    code = main(["trajectory", "--medium", "oil", "--t-end", "0.01", "--dt", "1e-3", "--out", str(tmp_path / "t.parquet")])
+def test_cli_unknown_medium_exit_2(capsys, project):
+    code = main(["trajectory", "--medium", "oil", "--t-end", "0.01", "--dt", "1e-3", "--out", "data/t.parquet"])
     assert code == 2
     assert "medium" in capsys.readouterr().err

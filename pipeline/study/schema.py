@@ -1,26 +1,34 @@
-"""The study configuration (``configs/study.yaml``): schema, validation and where outputs go.
-
-A study names its scenarios (parameter points with M random-collision realizations each) and,
-optionally, a Sobol sensitivity design (uncertain parameters with distributions, N base points,
-each replicated R times). It fixes the horizon, step and burn-in of every realization, how the
-simulation is chunked and scheduled, and what the analysis reports. One seed drives everything.
-
-Errors are :class:`~pipeline.model.params.ConfigError`: one message with the file, the key and
-the rule, raised before anything runs.
+"""The study schema (``configs/<study>.yaml``): pydantic models of every section, with the rules
+a single section can check itself (types, ranges, distinct items, roles), and the paths a study
+may name. The rules that need the whole study or the BHA file live in :mod:`.load`.
 """
 
 from __future__ import annotations
 
+import math
+import re
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from dataclasses import dataclass
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictFloat,
+    StrictInt,
+    StrictStr,
+    field_validator,
+    model_validator,
+)
 
-from .model.params import MEDIUM_PRESETS, ConfigError, _suggest, config_keys, read_yaml_mapping
-from .paper import ROLES, Role
-
+from ..model.params import (
+    ConfigError,
+    _suggest,
+    short_repr,
+)
+from ..paper import ROLES, Role
 
 
 def project_root() -> Path:
@@ -40,7 +48,24 @@ SOBOL_QUANTITIES = (
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: a boolean is not a number and a float is not an integer (see pipeline.model.params)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+def _items(item, **constraints):
+    """A list of ``item`` in the YAML (read as a tuple), each item strictly typed."""
+    return Annotated[tuple[item, ...], Field(strict=False, **constraints)]
+
+
+def _distinct(value, what: str = "values"):
+    """Refuse repeated items (they would make repeated scenarios or columns)."""
+    repeated = sorted({str(v) for v in value if list(value).count(v) > 1})
+    if repeated:
+        raise ValueError(f"{what} must be distinct; repeated: {', '.join(repeated)}")
+    return value
+
+
+Law = Literal["bending", "paper"]
 
 
 class Simulation(_Section):
@@ -60,10 +85,28 @@ class Simulation(_Section):
         return value
 
 
+#: The schedulers bha knows by name; anything else must be a dask scheduler address.
+SCHEDULER_WORDS = ("threads", "synchronous")
+SCHEDULER_ADDRESS = re.compile(r"^(tcp|tls|ws|wss|inproc|ucx)://\S+$")
+
+
+def check_scheduler(value: str | None) -> str | None:
+    """A scheduler word or address, or ValueError naming the allowed ones."""
+    if value is None or value in SCHEDULER_WORDS or SCHEDULER_ADDRESS.match(value):
+        return value
+    raise ValueError(f"must be {' or '.join(repr(w) for w in SCHEDULER_WORDS)} or a dask scheduler address "
+                     f"such as tcp://host:8786, got {short_repr(value)}")
+
+
 class Execution(_Section):
     chunk_size: int = Field(128, ge=1)  # realizations per Parquet part and dask task
     scheduler: str | None = None  # None: LocalCluster on all cores; 'threads'; or tcp://host:port
     workers: int | None = Field(None, ge=1)  # LocalCluster workers (default: one per core)
+
+    @field_validator("scheduler")
+    @classmethod
+    def _scheduler(cls, value):
+        return check_scheduler(value)
 
 
 class Analysis(_Section):
@@ -71,7 +114,8 @@ class Analysis(_Section):
     target_half_width: float = Field(0.05, gt=0, lt=0.5)  # of probabilities and Sobol indices
     bootstrap: int = Field(1000, ge=10)  # SALib resamples for Sobol confidence intervals
     max_failed_fraction: float = Field(0.01, ge=0, le=1)  # above it the analysis fails loudly
-    sobol_quantities: tuple[str, ...] = ("r_max", "contact_time_fraction_after_burn_in", "mean_whirl_speed", "contacted_after_burn_in")
+    sobol_quantities: _items(StrictStr, min_length=1) = ("r_max", "contact_time_fraction_after_burn_in",
+                                                          "mean_whirl_speed", "contacted_after_burn_in")
 
     @field_validator("sobol_quantities")
     @classmethod
@@ -79,7 +123,7 @@ class Analysis(_Section):
         for name in value:
             if name not in SOBOL_QUANTITIES:
                 raise ValueError(f"unknown quantity '{name}'{_suggest(name, list(SOBOL_QUANTITIES))}")
-        return value
+        return _distinct(value, "the quantities")
 
 
 class Scenario(_Section):
@@ -92,12 +136,16 @@ class Scenarios(_Section):
     cases: dict[str, Scenario] = Field(default_factory=dict)
 
 
+#: Keys a sweep, grid or Sobol design cannot vary, and why.
+NOT_SWEPT = {"model.restoring_law": "it is not a number; give the laws to compare in laws: [bending, paper]"}
+
+
 class Axis(_Section):
     """Values of one swept BHA key: an explicit list or ``linspace: [first, last, count]``."""
 
     parameter: str
-    values: tuple[float, ...] | None = None
-    linspace: tuple[float, float, int] | None = None
+    values: _items(StrictFloat, min_length=1) | None = None
+    linspace: Annotated[tuple[StrictFloat, StrictFloat, StrictInt], Field(strict=False)] | None = None
 
     @model_validator(mode="after")
     def _one_of(self):
@@ -105,7 +153,20 @@ class Axis(_Section):
             raise ValueError("give exactly one of values or linspace")
         if self.linspace is not None and self.linspace[2] < 2:
             raise ValueError("linspace needs at least 2 points")
+        if self.linspace is not None and not all(math.isfinite(v) for v in self.linspace[:2]):
+            raise ValueError("linspace bounds must be finite numbers")
+        if self.values is not None:
+            if not all(math.isfinite(v) for v in self.values):
+                raise ValueError("values must be finite numbers")
+            _distinct(self.values)
         return self
+
+    @field_validator("parameter")
+    @classmethod
+    def _sweepable(cls, value):
+        if value in NOT_SWEPT:
+            raise ValueError(f"{value} cannot be swept: {NOT_SWEPT[value]}")
+        return value
 
     def points(self) -> list[float]:
         if self.values is not None:
@@ -140,11 +201,16 @@ class Sweep(_Section):
 
     axis: Axis
     role: str | None = None
-    media: tuple[str, ...] = ("air",)
-    laws: tuple[Literal["bending", "paper"], ...] = ("bending",)
+    media: _items(StrictStr, min_length=1) = ("air",)
+    laws: _items(Law, min_length=1) = ("bending",)
     set: dict[str, Any] = Field(default_factory=dict)  # fixed overrides for every point
     replicates: int | None = Field(None, ge=1)  # default scenarios.replicates
     record: int = Field(0, ge=0)  # trajectories kept per point
+
+    @field_validator("media", "laws")
+    @classmethod
+    def _distinct_items(cls, value, info):
+        return _distinct(value, info.field_name)
 
     @model_validator(mode="after")
     def _role_fits(self):
@@ -158,31 +224,43 @@ class Grid(_Section):
     x: Axis
     y: Axis
     role: str | None = None
-    media: tuple[str, ...] = ("air",)
-    laws: tuple[Literal["bending", "paper"], ...] = ("bending",)
+    media: _items(StrictStr, min_length=1) = ("air",)
+    laws: _items(Law, min_length=1) = ("bending",)
     set: dict[str, Any] = Field(default_factory=dict)
     replicates: int | None = Field(None, ge=1)
+
+    @field_validator("media", "laws")
+    @classmethod
+    def _distinct_items(cls, value, info):
+        return _distinct(value, info.field_name)
 
     @model_validator(mode="after")
     def _role_fits(self):
         _check_role(self.role, (self.x.parameter, self.y.parameter), GRID_ROLES)
+        if self.x.parameter == self.y.parameter:
+            raise ValueError(f"x and y sweep the same parameter {self.x.parameter}")
         return self
 
 
 class Audit(_Section):
     """Time-step convergence: each case at dt times each factor, common random numbers."""
 
-    cases: dict[str, Scenario]
-    dt_factors: tuple[float, ...] = (1.0, 0.5, 0.25)
-    laws: tuple[Literal["bending", "paper"], ...] = ("bending", "paper")
+    cases: dict[str, Scenario] = Field(min_length=1)
+    dt_factors: _items(StrictFloat, min_length=1) = (1.0, 0.5, 0.25)
+    laws: _items(Law, min_length=1) = ("bending", "paper")
     replicates: int | None = Field(None, ge=1)
 
     @field_validator("dt_factors")
     @classmethod
     def _positive(cls, value):
-        if not value or any(not (0 < f <= 1) for f in value):
+        if any(not (0 < f <= 1) for f in value):
             raise ValueError("dt_factors must be numbers in (0, 1]")
-        return value
+        return _distinct(value, "dt_factors")
+
+    @field_validator("laws")
+    @classmethod
+    def _laws(cls, value):
+        return _distinct(value, "laws")
 
 
 @dataclass(frozen=True)
@@ -231,9 +309,14 @@ class Distribution(_Section):
 
 class Sensitivity(_Section):
     medium: str = "air"
-    n: int = Field(64, ge=2)  # N, base points of the Sobol design (a power of two)
-    replicates: int = Field(4, ge=1)  # R, realizations per design point
-    parameters: dict[str, Distribution]
+    # N, base points of the Sobol design: a power of two (the Sobol sequence) and at least 8, for
+    # below that the Saltelli estimators and their bootstrap rest on a handful of rows and are not
+    # estimates (N = 2 gave S1 = 2.07)
+    n: int = Field(64, ge=8)
+    # R, realizations per design point: at least 2, for the aleatory share E[Var(Y | X)] needs a
+    # variance over replicates at each point
+    replicates: int = Field(4, ge=2)
+    parameters: dict[str, Distribution] = Field(min_length=1)
 
     @field_validator("n")
     @classmethod
@@ -325,91 +408,12 @@ def confined_path(text: str, folder: Path, key: str, source: str | None = None) 
     """Resolve a path from a config relative to the project root and refuse anything outside
     ``folder`` (no absolute paths elsewhere, no ``..`` escapes)."""
     root = project_root()
+    if "\0" in str(text):
+        raise ConfigError(key, f"the path holds a null byte, got {short_repr(text)}", source)
     path = (root / text).resolve()
     if folder.resolve() not in path.parents:
-        raise ConfigError(key, f"must name a file inside {folder.resolve().relative_to(root)}/, got {text!r}", source)
+        raise ConfigError(key, f"must name a file inside {folder.resolve().relative_to(root)}/, got {short_repr(text)}",
+                          source)
     return path
 
 
-def _explain(error: dict) -> tuple[str, str]:
-    loc = [str(part) for part in error["loc"]]
-    key = ".".join(loc)
-    if error["type"] == "extra_forbidden":
-        model: Any = Study
-        for part in loc[:-1]:
-            field = model.model_fields.get(part) if hasattr(model, "model_fields") else None
-            if field is None:
-                model = None
-                break
-            annotation = field.annotation
-            model = next((a for a in getattr(annotation, "__args__", (annotation,)) if hasattr(a, "model_fields")), None)
-            if model is None:
-                break
-        candidates = list(model.model_fields) if model is not None else []
-        return key, "unknown key" + _suggest(loc[-1], candidates)
-    message = error["msg"]
-    message = message[len("Value error, "):] if message.startswith("Value error, ") else message
-    rule = message[0].lower() + message[1:]
-    if error["type"] not in ("value_error",) and "input" in error and not isinstance(error["input"], dict):
-        rule += f", got {error['input']!r}"
-    return key or "<study>", rule
-
-
-def load_study(path: str | Path) -> Study:
-    """Read, validate and freeze a study file (schema and the physics of its BHA parameters)."""
-    source = str(path)
-    tree = read_yaml_mapping(path)
-    try:
-        study = Study.model_validate(tree)
-    except ValidationError as exc:
-        key, rule = _explain(exc.errors()[0])
-        raise ConfigError(key, rule, source) from None
-    try:
-        study.bha_path  # confined to configs/
-    except ConfigError as exc:
-        raise ConfigError(exc.key, exc.rule, source) from None
-    keys = set(config_keys())
-    for name, case in study.scenarios.cases.items():
-        _check_point(f"scenarios.cases.{name}", case.medium, case.set, keys, source)
-    for group, sweep in study.sweeps.items():
-        for medium in sweep.media:
-            _check_point(f"sweeps.{group}", medium, {**sweep.set, sweep.axis.parameter: 0}, keys, source)
-    for group, grid in study.grids.items():
-        for medium in grid.media:
-            _check_point(f"grids.{group}", medium, {**grid.set, grid.x.parameter: 0, grid.y.parameter: 0}, keys, source)
-    if study.audit is not None:
-        for name, case in study.audit.cases.items():
-            _check_point(f"audit.cases.{name}", case.medium, case.set, keys, source)
-    if study.sensitivity is not None:
-        _check_point("sensitivity", study.sensitivity.medium, {}, keys, source)
-        for key in study.sensitivity.parameters:
-            if key not in keys:
-                raise ConfigError(f"sensitivity.parameters.{key}", "unknown BHA key" + _suggest(key, sorted(keys)), source)
-            if key in ("model.restoring_law",):
-                raise ConfigError(f"sensitivity.parameters.{key}", "is not a number and cannot vary in a Sobol design", source)
-    _check_time_step(study, source)
-    return study
-
-
-def _check_point(where: str, medium: str, overrides: dict, keys: set[str], source: str) -> None:
-    if medium not in MEDIUM_PRESETS:
-        raise ConfigError(f"{where}.medium", f"unknown medium '{medium}', expected one of {sorted(MEDIUM_PRESETS)}", source)
-    for key in overrides:
-        if key not in keys:
-            raise ConfigError(f"{where}.set.{key}", "unknown BHA key" + _suggest(key, sorted(keys)), source)
-
-
-def _check_time_step(study: Study, source: str) -> None:
-    """Refuse a step that cannot resolve the Hertz contact (it would alias a stiff impact);
-    see :func:`pipeline.model.params.largest_contact_time_step`."""
-    from .model.params import largest_contact_time_step, load_params
-
-    largest = largest_contact_time_step(load_params(study.bha_path))
-    if study.simulation.dt > largest:
-        raise ConfigError("simulation.dt", f"{study.simulation.dt:g} s cannot resolve the Hertz contact of an impact at "
-                          f"1 m/s: use dt <= {largest:.3g} s", source)
-
-
-def study_as_dict(study: Study) -> dict:
-    """The validated study as plain data (for metadata, hashes and the report)."""
-    return study.model_dump(mode="json")

@@ -1,0 +1,203 @@
+"""Loading a study file: the schema, then the rules that need the whole study or its BHA file
+(the BHA keys a section names, the time step, the physics of every parameter point, the analysis
+window). Every error is a :class:`~pipeline.model.params.ConfigError` naming the study file, the
+key path as the file writes it and the rule, raised before anything runs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from ..model.params import (
+    MEDIUM_PRESETS,
+    ConfigError,
+    _suggest,
+    config_keys,
+    explain_type_error,
+    read_yaml_mapping,
+    short_repr,
+)
+from .schema import Study, Sweep
+
+
+def _explain(error: dict) -> tuple[str, str]:
+    loc = [str(part) for part in error["loc"]]
+    key = ".".join(loc)
+    if error["type"] == "extra_forbidden":
+        model: Any = Study
+        for part in loc[:-1]:
+            field = model.model_fields.get(part) if hasattr(model, "model_fields") else None
+            if field is None:
+                model = None
+                break
+            annotation = field.annotation
+            model = next((a for a in getattr(annotation, "__args__", (annotation,)) if hasattr(a, "model_fields")), None)
+            if model is None:
+                break
+        candidates = list(model.model_fields) if model is not None else []
+        return key, "unknown key" + _suggest(loc[-1], candidates)
+    typed = explain_type_error(error)
+    if typed:
+        return key, typed
+    message = error["msg"]
+    message = message[len("Value error, "):] if message.startswith("Value error, ") else message
+    rule = message[0].lower() + message[1:]
+    if error["type"] not in ("value_error",) and "input" in error and not isinstance(error["input"], dict):
+        rule += f", got {short_repr(error['input'])}"
+    return key or "<study>", rule
+
+
+def load_study(path: str | Path) -> Study:
+    """Read, validate and freeze a study file (schema and the physics of its BHA parameters)."""
+    source = str(path)
+    tree = read_yaml_mapping(path)
+    try:
+        study = Study.model_validate(tree)
+    except ValidationError as exc:
+        key, rule = _explain(exc.errors()[0])
+        raise ConfigError(key, rule, source) from None
+    try:
+        study.bha_path  # confined to configs/
+    except ConfigError as exc:
+        raise ConfigError(exc.key, exc.rule, source) from None
+    keys = set(config_keys())
+    for name, case in study.scenarios.cases.items():
+        _check_point(f"scenarios.cases.{name}", case.medium, case.set, keys, source)
+    for group, sweep in study.sweeps.items():
+        for medium in sweep.media:
+            _check_point(f"sweeps.{group}", medium, {**sweep.set, sweep.axis.parameter: 0}, keys, source)
+    for group, grid in study.grids.items():
+        for medium in grid.media:
+            _check_point(f"grids.{group}", medium, {**grid.set, grid.x.parameter: 0, grid.y.parameter: 0}, keys, source)
+    if study.audit is not None:
+        for name, case in study.audit.cases.items():
+            _check_point(f"audit.cases.{name}", case.medium, case.set, keys, source)
+    if study.sensitivity is not None:
+        _check_point("sensitivity", study.sensitivity.medium, {}, keys, source)
+        for key in study.sensitivity.parameters:
+            if key not in keys:
+                raise ConfigError(f"sensitivity.parameters.{key}", "unknown BHA key" + _suggest(key, sorted(keys)), source)
+            if key in ("model.restoring_law",):
+                raise ConfigError(f"sensitivity.parameters.{key}", "is not a number and cannot vary in a Sobol design", source)
+    for kind, groups in (("sweeps", study.sweeps), ("grids", study.grids)):
+        for group, sweep in groups.items():
+            axes = [sweep.axis] if kind == "sweeps" else [sweep.x, sweep.y]
+            _check_fixed_keys(f"{kind}.{group}.set", sweep.set, [a.parameter for a in axes], source)
+    if study.audit is not None:
+        for name, case in study.audit.cases.items():
+            _check_fixed_keys(f"audit.cases.{name}.set", case.set, [], source)
+    from ..model.params import load_params
+
+    base = load_params(study.bha_path)
+    _check_time_step(study, base, source)
+    _check_points_physics(study, base, source)
+    _check_window(study, base, source)
+    return study
+
+
+def _check_fixed_keys(where: str, overrides: dict, axes: list[str], source: str) -> None:
+    """A sweep's ``set`` may not fix what the sweep itself varies: its axes and its laws."""
+    for key in overrides:
+        if key == "model.restoring_law":
+            raise ConfigError(f"{where}.{key}", "the laws are given by laws: [bending, paper], not by set", source)
+        if key in axes:
+            raise ConfigError(f"{where}.{key}", "is the swept parameter: its values are the axis's", source)
+
+
+def _check_points_physics(study: Study, base, source: str) -> None:
+    """Every parameter point the study names, validated by the core's own rules; an error names
+    the study file and the key path as the study file writes it."""
+    from ..model.params import with_overrides
+
+    def check(where: str, medium: str, overrides: dict, axes: dict[str, float]) -> None:
+        try:
+            with_overrides(base, {**MEDIUM_PRESETS[medium], **overrides, **axes}, source)
+        except ConfigError as exc:
+            point = ", ".join(f"{k} = {v:g}" for k, v in axes.items())
+            if exc.key in axes:
+                key = f"{where}.axis ({point})"
+            elif exc.key in overrides:
+                key = f"{where}.set.{exc.key}"
+            else:
+                key = f"{where} ({exc.key}" + (f" at {point})" if point else ")")
+            raise ConfigError(key, exc.rule, source) from None
+
+    for name, case in study.scenarios.cases.items():
+        check(f"scenarios.cases.{name}", case.medium, case.set, {})
+    for group, sweep in study.sweeps.items():
+        for medium in sweep.media:
+            for value in sweep.axis.points():
+                check(f"sweeps.{group}", medium, sweep.set, {sweep.axis.parameter: value})
+    for group, grid in study.grids.items():
+        for medium in grid.media:
+            for x in grid.x.points():
+                for y in grid.y.points():
+                    check(f"grids.{group}", medium, grid.set, {grid.x.parameter: x, grid.y.parameter: y})
+    if study.audit is not None:
+        for name, case in study.audit.cases.items():
+            check(f"audit.cases.{name}", case.medium, case.set, {})
+
+
+def slowest_rpm(study: Study, base) -> float:
+    """The slowest rotation speed (rpm) any realization of the study can have."""
+    rpms = [base.operation_rpm]
+    for case in list(study.scenarios.cases.values()) + list((study.audit.cases if study.audit else {}).values()):
+        rpms.append(case.set.get("operation.rpm", base.operation_rpm))
+    for group in list(study.sweeps.values()) + list(study.grids.values()):
+        rpms.append(group.set.get("operation.rpm", base.operation_rpm))
+        for axis in ([group.axis] if isinstance(group, Sweep) else [group.x, group.y]):
+            if axis.parameter == "operation.rpm":
+                rpms += axis.points()
+    if study.sensitivity is not None and "operation.rpm" in study.sensitivity.parameters:
+        spec = study.sensitivity.parameters["operation.rpm"]
+        rpms.append(spec.value if spec.distribution == "fixed" else spec.low)
+    return min(float(r) for r in rpms if isinstance(r, (int, float)) and not isinstance(r, bool) and r > 0)
+
+
+def check_analysis_window(t_end: float, burn_in: float, rpm: float) -> str | None:
+    """Why an analysis window [burn_in, t_end] (s) is too short for a rotation at ``rpm``, or
+    None: the mean whirl speed and the contact fractions need at least one rotation period."""
+    period = 60.0 / rpm
+    if t_end - burn_in < period:
+        return (f"the analysis window [burn_in, t_end] = [{burn_in:g}, {t_end:g}] s must hold at least one rotation "
+                f"period, {period:.3g} s at {rpm:g} rpm")
+    return None
+
+
+def _check_window(study: Study, base, source: str) -> None:
+    from ..model.solver import RunSettings
+
+    sim = study.simulation
+    burn = RunSettings(t_end=sim.t_end, dt=sim.dt, burn_in=sim.burn_in).burn_in_time
+    rpm = slowest_rpm(study, base)
+    problem = check_analysis_window(sim.t_end, burn, rpm)
+    if problem:
+        raise ConfigError("simulation.burn_in" if sim.burn_in is not None else "simulation.t_end",
+                          problem + " (the slowest rotation of the study)", source)
+
+
+def _check_point(where: str, medium: str, overrides: dict, keys: set[str], source: str) -> None:
+    if medium not in MEDIUM_PRESETS:
+        raise ConfigError(f"{where}.medium", f"unknown medium '{medium}', expected one of {sorted(MEDIUM_PRESETS)}", source)
+    for key in overrides:
+        if key not in keys:
+            raise ConfigError(f"{where}.set.{key}", "unknown BHA key" + _suggest(key, sorted(keys)), source)
+
+
+def _check_time_step(study: Study, base, source: str) -> None:
+    """Refuse a step that cannot resolve the Hertz contact (it would alias a stiff impact);
+    see :func:`pipeline.model.params.largest_contact_time_step`."""
+    from ..model.params import largest_contact_time_step
+
+    largest = largest_contact_time_step(base)
+    if study.simulation.dt > largest:
+        raise ConfigError("simulation.dt", f"{study.simulation.dt:g} s cannot resolve the Hertz contact of an impact at "
+                          f"1 m/s: use dt <= {largest:.3g} s", source)
+
+
+def study_as_dict(study: Study) -> dict:
+    """The validated study as plain data (for metadata, hashes and the report)."""
+    return study.model_dump(mode="json")
