@@ -80,7 +80,8 @@ def event_outcomes(results: pd.DataFrame, event: str) -> tuple[np.ndarray, np.nd
 
 
 #: Continuous quantities summarized by :func:`scenario_quantiles` unless told otherwise.
-DEFAULT_QUANTITIES = ("r_max", "v_max", "contact_time_fraction", "mean_whirl_speed", "x_max", "y_max")
+DEFAULT_QUANTITIES = ("r_max", "v_max", "contact_time_fraction", "mean_whirl_speed", "x_max", "y_max",
+                      "peak_contact_force_after_burn_in", "impact_count_after_burn_in")
 
 #: Probabilities of the quantiles reported by :func:`scenario_quantiles` unless told otherwise.
 DEFAULT_QUANTILE_PROBABILITIES = (0.05, 0.25, 0.5, 0.75, 0.95)

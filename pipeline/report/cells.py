@@ -25,11 +25,19 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from ..vocabulary import DASH
+from ..vocabulary import DASH, parameter
 
-#: Resolution of the report's figures (PNG); the trajectory panels use a smaller one.
-FIGURE_DPI = 100
-TRAJECTORY_DPI = 80
+#: CSS pixels per inch: a figure is shown at its own size, ``width_in * CSS_DPI`` pixels wide (an
+#: SVG's natural size is its size in points at 96 px per inch).
+CSS_DPI = 96
+
+#: Resolution of a PNG figure: twice the display's, so it is sharp on a high-density screen and
+#: its natural width is exactly 2x the displayed one.
+PNG_DPI = 2 * CSS_DPI
+
+#: The report's content width (``main`` is 1120 px wide with 20 px padding each side): a figure
+#: wider than this would be scaled down, and its fonts with it.
+MAX_FIGURE_PX = 1080
 
 
 def is_missing(value: Any) -> bool:
@@ -137,18 +145,38 @@ class HtmlTable:
         self.row_classes.append(css)
 
 
-def figure_to_data_uri(fig: Figure, dpi: int = FIGURE_DPI) -> str:
-    """The figure as a ``data:image/png;base64,...`` URI; the figure is closed afterwards."""
+def figure_to_data_uri(fig: Figure, fmt: str = "svg") -> str:
+    """The figure as a ``data:`` URI (SVG with its text kept as text, or a PNG at
+    :data:`PNG_DPI`); the figure is closed afterwards."""
     try:
         buffer = io.BytesIO()
-        fig.savefig(buffer, format="png", dpi=dpi, metadata={"Software": None})
+        if fmt == "svg":
+            with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "bha"}):
+                fig.savefig(buffer, format="svg", metadata={"Date": None, "Creator": None})
+            mime = "image/svg+xml"
+        else:
+            fig.savefig(buffer, format="png", dpi=PNG_DPI, metadata={"Software": None})
+            mime = "image/png"
     finally:
         plt.close(fig)
-    return "data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode("ascii")
+    return f"data:{mime};base64," + base64.b64encode(buffer.getvalue()).decode("ascii")
 
 
-def embed_figure(make: Callable[[], Figure], caption: str, alt: str, dpi: int = FIGURE_DPI) -> dict[str, str]:
-    return {"uri": figure_to_data_uri(make(), dpi=dpi), "caption": caption, "alt": alt}
+def embed_figure(make: Callable[[], Figure], caption: str, alt: str, fmt: str = "svg") -> dict[str, Any]:
+    """A figure for the template: its data URI, caption, alt text and display width (px).
+
+    A figure is shown at its own size (``width_in * CSS_DPI``); one wider than the page's content
+    is first reduced to it (its fonts keep their size in points). ``fmt``: ``svg`` (lines, bars,
+    text: vector, small) or ``png`` (many points: a raster at twice the display resolution).
+    """
+    fig = make()
+    width_in, height_in = fig.get_size_inches()
+    if width_in * CSS_DPI > MAX_FIGURE_PX:
+        scale = MAX_FIGURE_PX / (width_in * CSS_DPI)
+        fig.set_size_inches(width_in * scale, height_in * scale)
+        width_in = MAX_FIGURE_PX / CSS_DPI
+    width = int(round(width_in * CSS_DPI))
+    return {"uri": figure_to_data_uri(fig, fmt), "caption": caption, "alt": alt, "width": width}
 
 
 def table(tables: Mapping[str, pd.DataFrame], name: str) -> pd.DataFrame | None:
@@ -158,3 +186,30 @@ def table(tables: Mapping[str, pd.DataFrame], name: str) -> pd.DataFrame | None:
     return frame
 
 
+
+
+def scenario_labels(scenarios: pd.DataFrame | None) -> dict[str, str]:
+    """Short, readable labels of the scenarios of an analysis ``scenarios`` table.
+
+    A named case keeps its name; a generated scenario (a sweep point, a grid cell, an audit step)
+    is named by its medium, its point (``f = 0.2 Hz``, ``D_s = 306 mm``, ``45 rpm``) and its law
+    when the study has both: ``air, f = 0.2 Hz, paper``. The report shows the full name on hover.
+    """
+    if scenarios is None or "scenario" not in scenarios:
+        return {}
+    laws = set(scenarios["law"].astype(str)) if "law" in scenarios else set()
+    labels = {}
+    for row in scenarios.itertuples():
+        name = str(row.scenario)
+        if not str(getattr(row, "group", "")):
+            labels[name] = name
+            continue
+        bits = [str(row.medium)]
+        for key, value in ((getattr(row, "parameter", ""), getattr(row, "value", None)),
+                           (getattr(row, "parameter2", ""), getattr(row, "value2", None))):
+            if key and not is_missing(value):
+                bits.append(parameter(key).point(value))
+        if len(laws) > 1:
+            bits.append(str(row.law))
+        labels[name] = ", ".join(bits)
+    return labels

@@ -14,7 +14,6 @@ import pandas as pd
 from ..vocabulary import DASH, EVENTS, QUANTITIES, STATUS_MEANINGS, Status, quantity
 from . import study_figures as sf
 from .cells import (
-    TRAJECTORY_DPI,
     HtmlTable,
     embed_figure,
     format_probability,
@@ -185,7 +184,7 @@ def distributions_section(tables: Tables, results: pd.DataFrame, scenarios: list
             f"{QUANTITIES['v_max'].label}; {QUANTITIES['contact_time_fraction'].label} over [0, T]; "
             f"{QUANTITIES['mean_whirl_speed'].label} over the analysis window in rad/s and rpm (negative: "
             f"backward whirl).",
-            "box plots of r_max, v_max, contact time fraction and mean whirl speed per scenario")
+            "box plots of r_max, v_max, contact time fraction and mean whirl speed per scenario", fmt="png")
     quantiles = table(tables, "quantiles")
     if quantiles is not None:
         out = HtmlTable(["scenario", "quantity", "unit", "n", "mean", "5 %", "25 %", "median", "75 %", "95 %"],
@@ -343,5 +342,5 @@ def trajectories_section(tables: Tables, trajectories: pd.DataFrame) -> dict[str
             f"Fig. 4: (a) orbit of the collar centre with the clearance circle c\u2080 in red; (b) x(t), y(t) "
             f"with \u00b1c\u2080 dashed; (c) whirl angle and whirl speed; (d, e) phase portraits; (f) the "
             f"stabilizer contact phase angle.",
-            f"trajectory panels of realization {realization}", dpi=TRAJECTORY_DPI))
+            f"trajectory panels of realization {realization}", fmt="png"))
     return {"figures": figures, "total": total, "shown": len(chosen)}
