@@ -42,7 +42,7 @@ stages:
       quick: {study: configs/study-quick.yaml}
       reproduction: {study: configs/reproduction.yaml}
     do:
-      cmd: bha simulate --study ${item.study} --no-progress
+      cmd: bha simulate --study ${item.study}
       deps:
         - data/${key}/design.parquet
         - pipeline/__init__.py
@@ -127,23 +127,31 @@ metrics:
   - data/reproduction/metrics.json
 
 plots:
-  - P(contact) convergence, quick:
-      template: linear
+  # one line per scenario (template .dvc/plots/convergence.json), log-log; the Sobol bars carry
+  # their bootstrap intervals (.dvc/plots/sobol.json)
+  - P(contact after burn-in), 95 % half-width against M, quick:
+      template: convergence
       x: sample_size
+      x_label: realizations per scenario M
       y:
         data/quick/plots/convergence_probability.csv: half_width
-  - P(contact) convergence, full:
-      template: linear
+      y_label: 95 % Wilson half-width
+  - P(contact after burn-in), 95 % half-width against M, full:
+      template: convergence
       x: sample_size
+      x_label: realizations per scenario M
       y:
         data/full/plots/convergence_probability.csv: half_width
+      y_label: 95 % Wilson half-width
   - Sobol total indices, full:
-      template: bar_horizontal
+      template: sobol
       x: ST
+      x_label: total Sobol index ST, with its bootstrap half-width
       y:
         data/full/plots/sobol.csv: label
   - Sobol total indices, quick:
-      template: bar_horizontal
+      template: sobol
       x: ST
+      x_label: total Sobol index ST, with its bootstrap half-width
       y:
         data/quick/plots/sobol.csv: label

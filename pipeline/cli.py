@@ -233,18 +233,21 @@ def _print_summary(summary: dict, params) -> None:
 
 
 def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
-    from .report.figures import trajectory_panels
+    from .report.figures import trajectory_annotations, trajectory_panels
     from .store import read_trajectory_file
 
     out = output_path(args.out, "--out", ("reports", "data"), IMAGE_SUFFIXES)
     frame, meta = read_trajectory_file(args.trajectory)
     params = meta.get("params") or {}
+    phases = meta.get("phases") or {}
+    seed = f"seed {phases['seed']}, " if "seed" in phases else ""
     title = args.title or (
-        f"rpm {params.get('operation.rpm', float('nan')):g}, f = "
+        f"{seed}rpm {params.get('operation.rpm', float('nan')):g}, f = "
         f"{params.get('excitation.collision_frequency', float('nan')):g} Hz, rho_c = "
         f"{params.get('fluid.density', float('nan')):g} kg/m^3, law {params.get('model.restoring_law', '?')}"
     )
-    fig = trajectory_panels(frame, meta["derived"]["collar_clearance"], one_line(title, 200))
+    fig = trajectory_panels(frame, meta["derived"]["collar_clearance"], one_line(title, 200), window=args.window,
+                            **trajectory_annotations(meta))
     out.parent.mkdir(parents=True, exist_ok=True)
     temporary = out.with_name(f".{out.stem}.tmp-{os.getpid()}{out.suffix}")
     try:
@@ -349,7 +352,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("trajectory", type=Path, help="Parquet file written by bha trajectory")
     p.add_argument("--out", type=Path, required=True, help="output image (.png, .svg, .pdf), inside reports/ or data/")
     p.add_argument("--title", default=None)
-    p.add_argument("--dpi", type=_dpi, default=110, help="resolution of a PNG, 10-1200 (default 110)")
+    p.add_argument("--dpi", type=_dpi, default=200, help="resolution of a PNG, 10-1200 (default 200)")
+    p.add_argument("--window", type=_positive_float, default=10.0, metavar="S",
+                   help="seconds at the end of the run the time traces zoom into (default 10; longer than the "
+                        "run: all of it)")
     p.set_defaults(func=_cmd_plot_trajectory)
 
     p = sub.add_parser("sample", help="draw the study design: one row per realization (Parquet)")

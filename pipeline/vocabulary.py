@@ -97,6 +97,32 @@ class Quantity:
 
 
 DASH = "\u2013"  # shown for a missing value
+
+
+def _probability_digits(low: float, high: float) -> int:
+    """Decimals that resolve an interval of this width: 2 for 0.1-wide, 3 for 0.01-wide, ..."""
+    width = high - low
+    if not (math.isfinite(width) and width > 0):
+        return 2
+    return int(min(4, max(2, math.ceil(-math.log10(width)) + 1)))
+
+
+def _missing(value) -> bool:
+    try:
+        return value is None or not math.isfinite(float(value))
+    except (TypeError, ValueError):
+        return True
+
+
+def format_probability(estimate, ci_low, ci_high) -> str:
+    """``0.14 [0.09, 0.21]``: an estimate and its interval, with as many decimals (2 to 4) as the
+    interval's width needs; a dash when the estimate is missing."""
+    if _missing(estimate):
+        return DASH
+    if _missing(ci_low) or _missing(ci_high):
+        return f"{float(estimate):.2f}"
+    digits = _probability_digits(float(ci_low), float(ci_high))
+    return f"{float(estimate):.{digits}f} [{float(ci_low):.{digits}f}, {float(ci_high):.{digits}f}]"
 MM = 1e3  # m -> mm
 KN = 1e-3  # N -> kN
 RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)

@@ -51,9 +51,14 @@ def test_every_stage_and_the_readme_example(project, capsys):
     mud = probabilities[(probabilities.scenario == "mud-45rpm") & (probabilities.event == "contact")].iloc[0]
     assert mud.successes == 0
     metrics = json.loads(Path("data/tiny/metrics.json").read_text())
-    assert "air-50rpm" in metrics and "sobol_ST" in metrics
+    # the numbers dvc compares are those of the analysis tables
+    assert metrics["P_contact_after_burn_in"]["air-50rpm"] == pytest.approx(p_contact, abs=5e-5)
+    assert metrics["realizations"] == len(results) and metrics["failed_fraction"] == 0
+    assert metrics["targets"] == len(tables["targets"]) and metrics["targets_met"] == int(tables["targets"].meets_target.sum())
+    sobol = tables["sobol"]
+    assert metrics["ST_r_max"] == {r.parameter: pytest.approx(r.ST, abs=5e-4) for r in sobol[sobol.quantity == "r_max"].itertuples()}
     html = Path("reports/tiny.html").read_text()
-    assert html.count("data:image/png;base64,") >= 4
+    assert html.count("<img src=\"data:image/") >= 4
     assert "http://" not in html and "https://" not in html
 
 
@@ -141,27 +146,90 @@ def test_analyze_refuses_results_of_another_design(project, capsys):
     assert "design" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(shutil.which("dvc") is None, reason="dvc is not installed")
-def test_dvc_repro_runs_the_pipeline(project):
-    """The project's own dvc.yaml, restricted to the tiny study, run for real by DVC."""
+def dvc_project(study: str = STUDY):
+    """The project's own dvc.yaml restricted to the tiny study, its code (the stages' deps), its
+    .dvcignore, .gitignore and plot templates, in a fresh git repository with DVC initialized."""
     pipeline = yaml.safe_load((REPO / "dvc.yaml").read_text())
     for stage in pipeline["stages"].values():
-        stage["foreach"] = {"tiny": {"study": STUDY}}
+        stage["foreach"] = {"tiny": {"study": study}}
     pipeline["metrics"] = ["data/tiny/metrics.json"]
-    pipeline["plots"] = [{"P(contact) convergence": {"x": "sample_size", "y": {"data/tiny/plots/convergence_probability.csv": "half_width"}}}]
+    pipeline["plots"] = [
+        {"convergence": {"template": "convergence", "x": "sample_size",
+                         "y": {"data/tiny/plots/convergence_probability.csv": "half_width"}}},
+        {"sobol": {"template": "sobol", "x": "ST", "y": {"data/tiny/plots/sobol.csv": "label"}}}]
     Path("dvc.yaml").write_text(yaml.safe_dump(pipeline, sort_keys=False))
-    shutil.copytree(REPO / "pipeline", "pipeline", ignore=shutil.ignore_patterns("__pycache__"))  # the stages' code deps
-    env = {**os.environ, "DVC_NO_ANALYTICS": "1"}
-    run = lambda *args: subprocess.run(args, capture_output=True, text=True, env=env, timeout=600)  # noqa: E731
-    assert run("git", "init", "-q").returncode == 0
-    assert run("dvc", "init", "-q").returncode == 0
-    repro = run("dvc", "repro")
-    assert repro.returncode == 0, repro.stdout + repro.stderr
+    shutil.copytree(REPO / "pipeline", "pipeline", ignore=shutil.ignore_patterns("__pycache__"))
+    for name in (".gitignore", ".dvcignore"):
+        shutil.copy(REPO / name, name)
+    env = {**os.environ, "DVC_NO_ANALYTICS": "1", "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t",
+           "GIT_COMMITTER_NAME": "t", "GIT_COMMITTER_EMAIL": "t@t"}
+
+    def run(*args, ok=True):
+        done = subprocess.run(args, capture_output=True, text=True, env=env, timeout=900)
+        assert not ok or done.returncode == 0, f"{args}: {done.stdout}{done.stderr}"
+        return done
+
+    run("git", "init", "-q")
+    run("dvc", "init", "-q")
+    shutil.copytree(REPO / ".dvc" / "plots", ".dvc/plots")
+    Path("data").mkdir(exist_ok=True)
+    Path("data/.gitkeep").touch()
+    run("git", "add", "-A")
+    run("git", "commit", "-qm", "tiny study")
+    return run
+
+
+@pytest.mark.skipif(shutil.which("dvc") is None, reason="dvc is not installed")
+def test_dvc_repro_and_experiments_that_compare(project):
+    """dvc repro runs the pipeline; git keeps metrics.json and the plot CSVs; an unchanged
+    repro changes nothing and dvc status is clean; two experiments (another seed each) run and
+    both rows come back from dvc exp show --json with their params and metrics; dvc metrics
+    diff compares the workspace with the commit."""
+    run = dvc_project()
+    run("dvc", "repro")
     assert Path("reports/tiny.html").exists() and Path("data/tiny/metrics.json").exists()
-    shown = run("dvc", "metrics", "show")
-    assert shown.returncode == 0 and "air-50rpm" in shown.stdout
+    tracked = run("git", "status", "--porcelain", "--untracked-files=all").stdout
+    assert "data/tiny/metrics.json" in tracked and "data/tiny/plots/" in tracked  # git sees them, not DVC's cache
+    assert "design.parquet" not in tracked and "results" not in tracked
+    run("git", "add", "-A")
+    run("git", "commit", "-qm", "baseline")
     again = run("dvc", "repro")
-    assert "didn't change" in again.stdout or "up to date" in again.stdout.lower()
+    assert "didn't change" in again.stdout or "up to date" in again.stdout.lower(), again.stdout
+    assert run("git", "status", "--porcelain").stdout.strip() == ""  # nothing an unchanged repro rewrites
+    assert "up to date" in run("dvc", "status").stdout.lower()
+    # bytecode and numba's cache files next to the code are not the code (.dvcignore)
+    cache = Path("pipeline/model/__pycache__")
+    cache.mkdir(exist_ok=True)
+    for name in ("kernel.cpython-311.pyc", "kernel.integrate_members-1.py311.nbi", "kernel.integrate_members-1.py311.1.nbc"):
+        (cache / name).write_bytes(b"\0" * 64)
+    assert "up to date" in run("dvc", "status").stdout.lower()
+    shown = run("dvc", "metrics", "show")
+    assert "P_contact_after_burn_in.air-50rpm" in shown.stdout
+    # the project's plot templates fill in: one line per scenario, one bar (and interval) per index
+    plots = json.loads(run("dvc", "plots", "show", "--json").stdout)
+    assert not plots.get("errors"), plots["errors"]
+    convergence = plots["data"]["convergence"][0]["content"]
+    assert convergence["encoding"]["color"]["field"] == "scenario"
+    assert {row["scenario"] for row in convergence["data"]["values"]} == {"air-50rpm", "mud-45rpm"}
+    sobol = plots["data"]["sobol"][0]["content"]
+    assert [layer["mark"]["type"] for layer in sobol["layer"]] == ["bar", "rule"]
+    assert len(sobol["data"]["values"]) == len(pd.read_csv("data/tiny/plots/sobol.csv")) > 0
+
+    for seed in (8, 9):
+        run("dvc", "exp", "run", "-S", f"{STUDY}:seed={seed}", "report@tiny")
+    table = json.loads(run("dvc", "exp", "show", "--json").stdout)
+    experiments = [e for baseline in table for e in (baseline.get("experiments") or [])]
+    rows = []
+    for experiment in experiments:
+        for revision in experiment.get("revs", []):
+            data = revision.get("data") or {}
+            seed = data["params"][STUDY]["data"]["seed"]
+            metrics = data["metrics"]["data/tiny/metrics.json"]["data"]
+            rows.append((seed, metrics["P_contact_after_burn_in"]["mud-45rpm"], metrics["realizations"]))
+    assert sorted(seed for seed, _, _ in rows) == [8, 9], rows
+    assert all(realizations == 104 for _, _, realizations in rows)
+    diff = run("dvc", "metrics", "diff", "--json")
+    assert "data/tiny/metrics.json" in json.loads(diff.stdout or "{}") or diff.stdout.strip() in ("{}", "")
 
 
 def test_reproduction_study_end_to_end(project):

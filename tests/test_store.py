@@ -3,7 +3,6 @@ reads, nothing finished is lost to a flag, one writer per study, every file vali
 read, failed members counted per scenario. Every case runs the real stages on the tiny study."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

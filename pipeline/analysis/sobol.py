@@ -23,6 +23,21 @@ import pandas as pd
 from .probabilities import ok_mask, require_columns
 
 #: Columns of :func:`sobol_indices` and :func:`sobol_table`.
+#: A Sobol estimate further than this outside [0, 1] is not an index but sampling noise of a base
+#: sample too small for it (SALib's estimators are unbiased, not bounded: ST = 2.1 at N = 64 is
+#: seen); nearer, it is noise around an index of 0 or 1 and reads as that index.
+SOBOL_EXCURSION = 0.05
+
+
+def outside_unit_interval(value, excursion: float = SOBOL_EXCURSION) -> bool:
+    """Whether a Sobol estimate lies more than ``excursion`` outside [0, 1] (False for NaN)."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return False
+    return bool(np.isfinite(value) and (value < -excursion or value > 1.0 + excursion))
+
+
 SOBOL_COLUMNS = ["quantity", "parameter", "S1", "S1_conf", "ST", "ST_conf", "status", "aleatory_share",
                  "n_base", "replicates", "n_failed"]
 

@@ -21,6 +21,7 @@ from ..vocabulary import HEADLINE_EVENTS
 from . import (
     audit,
     claims,
+    conclusions,
     convergence,
     crossing,
     envelope,
@@ -187,6 +188,7 @@ def analyze_tables(study, results: pd.DataFrame, base_params) -> dict[str, pd.Da
                                           tables["probabilities"]))
     tables["targets"] = targets_table(tables.get("probabilities"), tables.get("sobol"), options.target_half_width,
                                       options.confidence)
+    tables["conclusions"] = conclusions.conclusions_table(tables)
     return tables
 
 
@@ -197,27 +199,36 @@ def failure_verdicts(failures: pd.DataFrame, limit: float) -> list[str]:
     return [f"{row.scenario}: {row.failed_fraction:.1%} ({row.n - row.ok} of {row.n})" for row in over.itertuples()]
 
 
+#: ``dvc metrics show`` prints one column per key: a study with more scenarios than this reports
+#: its probabilities in its report and tables only (the reproduction study has hundreds).
+MAX_METRIC_SCENARIOS = 20
+
+
 def metrics(tables: dict[str, pd.DataFrame]) -> dict:
-    """The headline numbers, nested for ``dvc metrics show``."""
+    """The headline numbers for ``dvc metrics show`` / ``dvc metrics diff`` / ``dvc exp show``:
+    flat enough to compare experiments side by side (estimates only: the intervals are in the
+    analysis tables)."""
     failures = tables["failures"]
+    targets = tables["targets"]
     out: dict = {"realizations": int(failures["n"].sum()),
-                 "failed_fraction": float(1 - failures["ok"].sum() / max(failures["n"].sum(), 1))}
-    if "probabilities" in tables and tables["probabilities"].scenario.nunique() <= 20:
-        table = tables["probabilities"]
-        for row in table[table.event.isin(HEADLINE_EVENTS + ("contact", "backward_whirl"))].itertuples():
-            out.setdefault(row.scenario, {})[f"P_{row.event}"] = {
-                "estimate": round(float(row.estimate), 4), "ci_low": round(float(row.ci_low), 4),
-                "ci_high": round(float(row.ci_high), 4)}
-    if "claims" in tables:
-        counts = tables["claims"].groupby(["law", "verdict"]).size()
-        out["claims"] = {law: {verdict: int(n) for (of_law, verdict), n in counts.items() if of_law == law}
-                         for law in counts.index.get_level_values(0).unique()}
+                 "failed_fraction": round(float(1 - failures["ok"].sum() / max(failures["n"].sum(), 1)), 5),
+                 "targets_met": int(targets.meets_target.sum()), "targets": int(len(targets))}
+    probabilities = tables.get("probabilities")
+    if probabilities is not None and probabilities.scenario.nunique() <= MAX_METRIC_SCENARIOS:
+        for event in HEADLINE_EVENTS:
+            rows = probabilities[probabilities.event == event]
+            out[f"P_{event}"] = {str(r.scenario): round(float(r.estimate), 4) for r in rows.itertuples()}
     if "sobol" in tables:
         for row in tables["sobol"].itertuples():
-            if math.isfinite(row.ST):
-                out.setdefault("sobol_ST", {}).setdefault(row.quantity, {})[row.parameter] = round(float(row.ST), 4)
-    targets = tables["targets"]
-    out["targets_met"] = f"{int(targets.meets_target.sum())} of {len(targets)}"
+            if row.quantity == "r_max" and math.isfinite(row.ST):
+                out.setdefault("ST_r_max", {})[row.parameter] = round(float(row.ST), 3)
+    if "claims" in tables:
+        claims = tables["claims"]
+        out["claims_agree"] = {law: int((rows.verdict == "agrees").sum()) for law, rows in claims.groupby("law")}
+    if "crossings" in tables:
+        for row in tables["crossings"].itertuples():
+            if math.isfinite(row.estimate):
+                out.setdefault("crossing", {})[f"{row.role}_{row.medium}_{row.law}"] = round(float(row.estimate), 2)
     return out
 
 

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from ..vocabulary import parameter
 from .probabilities import EVENTS, ok_mask, require_columns
 
 #: The events the scenario view carries (definitions: ``pipeline.vocabulary.EVENTS``).
@@ -189,3 +190,42 @@ def rows_of_role(frame: pd.DataFrame, role: str, law: str | None = None, medium:
         rows = rows[np.isfinite(pd.to_numeric(rows["value"], errors="coerce").to_numpy(dtype=np.float64))]
         rows = rows.sort_values("value", kind="stable")
     return rows
+
+
+def _missing(value) -> bool:
+    try:
+        return value is None or not math.isfinite(float(value))
+    except (TypeError, ValueError):
+        return True
+
+
+def scenario_labels(scenarios: pd.DataFrame | None) -> dict[str, str]:
+    """Short, readable labels of the scenarios of an analysis ``scenarios`` table.
+
+    A named case keeps its name; a generated scenario (a sweep point, a grid cell, an audit step)
+    is named by its medium, its point (``f = 0.2 Hz``, ``D_s = 306 mm``, ``45 rpm``) and its law
+    when the study has both: ``air, f = 0.2 Hz, paper``; an audit step also by its case
+    (``base, air, dt = 5e-05 s``). Labels two scenarios would share are replaced by the full names.
+    The report shows the full name on hover.
+    """
+    if scenarios is None or "scenario" not in scenarios:
+        return {}
+    laws = set(scenarios["law"].astype(str)) if "law" in scenarios else set()
+    labels = {}
+    for row in scenarios.itertuples():
+        name = str(row.scenario)
+        if not str(getattr(row, "group", "")):
+            labels[name] = name
+            continue
+        bits = [str(row.medium)]
+        if str(row.group) == "audit":  # an audit case is named by the study: keep its name
+            bits.insert(0, str(getattr(row, "seed_name", "")).split("/")[-1])
+        for key, value in ((getattr(row, "parameter", ""), getattr(row, "value", None)),
+                           (getattr(row, "parameter2", ""), getattr(row, "value2", None))):
+            if key and not _missing(value):
+                bits.append(parameter(key).point(value))
+        if len(laws) > 1:
+            bits.append(str(row.law))
+        labels[name] = ", ".join(bit for bit in bits if bit)
+    counts = pd.Series(list(labels.values())).value_counts()
+    return {name: name if counts[label] > 1 else label for name, label in labels.items()}  # never ambiguous

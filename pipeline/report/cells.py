@@ -25,7 +25,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from ..vocabulary import DASH, parameter
+from ..analysis.summary import scenario_labels  # noqa: F401 (re-exported: the report's scenario names)
+from ..vocabulary import DASH, format_probability, parameter  # noqa: F401 (format_probability: re-exported)
 
 #: CSS pixels per inch: a figure is shown at its own size, ``width_in * CSS_DPI`` pixels wide (an
 #: SVG's natural size is its size in points at 96 px per inch).
@@ -76,25 +77,6 @@ def yes_no(value: Any) -> str:
     return "yes" if bool(value) else "no"
 
 
-def _probability_digits(low: float, high: float) -> int:
-    """Decimals that resolve an interval of this width: 2 for 0.1-wide, 3 for 0.01-wide, ..."""
-    width = high - low
-    if not (math.isfinite(width) and width > 0):
-        return 2
-    return int(min(4, max(2, math.ceil(-math.log10(width)) + 1)))
-
-
-def format_probability(estimate: float, ci_low: float, ci_high: float) -> str:
-    """``0.14 [0.09, 0.21]``: the estimate and its 95 % interval, with as many decimals (2 to 4)
-    as the interval's width needs."""
-    if is_missing(estimate):
-        return DASH
-    if is_missing(ci_low) or is_missing(ci_high):
-        return f"{float(estimate):.2f}"
-    digits = _probability_digits(float(ci_low), float(ci_high))
-    return f"{float(estimate):.{digits}f} [{float(ci_low):.{digits}f}, {float(ci_high):.{digits}f}]"
-
-
 def seconds(value: Any) -> str:
     if is_missing(value):
         return DASH
@@ -136,13 +118,37 @@ class HtmlTable:
     rows: list[list[str]] = field(default_factory=list)
     row_classes: list[str] = field(default_factory=list)
     flag: int | None = None
+    collapse_above: int = 20  # a longer table is folded behind a "The table (N rows)" line
 
     def cell_class(self, index: int) -> str:
         return " ".join(c for c in ("num" if self.numeric[index] else "", "flag" if index == self.flag else "") if c)
 
     def add(self, cells: Sequence[Any], css: str = "") -> None:
-        self.rows.append([str(c) for c in cells])
+        """Add a row; a cell is text, or ``labelled(text, title)`` (shown with a hover title)."""
+        self.rows.append([c if isinstance(c, dict) else str(c) for c in cells])
         self.row_classes.append(css)
+
+
+def labelled(text: str, title: str) -> dict[str, str] | str:
+    """A table cell shown as ``text`` with ``title`` on hover (plain text when they are equal)."""
+    return str(text) if str(text) == str(title) else {"text": str(text), "title": str(title)}
+
+
+#: The colours of a report PNG: a figure has a few line colours and their antialiased edges, which
+#: a palette of 256 holds without a visible change, at a third of the bytes of a truecolour PNG.
+PNG_PALETTE_COLOURS = 256
+
+
+def _palette_png(png: bytes) -> io.BytesIO:
+    """The PNG re-encoded with a palette of :data:`PNG_PALETTE_COLOURS` (median cut, no dither:
+    deterministic) and optimized."""
+    from PIL import Image
+
+    image = Image.open(io.BytesIO(png)).convert("RGB")
+    out = io.BytesIO()
+    image.quantize(colors=PNG_PALETTE_COLOURS, method=Image.Quantize.MEDIANCUT,
+                   dither=Image.Dither.NONE).save(out, format="PNG", optimize=True)
+    return out
 
 
 def figure_to_data_uri(fig: Figure, fmt: str = "svg") -> str:
@@ -156,6 +162,7 @@ def figure_to_data_uri(fig: Figure, fmt: str = "svg") -> str:
             mime = "image/svg+xml"
         else:
             fig.savefig(buffer, format="png", dpi=PNG_DPI, metadata={"Software": None})
+            buffer = _palette_png(buffer.getvalue())
             mime = "image/png"
     finally:
         plt.close(fig)
@@ -184,32 +191,3 @@ def table(tables: Mapping[str, pd.DataFrame], name: str) -> pd.DataFrame | None:
     if frame is None or not isinstance(frame, pd.DataFrame) or frame.empty:
         return None
     return frame
-
-
-
-
-def scenario_labels(scenarios: pd.DataFrame | None) -> dict[str, str]:
-    """Short, readable labels of the scenarios of an analysis ``scenarios`` table.
-
-    A named case keeps its name; a generated scenario (a sweep point, a grid cell, an audit step)
-    is named by its medium, its point (``f = 0.2 Hz``, ``D_s = 306 mm``, ``45 rpm``) and its law
-    when the study has both: ``air, f = 0.2 Hz, paper``. The report shows the full name on hover.
-    """
-    if scenarios is None or "scenario" not in scenarios:
-        return {}
-    laws = set(scenarios["law"].astype(str)) if "law" in scenarios else set()
-    labels = {}
-    for row in scenarios.itertuples():
-        name = str(row.scenario)
-        if not str(getattr(row, "group", "")):
-            labels[name] = name
-            continue
-        bits = [str(row.medium)]
-        for key, value in ((getattr(row, "parameter", ""), getattr(row, "value", None)),
-                           (getattr(row, "parameter2", ""), getattr(row, "value2", None))):
-            if key and not is_missing(value):
-                bits.append(parameter(key).point(value))
-        if len(laws) > 1:
-            bits.append(str(row.law))
-        labels[name] = ", ".join(bits)
-    return labels

@@ -1,6 +1,6 @@
 """The HTML report of a study: one self-contained page a reviewer opens from disk.
 
-Every figure is a PNG embedded as a ``data:`` URI, the CSS is inline, there is no JavaScript and
+Every figure is an SVG (lines, bars) or a PNG (many points) embedded as a ``data:`` URI, the CSS is inline, there is no JavaScript and
 no link, font or image from the network: the page opens with no server and no network. The page
 is the Jinja2 template ``template.html.j2`` next to this module, filled by :func:`build_context`
 from the sections of :mod:`.study_sections` and :mod:`.reproduction_sections`; every number in it
@@ -18,10 +18,28 @@ import pandas as pd
 import yaml
 
 from . import study_sections as sections
-from .cells import plain
+from .cells import plain, table
 from .reproduction_sections import reproduction_section
 
 TEMPLATE_NAME = "template.html.j2"
+
+#: The provenance keys written as ``<meta name="bha:...">`` tags, for tools to read.
+PROVENANCE_META = ("design_hash", "results_hash", "analysis_digest", "study_hash", "commit", "version", "generated")
+
+
+def provenance_line(provenance: Mapping[str, Any]) -> str:
+    """The header line: when, by which version and commit, from which study, design and analysis."""
+    bits = []
+    if provenance.get("generated"):
+        bits.append(f"generated {provenance['generated']}")
+    if provenance.get("version"):
+        bits.append(f"bha {provenance['version']}")
+    if provenance.get("commit"):
+        bits.append(f"commit {provenance['commit']}")
+    for key, word in (("study_hash", "study"), ("design_hash", "design"), ("analysis_digest", "analysis")):
+        if provenance.get(key):
+            bits.append(f"{word} {provenance[key]}")
+    return " \u00b7 ".join(bits)
 
 
 def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], results: pd.DataFrame,
@@ -44,9 +62,14 @@ def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], 
     settings = sections.settings_of(tables)
     scenarios = sections.shown_scenarios(tables)
     config = {k: v for k, v in study.items() if k != "provenance"}
+    provenance = dict(study.get("provenance") or {})
+    conclusions = table(tables, "conclusions")
     return {
         "title": f"BHA vibration-collision study: {study.get('name', 'unnamed study')}",
-        "provenance": dict(study.get("provenance") or {}),
+        "provenance": {k: v for k, v in provenance.items() if k in PROVENANCE_META},
+        "provenance_line": provenance_line(provenance),
+        "regenerate": provenance.get("command", ""),
+        "conclusions": [] if conclusions is None else conclusions.to_dict("records"),
         "summary": sections.summary_section(study, tables, scenarios),
         "config_yaml": yaml.safe_dump(plain(config), sort_keys=False, default_flow_style=False, allow_unicode=True),
         "clearance_mm": float(settings.get("collar_clearance", float("nan"))) * 1e3,
@@ -55,7 +78,7 @@ def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], 
         "sensitivity": sections.sensitivity_section(tables),
         "convergence": sections.convergence_section(tables, scenarios),
         "failures": sections.failures_section(tables, results),
-        "trajectories": sections.trajectories_section(tables, trajectories),
+        "trajectories": sections.trajectories_section(tables, trajectories, results),
         "reproduction": reproduction_section(tables),
     }
 

@@ -4,7 +4,9 @@ The tables stay in SI (m, N, s) with rpm and Hz where the parameter's key names 
 (``operation.rpm``, ``excitation.collision_frequency``); millimetres, rpm and kN appear only on the
 axes, with the words and scales of :mod:`pipeline.vocabulary`. Each function returns an open
 Figure; whoever embeds it closes it (:func:`pipeline.report.cells.embed_figure` does, right after
-saving it). Seaborn styles are applied in local contexts only.
+saving it). Every figure is drawn inside :func:`.style.figure_style` (a local context: the global
+rcParams stay as they are; fonts >= 9 pt) and is at most :data:`.style.MAX_WIDTH` wide; panels
+that would not fit side by side wrap into rows.
 
 The inputs (contract of the reproduction tables):
 
@@ -18,13 +20,15 @@ The inputs (contract of the reproduction tables):
 - ``first_contact``: ``scenario, t, probability, ci_low, ci_high``.
 
 Functions: :func:`sweep_panels` (Figs. 10-11), :func:`study_bars` (Figs. 4-9),
-:func:`regime_heatmaps`, :func:`envelope_curve`, :func:`timestep_audit`, :func:`horizon`.
+:func:`regime_heatmaps`, :func:`envelope_curve`, :func:`timestep_audit`, :func:`horizon`. The
+module is long because each of these six figures lays out its own panels, legends and marks
+(the crossings, the operating point, the envelope); split, they would share most helpers.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import matplotlib
 
@@ -36,17 +40,29 @@ import numpy as np
 import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from ..paper import OPERATING_POINT, Role
 from ..vocabulary import EVENTS as EVENT_WORDS
-from ..vocabulary import KN, MM, column_display, law_label, parameter
+from ..vocabulary import HEADLINE_EVENTS, KN, MM, column_display, law_label, parameter
 from .study_figures import _ordered
+from .style import (
+    MAX_WIDTH,
+    SMALL_PT,
+    figure_style,
+    label_width,
+    subplots_wrapped,
+    wrap_columns,
+)
 
 LAWS: tuple[str, ...] = ("bending", "paper")
 MEDIA: tuple[str, ...] = ("air", "mud")
 
 _MEDIUM_COLOURS = dict(zip(MEDIA, sns.color_palette("colorblind", 2)))
 _LAW_COLOURS = dict(zip(LAWS, (sns.color_palette("colorblind", 4)[2], sns.color_palette("colorblind", 4)[3])))
+
+#: the side of a regime-map cell, inches: room for its value ("0.85") at 9 pt
+REGIME_CELL = 0.55
 
 
 def _short(event: str) -> str:
@@ -103,7 +119,8 @@ def sweep_panels(view: pd.DataFrame, role: Role, crossings: pd.DataFrame | None,
     restoring law: (top) median and 5-95 % band of max|x|, (middle) of max|y|, in mm, air and mud
     in two colours, with the collar-wall clearance c_0 as a red line; (bottom) P(contact after
     burn-in) with its Wilson band, the 0.5 level, the crossing of 0.5 from ``crossings`` (a dot at
-    0.5 with its interval) and the paper's critical value (a dotted vertical line).
+    0.5 with its interval) and the paper's critical value (a dotted vertical line). The legend of
+    the bands, medians and c_0 (the same for both laws) sits once above the panels.
     """
     rows = _role_rows(view, role)
     laws = _laws(rows)
@@ -113,9 +130,10 @@ def sweep_panels(view: pd.DataFrame, role: Role, crossings: pd.DataFrame | None,
     c0 = collar_clearance * MM
     cross = _crossings_of(crossings, role)
     panels = (("x_max", "max |x| (mm)"), ("y_max", "max |y| (mm)"))
-    with sns.axes_style("whitegrid"):
-        fig, axes = plt.subplots(3, len(laws), figsize=(6.2 * len(laws), 10.5), layout="constrained",
-                                 squeeze=False, sharex=True, gridspec_kw={"height_ratios": (1.0, 1.0, 0.9)})
+    with figure_style("whitegrid"):
+        fig, axes = plt.subplots(3, len(laws), figsize=(min(MAX_WIDTH, 5.2 * len(laws) + 0.6), 10.5),
+                                 layout="constrained", squeeze=False, sharex=True,
+                                 gridspec_kw={"height_ratios": (1.0, 1.0, 0.9)})
         for j, law in enumerate(laws):
             for i, (quantity, label) in enumerate(panels):
                 ax = axes[i, j]
@@ -132,9 +150,7 @@ def sweep_panels(view: pd.DataFrame, role: Role, crossings: pd.DataFrame | None,
                 ax.axhline(c0, color="red", lw=1.3, label=f"c$_0$ = {c0:.1f} mm")
                 ax.set_ylabel(label)
                 ax.set_ylim(bottom=0)
-                ax.set_title(f"{law_label(law)}: {label.split(' (')[0]}", fontsize=10)
-                if i == 0:
-                    ax.legend(fontsize=7, loc="upper left")
+                ax.set_title(f"{law_label(law)}: {label.split(' (')[0]}")
             ax = axes[2, j]
             for k, medium in enumerate(media):
                 part = rows[(rows["law"] == law) & (rows["medium"] == medium)].sort_values("value")
@@ -170,7 +186,11 @@ def sweep_panels(view: pd.DataFrame, role: Role, crossings: pd.DataFrame | None,
             ax.set_ylim(-0.03, 1.03)
             ax.set_ylabel(_short("contact_after_burn_in"))
             ax.set_xlabel(key.axis_label())
-            ax.legend(fontsize=7, loc="upper left")
+            ax.legend(loc="best")
+        # the bands, medians and c_0 are the same for every law: one legend above the panels
+        handles, names = axes[0, 0].get_legend_handles_labels()
+        if handles:
+            fig.legend(handles, names, loc="outside upper center", ncols=min(len(handles), 5), frameon=False)
         for j in range(len(laws)):  # the same y range for the two laws, so they compare by eye
             for i in range(2):
                 top = max(axes[i, jj].get_ylim()[1] for jj in range(len(laws)))
@@ -188,7 +208,9 @@ def study_bars(view: pd.DataFrame, role: Role, collar_clearance: float) -> Figur
     """The discrete studies of the scenario view (roles ``collision_frequency`` to
     ``collar_length``: the paper's Figs. 4-9): per parameter value, bars of P(contact after burn-in) and of P(backward
     whirl in contact) with their Wilson intervals, and the median r_max with 5-95 % whiskers
-    against c_0; one bar per law and medium (both media where the study has them)."""
+    against c_0; one bar per law and medium (both media where the study has them), one legend
+    above the panels. The three panels sit in a row when their bars fit the figure width, else
+    the two probability panels above and r_max across the width below."""
     rows = _role_rows(view, role)
     key = parameter(str(rows["parameter"].dropna().iloc[0]) if rows["parameter"].notna().any() else None)
     values = sorted({float(v) for v in pd.to_numeric(rows["value"], errors="coerce").dropna()})
@@ -203,8 +225,15 @@ def study_bars(view: pd.DataFrame, role: Role, collar_clearance: float) -> Figur
     labels = [key.format(v) for v in values]
     panels = (("contact_after_burn_in", _short("contact_after_burn_in")),
               ("backward_whirl_in_contact", _short("backward_whirl_in_contact")))
-    with sns.axes_style("whitegrid"):
-        fig, axes = plt.subplots(1, 3, figsize=(max(13.0, 2.2 * len(values) * 3), 4.4), layout="constrained")
+    # each panel needs about 0.22 in per bar: three in a row when they fit, else the two
+    # probability panels above and r_max across the width below
+    panel_width = max(3.3, 0.22 * len(series) * len(values) + 0.9)
+    one_row = 3 * panel_width <= MAX_WIDTH
+    with figure_style("whitegrid"):
+        mosaic = [["a", "b", "c"]] if one_row else [["a", "b"], ["c", "c"]]
+        fig, named = plt.subplot_mosaic(mosaic, figsize=(min(MAX_WIDTH, 3 * panel_width), 4.6) if one_row
+                                        else (MAX_WIDTH, 8.2), layout="constrained")
+        axes = [named["a"], named["b"], named["c"]]
         for ax, (event, title) in zip(axes[:2], panels):
             for offset, s in zip(offsets, series):
                 part = rows[(rows["law"] == s[0]) & (rows["medium"] == s[1])].copy()
@@ -217,7 +246,7 @@ def study_bars(view: pd.DataFrame, role: Role, collar_clearance: float) -> Figur
                        edgecolor=colours[s], yerr=err, capsize=3, error_kw={"lw": 1.0}, label=f"{s[0]}, {s[1]}")
             ax.set_ylim(0, 1.05)
             ax.set_ylabel("probability (95 % Wilson interval)")
-            ax.set_title(title, fontsize=10)
+            ax.set_title(title)
         ax = axes[2]
         for offset, s in zip(offsets, series):
             part = rows[(rows["law"] == s[0]) & (rows["medium"] == s[1])].copy()
@@ -231,13 +260,19 @@ def study_bars(view: pd.DataFrame, role: Role, collar_clearance: float) -> Figur
         ax.axhline(c0, color="red", lw=1.3, label=f"c$_0$ = {c0:.1f} mm")
         ax.set_ylim(bottom=0)
         ax.set_ylabel("r_max (mm): median, 5-95 %")
-        ax.set_title("maximum displacement r_max", fontsize=10)
+        ax.set_title("maximum displacement r_max")
         for ax in axes:
             ax.set_xticks(xs, labels)
             ax.set_xlim(-0.6, len(values) - 0.4)
             ax.set_xlabel(key.axis_label())
-        axes[0].legend(fontsize=7, loc="upper left")
-        axes[2].legend(fontsize=7, loc="upper left")
+        # one legend for the three panels: a colour per law, the second medium hatched (hollow dots)
+        handles, names = axes[0].get_legend_handles_labels()
+        for handle, name in zip(*axes[2].get_legend_handles_labels()):
+            if name not in names:
+                handles.append(handle)
+                names.append(name)
+        if handles:
+            fig.legend(handles, names, loc="outside upper center", ncols=min(len(handles), 5), frameon=False)
     return fig
 
 
@@ -283,62 +318,85 @@ def _envelope_for(envelope: pd.DataFrame | None, law: str, medium: str, default_
 
 
 def regime_heatmaps(view: pd.DataFrame, envelope: pd.DataFrame | None = None,
-                    operating_point: tuple[float, float] = OPERATING_POINT) -> Figure:
-    """The regime map: P(contact after burn-in), P(backward whirl) and P(backward whirl in
-    contact) over rpm x weight on bit (role ``regime_map``: value = rpm, value2 = WOB in N), one
-    row per law (and medium), annotated seaborn heatmaps; the paper's operating point (45 rpm,
-    20 kN) as a white star, and the envelope's largest rpm per WOB (``envelope``) as a line on
-    the contact panels of the bending law (or of the law its ``law`` column names)."""
+                    operating_point: tuple[float, float] = OPERATING_POINT,
+                    events: tuple[str, ...] = HEADLINE_EVENTS) -> Figure:
+    """The regime map: the probabilities of ``events`` (default the headline events,
+    P(contact after burn-in) and P(backward whirl in contact)) over rpm x weight on bit (role
+    ``regime_map``: value = rpm, value2 = WOB in N), one row per law (and medium), annotated seaborn heatmaps with one colour bar; the paper's
+    operating point (45 rpm, 20 kN) as a white star, and the envelope's largest rpm per WOB
+    (``envelope``) as a line on the contact panels of the bending law (or of the law its ``law``
+    column names).
+
+    Each cell is about :data:`REGIME_CELL` inches, so that its 9 pt value fits; when the three
+    panels of a law do not fit side by side within the figure width, they wrap onto more rows."""
     rows = _role_rows(view, Role.REGIME_MAP)
     rows["_rpm"] = pd.to_numeric(rows["value"], errors="coerce")
     rows["_wob"] = pd.to_numeric(rows["value2"], errors="coerce")
     rpms = np.array(sorted(rows["_rpm"].dropna().unique()), float)
     wobs = np.array(sorted(rows["_wob"].dropna().unique(), reverse=True), float)  # top row: largest WOB
     combos = _series(rows)
-    events = [e for e in ("contact_after_burn_in", "backward_whirl", "backward_whirl_in_contact")
-              if f"p_{e}" in rows]
-    cell = 0.55
-    width = max(4.5, cell * len(rpms) + 1.8)
-    height = max(3.2, cell * len(wobs) + 1.4)
+    events = [e for e in events if f"p_{e}" in rows]
+    panel_width = max(2.7, REGIME_CELL * len(rpms) + 1.0)  # the cells, the WOB ticks and label
+    panel_height = REGIME_CELL * len(wobs) + 1.3  # the cells, a two-line title, the rpm ticks and label
+    colour_bar = 0.9
+    per_row = wrap_columns(max(len(events), 1), 3, panel_width, colour_bar)
+    rows_per_law = math.ceil(max(len(events), 1) / per_row)
+    n_rows = max(len(combos), 1) * rows_per_law
     laws = [law for law, _ in combos]
     default_law = "bending" if "bending" in laws else (laws[0] if laws else None)
-    with sns.axes_style("white"):
-        fig, axes = plt.subplots(len(combos), len(events), figsize=(width * len(events), height * len(combos)),
-                                 layout="constrained", squeeze=False)
+    with figure_style("white"):
+        fig, grid = plt.subplots(n_rows, per_row, squeeze=False, layout="constrained",
+                                 figsize=(min(MAX_WIDTH, per_row * panel_width + colour_bar),
+                                          n_rows * panel_height + 0.5))
+        used = []
         for i, (law, medium) in enumerate(combos):
             part = rows[(rows["law"] == law) & (rows["medium"] == medium)]
             for j, event in enumerate(events):
-                ax = axes[i, j]
-                grid = part.pivot_table(index="_wob", columns="_rpm", values=f"p_{event}", aggfunc="first")
-                grid = grid.reindex(index=wobs, columns=rpms)
-                sns.heatmap(grid.to_numpy(float), ax=ax, vmin=0.0, vmax=1.0, cmap="rocket_r", annot=True,
-                            fmt=".2f", annot_kws={"fontsize": 7}, cbar=j == len(events) - 1, linewidths=0.4,
-                            linecolor="white", cbar_kws={"label": "probability"} if j == len(events) - 1 else None,
-                            xticklabels=[f"{v:.4g}" for v in rpms], yticklabels=[f"{v * KN:.4g}" for v in wobs])
+                ax = grid[i * rows_per_law + j // per_row, j % per_row]
+                used.append(ax)
+                values = part.pivot_table(index="_wob", columns="_rpm", values=f"p_{event}", aggfunc="first")
+                values = values.reindex(index=wobs, columns=rpms)
+                sns.heatmap(values.to_numpy(float), ax=ax, vmin=0.0, vmax=1.0, cmap="rocket_r", annot=True,
+                            fmt=".2f", annot_kws={"fontsize": SMALL_PT}, cbar=False, linewidths=0.4,
+                            linecolor="white", xticklabels=[f"{v:.4g}" for v in rpms],
+                            yticklabels=[f"{v * KN:.4g}" for v in wobs])
+                ax.tick_params(axis="y", rotation=0)
                 ax.set_xlabel("rotation speed (rpm)")
                 ax.set_ylabel("weight on bit (kN)")
-                ax.set_title(f"{_short(event)}\n{law_label(law)}, {medium}",
-                             fontsize=9)
+                ax.set_title(f"{_short(event)}\n{law_label(law)}, {medium}")
                 px = _index_position(rpms, operating_point[0])
                 py = _index_position(wobs, operating_point[1])
                 if np.isfinite(px) and np.isfinite(py):
-                    ax.plot([px], [py], marker="*", ms=15, color="white", mec="black", mew=1.0,
+                    ax.plot([px], [py], marker="*", ms=12, color="white", mec="black", mew=1.0, ls="none",
                             label=f"paper's operating point ({operating_point[0]:g} rpm, "
                                   f"{operating_point[1] * KN:g} kN)", zorder=6)
+                    # the value of the cell under the star moves out of its way (up, or down when the
+                    # star sits in the cell's upper half)
+                    cx, cy = math.floor(px) + 0.5, math.floor(py) + 0.5
+                    for text in ax.texts:
+                        x, y = text.get_position()
+                        if math.isclose(x, cx) and math.isclose(y, cy):
+                            text.set_position((x, cy - 0.28 if py >= cy else cy + 0.28))
                 if event == "contact_after_burn_in":
                     env = _envelope_for(envelope, law, medium, default_law)
                     if env is not None:
                         ex = [_clipped_position(rpms, v) for v in _column(env, "rpm_estimate")]
                         ey = [_index_position(wobs, v) for v in _column(env, "weight_on_bit")]
-                        ax.plot(ex, ey, color="cyan", lw=2.2, marker="o", ms=4, mec="black", zorder=5,
-                                label="envelope: largest rpm")
+                        ax.plot(ex, ey, color="cyan", lw=2.2, marker="o", ms=4, mec="black", zorder=2.5,
+                                label="envelope: largest rpm")  # under the values (zorder 3)
+        for ax in grid.ravel():
+            if not any(ax is u for u in used):
+                ax.remove()
+        if used and used[0].collections:
+            height = n_rows * panel_height
+            fig.colorbar(used[0].collections[0], ax=used, label="probability", shrink=min(1.0, 4.0 / height))
         handles: dict[str, object] = {}
-        for ax in axes.ravel():
+        for ax in used:
             for handle, label in zip(*ax.get_legend_handles_labels()):
                 handles.setdefault(label, handle)
         if handles:
             fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncols=len(handles),
-                       fontsize=8, frameon=False)
+                       frameon=False)
     return fig
 
 
@@ -351,7 +409,7 @@ def envelope_curve(envelope: pd.DataFrame, operating_point: tuple[float, float] 
     env = env.sort_values("_wob")
     laws = [str(v) for v in _ordered(env["law"].astype(str).tolist(), LAWS)] if "law" in env else [None]
     palette = sns.color_palette("colorblind", 4)
-    with sns.axes_style("whitegrid"):
+    with figure_style("whitegrid"):
         fig, ax = plt.subplots(figsize=(7.5, 4.6), layout="constrained")
         for k, law in enumerate(laws):
             part = env if law is None else env[env["law"].astype(str) == law]
@@ -368,10 +426,10 @@ def envelope_curve(envelope: pd.DataFrame, operating_point: tuple[float, float] 
                                  f"{operating_point[1] * KN:g} kN)")
         targets = sorted({str(t) for t in env["target"].dropna()}) if "target" in env else []
         target = f" (target: P \u2264 {', '.join(targets)})" if targets else ""
-        ax.set_title("operating envelope: stay below the line" + target, fontsize=10)
+        ax.set_title("operating envelope: stay below the line" + target)
         ax.set_xlabel("weight on bit (kN)")
         ax.set_ylabel("largest rotation speed (rpm)")
-        ax.legend(fontsize=8, loc="best")
+        ax.legend(loc="best")
     return fig
 
 
@@ -379,7 +437,7 @@ def timestep_audit(audit: pd.DataFrame, quantities: Sequence[str] | None = None,
     """The time-step audit: each quantity (P(contact) first, then the median r_max, ...) against
     dt on a log axis, one line per law (colour) and case (marker, dash); with common random
     numbers every change between steps is discretization, not sampling. Unconverged points
-    (``converged`` false) are drawn hollow."""
+    (``converged`` false) are drawn hollow. At most two panels per row, one legend below."""
     frame = audit.copy()
     frame["law"] = frame["law"].astype(str)
     frame["case"] = frame["case"].astype(str)
@@ -397,10 +455,9 @@ def timestep_audit(audit: pd.DataFrame, quantities: Sequence[str] | None = None,
     cases = _ordered(frame["case"].tolist())
     markers = ("o", "s", "^", "v", "D", "P")
     dashes = ("-", "--", "-.", ":")
-    with sns.axes_style("whitegrid"):
-        fig, axes = plt.subplots(1, len(quantities), figsize=(4.8 * len(quantities) + 1.5, 4.2),
-                                 layout="constrained", squeeze=False)
-        for ax, quantity in zip(axes[0], quantities):
+    with figure_style("whitegrid"):
+        fig, axes, _ = subplots_wrapped(len(quantities), 2, 5.0, 3.4, extra_height=0.9)
+        for ax, quantity in zip(axes, quantities):
             label, unit, scale = column_display(quantity)
             for law in laws:
                 for c, case in enumerate(cases):
@@ -427,8 +484,16 @@ def timestep_audit(audit: pd.DataFrame, quantities: Sequence[str] | None = None,
             ax.set_ylabel(f"{label} ({unit})" if unit else label)
             if not unit and "contact" in quantity:
                 ax.set_ylim(-0.03, 1.03)
-            ax.set_title(label, fontsize=10)
-        axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
+            ax.set_title(label)
+        handles: dict[str, object] = {}
+        for ax in axes:
+            for handle, name in zip(*ax.get_legend_handles_labels()):
+                handles.setdefault(name, handle)
+        if "converged" in frame and not frame["converged"].fillna(True).astype(bool).all():
+            handles["hollow: not within the tolerance of the finest dt"] = Line2D(
+                [], [], ls="none", marker="o", mfc="white", mec="black", mew=1.5, ms=7)
+        fig.legend(list(handles.values()), list(handles), loc="outside lower center",
+                   ncols=min(3, len(handles)), frameon=False)
     return fig
 
 
@@ -447,8 +512,9 @@ def horizon(first_contact: pd.DataFrame, scenarios: Sequence[str], labels: Mappi
     # one colour per case (the label without its law), solid for the bending law, dashed for the paper law
     keys = [name.split(", ", 1)[1] if law_of(name) and ", " in name else name for name in names]
     palette = dict(zip(_ordered(keys), sns.color_palette("colorblind", max(len(set(keys)), 1))))
-    with sns.axes_style("whitegrid"):
-        fig, ax = plt.subplots(figsize=(9.5, 4.4), layout="constrained")
+    width = min(MAX_WIDTH, 7.0 + label_width(names + ["burn-in 00 s"]) + 0.6)
+    with figure_style("whitegrid"):
+        fig, ax = plt.subplots(figsize=(width, 4.4), layout="constrained")
         for scenario, name, key in zip(scenarios, names, keys):
             part = first_contact[first_contact["scenario"].astype(str) == str(scenario)].sort_values("t")
             if part.empty:
@@ -467,5 +533,5 @@ def horizon(first_contact: pd.DataFrame, scenarios: Sequence[str], labels: Mappi
         ax.set_xlim(left=0)
         ax.set_xlabel("t (s)")
         ax.set_ylabel("P(first contact \u2264 t)")
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return fig

@@ -269,8 +269,8 @@ def _regime_section(view: pd.DataFrame | None, envelope: pd.DataFrame | None) ->
         section["heatmap"] = embed_figure(
             lambda: rf.regime_heatmaps(rows, envelope),
             "Regime map over rotation speed (rpm) and weight on bit (kN), one row per restoring law: "
-            f"{P_AFTER}, {P_BACKWARD} over all members and {P_BACKWARD_CONTACT}, each "
-            f"cell annotated with its estimate ({_sample_text(rows)}). The white star is the paper's operating "
+            f"{P_AFTER} and {P_BACKWARD_CONTACT}, each cell annotated with its estimate ({_sample_text(rows)}; "
+            f"{P_BACKWARD} over all members is in the analysis table points.parquet). The white star is the paper's operating "
             "point (45 rpm, 20 kN); the cyan line, where drawn, is the envelope's largest rpm per weight on bit. "
             "Each cell is a Monte Carlo probability over random collision sequences, not the outcome of one "
             "trajectory as in the paper.",

@@ -7,15 +7,19 @@ needs; it formats and draws, and every number it shows comes from a table of
 
 from __future__ import annotations
 
+import math
 from typing import Any, Mapping
 
 import pandas as pd
 
-from ..vocabulary import DASH, EVENTS, QUANTITIES, STATUS_MEANINGS, Status, quantity
+from ..analysis.sobol import outside_unit_interval
+from ..vocabulary import DASH, EVENTS, QUANTITIES, STATUS_MEANINGS, Status, parameter, quantity
 from . import study_figures as sf
 from .cells import (
     HtmlTable,
     embed_figure,
+    labelled,
+    scenario_labels,
     format_probability,
     is_missing,
     num,
@@ -23,7 +27,7 @@ from .cells import (
     table,
     yes_no,
 )
-from .figures import trajectory_panels
+from .figures import DEFAULT_WINDOW, trajectory_panels
 
 MAX_TRAJECTORIES = 6
 MAX_FAILED_LISTED = 50
@@ -53,6 +57,21 @@ def scenario_members(results: pd.DataFrame) -> pd.DataFrame:
     return results[results["kind"].astype(str) == "scenario"]
 
 
+def _label(tables: Tables, name) -> dict[str, str] | str:
+    """A scenario's cell: its short label, the full name on hover."""
+    labels = scenario_labels(table(tables, "scenarios"))
+    return labelled(labels.get(str(name), str(name)), str(name))
+
+
+def _labels(tables: Tables) -> dict[str, str]:
+    return scenario_labels(table(tables, "scenarios"))
+
+
+def _parameter_cell(key: str, suffix: str = "") -> dict[str, str] | str:
+    """A parameter's cell: its name (``collar length L``), the dotted key on hover."""
+    return labelled(parameter(str(key)).label + suffix, str(key))
+
+
 def _event_rank(event: str) -> int:
     keys = list(EVENTS)
     return keys.index(event) if event in keys else len(keys)
@@ -69,6 +88,24 @@ def _kinds_text(failures: pd.DataFrame) -> str:
     return f"; {scenario} scenario members, {sensitivity} sensitivity-design members"
 
 
+def _scenarios_text(tables: Tables, scenarios: list[str]) -> str:
+    """``3: air-f1, air-f5, mud-f1``, or for a study with many: how many, and which are shown."""
+    frame = table(tables, "scenarios")
+    total = 0 if frame is None else len(frame)
+    if not total:
+        return DASH
+    labels = scenario_labels(frame)
+    shown = ", ".join(labels.get(s, s) for s in scenarios)
+    if len(scenarios) == total:
+        return f"{total}: {shown}"
+    return f"{total} (the per-scenario sections show {len(scenarios)}: {shown}; the reproduction sections the rest)"
+
+
+def _scenarios_named(tables: Tables, scenarios: list[str]) -> str:
+    labels = scenario_labels(table(tables, "scenarios"))
+    return ", ".join(labels.get(s, s) for s in scenarios) if scenarios else "none"
+
+
 def summary_section(study: Mapping[str, Any], tables: Tables, scenarios: list[str]) -> dict[str, Any]:
     settings = settings_of(tables)
     failures = table(tables, "failures")
@@ -83,7 +120,7 @@ def summary_section(study: Mapping[str, Any], tables: Tables, scenarios: list[st
         ("time step dt", f"{num(dt)} s" if not is_missing(dt) else DASH),
         ("burn-in t_burn", burn_text if not is_missing(burn) else DASH),
         ("realizations", f"{n_total} ({n_ok} ok, {n_total - n_ok} failed)" + _kinds_text(failures)),
-        ("scenarios", ", ".join(scenarios) if scenarios else DASH),
+        ("scenarios", _scenarios_text(tables, scenarios)),
     ]
     run = table(tables, "run")
     if run is not None:
@@ -100,17 +137,6 @@ def summary_section(study: Mapping[str, Any], tables: Tables, scenarios: list[st
         facts.append(("made from", f"design {provenance.get('design_hash', DASH)}, results "
                       f"{provenance.get('results_hash', DASH)}, analysis {provenance.get('analysis_digest', DASH)}"))
 
-    headline: list[str] = []
-    probabilities = table(tables, "probabilities")
-    if probabilities is not None:
-        for scenario in scenarios:
-            rows = probabilities[probabilities["scenario"].astype(str) == scenario].drop_duplicates("event")
-            rows = rows.set_index("event")
-            bits = [f"{EVENTS[e].short} = {format_probability(rows.loc[e, 'estimate'], rows.loc[e, 'ci_low'], rows.loc[e, 'ci_high'])}"
-                    for e in sf.FIGURE_EVENTS if e in rows.index]
-            if bits:
-                headline.append(f"{scenario}: " + "; ".join(bits))
-
     n_sensitivity = int(failures.loc[failures["scenario"].astype(str) == "sensitivity", "n"].sum()) \
         if failures is not None else 0
     n_scenario = n_total - n_sensitivity
@@ -119,7 +145,7 @@ def summary_section(study: Mapping[str, Any], tables: Tables, scenarios: list[st
         f"{n_total} realizations of the lateral vibration of a drill collar between two stabilizers "
         f"in a vertical well, with the stabilizer-wall contact phase angle redrawn at random at every "
         f"collision: {n_scenario} members of {len(scenarios)} scenario{'s' if len(scenarios) != 1 else ''} "
-        f"({', '.join(scenarios) if scenarios else 'none'})"
+        f"({_scenarios_named(tables, scenarios)})"
         + (f" and {n_sensitivity} members of the sensitivity design" if n_sensitivity else "")
         + f". Each realization was integrated with fixed-step RK4 over {num(t_end)} s at dt = {num(dt)} s. "
         f"Wall contact is reported in two variants: over the whole run [0, T], which includes the start-up "
@@ -134,7 +160,7 @@ def summary_section(study: Mapping[str, Any], tables: Tables, scenarios: list[st
                       f"status ok; see Failed members. A member that failed by penetrating the wall counts as "
                       f"a contact in P(contact) (and after burn-in when it failed then); every other "
                       f"probability and every quantile leaves failed members out.")
-    return {"facts": facts, "paragraph": paragraph, "headline": headline}
+    return {"facts": facts, "paragraph": paragraph}
 
 
 def probabilities_section(tables: Tables, scenarios: list[str]) -> dict[str, Any]:
@@ -152,7 +178,7 @@ def probabilities_section(tables: Tables, scenarios: list[str]) -> dict[str, Any
     for _, row in frame.iterrows():
         event = str(row["event"])
         meets = row.get("meets_target")
-        out.add([row["scenario"], EVENTS[event].label if event in EVENTS else event,
+        out.add([_label(tables, row["scenario"]), EVENTS[event].label if event in EVENTS else event,
                  format_probability(row["estimate"], row["ci_low"], row["ci_high"]),
                  num(row.get("successes")), num(row.get("trials")), num(row.get("n_failed")),
                  num(row.get("half_width"), 2), yes_no(meets)],
@@ -160,7 +186,7 @@ def probabilities_section(tables: Tables, scenarios: list[str]) -> dict[str, Any
     section["table"] = out
     if frame["event"].isin(sf.FIGURE_EVENTS).any():
         section["figure"] = embed_figure(
-            lambda: sf.probability_intervals(frame, scenarios=scenarios),
+            lambda: sf.probability_intervals(frame, scenarios=scenarios, labels=_labels(tables)),
             f"{EVENTS['contact_after_burn_in'].short} and {EVENTS['backward_whirl_in_contact'].short} per scenario: "
             f"the dots are the estimates, the bars their 95 % Wilson intervals.",
             "probabilities of contact after burn-in and of backward whirl in contact per scenario")
@@ -175,7 +201,7 @@ def distributions_section(tables: Tables, results: pd.DataFrame, scenarios: list
     if not members.empty and clearance is not None:
         section["n_excluded"] = int((members["status"].astype(str) != Status.OK.value).sum())
         section["figure"] = embed_figure(
-            lambda: sf.quantity_distributions(members, clearance, scenarios=scenarios),
+            lambda: sf.quantity_distributions(members, clearance, scenarios=scenarios, labels=_labels(tables)),
             f"Distributions per scenario over the scenario members with status ok (the sensitivity design, "
             f"which spans the parameter ranges, is not shown here): boxes span the quartiles with the "
             f"median, whiskers 1.5 interquartile ranges, dots are members (at most {sf._STRIP_POINTS} per "
@@ -183,8 +209,10 @@ def distributions_section(tables: Tables, results: pd.DataFrame, scenarios: list
             f"c\u2080 = {clearance * 1e3:.1f} mm in red (right of it: wall contact); "
             f"{QUANTITIES['v_max'].label}; {QUANTITIES['contact_time_fraction'].label} over [0, T]; "
             f"{QUANTITIES['mean_whirl_speed'].label} over the analysis window in rad/s and rpm (negative: "
-            f"backward whirl).",
-            "box plots of r_max, v_max, contact time fraction and mean whirl speed per scenario", fmt="png")
+            f"backward whirl); {QUANTITIES['peak_contact_force_after_burn_in'].label} (kN, eq. 22) and "
+            f"{QUANTITIES['impact_count_after_burn_in'].label}.",
+            "box plots of r_max, v_max, contact time fraction, mean whirl speed, peak contact force and impact "
+            "count per scenario", fmt="png")
     quantiles = table(tables, "quantiles")
     if quantiles is not None:
         out = HtmlTable(["scenario", "quantity", "unit", "n", "mean", "5 %", "25 %", "median", "75 %", "95 %"],
@@ -192,7 +220,7 @@ def distributions_section(tables: Tables, results: pd.DataFrame, scenarios: list
         for _, row in quantiles[quantiles["scenario"].astype(str).isin(scenarios)].iterrows():
             q = quantity(str(row["quantity"]))
             values = [row.get(c) for c in ("mean", "q05", "q25", "q50", "q75", "q95")]
-            out.add([row["scenario"], q.symbol, q.shown_unit, num(row.get("n"))]
+            out.add([_label(tables, row["scenario"]), q.symbol, q.shown_unit, num(row.get("n"))]
                     + [num(None if is_missing(v) else float(v) * q.scale) for v in values])
         section["table"] = out
     return section
@@ -201,7 +229,7 @@ def distributions_section(tables: Tables, results: pd.DataFrame, scenarios: list
 def sensitivity_section(tables: Tables) -> dict[str, Any]:
     sobol = table(tables, "sobol")
     section: dict[str, Any] = {"available": sobol is not None, "figure": None, "constant": [], "undefined": [],
-                               "shares": None, "numbers": None, "design": ""}
+                               "shares": None, "numbers": None, "design": "", "outside": 0}
     if sobol is None:
         return section
     drawable, constant, undefined = sf.split_sobol(sobol)
@@ -219,21 +247,29 @@ def sensitivity_section(tables: Tables) -> dict[str, Any]:
             "First-order (S1) and total (ST) Sobol indices of the replicate mean E[Y | X] per parameter, "
             "one panel per quantity, with their confidence half-widths as error bars. The aleatory share "
             "E[Var(Y | X)] / Var(Y) in each title is the part of the variance that comes from the random "
-            "collision sequence rather than from the parameters.",
+            "collision sequence rather than from the parameters. A hatched bar is an estimate outside "
+            "[0, 1]: sampling noise at this base sample, not an index; one beyond the axis ends in an "
+            "arrow with its value.",
             "bar charts of first-order and total Sobol indices per quantity")
         shares = HtmlTable(["quantity", "aleatory share E[Var(Y|X)]/Var(Y)", "largest ST", "status"],
                            [False, True, False, False])
-        numbers = HtmlTable(["quantity", "parameter", "S1", "S1 conf", "ST", "ST conf"],
-                            [False, False, True, True, True, True])
+        numbers = HtmlTable(["quantity", "parameter", "S1", "S1 conf", "ST", "ST conf", "note"],
+                            [False, False, True, True, True, True, False], flag=6)
         for name, rows in drawable.groupby("quantity", sort=False):
             share = rows["aleatory_share"].dropna() if "aleatory_share" in rows else pd.Series(dtype=float)
             top = rows.loc[rows["ST"].astype(float).idxmax()] if rows["ST"].notna().any() else None
             status = ", ".join(sorted({str(s) for s in rows["status"].dropna()})) if "status" in rows else DASH
-            shares.add([name, num(share.iloc[0], 3) if len(share) else DASH,
-                        f"{top['parameter']} ({num(top['ST'], 3)})" if top is not None else DASH, status])
+            shares.add([labelled(quantity(name).label, name), num(share.iloc[0], 3) if len(share) else DASH,
+                        _parameter_cell(top["parameter"], f" ({num(top['ST'], 3)})") if top is not None else DASH,
+                        status])
             for _, row in rows.iterrows():
-                numbers.add([name, row["parameter"], num(row.get("S1"), 3), num(row.get("S1_conf"), 2),
-                             num(row.get("ST"), 3), num(row.get("ST_conf"), 2)])
+                outside = outside_unit_interval(row.get("S1")) or outside_unit_interval(row.get("ST"))
+                numbers.add([labelled(quantity(name).label, name), _parameter_cell(row["parameter"]),
+                             num(row.get("S1"), 3), num(row.get("S1_conf"), 2), num(row.get("ST"), 3),
+                             num(row.get("ST_conf"), 2), "outside [0, 1]: not resolved" if outside else ""],
+                            "miss" if outside else "")
+        n_outside = int(sum(outside_unit_interval(v) for v in pd.concat([drawable["S1"], drawable["ST"]])))
+        section["outside"] = n_outside
         section["shares"] = shares
         section["numbers"] = numbers
     return section
@@ -250,7 +286,7 @@ def convergence_section(tables: Tables, scenarios: list[str]) -> dict[str, Any]:
     section: dict[str, Any] = {"figure": None, "table": None, "verdict": "", "all_met": True}
     if convergence is not None and len(convergence):
         section["figure"] = embed_figure(
-            lambda: sf.convergence_half_widths(convergence, targets, convergence_sobol),
+            lambda: sf.convergence_half_widths(convergence, targets, convergence_sobol, labels=_labels(tables)),
             "Half-width of the 95 % intervals against the number of realizations, log-log"
             + (" (a: probabilities, b: total Sobol indices)" if convergence_sobol is not None else "")
             + ". Red dashed: the precision target; dotted: the Monte Carlo rate n^-1/2. An estimate is "
@@ -298,7 +334,7 @@ def failures_section(tables: Tables, results: pd.DataFrame) -> dict[str, Any]:
                     [False, True, True, True, True, True], flag=5)
     for _, row in failures.iterrows():
         failed = not is_missing(row.get("failed_fraction")) and float(row.get("failed_fraction")) > 0
-        out.add([row["scenario"], num(row.get("n")), num(row.get("ok")), num(row.get("non_finite")),
+        out.add([_label(tables, row["scenario"]), num(row.get("n")), num(row.get("ok")), num(row.get("non_finite")),
                  num(row.get("penetration")), num(row.get("failed_fraction"), 3)], "miss" if failed else "")
     section["table"] = out
     bad = results[results["status"].astype(str) != Status.OK.value] if "status" in results else results.iloc[0:0]
@@ -309,7 +345,9 @@ def failures_section(tables: Tables, results: pd.DataFrame) -> dict[str, Any]:
     for _, row in bad.head(MAX_FAILED_LISTED).iterrows():
         members.add([DASH if c == "sample_index" and not is_missing(row[c]) and row[c] < 0 else
                      num(row[c], 6) if c in numeric else
+                     _label(tables, row[c]) if c == "scenario" else
                      (DASH if is_missing(row[c]) else row[c]) for c in columns])
+    members.collapse_above = 0  # the list of failed members is folded: the counts above say enough
     section["members"] = members
     section["members_truncated"] = max(0, len(bad) - MAX_FAILED_LISTED)
     return section
@@ -326,21 +364,43 @@ def select_trajectories(trajectories: pd.DataFrame, limit: int = MAX_TRAJECTORIE
     return chosen[:limit]
 
 
-def trajectories_section(tables: Tables, trajectories: pd.DataFrame) -> dict[str, Any]:
-    clearance = settings_of(tables).get("collar_clearance")
+def _member_markers(results: pd.DataFrame, realization, burn_in) -> dict[str, float | None]:
+    """The trajectory figure's markers for one member: the burn-in, its first contact and its
+    string speed (the whirl-speed smoothing period and +Omega), from the results row."""
+    row = results[results["realization"] == realization] if "realization" in results else results.iloc[0:0]
+    row = row.iloc[0] if len(row) else {}
+
+    def value(key):
+        v = row.get(key) if len(row) else None
+        return None if is_missing(v) else float(v)
+
+    rpm = value("operation.rpm")
+    return {"burn_in": None if is_missing(burn_in) else float(burn_in), "first_contact": value("first_contact_time"),
+            "rpm": rpm, "omega": None if rpm is None else rpm * 2 * math.pi / 60}
+
+
+def trajectories_section(tables: Tables, trajectories: pd.DataFrame,
+                         results: pd.DataFrame | None = None) -> dict[str, Any]:
+    settings = settings_of(tables)
+    clearance = settings.get("collar_clearance")
+    results = results if results is not None else pd.DataFrame()
     chosen = select_trajectories(trajectories) if clearance is not None else []
     total = int(trajectories["realization"].nunique()) if trajectories is not None and not trajectories.empty else 0
+    labels = _labels(tables)
     figures = []
     for realization in chosen:
         frame = trajectories[trajectories["realization"] == realization].sort_values("t")
-        scenario = frame["scenario"].iloc[0]
+        scenario = str(frame["scenario"].iloc[0])
         replicate = frame["replicate"].iloc[0] if "replicate" in frame else None
-        title = f"{scenario}, replicate {num(replicate)} (realization {realization})"
+        title = f"{labels.get(scenario, scenario)}, replicate {num(replicate)} (realization {realization})"
+        markers = _member_markers(results, realization, settings.get("burn_in"))
         figures.append(embed_figure(
-            lambda frame=frame, title=title: trajectory_panels(frame, clearance, title),
+            lambda frame=frame, title=title, markers=markers: trajectory_panels(frame, clearance, title, **markers),
             f"Realization {realization} ({scenario}, replicate {num(replicate)}), in the style of the paper's "
-            f"Fig. 4: (a) orbit of the collar centre with the clearance circle c\u2080 in red; (b) x(t), y(t) "
-            f"with \u00b1c\u2080 dashed; (c) whirl angle and whirl speed; (d, e) phase portraits; (f) the "
-            f"stabilizer contact phase angle.",
+            f"Fig. 4. Top: r(t) over the whole run with c₀ dashed, the burn-in and the first contact marked "
+            f"and the zoom shaded. Over the last {num(DEFAULT_WINDOW)} s (the whole run if shorter): (a) orbit "
+            f"of the collar centre with the clearance circle c₀ in red, the whole run in grey; (b) x(t), "
+            f"y(t) with ±c₀ dashed; (c) whirl angle and whirl speed (faint; bold: its mean over one "
+            f"revolution); (d, e) phase portraits; (f) the stabilizer contact phase angle.",
             f"trajectory panels of realization {realization}", fmt="png"))
     return {"figures": figures, "total": total, "shown": len(chosen)}

@@ -10,6 +10,11 @@ tags).
 
 from __future__ import annotations
 
+import subprocess
+import time
+from importlib import metadata
+from pathlib import Path
+
 import pandas as pd
 
 from ..report.render import render_report
@@ -36,5 +41,30 @@ def run_report(study, study_file, log=print):
             }])
         info = study.model_dump(mode="json")
         info["provenance"] = {"design_hash": digest, "results_hash": results.digest,
-                              "analysis_digest": manifest["digest"], "study_hash": meta["study_hash"]}
+                              "analysis_digest": manifest["digest"], "study_hash": meta["study_hash"],
+                              "generated": time.strftime("%Y-%m-%d %H:%M %Z"), "version": package_version(),
+                              "commit": git_commit(store.root), "command": f"bha report --study {store.study_file}"}
         return store.write_report(render_report(info, tables, results.frame, trajectories))
+
+
+def package_version() -> str:
+    """The installed version of the project (``unknown`` when run from an uninstalled checkout)."""
+    try:
+        return metadata.version("bha-vibration")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def git_commit(root: Path) -> str:
+    """The project's git commit (short), ``+changes`` when the working tree differs from it;
+    empty outside a git checkout."""
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, timeout=10)
+        if commit.returncode != 0:
+            return ""
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10)
+        return commit.stdout.strip() + ("+changes" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return ""

@@ -18,7 +18,9 @@ same bit for bit however the study is split.
 
 from __future__ import annotations
 
+import math
 import os
+import sys
 import time
 from dataclasses import dataclass
 
@@ -202,7 +204,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             written += len(expected)
 
         try:
-            _execute(tasks, scheduler, workers, progress, accept, scheduler_timeout, named_by)
+            _execute(tasks, scheduler, workers, progress, accept, scheduler_timeout, named_by, log)
         finally:
             run = {
                 "design_hash": digest,
@@ -229,6 +231,64 @@ def _warm_up() -> None:
     simulate_ensemble(load_params(), [np.array([1.0])], RunSettings(t_end=1e-3, dt=1e-4), threads=1)
 
 
+class Progress:
+    """How far a run is: tqdm's bar on a terminal; elsewhere (``dvc repro``, a batch job, a log
+    file) one line every ``step`` of the work or every ``every_seconds``, with the rate and the time
+    left, so a long run never goes silent. ``enabled=False`` prints nothing."""
+
+    def __init__(self, total: int, enabled: bool = True, log=print, step: float = 0.05, every_seconds: float = 60.0,
+                 stream=None):
+        import time as _time
+
+        self.total, self.done, self.log, self.step, self.every = total, 0, log, step, every_seconds
+        self.start = self.last = _time.perf_counter()
+        self.next_fraction = step
+        self.bar = None
+        stream = sys.stderr if stream is None else stream
+        self.enabled = enabled and total > 0
+        if self.enabled and stream.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc="realizations", unit="realization", file=stream)
+        elif self.enabled:
+            self.log(f"simulating {total} realizations")
+
+    def update(self, count: int) -> None:
+        import time as _time
+
+        self.done += count
+        if self.bar is not None:
+            self.bar.update(count)
+            return
+        if not self.enabled:
+            return
+        now = _time.perf_counter()
+        fraction = self.done / self.total
+        if fraction + 1e-12 >= self.next_fraction or now - self.last >= self.every or self.done == self.total:
+            elapsed = now - self.start
+            rate = self.done / elapsed if elapsed > 0 else float("inf")
+            left = (self.total - self.done) / rate if rate > 0 else float("nan")
+            self.log(f"simulated {fraction:.0%} ({self.done} of {self.total} realizations), "
+                     f"{rate:.3g} realizations/s, {_duration(left)} left")
+            self.last = now
+            while self.next_fraction <= fraction + 1e-12:
+                self.next_fraction += self.step
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "unknown time"
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
 def _client(scheduler: str | None, workers: int | None, timeout: float = 10.0, named_by: str = "--scheduler"):
     """A dask client: an existing cluster by address (refused in one line when it does not answer
     within ``timeout`` seconds), or a LocalCluster on this machine."""
@@ -244,23 +304,26 @@ def _client(scheduler: str | None, workers: int | None, timeout: float = 10.0, n
             raise ConfigError(named_by, f"no dask scheduler answered at {scheduler} within {timeout:g} s ({reason})",
                               "command line" if named_by.startswith("--") else None) from None
     n_workers = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    # the dashboard on a free port of this machine only; its address is printed
+    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0")
     return Client(cluster), cluster
 
 
 def _execute(tasks: list[ChunkTask], scheduler: str | None, workers: int | None, progress: bool, accept,
-             scheduler_timeout: float = 10.0, named_by: str = "--scheduler") -> None:
+             scheduler_timeout: float = 10.0, named_by: str = "--scheduler", log=print) -> None:
     """Run the tasks and hand each output to ``accept`` (in this thread) as it arrives."""
     if not tasks:
         return
-    from tqdm import tqdm
-
     _warm_up()
     total = sum(task.last - task.first + 1 for task in tasks)
     client = cluster = None
     if scheduler not in ("synchronous", "threads"):  # connect first: an unreachable scheduler is one line
         client, cluster = _client(scheduler, workers, scheduler_timeout, named_by)
-    with tqdm(total=total, desc="realizations", unit="realization", disable=not progress) as bar:
+        link = getattr(client, "dashboard_link", None)
+        if progress and link:
+            log(f"dask dashboard: {link}")
+    bar = Progress(total, enabled=progress, log=log)
+    try:
         if scheduler == "synchronous":
             for task in tasks:
                 accept(compute_chunk(task))
@@ -294,3 +357,5 @@ def _execute(tasks: list[ChunkTask], scheduler: str | None, workers: int | None,
             client.close()
             if cluster is not None:
                 cluster.close()
+    finally:
+        bar.close()

@@ -1,5 +1,8 @@
-"""The HTML report opened in a real headless Chromium: every figure loads, no console errors,
-no network request leaves the page, and a screenshot is saved for a person to look at."""
+"""The HTML reports opened in a real headless Chromium at a laptop's width (1280 px): every figure
+loads and is drawn at no less than its own resolution and no more than twice it, nothing is wider
+than the window, the conclusions are on screen above the first table, there are no console
+errors, no network request leaves the page, and a full-page screenshot is saved for a person to
+look at (``BHA_SCREENSHOT_DIR``, default: ``screenshots/`` of the study's scratch project)."""
 
 import os
 import shutil
@@ -7,26 +10,41 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.cli import main
-
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 playwright = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium on this machine (.ci/run installs Debian's chromium)")
 
-STUDY = "configs/study-tiny.yaml"
+#: A laptop's window: the width a design review reads the report at.
+VIEWPORT = {"width": 1280, "height": 800}
+
+#: What the page tells about its layout, measured by the browser itself.
+MEASURE = """() => {
+  const box = e => e.getBoundingClientRect();
+  const conclusions = document.querySelector('#conclusions');
+  const table = document.querySelector('table');
+  return {
+    scrollWidth: document.documentElement.scrollWidth,
+    innerWidth: window.innerWidth,
+    conclusionsBottom: box(conclusions).bottom,
+    conclusionsItems: conclusions.querySelectorAll('li').length,
+    firstTableTop: table ? box(table).top : null,
+    images: [...document.images].map(i => ({
+      complete: i.complete, natural: i.naturalWidth, shown: box(i).width, right: box(i).right,
+      kind: i.src.slice(5, 18), alt: i.alt})),
+    smallestText: Math.min(...[...document.querySelectorAll('p, li, td, th, dd, figcaption')]
+      .filter(e => e.offsetParent !== null).map(e => parseFloat(getComputedStyle(e).fontSize))),
+  };
+}"""
 
 
-def test_report_in_headless_chromium(project):
-    for stage in ("sample", "simulate", "analyze", "report"):
-        assert main([stage, "--study", STUDY] + (["--no-progress"] if stage == "simulate" else [])) == 0
-    report = Path("reports/tiny.html").resolve()
+def _open(report: Path, screenshot: Path) -> tuple[dict, list, list, list]:
     console_errors, page_errors, foreign_requests = [], [], []
     with playwright.sync_playwright() as p:
         browser = p.chromium.launch(
             executable_path=CHROMIUM, headless=True,
             args=["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"])
-        page = browser.new_page(viewport={"width": 1200, "height": 900})
+        page = browser.new_page(viewport=VIEWPORT)
         page.on("console", lambda message: console_errors.append(message.text) if message.type == "error" else None)
         page.on("pageerror", lambda error: page_errors.append(str(error)))
 
@@ -40,14 +58,33 @@ def test_report_in_headless_chromium(project):
 
         page.route("**/*", route)
         page.goto(report.as_uri(), wait_until="load")
-        images = page.eval_on_selector_all(
-            "img", "imgs => imgs.map(i => ({complete: i.complete, width: i.naturalWidth, src: i.src.slice(0, 22)}))")
-        screenshot = Path(os.environ.get("BHA_SCREENSHOT_DIR", report.parent)) / "tiny-report.png"
+        layout = page.evaluate(MEASURE)
         page.screenshot(path=str(screenshot), full_page=True)
         browser.close()
-    assert len(images) >= 4
-    assert all(image["complete"] and image["width"] > 0 for image in images), images
-    assert all(image["src"].startswith("data:image/png") for image in images)
-    assert console_errors == [] and page_errors == []
-    assert foreign_requests == []
+    return layout, console_errors, page_errors, foreign_requests
+
+
+@pytest.mark.parametrize("variant", ["tiny_report", "penetration_report", "repro_report"])
+def test_report_in_headless_chromium(variant, request):
+    rendered = request.getfixturevalue(variant)
+    folder = Path(os.environ.get("BHA_SCREENSHOT_DIR", rendered.root / "screenshots"))
+    folder.mkdir(parents=True, exist_ok=True)
+    screenshot = folder / f"{rendered.name}-report.png"
+    layout, console_errors, page_errors, foreign_requests = _open(rendered.report_path, screenshot)
+
+    assert console_errors == [] and page_errors == [] and foreign_requests == []
+    assert layout["scrollWidth"] <= layout["innerWidth"], "the page is wider than the window"
+    assert layout["conclusionsItems"] == len(rendered.tables["conclusions"]) > 0
+    # the conclusions are read first: on the first screen, above the first table
+    assert layout["firstTableTop"] is not None and layout["conclusionsBottom"] <= layout["firstTableTop"]
+    assert layout["conclusionsBottom"] <= 2 * VIEWPORT["height"]
+    images = layout["images"]
+    assert len(images) == rendered.drawn
+    for image in images:
+        assert image["complete"] and image["natural"] > 0 and image["alt"], image
+        assert image["kind"] in ("image/png;bas", "image/svg+xml"), image
+        assert image["right"] <= layout["innerWidth"], image
+        # a raster is not blown up past its pixels, nor shipped at more than twice them
+        assert 0.95 * image["shown"] <= image["natural"] <= 2.05 * image["shown"], image
+    assert layout["smallestText"] >= 12, "text smaller than 12 px is hard to read"
     assert screenshot.stat().st_size > 50_000

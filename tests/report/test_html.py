@@ -23,12 +23,12 @@ from pipeline.report.study_sections import (
     MAX_TRAJECTORIES,
     select_trajectories,
 )
-from pipeline.vocabulary import EVENTS
+from pipeline.vocabulary import EVENTS, quantity
 
 from .conftest import HOSTILE_NAME
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-STUDY_SECTIONS = ("summary", "configuration", "probabilities", "distributions", "sensitivity", "convergence",
+STUDY_SECTIONS = ("conclusions", "summary", "configuration", "probabilities", "distributions", "sensitivity", "convergence",
                   "failures", "trajectories")
 TINY_VARIANTS = ("tiny_report", "constant_report", "all_constant_report", "penetration_report",
                  "no_sensitivity_report", "escaped_report")
@@ -60,7 +60,7 @@ def _images(text: str) -> list[dict]:
 
 
 def _section(text: str, name: str) -> str:
-    start = text.index(f'<section id="{name}">')
+    start = re.search(f'<section id="{name}"[ >]', text).start()
     return text[start:text.index("</section>", start)]
 
 
@@ -124,13 +124,20 @@ def _records(table: dict) -> list[dict]:
     return [dict(zip(names, (cell["text"] for cell in row["cells"]))) for row in table["rows"]]
 
 
-def _assert_embedded_pngs(text: str) -> list[dict]:
+def _assert_embedded_figures(text: str) -> list[dict]:
+    """Every image is embedded: an SVG document or a PNG, with alt text and a display width."""
     images = _images(text)
     for attrs in images:
         src = attrs["src"]
-        assert src.startswith("data:image/png;base64,")
-        assert base64.b64decode(src.split(",", 1)[1], validate=True)[:8] == PNG_MAGIC
+        kind, payload = src.split(",", 1)
+        data = base64.b64decode(payload, validate=True)
+        if kind == "data:image/png;base64":
+            assert data[:8] == PNG_MAGIC
+        else:
+            assert kind == "data:image/svg+xml;base64", kind
+            assert b"<svg" in data[:2000] and data.rstrip().endswith(b"</svg>")
         assert attrs.get("alt")
+        assert 100 <= int(attrs["width"]) <= 1080, attrs["width"]
     return images
 
 
@@ -164,7 +171,7 @@ def _study_images(rendered) -> dict[str, int]:
     sobol = tables.get("sobol")
     convergence = tables.get("convergence_probability")
     return {
-        "summary": 0, "configuration": 0,
+        "conclusions": 0, "summary": 0, "configuration": 0,
         "probabilities": int(tables["probabilities"]["scenario"].isin(shown).any()),
         "distributions": int(len(members) > 0),
         # bars for every quantity that varied and has an estimate (constant or undefined: words)
@@ -192,9 +199,9 @@ def test_report_is_written_atomically(tiny_report):
 
 
 @pytest.mark.parametrize("variant", TINY_VARIANTS)
-def test_every_image_is_an_embedded_png_and_one_per_figure(variant, request):
+def test_every_image_is_an_embedded_figure_and_one_per_figure(variant, request):
     rendered = request.getfixturevalue(variant)
-    images = _assert_embedded_pngs(rendered.text)
+    images = _assert_embedded_figures(rendered.text)
     assert len(images) == rendered.drawn > 0
     expected = _study_images(rendered)
     assert {name: _section(rendered.text, name).count("<img") for name in STUDY_SECTIONS} == expected
@@ -253,7 +260,7 @@ def test_constant_quantity_is_reported_in_words(constant_report):
     assert "aleatory share" in section.lower()
     shares = {r["quantity"]: r["aleatory share E[Var(Y|X)]/Var(Y)"]
               for r in _records(_table(section, "aleatory"))}
-    assert shares == {q: num(rows["aleatory_share"].iloc[0], 3) for q, rows in drawn.groupby("quantity")}
+    assert shares == {quantity(q).label: num(rows["aleatory_share"].iloc[0], 3) for q, rows in drawn.groupby("quantity")}
 
 
 def test_failed_members_appear_in_the_failures_section(penetration_report):
@@ -346,3 +353,41 @@ def test_footer_names_the_module_that_renders_the_page(tiny_report):
     footer = tiny_report.text[tiny_report.text.index("<footer>"):]
     assert "pipeline.report.html" not in footer
     assert "pipeline.report.render" in footer
+
+
+def _items(fragment: str) -> list[tuple[str, str]]:
+    """The (class, text) of every <li> of a fragment, entities decoded."""
+    import html
+
+    return [(cls, html.unescape(re.sub(r"<[^>]+>", "", text)).strip())
+            for cls, text in re.findall(r'<li class="([^"]*)">(.*?)</li>', fragment, flags=re.S)]
+
+
+@pytest.mark.parametrize("variant", ["tiny_report", "penetration_report", "constant_report"])
+def test_conclusions_come_first_and_say_what_the_conclusions_table_says(variant, request):
+    rendered = request.getfixturevalue(variant)
+    sections = [attrs["id"] for tag, attrs in _parse(rendered.text) if tag == "section"]
+    assert sections[0] == "conclusions"
+    first_table = rendered.text.index("<table")
+    assert rendered.text.index('<section id="conclusions"') < first_table
+    conclusions = rendered.tables["conclusions"]
+    assert _items(_section(rendered.text, "conclusions")) == list(zip(conclusions.level, conclusions.text))
+    # a failed member or a missed precision target is always said as a warning
+    failures = rendered.tables["failures"]
+    warned = {kind for kind, level in zip(conclusions.kind, conclusions.level) if level == "warning"}
+    assert (failures.ok < failures.n).any() == ("failures" in warned)
+    targets = rendered.tables["targets"]
+    assert (~targets.meets_target.astype(bool)).any() == ("precision" in warned)
+
+
+def test_header_says_when_by_what_and_how_to_regenerate(tiny_report):
+    header = tiny_report.text[tiny_report.text.index("<header>"):tiny_report.text.index("</header>")]
+    provenance = re.search(r'<p class="provenance">(.*?)</p>', header, flags=re.S).group(1)
+    meta = dict(re.findall(r'<meta name="bha:([a-z_]+)" content="([^"]*)">', tiny_report.text))
+    assert re.search(r"generated \d{4}-\d\d-\d\d \d\d:\d\d", provenance)
+    from importlib import metadata
+
+    assert f"bha {metadata.version('bha-vibration')}" in provenance and meta["version"] == metadata.version("bha-vibration")
+    for key, word in (("design_hash", "design"), ("study_hash", "study"), ("analysis_digest", "analysis")):
+        assert meta[key] and f"{word} {meta[key]}" in provenance
+    assert "regenerate with <code>bha report --study configs/study-tiny.yaml</code>" in provenance

@@ -25,7 +25,7 @@ from pipeline.vocabulary import column_display, law_label, parameter
 
 from .test_html import (
     STUDY_SECTIONS,
-    _assert_embedded_pngs,
+    _assert_embedded_figures,
     _assert_self_contained,
     _images,
     _parse,
@@ -68,9 +68,9 @@ def _reproduction_images(rendered) -> dict[str, int]:
 
 # ------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("variant", REPRODUCTIONS)
-def test_every_image_is_a_valid_png_and_every_figure_closed(variant, request):
+def test_every_image_is_an_embedded_figure_and_every_figure_closed(variant, request):
     rendered = request.getfixturevalue(variant)
-    images = _assert_embedded_pngs(rendered.text)
+    images = _assert_embedded_figures(rendered.text)
     assert len(images) == rendered.drawn
     expected = {**_study_images(rendered), **_reproduction_images(rendered)}
     assert {name: _section(rendered.text, name).count("<img") for name in expected} == expected
@@ -89,7 +89,10 @@ def test_the_study_draws_every_reproduction_figure(repro_report):
 
 def test_sections_follow_the_existing_ones_in_order(repro_report):
     text = repro_report.text
-    assert [attrs["id"] for tag, attrs in _parse(text) if tag == "section"] == list(STUDY_SECTIONS + SECTION_IDS)
+    # the claims come right after the configuration: a reviewer reads the verdicts first
+    head = STUDY_SECTIONS[:STUDY_SECTIONS.index("configuration") + 1]
+    expected = head + ("repro-claims",) + STUDY_SECTIONS[len(head):] + SECTION_IDS[1:]
+    assert [attrs["id"] for tag, attrs in _parse(text) if tag == "section"] == list(expected)
     nav = text[text.index("<nav>"):text.index("</nav>")]
     roles = _roles(repro_report)
     for name in SECTION_IDS:

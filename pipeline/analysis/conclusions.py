@@ -1,0 +1,213 @@
+"""The conclusions of a study, in sentences written from its tables: what a design review reads
+first. One row per sentence, with its kind (what it speaks about) and its level (``finding``, or
+``warning`` where a number is not to be trusted as it stands: a precision target missed, a Sobol
+estimate outside [0, 1], failed members).
+
+Contract: :func:`conclusions_table` takes the other analysis tables of the study (as
+:func:`pipeline.analysis.study_tables.analyze_tables` makes them) and returns ``kind, level,
+text``. It computes no new statistic: every number it writes is read from a table.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+
+from ..vocabulary import EVENTS, HEADLINE_EVENTS, format_probability, law_label, parameter
+from .sobol import SOBOL_EXCURSION, outside_unit_interval
+from .summary import scenario_labels
+
+CONCLUSION_COLUMNS = ["kind", "level", "text"]
+
+#: A Sobol total index above this is "dominant" for a quantity; below SOBOL_NEGLIGIBLE negligible.
+SOBOL_DOMINANT = 0.5
+SOBOL_NEGLIGIBLE = 0.05
+
+#: The largest confidence half-width of a total index the conclusions call resolved.
+SOBOL_RESOLVED = 0.2
+
+#: How many scenarios the headline sentences name one by one before they summarize by medium.
+MAX_NAMED_SCENARIOS = 6
+
+
+def _probability(row) -> str:
+    return format_probability(row["estimate"], row["ci_low"], row["ci_high"])
+
+
+def _headline(tables: dict[str, pd.DataFrame], scenarios: list[str], labels: dict[str, str]) -> list[tuple[str, str, str]]:
+    probabilities = tables.get("probabilities")
+    if probabilities is None or not scenarios:
+        return []
+    out = []
+    rows = probabilities[probabilities["scenario"].astype(str).isin(scenarios)]
+    for event in HEADLINE_EVENTS:
+        part = rows[rows["event"] == event]
+        if part.empty:
+            continue
+        short = EVENTS[event].short
+        if part["scenario"].nunique() <= MAX_NAMED_SCENARIOS:
+            bits = [f"{labels.get(r.scenario, r.scenario)} {_probability(r._asdict())}" for r in part.itertuples()]
+            out.append(("headline", "finding", f"{short}: " + "; ".join(bits) + "."))
+            continue
+        medium_of = tables["scenarios"].set_index("scenario")["medium"].astype(str) if "scenarios" in tables else None
+        for medium, group in part.groupby(part["scenario"].map(medium_of) if medium_of is not None else "all"):
+            out.append(("headline", "finding", _range_sentence(short, str(medium), group, labels)))
+    return out
+
+
+def _range_sentence(short: str, medium: str, group: pd.DataFrame, labels: dict[str, str]) -> str:
+    n = int(group["trials"].sum())
+    if int(group["successes"].sum()) == 0:
+        return (f"{short} in {medium}: none in {n} realizations of {len(group)} scenarios (each upper bound at most "
+                f"{group['ci_high'].max():.2g}).")
+    low, high = group.loc[group["estimate"].idxmin()], group.loc[group["estimate"].idxmax()]
+    return (f"{short} in {medium}: from {_probability(low)} ({labels.get(low['scenario'], low['scenario'])}) to "
+            f"{_probability(high)} ({labels.get(high['scenario'], high['scenario'])}) over {len(group)} scenarios.")
+
+
+def _sensitivity(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
+    sobol = tables.get("sobol")
+    if sobol is None or sobol.empty:
+        return []
+    out = []
+    for quantity, rows in sobol.groupby("quantity", sort=False):
+        status = set(rows["status"].astype(str))
+        if "constant" in status:
+            out.append(("sensitivity", "finding", f"{quantity} does not vary over the Sobol design: no parameter "
+                        "explains any of it."))
+            continue
+        if any(s.startswith("undefined") for s in status):
+            out.append(("sensitivity", "warning", f"{quantity}: the Sobol indices are undefined ({sorted(status)[0]})."))
+            continue
+        ranked = rows.sort_values("ST", ascending=False)
+        top = ranked.iloc[0]
+        resolved = top["ST"] <= 1 + SOBOL_EXCURSION and top["ST_conf"] <= SOBOL_RESOLVED
+        words = f"{parameter(top['parameter']).label} (ST {top['ST']:.2f} \u00b1 {top['ST_conf']:.2f}" + \
+            ("" if resolved else f", not resolved at N = {int(top['n_base'])}") + ")"
+        verb = "dominates" if top["ST"] >= SOBOL_DOMINANT else "matters most"
+        rest = [f"{parameter(r['parameter']).label} ({r['ST']:.2f})" for _, r in ranked.iloc[1:3].iterrows()
+                if r["ST"] >= SOBOL_NEGLIGIBLE]
+        share = rows["aleatory_share"].dropna()
+        text = f"{quantity}: {words} {verb}" + (", then " + ", ".join(rest) if rest else "") + "."
+        if len(share):
+            text += f" The collision sequence alone explains {share.iloc[0]:.0%} of its variance."
+        out.append(("sensitivity", "finding", text))
+        wild = rows[rows["ST"].map(outside_unit_interval) | rows["S1"].map(outside_unit_interval)]
+        if len(wild):
+            names = ", ".join(f"{r.parameter} (S1 {r.S1:.2f}, ST {r.ST:.2f})" for r in wild.itertuples())
+            out.append(("sensitivity", "warning", f"{quantity}: estimates outside [0, 1] for {names}: not resolved at "
+                        f"N = {int(rows['n_base'].iloc[0])}; more base points are needed before they mean anything."))
+    return out
+
+
+def _estimate_name(row, labels: dict[str, str]) -> str:
+    """A target's estimate in words: ``P(contact after burn-in) in air, 45 rpm``."""
+    if row.get("kind") == "probability" and str(row.get("event")) in EVENTS:
+        return f"{EVENTS[str(row['event'])].short} in {labels.get(row['scenario'], row['scenario'])}"
+    return str(row["estimate"])
+
+
+def _precision(tables: dict[str, pd.DataFrame], labels: dict[str, str]) -> list[tuple[str, str, str]]:
+    targets = tables.get("targets")
+    if targets is None or targets.empty:
+        return []
+    missed = targets[~targets["meets_target"].astype(bool)]
+    target = float(targets["target"].iloc[0])
+    if missed.empty:
+        return [("precision", "finding", f"All {len(targets)} headline estimates meet the precision target "
+                 f"(half-width {target:g}).")]
+    worst = missed.sort_values("half_width", ascending=False).iloc[0]
+    return [("precision", "warning", f"{len(missed)} of {len(targets)} headline estimates do not meet the precision "
+             f"target (half-width {target:g}); the widest: {_estimate_name(worst, labels)}, half-width {worst['half_width']:.2g}"
+             + (f", about {int(worst['needed_size'])} needed" if not _missing(worst.get("needed_size")) else "") + ".")]
+
+
+def _missing(value) -> bool:
+    try:
+        return value is None or not math.isfinite(float(value))
+    except (TypeError, ValueError):
+        return True
+
+
+def _failures(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
+    failures = tables.get("failures")
+    if failures is None or failures.empty:
+        return []
+    n, ok = int(failures["n"].sum()), int(failures["ok"].sum())
+    if n == ok:
+        return [("failures", "finding", f"All {n} realizations finished with status ok.")]
+    penetration = int(failures["penetration"].sum())
+    return [("failures", "warning", f"{n - ok} of {n} realizations failed ({penetration} by penetrating the wall, "
+             f"counted as contacts; {n - ok - penetration} non-finite); see Failed members.")]
+
+
+def _paper(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
+    out = []
+    claims = tables.get("claims")
+    if claims is not None and len(claims):
+        for law, rows in claims.groupby("law", sort=False):
+            counts = rows["verdict"].value_counts()
+            words = ", ".join(f"{int(counts[v])} {v}" for v in ("agrees", "disagrees", "inconclusive", "not testable")
+                              if v in counts)
+            out.append(("paper", "finding", f"{law_label(law)}: of the paper's {len(rows)} claims, {words}."))
+    crossings = tables.get("crossings")
+    if crossings is not None and len(crossings):
+        for row in crossings[crossings["law"].astype(str) == "bending"].itertuples():
+            key = parameter(row.parameter)
+            if row.status in ("ok", "non-monotone") and not _missing(row.estimate):
+                shown = [f"{float(v) * key.scale:.4g}" for v in (row.estimate, row.low, row.high)]
+                where = f"{shown[0]} [{shown[1]}, {shown[2]}] {key.shown_unit}"
+            elif row.status == "never":
+                where = f"above {key.format(row.low)} (never within the sweep)"
+            elif row.status == "always":
+                where = f"below {key.format(row.high)} (always within the sweep)"
+            else:
+                continue
+            paper = "" if _missing(row.paper_value) else f" (paper: {key.format(row.paper_value)})"
+            out.append(("paper", "finding", f"{EVENTS['contact_after_burn_in'].short} crosses 0.5 at {where} in "
+                        f"{row.medium}, bending law{paper}."))
+    return out
+
+
+def _envelope(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
+    envelope = tables.get("envelope")
+    if envelope is None or envelope.empty:
+        return []
+    limits = envelope["rpm_estimate"].dropna()
+    wob = envelope["weight_on_bit"]
+    target = float(envelope["target"].iloc[0])
+    span = f"{wob.min() / 1e3:g} to {wob.max() / 1e3:g} kN"
+    if limits.empty:
+        return [("envelope", "warning", f"No rotation speed of the grid keeps {EVENTS['contact_after_burn_in'].short} "
+                 f"<= {target:g} at any weight on bit from {span}.")]
+    low, high = limits.min(), limits.max()
+    where = f"up to {low:g} rpm at every weight on bit from {span}" if low == high else \
+        f"up to {low:g} to {high:g} rpm, depending on the weight on bit ({span})"
+    return [("envelope", "finding", f"{EVENTS['contact_after_burn_in'].short} <= {target:g} {where} (on the grid of "
+             "the regime map; conservative limits in the envelope table).")]
+
+
+def _audit(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
+    audit = tables.get("audit")
+    if audit is None or audit.empty:
+        return []
+    out = []
+    for law, rows in audit.groupby("law", sort=False):
+        done = rows.groupby(["case", "medium", "quantity"])["converged"].all()
+        level = "finding" if done.all() else "warning"
+        out.append(("audit", level, f"Time-step audit, {law_label(law)}: {int(done.sum())} of {len(done)} quantities "
+                    "unchanged at the smaller steps within their tolerance."))
+    return out
+
+
+def conclusions_table(tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """The study's conclusions: one row per sentence, ``kind, level, text``."""
+    scenarios = []
+    if "scenarios" in tables and "shown" in tables["scenarios"]:
+        frame = tables["scenarios"]
+        scenarios = frame.loc[frame["shown"].astype(bool), "scenario"].astype(str).tolist()
+    labels = scenario_labels(tables.get("scenarios"))
+    rows = (_headline(tables, scenarios, labels) + _sensitivity(tables) + _paper(tables) + _envelope(tables)
+            + _audit(tables) + _precision(tables, labels) + _failures(tables))
+    return pd.DataFrame(rows, columns=CONCLUSION_COLUMNS)

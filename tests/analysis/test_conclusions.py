@@ -1,0 +1,194 @@
+"""The conclusions table: every sentence is read from a table, warnings where a number is not to be
+trusted as it stands (a precision target missed, a Sobol estimate outside [0, 1], failed members)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline.analysis.conclusions import CONCLUSION_COLUMNS, MAX_NAMED_SCENARIOS, conclusions_table
+from pipeline.analysis.summary import scenario_labels
+from pipeline.vocabulary import EVENTS, HEADLINE_EVENTS, format_probability
+
+
+def probability_rows(scenario: str, successes: int, trials: int, events=HEADLINE_EVENTS):
+    from scipy.stats import binomtest
+
+    rows = []
+    for event in events:
+        low, high = binomtest(successes, trials).proportion_ci(method="wilson")
+        rows.append({"scenario": scenario, "event": event, "successes": successes, "trials": trials,
+                     "estimate": successes / trials, "ci_low": low, "ci_high": high})
+    return rows
+
+
+def sobol_rows(values: dict[str, tuple[float, float, float]], quantity="r_max", n_base=64, status="ok"):
+    return pd.DataFrame([{"quantity": quantity, "parameter": key, "S1": s1, "ST": st, "ST_conf": conf,
+                          "status": status, "n_base": n_base, "aleatory_share": 0.25}
+                         for key, (s1, st, conf) in values.items()])
+
+
+def test_named_scenarios_get_their_wilson_interval_in_the_headline():
+    probabilities = pd.DataFrame(probability_rows("air-50rpm", 3, 10) + probability_rows("mud-45rpm", 0, 10))
+    scenarios = pd.DataFrame({"scenario": ["air-50rpm", "mud-45rpm"], "medium": ["air", "mud"], "shown": [True, True]})
+    table = conclusions_table({"probabilities": probabilities, "scenarios": scenarios})
+    assert list(table.columns) == CONCLUSION_COLUMNS
+    headline = table[table.kind == "headline"]
+    assert len(headline) == 2 and set(headline.level) == {"finding"}
+    contact = headline.text.iloc[0]
+    row = probabilities.iloc[0]
+    assert contact.startswith(EVENTS["contact_after_burn_in"].short)
+    assert f"air-50rpm {format_probability(row.estimate, row.ci_low, row.ci_high)}" in contact
+    assert "mud-45rpm 0" in contact
+
+
+def test_many_scenarios_are_summarized_by_medium_with_their_range():
+    n = MAX_NAMED_SCENARIOS + 3
+    rows = []
+    for i in range(n):
+        rows += probability_rows(f"air/f{i}", i, 20, events=("contact_after_burn_in",))
+        rows += probability_rows(f"mud/f{i}", 0, 20, events=("contact_after_burn_in",))
+    probabilities = pd.DataFrame(rows)
+    scenarios = pd.DataFrame({"scenario": [r for i in range(n) for r in (f"air/f{i}", f"mud/f{i}")],
+                              "medium": ["air", "mud"] * n, "shown": True})
+    headline = conclusions_table({"probabilities": probabilities, "scenarios": scenarios}).text.tolist()
+    air = next(t for t in headline if " in air" in t)
+    assert f"({'air/f0'})" in air and f"(air/f{n - 1})" in air and f"over {n} scenarios" in air
+    mud = next(t for t in headline if " in mud" in t)
+    # none in 20 x n trials: the sentence says so and quotes the largest upper bound
+    assert f"none in {20 * n} realizations of {n} scenarios" in mud
+    assert f"{probabilities[probabilities.scenario.str.startswith('mud')].ci_high.max():.2g}" in mud
+
+
+def test_hidden_scenarios_stay_out_of_the_headline():
+    probabilities = pd.DataFrame(probability_rows("air-50rpm", 3, 10) + probability_rows("point-7", 9, 10))
+    scenarios = pd.DataFrame({"scenario": ["air-50rpm", "point-7"], "medium": ["air", "air"], "shown": [True, False]})
+    text = " ".join(conclusions_table({"probabilities": probabilities, "scenarios": scenarios}).text)
+    assert "air-50rpm" in text and "point-7" not in text
+
+
+def test_sobol_ranking_names_the_dominant_parameter_and_the_next_ones():
+    sobol = sobol_rows({"rpm": (0.6, 0.7, 0.05), "weight_on_bit": (0.1, 0.2, 0.04), "eccentricity": (0.0, 0.01, 0.02)})
+    table = conclusions_table({"sobol": sobol})
+    assert list(table.level) == ["finding"]
+    text = table.text.iloc[0]
+    assert "dominates" in text and "then" in text and "25%" in text  # the aleatory share
+    assert "0.70 \u00b1 0.05" in text
+    assert "0.01" not in text  # below the negligible share: not named
+
+
+@pytest.mark.parametrize("values, flagged", [
+    ({"rpm": (0.4, 1.3, 0.1), "weight_on_bit": (0.1, 0.2, 0.04)}, "rpm"),  # ST above 1
+    ({"rpm": (0.4, 0.6, 0.1), "weight_on_bit": (-0.2, 0.2, 0.04)}, "weight_on_bit"),  # S1 below 0
+])
+def test_sobol_estimates_outside_the_unit_interval_are_warnings(values, flagged):
+    table = conclusions_table({"sobol": sobol_rows(values, n_base=16)})
+    warnings = table[table.level == "warning"].text.tolist()
+    assert len(warnings) == 1 and flagged in warnings[0] and "outside [0, 1]" in warnings[0] and "N = 16" in warnings[0]
+
+
+def test_a_small_excursion_is_sampling_noise_and_no_warning():
+    table = conclusions_table({"sobol": sobol_rows({"rpm": (0.98, 1.03, 0.04), "weight_on_bit": (-0.02, 0.01, 0.01)})})
+    assert set(table.level) == {"finding"}
+
+
+def test_wide_interval_is_called_not_resolved():
+    text = conclusions_table({"sobol": sobol_rows({"rpm": (0.4, 0.6, 0.45)}, n_base=8)}).text.iloc[0]
+    assert "not resolved at N = 8" in text
+
+
+def test_constant_and_undefined_quantities_are_said_in_words():
+    constant = sobol_rows({"rpm": (np.nan, np.nan, np.nan)}, quantity="impact_count", status="constant")
+    undefined = sobol_rows({"rpm": (np.nan, np.nan, np.nan)}, quantity="first_contact_time",
+                           status="undefined: never contacted")
+    table = conclusions_table({"sobol": pd.concat([constant, undefined])})
+    assert list(table.level) == ["finding", "warning"]
+    assert "does not vary" in table.text.iloc[0] and "undefined" in table.text.iloc[1]
+
+
+def test_precision_targets_missed_and_met():
+    targets = pd.DataFrame({"estimate": ["air-50rpm P(contact)", "mud-45rpm P(contact)"], "half_width": [0.2, 0.01],
+                            "target": 0.05, "meets_target": [False, True], "needed_size": [1500, np.nan]})
+    missed = conclusions_table({"targets": targets})
+    assert list(missed.level) == ["warning"]
+    assert "1 of 2" in missed.text.iloc[0] and "air-50rpm P(contact)" in missed.text.iloc[0]
+    assert "about 1500 needed" in missed.text.iloc[0]
+    met = conclusions_table({"targets": targets.assign(meets_target=True)})
+    assert list(met.level) == ["finding"] and "All 2" in met.text.iloc[0]
+
+
+def test_failed_members_are_a_warning_that_counts_penetrations_apart():
+    failures = pd.DataFrame({"scenario": ["a", "b"], "n": [10, 10], "ok": [10, 7], "penetration": [0, 2]})
+    table = conclusions_table({"failures": failures})
+    assert list(table.level) == ["warning"]
+    assert "3 of 20 realizations failed (2 by penetrating the wall" in table.text.iloc[0]
+    assert "1 non-finite" in table.text.iloc[0]
+    clean = conclusions_table({"failures": failures.assign(ok=failures.n, penetration=0)})
+    assert clean.text.iloc[0] == "All 20 realizations finished with status ok."
+
+
+def test_claims_are_counted_per_law():
+    claims = pd.DataFrame({"law": ["bending"] * 3 + ["paper"] * 3,
+                           "verdict": ["agrees", "agrees", "inconclusive", "disagrees", "agrees", "not testable"]})
+    text = conclusions_table({"claims": claims}).text.tolist()
+    assert len(text) == 2
+    assert "3 claims, 2 agrees, 1 inconclusive" in text[0]
+    assert "1 agrees, 1 disagrees, 1 not testable" in text[1]
+
+
+def test_an_envelope_without_any_safe_speed_is_a_warning():
+    envelope = pd.DataFrame({"weight_on_bit": [50e3, 100e3], "rpm_estimate": [np.nan, np.nan], "target": 0.1})
+    table = conclusions_table({"envelope": envelope})
+    assert list(table.level) == ["warning"] and "50 to 100 kN" in table.text.iloc[0]
+    safe = conclusions_table({"envelope": envelope.assign(rpm_estimate=[40.0, 60.0])})
+    assert list(safe.level) == ["finding"] and "40 to 60 rpm" in safe.text.iloc[0]
+
+
+def test_no_tables_no_sentences():
+    assert conclusions_table({}).empty
+
+
+def scenario_table():
+    """Scenarios as the analysis writes them: a named case, two sweep points in two laws, two audit
+    steps of one case, and two grid cells."""
+    nan = float("nan")
+    rows = [("air-50rpm", "", "air", "bending", "", nan, "", nan, "air-50rpm"),
+            ("frequency/air/bending/collision_frequency=0.2", "frequency", "air", "bending",
+             "excitation.collision_frequency", 0.2, "", nan, "frequency/air/collision_frequency=0.2"),
+            ("frequency/air/paper/collision_frequency=0.2", "frequency", "air", "paper",
+             "excitation.collision_frequency", 0.2, "", nan, "frequency/air/collision_frequency=0.2"),
+            ("audit/base/bending/dt=5e-05", "audit", "air", "bending", "simulation.dt", 5e-05, "", nan, "audit/base"),
+            ("regime/mud/bending/rpm=40,weight_on_bit=10000", "regime", "mud", "bending", "operation.rpm", 40.0,
+             "operation.weight_on_bit", 10000.0, "regime/mud/rpm=40,weight_on_bit=10000")]
+    return pd.DataFrame(rows, columns=["scenario", "group", "medium", "law", "parameter", "value", "parameter2",
+                                       "value2", "seed_name"])
+
+
+def test_scenario_labels_are_short_and_say_the_point():
+    labels = scenario_labels(scenario_table())
+    assert labels == {
+        "air-50rpm": "air-50rpm",
+        "frequency/air/bending/collision_frequency=0.2": "air, f = 0.2 Hz, bending",
+        "frequency/air/paper/collision_frequency=0.2": "air, f = 0.2 Hz, paper",
+        "audit/base/bending/dt=5e-05": "base, air, dt = 5e-05 s, bending",
+        "regime/mud/bending/rpm=40,weight_on_bit=10000": "mud, 40 rpm, WOB = 10 kN, bending",
+    }
+
+
+def test_scenario_labels_never_merge_two_scenarios():
+    table = scenario_table().iloc[[1, 2]].assign(law="bending")  # same medium, point and law: one label
+    table["scenario"] = ["a/x", "a/y"]
+    assert scenario_labels(table) == {"a/x": "a/x", "a/y": "a/y"}
+    assert scenario_labels(None) == {} and scenario_labels(pd.DataFrame()) == {}
+
+
+def test_conclusions_name_generated_scenarios_by_their_labels():
+    scenarios = scenario_table().assign(shown=True)
+    probabilities = pd.DataFrame(probability_rows("frequency/air/bending/collision_frequency=0.2", 2, 10))
+    targets = pd.DataFrame({"kind": ["probability"], "scenario": ["audit/base/bending/dt=5e-05"],
+                            "event": ["contact_after_burn_in"], "estimate": ["P(contact_after_burn_in) in audit/..."],
+                            "half_width": [0.3], "target": [0.05], "meets_target": [False], "needed_size": [300]})
+    text = conclusions_table({"probabilities": probabilities, "scenarios": scenarios, "targets": targets}).text.tolist()
+    assert any("air, f = 0.2 Hz, bending 0.20 [" in t for t in text), text
+    assert any("P(contact after burn-in) in base, air, dt = 5e-05 s, bending" in t for t in text), text
