@@ -4,7 +4,7 @@
 #                                  see README)
 #   dvc repro report@quick         the quick profile only (about two minutes)
 #   dvc repro report@reproduction  the paper's studies as Monte Carlo studies
-#   dvc exp run -S configs/study.yaml:simulation.t_end=60   a parameter change
+#   dvc exp run -S configs/study-quick.yaml:seed=1 report@quick   a parameter change, quick only
 # Each stage's deps include its own code; params list only the keys the stage reads.
 stages:
   sample:
