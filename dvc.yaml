@@ -118,8 +118,9 @@ stages:
         - pipeline/paper.py
         - pipeline/vocabulary.py
       outs:
-        - reports/${key}.html:
-            cache: false
+        # in DVC's cache: dvc checkout and dvc exp apply bring back the report of the analysis
+        # they bring back (a report outside the cache would stay as the last run left it)
+        - reports/${key}.html
 
 metrics:
   - data/full/metrics.json

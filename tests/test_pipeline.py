@@ -193,6 +193,8 @@ def test_dvc_repro_and_experiments_that_compare(project):
     assert "design.parquet" not in tracked and "results" not in tracked
     run("git", "add", "-A")
     run("git", "commit", "-qm", "baseline")
+    baseline_metrics = json.loads(Path("data/tiny/metrics.json").read_text())
+    baseline_report = Path("reports/tiny.html").read_text()
     again = run("dvc", "repro")
     assert "didn't change" in again.stdout or "up to date" in again.stdout.lower(), again.stdout
     assert run("git", "status", "--porcelain").stdout.strip() == ""  # nothing an unchanged repro rewrites
@@ -228,8 +230,28 @@ def test_dvc_repro_and_experiments_that_compare(project):
             rows.append((seed, metrics["P_contact_after_burn_in"]["mud-45rpm"], metrics["realizations"]))
     assert sorted(seed for seed, _, _ in rows) == [8, 9], rows
     assert all(realizations == 104 for _, _, realizations in rows)
-    diff = run("dvc", "metrics", "diff", "--json")
-    assert "data/tiny/metrics.json" in json.loads(diff.stdout or "{}") or diff.stdout.strip() in ("{}", "")
+    # the last experiment (seed 9) is in the workspace: dvc metrics diff compares it with the commit
+    diff = json.loads(run("dvc", "metrics", "diff", "--json").stdout)["data/tiny/metrics.json"]
+    now = json.loads(Path("data/tiny/metrics.json").read_text())
+    assert diff, "another seed draws another Sobol design: some metric changes"
+    for key, change in diff.items():
+        assert change["old"] == flat(baseline_metrics)[key] and change["new"] == flat(now)[key], key
+    # going back to the commit brings back its report too (the report is in DVC's cache)
+    run("git", "checkout", "--", "configs", "dvc.lock", "data")
+    run("dvc", "checkout", "--force")
+    assert "up to date" in run("dvc", "status").stdout.lower()
+    assert Path("reports/tiny.html").read_text() == baseline_report
+
+
+def flat(metrics: dict, prefix: str = "") -> dict:
+    """``{"a": {"b": 1}}`` as ``{"a.b": 1}``, the way dvc names nested metrics."""
+    out = {}
+    for key, value in metrics.items():
+        if isinstance(value, dict):
+            out.update(flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
 
 
 def test_reproduction_study_end_to_end(project):

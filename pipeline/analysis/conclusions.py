@@ -14,8 +14,8 @@ import math
 
 import pandas as pd
 
-from ..vocabulary import EVENTS, HEADLINE_EVENTS, format_probability, law_label, parameter
-from .sobol import SOBOL_EXCURSION, outside_unit_interval
+from ..vocabulary import EVENTS, HEADLINE_EVENTS, QUANTITIES, format_probability, law_label, parameter, quantity
+from .sobol import outside_unit_interval
 from .summary import scenario_labels
 
 CONCLUSION_COLUMNS = ["kind", "level", "text"]
@@ -71,33 +71,37 @@ def _sensitivity(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
     if sobol is None or sobol.empty:
         return []
     out = []
-    for quantity, rows in sobol.groupby("quantity", sort=False):
+    for key, rows in sobol.groupby("quantity", sort=False):
+        name = quantity(str(key)).label if str(key) in QUANTITIES else str(key)
         status = set(rows["status"].astype(str))
         if "constant" in status:
-            out.append(("sensitivity", "finding", f"{quantity} does not vary over the Sobol design: no parameter "
+            out.append(("sensitivity", "finding", f"{name} does not vary over the Sobol design: no parameter "
                         "explains any of it."))
             continue
         if any(s.startswith("undefined") for s in status):
-            out.append(("sensitivity", "warning", f"{quantity}: the Sobol indices are undefined ({sorted(status)[0]})."))
+            out.append(("sensitivity", "warning", f"{name}: the Sobol indices are undefined ({sorted(status)[0]})."))
             continue
+        n_base = int(rows["n_base"].iloc[0])
         ranked = rows.sort_values("ST", ascending=False)
         top = ranked.iloc[0]
-        resolved = top["ST"] <= 1 + SOBOL_EXCURSION and top["ST_conf"] <= SOBOL_RESOLVED
-        words = f"{parameter(top['parameter']).label} (ST {top['ST']:.2f} \u00b1 {top['ST_conf']:.2f}" + \
-            ("" if resolved else f", not resolved at N = {int(top['n_base'])}") + ")"
-        verb = "dominates" if top["ST"] >= SOBOL_DOMINANT else "matters most"
+        top_words = f"{parameter(top['parameter']).label} (ST {top['ST']:.2f} \u00b1 {top['ST_conf']:.2f})"
         rest = [f"{parameter(r['parameter']).label} ({r['ST']:.2f})" for _, r in ranked.iloc[1:3].iterrows()
                 if r["ST"] >= SOBOL_NEGLIGIBLE]
+        if outside_unit_interval(top["ST"]) or top["ST_conf"] > SOBOL_RESOLVED:
+            text = (f"{name}: the total indices are not resolved at N = {n_base}; the largest estimate is "
+                    f"{top_words}" + (", then " + ", ".join(rest) if rest else "") + ".")
+        else:
+            verb = "dominates" if top["ST"] >= SOBOL_DOMINANT else "matters most"
+            text = f"{name}: {top_words} {verb}" + (", then " + ", ".join(rest) if rest else "") + "."
         share = rows["aleatory_share"].dropna()
-        text = f"{quantity}: {words} {verb}" + (", then " + ", ".join(rest) if rest else "") + "."
         if len(share):
             text += f" The collision sequence alone explains {share.iloc[0]:.0%} of its variance."
         out.append(("sensitivity", "finding", text))
         wild = rows[rows["ST"].map(outside_unit_interval) | rows["S1"].map(outside_unit_interval)]
         if len(wild):
-            names = ", ".join(f"{r.parameter} (S1 {r.S1:.2f}, ST {r.ST:.2f})" for r in wild.itertuples())
-            out.append(("sensitivity", "warning", f"{quantity}: estimates outside [0, 1] for {names}: not resolved at "
-                        f"N = {int(rows['n_base'].iloc[0])}; more base points are needed before they mean anything."))
+            names = ", ".join(f"{parameter(r.parameter).label} (S1 {r.S1:.2f}, ST {r.ST:.2f})" for r in wild.itertuples())
+            out.append(("sensitivity", "warning", f"{name}: estimates outside [0, 1] for {names}: not resolved at "
+                        f"N = {n_base}; more base points are needed before they mean anything."))
     return out
 
 
@@ -105,7 +109,13 @@ def _estimate_name(row, labels: dict[str, str]) -> str:
     """A target's estimate in words: ``P(contact after burn-in) in air, 45 rpm``."""
     if row.get("kind") == "probability" and str(row.get("event")) in EVENTS:
         return f"{EVENTS[str(row['event'])].short} in {labels.get(row['scenario'], row['scenario'])}"
+    if row.get("kind") == "sobol" and str(row.get("quantity")) in QUANTITIES and not _missing_text(row.get("parameter")):
+        return f"ST of {parameter(str(row['parameter'])).label} for {quantity(str(row['quantity'])).label}"
     return str(row["estimate"])
+
+
+def _missing_text(value) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value)) or str(value) == ""
 
 
 def _precision(tables: dict[str, pd.DataFrame], labels: dict[str, str]) -> list[tuple[str, str, str]]:
@@ -115,10 +125,10 @@ def _precision(tables: dict[str, pd.DataFrame], labels: dict[str, str]) -> list[
     missed = targets[~targets["meets_target"].astype(bool)]
     target = float(targets["target"].iloc[0])
     if missed.empty:
-        return [("precision", "finding", f"All {len(targets)} headline estimates meet the precision target "
+        return [("precision", "finding", f"All {len(targets)} estimates meet the precision target "
                  f"(half-width {target:g}).")]
     worst = missed.sort_values("half_width", ascending=False).iloc[0]
-    return [("precision", "warning", f"{len(missed)} of {len(targets)} headline estimates do not meet the precision "
+    return [("precision", "warning", f"{len(missed)} of {len(targets)} estimates do not meet the precision "
              f"target (half-width {target:g}); the widest: {_estimate_name(worst, labels)}, half-width {worst['half_width']:.2g}"
              + (f", about {int(worst['needed_size'])} needed" if not _missing(worst.get("needed_size")) else "") + ".")]
 

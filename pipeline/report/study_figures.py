@@ -224,8 +224,11 @@ def quantity_distributions(results: pd.DataFrame, collar_clearance: float,
             if QUANTITIES[column].unit == "count":  # whole numbers: an integer axis from 0
                 ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
                 ax.set_xlim(-0.5, max(1.0, top) + 0.5)
-            elif float(data["value"].min()) == 0.0 == top:  # all zero (nobody touched): not -0.04 to 0.04
-                ax.set_xlim(-0.05, 1.0)
+            else:  # at most five ticks, in short numbers (a share of 0.0002 is not 0.00020000)
+                ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(nbins=5))
+                ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda value, _: f"{value:.3g}"))
+                if float(data["value"].min()) == 0.0 == top:  # all zero (nobody touched): not -0.04 to 0.04
+                    ax.set_xlim(-0.05, 1.0)
             if column == "r_max":
                 c0 = collar_clearance * QUANTITIES["r_max"].scale
                 ax.axvline(c0, color="red", lw=1.4, label=f"c$_0$ = {c0:.1f} mm (wall contact)")

@@ -140,12 +140,22 @@ def summary_section(study: Mapping[str, Any], tables: Tables, scenarios: list[st
     n_sensitivity = int(failures.loc[failures["scenario"].astype(str) == "sensitivity", "n"].sum()) \
         if failures is not None else 0
     n_scenario = n_total - n_sensitivity
+    every = table(tables, "scenarios")
+    n_scenarios = len(every) if every is not None else len(scenarios)
+    if n_scenarios > len(scenarios):  # a reproduction study: the per-scenario sections show some
+        n_shown = int(failures.loc[failures["scenario"].astype(str).isin(scenarios), "n"].sum()) \
+            if failures is not None else 0
+        scenario_text = (f"{n_scenario} members of {n_scenarios} scenarios (the per-scenario sections show "
+                         f"{len(scenarios)} of them, {n_shown} members: {_scenarios_named(tables, scenarios)}; "
+                         f"the reproduction sections the rest)")
+    else:
+        scenario_text = (f"{n_scenario} members of {len(scenarios)} scenario{'s' if len(scenarios) != 1 else ''} "
+                         f"({_scenarios_named(tables, scenarios)})")
     paragraph = (
         f"This report covers the Monte Carlo study \u201c{study.get('name', 'unnamed study')}\u201d: "
         f"{n_total} realizations of the lateral vibration of a drill collar between two stabilizers "
         f"in a vertical well, with the stabilizer-wall contact phase angle redrawn at random at every "
-        f"collision: {n_scenario} members of {len(scenarios)} scenario{'s' if len(scenarios) != 1 else ''} "
-        f"({_scenarios_named(tables, scenarios)})"
+        f"collision: {scenario_text}"
         + (f" and {n_sensitivity} members of the sensitivity design" if n_sensitivity else "")
         + f". Each realization was integrated with fixed-step RK4 over {num(t_end)} s at dt = {num(dt)} s. "
         f"Wall contact is reported in two variants: over the whole run [0, T], which includes the start-up "

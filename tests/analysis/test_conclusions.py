@@ -9,7 +9,7 @@ import pytest
 
 from pipeline.analysis.conclusions import CONCLUSION_COLUMNS, MAX_NAMED_SCENARIOS, conclusions_table
 from pipeline.analysis.summary import scenario_labels
-from pipeline.vocabulary import EVENTS, HEADLINE_EVENTS, format_probability
+from pipeline.vocabulary import EVENTS, HEADLINE_EVENTS, QUANTITIES, format_probability
 
 
 def probability_rows(scenario: str, successes: int, trials: int, events=HEADLINE_EVENTS):
@@ -69,18 +69,20 @@ def test_hidden_scenarios_stay_out_of_the_headline():
 
 
 def test_sobol_ranking_names_the_dominant_parameter_and_the_next_ones():
-    sobol = sobol_rows({"rpm": (0.6, 0.7, 0.05), "weight_on_bit": (0.1, 0.2, 0.04), "eccentricity": (0.0, 0.01, 0.02)})
+    sobol = sobol_rows({"operation.rpm": (0.6, 0.7, 0.05), "operation.weight_on_bit": (0.1, 0.2, 0.04),
+                        "collar.eccentricity": (0.0, 0.01, 0.02)})
     table = conclusions_table({"sobol": sobol})
     assert list(table.level) == ["finding"]
     text = table.text.iloc[0]
-    assert "dominates" in text and "then" in text and "25%" in text  # the aleatory share
+    assert text.startswith(f"{QUANTITIES['r_max'].label}: rotation speed (ST 0.70")  # names, not keys
+    assert "dominates" in text and "then weight on bit (0.20)" in text and "25%" in text  # the aleatory share
     assert "0.70 \u00b1 0.05" in text
     assert "0.01" not in text  # below the negligible share: not named
 
 
 @pytest.mark.parametrize("values, flagged", [
-    ({"rpm": (0.4, 1.3, 0.1), "weight_on_bit": (0.1, 0.2, 0.04)}, "rpm"),  # ST above 1
-    ({"rpm": (0.4, 0.6, 0.1), "weight_on_bit": (-0.2, 0.2, 0.04)}, "weight_on_bit"),  # S1 below 0
+    ({"operation.rpm": (0.4, 1.3, 0.1), "operation.weight_on_bit": (0.1, 0.2, 0.04)}, "rotation speed"),  # ST > 1
+    ({"operation.rpm": (0.4, 0.6, 0.1), "operation.weight_on_bit": (-0.2, 0.2, 0.04)}, "weight on bit"),  # S1 < 0
 ])
 def test_sobol_estimates_outside_the_unit_interval_are_warnings(values, flagged):
     table = conclusions_table({"sobol": sobol_rows(values, n_base=16)})
@@ -89,18 +91,19 @@ def test_sobol_estimates_outside_the_unit_interval_are_warnings(values, flagged)
 
 
 def test_a_small_excursion_is_sampling_noise_and_no_warning():
-    table = conclusions_table({"sobol": sobol_rows({"rpm": (0.98, 1.03, 0.04), "weight_on_bit": (-0.02, 0.01, 0.01)})})
+    table = conclusions_table({"sobol": sobol_rows({"operation.rpm": (0.98, 1.03, 0.04), "operation.weight_on_bit": (-0.02, 0.01, 0.01)})})
     assert set(table.level) == {"finding"}
 
 
 def test_wide_interval_is_called_not_resolved():
-    text = conclusions_table({"sobol": sobol_rows({"rpm": (0.4, 0.6, 0.45)}, n_base=8)}).text.iloc[0]
-    assert "not resolved at N = 8" in text
+    text = conclusions_table({"sobol": sobol_rows({"operation.rpm": (0.4, 0.6, 0.45)}, n_base=8)}).text.iloc[0]
+    assert "not resolved at N = 8" in text and "the largest estimate is rotation speed" in text
+    assert "dominates" not in text and "matters most" not in text  # no ranking claimed from noise
 
 
 def test_constant_and_undefined_quantities_are_said_in_words():
-    constant = sobol_rows({"rpm": (np.nan, np.nan, np.nan)}, quantity="impact_count", status="constant")
-    undefined = sobol_rows({"rpm": (np.nan, np.nan, np.nan)}, quantity="first_contact_time",
+    constant = sobol_rows({"operation.rpm": (np.nan, np.nan, np.nan)}, quantity="impact_count", status="constant")
+    undefined = sobol_rows({"operation.rpm": (np.nan, np.nan, np.nan)}, quantity="first_contact_time",
                            status="undefined: never contacted")
     table = conclusions_table({"sobol": pd.concat([constant, undefined])})
     assert list(table.level) == ["finding", "warning"]

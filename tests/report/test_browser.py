@@ -64,27 +64,50 @@ def _open(report: Path, screenshot: Path) -> tuple[dict, list, list, list]:
     return layout, console_errors, page_errors, foreign_requests
 
 
-@pytest.mark.parametrize("variant", ["tiny_report", "penetration_report", "repro_report"])
-def test_report_in_headless_chromium(variant, request):
-    rendered = request.getfixturevalue(variant)
-    folder = Path(os.environ.get("BHA_SCREENSHOT_DIR", rendered.root / "screenshots"))
+def _screenshot_path(default: Path, name: str) -> Path:
+    folder = Path(os.environ.get("BHA_SCREENSHOT_DIR", default))
     folder.mkdir(parents=True, exist_ok=True)
-    screenshot = folder / f"{rendered.name}-report.png"
-    layout, console_errors, page_errors, foreign_requests = _open(rendered.report_path, screenshot)
+    return folder / f"{name}-report.png"
 
-    assert console_errors == [] and page_errors == [] and foreign_requests == []
+
+def _assert_readable(layout: dict) -> None:
+    """What a reader sees at 1280 px: nothing wider than the window, the conclusions on the first
+    screens above the first table, every figure loaded, within the window and drawn within a
+    factor 2 of its own resolution, no text under 12 px."""
     assert layout["scrollWidth"] <= layout["innerWidth"], "the page is wider than the window"
-    assert layout["conclusionsItems"] == len(rendered.tables["conclusions"]) > 0
-    # the conclusions are read first: on the first screen, above the first table
     assert layout["firstTableTop"] is not None and layout["conclusionsBottom"] <= layout["firstTableTop"]
     assert layout["conclusionsBottom"] <= 2 * VIEWPORT["height"]
-    images = layout["images"]
-    assert len(images) == rendered.drawn
-    for image in images:
+    for image in layout["images"]:
         assert image["complete"] and image["natural"] > 0 and image["alt"], image
         assert image["kind"] in ("image/png;bas", "image/svg+xml"), image
         assert image["right"] <= layout["innerWidth"], image
         # a raster is not blown up past its pixels, nor shipped at more than twice them
         assert 0.95 * image["shown"] <= image["natural"] <= 2.05 * image["shown"], image
     assert layout["smallestText"] >= 12, "text smaller than 12 px is hard to read"
+
+
+@pytest.mark.parametrize("variant", ["tiny_report", "penetration_report", "repro_report"])
+def test_report_in_headless_chromium(variant, request):
+    rendered = request.getfixturevalue(variant)
+    screenshot = _screenshot_path(rendered.root / "screenshots", rendered.name)
+    layout, console_errors, page_errors, foreign_requests = _open(rendered.report_path, screenshot)
+
+    assert console_errors == [] and page_errors == [] and foreign_requests == []
+    assert layout["conclusionsItems"] == len(rendered.tables["conclusions"]) > 0
+    assert len(layout["images"]) == rendered.drawn
+    _assert_readable(layout)
     assert screenshot.stat().st_size > 50_000
+
+
+PROJECT_REPORTS = sorted((Path(__file__).resolve().parents[2] / "reports").glob("*.html"))
+
+
+@pytest.mark.skipif(not PROJECT_REPORTS, reason="no report under reports/ (dvc repro makes them)")
+@pytest.mark.parametrize("report", PROJECT_REPORTS, ids=lambda p: p.stem)
+def test_project_reports_read_well_at_a_laptops_width(report, tmp_path):
+    """The reports ``dvc repro`` made in this checkout (quick, full, reproduction), the same checks."""
+    screenshot = _screenshot_path(tmp_path, report.stem)
+    layout, console_errors, page_errors, foreign_requests = _open(report, screenshot)
+    assert console_errors == [] and page_errors == [] and foreign_requests == []
+    assert layout["conclusionsItems"] > 0
+    _assert_readable(layout)

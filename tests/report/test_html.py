@@ -285,8 +285,8 @@ def test_failed_members_appear_in_the_failures_section(penetration_report):
     sobol = penetration_report.tables["sobol"]
     undefined = [q for q, rows in sobol.groupby("quantity", sort=False) if rows[["S1", "ST"]].isna().all(axis=None)]
     sensitivity = _section(penetration_report.text, "sensitivity")
-    for quantity in undefined:
-        assert f"No Sobol indices could be estimated for {quantity}" in sensitivity
+    for name in undefined:
+        assert f"No Sobol indices could be estimated for {name}" in sensitivity
 
 
 def test_zero_failures_read_as_a_sentence_not_a_table(tiny_report):
@@ -391,3 +391,24 @@ def test_header_says_when_by_what_and_how_to_regenerate(tiny_report):
     for key, word in (("design_hash", "design"), ("study_hash", "study"), ("analysis_digest", "analysis")):
         assert meta[key] and f"{word} {meta[key]}" in provenance
     assert "regenerate with <code>bha report --study configs/study-tiny.yaml</code>" in provenance
+
+
+@pytest.mark.parametrize("variant", ["tiny_report", "repro_report", "no_sensitivity_report"])
+def test_summary_counts_are_those_of_the_study(variant, request):
+    """Every count the summary says is a count of the results: all realizations, the scenario
+    members of all scenarios, those the per-scenario sections show, the sensitivity members."""
+    import html
+
+    rendered = request.getfixturevalue(variant)
+    text = html.unescape(re.sub(r"<[^>]+>", "", _section(rendered.text, "summary")))
+    results = rendered.results
+    scenario_members = results[results["kind"] == "scenario"]
+    n_scenarios = scenario_members["scenario"].nunique()
+    assert f"{len(results)} realizations of the lateral vibration" in text
+    assert f"{len(scenario_members)} members of {n_scenarios} scenario" in text
+    shown = _shown(rendered)
+    if len(shown) < n_scenarios:
+        n_shown = int(scenario_members["scenario"].isin(shown).sum())
+        assert f"show {len(shown)} of them, {n_shown} members" in text
+    n_sensitivity = int((results["kind"] == "sensitivity").sum())
+    assert (f"{n_sensitivity} members of the sensitivity design" in text) == (n_sensitivity > 0)
