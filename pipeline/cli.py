@@ -238,6 +238,10 @@ def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
 
     out = output_path(args.out, "--out", ("reports", "data"), IMAGE_SUFFIXES)
     frame, meta = read_trajectory_file(args.trajectory)
+    if len(frame) < 2:  # one sample is no curve: every panel would be empty
+        raise ConfigError("trajectory", f"{display_path(args.trajectory)} holds {len(frame)} recorded sample"
+                          f"{'' if len(frame) == 1 else 's'}; a figure needs at least 2: record more often "
+                          f"(bha trajectory --every) or longer (--t-end)", "command line")
     params = meta.get("params") or {}
     phases = meta.get("phases") or {}
     seed = f"seed {phases['seed']}, " if "seed" in phases else ""

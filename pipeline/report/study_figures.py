@@ -84,12 +84,28 @@ def _scenario_labels(results: pd.DataFrame) -> pd.Series:
     return scenario.fillna("(none)").astype(str)
 
 
+#: The longest scenario label an axis shows, in characters: a longer one is cut in the middle
+#: (the tables next to the figure give the full name), so that it cannot squeeze the plot away.
+MAX_LABEL_CHARS = 40
+
+
+def shorten(text: str, limit: int = MAX_LABEL_CHARS) -> str:
+    """``text`` cut in the middle with an ellipsis when it is longer than ``limit`` characters."""
+    if len(text) <= limit:
+        return text
+    head = (limit - 1) // 2
+    return text[:head] + "\u2026" + text[len(text) - (limit - 1 - head):]
+
+
 def _names(scenarios: Sequence, labels: Mapping[str, str] | None) -> list[str]:
-    """The labels of ``scenarios`` (the names where ``labels`` has none); the names themselves
-    when two labels would coincide."""
+    """The labels of ``scenarios`` (the names where ``labels`` has none), at most
+    :data:`MAX_LABEL_CHARS` long; the names themselves when two labels would coincide."""
     labels = dict(labels or {})
-    names = [str(labels.get(str(s), s)) for s in scenarios]
-    return names if len(set(names)) == len(names) else [str(s) for s in scenarios]
+    for candidates in ([str(labels.get(str(s), s)) for s in scenarios], [str(s) for s in scenarios]):
+        names = [shorten(name) for name in candidates]
+        if len(set(names)) == len(names):
+            return names
+    return [str(s) for s in scenarios]
 
 
 def _event_label(event: str) -> str:

@@ -402,7 +402,7 @@ def trajectories_section(tables: Tables, trajectories: pd.DataFrame,
         frame = trajectories[trajectories["realization"] == realization].sort_values("t")
         scenario = str(frame["scenario"].iloc[0])
         replicate = frame["replicate"].iloc[0] if "replicate" in frame else None
-        title = f"{labels.get(scenario, scenario)}, replicate {num(replicate)} (realization {realization})"
+        title = f"{sf.shorten(labels.get(scenario, scenario), 80)}, replicate {num(replicate)} (realization {realization})"
         markers = _member_markers(results, realization, settings.get("burn_in"))
         figures.append(embed_figure(
             lambda frame=frame, title=title, markers=markers: trajectory_panels(frame, clearance, title, **markers),

@@ -10,6 +10,7 @@ manifest) and the report. Every stage goes through it.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -317,7 +318,8 @@ class StudyStore:
             handle.write(json.dumps(_jsonable(record)) + "\n")
 
     def runs(self, design_digest: str) -> list[dict]:
-        """The logged simulate runs of the current design (unreadable lines are skipped)."""
+        """The logged simulate runs of the current design (unreadable lines, and records whose
+        timings are not finite non-negative numbers, are skipped: it is a log, not an input)."""
         if not self.run_log_path.is_file():
             return []
         runs = []
@@ -326,7 +328,8 @@ class StudyStore:
                 record = json.loads(line)
             except ValueError:
                 continue
-            if isinstance(record, dict) and record.get("design_hash") == design_digest:
+            if isinstance(record, dict) and record.get("design_hash") == design_digest and all(
+                    _is_duration(record.get(key, 0.0)) for key in ("wall_seconds", "kernel_seconds")):
                 runs.append(record)
         return runs
 
@@ -409,3 +412,9 @@ class StudyStore:
     def write_report(self, html: str) -> Path:
         """Write ``reports/<name>.html`` atomically (a reader never sees half a report)."""
         return write_text_atomic(self.report_path, html)
+
+
+def _is_duration(value) -> bool:
+    """A finite, non-negative number of seconds (a boolean is not one)."""
+    return (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            and value >= 0)

@@ -136,6 +136,15 @@ def _hostile_scenario(config: dict) -> None:
     config["scenarios"]["cases"] = {HOSTILE_NAME: cases["air-50rpm"], "mud-45rpm": cases["mud-45rpm"]}
 
 
+#: A scenario name far wider than any table column, in one word.
+LONG_NAME = "air-50rpm-" + "withoutanyspace" * 10
+
+
+def _long_scenario_name(config: dict) -> None:
+    cases = config["scenarios"]["cases"]
+    config["scenarios"]["cases"] = {LONG_NAME: cases["air-50rpm"], "mud-45rpm": cases["mud-45rpm"]}
+
+
 def _bare_reproduction(config: dict) -> None:
     """tinyrepro without its regime grid and time-step audit. The rpm sweep also runs in mud
     (where the paper's 67.5 rpm lies outside the crossing's interval), a short length sweep
@@ -182,6 +191,11 @@ def no_sensitivity_report(tmp_path_factory) -> Rendered:
 @pytest.fixture(scope="session")
 def escaped_report(tmp_path_factory) -> Rendered:
     return run_study(tmp_path_factory, "tinyescaped", TINY, _hostile_scenario)
+
+
+@pytest.fixture(scope="session")
+def long_name_report(tmp_path_factory) -> Rendered:
+    return run_study(tmp_path_factory, "tinylongname", TINY, _long_scenario_name)
 
 
 @pytest.fixture(scope="session")

@@ -202,8 +202,10 @@ def test_style_is_local_and_wraps_panels():
 def test_probability_intervals_use_the_labels(labels):
     fig = draw(sf.probability_intervals, probabilities(LONG_NAMES), scenarios=LONG_NAMES, labels=labels)
     ax = fig.axes[0]
-    expected = [SHORT[s] for s in LONG_NAMES] if labels else LONG_NAMES
+    # without labels the names themselves, each cut to MAX_LABEL_CHARS with an ellipsis
+    expected = [SHORT[s] for s in LONG_NAMES] if labels else [sf.shorten(s) for s in LONG_NAMES]
     assert [t.get_text() for t in ax.get_yticklabels()] == expected  # the first scenario on top
+    assert all(len(text) <= sf.MAX_LABEL_CHARS for text in expected)
     assert ax.get_ylim()[0] > ax.get_ylim()[1]
     assert {EVENTS[e].short for e in EVENTS_DRAWN} <= set(_legend_texts(fig))
 
@@ -221,7 +223,7 @@ def test_quantity_distributions_six_panels_with_labels(names, labels, columns):
     panels = [ax for ax in fig.axes if ax.get_xlabel()]
     assert [ax.get_xlabel() for ax in panels] == [QUANTITIES[q].axis_label() for q in sf.DISTRIBUTION_QUANTITIES]
     assert _columns(panels) == columns
-    shown = [SHORT[n] for n in names] if labels else names
+    shown = [SHORT[n] for n in names] if labels else [sf.shorten(n) for n in names]
     assert [t.get_text() for t in panels[0].get_yticklabels()] == shown
     # the labels once per row, on the left
     assert all(not any(t.get_visible() and t.get_text() for t in ax.get_yticklabels())
@@ -395,3 +397,14 @@ def test_horizon_uses_the_labels():
     labels = {s: f"{s.split('/')[2]}, {SHORT[s].rsplit(', ', 1)[0]}" for s in scenarios}
     fig = draw(rf.horizon, first, scenarios, labels, 20.0, 120.0)
     assert [labels[s] for s in scenarios] == _legend_texts(fig)[:len(scenarios)]
+
+
+def test_long_scenario_labels_are_cut_in_the_middle_and_stay_distinct():
+    assert sf.shorten("short") == "short"
+    long = "air-50rpm-" + "x" * 100 + "-end"
+    cut = sf.shorten(long)
+    assert len(cut) == sf.MAX_LABEL_CHARS and cut.startswith("air-50rpm-") and cut.endswith("-end") and "\u2026" in cut
+    # two names that only differ in the middle: cut alike, so the full names are kept
+    a, b = "a" * 30 + "1" + "z" * 30, "a" * 30 + "2" + "z" * 30
+    assert sf._names([a, b], None) == [a, b]
+    assert sf._names(["p", "q"], {"p": long, "q": "mud"}) == [cut, "mud"]
