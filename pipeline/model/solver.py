@@ -10,6 +10,7 @@ the decimated trajectories of the members asked for.
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Iterator, Sequence
@@ -25,6 +26,19 @@ from .params import BhaParams
 #: ``Status`` names the same words for every floor above (a test keeps the two equal), so that a
 #: change of a label elsewhere never touches the simulation.
 STATUS_NAMES = {K.STATUS_OK: "ok", K.STATUS_NON_FINITE: "non_finite", K.STATUS_PENETRATION: "penetration"}
+
+#: How a member's steps are chosen: ``fixed`` (every step dt, the paper's method and the reference)
+#: or ``adaptive`` (a long step ``max_step`` off the wall, dt near it, steps ending on every phase
+#: switch; docs/model.md section 4.1 and :func:`pipeline.model.kernel.integrate_ensemble_adaptive`).
+STEPPING_SCHEMES = ("fixed", "adaptive")
+
+#: Default long step of adaptive stepping, s. Off the wall the fastest time scale is the bending
+#: mode, sqrt(K_b/m) = 6.85 rad/s at the defaults (the rotation is 4.7 rad/s at 45 rpm): at
+#: 5 ms, omega h = 0.034 and RK4's local error (omega h)^5 / 120 is 4e-10 of the amplitude per
+#: step. An independent two-rate implementation with this step kept every member's contact
+#: outcome and r_max quantiles within 0.02 mm of fixed dt (docs/model.md section 4.1). Sampled
+#: designs with a stiffer collar (shorter L) still have omega h < 0.1 for omega < 20 rad/s.
+DEFAULT_MAX_STEP = 5e-3
 
 #: Default burn-in (docs/model.md section 7): from rest at the centre the first beats of the free
 #: vibration reach nearly twice the steady orbit; measured, none touch the wall after 20 s.
@@ -50,6 +64,9 @@ class RunSettings:
     rolling_tolerance : relative distance of the mean whirl speed from -Omega R_o / c_0 within
         which a member in contact counts as rolling.
     rolling_contact_fraction : share of the analysis window a rolling member spends on the wall.
+    stepping : ``"fixed"`` or ``"adaptive"`` (:data:`STEPPING_SCHEMES`); with ``adaptive``, ``dt``
+        is the step near the wall and ``max_step`` the step off it.
+    max_step : longest adaptive step, s (at least ``dt``).
     """
 
     t_end: float
@@ -59,9 +76,13 @@ class RunSettings:
     record_every: int = 10
     rolling_tolerance: float = 0.05
     rolling_contact_fraction: float = 0.9
+    stepping: str = "fixed"
+    max_step: float = DEFAULT_MAX_STEP
 
     def __post_init__(self) -> None:
-        for name in ("t_end", "dt", "max_penetration", "rolling_tolerance", "rolling_contact_fraction"):
+        if self.stepping not in STEPPING_SCHEMES:
+            raise ValueError(f"stepping must be one of {', '.join(STEPPING_SCHEMES)}, got {self.stepping!r}")
+        for name in ("t_end", "dt", "max_penetration", "rolling_tolerance", "rolling_contact_fraction", "max_step"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive finite number, got {value!r}")
@@ -71,6 +92,22 @@ class RunSettings:
             raise ValueError(f"burn_in must lie in [0, t_end), got {self.burn_in!r} with t_end = {self.t_end}")
         if int(self.record_every) != self.record_every or self.record_every < 1:
             raise ValueError(f"record_every must be a positive integer, got {self.record_every!r}")
+        if self.stepping == "adaptive" and self.max_step < self.dt:
+            raise ValueError(f"max_step = {self.max_step} s is shorter than dt = {self.dt} s")
+
+    @property
+    def adaptive(self) -> bool:
+        return self.stepping == "adaptive"
+
+    @property
+    def record_interval(self) -> float:
+        """Time between recorded trajectory rows, s."""
+        return self.record_every * self.dt
+
+    @property
+    def n_records(self) -> int:
+        """Rows of a recorded trajectory (t = 0 included)."""
+        return self.n_steps // int(self.record_every) + 1
 
     @property
     def n_steps(self) -> int:
@@ -97,6 +134,9 @@ class EnsembleResult:
     quantities: pd.DataFrame
     trajectories: dict[int, pd.DataFrame] = field(default_factory=dict)
     final_state: np.ndarray | None = None
+    #: per member: accepted steps, fine steps (dt near the wall), rejected long steps; for fixed
+    #: stepping every step is a fine one
+    steps: pd.DataFrame | None = None
 
 
 def member_param_column(params: BhaParams) -> np.ndarray:
@@ -190,16 +230,12 @@ def simulate_ensemble(
     h_sin = np.ascontiguousarray(h_sin[:, source])
     h_cos = np.ascontiguousarray(h_cos[:, source])
 
-    n_steps, every = settings.n_steps, int(settings.record_every)
+    every = int(settings.record_every)
     record_slot = np.full(padded, -1, dtype=np.int64)
     record_slot[record] = np.arange(len(record))
-    trajectories = np.zeros((len(record), n_steps // every + 1, K.N_RECORD_COLUMNS))
+    trajectories = np.zeros((len(record), settings.n_records, K.N_RECORD_COLUMNS))
     quantities = np.zeros((K.N_QUANTITY_ROWS, padded))
-
-    kernel = K.integrate_ensemble_serial if threads == 1 else K.integrate_ensemble
-    with numba_threads(threads):
-        kernel(member_params, initial, h_sin, h_cos, float(settings.dt), n_steps, settings.n_burn,
-               float(settings.max_penetration), every, record_slot, quantities, trajectories)
+    _run_kernel(settings, threads, member_params, initial, h_sin, h_cos, record_slot, quantities, trajectories)
 
     quantities = quantities[:, :n]
     table = summarize(quantities, members, settings)
@@ -209,24 +245,87 @@ def simulate_ensemble(
         rows = trajectories[slot]
         failed_at = quantities[K.Q_FAILURE_TIME, i]
         if failed_at >= 0.0:  # a failed member is frozen: no rows after its failing state
-            rows = rows[: int(round(failed_at / settings.dt)) // every + 1]
-        traj[i] = trajectory_frame(rows, phases[i], settings.dt * every)
-    return EnsembleResult(quantities=table, trajectories=traj, final_state=final)
+            if settings.adaptive:
+                rows = rows[: int(math.floor(failed_at / settings.record_interval * (1 + 1e-12))) + 1]
+            else:
+                rows = rows[: int(round(failed_at / settings.dt)) // every + 1]
+        traj[i] = trajectory_frame(rows, phases[i], settings.record_interval)
+    if settings.adaptive:
+        steps = pd.DataFrame({"steps": quantities[K.Q_STEPS], "fine_steps": quantities[K.Q_FINE_STEPS],
+                              "rejected_steps": quantities[K.Q_REJECTED_STEPS]}).astype(np.int64)
+    else:
+        steps = pd.DataFrame({"steps": np.full(n, settings.n_steps), "fine_steps": np.full(n, settings.n_steps),
+                              "rejected_steps": np.zeros(n, dtype=np.int64)})
+    return EnsembleResult(quantities=table, trajectories=traj, final_state=final, steps=steps)
+
+
+def _run_kernel(settings: RunSettings, threads: int | None, member_params, initial, h_sin, h_cos,
+                record_slot, quantities, trajectories) -> None:
+    """Run the kernel of ``settings.stepping`` on ``threads`` threads (default all cores).
+
+    The members are cut into one contiguous group of whole blocks per thread and each group runs
+    the serial kernel (which releases the GIL) in its own thread: the members' arithmetic does
+    not depend on the group, so the bits are those of one thread. Numba's own thread pool
+    (``parallel=True``) is not used: on this project's machines its build ran at half the speed
+    per core of the serial one, so two threads were no faster than one (issue 13).
+    """
+    available = numba.config.NUMBA_NUM_THREADS
+    wanted = available if threads is None else int(threads)
+    if not 1 <= wanted <= available:
+        raise ValueError(f"threads must be in 1..{available}, got {threads}")
+    width = K.BLOCK_WIDTH
+    blocks = member_params.shape[1] // width
+    groups = max(1, min(wanted, blocks))
+    bounds = [width * (blocks * g // groups) for g in range(groups + 1)]
+
+    def run(g: int) -> None:
+        lo, hi = bounds[g], bounds[g + 1]
+        local_slot = record_slot[lo:hi]
+        recorded = np.flatnonzero(local_slot >= 0)
+        slots = local_slot[recorded]
+        part_slot = np.full(hi - lo, -1, dtype=np.int64)
+        part_slot[recorded] = np.arange(len(recorded))
+        part_trajectories = np.zeros((len(recorded),) + trajectories.shape[1:])
+        part_quantities = np.zeros((quantities.shape[0], hi - lo))
+        arrays = (np.ascontiguousarray(member_params[:, lo:hi]), np.ascontiguousarray(initial[:, lo:hi]),
+                  np.ascontiguousarray(h_sin[:, lo:hi]), np.ascontiguousarray(h_cos[:, lo:hi]))
+        if settings.adaptive:
+            K.integrate_ensemble_adaptive(*arrays, float(settings.dt), float(settings.max_step),
+                                          float(settings.t_end), float(settings.burn_in_time),
+                                          float(settings.max_penetration), float(settings.record_interval),
+                                          part_slot, part_quantities, part_trajectories)
+        else:
+            K.integrate_ensemble(*arrays, float(settings.dt), settings.n_steps, settings.n_burn,
+                                 float(settings.max_penetration), int(settings.record_every), part_slot,
+                                 part_quantities, part_trajectories)
+        quantities[:, lo:hi] = part_quantities
+        trajectories[slots] = part_trajectories
+
+    if groups == 1:
+        run(0)
+    else:
+        with ThreadPoolExecutor(groups) as pool:
+            list(pool.map(run, range(groups)))
 
 
 def summarize(quantities: np.ndarray, members: Sequence[BhaParams], settings: RunSettings) -> pd.DataFrame:
     """Turn the kernel's raw accumulators into the per-realization quantities of docs/model.md section 7."""
     q = quantities
     n_steps, n_burn = settings.n_steps, settings.n_burn
-    window = (n_steps - n_burn) * settings.dt
+    if settings.adaptive:  # exact window [t_burn, T]; contact shares weighted by time
+        window = settings.t_end - settings.burn_in_time
+        fraction = q[K.Q_CONTACT_TIME] / settings.t_end
+        fraction_after = q[K.Q_CONTACT_TIME_WINDOW] / window
+    else:  # contact fractions count states: N + 1 in the run, N - n_burn + 1 in the window
+        window = (n_steps - n_burn) * settings.dt
+        fraction = q[K.Q_CONTACT_STATES] / (n_steps + 1)
+        fraction_after = q[K.Q_CONTACT_STATES_WINDOW] / (n_steps - n_burn + 1)
     status_code = q[K.Q_STATUS].astype(int)
     failed = status_code != K.STATUS_OK
     first = np.where(q[K.Q_FIRST_CONTACT] >= 0, q[K.Q_FIRST_CONTACT], np.nan)
     first_after = np.where(q[K.Q_FIRST_CONTACT_WINDOW] >= 0, q[K.Q_FIRST_CONTACT_WINDOW], np.nan)
     mean_whirl = np.where(failed, np.nan, q[K.Q_WHIRL_ANGLE] / window)
     rolling_speed = np.array([p.derived.rolling_whirl_speed for p in members])
-    # contact fractions count states: N + 1 in the run, N - n_burn + 1 in the window
-    fraction_after = q[K.Q_CONTACT_STATES_WINDOW] / (n_steps - n_burn + 1)
     rolling = (
         (fraction_after >= settings.rolling_contact_fraction)
         & (np.abs(mean_whirl - rolling_speed) <= settings.rolling_tolerance * np.abs(rolling_speed))
@@ -238,7 +337,7 @@ def summarize(quantities: np.ndarray, members: Sequence[BhaParams], settings: Ru
             "y_max": q[K.Q_Y_MAX],
             "v_max": q[K.Q_V_MAX],
             "contacted": q[K.Q_CONTACT_STATES] > 0,
-            "contact_time_fraction": q[K.Q_CONTACT_STATES] / (n_steps + 1),
+            "contact_time_fraction": fraction,
             "impact_count": q[K.Q_IMPACTS].astype(np.int64),
             "first_contact_time": first,
             "peak_contact_force": q[K.Q_PEAK_FORCE],
