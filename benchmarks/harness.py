@@ -1,11 +1,17 @@
-"""``bha bench``: the production kernel against the in-repo baseline, side by side, same data.
+"""``bha bench``: the production kernels (fixed and adaptive stepping) against the in-repo
+baseline, at one thread and at all threads, side by side on the same data.
 
 The benchmark case is Table 1/2 in air, f = 1 Hz, law ``bending``, N = 256 realizations from
-rest at the centre, T = 20 s, dt = 1e-4 s. Both kernels run in the same process on the same
-parameters and phase sequences, alternately, ``repeats`` times; the figures are medians.
+rest at the centre, T = 20 s, dt = 1e-4 s (``--rpm 55`` gives the contact-heavy case: collars
+rolling on the wall). Every configuration runs in the same process on the same parameters and
+phase sequences, one after the other in each of ``repeats`` rounds; the figures are medians.
 Compilation (or loading numba's cache) is timed separately as warm-up and excluded.
 
-core-ns per step per realization = wall time x threads used / (N x steps).
+- realizations/s: N / wall time;
+- force evaluations per simulated second: 4 RK4 stages x steps (accepted and rejected) / T,
+  per realization: 4e4 for fixed dt = 1e-4 s, far fewer for adaptive stepping off the wall;
+- core-ns per force evaluation: wall time x threads / all force evaluations: the cost of the
+  arithmetic, whatever the number of steps.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ import math
 import resource
 import statistics
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numba
 import numpy as np
@@ -29,6 +35,21 @@ from .baseline_kernel import run_baseline
 #: tests/test_bench.py for the tolerance)
 COMPARED = ("r_max", "x_max", "y_max", "v_max")
 
+#: Relative agreement of adaptive with fixed stepping in the compared quantities that the bench
+#: reports (not a gate: tests/model/test_adaptive.py holds the audit)
+KERNELS = ("fixed", "adaptive", "baseline")
+
+
+@dataclass
+class KernelTiming:
+    kernel: str  # fixed, adaptive or baseline
+    threads: int
+    wall_s: float  # median over the repeats
+    realizations_per_s: float
+    force_evaluations_per_simulated_s: float  # per realization
+    core_ns_per_force_evaluation: float
+    fine_step_share: float  # share of steps at dt (1 for fixed and baseline)
+
 
 @dataclass
 class BenchResult:
@@ -37,76 +58,97 @@ class BenchResult:
     dt: float
     steps: int
     law: str
-    threads: int
+    rpm: float
+    threads: int  # all threads
     repeats: int
-    production_warmup_s: float
-    baseline_warmup_s: float
-    production_wall_s: float
-    baseline_wall_s: float
-    production_core_ns: float
-    baseline_core_ns: float
-    speedup: float
-    production_realizations_per_s: float
-    baseline_realizations_per_s: float
-    max_relative_difference: float
-    peak_rss_mb: float
+    timings: list[KernelTiming] = field(default_factory=list)
+    warmup_s: dict = field(default_factory=dict)
+    max_relative_difference: float = math.nan  # fixed against baseline, COMPARED
+    adaptive_max_relative_difference: float = math.nan  # adaptive against fixed, COMPARED
+    adaptive_same_contact_outcome: float = math.nan  # share of members with the same contacted
+    peak_rss_mb: float = math.nan
     scipy_realizations: int = 0
     scipy_core_ns: float | None = None
-    scipy_speedup: float | None = None
+
+    def timing(self, kernel: str, threads: int) -> KernelTiming:
+        return next(t for t in self.timings if t.kernel == kernel and t.threads == threads)
+
+    def ratio(self, kernel: str, other: str, threads: int) -> float:
+        """Realizations per second of ``kernel`` over ``other``, both at ``threads``."""
+        return self.timing(kernel, threads).realizations_per_s / self.timing(other, threads).realizations_per_s
+
+    def scaling(self, kernel: str) -> float:
+        """All-thread over single-thread realizations per second of ``kernel``."""
+        return self.timing(kernel, self.threads).realizations_per_s / self.timing(kernel, 1).realizations_per_s
 
 
-def _core_ns(wall: float, threads: int, n: int, steps: int) -> float:
-    return wall * threads / (n * steps) * 1e9
+def _relative_difference(a, b) -> float:
+    return max(float(np.max(np.abs(a[c].to_numpy() - b[c].to_numpy()) / np.maximum(np.abs(b[c].to_numpy()), 1e-300)))
+               for c in COMPARED)
 
 
 def run_bench(realizations: int = 256, t_end: float = 20.0, dt: float = 1e-4, law: str = "bending",
               repeats: int = 3, threads: int | None = None, scipy_realizations: int = 0,
-              seed: int = 2024) -> BenchResult:
-    """Time both kernels on the benchmark case; see the module docstring."""
-    params = load_params(overrides={"model.restoring_law": law})
-    settings = RunSettings(t_end=t_end, dt=dt)
+              seed: int = 2024, rpm: float = 45.0) -> BenchResult:
+    """Time every kernel at one thread and at ``threads`` (default all); see the module docstring."""
+    params = load_params(overrides={"model.restoring_law": law, "operation.rpm": rpm})
     threads = numba.config.NUMBA_NUM_THREADS if threads is None else threads
+    thread_counts = sorted({1, threads})
     phases = replicate_phases(seed, "benchmark", realizations, t_end, params.excitation_collision_frequency,
                               kind="bench")
     members = [params] * realizations
+    settings = {"fixed": RunSettings(t_end=t_end, dt=dt), "adaptive": RunSettings(t_end=t_end, dt=dt, stepping="adaptive")}
+    settings["baseline"] = settings["fixed"]
 
-    warm = RunSettings(t_end=10 * dt, dt=dt)
-    start = time.perf_counter()
-    simulate_ensemble(params, phases[:1], warm, threads=threads)
-    production_warmup = time.perf_counter() - start
-    start = time.perf_counter()
-    run_baseline(members[:1], phases[:1], warm)
-    baseline_warmup = time.perf_counter() - start
+    def run(kernel: str, n_threads: int):
+        if kernel == "baseline":
+            numba.set_num_threads(n_threads)
+            try:
+                return summarize(run_baseline(members, phases, settings[kernel]), members, settings[kernel]), None
+            finally:
+                numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        result = simulate_ensemble(members, phases, settings[kernel], threads=n_threads)
+        return result.quantities, result.steps
 
-    production_times, baseline_times = [], []
-    numba.set_num_threads(threads)
-    for _ in range(repeats):
+    warmup = {}
+    for kernel in KERNELS:
         start = time.perf_counter()
-        production = simulate_ensemble(members, phases, settings, threads=threads).quantities
-        production_times.append(time.perf_counter() - start)
-        start = time.perf_counter()
-        baseline = summarize(run_baseline(members, phases, settings), members, settings)
-        baseline_times.append(time.perf_counter() - start)
+        if kernel == "baseline":
+            run_baseline(members[:1], phases[:1], RunSettings(t_end=10 * dt, dt=dt))
+        else:
+            simulate_ensemble(params, phases[:1], RunSettings(t_end=10 * dt, dt=dt, stepping=settings[kernel].stepping))
+        warmup[kernel] = time.perf_counter() - start
 
-    difference = max(
-        float(np.max(np.abs(production[c].to_numpy() - baseline[c].to_numpy()) / np.maximum(np.abs(baseline[c].to_numpy()), 1e-300)))
-        for c in COMPARED
-    )
-    steps = settings.n_steps
-    production_wall = statistics.median(production_times)
-    baseline_wall = statistics.median(baseline_times)
-    result = BenchResult(
-        realizations=realizations, t_end=t_end, dt=dt, steps=steps, law=law, threads=threads,
-        repeats=repeats, production_warmup_s=production_warmup, baseline_warmup_s=baseline_warmup,
-        production_wall_s=production_wall, baseline_wall_s=baseline_wall,
-        production_core_ns=_core_ns(production_wall, threads, realizations, steps),
-        baseline_core_ns=_core_ns(baseline_wall, threads, realizations, steps),
-        speedup=baseline_wall / production_wall,
-        production_realizations_per_s=realizations / production_wall,
-        baseline_realizations_per_s=realizations / baseline_wall,
-        max_relative_difference=difference,
-        peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-    )
+    times: dict[tuple[str, int], list[float]] = {(k, n): [] for k in KERNELS for n in thread_counts}
+    outputs = {}
+    for _ in range(repeats):  # alternate: every configuration once per round
+        for key in times:
+            start = time.perf_counter()
+            outputs[key] = run(*key)
+            times[key].append(time.perf_counter() - start)
+
+    steps = settings["fixed"].n_steps
+    result = BenchResult(realizations=realizations, t_end=t_end, dt=dt, steps=steps, law=law, rpm=rpm,
+                         threads=threads, repeats=repeats, warmup_s=warmup)
+    for (kernel, n_threads), walls in times.items():
+        wall = statistics.median(walls)
+        step_table = outputs[(kernel, n_threads)][1]
+        if step_table is None:
+            total_steps, fine = realizations * steps, 1.0
+        else:
+            total_steps = int(step_table.steps.sum() + step_table.rejected_steps.sum())
+            fine = float(step_table.fine_steps.sum() / max(step_table.steps.sum(), 1))
+        evaluations = 4 * total_steps
+        result.timings.append(KernelTiming(
+            kernel=kernel, threads=n_threads, wall_s=wall, realizations_per_s=realizations / wall,
+            force_evaluations_per_simulated_s=evaluations / realizations / t_end,
+            core_ns_per_force_evaluation=wall * n_threads / evaluations * 1e9, fine_step_share=fine))
+    fixed = outputs[("fixed", threads)][0]
+    free = outputs[("adaptive", threads)][0]
+    result.max_relative_difference = _relative_difference(fixed, outputs[("baseline", threads)][0])
+    result.adaptive_max_relative_difference = _relative_difference(free, fixed)
+    result.adaptive_same_contact_outcome = float((free.contacted == fixed.contacted).mean())
+    result.peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     if scipy_realizations:
         from .scipy_reference import solve_with_scipy
 
@@ -116,7 +158,6 @@ def run_bench(realizations: int = 256, t_end: float = 20.0, dt: float = 1e-4, la
         wall = (time.perf_counter() - start) / scipy_realizations  # one realization, one core
         result.scipy_realizations = scipy_realizations
         result.scipy_core_ns = wall / steps * 1e9
-        result.scipy_speedup = result.scipy_core_ns / result.production_core_ns
     return result
 
 
@@ -124,27 +165,48 @@ def format_table(result: BenchResult) -> str:
     """The human-readable report of ``bha bench``."""
     r = result
     lines = [
-        f"benchmark case: air, f = 1 Hz, law {r.law}, N = {r.realizations}, T = {r.t_end:g} s, "
-        f"dt = {r.dt:g} s ({r.steps} steps), {r.threads} threads, median of {r.repeats}",
-        f"warm-up (compilation or cache load, excluded): production {r.production_warmup_s:.2f} s, "
-        f"baseline {r.baseline_warmup_s:.2f} s",
+        f"case: air, f = 1 Hz, {r.rpm:g} rpm, law {r.law}, N = {r.realizations}, T = {r.t_end:g} s, dt = {r.dt:g} s "
+        f"({r.steps} fixed steps), median of {r.repeats} alternating rounds",
+        "warm-up (compilation or cache load, excluded): "
+        + ", ".join(f"{k} {v:.2f} s" for k, v in r.warmup_s.items()),
         "",
-        f"{'kernel':<12}{'wall (s)':>10}{'core-ns/step/realization':>27}{'realizations/s':>17}",
-        f"{'production':<12}{r.production_wall_s:>10.3f}{r.production_core_ns:>27.2f}{r.production_realizations_per_s:>17.1f}",
-        f"{'baseline':<12}{r.baseline_wall_s:>10.3f}{r.baseline_core_ns:>27.2f}{r.baseline_realizations_per_s:>17.1f}",
+        f"{'kernel':<10}{'threads':>8}{'wall (s)':>10}{'realizations/s':>16}{'force evals/sim. s':>20}"
+        f"{'core-ns/force eval':>20}{'fine steps':>12}",
     ]
+    for t in r.timings:
+        lines.append(f"{t.kernel:<10}{t.threads:>8}{t.wall_s:>10.3f}{t.realizations_per_s:>16.1f}"
+                     f"{t.force_evaluations_per_simulated_s:>20.4g}{t.core_ns_per_force_evaluation:>20.2f}"
+                     f"{t.fine_step_share:>11.1%}")
+    lines.append("")
+    for n in sorted({1, r.threads}):
+        lines.append(f"at {n} thread{'s' if n > 1 else ''}: adaptive / fixed {r.ratio('adaptive', 'fixed', n):.1f}x, "
+                     f"fixed / baseline {r.ratio('fixed', 'baseline', n):.1f}x realizations per second")
+    if r.threads > 1:
+        lines.append(f"{r.threads} threads / 1 thread: " + ", ".join(f"{k} {r.scaling(k):.2f}x" for k in KERNELS)
+                     + " (production: one serial kernel per thread on its own members)")
     if r.scipy_core_ns is not None:
-        lines.append(f"{'scipy RK45':<12}{'':>10}{r.scipy_core_ns:>27.0f}{1e9 / (r.scipy_core_ns * r.steps):>17.3f}"
-                     f"   ({r.scipy_realizations} realizations, one core, rtol 1e-8)")
+        lines.append(f"scipy solve_ivp RK45 (rtol 1e-8): {r.scipy_core_ns:.0f} core-ns per fixed step of dt, "
+                     f"{r.scipy_realizations} realizations on one core")
     lines += [
-        "",
-        f"speedup over the baseline: {r.speedup:.1f}x" + (f"; over scipy: {r.scipy_speedup:.0f}x" if r.scipy_speedup else ""),
-        f"largest relative difference in {', '.join(COMPARED)}: {r.max_relative_difference:.1e}",
+        f"largest relative difference in {', '.join(COMPARED)}: fixed vs baseline {r.max_relative_difference:.1e}, "
+        f"adaptive vs fixed {r.adaptive_max_relative_difference:.1e}; same contact outcome "
+        f"{r.adaptive_same_contact_outcome:.1%} of members",
         f"peak resident memory of the process: {r.peak_rss_mb:.0f} MB",
     ]
     return "\n".join(lines)
 
 
 def as_json(result: BenchResult) -> dict:
-    data = asdict(result)
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in data.items()}
+    def clean(value):
+        if isinstance(value, float) and not math.isfinite(value):
+            return None
+        if isinstance(value, dict):
+            return {k: clean(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [clean(v) for v in value]
+        return value
+
+    data = clean(asdict(result))
+    data["speedup_adaptive_over_fixed"] = {str(n): result.ratio("adaptive", "fixed", n) for n in sorted({1, result.threads})}
+    data["thread_scaling"] = {k: result.scaling(k) for k in KERNELS}
+    return data

@@ -8,8 +8,10 @@ bha: configs/bha.yaml
 
 simulation:
   t_end: 120.0        # s, the paper's horizon; the horizon figure shows P(first contact <= t)
-  dt: 1.0e-4          # s, justified by the audit below (law bending changes by less than its
-                      # interval at dt/2 and dt/4)
+  dt: 1.0e-4          # s, the step near the wall, justified by the audit below (law bending
+                      # changes by less than its interval at dt/2)
+  stepping: adaptive  # dt near the wall, up to max_step off it; the audit compares it with fixed dt
+  max_step: 5.0e-3    # s, see pipeline/model/solver.py DEFAULT_MAX_STEP
   burn_in: 20.0       # s
   max_penetration: 2.0e-3
   record_per_scenario: 0
@@ -49,12 +51,16 @@ grids:
   regime: {role: regime_map, x: {parameter: operation.rpm, linspace: [30.0, 85.0, 12]}, y: {parameter: operation.weight_on_bit, linspace: [5000.0, 40000.0, 8]}, replicates: 48}
 
 audit:
-  # the base case and two contact-heavy cases at dt, dt/2, dt/4 with the same collision sequences
+  # fixed and adaptive stepping at dt and dt/2 with the same collision sequences: the base case,
+  # frequent collisions, a collar rolling on the wall, a short and a long collar
   cases:
-    base:      {medium: air}
-    rpm-55:    {medium: air, set: {operation.rpm: 55.0}}
-    length-25: {medium: air, set: {collar.length: 25.5}}
-  dt_factors: [1.0, 0.5, 0.25]
+    base:        {medium: air}
+    f-5:         {medium: air, set: {excitation.collision_frequency: 5.0}}
+    rpm-50:      {medium: air, set: {operation.rpm: 50.0}}
+    length-12.5: {medium: air, set: {collar.length: 12.5}}
+    length-25:   {medium: air, set: {collar.length: 25.5}}
+  dt_factors: [1.0, 0.5]
+  steppings: [fixed, adaptive]
   laws: [bending, paper]
   replicates: 48
 

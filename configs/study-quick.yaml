@@ -10,6 +10,7 @@ simulation:
   dt: 1.0e-4
   burn_in: 10.0
   max_penetration: 2.0e-3
+  stepping: adaptive
   record_per_scenario: 1
   record_every: 50
 

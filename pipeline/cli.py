@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from .model.params import ConfigError, load_params, one_line, parse_override, short_repr
+from .model.params import DEFAULT_MAX_STEP, ConfigError, load_params, one_line, parse_override, short_repr
 from .store import StoreError, display_path
 from .vocabulary import Status
 
@@ -99,6 +99,12 @@ def _threads(text: str) -> int:
     import numba
 
     return _number(text, "int", low=1, high=numba.config.NUMBA_NUM_THREADS)
+
+
+def _rpm(text: str) -> float:
+    """argparse type of a rotation speed for ``bha bench``: 1 to 300 rpm (the adaptive kernel's
+    long step needs Omega max_step / 2 <= 0.5, i.e. under 1900 rpm; 300 is beyond any drilling)."""
+    return _number(text, "float", low=1.0, high=300.0)
 
 
 def _scheduler(text: str) -> str:
@@ -192,9 +198,11 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
                           f"{MAX_TRAJECTORY_BYTES >> 30} GiB: record every {math.ceil(args.every * need / 2)} steps "
                           "or fewer seconds", "command line")
     try:
-        settings = RunSettings(t_end=args.t_end, dt=args.dt, burn_in=args.burn_in, record_every=args.every)
+        settings = RunSettings(t_end=args.t_end, dt=args.dt, burn_in=args.burn_in, record_every=args.every,
+                               stepping=args.stepping, max_step=args.max_step)
     except ValueError as exc:
-        raise ConfigError("--burn-in", str(exc), "command line") from None
+        flag = "--max-step" if "max_step" in str(exc) else "--burn-in"
+        raise ConfigError(flag, str(exc), "command line") from None
     # an explicit --burn-in must leave a window of a rotation; with the default, min(20 s, T/2), a
     # short look at a trajectory is allowed (its mean whirl speed then spans less than a turn)
     problem = check_analysis_window(settings.t_end, settings.burn_in_time, params.operation_rpm)
@@ -326,7 +334,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         raise ConfigError("--scipy", f"times at most --realizations ({args.realizations}) members, got {args.scipy}",
                           "command line")
     result = run_bench(realizations=args.realizations, t_end=args.t_end, dt=args.dt, law=args.law,
-                       repeats=args.repeats, threads=args.threads, scipy_realizations=args.scipy)
+                       repeats=args.repeats, threads=args.threads, scipy_realizations=args.scipy, rpm=args.rpm)
     print(json.dumps(as_json(result)) if args.json else format_table(result))
     return 0
 
@@ -346,9 +354,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--initial", default=None, metavar="X,Y,VX,VY", help="initial state, m and m/s (default: the config's initial.*)")
     p.add_argument("--t-end", type=_positive_float, required=True, help="horizon T, s")
     p.add_argument("--dt", type=_positive_float, required=True, help="RK4 step, s")
-    p.add_argument("--every", type=_positive_int, default=10, help="record every K steps (default 10)")
+    p.add_argument("--every", type=_positive_int, default=10,
+                   help="record every K x dt seconds (default 10; adaptive steps are interpolated there)")
     p.add_argument("--burn-in", type=_nonnegative_float, default=None,
                    help="start of the analysis window, s (default min(20, T/2))")
+    p.add_argument("--stepping", choices=["adaptive", "fixed"], default="adaptive",
+                   help="adaptive (default): dt near the wall, up to --max-step off it; fixed: every step dt")
+    p.add_argument("--max-step", type=_positive_float, default=DEFAULT_MAX_STEP,
+                   help=f"longest adaptive step, s (default {DEFAULT_MAX_STEP:g})")
     p.add_argument("--out", type=Path, required=True, help="output Parquet file, inside data/")
     p.set_defaults(func=_cmd_trajectory)
 
@@ -387,13 +400,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--study", type=Path, default=Path("configs/study.yaml"))
     p.set_defaults(func=_cmd_report)
 
-    p = sub.add_parser("bench", help="time the production kernel against the baseline kernel")
+    p = sub.add_parser("bench", help="time the fixed and adaptive kernels against the baseline, 1 and all threads")
     p.add_argument("--realizations", type=_positive_int, default=256)
     p.add_argument("--t-end", type=_positive_float, default=20.0, help="horizon, s (default 20)")
     p.add_argument("--dt", type=_positive_float, default=1e-4, help="step, s (default 1e-4)")
     p.add_argument("--law", choices=["bending", "paper"], default="bending")
     p.add_argument("--repeats", type=_positive_int, default=3, help="timed runs of each kernel; medians are reported")
-    p.add_argument("--threads", type=_threads, default=None, help="numba threads (default all cores)")
+    p.add_argument("--threads", type=_threads, default=None,
+                   help="threads of the all-thread runs (default all cores); one thread is always timed too")
+    p.add_argument("--rpm", type=_rpm, default=45.0, help="rotation speed, rpm (default 45; 55 is contact-heavy)")
     p.add_argument("--scipy", type=_nonnegative_int, default=0, metavar="K",
                    help="also time K realizations with scipy solve_ivp (RK45)")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -29,7 +29,7 @@ from scipy import stats
 from .model.kernel import PHASE_INDEX_GUARD
 
 #: Columns every design carries (then one column per varying dotted BHA key).
-DESIGN_COLUMNS = ("realization", "kind", "scenario", "group", "sample_index", "replicate", "seed", "medium", "dt", "record")
+DESIGN_COLUMNS = ("realization", "kind", "scenario", "group", "sample_index", "replicate", "seed", "medium", "dt", "stepping", "record")
 
 
 def realization_seed(study_seed: int, kind: str, name: str, sample_index: int, replicate: int) -> int:
@@ -129,6 +129,7 @@ def build_design(study, base_params, source: str = "study design") -> pd.DataFra
         for replicate in range(spec.replicates):
             rows.append({"kind": "scenario", "scenario": spec.name, "group": spec.group, "sample_index": -1,
                          "replicate": replicate, "medium": spec.medium, "dt": spec.dt,
+                         "stepping": spec.stepping or study.simulation.stepping,
                          "record": replicate < spec.record, **values})
             seed_names.append(spec.seed_name)
     sensitivity = study.sensitivity
@@ -144,7 +145,8 @@ def build_design(study, base_params, source: str = "study design") -> pd.DataFra
             for replicate in range(sensitivity.replicates):
                 rows.append({"kind": "sensitivity", "scenario": "sensitivity", "group": "sensitivity",
                              "sample_index": index, "replicate": replicate, "medium": sensitivity.medium,
-                             "dt": study.simulation.dt, "record": False, **values})
+                             "dt": study.simulation.dt, "stepping": study.simulation.stepping,
+                             "record": False, **values})
                 seed_names.append("sensitivity")
     design = pd.DataFrame(rows)
     design.insert(0, "realization", np.arange(len(design), dtype=np.int64))

@@ -47,18 +47,27 @@ def test_production_agrees_with_baseline(overrides):
 
 
 def test_bench_json(capsys):
-    code = main(["bench", "--realizations", "32", "--t-end", "0.05", "--repeats", "1", "--json"])
+    code = main(["bench", "--realizations", "32", "--t-end", "0.2", "--repeats", "1", "--json"])
     assert code == 0
     data = json.loads(capsys.readouterr().out)
-    for key in ("production_core_ns", "baseline_core_ns", "speedup", "threads"):
-        assert key in data
-    assert data["production_core_ns"] > 0 and data["baseline_core_ns"] > 0
-    assert data["speedup"] == pytest.approx(data["baseline_core_ns"] / data["production_core_ns"])
+    rows = {(t["kernel"], t["threads"]): t for t in data["timings"]}
+    assert {k for k, _ in rows} == {"fixed", "adaptive", "baseline"} and (("fixed", 1) in rows)
+    assert ("fixed", data["threads"]) in rows  # single-thread and all-thread figures side by side
+    fixed = rows[("fixed", 1)]
+    # 4 force evaluations per step of dt = 1e-4 s: 40,000 per simulated second, by definition
+    assert fixed["force_evaluations_per_simulated_s"] == pytest.approx(4e4)
+    assert fixed["fine_step_share"] == 1.0
+    assert rows[("adaptive", 1)]["force_evaluations_per_simulated_s"] < 4e4
+    ratio = data["speedup_adaptive_over_fixed"]["1"]
+    assert ratio == pytest.approx(rows[("adaptive", 1)]["realizations_per_s"] / fixed["realizations_per_s"])
     assert data["max_relative_difference"] < 1e-9
+    assert data["adaptive_same_contact_outcome"] == 1.0
 
 
-def test_bench_rejects_bad_arguments(capsys):
-    assert main(["bench", "--realizations", "0"]) == 2
+@pytest.mark.parametrize("argv", [["--realizations", "0"], ["--rpm", "0"], ["--rpm", "nan"], ["--rpm", "true"],
+                                  ["--threads", "0"]])
+def test_bench_rejects_bad_arguments(argv):
+    assert main(["bench", *argv]) == 2
 
 
 def test_scipy_reference_agrees_with_the_kernel():

@@ -15,7 +15,7 @@ import pandas as pd
 from ..paper import Role
 from .probabilities import require_columns
 
-AUDIT_COLUMNS = ["case", "law", "medium", "dt", "quantity", "value", "change", "converged"]
+AUDIT_COLUMNS = ["case", "law", "medium", "stepping", "dt", "quantity", "value", "change", "converged"]
 
 #: Quantities of the time-step audit: view column -> kind ('probability' or 'median').
 AUDIT_QUANTITIES = {
@@ -48,21 +48,26 @@ def timestep_audit(view: pd.DataFrame) -> pd.DataFrame:
 
     Returns
     -------
-    Long DataFrame with columns ``case`` (the seed_name), ``law, medium, dt`` (s, descending
-    within a case), ``quantity`` (a summary column: ``p_contact_after_burn_in, p_contact,
+    Long DataFrame with columns ``case`` (the seed_name), ``law, medium, stepping`` (fixed rows
+    first), ``dt`` (s, descending within a case and stepping), ``quantity`` (a summary column: ``p_contact_after_burn_in, p_contact,
     p_backward_whirl, p_backward_whirl_in_contact, r_max_q50`` (m), ``v_max_q50`` (m/s),
     ``mean_whirl_speed_q50`` (rad/s)), ``value``, ``change`` (value minus the value at the finest
-    dt of the case) and ``converged``: for a probability ``|change| <= max(0.02, half-width of its
+    fixed dt of the case: adaptive stepping is judged against fixed stepping) and ``converged``: for a probability ``|change| <= max(0.02, half-width of its
     Wilson interval at this dt)``, for a median ``|change| <= 1 %`` of the finest value (exactly 0
     when that is 0); False when a value is NaN. The finest dt is converged by definition unless NaN.
     """
     require_columns(view, ["role", "law", "medium", "dt", "seed_name", *AUDIT_QUANTITIES], "timestep_audit")
     audit = view[view["role"].astype(str) == str(Role.TIME_STEP_AUDIT)]
+    if "stepping" not in audit.columns:  # an analysis from before adaptive stepping: all fixed
+        audit = audit.assign(stepping="fixed")
     rows = []
     keys = [audit["seed_name"].astype(str), audit["law"].astype(str), audit["medium"].astype(str)]
     for (case, law, medium), rows_case in audit.groupby(keys, sort=False):
-        rows_case = rows_case.sort_values("dt", ascending=False, kind="stable")
-        finest = rows_case.iloc[-1]
+        fixed_first = (rows_case["stepping"].astype(str) != "fixed").astype(int)
+        rows_case = rows_case.assign(_order=fixed_first).sort_values(["_order", "dt"], ascending=[True, False],
+                                                                     kind="stable")
+        fixed = rows_case[rows_case["stepping"].astype(str) == "fixed"]
+        finest = (fixed if len(fixed) else rows_case).sort_values("dt", kind="stable").iloc[0]
         for _, row in rows_case.iterrows():
             for quantity, kind in AUDIT_QUANTITIES.items():
                 value = float(row[quantity])
@@ -77,6 +82,7 @@ def timestep_audit(view: pd.DataFrame) -> pd.DataFrame:
                 else:
                     tolerance = MEDIAN_TOLERANCE * abs(reference) * (1 + 1e-12)
                     converged = (change == 0.0) if reference == 0.0 else abs(change) <= tolerance
-                rows.append({"case": case, "law": law, "medium": medium, "dt": float(row["dt"]), "quantity": quantity,
+                rows.append({"case": case, "law": law, "medium": medium, "stepping": str(row["stepping"]),
+                             "dt": float(row["dt"]), "quantity": quantity,
                              "value": value, "change": change, "converged": bool(converged)})
     return pd.DataFrame(rows, columns=AUDIT_COLUMNS)

@@ -69,7 +69,8 @@ def scenarios_table(study) -> pd.DataFrame:
         law = spec.overrides.get("model.restoring_law", "bending")
         rows.append({"scenario": spec.name, "group": spec.group, "role": spec.role, "medium": spec.medium,
                      "law": law, "parameter": spec.parameter, "value": spec.value, "parameter2": spec.parameter2,
-                     "value2": spec.value2, "dt": spec.dt, "seed_name": spec.seed_name, "replicates": spec.replicates})
+                     "value2": spec.value2, "dt": spec.dt, "stepping": spec.stepping or study.simulation.stepping,
+                     "seed_name": spec.seed_name, "replicates": spec.replicates})
     frame = pd.DataFrame(rows, columns=list(summary.SCENARIO_COLUMNS))
     if len(frame) <= MAX_SHOWN_SCENARIOS:
         frame["shown"] = True

@@ -32,7 +32,7 @@ SUMMARY_QUANTITIES = ("x_max", "y_max", "r_max", "v_max")
 
 #: The columns of the scenario table (the analysis' ``scenarios`` table).
 SCENARIO_COLUMNS = ("scenario", "group", "role", "medium", "law", "parameter", "value", "parameter2", "value2", "dt",
-                    "seed_name", "replicates")
+                    "stepping", "seed_name", "replicates")
 
 POINT_SUMMARY_STAT_COLUMNS = (
     ["n", "n_failed"]

@@ -555,6 +555,10 @@ integrate_ensemble_serial = integrate_ensemble
 #: H = 5 ms: 4 * (5e-3)^2 / 2 = 50 um. A misjudged step is rejected anyway; this keeps it rare.
 NEAR_WALL_MARGIN = 5e-5
 
+#: A step that would end within this fraction of its length before an event is stretched to the
+#: event: accumulated rounding of t (1e-16 per step) must not leave a step of 1e-14 s behind.
+EVENT_SLACK = 1e-6
+
 #: Largest Omega h / 2 of an adaptive step: the kernel's Taylor series of cos and sin (to the
 #: 12th and 13th power) are exact in double precision below it (next terms < 0.5^14/14! = 7e-16).
 #: The solver refuses a ``max_step`` that would exceed it (Omega < 200 rad/s at 5 ms).
@@ -736,11 +740,17 @@ def _adaptive_next_event(L, j, t_burn, t_end):
 def _adaptive_switch_phase(L, j, k, phase_h_sin_beta, phase_h_cos_beta, i):
     """Put phase ``k`` of member ``i`` in force in lane ``j`` and set the time of the next switch."""
     n_phases = phase_h_sin_beta.shape[0]
-    L[A_H_SIN, j] = phase_h_sin_beta[k, i]
-    L[A_H_COS, j] = phase_h_cos_beta[k, i]
+    h_sin = phase_h_sin_beta[k, i]
+    h_cos = phase_h_cos_beta[k, i]
+    L[A_H_SIN, j] = h_sin
+    L[A_H_COS, j] = h_cos
     L[A_PHASE, j] = k
-    # phase k holds on [k/f, (k + 1)/f) (eq. 36); the last one to the end
-    L[A_SWITCH, j] = (k + 1) / L[ROW_COLLISION_FREQUENCY, j] if k < n_phases - 1 else math.inf
+    # phase k holds on [k/f, (k + 1)/f) (eq. 36), the last one to the end; a following phase with
+    # the same value is no switch (the force does not change, so no step needs to end there)
+    last = k
+    while last < n_phases - 1 and phase_h_sin_beta[last + 1, i] == h_sin and phase_h_cos_beta[last + 1, i] == h_cos:
+        last += 1
+    L[A_SWITCH, j] = (last + 1) / L[ROW_COLLISION_FREQUENCY, j] if last < n_phases - 1 else math.inf
 
 
 @njit(inline="always")
@@ -898,10 +908,13 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
             reach = 2.0 * L[A_SSPEED, j]
             clear = min(L[ROW_COLLAR_CLEARANCE, j] - r, abs(r - L[ROW_STABILIZER_CLEARANCE, j])) - NEAR_WALL_MARGIN
             h = min(max(clear / reach, dt), max_step)  # clear / 0 = inf: a member at rest
-            h = dt if (clear <= 0.0) | (L[A_FORCE_FINE, j] > 0.0) else h
+            fine = (h <= dt) | (clear <= 0.0) | (L[A_FORCE_FINE, j] > 0.0)
+            h = dt if fine else h
             t = L[A_T, j]
             remaining = L[A_EVENT, j] - t
-            event_step = remaining <= h
+            # a step ends on the event when it would reach it, or pass it by less than EVENT_SLACK
+            # of a step (rather than leave a sliver of a step after it)
+            event_step = remaining <= h * (1.0 + EVENT_SLACK)
             h = remaining if event_step else h
             idle = L[A_DONE, j] > 0.0
             h = 0.0 if idle else h
@@ -910,7 +923,7 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
             L[A_SIXTH, j] = h / 6.0
             L[A_T_NEXT, j] = L[A_EVENT, j] if event_step else t + h
             L[A_EVENT_STEP, j] = 1.0 if event_step else 0.0
-            L[A_LONG, j] = 1.0 if h > dt else 0.0
+            L[A_LONG, j] = 0.0 if fine | idle else 1.0
             # cos/sin(Omega h / 2) by their Taylor series: Omega h / 2 <= MAX_HALF_ANGLE, where
             # the first omitted terms are below 1e-16
             a = L[ROW_OMEGA, j] * (0.5 * h)
@@ -1027,8 +1040,9 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
                     _adaptive_record(trajectories, slot, m, L, j, min(max(s, 0.0), 1.0))
                     m += 1
                 L[A_NEXT_RECORD, j] = m
-            if t == L[A_SWITCH, j]:
-                _adaptive_switch_phase(L, j, int(L[A_PHASE, j]) + 1, phase_h_sin_beta,
+            if t == L[A_SWITCH, j]:  # the phase that starts at this switch time
+                k = int(round(t * L[ROW_COLLISION_FREQUENCY, j]))
+                _adaptive_switch_phase(L, j, max(k, int(L[A_PHASE, j]) + 1), phase_h_sin_beta,
                                        phase_h_cos_beta, i)
             if done:
                 L[A_DONE, j] = 1.0

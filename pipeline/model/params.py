@@ -193,6 +193,20 @@ def parse_override(text: str) -> tuple[str, Any]:
 # --------------------------------------------------------------------------------------------
 # The frozen parameter object and its derived quantities.
 # --------------------------------------------------------------------------------------------
+#: How a member's steps are chosen: ``fixed`` (every step dt, the paper's method and the reference)
+#: or ``adaptive`` (a long step ``max_step`` off the wall, dt near it, steps ending on every phase
+#: switch; docs/model.md section 4.1 and :func:`pipeline.model.kernel.integrate_ensemble_adaptive`).
+STEPPING_SCHEMES = ("fixed", "adaptive")
+
+#: Default long step of adaptive stepping, s. Off the wall the fastest time scale is the bending
+#: mode, sqrt(K_b/m) = 6.85 rad/s at the defaults (the rotation is 4.7 rad/s at 45 rpm): at
+#: 5 ms, omega h = 0.034 and RK4's local error (omega h)^5 / 120 is 4e-10 of the amplitude per
+#: step. An independent two-rate implementation with this step kept every member's contact
+#: outcome and r_max quantiles within 0.02 mm of fixed dt (docs/model.md section 4.1). Sampled
+#: designs with a stiffer collar (shorter L) still have omega h < 0.1 for omega < 20 rad/s.
+DEFAULT_MAX_STEP = 5e-3
+
+
 @dataclass(frozen=True)
 class DerivedQuantities:
     """Quantities of docs/model.md section 2, SI units, computed once from a :class:`BhaParams`."""

@@ -20,25 +20,12 @@ import numpy as np
 import pandas as pd
 
 from . import kernel as K
-from .params import BhaParams
+from .params import DEFAULT_MAX_STEP, STEPPING_SCHEMES, BhaParams
 
 #: The kernel's status codes and their words. The physics floor defines them; the vocabulary's
 #: ``Status`` names the same words for every floor above (a test keeps the two equal), so that a
 #: change of a label elsewhere never touches the simulation.
 STATUS_NAMES = {K.STATUS_OK: "ok", K.STATUS_NON_FINITE: "non_finite", K.STATUS_PENETRATION: "penetration"}
-
-#: How a member's steps are chosen: ``fixed`` (every step dt, the paper's method and the reference)
-#: or ``adaptive`` (a long step ``max_step`` off the wall, dt near it, steps ending on every phase
-#: switch; docs/model.md section 4.1 and :func:`pipeline.model.kernel.integrate_ensemble_adaptive`).
-STEPPING_SCHEMES = ("fixed", "adaptive")
-
-#: Default long step of adaptive stepping, s. Off the wall the fastest time scale is the bending
-#: mode, sqrt(K_b/m) = 6.85 rad/s at the defaults (the rotation is 4.7 rad/s at 45 rpm): at
-#: 5 ms, omega h = 0.034 and RK4's local error (omega h)^5 / 120 is 4e-10 of the amplitude per
-#: step. An independent two-rate implementation with this step kept every member's contact
-#: outcome and r_max quantiles within 0.02 mm of fixed dt (docs/model.md section 4.1). Sampled
-#: designs with a stiffer collar (shorter L) still have omega h < 0.1 for omega < 20 rad/s.
-DEFAULT_MAX_STEP = 5e-3
 
 #: Default burn-in (docs/model.md section 7): from rest at the centre the first beats of the free
 #: vibration reach nearly twice the steady orbit; measured, none touch the wall after 20 s.
@@ -201,6 +188,11 @@ def simulate_ensemble(
     members = [params] * n if isinstance(params, BhaParams) else list(params)
     if len(members) != n:
         raise ValueError(f"{len(members)} parameter sets for {n} phase sequences")
+    if settings.adaptive:
+        fastest = max(p.derived.omega for p in members)
+        if fastest * settings.max_step / 2 > K.MAX_HALF_ANGLE:
+            raise ValueError(f"max_step = {settings.max_step:g} s is too long for Omega = {fastest:.4g} rad/s: "
+                             f"at most {2 * K.MAX_HALF_ANGLE / fastest:.3g} s")
     record = sorted(set(int(i) for i in record))
     if any(not 0 <= i < n for i in record):
         raise ValueError(f"record indices must lie in 0..{n - 1}")
@@ -314,8 +306,9 @@ def summarize(quantities: np.ndarray, members: Sequence[BhaParams], settings: Ru
     n_steps, n_burn = settings.n_steps, settings.n_burn
     if settings.adaptive:  # exact window [t_burn, T]; contact shares weighted by time
         window = settings.t_end - settings.burn_in_time
-        fraction = q[K.Q_CONTACT_TIME] / settings.t_end
-        fraction_after = q[K.Q_CONTACT_TIME_WINDOW] / window
+        # a sum of step lengths: capped at 1 against its rounding (1e-11 over 1e5 steps)
+        fraction = np.minimum(q[K.Q_CONTACT_TIME] / settings.t_end, 1.0)
+        fraction_after = np.minimum(q[K.Q_CONTACT_TIME_WINDOW] / window, 1.0)
     else:  # contact fractions count states: N + 1 in the run, N - n_burn + 1 in the window
         window = (n_steps - n_burn) * settings.dt
         fraction = q[K.Q_CONTACT_STATES] / (n_steps + 1)

@@ -464,11 +464,18 @@ def timestep_audit(audit: pd.DataFrame, quantities: Sequence[str] | None = None,
                     part = frame[(frame["law"] == law) & (frame["case"] == case) & (frame["quantity"] == quantity)]
                     if part.empty:
                         continue
-                    part = part.sort_values("dt")
-                    dt = _column(part, "dt")
-                    value = _column(part, "value") * scale
                     colour = _LAW_COLOURS.get(law, "grey")
                     marker = markers[c % len(markers)]
+                    stepping = part["stepping"].astype(str) if "stepping" in part else pd.Series("fixed", index=part.index)
+                    adaptive = part[stepping != "fixed"]
+                    if len(adaptive):  # adaptive stepping: a star at its fine step, beside the fixed line
+                        ax.plot(_column(adaptive, "dt"), _column(adaptive, "value") * scale, ls="none", marker="*",
+                                ms=12, mfc=colour, mec="black", mew=0.8, alpha=0.85, label="adaptive stepping")
+                    part = part[stepping == "fixed"].sort_values("dt")
+                    if part.empty:
+                        continue
+                    dt = _column(part, "dt")
+                    value = _column(part, "value") * scale
                     medium = str(part["medium"].iloc[0]) if "medium" in part else ""
                     ax.plot(dt, value, color=colour, ls=dashes[c % len(dashes)], lw=1.5,
                             label=f"{law}: {case}" + (f" ({medium})" if medium and medium not in case else ""))

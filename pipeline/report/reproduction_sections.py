@@ -301,26 +301,31 @@ def _audit_section(audit: pd.DataFrame | None, view: pd.DataFrame | None) -> dic
             frame[column] = frame[column].astype(str)
         frame["medium"] = frame["medium"].astype(str) if "medium" in frame else ""
         frame["_dt"] = pd.to_numeric(frame["dt"], errors="coerce")
+        frame["stepping"] = frame["stepping"].astype(str) if "stepping" in frame else "fixed"
         for law in _laws_of(frame):
             rows = frame[frame["law"] == law]
-            dts = sorted(rows["_dt"].dropna().unique(), reverse=True)
-            out = HtmlTable(["case", "medium", "quantity", "unit"] + [f"dt = {dt:g} s" for dt in dts] + ["converged"],
-                              [False, False, False, False] + [True] * len(dts) + [False], flag=4 + len(dts))
+            # one column per stepping scheme and dt: fixed steps first (the reference), coarse to fine
+            columns = sorted({(s, dt) for s, dt in zip(rows["stepping"], rows["_dt"]) if dt == dt},
+                             key=lambda c: (c[0] != "fixed", c[0], -c[1]))
+            headers = [f"dt = {dt:g} s" if scheme == "fixed" else f"{scheme}, dt = {dt:g} s" for scheme, dt in columns]
+            out = HtmlTable(["case", "medium", "quantity", "unit"] + headers + ["converged"],
+                              [False, False, False, False] + [True] * len(columns) + [False], flag=4 + len(columns))
             total = unconverged = 0
             for (case, medium, quantity), part in rows.groupby(["case", "medium", "quantity"], sort=False):
                 label, unit, scale = column_display(quantity)
                 probability = unit == ""
-                by_dt = part.drop_duplicates("_dt").set_index("_dt")
-                finest_dt = by_dt.index.min()
+                by_column = part.drop_duplicates(["stepping", "_dt"]).set_index(["stepping", "_dt"])
+                finest = (("fixed", part.loc[part["stepping"] == "fixed", "_dt"].min())
+                          if (part["stepping"] == "fixed").any() else None)
                 cells = []
-                for dt in dts:
-                    if dt not in by_dt.index:
+                for column in columns:
+                    if column not in by_column.index:
                         cells.append(DASH)
                         continue
-                    r = by_dt.loc[dt]
+                    r = by_column.loc[column]
                     text = _audit_value(r.get("value"), scale, probability)
                     change = r.get("change")
-                    if dt != finest_dt and not is_missing(change):
+                    if column != finest and not is_missing(change):
                         text += (f" ({float(change):+.3f})" if probability else f" ({float(change) * scale:+.3g})")
                     if not is_missing(r.get("converged")) and not bool(r.get("converged")):
                         text += " ✗"  # this step's value is not within the tolerance of the finest
@@ -334,8 +339,8 @@ def _audit_section(audit: pd.DataFrame | None, view: pd.DataFrame | None) -> dic
                 out.add([case, medium, label, unit or "-"] + cells + [yes_no(verdict)],
                           "miss" if verdict is False else "")
             converged = total - unconverged
-            sentence = (f"{law_label(law)}: {converged} of {total} quantities converged (every step within the "
-                        f"tolerance of the finest)"
+            sentence = (f"{law_label(law)}: {converged} of {total} quantities converged (every step, fixed or "
+                        f"adaptive, within the tolerance of the finest fixed step)"
                         + (f"; {unconverged} move by more than the tolerance as dt shrinks, so their values are set "
                            f"by the step, not by the model." if unconverged else "."))
             section["laws"].append({"name": law_label(law), "table": out, "sentence": sentence,
@@ -361,13 +366,14 @@ def _audit_section(audit: pd.DataFrame | None, view: pd.DataFrame | None) -> dic
             "contact probability and median r_max against the time step for both laws")
     rows = _role_rows(view, Role.TIME_STEP_AUDIT)
     if rows is not None:
-        out = HtmlTable(["scenario", "law", "medium", "dt (s)", "n", P_AFTER, P_CONTACT,
+        out = HtmlTable(["scenario", "law", "medium", "stepping", "dt (s)", "n", P_AFTER, P_CONTACT,
                          f"{R_MAX.symbol} ({R_MAX.shown_unit}): median [5 %, 95 %]"],
-                        [False, False, False, True, True, True, True, True])
+                        [False, False, False, False, True, True, True, True, True])
         frame = rows.assign(_dt=pd.to_numeric(rows["dt"], errors="coerce")).sort_values(
             ["law", "medium", "_dt"], ascending=[True, True, False], kind="stable")
         for _, row in frame.iterrows():
-            out.add([row["scenario"], row["law"], row["medium"], num(row.get("dt")), num(row.get("n")),
+            out.add([row["scenario"], row["law"], row["medium"], str(row.get("stepping", "fixed")),
+                     num(row.get("dt")), num(row.get("n")),
                        _probability_cell(row, "contact_after_burn_in"), _probability_cell(row, "contact"),
                        _quantile_cell(row, "r_max")])
         section["points"] = out

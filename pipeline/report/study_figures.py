@@ -8,6 +8,9 @@ context: nothing here changes matplotlib's global rcParams for the other figures
 drawn; panels that would not fit side by side wrap into rows. The functions that put scenario
 names on an axis or a legend take ``labels`` (scenario -> short label,
 :func:`pipeline.report.cells.scenario_labels`) and fall back to the names.
+
+The module is long because it holds every figure of the base study's report, and they share the
+label, panel-grid and colour helpers at its top: splitting them would scatter one page's style.
 """
 
 from __future__ import annotations

@@ -34,6 +34,7 @@ from ..model.params import (
     params_from_tree,
     with_overrides,
 )
+from ..model.params import DEFAULT_MAX_STEP
 from ..model.solver import RunSettings, simulate_ensemble
 from ..sampling import DESIGN_COLUMNS, phases_from_seed
 from ..store import StoreError, StudyStore, display_path
@@ -64,8 +65,9 @@ class ChunkOutput:
     kernel_seconds: float
 
 
-def run_settings(simulation: dict, dt: float | None = None) -> RunSettings:
-    """The kernel settings of a study's simulation section, at step ``dt`` (default its dt).
+def run_settings(simulation: dict, dt: float | None = None, stepping: str | None = None) -> RunSettings:
+    """The kernel settings of a study's simulation section, at step ``dt`` with ``stepping``
+    (default its own).
 
     The trajectory decimation is kept in time, not in steps, when a scenario runs at another
     step (the time-step audit).
@@ -73,7 +75,9 @@ def run_settings(simulation: dict, dt: float | None = None) -> RunSettings:
     step = simulation["dt"] if dt is None else float(dt)
     every = max(1, int(round(simulation["record_every"] * simulation["dt"] / step)))
     return RunSettings(t_end=simulation["t_end"], dt=step, burn_in=simulation["burn_in"],
-                       max_penetration=simulation["max_penetration"], record_every=every)
+                       max_penetration=simulation["max_penetration"], record_every=every,
+                       stepping=stepping or simulation.get("stepping", "fixed"),
+                       max_step=simulation.get("max_step", DEFAULT_MAX_STEP))
 
 
 def member_params(base: BhaParams, row: pd.Series, parameter_columns: list[str]) -> BhaParams:
@@ -104,14 +108,16 @@ def compute_chunk(task: ChunkTask) -> ChunkOutput:
         phases.append(phases_from_seed(row["seed"], t_end, params.excitation_collision_frequency))
     record = np.flatnonzero(rows["record"].to_numpy())
     dts = rows["dt"].to_numpy()
+    steppings = rows["stepping"].astype(str).to_numpy()
     pieces, trajectories = [], {}
     start = time.perf_counter()
     recorded_positions = set(record.tolist())
-    for dt in np.unique(dts):  # one kernel call per time step (only the dt audit mixes them)
-        index = np.flatnonzero(dts == dt)
+    # one kernel call per time step and stepping scheme (only the time-step audit mixes them)
+    for dt, stepping in sorted(set(zip(dts.tolist(), steppings.tolist()))):
+        index = np.flatnonzero((dts == dt) & (steppings == stepping))
         local_record = [k for k, i in enumerate(index) if int(i) in recorded_positions]
         result = simulate_ensemble([members[i] for i in index], [phases[i] for i in index],
-                                   run_settings(task.simulation, dt), record=local_record, threads=1)
+                                   run_settings(task.simulation, dt, stepping), record=local_record, threads=1)
         pieces.append(result.quantities.set_axis(index))
         for k in local_record:
             trajectories[int(index[k])] = result.trajectories[k]

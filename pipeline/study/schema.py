@@ -24,6 +24,7 @@ from pydantic import (
 )
 
 from ..model.params import (
+    DEFAULT_MAX_STEP,
     ConfigError,
     _suggest,
     short_repr,
@@ -66,6 +67,7 @@ def _distinct(value, what: str = "values"):
 
 
 Law = Literal["bending", "paper"]
+Stepping = Literal["fixed", "adaptive"]
 
 
 class Simulation(_Section):
@@ -75,6 +77,21 @@ class Simulation(_Section):
     max_penetration: float = Field(2e-3, gt=0, allow_inf_nan=False)  # m, see RunSettings
     record_per_scenario: int = Field(1, ge=0)  # trajectories kept per scenario (first replicates)
     record_every: int = Field(50, ge=1)  # steps between recorded trajectory samples
+    # how each member's steps are chosen: "adaptive" (dt near the wall, up to max_step off it,
+    # steps ending on every phase switch; the time-step audit compares it with fixed dt and dt/2)
+    # or "fixed" (every step dt: the paper's method, and the reference)
+    stepping: Stepping = "adaptive"
+    max_step: float = Field(DEFAULT_MAX_STEP, gt=0, allow_inf_nan=False)  # s, see solver.DEFAULT_MAX_STEP
+
+    @field_validator("max_step")
+    @classmethod
+    def _not_shorter_than_dt(cls, value, info):
+        dt, t_end = info.data.get("dt"), info.data.get("t_end")
+        if dt is not None and value < dt:
+            raise ValueError(f"must be at least dt = {dt} s, got {value} s")
+        if t_end is not None and value > t_end:
+            raise ValueError(f"must be at most t_end = {t_end} s, got {value} s")
+        return value
 
     @field_validator("dt", "burn_in")
     @classmethod
@@ -248,7 +265,17 @@ class Audit(_Section):
     cases: dict[str, Scenario] = Field(min_length=1)
     dt_factors: _items(StrictFloat, min_length=1) = (1.0, 0.5, 0.25)
     laws: _items(Law, min_length=1) = ("bending", "paper")
+    # each case at every dt factor with each stepping scheme (fixed is the reference)
+    steppings: _items(Stepping, min_length=1) = ("fixed", "adaptive")
     replicates: int | None = Field(None, ge=1)
+
+    @field_validator("steppings")
+    @classmethod
+    def _steppings(cls, value):
+        value = _distinct(value, "steppings")
+        if "fixed" not in value:
+            raise ValueError("steppings must include fixed, the reference of the audit")
+        return value
 
     @field_validator("dt_factors")
     @classmethod
@@ -280,6 +307,7 @@ class ScenarioSpec:
     parameter2: str = ""
     value2: float = float("nan")
     role: str = ""  # the part of the paper it reproduces (pipeline.paper.Role), "" for none
+    stepping: str = ""  # "fixed" or "adaptive"; "" for the study's simulation.stepping
 
 
 class Distribution(_Section):
@@ -386,12 +414,14 @@ class Study(_Section):
         if self.audit is not None:
             for case_name, case in self.audit.cases.items():
                 for law in self.audit.laws:
-                    for factor in self.audit.dt_factors:
-                        specs.append(ScenarioSpec(
-                            f"audit/{case_name}/{law}/dt={dt * factor:g}", case.medium,
-                            {**case.set, "model.restoring_law": law}, self.audit.replicates or M, 0, dt * factor,
-                            f"audit/{case_name}", AUDIT_GROUP, "simulation.dt", dt * factor,
-                            role=Role.TIME_STEP_AUDIT.value))
+                    for stepping in self.audit.steppings:
+                        scheme = "" if stepping == "fixed" else f"{stepping}/"
+                        for factor in self.audit.dt_factors:
+                            specs.append(ScenarioSpec(
+                                f"audit/{case_name}/{law}/{scheme}dt={dt * factor:g}", case.medium,
+                                {**case.set, "model.restoring_law": law}, self.audit.replicates or M, 0,
+                                dt * factor, f"audit/{case_name}", AUDIT_GROUP, "simulation.dt", dt * factor,
+                                role=Role.TIME_STEP_AUDIT.value, stepping=stepping))
         names = [spec.name for spec in specs]
         duplicates = sorted({n for n in names if names.count(n) > 1})
         if duplicates:

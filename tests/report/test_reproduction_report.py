@@ -203,9 +203,15 @@ def test_audit_section_counts_the_converged_quantities_per_law(repro_report):
     paper_settles = bool(converged.loc["paper"].all())
     assert ("contrary to that prediction" if paper_settles else "the audit confirms it") in section
     # the cells: the value at each step, its change from the finest step and the mark of a miss
-    dts = sorted(audit["dt"].unique(), reverse=True)
-    for dt in dts:
+    fixed_dts = sorted(audit.loc[audit["stepping"] == "fixed", "dt"].unique(), reverse=True)
+    for dt in fixed_dts:
         assert f"dt = {dt:g} s" in section
+    for dt in audit.loc[audit["stepping"] == "adaptive", "dt"].unique():
+        assert f"adaptive, dt = {dt:g} s" in section  # adaptive stepping beside fixed, same sequences
+
+    def header(row):
+        return f"dt = {row.dt:g} s" if row.stepping == "fixed" else f"{row.stepping}, dt = {row.dt:g} s"
+
     start = section.index("<h3>Time step</h3>")
     tables = [_table(part, "audit") for part in section[start:].split("<h3>")[2:2 + len(LAWS)]]
     for law, table in zip(LAWS, tables):
@@ -213,10 +219,11 @@ def test_audit_section_counts_the_converged_quantities_per_law(repro_report):
         rows = audit[audit["law"] == law]
         assert len(shown) == len(converged.loc[law])
         for row in rows.itertuples():
-            cell = shown[(row.case, row.medium, column_display(row.quantity)[0])][f"dt = {row.dt:g} s"]
+            cell = shown[(row.case, row.medium, column_display(row.quantity)[0])][header(row)]
             assert cell.endswith("\u2717") == (not row.converged), (law, row)
             if row.quantity.startswith("p_"):  # probabilities to three decimals
-                text = f"{row.value:.3f}" + ("" if row.dt == min(dts) else f" ({row.change:+.3f})")
+                reference = row.stepping == "fixed" and row.dt == min(fixed_dts)  # the finest fixed step
+                text = f"{row.value:.3f}" + ("" if reference else f" ({row.change:+.3f})")
                 assert cell == text + ("" if row.converged else " \u2717"), (law, row)
     # the horizon check draws the collision-frequency scenarios in air, both laws
     horizon = section[section.index("<h3>Horizon</h3>"):]

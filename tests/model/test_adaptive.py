@@ -1,0 +1,191 @@
+"""Adaptive stepping (issue 13) against the reference solutions, against fixed stepping with
+common random numbers, and its invariants (a member's bits do not depend on its lane, its
+neighbours, the ensemble, the threads or on being recorded)."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import binom
+
+from pipeline.model import RunSettings, load_params, simulate_ensemble
+from pipeline.sampling import replicate_phases
+
+from .test_kernel import FIXED_PI, circular_orbit_radius
+
+
+def adaptive(**kwargs) -> RunSettings:
+    return RunSettings(stepping="adaptive", **kwargs)
+
+
+@pytest.mark.parametrize("law", ["bending", "paper"])
+def test_exact_circular_orbit_with_long_steps(law):
+    """docs/model.md section 5.1: the circular orbit lies off the wall and away from s_0, so every
+    step is a long one (5 ms); RK4's error there is (Omega h)^4 ~ 3e-7 relative per unit of
+    Omega t, i.e. about 1e-9 m after 10 s, and the dense output adds (h/2)^4 A Omega^4 / 24 ~ 2e-11 m."""
+    params = load_params(overrides={"fluid.drag_coefficient": 0.0, "model.restoring_law": law})
+    A = circular_orbit_radius(params)
+    omega = params.derived.omega
+    start = np.array([[0.0, A, A * omega, 0.0]])
+    result = simulate_ensemble(params, FIXED_PI, adaptive(t_end=10.0, dt=1e-4, record_every=10),
+                               record=[0], initial_state=start)
+    steps = result.steps.iloc[0]
+    assert steps.fine_steps == 0 and steps.rejected_steps == 0
+    assert steps.steps == 2000  # 10 s in steps of 5 ms
+    tr = result.trajectories[0]
+    assert len(tr) == 10001 and tr.t.iloc[-1] == pytest.approx(10.0)  # every 10 dt = 1 ms
+    deviation = np.hypot(tr.x - A * np.sin(omega * tr.t), tr.y - A * np.cos(omega * tr.t))
+    assert deviation.max() < 1e-8
+    q = result.quantities.iloc[0]
+    assert q.r_max == pytest.approx(A, abs=1e-8)
+    assert q.mean_whirl_speed == pytest.approx(omega, rel=1e-8)  # the RK4 phase error of 5 ms steps
+    assert q.v_max == pytest.approx(A * omega, rel=1e-7)
+
+
+@pytest.mark.parametrize("law", ["bending", "paper"])
+def test_rolling_backward_whirl(law):
+    """docs/model.md section 5.2 in adaptive mode: on the wall every step is the fine one."""
+    params = load_params(overrides={"model.restoring_law": law})
+    d = params.derived
+    start = np.array([[0.0, d.collar_clearance, -0.8 * d.outer_radius * d.omega, 0.0]])
+    phases = replicate_phases(3, "test", 1, 30.0, params.excitation_collision_frequency)
+    result = simulate_ensemble(params, phases, adaptive(t_end=30.0, dt=1e-5, burn_in=15.0), initial_state=start)
+    q = result.quantities.iloc[0]
+    assert q.mean_whirl_speed == pytest.approx(-13.039, abs=2e-3)
+    assert q.contact_time_fraction_after_burn_in == 1.0  # a sum of step lengths, capped at the window
+    assert q.rolling and q.backward_whirl and q.status == "ok"
+
+
+def test_mud_stays_off_the_wall_and_whirls_forward(mud):
+    phases = replicate_phases(0, "test", 6, 60.0, mud.excitation_collision_frequency)
+    result = simulate_ensemble(mud, phases, adaptive(t_end=60.0, dt=1e-4))
+    q = result.quantities
+    assert not q.contacted.any() and (q.status == "ok").all()
+    assert np.allclose(q.mean_whirl_speed, mud.derived.omega, rtol=0.25)
+    assert (q.v_max < 0.2).all()
+    # off the wall nearly every step is long: 60 s / 5 ms = 12,000 plus the 60 phase switches
+    assert (result.steps.steps < 13000).all()
+
+
+def test_steps_end_on_the_phase_switches():
+    """An explicit sequence: phase k holds on [k/f, (k+1)/f) exactly, and the row at t = 1 s,
+    the end of the step ending on the switch, still shows the old phase."""
+    air = load_params()
+    settings = adaptive(t_end=3.0, dt=1e-3, record_every=100, max_step=0.03)
+    res = simulate_ensemble(air, [np.array([0.5, 2.5])], settings, record=[0])
+    tr = res.trajectories[0]
+    assert np.all(tr.phi[(tr.t > 0.001) & (tr.t <= 1.0 + 1e-12)] == 0.5)
+    assert np.all(tr.phi[tr.t > 1.001] == 2.5)
+    again = simulate_ensemble(air, [np.array([0.5, 2.5, 2.5, 2.5])], settings)
+    assert again.quantities.equals(res.quantities)
+
+
+def test_member_independent_of_lane_neighbours_threads_and_recording():
+    settings = adaptive(t_end=4.0, dt=1e-4, burn_in=1.0)
+    params = load_params(overrides={"excitation.collision_frequency": 5.0, "operation.rpm": 55})
+    target = replicate_phases(5, "test", 3, 4.0, 5.0)
+    alone = simulate_ensemble(params, target, settings, threads=1)
+    others = replicate_phases(9, "test", 67, 4.0, 5.0)
+    mixed = others[:37] + target[:1] + others[37:50] + target[1:] + others[50:]
+    positions = [37, 51, 52]
+    crowd = simulate_ensemble(params, mixed, settings, threads=2, record=[3, 37, 52])
+    assert alone.quantities.reset_index(drop=True).equals(crowd.quantities.iloc[positions].reset_index(drop=True))
+    assert np.array_equal(alone.final_state, crowd.final_state[positions])
+    assert alone.steps.reset_index(drop=True).equals(crowd.steps.iloc[positions].reset_index(drop=True))
+    recorded = simulate_ensemble(params, target, settings, threads=1, record=[0, 1, 2])
+    assert recorded.quantities.equals(alone.quantities)  # dense output: recording changes no step
+
+
+def test_recorded_trajectory_follows_the_fixed_step_one():
+    """On and off the wall the interpolated rows stay within micrometres of fixed dt's."""
+    params = load_params(overrides={"operation.rpm": 55})
+    phases = replicate_phases(5, "test", 1, 4.0, 1.0)
+    fixed = simulate_ensemble(params, phases, RunSettings(t_end=4.0, dt=1e-4, record_every=10), record=[0])
+    free = simulate_ensemble(params, phases, adaptive(t_end=4.0, dt=1e-4, record_every=10), record=[0])
+    a, b = fixed.trajectories[0], free.trajectories[0]
+    assert len(a) == len(b) and np.allclose(a.t, b.t)
+    assert np.abs(a.x - b.x).max() < 1e-4 and np.abs(a.y - b.y).max() < 1e-4
+    assert (a.phi.to_numpy() == b.phi.to_numpy()).all()
+
+
+def test_failures_end_the_member_and_free_its_lane():
+    """A member started far outside the wall fails at t = 0 with nothing integrated; one driven
+    into the wall fails by penetration; neighbours are unaffected."""
+    air = load_params()
+    d = air.derived
+    start = np.array([[0, 0, 0, 0], [0, 1.0, 0, 0], [0.0, d.collar_clearance - 1e-4, 0.0, 30.0], [0, 0, 0, 0]],
+                     dtype=float)
+    res = simulate_ensemble(air, [np.array([1.0])] * 4, adaptive(t_end=1.0, dt=1e-6, max_step=1e-3),
+                            initial_state=start)
+    q = res.quantities
+    assert list(q.status) == ["ok", "penetration", "penetration", "ok"]
+    assert q.failure_time.iloc[1] == 0.0 and res.steps.steps.iloc[1] == 0
+    assert 0 < q.failure_time.iloc[2] < 1e-3
+    assert q.iloc[0].equals(q.iloc[3])
+    assert np.isnan(q.mean_whirl_speed.iloc[1])
+
+
+def test_settings_refuse_inconsistent_steps():
+    with pytest.raises(ValueError, match="stepping must be one of"):
+        RunSettings(t_end=1.0, dt=1e-4, stepping="Adaptive")
+    with pytest.raises(ValueError, match="shorter than dt"):
+        adaptive(t_end=1.0, dt=1e-3, max_step=1e-4)
+    with pytest.raises(ValueError, match="max_step"):
+        adaptive(t_end=1.0, dt=1e-4, max_step=math.nan)
+    fast = load_params(overrides={"operation.rpm": 300.0})
+    with pytest.raises(ValueError, match="too long for Omega"):
+        simulate_ensemble(fast, FIXED_PI, adaptive(t_end=1.0, dt=1e-4, max_step=0.05))
+
+
+# ---- the audit: adaptive against fixed dt and dt/2, common random numbers ----
+AUDIT_CASES = {
+    "air, f = 1 Hz": {},
+    "air, f = 5 Hz": {"excitation.collision_frequency": 5.0},
+    "50 rpm, rolling": {"operation.rpm": 50.0},
+    "short collar": {"collar.length": 12.5},
+    "long collar": {"collar.length": 25.5},
+    "paper law": {"model.restoring_law": "paper"},
+}
+
+
+def _paired_half_width(a: np.ndarray, b: np.ndarray) -> float:
+    """95 % half-width of the mean paired difference of two yes/no outcomes of the same members
+    (common random numbers), floored at one member in n."""
+    d = a.astype(float) - b.astype(float)
+    return max(1.96 * d.std(ddof=1) / math.sqrt(len(d)) if len(d) > 1 else 0.0, 1.0 / len(d))
+
+
+def _median_interval(values: np.ndarray) -> tuple[float, float]:
+    """Distribution-free 95 % interval of the median: order statistics at the binomial ranks."""
+    x = np.sort(np.asarray(values, dtype=float))
+    n = len(x)
+    k = int(binom.ppf(0.025, n, 0.5))
+    return x[max(k - 1, 0)], x[min(n - k, n - 1)]
+
+
+@pytest.mark.parametrize("case", list(AUDIT_CASES))
+def test_adaptive_statistics_agree_with_fixed_dt_and_dt_half(case):
+    """The issue's audit, on distributions (a short collar is not converged member by member,
+    docs/model.md section 4.1): against fixed dt and fixed dt/2, every probability within its
+    paired 95 % interval, every median within 1 % or within the reference's 95 % interval.
+    48 members, 40 s, burn-in 10 s."""
+    params = load_params(overrides=AUDIT_CASES[case])
+    n, t_end = 48, 40.0
+    phases = replicate_phases(13, case, n, t_end, params.excitation_collision_frequency)
+    runs = {name: simulate_ensemble(params, phases, RunSettings(t_end=t_end, dt=dt, burn_in=10.0, stepping=s)).quantities
+            for name, dt, s in [("fixed dt", 1e-4, "fixed"), ("fixed dt/2", 5e-5, "fixed"),
+                                ("adaptive", 1e-4, "adaptive")]}
+    free = runs["adaptive"]
+    ok = (free.status == "ok").to_numpy()
+    for name in ("fixed dt", "fixed dt/2"):
+        reference = runs[name]
+        both = ok & (reference.status == "ok").to_numpy()
+        for event in ("contacted_after_burn_in", "backward_whirl", "contacted"):
+            a, b = reference[event].to_numpy()[both], free[event].to_numpy()[both]
+            assert abs(a.mean() - b.mean()) <= _paired_half_width(a, b) + 1e-12, (name, event, a.mean(), b.mean())
+        for quantity in ("r_max", "r_max_after_burn_in", "v_max", "mean_whirl_speed"):
+            a, b = reference[quantity].to_numpy()[both], free[quantity].to_numpy()[both]
+            low, high = _median_interval(a)
+            median = np.median(b)
+            assert abs(median - np.median(a)) <= 0.01 * abs(np.median(a)) or low <= median <= high, \
+                (name, quantity, np.median(a), median, low, high)
