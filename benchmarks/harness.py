@@ -69,6 +69,9 @@ class BenchResult:
     peak_rss_mb: float = math.nan
     scipy_realizations: int = 0
     scipy_core_ns: float | None = None
+    #: the machine's own scaling, for comparison: the fixed kernel at one thread in ``threads``
+    #: processes side by side (all-process over single-process realizations per second)
+    process_scaling: float | None = None
 
     def timing(self, kernel: str, threads: int) -> KernelTiming:
         return next(t for t in self.timings if t.kernel == kernel and t.threads == threads)
@@ -82,6 +85,34 @@ class BenchResult:
         return self.timing(kernel, self.threads).realizations_per_s / self.timing(kernel, 1).realizations_per_s
 
 
+def _timed_fixed_run(args) -> float:
+    """In a fresh process: the fixed kernel at one thread on ``realizations`` members; wall s."""
+    realizations, t_end, dt, law, rpm, seed = args
+    params = load_params(overrides={"model.restoring_law": law, "operation.rpm": rpm})
+    phases = replicate_phases(seed, "benchmark", realizations, t_end, params.excitation_collision_frequency,
+                              kind="bench")
+    simulate_ensemble(params, phases[:1], RunSettings(t_end=10 * dt, dt=dt), threads=1)  # warm-up
+    start = time.perf_counter()
+    simulate_ensemble([params] * realizations, phases, RunSettings(t_end=t_end, dt=dt), threads=1)
+    return time.perf_counter() - start
+
+
+def process_scaling(realizations: int, t_end: float, dt: float, law: str, rpm: float, seed: int,
+                    processes: int) -> float:
+    """How far the machine lets independent processes scale: ``processes`` single-thread runs
+    side by side against one alone, in realizations per second (1.0 for one process)."""
+    import multiprocessing
+
+    if processes < 2:
+        return 1.0
+    context = multiprocessing.get_context("spawn")
+    args = (realizations, t_end, dt, law, rpm, seed)
+    with context.Pool(processes) as pool:
+        alone = pool.apply(_timed_fixed_run, (args,))
+        together = pool.map(_timed_fixed_run, [args] * processes, chunksize=1)
+    return processes * alone / max(together)
+
+
 def _relative_difference(a, b) -> float:
     return max(float(np.max(np.abs(a[c].to_numpy() - b[c].to_numpy()) / np.maximum(np.abs(b[c].to_numpy()), 1e-300)))
                for c in COMPARED)
@@ -89,7 +120,7 @@ def _relative_difference(a, b) -> float:
 
 def run_bench(realizations: int = 256, t_end: float = 20.0, dt: float = 1e-4, law: str = "bending",
               repeats: int = 3, threads: int | None = None, scipy_realizations: int = 0,
-              seed: int = 2024, rpm: float = 45.0) -> BenchResult:
+              seed: int = 2024, rpm: float = 45.0, processes: bool = True) -> BenchResult:
     """Time every kernel at one thread and at ``threads`` (default all); see the module docstring."""
     params = load_params(overrides={"model.restoring_law": law, "operation.rpm": rpm})
     threads = numba.config.NUMBA_NUM_THREADS if threads is None else threads
@@ -149,6 +180,8 @@ def run_bench(realizations: int = 256, t_end: float = 20.0, dt: float = 1e-4, la
     result.adaptive_max_relative_difference = _relative_difference(free, fixed)
     result.adaptive_same_contact_outcome = float((free.contacted == fixed.contacted).mean())
     result.peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    if processes and threads > 1:
+        result.process_scaling = process_scaling(max(realizations // threads, 1), t_end, dt, law, rpm, seed, threads)
     if scipy_realizations:
         from .scipy_reference import solve_with_scipy
 
@@ -184,6 +217,9 @@ def format_table(result: BenchResult) -> str:
     if r.threads > 1:
         lines.append(f"{r.threads} threads / 1 thread: " + ", ".join(f"{k} {r.scaling(k):.2f}x" for k in KERNELS)
                      + " (production: one serial kernel per thread on its own members)")
+    if r.process_scaling is not None:
+        lines.append(f"the machine itself: {r.threads} single-thread processes side by side / one alone "
+                     f"{r.process_scaling:.2f}x (fixed kernel): threads cannot scale further than this")
     if r.scipy_core_ns is not None:
         lines.append(f"scipy solve_ivp RK45 (rtol 1e-8): {r.scipy_core_ns:.0f} core-ns per fixed step of dt, "
                      f"{r.scipy_realizations} realizations on one core")

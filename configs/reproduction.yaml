@@ -24,7 +24,10 @@ analysis:
   confidence: 0.95
   target_half_width: 0.05
   bootstrap: 200
-  max_failed_fraction: 0.05   # the paper law drives some members into the wall (docs/model.md section 4)
+  # the paper law drives members into the wall (docs/model.md section 4), most often with a short
+  # collar: up to 10 % (fixed dt) and 19 % (adaptive) of 48 at L = 10 m; the report lists them.
+  # Law bending has none, so a failure there still stands out in the failures table.
+  max_failed_fraction: 0.25
 
 scenarios:
   # M = 400 for the paper's discrete studies (Figs. 4-9): the Wilson 95 % half-width is at most

@@ -555,6 +555,13 @@ integrate_ensemble_serial = integrate_ensemble
 #: H = 5 ms: 4 * (5e-3)^2 / 2 = 50 um. A misjudged step is rejected anyway; this keeps it rare.
 NEAR_WALL_MARGIN = 5e-5
 
+#: Step of a soft contact, in units of dt: a collar rolling on the wall presses ~10 um into it
+#: (docs/model.md section 5), where the Hertz contact (eq. 22) oscillates at omega_c ~ 1000 rad/s,
+#: under half the 2745 rad/s of an impact at 1 m/s, which dt resolves (22.9 steps per period at
+#: dt = 1e-4 s). A contact whose omega_c is at most that of the 1 m/s impact divided by this factor
+#: gets this many times dt and is resolved at least as finely; 1 turns the rule off.
+CONTACT_STEP_FACTOR = 2.0
+
 #: A step that would end within this fraction of its length before an event is stretched to the
 #: event: accumulated rounding of t (1e-16 per step) must not leave a step of 1e-14 s behind.
 EVENT_SLACK = 1e-6
@@ -582,7 +589,8 @@ A_AX0, A_AY0, A_AX3, A_AY3 = _A + 16, _A + 17, _A + 18, _A + 19  # first and las
 A_SIN, A_COS, A_SIN_MID, A_COS_MID = _A + 20, _A + 21, _A + 22, _A + 23  # sin/cos(Omega t)
 A_SIN_END, A_COS_END, A_SIN_STAGE, A_COS_STAGE = _A + 24, _A + 25, _A + 26, _A + 27
 A_ROT_C, A_ROT_S = _A + 28, _A + 29  # cos/sin(Omega h / 2) of this step
-_A_SPARE = _A + 30, _A + 31, _A + 32, _A + 33  # unused
+A_SOFT_PENETRATION, A_SOFT_SPEED = _A + 30, _A + 31  # bounds of a soft contact (CONTACT_STEP_FACTOR)
+A_SOFT, _A_SPARE = _A + 32, _A + 33  # 1 when this step is a soft-contact step
 A_H, A_HALF, A_SIXTH = _A + 34, _A + 35, _A + 36  # this step: h, h/2, h/6
 A_T, A_T_NEXT, A_EVENT, A_SWITCH = _A + 37, _A + 38, _A + 39, _A + 40  # times, s
 A_H_SIN, A_H_COS, A_PHASE = _A + 41, _A + 42, _A + 43
@@ -671,27 +679,36 @@ def _run_adaptive_stage(L, index, last, series, contact):
 
 
 @njit(inline="always", error_model="numpy")
-def _adaptive_observe(L, j, t, max_penetration):
-    """Fold lane ``j``'s state at time ``t`` (its r and speed in ``A_SR, A_SSPEED``) into its
-    accumulators, as :func:`_observe` does; a member whose state is non-finite or deeper than
-    ``max_penetration`` fails here and is done (``A_DONE``): nothing after it is integrated."""
+def _adaptive_observe(L, j, t_end, max_penetration):
+    """Fold lane ``j``'s state at the end of an accepted step (time ``A_T``; r and speed in
+    ``A_SR, A_SSPEED``) into its accumulators, as :func:`_observe` does; returns 1 when the
+    member is now finished (failed, or at ``t_end``), else 0.
+
+    Branch-free, so the lane loop stays vectorized: lanes whose step was rejected or that are
+    idle change nothing. A member whose state is non-finite or deeper than ``max_penetration``
+    fails here and is done (``A_DONE``): nothing after its failure is integrated.
+    """
+    active = (L[A_BAD, j] == 0.0) & (L[A_DONE, j] == 0.0)
+    t = L[A_T, j]
     x = L[A_X, j]; y = L[A_Y, j]
     c_0 = L[ROW_COLLAR_CLEARANCE, j]
     r = L[A_SR, j]
     speed = L[A_SSPEED, j]
     finite = (r < math.inf) & (speed < math.inf)  # NaN fails both comparisons
     healthy = finite & (r - c_0 <= max_penetration)
-    L[A_STATUS, j] = L[A_STATUS, j] if healthy else (STATUS_PENETRATION if finite else STATUS_NON_FINITE)
-    L[A_FAILURE, j] = L[A_FAILURE, j] if healthy else t
-    L[A_ALIVE, j] = 1.0 if healthy else 0.0
-    L[A_DONE, j] = 0.0 if healthy else 1.0
-    # a finite failing state (a penetration) is folded in, as in :func:`_observe`
-    x = x if finite else 0.0
-    y = y if finite else 0.0
-    r = r if finite else 0.0
-    speed = speed if finite else 0.0
+    fails = active & (not healthy)
+    L[A_STATUS, j] = (STATUS_PENETRATION if finite else STATUS_NON_FINITE) if fails else L[A_STATUS, j]
+    L[A_FAILURE, j] = t if fails else L[A_FAILURE, j]
+    L[A_ALIVE, j] = 0.0 if fails else L[A_ALIVE, j]
+    L[A_DONE, j] = 1.0 if fails else L[A_DONE, j]
+    # the states the accumulators see: accepted ones, a finite failing one (a penetration) too
+    folded = active & finite
+    x = x if folded else 0.0
+    y = y if folded else 0.0
+    r = r if folded else 0.0
+    speed = speed if folded else 0.0
     penetration = r - c_0
-    touching = finite & (penetration > 0.0)
+    touching = folded & (penetration > 0.0)
     L[A_R_MAX, j] = max(L[A_R_MAX, j], r)
     L[A_X_MAX, j] = max(L[A_X_MAX, j], abs(x))
     L[A_Y_MAX, j] = max(L[A_Y_MAX, j], abs(y))
@@ -699,14 +716,15 @@ def _adaptive_observe(L, j, t, max_penetration):
     L[A_CONTACTS, j] += 1.0 if touching else 0.0
     L[A_IMPACTS, j] += 1.0 if touching & (L[A_IN_CONTACT, j] == 0.0) else 0.0
     L[A_FIRST, j] = t if touching & (L[A_FIRST, j] < 0.0) else L[A_FIRST, j]
-    L[A_PEAK, j] = max(L[A_PEAK, j], penetration)
-    below = finite & (L[A_PREV_Y, j] + y < 0.0)  # winding count, as in :func:`_observe`
+    L[A_PEAK, j] = max(L[A_PEAK, j], penetration)  # r = 0 when not folded: no change
+    below = folded & (L[A_PREV_Y, j] + y < 0.0)  # winding count, as in :func:`_observe`
     clockwise = below & (L[A_PREV_X, j] >= 0.0) & (x < 0.0)
     anticlockwise = below & (L[A_PREV_X, j] < 0.0) & (x >= 0.0)
     L[A_CROSSINGS, j] += 1.0 if clockwise else (-1.0 if anticlockwise else 0.0)
-    L[A_IN_CONTACT, j] = 1.0 if touching else 0.0
-    L[A_PREV_X, j] = x
-    L[A_PREV_Y, j] = y
+    L[A_IN_CONTACT, j] = (1.0 if touching else 0.0) if folded else L[A_IN_CONTACT, j]
+    L[A_PREV_X, j] = x if folded else L[A_PREV_X, j]
+    L[A_PREV_Y, j] = y if folded else L[A_PREV_Y, j]
+    return 1 if fails | (active & (t >= t_end)) else 0
 
 
 @njit(inline="always")
@@ -785,6 +803,12 @@ def _adaptive_load(L, j, i, member_params, initial_state, phase_h_sin_beta, phas
     vx = initial_state[2, i]; vy = initial_state[3, i]
     L[A_X, j] = x; L[A_Y, j] = y; L[A_VX, j] = vx; L[A_VY, j] = vy
     L[A_COS, j] = 1.0  # cos(Omega t) at t = 0
+    # soft contact (CONTACT_STEP_FACTOR = k): omega_c <= omega_c(1 m/s impact) / k, i.e. a
+    # penetration of at most delta_1 / k^4 and an approach of at most (1 m/s) / k^5, where delta_1 =
+    # (5 m (1 m/s)^2 / (4 k_h))^(2/5) is the penetration of a head-on impact at 1 m/s (eq. 22)
+    delta_1 = (5.0 / (4.0 * L[ROW_HERTZ, j])) ** 0.4
+    L[A_SOFT_PENETRATION, j] = delta_1 / CONTACT_STEP_FACTOR ** 4
+    L[A_SOFT_SPEED, j] = 1.0 / CONTACT_STEP_FACTOR ** 5
     L[A_ALIVE, j] = 1.0
     L[A_FIRST, j] = -1.0
     L[A_FAILURE, j] = -1.0
@@ -796,7 +820,7 @@ def _adaptive_load(L, j, i, member_params, initial_state, phase_h_sin_beta, phas
     L[A_SSPEED, j] = math.sqrt(vx * vx + vy * vy)
     if t_burn <= 0.0:
         _adaptive_open_window(L, j)
-    _adaptive_observe(L, j, 0.0, max_penetration)
+    _adaptive_observe(L, j, t_end, max_penetration)
     if t_burn <= 0.0:
         L[A_SAVED_CROSSINGS, j] = L[A_CROSSINGS, j]
         L[A_THETA_START, j] = math.atan2(x, y)
@@ -909,7 +933,16 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
             clear = min(L[ROW_COLLAR_CLEARANCE, j] - r, abs(r - L[ROW_STABILIZER_CLEARANCE, j])) - NEAR_WALL_MARGIN
             h = min(max(clear / reach, dt), max_step)  # clear / 0 = inf: a member at rest
             fine = (h <= dt) | (clear <= 0.0) | (L[A_FORCE_FINE, j] > 0.0)
-            h = dt if fine else h
+            # at the wall a soft contact (shallow and slowly approaching: CONTACT_STEP_FACTOR)
+            # takes CONTACT_STEP_FACTOR dt; an impact, the stabilizer clearance or a retry take dt
+            x = L[A_X, j]; y = L[A_Y, j]
+            outward = (x * L[A_VX, j] + y * L[A_VY, j]) / max(r, 1e-300)  # radial speed, m/s
+            near_stabilizer = abs(r - L[ROW_STABILIZER_CLEARANCE, j]) - NEAR_WALL_MARGIN < reach * dt
+            soft = (fine & (L[A_FORCE_FINE, j] == 0.0) & (not near_stabilizer)
+                    & (r - L[ROW_COLLAR_CLEARANCE, j] <= L[A_SOFT_PENETRATION, j])
+                    & (outward <= L[A_SOFT_SPEED, j]))
+            h = (CONTACT_STEP_FACTOR * dt if soft else dt) if fine else h
+            L[A_SOFT, j] = 1.0 if soft else 0.0
             t = L[A_T, j]
             remaining = L[A_EVENT, j] - t
             # a step ends on the event when it would reach it, or pass it by less than EVENT_SLACK
@@ -920,10 +953,10 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
             h = 0.0 if idle else h
             L[A_H, j] = h
             L[A_HALF, j] = 0.5 * h
-            L[A_SIXTH, j] = h / 6.0
+            L[A_SIXTH, j] = h * (1.0 / 6.0)
             L[A_T_NEXT, j] = L[A_EVENT, j] if event_step else t + h
             L[A_EVENT_STEP, j] = 1.0 if event_step else 0.0
-            L[A_LONG, j] = 0.0 if fine | idle else 1.0
+            L[A_LONG, j] = 0.0 if fine | idle else 1.0  # soft-contact steps are meant to touch
             # cos/sin(Omega h / 2) by their Taylor series: Omega h / 2 <= MAX_HALF_ANGLE, where
             # the first omitted terms are below 1e-16
             a = L[ROW_OMEGA, j] * (0.5 * h)
@@ -1010,9 +1043,7 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
         # ---- observe the new states (a failing member is done) ----
         finished = 0
         for j in range(W):
-            if (L[A_BAD, j] == 0.0) & (L[A_DONE, j] == 0.0):
-                _adaptive_observe(L, j, L[A_T, j], max_penetration)
-                finished += 1 if (L[A_DONE, j] > 0.0) | (L[A_T, j] >= t_end) else 0
+            finished += _adaptive_observe(L, j, t_end, max_penetration)
         if events == 0 and finished == 0:
             continue
         # ---- after the observation: whirl angle start, records, phase switch, finish ----
