@@ -52,6 +52,7 @@ def settings_table(study, base_params) -> pd.DataFrame:
     return pd.DataFrame([{
         "study": study.name, "seed": int(study.seed), "t_end": float(sim.t_end), "dt": float(sim.dt),
         "burn_in": burn_in_used(sim), "burn_in_is_default": sim.burn_in is None,
+        "stepping": str(sim.stepping), "max_step": float(sim.max_step),
         "confidence": float(options.confidence), "target_half_width": float(options.target_half_width),
         "max_failed_fraction": float(options.max_failed_fraction),
         "collar_clearance": float(base_params.derived.collar_clearance),

@@ -555,13 +555,6 @@ integrate_ensemble_serial = integrate_ensemble
 #: H = 5 ms: 4 * (5e-3)^2 / 2 = 50 um. A misjudged step is rejected anyway; this keeps it rare.
 NEAR_WALL_MARGIN = 5e-5
 
-#: Step of a soft contact, in units of dt: a collar rolling on the wall presses ~10 um into it
-#: (docs/model.md section 5), where the Hertz contact (eq. 22) oscillates at omega_c ~ 1000 rad/s,
-#: under half the 2745 rad/s of an impact at 1 m/s, which dt resolves (22.9 steps per period at
-#: dt = 1e-4 s). A contact whose omega_c is at most that of the 1 m/s impact divided by this factor
-#: gets this many times dt and is resolved at least as finely; 1 turns the rule off.
-CONTACT_STEP_FACTOR = 2.0
-
 #: A step that would end within this fraction of its length before an event is stretched to the
 #: event: accumulated rounding of t (1e-16 per step) must not leave a step of 1e-14 s behind.
 EVENT_SLACK = 1e-6
@@ -589,8 +582,7 @@ A_AX0, A_AY0, A_AX3, A_AY3 = _A + 16, _A + 17, _A + 18, _A + 19  # first and las
 A_SIN, A_COS, A_SIN_MID, A_COS_MID = _A + 20, _A + 21, _A + 22, _A + 23  # sin/cos(Omega t)
 A_SIN_END, A_COS_END, A_SIN_STAGE, A_COS_STAGE = _A + 24, _A + 25, _A + 26, _A + 27
 A_ROT_C, A_ROT_S = _A + 28, _A + 29  # cos/sin(Omega h / 2) of this step
-A_SOFT_PENETRATION, A_SOFT_SPEED = _A + 30, _A + 31  # bounds of a soft contact (CONTACT_STEP_FACTOR)
-A_SOFT, _A_SPARE = _A + 32, _A + 33  # 1 when this step is a soft-contact step
+# rows _A + 30 .. _A + 33 are free
 A_H, A_HALF, A_SIXTH = _A + 34, _A + 35, _A + 36  # this step: h, h/2, h/6
 A_T, A_T_NEXT, A_EVENT, A_SWITCH = _A + 37, _A + 38, _A + 39, _A + 40  # times, s
 A_H_SIN, A_H_COS, A_PHASE = _A + 41, _A + 42, _A + 43
@@ -803,12 +795,6 @@ def _adaptive_load(L, j, i, member_params, initial_state, phase_h_sin_beta, phas
     vx = initial_state[2, i]; vy = initial_state[3, i]
     L[A_X, j] = x; L[A_Y, j] = y; L[A_VX, j] = vx; L[A_VY, j] = vy
     L[A_COS, j] = 1.0  # cos(Omega t) at t = 0
-    # soft contact (CONTACT_STEP_FACTOR = k): omega_c <= omega_c(1 m/s impact) / k, i.e. a
-    # penetration of at most delta_1 / k^4 and an approach of at most (1 m/s) / k^5, where delta_1 =
-    # (5 m (1 m/s)^2 / (4 k_h))^(2/5) is the penetration of a head-on impact at 1 m/s (eq. 22)
-    delta_1 = (5.0 / (4.0 * L[ROW_HERTZ, j])) ** 0.4
-    L[A_SOFT_PENETRATION, j] = delta_1 / CONTACT_STEP_FACTOR ** 4
-    L[A_SOFT_SPEED, j] = 1.0 / CONTACT_STEP_FACTOR ** 5
     L[A_ALIVE, j] = 1.0
     L[A_FIRST, j] = -1.0
     L[A_FAILURE, j] = -1.0
@@ -933,16 +919,7 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
             clear = min(L[ROW_COLLAR_CLEARANCE, j] - r, abs(r - L[ROW_STABILIZER_CLEARANCE, j])) - NEAR_WALL_MARGIN
             h = min(max(clear / reach, dt), max_step)  # clear / 0 = inf: a member at rest
             fine = (h <= dt) | (clear <= 0.0) | (L[A_FORCE_FINE, j] > 0.0)
-            # at the wall a soft contact (shallow and slowly approaching: CONTACT_STEP_FACTOR)
-            # takes CONTACT_STEP_FACTOR dt; an impact, the stabilizer clearance or a retry take dt
-            x = L[A_X, j]; y = L[A_Y, j]
-            outward = (x * L[A_VX, j] + y * L[A_VY, j]) / max(r, 1e-300)  # radial speed, m/s
-            near_stabilizer = abs(r - L[ROW_STABILIZER_CLEARANCE, j]) - NEAR_WALL_MARGIN < reach * dt
-            soft = (fine & (L[A_FORCE_FINE, j] == 0.0) & (not near_stabilizer)
-                    & (r - L[ROW_COLLAR_CLEARANCE, j] <= L[A_SOFT_PENETRATION, j])
-                    & (outward <= L[A_SOFT_SPEED, j]))
-            h = (CONTACT_STEP_FACTOR * dt if soft else dt) if fine else h
-            L[A_SOFT, j] = 1.0 if soft else 0.0
+            h = dt if fine else h
             t = L[A_T, j]
             remaining = L[A_EVENT, j] - t
             # a step ends on the event when it would reach it, or pass it by less than EVENT_SLACK
@@ -956,7 +933,7 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
             L[A_SIXTH, j] = h * (1.0 / 6.0)
             L[A_T_NEXT, j] = L[A_EVENT, j] if event_step else t + h
             L[A_EVENT_STEP, j] = 1.0 if event_step else 0.0
-            L[A_LONG, j] = 0.0 if fine | idle else 1.0  # soft-contact steps are meant to touch
+            L[A_LONG, j] = 0.0 if fine | idle else 1.0
             # cos/sin(Omega h / 2) by their Taylor series: Omega h / 2 <= MAX_HALF_ANGLE, where
             # the first omitted terms are below 1e-16
             a = L[ROW_OMEGA, j] * (0.5 * h)

@@ -32,9 +32,10 @@ from ..vocabulary import DASH, format_probability, parameter  # noqa: F401 (form
 #: SVG's natural size is its size in points at 96 px per inch).
 CSS_DPI = 96
 
-#: Resolution of a PNG figure: twice the display's, so it is sharp on a high-density screen and
-#: its natural width is exactly 2x the displayed one.
-PNG_DPI = 2 * CSS_DPI
+#: Resolution of a PNG figure: 1.5 times the display's, so it is sharp on a high-density screen
+#: (the lines of a trajectory figure stay crisp at 200 % zoom) at about half the bytes of 2x:
+#: six trajectory figures at 2x alone took 3 MB of a report.
+PNG_DPI = 1.5 * CSS_DPI
 
 #: The report's content width (``main`` is 1120 px wide with 20 px padding each side): a figure
 #: wider than this would be scaled down, and its fonts with it.
@@ -134,9 +135,11 @@ def labelled(text: str, title: str) -> dict[str, str] | str:
     return str(text) if str(text) == str(title) else {"text": str(text), "title": str(title)}
 
 
-#: The colours of a report PNG: a figure has a few line colours and their antialiased edges, which
-#: a palette of 256 holds without a visible change, at a third of the bytes of a truecolour PNG.
-PNG_PALETTE_COLOURS = 256
+#: The colours of a report PNG: a figure has a few line colours and their antialiased edges. A
+#: palette of 256 holds them without a visible change, at a third of the bytes of a truecolour
+#: PNG; 64 takes another 17 % off a trajectory figure with no visible change (32 greys out the
+#: blue and orange traces: measured on the full study's trajectories).
+PNG_PALETTE_COLOURS = 64
 
 
 def _palette_png(png: bytes) -> io.BytesIO:
@@ -151,9 +154,9 @@ def _palette_png(png: bytes) -> io.BytesIO:
     return out
 
 
-def figure_to_data_uri(fig: Figure, fmt: str = "svg") -> str:
-    """The figure as a ``data:`` URI (SVG with its text kept as text, or a PNG at
-    :data:`PNG_DPI`); the figure is closed afterwards."""
+def figure_to_data_uri(fig: Figure, fmt: str = "svg", dpi: float = PNG_DPI) -> str:
+    """The figure as a ``data:`` URI (SVG with its text kept as text, or a PNG at ``dpi``,
+    default :data:`PNG_DPI`); the figure is closed afterwards."""
     try:
         buffer = io.BytesIO()
         if fmt == "svg":
@@ -161,7 +164,7 @@ def figure_to_data_uri(fig: Figure, fmt: str = "svg") -> str:
                 fig.savefig(buffer, format="svg", metadata={"Date": None, "Creator": None})
             mime = "image/svg+xml"
         else:
-            fig.savefig(buffer, format="png", dpi=PNG_DPI, metadata={"Software": None})
+            fig.savefig(buffer, format="png", dpi=dpi, metadata={"Software": None})
             buffer = _palette_png(buffer.getvalue())
             mime = "image/png"
     finally:
@@ -169,12 +172,14 @@ def figure_to_data_uri(fig: Figure, fmt: str = "svg") -> str:
     return f"data:{mime};base64," + base64.b64encode(buffer.getvalue()).decode("ascii")
 
 
-def embed_figure(make: Callable[[], Figure], caption: str, alt: str, fmt: str = "svg") -> dict[str, Any]:
+def embed_figure(make: Callable[[], Figure], caption: str, alt: str, fmt: str = "svg",
+                 dpi: float = PNG_DPI) -> dict[str, Any]:
     """A figure for the template: its data URI, caption, alt text and display width (px).
 
     A figure is shown at its own size (``width_in * CSS_DPI``); one wider than the page's content
     is first reduced to it (its fonts keep their size in points). ``fmt``: ``svg`` (lines, bars,
-    text: vector, small) or ``png`` (many points: a raster at twice the display resolution).
+    text: vector, small) or ``png`` (many points: a raster at ``dpi``, by default twice the
+    display resolution).
     """
     fig = make()
     width_in, height_in = fig.get_size_inches()
@@ -183,7 +188,7 @@ def embed_figure(make: Callable[[], Figure], caption: str, alt: str, fmt: str = 
         fig.set_size_inches(width_in * scale, height_in * scale)
         width_in = MAX_FIGURE_PX / CSS_DPI
     width = int(round(width_in * CSS_DPI))
-    return {"uri": figure_to_data_uri(fig, fmt), "caption": caption, "alt": alt, "width": width}
+    return {"uri": figure_to_data_uri(fig, fmt, dpi), "caption": caption, "alt": alt, "width": width}
 
 
 def table(tables: Mapping[str, pd.DataFrame], name: str) -> pd.DataFrame | None:

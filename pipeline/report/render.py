@@ -64,6 +64,7 @@ def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], 
     config = {k: v for k, v in study.items() if k != "provenance"}
     provenance = dict(study.get("provenance") or {})
     conclusions = table(tables, "conclusions")
+    reproduction = reproduction_section(tables)
     return {
         "title": f"BHA vibration-collision study: {study.get('name', 'unnamed study')}",
         "provenance": {k: v for k, v in provenance.items() if k in PROVENANCE_META},
@@ -78,8 +79,10 @@ def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], 
         "sensitivity": sections.sensitivity_section(tables),
         "convergence": sections.convergence_section(tables, scenarios),
         "failures": sections.failures_section(tables, results),
-        "trajectories": sections.trajectories_section(tables, trajectories, results),
-        "reproduction": reproduction_section(tables),
+        "trajectories": sections.trajectories_section(
+            tables, trajectories, results,
+            sections.MAX_REPRODUCTION_TRAJECTORIES if reproduction["enabled"] else sections.MAX_TRAJECTORIES),
+        "reproduction": reproduction,
     }
 
 

@@ -30,6 +30,10 @@ from .cells import (
 from .figures import DEFAULT_WINDOW, trajectory_panels
 
 MAX_TRAJECTORIES = 6
+#: In a reproduction report, whose sweeps, maps and claims already fill ~2 MB: the first four
+#: recorded members (air, both laws, f = 0.2 and 1 Hz in configs/reproduction.yaml), so that
+#: the report stays under 3 MB; every recorded member is in data/<name>/trajectories.
+MAX_REPRODUCTION_TRAJECTORIES = 4
 MAX_FAILED_LISTED = 50
 
 Tables = Mapping[str, pd.DataFrame]
@@ -106,6 +110,14 @@ def _scenarios_named(tables: Tables, scenarios: list[str]) -> str:
     return ", ".join(labels.get(s, s) for s in scenarios) if scenarios else "none"
 
 
+def _stepping_text(settings: Mapping[str, Any]) -> str:
+    """How the steps were chosen, after dt in the configuration table ("" for fixed steps or an
+    analysis from before adaptive stepping)."""
+    if settings.get("stepping") != "adaptive":
+        return " (fixed steps)" if settings.get("stepping") == "fixed" else ""
+    return f" near the wall; adaptive steps up to {num(settings.get('max_step'))} s off it"
+
+
 def summary_section(study: Mapping[str, Any], tables: Tables, scenarios: list[str]) -> dict[str, Any]:
     settings = settings_of(tables)
     failures = table(tables, "failures")
@@ -117,7 +129,7 @@ def summary_section(study: Mapping[str, Any], tables: Tables, scenarios: list[st
         ("study", str(study.get("name", "unnamed study"))),
         ("seed", num(study.get("seed"))),
         ("simulated time T", f"{num(t_end)} s" if not is_missing(t_end) else DASH),
-        ("time step dt", f"{num(dt)} s" if not is_missing(dt) else DASH),
+        ("time step dt", (f"{num(dt)} s" if not is_missing(dt) else DASH) + _stepping_text(settings)),
         ("burn-in t_burn", burn_text if not is_missing(burn) else DASH),
         ("realizations", f"{n_total} ({n_ok} ok, {n_total - n_ok} failed)" + _kinds_text(failures)),
         ("scenarios", _scenarios_text(tables, scenarios)),
@@ -157,8 +169,11 @@ def summary_section(study: Mapping[str, Any], tables: Tables, scenarios: list[st
         f"in a vertical well, with the stabilizer-wall contact phase angle redrawn at random at every "
         f"collision: {scenario_text}"
         + (f" and {n_sensitivity} members of the sensitivity design" if n_sensitivity else "")
-        + f". Each realization was integrated with fixed-step RK4 over {num(t_end)} s at dt = {num(dt)} s. "
-        f"Wall contact is reported in two variants: over the whole run [0, T], which includes the start-up "
+        + f". Each realization was integrated with RK4 over {num(t_end)} s, "
+        + (f"with adaptive steps: dt = {num(dt)} s near the wall, up to {num(settings.get('max_step'))} s off it, "
+           f"every step ending on the phase switches (the numerics audit compares it with fixed steps). "
+           if settings.get("stepping") == "adaptive" else f"at a fixed step dt = {num(dt)} s. ")
+        + f"Wall contact is reported in two variants: over the whole run [0, T], which includes the start-up "
         f"transient (started from rest, the first beat can reach nearly twice the steady orbit), and after a "
         f"burn-in of {num(burn)} s, over [t_burn, T]. Claims about steady behaviour use the after-burn-in "
         f"variant, {EVENTS['contact_after_burn_in'].short}; the backward whirl that matters for drilling is the "
@@ -390,11 +405,12 @@ def _member_markers(results: pd.DataFrame, realization, burn_in) -> dict[str, fl
 
 
 def trajectories_section(tables: Tables, trajectories: pd.DataFrame,
-                         results: pd.DataFrame | None = None) -> dict[str, Any]:
+                         results: pd.DataFrame | None = None, limit: int = MAX_TRAJECTORIES) -> dict[str, Any]:
+    """The trajectory figures: at most ``limit`` recorded members, one per scenario first."""
     settings = settings_of(tables)
     clearance = settings.get("collar_clearance")
     results = results if results is not None else pd.DataFrame()
-    chosen = select_trajectories(trajectories) if clearance is not None else []
+    chosen = select_trajectories(trajectories, limit) if clearance is not None else []
     total = int(trajectories["realization"].nunique()) if trajectories is not None and not trajectories.empty else 0
     labels = _labels(tables)
     figures = []

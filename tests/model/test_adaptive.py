@@ -163,16 +163,33 @@ def _median_interval(values: np.ndarray) -> tuple[float, float]:
     return x[max(k - 1, 0)], x[min(n - k, n - 1)]
 
 
-@pytest.mark.parametrize("case", list(AUDIT_CASES))
+SOBOL_POINTS = "Sobol points"
+
+
+def sobol_points(n: int) -> list[dict]:
+    """``n`` points of the full study's Sobol ranges (configs/study.yaml), scrambled Sobol, seed 5."""
+    from scipy.stats import qmc
+
+    ranges = {"stabilizer.diameter": (0.306, 0.310), "operation.rpm": (35.0, 70.0),
+              "operation.weight_on_bit": (10e3, 25e3), "collar.length": (12.0, 25.5),
+              "excitation.collision_frequency": (0.2, 5.0)}
+    unit = qmc.Sobol(len(ranges), scramble=True, seed=5).random(64)[:n]
+    return [{key: float(low + u * (high - low)) for u, (key, (low, high)) in zip(row, ranges.items())} for row in unit]
+
+
+@pytest.mark.parametrize("case", [*AUDIT_CASES, SOBOL_POINTS])
 def test_adaptive_statistics_agree_with_fixed_dt_and_dt_half(case):
     """The issue's audit, on distributions (a short collar is not converged member by member,
     docs/model.md section 4.1): against fixed dt and fixed dt/2, every probability within its
     paired 95 % interval, every median within 1 % or within the reference's 95 % interval.
     48 members, 40 s, burn-in 10 s."""
-    params = load_params(overrides=AUDIT_CASES[case])
     n, t_end = 48, 40.0
-    phases = replicate_phases(13, case, n, t_end, params.excitation_collision_frequency)
-    runs = {name: simulate_ensemble(params, phases, RunSettings(t_end=t_end, dt=dt, burn_in=10.0, stepping=s)).quantities
+    if case == SOBOL_POINTS:
+        members = [load_params(overrides=point) for point in sobol_points(n)]
+    else:
+        members = [load_params(overrides=AUDIT_CASES[case])] * n
+    phases = [replicate_phases(13, case, n, t_end, m.excitation_collision_frequency)[i] for i, m in enumerate(members)]
+    runs = {name: simulate_ensemble(members, phases, RunSettings(t_end=t_end, dt=dt, burn_in=10.0, stepping=s)).quantities
             for name, dt, s in [("fixed dt", 1e-4, "fixed"), ("fixed dt/2", 5e-5, "fixed"),
                                 ("adaptive", 1e-4, "adaptive")]}
     free = runs["adaptive"]
