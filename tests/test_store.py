@@ -79,6 +79,27 @@ def test_a_new_chunk_size_reuses_every_finished_realization(project):
     assert data_columns(read_results(STUDY)).equals(reference)
 
 
+def test_parts_of_other_simulation_code_are_recomputed_and_refused_by_analyze(project, capsys, monkeypatch):
+    """A kernel change under DVC's persisted outputs: the parts of the old code must not be
+    reused (they were, before: a rerun said "held by N parts" and analyzed the old numbers)."""
+    from pipeline.model import solver
+
+    run_all(stages=("sample", "simulate"))
+    reference = data_columns(read_results(STUDY))
+    monkeypatch.setattr(solver, "kernel_fingerprint", lambda: "0123456789abcdef")
+    import pipeline.store.layout as layout
+    monkeypatch.setattr(layout, "kernel_fingerprint", lambda: "0123456789abcdef")
+    capsys.readouterr()
+    assert main(["analyze", "--study", STUDY]) != 0
+    assert "other simulation code" in capsys.readouterr().err
+    messages = []
+    run = run_simulate(load_study(STUDY), STUDY, progress=False, log=messages.append)
+    assert run["realizations_run"] == len(reference)  # every realization recomputed
+    assert any("other simulation code" in m for m in messages)
+    assert data_columns(read_results(STUDY)).equals(reference)  # same code underneath: same bits
+    assert main(["analyze", "--study", STUDY]) == 0
+
+
 def test_plan_ranges_cuts_runs_of_consecutive_realizations():
     missing = np.array([0, 1, 2, 3, 4, 5, 6, 10, 11, 20])
     assert plan_ranges(missing, 3) == [(0, 2), (3, 5), (6, 6), (10, 11), (20, 20)]

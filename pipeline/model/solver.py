@@ -10,7 +10,10 @@ the decimated trajectories of the members asked for.
 from __future__ import annotations
 
 import math
+import functools
+import hashlib
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Iterator, Sequence
@@ -26,6 +29,21 @@ from .params import DEFAULT_MAX_STEP, STEPPING_SCHEMES, BhaParams
 #: ``Status`` names the same words for every floor above (a test keeps the two equal), so that a
 #: change of a label elsewhere never touches the simulation.
 STATUS_NAMES = {K.STATUS_OK: "ok", K.STATUS_NON_FINITE: "non_finite", K.STATUS_PENETRATION: "penetration"}
+
+#: The source files whose code decides a realization's numbers: the kernel, this wrapper and the
+#: parameter derivations. A change to any of them makes every stored part stale.
+KERNEL_SOURCES = ("kernel.py", "solver.py", "params.py")
+
+
+@functools.lru_cache(maxsize=1)
+def kernel_fingerprint() -> str:
+    """A digest (16 hex digits) of :data:`KERNEL_SOURCES`: stored with every part, so that a part
+    computed by other code is recomputed instead of mixed with this code's results."""
+    digest = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        digest.update((Path(__file__).parent / name).read_bytes())
+    return digest.hexdigest()[:16]
+
 
 #: Default burn-in (docs/model.md section 7): from rest at the centre the first beats of the free
 #: vibration reach nearly twice the steady orbit; measured, none touch the wall after 20 s.

@@ -31,6 +31,7 @@ from .files import (
     write_table,
     write_text_atomic,
 )
+from ..model.solver import kernel_fingerprint
 from .lock import study_lock
 
 #: The study keys that decide the design (and, through it, the results).
@@ -239,6 +240,9 @@ class StudyStore:
             return exc.problem, ""
         if meta.get("design_hash") != design_digest:
             return f"was computed for design {meta.get('design_hash')}, the current design is {design_digest}", ""
+        if meta.get("kernel") != kernel_fingerprint():
+            return (f"was computed by other simulation code (kernel {meta.get('kernel')}, this one is "
+                    f"{kernel_fingerprint()})"), ""
         if meta.get("first") != first or meta.get("last") != last:
             return "its metadata does not match its name", ""
         expected = design["realization"].to_numpy()[first:last + 1]
@@ -275,7 +279,7 @@ class StudyStore:
         # the part is written last: its presence marks the range complete
         path = self.results_dir / self.part_name(first, last)
         digest = write_table(table, path, {"kind": "results", "design_hash": design_digest, "first": first,
-                                           "last": last, "rows": len(table)})
+                                           "last": last, "rows": len(table), "kernel": kernel_fingerprint()})
         return PartInfo(path, first, last, digest, trajectory_path)
 
     def complete_parts(self, design: pd.DataFrame, design_digest: str) -> list[PartInfo]:
