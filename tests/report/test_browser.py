@@ -111,3 +111,5 @@ def test_project_reports_read_well_at_a_laptops_width(report, tmp_path):
     assert console_errors == [] and page_errors == [] and foreign_requests == []
     assert layout["conclusionsItems"] > 0
     _assert_readable(layout)
+    # a report travels by mail to a design review: under 3 MB (issue 12)
+    assert report.stat().st_size < 3_000_000, f"{report.name}: {report.stat().st_size / 1e6:.2f} MB"

@@ -18,8 +18,10 @@ import pytest
 
 from pipeline.report.cells import format_probability, num
 from pipeline.report.render import render_report
+from pipeline.report.reproduction_sections import REPRODUCTION_TABLES
 from pipeline.report.study_sections import (
     MAX_FAILED_LISTED,
+    MAX_REPRODUCTION_TRAJECTORIES,
     MAX_TRAJECTORIES,
     select_trajectories,
 )
@@ -179,7 +181,9 @@ def _study_images(rendered) -> dict[str, int]:
             (sobol["status"] != "constant") & (sobol["S1"].notna() | sobol["ST"].notna())).any()),
         "convergence": int(convergence is not None and convergence["scenario"].isin(shown).any()),
         "failures": 0,
-        "trajectories": min(MAX_TRAJECTORIES, rendered.trajectories["realization"].nunique()),
+        # a reproduction report draws fewer, to stay under 3 MB
+        "trajectories": min(MAX_REPRODUCTION_TRAJECTORIES if any(name in tables for name in REPRODUCTION_TABLES)
+                            else MAX_TRAJECTORIES, rendered.trajectories["realization"].nunique()),
     }
 
 
