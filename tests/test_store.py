@@ -100,6 +100,15 @@ def test_parts_of_other_simulation_code_are_recomputed_and_refused_by_analyze(pr
     assert main(["analyze", "--study", STUDY]) == 0
 
 
+def test_the_code_fingerprint_ignores_documentation_not_code():
+    from pipeline.model.solver import code_digest
+
+    documented = 'def f(x):\n    """Twice x."""\n    return 2 * x  # doubled\n'
+    assert code_digest(documented) == code_digest("def f(x):\n    return 2*x\n")
+    assert code_digest(documented) != code_digest("def f(x):\n    return 3 * x\n")
+    assert code_digest("x = 1.0\n") != code_digest("x = 1\n")  # a float is not an int
+
+
 def test_plan_ranges_cuts_runs_of_consecutive_realizations():
     missing = np.array([0, 1, 2, 3, 4, 5, 6, 10, 11, 20])
     assert plan_ranges(missing, 3) == [(0, 2), (3, 5), (6, 6), (10, 11), (20, 20)]

@@ -10,7 +10,8 @@ the lane buffer, the force evaluation, the observation of a state and the time l
 read (and changed) together, since LLVM vectorizes only what it sees as one piece.
 
 Layout, chosen for speed (issue 3; ``bha bench`` measures it): members are processed in blocks
-of ``BLOCK_WIDTH`` lanes, one block per thread (``prange``). Inside a block the time loop is
+of ``BLOCK_WIDTH`` lanes, one block after the other (the kernels are serial; the solver runs one
+per thread on its own members). Inside a block the time loop is
 outermost and every inner loop runs over the block's lanes with struct-of-arrays state, so LLVM
 vectorizes across members. What makes that possible, and what it costs to keep:
 
@@ -41,7 +42,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange  # prange: a plain range in these serial kernels
+from numba import njit, prange  # prange: a plain range in these serial (non-parallel) kernels
 
 # ---- rows of the member-parameter array ``member_params`` (shape (N_PARAM_ROWS, n_members)) ----
 # Forces enter per unit modal mass m, so that no step multiplies by 1/m.

@@ -10,6 +10,7 @@ the decimated trajectories of the members asked for.
 from __future__ import annotations
 
 import math
+import ast
 import functools
 import hashlib
 from concurrent.futures import ThreadPoolExecutor
@@ -35,13 +36,28 @@ STATUS_NAMES = {K.STATUS_OK: "ok", K.STATUS_NON_FINITE: "non_finite", K.STATUS_P
 KERNEL_SOURCES = ("kernel.py", "solver.py", "params.py")
 
 
+def code_digest(source: str) -> bytes:
+    """The syntax tree of Python ``source`` without its docstrings, as bytes: equal for two
+    sources that differ only in comments, docstrings or layout."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body
+                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree).encode()
+
+
 @functools.lru_cache(maxsize=1)
 def kernel_fingerprint() -> str:
-    """A digest (16 hex digits) of :data:`KERNEL_SOURCES`: stored with every part, so that a part
-    computed by other code is recomputed instead of mixed with this code's results."""
+    """A digest (16 hex digits) of the code of :data:`KERNEL_SOURCES`: stored with every part, so
+    that a part computed by other code is recomputed instead of mixed with this code's results.
+    Documentation edits leave it unchanged (:func:`code_digest`); any change to the code does not.
+    """
     digest = hashlib.sha256()
     for name in KERNEL_SOURCES:
-        digest.update((Path(__file__).parent / name).read_bytes())
+        digest.update(code_digest((Path(__file__).parent / name).read_text(encoding="utf-8")))
     return digest.hexdigest()[:16]
 
 
