@@ -257,15 +257,18 @@ def test_two_trajectories_to_one_file_at_once_leave_a_valid_file(project):
 
 
 def test_an_interrupted_trajectory_leaves_no_partial_file(project):
-    # fixed steps over 5,000 s: about 9 s in the kernel here, so the interrupt at 4 s lands
+    # fixed steps over 1,500 s: about 10 s in the kernel here, so the interrupt at 4 s lands
     # mid-run (adaptive steps finish a 400 s run in well under a second); the kernel does not
     # see the signal, Python acts on it when the kernel returns, before anything is written
-    command = [sys.executable, "-m", "pipeline", "trajectory", "--t-end", "5000", "--dt", "1e-4", "--every", "1000",
+    command = [sys.executable, "-m", "pipeline", "trajectory", "--t-end", "1500", "--dt", "1e-4", "--every", "1000",
                "--stepping", "fixed", "--out", "data/long.parquet"]
-    run = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # SIGINT at its default in the child: a run started in the background (nohup, &) inherits
+    # it ignored, and Python then never raises KeyboardInterrupt
+    run = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                           preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(4)
     run.send_signal(signal.SIGINT)
-    run.wait(timeout=180)  # the kernel finishes its call first: ~9 s alone, minutes on a loaded machine
+    run.wait(timeout=180)  # the kernel finishes its call first: ~10 s alone, a minute on a loaded machine
     assert run.returncode == 130
     assert not Path("data/long.parquet").exists()
     assert not [p for p in Path("data").iterdir() if ".tmp-" in p.name] if Path("data").exists() else True
