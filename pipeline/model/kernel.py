@@ -583,6 +583,13 @@ integrate_ensemble_serial = integrate_ensemble
 #: H = 5 ms: 4 * (5e-3)^2 / 2 = 50 um. A misjudged step is rejected anyway; this keeps it rare.
 NEAR_WALL_MARGIN = 5e-5
 
+#: The acceleration bound A of the radial reach ``2 |v_r| h + (|v|^2 / r + A) h^2``, m/s^2: r(t + h)
+#: <= r + h |v_r| + h^2 |v|^2 / (2 r) + |a| h^2 / 2 for any motion with |a| <= |a|max, and off the
+#: wall |a| < 4 m/s^2 (see NEAR_WALL_MARGIN); the factors 2 cover the RK4 stage states. Between
+#: two impacts a collar hovers microns from the wall with little radial speed: this bound lets it
+#: take steps of ~0.5 ms there instead of dt. A misjudged step is rejected as any long step.
+REACH_ACCELERATION = 4.0
+
 #: A step that would end within this fraction of its length before an event is stretched to the
 #: event: accumulated rounding of t (1e-16 per step) must not leave a step of 1e-14 s behind.
 EVENT_SLACK = 1e-6
@@ -734,8 +741,8 @@ def _adaptive_observe(L, j, t_end, max_penetration):
     penetration = r - c_0
     touching = folded & (penetration > 0.0)
     # backward-whirl runs, as in :func:`_observe` (on the accepted step ends)
-    rate = (y * L[A_VX, j] - x * L[A_VY, j]) / (r * r) if r > 0.0 else 0.0
-    backward = folded & (rate < 0.0)
+    # the whirl rate (y vx - x vy) / r^2 is negative exactly when its numerator is
+    backward = folded & (r > 0.0) & (y * L[A_VX, j] - x * L[A_VY, j] < 0.0)
     run_start = (t if L[A_RUN_START, j] < 0.0 else L[A_RUN_START, j]) if backward else -1.0
     L[A_RUN_START, j] = run_start if folded else L[A_RUN_START, j]
     touched = (1.0 if touching else L[A_RUN_TOUCHED, j]) if backward else 0.0
@@ -960,12 +967,24 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
         # ---- each lane chooses its step from its own state ----
         for j in range(W):
             r = L[A_SR, j]
-            # the longest step whose reach 2 |v| h stays NEAR_WALL_MARGIN clear of the wall and
-            # of the stabilizer clearance s_0; dt where that is shorter, or after a rejection
-            reach = 2.0 * L[A_SSPEED, j]
-            clear = min(L[ROW_COLLAR_CLEARANCE, j] - r, abs(r - L[ROW_STABILIZER_CLEARANCE, j])) - NEAR_WALL_MARGIN
-            h = min(max(clear / reach, dt), max_step)  # clear / 0 = inf: a member at rest
-            fine = (h <= dt) | (clear <= 0.0) | (L[A_FORCE_FINE, j] > 0.0)
+            speed = L[A_SSPEED, j]
+            # the longest step whose reach stays clear of the wall and of the stabilizer
+            # clearance s_0; dt where that is shorter, or after a rejection. The reach 2 |v| h
+            # + NEAR_WALL_MARGIN bounds both; for the wall alone also 2 |v_r| h + (|v|^2 / r + A)
+            # h^2 (a member moving along the wall has little radial speed), and the longer step
+            # of the two counts (not for s_0: the paper law's stiffness grows without bound there)
+            wall_gap = L[ROW_COLLAR_CLEARANCE, j] - r
+            s0_clear = abs(r - L[ROW_STABILIZER_CLEARANCE, j]) - NEAR_WALL_MARGIN
+            h_speed = (min(wall_gap - NEAR_WALL_MARGIN, s0_clear)) / (2.0 * speed)  # x / 0 = inf: at rest
+            inverse_r = 1.0 / max(r, 1e-300)
+            radial = abs(L[A_X, j] * L[A_VX, j] + L[A_Y, j] * L[A_VY, j]) * inverse_r
+            curvature = speed * speed * inverse_r + REACH_ACCELERATION
+            # the positive root of curvature h^2 + 2 radial h = wall_gap; <= 0 (or NaN, which
+            # max() drops as its second argument) on or beyond the wall, where h_speed < 0 decides
+            h_radial = wall_gap / (radial + math.sqrt(max(radial * radial + curvature * wall_gap, 0.0)))
+            h_radial = min(h_radial, s0_clear / (2.0 * speed))
+            h = min(max(h_speed, h_radial), max_step)
+            fine = (not (h > dt)) | (L[A_FORCE_FINE, j] > 0.0)  # NaN (0 / 0 at rest on s_0): dt
             h = dt if fine else h
             t = L[A_T, j]
             remaining = L[A_EVENT, j] - t

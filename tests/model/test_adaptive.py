@@ -42,6 +42,35 @@ def test_exact_circular_orbit_with_long_steps(law):
     assert q.v_max == pytest.approx(A * omega, rel=1e-7)
 
 
+def test_orbit_microns_from_the_wall_takes_long_steps():
+    """A collar on the exact circular orbit 20 um inside the wall (law bending, eccentricity
+    scaled so that A = c_0 - 20 um) has no radial speed: the radial reach bound of docs/model.md
+    section 5.1, 2 |v_r| h + (|v|^2/r + A) h^2 <= gap, allows h = (gap / (|v|^2/r + 4))^(1/2)
+    ~ 2 ms, where the speed bound 2 |v| h + 50 um would force dt everywhere. The orbit is
+    followed as well as the one far from the wall (RK4 error ~1e-9 m after 10 s)."""
+    params = load_params(overrides={"fluid.drag_coefficient": 0.0})
+    d = params.derived
+    target = d.collar_clearance - 20e-6
+    params = load_params(overrides={"fluid.drag_coefficient": 0.0, "collar.eccentricity":
+                                    params.collar_eccentricity * target / circular_orbit_radius(params)})
+    A = circular_orbit_radius(params)
+    assert A == pytest.approx(target, abs=1e-9)
+    omega = params.derived.omega
+    speed = A * omega
+    expected_step = math.sqrt(20e-6 / (speed**2 / A + 4.0))
+    start = np.array([[0.0, A, speed, 0.0]])
+    result = simulate_ensemble(params, FIXED_PI, adaptive(t_end=10.0, dt=1e-4, record_every=10),
+                               record=[0], initial_state=start)
+    steps = result.steps.iloc[0]
+    assert steps.fine_steps == 0 and steps.rejected_steps == 0
+    assert steps.steps == pytest.approx(10.0 / expected_step, rel=0.02)
+    tr = result.trajectories[0]
+    deviation = np.hypot(tr.x - A * np.sin(omega * tr.t), tr.y - A * np.cos(omega * tr.t))
+    assert deviation.max() < 1e-8
+    q = result.quantities.iloc[0]
+    assert not q.contacted and q.r_max == pytest.approx(A, abs=1e-8)
+
+
 @pytest.mark.parametrize("law", ["bending", "paper"])
 def test_rolling_backward_whirl(law):
     """docs/model.md section 5.2 in adaptive mode: on the wall every step is the fine one."""
