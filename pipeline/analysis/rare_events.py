@@ -14,12 +14,12 @@ import math
 import pandas as pd
 
 from .probabilities import event_outcomes, wilson_interval
-from .subset import equivalent_monte_carlo_samples
+from .subset import equivalent_monte_carlo_samples, ideal_realizations_ratio
 
 RARE_EVENT_COLUMNS = ["scenario", "event", "method", "p0", "samples_per_level", "probability", "cov", "ci_low",
                       "ci_high", "levels", "evaluations", "reached", "bias_note", "plain_successes", "plain_trials",
                       "plain_probability", "plain_ci_low", "plain_ci_high", "plain_needed_for_same_cov",
-                      "realizations_ratio"]
+                      "realizations_ratio", "ideal_realizations_ratio"]
 
 
 def rare_event_tables(study, results: pd.DataFrame, estimates: dict) -> dict[str, pd.DataFrame]:
@@ -46,7 +46,11 @@ def rare_event_tables(study, results: pd.DataFrame, estimates: dict) -> dict[str
             "plain_ci_low": low, "plain_ci_high": high, "plain_needed_for_same_cov": needed,
             # only an estimate that reached the event compares with plain sampling (else: a bound)
             "realizations_ratio": (needed / summary["evaluations"] if summary["evaluations"] and summary["reached"]
-                                   else math.nan)})
+                                   else math.nan),
+            # the same ratio for subset simulation with independent conditional samples: the bound
+            # that no tuning of the chains can pass (at the estimate's probability)
+            "ideal_realizations_ratio": (ideal_realizations_ratio(summary["probability"], spec.rare_event.p0)
+                                         if summary["reached"] else math.nan)})
         level_frame = frame.copy()
         level_frame.insert(0, "scenario", spec.name)
         levels.append(level_frame)

@@ -45,8 +45,8 @@ def rare_section(tables: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
     if rare is None:
         return {"enabled": False}
     out = HtmlTable(["scenario", "subset [95 %]", "c.o.v.", "levels", "realizations", "plain [95 %]", "plain n",
-                     "plain n, same c.o.v.", "ratio"],
-                    [False, True, True, True, True, True, True, True, True])
+                     "plain n, same c.o.v.", "ratio", "ideal ratio"],
+                    [False, True, True, True, True, True, True, True, True, True])
     notes = []
     for row in rare.itertuples():
         plain = (DASH if not row.plain_trials else
@@ -54,11 +54,16 @@ def rare_section(tables: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
         out.add([row.scenario, f"{row.probability:.3g} [{row.ci_low:.2g}, {row.ci_high:.2g}]", num(row.cov, 2),
                  num(row.levels), num(row.evaluations), plain, num(row.plain_trials),
                  DASH if is_missing(row.plain_needed_for_same_cov) else f"{row.plain_needed_for_same_cov:.3g}",
-                 DASH if is_missing(row.realizations_ratio) else f"{row.realizations_ratio:.1f}x"],
+                 DASH if is_missing(row.realizations_ratio) else f"{row.realizations_ratio:.1f}x",
+                 DASH if is_missing(ideal := getattr(row, "ideal_realizations_ratio", None)) else f"{ideal:.1f}x"],
                 "" if row.reached else "miss")
         notes.append(f"{row.scenario}: " + (row.bias_note if row.reached else
                                             "the failure domain was not reached within max_levels: the "
                                             "estimate is an upper bound"))
+    if "ideal_realizations_ratio" in rare.columns and rare.ideal_realizations_ratio.notna().any():
+        notes.append("ideal ratio: what subset simulation would save at the same probability and p0 if every "
+                     "level's samples were independent draws from its conditional distribution; Markov chains "
+                     "cannot do better, and the measured ratio falls short of it by their correlation (gamma)")
     levels = table(tables, "rare_event_levels")
     level_table = None
     if levels is not None:

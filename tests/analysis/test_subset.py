@@ -14,6 +14,7 @@ from pipeline.analysis.subset import (
     LEVEL_COLUMNS,
     SubsetResult,
     chain_correlation_factor,
+    ideal_realizations_ratio,
     subset_simulation,
 )
 
@@ -223,3 +224,65 @@ def test_efficiency_against_plain_monte_carlo_at_1e_3():
     assert abs(mean - p) <= 3 * se
     assert n_mc_empirical > 2 * evaluations  # subset simulation pays off already at 1e-3
     assert isinstance(results[0], SubsetResult)
+
+
+def _ideal_subset_runs(p: float, p0: float, n: int, runs: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Subset simulation on Z > beta (P = p) with every level's samples drawn independently from
+    the exact conditional distribution (the normal tail above beta - threshold) and the thresholds the sample
+    p0-quantiles, as subset_simulation takes them: the estimates and the evaluations of each run."""
+    rng = np.random.default_rng(seed)
+    beta = -norm.ppf(p)
+    seeds_per_level = int(round(n * p0))
+    estimates, costs = np.empty(runs), np.empty(runs)
+    for run in range(runs):
+        z, product, cost = rng.standard_normal(n), 1.0, n
+        while True:
+            g = np.sort(beta - z)
+            failures = int((g <= 0).sum())
+            if failures >= seeds_per_level:
+                estimates[run], costs[run] = product * failures / n, cost
+                break
+            threshold = 0.5 * (g[seeds_per_level - 1] + g[seeds_per_level])
+            product *= p0
+            # the next level: its seeds and n - seeds new independent draws with beta - z <= threshold
+            z = np.concatenate([beta - g[:seeds_per_level],
+                                # Z > a by inversion: isf(u sf(a)), u uniform
+                                norm.isf(rng.random(n - seeds_per_level) * norm.sf(beta - threshold))])
+            cost += n - seeds_per_level
+    return estimates, costs
+
+
+def test_ideal_ratio_formula_against_ideal_subset_simulation():
+    """ideal_realizations_ratio against an independent simulation of ideal subset simulation
+    (exact conditional sampling, by inversion of the normal tail), 2000 runs of N = 1000 (the squared c.o.v. known to about 3 %):
+    away from a level boundary (P = 3e-4 at p0 = 0.1, last level 0.3; P = 1.5e-3 at p0 = 0.5,
+    last level 0.77) the ratio of plain samples for the empirical c.o.v. to the mean evaluations
+    agrees with the formula within 10 %. At P = 1e-3 = 0.1^3, on a boundary, the number of levels
+    itself is random and the simulated ratio came out 4-12 % below the formula over seeds 17-19
+    (asserted: not above it by more than 5 %)."""
+    n, runs_ = 1000, 2000
+    for p, p0 in ((3e-4, 0.1), (1.5e-3, 0.5), (1e-3, 0.1), (1e-3, 0.5)):
+        estimates, costs = _ideal_subset_runs(p, p0, n, runs_, seed=17)
+        empirical_cov = estimates.std(ddof=1) / estimates.mean()
+        assert abs(estimates.mean() - p) <= 3 * estimates.std(ddof=1) / math.sqrt(runs_) + 0.01 * p
+        empirical_ratio = (1 - p) / (p * empirical_cov ** 2) / costs.mean()
+        print(f"P = {p:g}, p0 = {p0}: simulated {empirical_ratio:.1f}x, formula {ideal_realizations_ratio(p, p0):.1f}x")
+        if p == 1e-3:
+            assert empirical_ratio < 1.05 * ideal_realizations_ratio(p, p0)
+        else:
+            assert empirical_ratio == pytest.approx(ideal_realizations_ratio(p, p0), rel=0.10), (p, p0)
+
+
+def test_ideal_ratio_bounds_the_gain_at_1e_3_below_20x():
+    """The bound behind issue 15's target: at P = 1e-3 no p0 lets ideal subset simulation save
+    20x. As p0 -> 1 the ratio tends to (1 - P) / (P (-ln P)(1 - ln P)) = 18.3 (N (-ln P) for the
+    variance, N (1 - ln P) evaluations), and p0 = 1/2, the largest with an integer chain length
+    1/p0, gives 18.2. At 1e-4 the bound is 75x for p0 = 0.1."""
+    p = 1e-3
+    assert ideal_realizations_ratio(p, 0.1) == pytest.approx(0.999 / (1e-3 * 27 * 2.8))  # 13.2: 3 levels
+    ratios = {1 / m: ideal_realizations_ratio(p, 1 / m) for m in range(2, 51)}
+    assert max(ratios.values()) < 20 and max(ratios, key=ratios.get) == 0.5
+    limit = (1 - p) / (p * -math.log(p) * (1 - math.log(p)))
+    assert ideal_realizations_ratio(p, 0.9999) == pytest.approx(limit, rel=0.01) and limit < 20
+    assert ideal_realizations_ratio(1e-4, 0.1) > 20
+    assert math.isnan(ideal_realizations_ratio(0.0, 0.1)) and math.isnan(ideal_realizations_ratio(1e-3, 1.0))
