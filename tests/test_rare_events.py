@@ -150,3 +150,32 @@ def test_an_interrupted_rare_event_leaves_no_estimate_and_the_rerun_gives_the_sa
     monkeypatch.setattr("pipeline.rare.compute_margins", compute_margins)  # (undo() would also undo the chdir)
     run_simulate(study, STUDY, scheduler="synchronous", progress=False, log=quiet)
     assert store_of(STUDY).rare_event_path("ds-309").read_bytes() == reference
+
+
+def _rare_row(**changes) -> dict:
+    row = {"scenario": "s", "event": "contact_after_burn_in", "method": "subset", "p0": 0.1,
+           "samples_per_level": 1000, "probability": 1e-4, "cov": 0.3, "ci_low": 5e-5, "ci_high": 2e-4,
+           "levels": 4, "evaluations": 3700, "reached": True, "bias_note": "", "plain_successes": 0,
+           "plain_trials": 0, "plain_probability": float("nan"), "plain_ci_low": float("nan"),
+           "plain_ci_high": float("nan"), "plain_needed_for_same_cov": 1.1e5, "realizations_ratio": 30.0,
+           "ideal_realizations_ratio": 75.1}
+    row.update(changes)
+    return row
+
+
+def test_the_report_shows_the_ideal_ratio_and_copes_without_it():
+    """The rare-event table shows the ideal ratio beside the measured one; a NaN (an estimate
+    that did not reach the event) is a dash, and a table from before the column still renders."""
+    from pipeline.report.rare_sections import rare_section
+    from pipeline.vocabulary import DASH
+
+    def cells(frame):
+        section = rare_section({"rare_events": frame})
+        return [str(cell) for row in section["table"].rows for cell in row]
+
+    shown = cells(pd.DataFrame([_rare_row(), _rare_row(scenario="t", reached=False, realizations_ratio=float("nan"),
+                                                       ideal_realizations_ratio=float("nan"))]))
+    assert "30.0x" in shown and "75.1x" in shown
+    assert shown.count(DASH) >= 2  # the unreached row: no ratio of either kind
+    old = pd.DataFrame([_rare_row()]).drop(columns="ideal_realizations_ratio")
+    assert "30.0x" in cells(old)

@@ -285,4 +285,5 @@ def test_ideal_ratio_bounds_the_gain_at_1e_3_below_20x():
     limit = (1 - p) / (p * -math.log(p) * (1 - math.log(p)))
     assert ideal_realizations_ratio(p, 0.9999) == pytest.approx(limit, rel=0.01) and limit < 20
     assert ideal_realizations_ratio(1e-4, 0.1) > 20
-    assert math.isnan(ideal_realizations_ratio(0.0, 0.1)) and math.isnan(ideal_realizations_ratio(1e-3, 1.0))
+    for probability, p0 in ((0.0, 0.1), (1e-3, 1.0), (math.nan, 0.1), (1e-3, math.nan), (1.0, 0.1), (-1e-3, 0.1)):
+        assert math.isnan(ideal_realizations_ratio(probability, p0))

@@ -71,6 +71,25 @@ def test_orbit_microns_from_the_wall_takes_long_steps():
     assert not q.contacted and q.r_max == pytest.approx(A, abs=1e-8)
 
 
+def test_a_design_beyond_the_reach_bound_is_caught_by_rejection():
+    """The radial reach bound assumes |a| <= REACH_ACCELERATION (4 m/s^2) off the wall. A collar
+    with 8 times the eccentricity breaks that (the eccentric force alone is then above it), so
+    some long steps near the wall misjudge their reach: their stage states touch the wall and
+    the steps are redone with dt. The statistics still agree with fixed dt (32 members, 20 s)."""
+    from pipeline.model import kernel
+
+    params = load_params(overrides={"collar.eccentricity": 8 * 0.0127, "operation.rpm": 40.0})
+    assert params.derived.eccentric_force / params.derived.mass > kernel.REACH_ACCELERATION
+    phases = replicate_phases(21, "beyond the bound", 32, 20.0, params.excitation_collision_frequency)
+    runs = {s: simulate_ensemble(params, phases, RunSettings(t_end=20.0, dt=1e-4, burn_in=5.0, stepping=s))
+            for s in ("fixed", "adaptive")}
+    assert runs["adaptive"].steps.rejected_steps.sum() > 0
+    fixed, free = runs["fixed"].quantities, runs["adaptive"].quantities
+    assert fixed.contacted.all() and free.contacted.all()
+    for quantity in ("r_max", "v_max", "contact_time_fraction_after_burn_in"):
+        assert np.median(free[quantity]) == pytest.approx(np.median(fixed[quantity]), rel=0.01), quantity
+
+
 @pytest.mark.parametrize("law", ["bending", "paper"])
 def test_rolling_backward_whirl(law):
     """docs/model.md section 5.2 in adaptive mode: on the wall every step is the fine one."""
