@@ -177,37 +177,6 @@ def equivalent_monte_carlo_samples(probability: float, cov: float) -> float:
     return (1.0 - probability) / (probability * cov ** 2) if cov > 0 else math.inf
 
 
-def ideal_realizations_ratio(probability: float, p0: float) -> float:
-    """The most subset simulation can save over plain Monte Carlo at equal c.o.v.: the ratio of
-    plain realizations to subset evaluations when every level's samples are independent draws
-    from the conditional distribution and its threshold the exact p0-quantile (gamma_j = 0).
-
-    With k - 1 intermediate levels (k = ceil(ln P / ln p0)) and a last level of probability
-    P_k = P / p0**(k - 1) in [p0, 1): N delta^2 = (k - 1)(1 - p0)/p0 + (1 - P_k)/P_k, the cost is
-    N (1 + (k - 1)(1 - p0)) evaluations (the seeds are reused), and plain sampling needs
-    (1 - P) / (P delta^2). Markov chains (gamma_j > 0) can only do worse. At P = 1e-3 it is 13.2
-    for p0 = 0.1 and 18.2 for p0 = 0.5; as p0 -> 1 it tends to (1 - P) / (P (-ln P)(1 - ln P)),
-    18.3 at 1e-3 and 106 at 1e-4.
-
-    Parameters
-    ----------
-    probability : the failure probability P, in (0, 1).
-    p0 : the level probability, in (0, 1).
-
-    Returns
-    -------
-    float
-        The ratio (NaN unless both lie in (0, 1)).
-    """
-    if not (0.0 < probability < 1.0 and 0.0 < p0 < 1.0):
-        return math.nan
-    k = max(1, math.ceil(math.log(probability) / math.log(p0) - INTEGER_TOLERANCE))
-    last = probability / p0 ** (k - 1)
-    variance_times_n = (k - 1) * (1.0 - p0) / p0 + (1.0 - last) / last
-    cost_over_n = 1.0 + (k - 1) * (1.0 - p0)
-    return (1.0 - probability) / (probability * variance_times_n * cost_over_n)
-
-
 def _as_integer(value: float, what: str) -> int:
     """``value`` as an int, or a ValueError saying that ``what`` is not an integer."""
     nearest = round(value)

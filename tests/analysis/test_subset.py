@@ -14,9 +14,9 @@ from pipeline.analysis.subset import (
     LEVEL_COLUMNS,
     SubsetResult,
     chain_correlation_factor,
-    ideal_realizations_ratio,
     subset_simulation,
 )
+from pipeline.analysis.rare_events import ideal_realizations_ratio
 
 SEEDS = 200  # runs per accuracy check: the coverage is then known to +- 0.02 (binomial s.e.)
 N = 1000  # samples per level in the accuracy checks
