@@ -71,23 +71,37 @@ def test_orbit_microns_from_the_wall_takes_long_steps():
     assert not q.contacted and q.r_max == pytest.approx(A, abs=1e-8)
 
 
-def test_a_design_beyond_the_reach_bound_is_caught_by_rejection():
+def test_a_design_far_beyond_the_reach_bound_keeps_the_statistics():
     """The radial reach bound assumes |a| <= REACH_ACCELERATION (4 m/s^2) off the wall. A collar
-    with 8 times the eccentricity breaks that (the eccentric force alone is then above it), so
-    some long steps near the wall misjudge their reach: their stage states touch the wall and
-    the steps are redone with dt. The statistics still agree with fixed dt (32 members, 20 s)."""
+    with 80 times the eccentricity (a hostile input: eccentric force per unit mass 22.7 m/s^2,
+    5.7 A) must still be integrated as fixed dt integrates it: the medians of r_max and v_max
+    agree within 1 %, the contact share within 2 % (32 members, 20 s; no step misjudges its reach
+    there, the factors 2 of the bound cover it). A collar at rest by the wall does misjudge it,
+    and the rejection of those steps keeps it on fixed stepping's track."""
     from pipeline.model import kernel
 
-    params = load_params(overrides={"collar.eccentricity": 8 * 0.0127, "operation.rpm": 40.0})
-    assert params.derived.eccentric_force / params.derived.mass > kernel.REACH_ACCELERATION
+    params = load_params(overrides={"collar.eccentricity": 80 * 0.0127, "operation.rpm": 40.0})
+    assert params.derived.eccentric_force / params.derived.mass > 5 * kernel.REACH_ACCELERATION
     phases = replicate_phases(21, "beyond the bound", 32, 20.0, params.excitation_collision_frequency)
-    runs = {s: simulate_ensemble(params, phases, RunSettings(t_end=20.0, dt=1e-4, burn_in=5.0, stepping=s))
+    runs = {s: simulate_ensemble(params, phases, RunSettings(t_end=20.0, dt=1e-4, burn_in=5.0, stepping=s)).quantities
             for s in ("fixed", "adaptive")}
-    assert runs["adaptive"].steps.rejected_steps.sum() > 0
-    fixed, free = runs["fixed"].quantities, runs["adaptive"].quantities
+    fixed, free = runs["fixed"], runs["adaptive"]
+    assert (fixed.status == "ok").all() and (free.status == "ok").all()
     assert fixed.contacted.all() and free.contacted.all()
-    for quantity in ("r_max", "v_max", "contact_time_fraction_after_burn_in"):
-        assert np.median(free[quantity]) == pytest.approx(np.median(fixed[quantity]), rel=0.01), quantity
+    for quantity, tolerance in (("r_max", 0.01), ("v_max", 0.01), ("contact_time_fraction_after_burn_in", 0.02)):
+        assert np.median(free[quantity]) == pytest.approx(np.median(fixed[quantity]), rel=tolerance), quantity
+
+    # where the bound is wrong, the rejection catches it: at rest 20 um inside the wall with the
+    # eccentric force (22.7 m/s^2) pushing outwards, a step of sqrt(gap / A) = 2.2 ms would move
+    # the collar 55 um; the stage states touch the wall and the step is redone with dt
+    start = np.array([[0.0, params.derived.collar_clearance - 20e-6, 0.0, 0.0]])
+    one = {s: simulate_ensemble(params, [np.array([math.pi])], RunSettings(t_end=1.0, dt=1e-4, burn_in=0.5, stepping=s),
+                                initial_state=start) for s in ("fixed", "adaptive")}
+    assert one["adaptive"].steps.rejected_steps.iloc[0] > 0
+    fixed, free = one["fixed"].quantities.iloc[0], one["adaptive"].quantities.iloc[0]
+    assert free.first_contact_time == pytest.approx(fixed.first_contact_time, abs=1e-4)  # within one dt
+    assert free.impact_count == fixed.impact_count
+    assert free.r_max == pytest.approx(fixed.r_max, rel=1e-4)
 
 
 @pytest.mark.parametrize("law", ["bending", "paper"])
