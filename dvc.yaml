@@ -72,8 +72,11 @@ stages:
         - pipeline/analysis/__init__.py
         - pipeline/analysis/convergence.py
         - pipeline/analysis/envelope_search.py
+        - pipeline/analysis/hazard.py
         - pipeline/analysis/paired.py
         - pipeline/analysis/probabilities.py
+        - pipeline/analysis/rate_curve.py
+        - pipeline/analysis/rates.py
         - pipeline/analysis/sequential.py
         - pipeline/analysis/sobol.py
         - pipeline/analysis/subset.py
@@ -114,6 +117,7 @@ stages:
       params:
         - ${item.study}:
             - analysis
+            - operation
       outs:
         - data/${key}/analysis
         - data/${key}/metrics.json:
@@ -143,7 +147,10 @@ stages:
         - pipeline/analysis/convergence.py
         - pipeline/analysis/design_review.py
         - pipeline/analysis/envelope_search.py
+        - pipeline/analysis/hazard.py
         - pipeline/analysis/paired.py
+        - pipeline/analysis/rate_curve.py
+        - pipeline/analysis/rates.py
         - pipeline/analysis/sequential.py
         - pipeline/analysis/probabilities.py
         - pipeline/analysis/sobol.py

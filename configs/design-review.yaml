@@ -9,10 +9,14 @@ seed: 20261215
 bha: configs/bha.yaml
 
 simulation:
-  t_end: 60.0         # s: a shorter horizon than the paper's 120 s keeps the review to minutes; the
-                      # probabilities are those of contact within 40 s after the start-up transient
+  t_end: 60.0         # s: a shorter horizon than the paper's 120 s keeps the review to minutes. The
+                      # rates per hour (analysis/rates.parquet, the report's first section) do not
+                      # depend on it once a run is stationary; the window probabilities (contact
+                      # within the 40 s after a 20 s start-up) do, and are kept only for reference
   dt: 1.0e-4          # s, the step near the wall (configs/reproduction.yaml audits it)
-  burn_in: 20.0       # s
+  burn_in: auto       # the rates start where the tests find the run stationary; the window of the
+                      # *_after_burn_in columns starts at 20 s
+  sub_windows: 12     # 5 s sub-windows: the stationarity tests compare them
   max_penetration: 2.0e-3
   stepping: adaptive
   max_step: 5.0e-3
@@ -28,6 +32,9 @@ analysis:
   bootstrap: 200
   # the paper's BHA in air: law bending, no member failed in the full study
   max_failed_fraction: 0.01
+
+operation:
+  exposure: 1.0       # h: P(event within one hour of drilling at a point) beside each rate
 
 candidates:
   baseline: paper-bha
@@ -50,8 +57,11 @@ scenarios:
 
 envelope:
   medium: air
-  event: contact_after_burn_in
-  target: 0.1         # the largest acceptable P(contact after burn-in)
+  # the severity curve: every lattice speed's first-contact rate per hour after the burn-in, with
+  # the rpm bands above one first contact per hour of drilling shaded (no assumption that risk
+  # rises with rpm). A point without contacts is safe once its exact upper bound is below 1/h:
+  # about 5 member-hours (Bonferroni over the four looks), 300-400 members of 60 s
+  target: {event: contact, rate_per_hour: 1.0}
   rpm: {low: 30.0, high: 60.0, resolution: 1.0}
   weight_on_bit: [10000.0, 20000.0, 30000.0]
   batch: 128          # replicates per look at a lattice point

@@ -10,7 +10,7 @@ bha: configs/bha.yaml
 simulation:
   t_end: 60.0         # s: contact within 40 s after a 20 s start-up, as in configs/design-review.yaml
   dt: 1.0e-4
-  burn_in: 20.0
+  burn_in: auto       # rates start where the run is found stationary; the *_after_burn_in window at 20 s
   max_penetration: 2.0e-3
   stepping: adaptive  # off the wall a realization costs about 0.6 ms: brute force is affordable here
   max_step: 5.0e-3
@@ -19,6 +19,9 @@ simulation:
 
 execution:
   chunk_size: 1000    # realizations per part: 40,000 per scenario in 40 parts
+
+operation:
+  exposure: 1.0       # h: P(event within one hour of drilling) beside each rate per hour
 
 analysis:
   confidence: 0.95

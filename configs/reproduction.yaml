@@ -12,13 +12,16 @@ simulation:
                       # changes by less than its interval at dt/2)
   stepping: adaptive  # dt near the wall, up to max_step off it; the audit compares it with fixed dt
   max_step: 5.0e-3    # s, see pipeline/model/solver.py DEFAULT_MAX_STEP
-  burn_in: 20.0       # s
+  burn_in: auto       # rates start where the run is found stationary; the *_after_burn_in window at 20 s
   max_penetration: 2.0e-3
   record_per_scenario: 0
   record_every: 50
 
 execution:
   chunk_size: 128
+
+operation:
+  exposure: 1.0       # h: P(event within one hour of drilling) beside each rate per hour
 
 analysis:
   confidence: 0.95

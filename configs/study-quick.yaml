@@ -19,6 +19,9 @@ execution:
   scheduler: null
   workers: null
 
+operation:
+  exposure: 1.0       # h: P(event within one hour of drilling) beside each rate per hour
+
 analysis:
   confidence: 0.95
   target_half_width: 0.05

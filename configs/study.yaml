@@ -10,7 +10,8 @@ simulation:
                       # whether later contacts would still change P(contact)
   dt: 1.0e-4          # s: P(contact) of law bending is the same at 4e-4 .. 5e-5 (docs/model.md section 4);
                       # 1e-4 resolves an impact at 1 m/s in 23 steps per Hertz period
-  burn_in: 20.0       # s: start-up transient from rest; none touch the wall after 20 s in mud
+  burn_in: auto       # rates start where the run is found stationary; the *_after_burn_in window at 20 s
+                      # (the start-up transient from rest: none touch the wall after 20 s in mud)
   max_penetration: 2.0e-3  # m: deeper is an integration failure (impact at 5.7 m/s), see README
   stepping: adaptive       # dt near the wall, up to max_step off it (configs/reproduction.yaml audits it)
   max_step: 5.0e-3         # s, see pipeline/model/solver.py DEFAULT_MAX_STEP
@@ -21,6 +22,9 @@ execution:
   chunk_size: 128     # realizations per task and Parquet part: 4 kernel blocks, ~2-4 s of work
   scheduler: null     # null: a dask LocalCluster on all cores; or tcp://host:8786
   workers: null
+
+operation:
+  exposure: 1.0       # h: P(event within one hour of drilling) beside each rate per hour
 
 analysis:
   confidence: 0.95

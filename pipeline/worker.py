@@ -53,10 +53,12 @@ def run_settings(simulation: dict, dt: float | None = None, stepping: str | None
     """
     step = simulation["dt"] if dt is None else float(dt)
     every = max(1, int(round(simulation["record_every"] * simulation["dt"] / step)))
-    return RunSettings(t_end=simulation["t_end"], dt=step, burn_in=simulation["burn_in"],
+    burn_in = simulation["burn_in"]
+    return RunSettings(t_end=simulation["t_end"], dt=step, burn_in=None if burn_in == "auto" else burn_in,
                        max_penetration=simulation["max_penetration"], record_every=every,
                        stepping=stepping or simulation.get("stepping", "fixed"),
-                       max_step=simulation.get("max_step", DEFAULT_MAX_STEP))
+                       max_step=simulation.get("max_step", DEFAULT_MAX_STEP),
+                       sub_windows=simulation.get("sub_windows", 1))
 
 
 def member_params(base: BhaParams, row: pd.Series, parameter_columns: list[str]) -> BhaParams:

@@ -210,6 +210,46 @@ def _envelope(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
              "the regime map; conservative limits in the envelope table).")]
 
 
+def _rates(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
+    """First: the first-contact rate per hour of every case (not the envelope's points), with
+    P(contact within the exposure), or why it has none."""
+    rates = tables.get("rates")
+    if rates is None or rates.empty:
+        return []
+    out = []
+    rows = rates[(rates["case"] != "envelope") & (rates["event"] == "contact")]
+    for row in rows.head(12).itertuples():
+        who = f"{row.candidate} / {row.case}" if row.candidate else row.case
+        hours = f"{row.exposure:g} h"
+        if row.stationary and math.isfinite(row.rate_per_hour):
+            out.append(("rates", "finding", f"{who}: {row.rate_per_hour:.3g} first wall contacts per hour of drilling "
+                        f"[{row.ci_low:.3g}, {row.ci_high:.3g}], P(contact within {hours}) = {row.p_exposure:.2f} "
+                        f"[{row.p_exposure_low:.2f}, {row.p_exposure_high:.2f}]."))
+        else:
+            out.append(("rates", "warning", f"{who}: no contact rate: {row.note}."))
+    return out
+
+
+def _bands(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
+    """The envelope's safe rpm intervals and unsafe bands per candidate and weight on bit."""
+    bands = tables.get("envelope_bands")
+    if bands is None or bands.empty:
+        return []
+    out = []
+    for (candidate, wob), rows in bands.groupby(["candidate", "weight_on_bit"], sort=False):
+        def spans(kind):
+            parts = []
+            for row in rows[rows["kind"] == kind].sort_values("rpm_from").itertuples():
+                span = f"{row.rpm_from:g}" if row.rpm_from == row.rpm_to else f"{row.rpm_from:g}-{row.rpm_to:g}"
+                parts.append(span + (" (open)" if row.open_below or row.open_above else ""))
+            return ", ".join(parts) or "none"
+        name = f"{candidate} at " if candidate else "at "
+        target = rows["target_per_hour"].iloc[0]
+        out.append(("envelope", "finding", f"{name}{wob / 1e3:g} kN: safe ({rows['event'].iloc[0]} rate <= {target:g}/h) "
+                    f"at {spans('safe')} rpm; not safe at {spans('unsafe')} rpm."))
+    return out
+
+
 def _audit(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
     audit = tables.get("audit")
     if audit is None or audit.empty:
@@ -230,6 +270,7 @@ def conclusions_table(tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
         frame = tables["scenarios"]
         scenarios = frame.loc[frame["shown"].astype(bool), "scenario"].astype(str).tolist()
     labels = scenario_labels(tables.get("scenarios"))
-    rows = (_headline(tables, scenarios, labels) + _sensitivity(tables) + _paper(tables) + _envelope(tables)
+    rows = (_rates(tables) + _bands(tables) + _headline(tables, scenarios, labels) + _sensitivity(tables)
+            + _paper(tables) + _envelope(tables)
             + _audit(tables) + _precision(tables, labels) + _failures(tables))
     return pd.DataFrame(rows, columns=CONCLUSION_COLUMNS)

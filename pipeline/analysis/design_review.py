@@ -23,6 +23,8 @@ from .paired import (
     verdict,
 )
 from .probabilities import event_outcomes, ok_mask
+from ..study.schema import RateTarget
+from .rate_curve import CURVE_COLUMNS, RateCurve
 from .sequential import plan_realizations
 
 #: The events a comparison reports: contact at all, contact after the start-up transient and the
@@ -47,6 +49,10 @@ ENVELOPE_COLUMNS = ["candidate", "weight_on_bit", "rpm_limit", "rpm_low", "rpm_h
                     "realizations", "note"]
 POINT_COLUMNS = ["candidate", "weight_on_bit", "rpm", "replicates", "trials", "successes", "p_hat", "low", "high",
                  "classification", "basis"]
+CURVE_TABLE_COLUMNS = ["candidate", "weight_on_bit", "event", "target_per_hour", *CURVE_COLUMNS]
+#: One row per safe interval or unsafe band of an rpm curve (rpm; bounds None at the lattice's end)
+BAND_COLUMNS = ["candidate", "weight_on_bit", "event", "target_per_hour", "kind", "rpm_from", "rpm_to",
+                "bound_below", "bound_above", "open_below", "open_above", "certain"]
 PRECISION_COLUMNS = ["candidate", "scenario", "events", "half_width_target", "replicates", "max_replicates",
                      "look", "stopped", "achieved_half_width"]
 
@@ -111,9 +117,22 @@ def sequential_tables(study, design: pd.DataFrame, results: pd.DataFrame) -> dic
     """The envelope (one row per candidate and weight on bit), its evaluated points and the
     precision table, from the decisions the sequential rules reach on ``results``."""
     plan = plan_realizations(study, design, results)
-    envelope_rows, point_rows, precision_rows = [], [], []
+    envelope_rows, point_rows, precision_rows, curve_rows, band_rows = [], [], [], [], []
     for decision in plan.sequences:
-        if decision.kind == "envelope":
+        if decision.kind == "envelope" and isinstance(decision.decision, RateCurve):
+            curve = decision.decision
+            key = {"candidate": decision.candidate, "weight_on_bit": decision.weight_on_bit}
+            event = study.envelope.target.event
+            curve_rows += [{**key, "event": event, "target_per_hour": curve.target, **row}
+                           for row in curve.table().to_dict("records")]
+            for kind, intervals in (("unsafe", curve.bands), ("safe", curve.safe)):
+                for band in intervals:
+                    band_rows.append({**key, "event": event, "target_per_hour": curve.target, "kind": kind,
+                                      "rpm_from": band["low"], "rpm_to": band["high"],
+                                      "bound_below": band["low_bound"], "bound_above": band["high_bound"],
+                                      "open_below": band["open_low"], "open_above": band["open_high"],
+                                      "certain": band["certain"]})
+        elif decision.kind == "envelope":
             search = decision.decision
             envelope_rows.append({"candidate": decision.candidate, "weight_on_bit": decision.weight_on_bit,
                                   "rpm_limit": search.rpm_limit, "rpm_low": search.rpm_low,
@@ -137,7 +156,11 @@ def sequential_tables(study, design: pd.DataFrame, results: pd.DataFrame) -> dic
                 "max_replicates": precision.max_replicates, "look": stop.look, "stopped": stop.reason,
                 "achieved_half_width": max(stop.half_widths.values()) if stop.half_widths else math.nan})
     tables = {}
-    if study.envelope is not None:
+    if study.envelope is not None and isinstance(study.envelope.target, RateTarget):
+        tables["envelope_curve"] = pd.DataFrame(curve_rows, columns=CURVE_TABLE_COLUMNS)
+        tables["envelope_bands"] = pd.DataFrame(band_rows, columns=BAND_COLUMNS).astype(
+            {"bound_below": float, "bound_above": float})
+    elif study.envelope is not None:
         tables["envelope"] = pd.DataFrame(envelope_rows, columns=ENVELOPE_COLUMNS)
         tables["envelope_points"] = pd.DataFrame(point_rows, columns=POINT_COLUMNS)
     if precision_rows:

@@ -6,8 +6,10 @@ drawn in full but simulated only as far as a rule asks:
 - ``precision/<scenario>``: batches of replicates until every targeted event's Wilson
   half-width meets the scenario's target or its maximum is reached
   (:func:`pipeline.analysis.paired.precision_stop`);
-- ``envelope/<candidate>/wob=<N>``: a bisection on the rpm lattice for the largest speed with
-  P(event) <= target (:func:`pipeline.analysis.envelope_search.search_boundary`).
+- ``envelope/<candidate>/wob=<N>``: with a rate target, the severity curve over the whole rpm
+  lattice (:func:`pipeline.analysis.rate_curve.search_curve`); with a probability target, a
+  bisection for the largest speed with P(event) <= target, which assumes P rises with rpm
+  (:func:`pipeline.analysis.envelope_search.search_boundary`).
 
 Both rules look only at prefixes of each scenario's replicates (replicate 0, 1, ...) on a fixed
 schedule of looks, so :func:`plan_realizations`, replayed from scratch on whatever results are
@@ -23,7 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ..study.schema import RateTarget
 from .envelope_search import BoundarySearch, search_boundary
+from .rate_curve import search_curve
+from .rates import first_event_rate
 from .paired import PrecisionDecision, precision_stop
 from .probabilities import event_outcomes
 
@@ -58,6 +63,15 @@ class Plan:
     def done(self) -> bool:
         """True when no sequence asks for more realizations than ``needed`` holds already."""
         return all(s.done for s in self.sequences)
+
+
+def _member_prefix(rows: pd.DataFrame, held: pd.DataFrame, is_held: np.ndarray) -> pd.DataFrame:
+    """The held members of one scenario for replicates 0, 1, ... without a gap, in replicate order."""
+    ordered = rows.sort_values("replicate")
+    realizations = ordered["realization"].to_numpy(dtype=np.int64)
+    present = is_held[realizations]
+    length = int(np.argmin(present)) if not present.all() else len(present)
+    return held.loc[realizations[:length]]
 
 
 def _outcome_prefix(rows: pd.DataFrame, held: pd.DataFrame, is_held: np.ndarray, event: str) -> np.ndarray:
@@ -118,6 +132,21 @@ def plan_realizations(study, design: pd.DataFrame, results: pd.DataFrame | None)
             continue
         envelope = study.envelope
         by_speed = {float(specs[name].value): rows[rows["scenario"] == name] for name in names}
+        if isinstance(envelope.target, RateTarget):
+            members = {rpm: _member_prefix(point, held, is_held) for rpm, point in by_speed.items()}
+            event = envelope.target.event
+            curve = search_curve(sorted(by_speed), members,
+                                 lambda prefix, level: first_event_rate(study, prefix, event, level)[0],
+                                 envelope.target.rate_per_hour, envelope.batch, envelope.max_replicates, confidence,
+                                 adjust_for_looks=ADJUST_ENVELOPE_LOOKS)
+            counts = {point.rpm: point.replicates for point in curve.points}
+            counts.update(curve.requests)
+            for rpm, count in counts.items():
+                point = by_speed[float(rpm)]
+                needed[point.index[point["replicate"].to_numpy() < count]] = True
+            decisions.append(SequenceDecision(sequence, "envelope", first.candidate, curve.done, curve,
+                                              weight_on_bit=float(first.value2)))
+            continue
         outcomes = {rpm: _outcome_prefix(point, held, is_held, envelope.event) for rpm, point in by_speed.items()}
         search = search_boundary(sorted(by_speed), outcomes, envelope.target, envelope.batch,
                                  envelope.max_replicates, confidence, adjust_for_looks=ADJUST_ENVELOPE_LOOKS)

@@ -45,7 +45,7 @@ TARGET_COLUMNS = ["kind", "scenario", "event", "quantity", "parameter", "estimat
 
 def burn_in_used(simulation) -> float:
     """The start of the analysis window, s, as the kernel uses it (``RunSettings.burn_in_time``)."""
-    return RunSettings(t_end=simulation.t_end, dt=simulation.dt, burn_in=simulation.burn_in).burn_in_time
+    return RunSettings(t_end=simulation.t_end, dt=simulation.dt, burn_in=simulation.window_start).burn_in_time
 
 
 def settings_table(study, base_params) -> pd.DataFrame:
@@ -165,6 +165,9 @@ def sobol_tables(study, results: pd.DataFrame) -> dict[str, pd.DataFrame]:
         return {"sobol": table}
 
 
+from .rates import rate_tables  # noqa: E402  (after the tables it builds on)
+
+
 def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFrame | None = None,
                    rare_estimates: dict | None = None) -> dict[str, pd.DataFrame]:
     """Every analysis table of a study, from its results (and its design, which a design review's
@@ -197,6 +200,7 @@ def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFra
         tables.update(design_review_tables(study, design, results))
     if rare_estimates:
         tables.update(rare_event_tables(study, results, rare_estimates))
+    tables.update(rate_tables(study, results, base_params))
     tables["targets"] = targets_table(tables.get("probabilities"), tables.get("sobol"), options.target_half_width,
                                       options.confidence)
     tables["conclusions"] = conclusions.conclusions_table(tables)

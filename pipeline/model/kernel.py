@@ -87,6 +87,17 @@ Q_FINAL_VX = 18
 Q_FINAL_VY = 19
 N_QUANTITY_ROWS = 20
 
+# ---- rows of the output array ``segments`` (shape (N_SEGMENT_ROWS, n_sub_windows, n_members)) ----
+# The run [0, T] is cut into sub-windows; a state belongs to the sub-window that holds its time
+# (the state at T to the last one). They let the analysis test whether the contact and whirl
+# statistics are stationary and measure rates after any sub-window boundary (issue 22).
+S_CONTACT = 0  # states with r > c_0 (fixed kernel), or time on the wall, s (adaptive, left-point rule)
+S_IMPACTS = 1  # onsets of r > c_0
+S_FIRST_CONTACT = 2  # time of the first state with r > c_0 in the sub-window, s (-1: none)
+S_BACKWARD = 3  # states (fixed) or time (adaptive, s) in sustained backward whirl
+S_FIRST_BACKWARD = 4  # time of the first state in sustained backward whirl in the sub-window, s (-1: none)
+N_SEGMENT_ROWS = 5
+
 STATUS_OK = 0
 STATUS_NON_FINITE = 1
 STATUS_PENETRATION = 2
@@ -131,7 +142,11 @@ L_SR, L_SSPEED = _L + 47, _L + 48  # r and speed of the stage state
 L_WHIRL_IN_CONTACT = _L + 49  # sum of the whirl rate over the window's states in contact, rad/s
 L_RUN_START, L_SUSTAINED = _L + 50, _L + 51  # start of the current backward-whirl run; start of the first sustained one
 L_RUN_TOUCHED = _L + 52  # 1 once the current backward-whirl run has touched the wall
-N_LANE_ROWS = _L + 53
+# the current sub-window's accumulators (rows S_* of the output ``segments``), flushed and reset
+# at every sub-window boundary
+L_SEG_CONTACTS, L_SEG_IMPACTS, L_SEG_FIRST = _L + 53, _L + 54, _L + 55
+L_SEG_BACKWARD, L_SEG_FIRST_BACKWARD = _L + 56, _L + 57
+N_LANE_ROWS = _L + 58
 
 #: A run of consecutive states whirling backward (d theta / dt < 0, on or off the wall) that has
 #: touched the wall counts as *sustained backward whirl* once it has lasted this long, s. A
@@ -242,15 +257,22 @@ def _observe(L, j, t, max_penetration):
     run_start = (t if L[L_RUN_START, j] < 0.0 else L[L_RUN_START, j]) if backward else -1.0
     L[L_RUN_START, j] = run_start
     L[L_RUN_TOUCHED, j] = (1.0 if touching else L[L_RUN_TOUCHED, j]) if backward else 0.0
-    sustained = (backward & (L[L_RUN_TOUCHED, j] > 0.0) & (L[L_SUSTAINED, j] < 0.0)
-                 & (t - run_start >= SUSTAINED_BACKWARD_WHIRL))
+    # in sustained backward whirl: a backward run that has touched the wall and lasted long enough
+    qualifies = backward & (L[L_RUN_TOUCHED, j] > 0.0) & (t - run_start >= SUSTAINED_BACKWARD_WHIRL)
+    sustained = qualifies & (L[L_SUSTAINED, j] < 0.0)
     L[L_SUSTAINED, j] = run_start if sustained else L[L_SUSTAINED, j]
+    impact = touching & (L[L_IN_CONTACT, j] == 0.0)
+    L[L_SEG_CONTACTS, j] += 1.0 if touching else 0.0
+    L[L_SEG_IMPACTS, j] += 1.0 if impact else 0.0
+    L[L_SEG_FIRST, j] = t if touching & (L[L_SEG_FIRST, j] < 0.0) else L[L_SEG_FIRST, j]
+    L[L_SEG_BACKWARD, j] += 1.0 if qualifies else 0.0
+    L[L_SEG_FIRST_BACKWARD, j] = t if qualifies & (L[L_SEG_FIRST_BACKWARD, j] < 0.0) else L[L_SEG_FIRST_BACKWARD, j]
     L[L_R_MAX, j] = max(L[L_R_MAX, j], r)
     L[L_X_MAX, j] = max(L[L_X_MAX, j], abs(x))
     L[L_Y_MAX, j] = max(L[L_Y_MAX, j], abs(y))
     L[L_V_MAX, j] = max(L[L_V_MAX, j], speed)
     L[L_CONTACTS, j] += 1.0 if touching else 0.0
-    L[L_IMPACTS, j] += 1.0 if touching & (L[L_IN_CONTACT, j] == 0.0) else 0.0
+    L[L_IMPACTS, j] += 1.0 if impact else 0.0
     L[L_FIRST, j] = t if touching & (L[L_FIRST, j] < 0.0) else L[L_FIRST, j]
     L[L_PEAK, j] = max(L[L_PEAK, j], penetration)  # the Hertz force grows with it (eq. 22)
     # theta = atan2(x, y) jumps by -2 pi where the orbit crosses the negative y axis clockwise
@@ -319,6 +341,23 @@ def _open_window(L):
 
 
 @njit(inline="always")
+def _flush_segment(L, segments, segment, lo):
+    """At the end of sub-window ``segment``: write the block's sub-window accumulators into
+    ``segments[:, segment, lo:lo + W]`` and restart them."""
+    for j in range(L.shape[1]):
+        segments[S_CONTACT, segment, lo + j] = L[L_SEG_CONTACTS, j]
+        segments[S_IMPACTS, segment, lo + j] = L[L_SEG_IMPACTS, j]
+        segments[S_FIRST_CONTACT, segment, lo + j] = L[L_SEG_FIRST, j]
+        segments[S_BACKWARD, segment, lo + j] = L[L_SEG_BACKWARD, j]
+        segments[S_FIRST_BACKWARD, segment, lo + j] = L[L_SEG_FIRST_BACKWARD, j]
+        L[L_SEG_CONTACTS, j] = 0.0
+        L[L_SEG_IMPACTS, j] = 0.0
+        L[L_SEG_FIRST, j] = -1.0
+        L[L_SEG_BACKWARD, j] = 0.0
+        L[L_SEG_FIRST_BACKWARD, j] = -1.0
+
+
+@njit(inline="always")
 def _start_whirl_angle(L):
     """Right after observing the window's first state: the whirl angle starts here."""
     for j in range(L.shape[1]):
@@ -381,7 +420,7 @@ def _run_stage(L, step, weight, sixth, last, series, contact):
 @njit(cache=True, nogil=True, error_model="numpy")
 def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta, dt,
                        n_steps, n_burn, max_penetration, record_every, record_slot, quantities,
-                       trajectories):
+                       trajectories, segment_starts, segments):
     """Advance every member from t = 0 to ``n_steps * dt`` with classical RK4.
 
     Parameters
@@ -398,8 +437,12 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
     record_slot : (n,) int64, row of ``trajectories`` for recorded members, -1 for the others.
     quantities : (N_QUANTITY_ROWS, n) float64 output, rows ``Q_*``.
     trajectories : (n_recorded, n_steps // record_every + 1, N_RECORD_COLUMNS) float64 output.
+    segment_starts : (K,) int64, the first step (state index) of each sub-window: 0 first, then
+        increasing, each at most ``n_steps``.
+    segments : (N_SEGMENT_ROWS, K, n) float64 output, rows ``S_*`` per sub-window.
     """
     n_members = member_params.shape[1]
+    n_segments = segment_starts.shape[0]
     n_phases = phase_h_sin_beta.shape[0]
     W = BLOCK_WIDTH
     sixth = dt / 6.0
@@ -420,6 +463,8 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
             L[L_FAILURE, j] = -1.0
             L[L_RUN_START, j] = -1.0
             L[L_SUSTAINED, j] = -1.0
+            L[L_SEG_FIRST, j] = -1.0
+            L[L_SEG_FIRST_BACKWARD, j] = -1.0
             L[L_PREV_X, j] = L[L_X, j]
             L[L_PREV_Y, j] = L[L_Y, j]
             L[L_IN_CONTACT, j] = 0.0  # so that a start on the wall counts as an impact at t = 0
@@ -435,10 +480,16 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
             c_0 = L[ROW_COLLAR_CLEARANCE, j]
             touching += 1 if x * x + y * y > c_0 * c_0 * (1.0 - CONTACT_TEST_MARGIN) else 0
         next_switch = 0  # first step at which some lane's phase index changes
+        segment = 0  # the sub-window of the state at step n
+        next_segment = segment_starts[1] if n_segments > 1 else n_steps + 1
         for n in range(n_steps):
             t = n * dt
             if n == n_burn:
                 _open_window(L)
+            while n == next_segment:  # the state at step n opens the next sub-window
+                _flush_segment(L, segments, segment, lo)
+                segment += 1
+                next_segment = segment_starts[segment + 1] if segment + 1 < n_segments else n_steps + 1
             # ---- phase angle in force during this step (eq. 36), looked up only when some
             # lane's phase changes ----
             if n >= next_switch:
@@ -494,8 +545,13 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
         # ---- observe the final state, close the window ----
         if n_steps == n_burn:
             _open_window(L)
+        while n_steps == next_segment:  # a sub-window that starts at T (not made by the wrapper)
+            _flush_segment(L, segments, segment, lo)
+            segment += 1
+            next_segment = segment_starts[segment + 1] if segment + 1 < n_segments else n_steps + 1
         for j in range(W):
             _observe(L, j, n_steps * dt, max_penetration)
+        _flush_segment(L, segments, segment, lo)
         if n_steps == n_burn:
             _start_whirl_angle(L)
         for j in range(W):
@@ -636,7 +692,12 @@ A_LONG, A_FORCE_FINE, A_EVENT_STEP, A_STEPS = _A + 72, _A + 73, _A + 74, _A + 75
 A_FINE_STEPS, A_REJECTED, A_STEP_COUNT, A_WINDOW_OPEN = _A + 76, _A + 77, _A + 78, _A + 79
 A_MEMBER, A_NEXT_RECORD, A_DONE, A_RECORDED = _A + 80, _A + 81, _A + 82, _A + 83
 A_T_START, A_OPENED = _A + 84, _A + 85  # the step's start time; 1 when the window opened at its end
-N_ADAPTIVE_ROWS = _A + 86
+# the current sub-window's accumulators (as L_SEG_*; contact and backward-whirl time in s), whether
+# the last observed state was in sustained backward whirl, the sub-window's index and end time
+A_SEG_CONTACT_TIME, A_SEG_IMPACTS, A_SEG_FIRST = _A + 86, _A + 87, _A + 88
+A_SEG_BACKWARD_TIME, A_SEG_FIRST_BACKWARD, A_IN_SUSTAINED = _A + 89, _A + 90, _A + 91
+A_SEG_INDEX, A_SEG_END = _A + 92, _A + 93
+N_ADAPTIVE_ROWS = _A + 94
 
 
 @njit(inline="always", error_model="numpy")
@@ -747,15 +808,20 @@ def _adaptive_observe(L, j, t_end, max_penetration):
     L[A_RUN_START, j] = run_start if folded else L[A_RUN_START, j]
     touched = (1.0 if touching else L[A_RUN_TOUCHED, j]) if backward else 0.0
     L[A_RUN_TOUCHED, j] = touched if folded else L[A_RUN_TOUCHED, j]
-    sustained = (backward & (L[A_RUN_TOUCHED, j] > 0.0) & (L[A_SUSTAINED, j] < 0.0)
-                 & (t - run_start >= SUSTAINED_BACKWARD_WHIRL))
+    qualifies = backward & (L[A_RUN_TOUCHED, j] > 0.0) & (t - run_start >= SUSTAINED_BACKWARD_WHIRL)
+    sustained = qualifies & (L[A_SUSTAINED, j] < 0.0)
     L[A_SUSTAINED, j] = run_start if sustained else L[A_SUSTAINED, j]
+    L[A_IN_SUSTAINED, j] = (1.0 if qualifies else 0.0) if folded else L[A_IN_SUSTAINED, j]
+    impact = touching & (L[A_IN_CONTACT, j] == 0.0)
+    L[A_SEG_IMPACTS, j] += 1.0 if impact else 0.0
+    L[A_SEG_FIRST, j] = t if touching & (L[A_SEG_FIRST, j] < 0.0) else L[A_SEG_FIRST, j]
+    L[A_SEG_FIRST_BACKWARD, j] = t if qualifies & (L[A_SEG_FIRST_BACKWARD, j] < 0.0) else L[A_SEG_FIRST_BACKWARD, j]
     L[A_R_MAX, j] = max(L[A_R_MAX, j], r)
     L[A_X_MAX, j] = max(L[A_X_MAX, j], abs(x))
     L[A_Y_MAX, j] = max(L[A_Y_MAX, j], abs(y))
     L[A_V_MAX, j] = max(L[A_V_MAX, j], speed)
     L[A_CONTACTS, j] += 1.0 if touching else 0.0
-    L[A_IMPACTS, j] += 1.0 if touching & (L[A_IN_CONTACT, j] == 0.0) else 0.0
+    L[A_IMPACTS, j] += 1.0 if impact else 0.0
     L[A_FIRST, j] = t if touching & (L[A_FIRST, j] < 0.0) else L[A_FIRST, j]
     L[A_PEAK, j] = max(L[A_PEAK, j], penetration)  # r = 0 when not folded: no change
     below = folded & (L[A_PREV_Y, j] + y < 0.0)  # winding count, as in :func:`_observe`
@@ -785,6 +851,37 @@ def _adaptive_open_window(L, j):
     L[A_CONTACT_TIME, j] = 0.0
     L[A_WHIRL_IN_CONTACT, j] = 0.0
     L[A_WINDOW_OPEN, j] = 1.0
+
+
+@njit(inline="always")
+def _adaptive_flush_segment(L, j, segments, segment_starts):
+    """Lane ``j``'s state at ``A_T`` lies at or after its sub-window's end (or its member is
+    finished): write the sub-window's accumulators, restart them, and move to the sub-window that
+    holds ``A_T`` (one a single step jumped over keeps the wrapper's empty values)."""
+    i = int(L[A_MEMBER, j])
+    segment = int(L[A_SEG_INDEX, j])
+    segments[S_CONTACT, segment, i] = L[A_SEG_CONTACT_TIME, j]
+    segments[S_IMPACTS, segment, i] = L[A_SEG_IMPACTS, j]
+    segments[S_FIRST_CONTACT, segment, i] = L[A_SEG_FIRST, j]
+    segments[S_BACKWARD, segment, i] = L[A_SEG_BACKWARD_TIME, j]
+    segments[S_FIRST_BACKWARD, segment, i] = L[A_SEG_FIRST_BACKWARD, j]
+    L[A_SEG_CONTACT_TIME, j] = 0.0
+    L[A_SEG_IMPACTS, j] = 0.0
+    L[A_SEG_FIRST, j] = -1.0
+    L[A_SEG_BACKWARD_TIME, j] = 0.0
+    L[A_SEG_FIRST_BACKWARD, j] = -1.0
+    _adaptive_enter_segment(L, j, segment_starts)
+
+
+@njit(inline="always")
+def _adaptive_enter_segment(L, j, segment_starts):
+    """Set lane ``j``'s sub-window to the one that holds its time ``A_T`` and its end time."""
+    segment = int(L[A_SEG_INDEX, j])
+    n_segments = segment_starts.shape[0]
+    while segment + 1 < n_segments and L[A_T, j] >= segment_starts[segment + 1]:
+        segment += 1
+    L[A_SEG_INDEX, j] = segment
+    L[A_SEG_END, j] = segment_starts[segment + 1] if segment + 1 < n_segments else math.inf
 
 
 @njit(inline="always")
@@ -834,7 +931,8 @@ def _adaptive_record(trajectories, slot, row, L, j, s):
 
 @njit(inline="always")
 def _adaptive_load(L, j, i, member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
-                   dt, max_step, t_burn, t_end, max_penetration, record_slot, trajectories):
+                   dt, max_step, t_burn, t_end, max_penetration, record_slot, trajectories,
+                   segment_starts):
     """Start member ``i`` in lane ``j`` at t = 0: parameters, state, phase 0, the accumulators,
     the state at t = 0 observed (and recorded)."""
     for row in range(N_PARAM_ROWS):
@@ -850,6 +948,9 @@ def _adaptive_load(L, j, i, member_params, initial_state, phase_h_sin_beta, phas
     L[A_FAILURE, j] = -1.0
     L[A_RUN_START, j] = -1.0
     L[A_SUSTAINED, j] = -1.0
+    L[A_SEG_FIRST, j] = -1.0
+    L[A_SEG_FIRST_BACKWARD, j] = -1.0
+    _adaptive_enter_segment(L, j, segment_starts)  # A_T = 0 and A_SEG_INDEX = 0: the first one
     L[A_PREV_X, j] = x
     L[A_PREV_Y, j] = y
     L[A_MEMBER, j] = i
@@ -875,8 +976,10 @@ def _adaptive_load(L, j, i, member_params, initial_state, phase_h_sin_beta, phas
 
 
 @njit(inline="always")
-def _adaptive_finish(L, j, quantities, t_burn, t_end):
-    """Write lane ``j``'s member into ``quantities`` (rows ``Q_*``), as the fixed kernel does."""
+def _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts):
+    """Write lane ``j``'s member into ``quantities`` (rows ``Q_*``), as the fixed kernel does, and
+    its last sub-window into ``segments``."""
+    _adaptive_flush_segment(L, j, segments, segment_starts)
     i = int(L[A_MEMBER, j])
     if L[A_WINDOW_OPEN, j] == 0.0:  # failed before the window opened: the window saw nothing
         _adaptive_open_window(L, j)
@@ -917,7 +1020,7 @@ def _adaptive_finish(L, j, quantities, t_burn, t_end):
 @njit(cache=True, nogil=True, error_model="numpy")
 def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
                                 dt, max_step, t_end, t_burn, max_penetration, record_interval,
-                                record_slot, quantities, trajectories):
+                                record_slot, quantities, trajectories, segment_starts, segments):
     """Advance every member from t = 0 to ``t_end`` with classical RK4 on its own clock.
 
     Parameters
@@ -933,6 +1036,9 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
         ``Q_CONTACT_TIME*``, step counts in ``Q_*STEPS``).
     trajectories : (n_recorded, n_records, N_RECORD_COLUMNS) float64 output, row m at
         t = m * record_interval (rows after a failure are left as they are).
+    segment_starts : (K,) float64, the start time of each sub-window, s: 0 first, increasing.
+    segments : (N_SEGMENT_ROWS, K, n) float64 output, rows ``S_*`` per sub-window (the wrapper
+        fills it with the values of an empty sub-window first).
     """
     n_members = member_params.shape[1]
     n_records = trajectories.shape[1]
@@ -951,10 +1057,10 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
         while queued < n_members and L[A_MEMBER, j] < 0.0:
             _adaptive_load(L, j, queued, member_params, initial_state, phase_h_sin_beta,
                            phase_h_cos_beta, dt, max_step, t_burn, t_end, max_penetration,
-                           record_slot, trajectories)
+                           record_slot, trajectories, segment_starts)
             queued += 1
             if L[A_DONE, j] > 0.0:
-                _adaptive_finish(L, j, quantities, t_burn, t_end)
+                _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts)
                 L[A_MEMBER, j] = -1.0
             else:
                 active += 1
@@ -1054,11 +1160,14 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
                 touching += 1 if L[A_SR, j] * L[A_SR, j] > c_0 * c_0 * (1.0 - CONTACT_TEST_MARGIN) else 0
         # ---- the accepted steps: time, contact time, forcing phase ----
         events = 0
+        crossed = 0  # lanes whose new state opens a new sub-window
         for j in range(W):
             accepted = (L[A_BAD, j] == 0.0) & (L[A_DONE, j] == 0.0)
             h = L[A_H, j] if accepted else 0.0
             in_contact = L[A_IN_CONTACT, j] > 0.0  # the step's start state (left-point rule)
             L[A_CONTACT_TIME, j] += h if in_contact else 0.0
+            L[A_SEG_CONTACT_TIME, j] += h if in_contact else 0.0  # the start's sub-window
+            L[A_SEG_BACKWARD_TIME, j] += h if L[A_IN_SUSTAINED, j] > 0.0 else 0.0
             ox = L[A_OX, j]; oy = L[A_OY, j]
             start_rate = (oy * L[A_OVX, j] - ox * L[A_OVY, j]) / (ox * ox + oy * oy) if in_contact else 0.0
             L[A_WHIRL_IN_CONTACT, j] += h * start_rate
@@ -1067,6 +1176,7 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
             L[A_FORCE_FINE, j] = 0.0 if accepted else L[A_FORCE_FINE, j]
             L[A_T_START, j] = L[A_T, j]
             L[A_T, j] = L[A_T_NEXT, j] if accepted else L[A_T, j]
+            crossed += 1 if accepted & (L[A_T, j] >= L[A_SEG_END, j]) else 0
             L[A_STEP_COUNT, j] += 1.0 if accepted else 0.0
             L[A_SIN, j] = L[A_SIN_END, j] if accepted else L[A_SIN, j]
             L[A_COS, j] = L[A_COS_END, j] if accepted else L[A_COS, j]
@@ -1086,6 +1196,10 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
                     if t >= t_burn and L[A_WINDOW_OPEN, j] == 0.0:
                         _adaptive_open_window(L, j)
                         L[A_OPENED, j] = 1.0
+        if crossed > 0:  # before the observation: the new state belongs to the next sub-window
+            for j in range(W):
+                if (L[A_BAD, j] == 0.0) & (L[A_DONE, j] == 0.0) & (L[A_T, j] >= L[A_SEG_END, j]):
+                    _adaptive_flush_segment(L, j, segments, segment_starts)
         # ---- observe the new states (a failing member is done) ----
         finished = 0
         for j in range(W):
@@ -1123,16 +1237,16 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
                                        phase_h_cos_beta, i)
             if done:
                 L[A_DONE, j] = 1.0
-                _adaptive_finish(L, j, quantities, t_burn, t_end)
+                _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts)
                 L[A_MEMBER, j] = -1.0
                 active -= 1
                 while queued < n_members and L[A_MEMBER, j] < 0.0:
                     _adaptive_load(L, j, queued, member_params, initial_state, phase_h_sin_beta,
                                    phase_h_cos_beta, dt, max_step, t_burn, t_end,
-                                   max_penetration, record_slot, trajectories)
+                                   max_penetration, record_slot, trajectories, segment_starts)
                     queued += 1
                     if L[A_DONE, j] > 0.0:
-                        _adaptive_finish(L, j, quantities, t_burn, t_end)
+                        _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts)
                         L[A_MEMBER, j] = -1.0
                     else:
                         active += 1

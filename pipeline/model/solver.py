@@ -61,6 +61,21 @@ def kernel_fingerprint() -> str:
     return digest.hexdigest()[:16]
 
 
+#: Most sub-windows of a run: two digits in the column names ``swNN_*``, and more than a few
+#: dozen leave too few events in each for the stationarity tests to mean anything.
+MAX_SUB_WINDOWS = 99
+
+#: The per-sub-window columns of a result table, ``swNN_<name>`` for sub-window NN (docs/model.md
+#: section 7): shares of the sub-window's time, counts, and first-event times (NaN: none).
+SUB_WINDOW_COLUMNS = ("contact_share", "impacts", "first_contact_time", "backward_whirl_share",
+                      "first_backward_whirl_time")
+
+
+def sub_window_column(k: int, name: str) -> str:
+    """The result column of quantity ``name`` (one of :data:`SUB_WINDOW_COLUMNS`) in sub-window k."""
+    return f"sw{k:02d}_{name}"
+
+
 #: Default burn-in (docs/model.md section 7): from rest at the centre the first beats of the free
 #: vibration reach nearly twice the steady orbit; measured, none touch the wall after 20 s.
 DEFAULT_BURN_IN = 20.0
@@ -88,6 +103,9 @@ class RunSettings:
     stepping : ``"fixed"`` or ``"adaptive"`` (:data:`STEPPING_SCHEMES`); with ``adaptive``, ``dt``
         is the step near the wall and ``max_step`` the step off it.
     max_step : longest adaptive step, s (at least ``dt``).
+    sub_windows : number K of equal sub-windows of [0, T] over which the kernel also counts
+        contacts, impacts and sustained backward whirl (:attr:`sub_window_bounds`; the analysis
+        tests stationarity on them and measures rates after any of their boundaries).
     """
 
     t_end: float
@@ -99,6 +117,7 @@ class RunSettings:
     rolling_contact_fraction: float = 0.9
     stepping: str = "fixed"
     max_step: float = DEFAULT_MAX_STEP
+    sub_windows: int = 1
 
     def __post_init__(self) -> None:
         if self.stepping not in STEPPING_SCHEMES:
@@ -115,6 +134,10 @@ class RunSettings:
             raise ValueError(f"record_every must be a positive integer, got {self.record_every!r}")
         if self.stepping == "adaptive" and self.max_step < self.dt:
             raise ValueError(f"max_step = {self.max_step} s is shorter than dt = {self.dt} s")
+        if (isinstance(self.sub_windows, bool) or int(self.sub_windows) != self.sub_windows
+                or not 1 <= self.sub_windows <= min(MAX_SUB_WINDOWS, self.n_steps)):
+            raise ValueError(f"sub_windows must be an integer in 1..{min(MAX_SUB_WINDOWS, self.n_steps)}, "
+                             f"got {self.sub_windows!r}")
 
     @property
     def adaptive(self) -> bool:
@@ -141,6 +164,21 @@ class RunSettings:
     @property
     def n_burn(self) -> int:
         return int(round(self.burn_in_time / self.dt))
+
+    @property
+    def sub_window_start_steps(self) -> np.ndarray:
+        """(K,) int64: the first state (step index) of each sub-window of the fixed kernel."""
+        k = np.arange(int(self.sub_windows), dtype=np.int64)
+        return (k * self.n_steps) // int(self.sub_windows)
+
+    @property
+    def sub_window_bounds(self) -> np.ndarray:
+        """(K + 1,) float64: the sub-windows' bounds in s, 0 first and T last. Fixed stepping puts
+        them on the nearest earlier step (a state belongs to the sub-window that holds its time)."""
+        K = int(self.sub_windows)
+        if self.adaptive:
+            return np.arange(K + 1, dtype=np.float64) * (self.t_end / K)
+        return np.append(self.sub_window_start_steps * self.dt, self.n_steps * self.dt)
 
 
 @dataclass
@@ -261,10 +299,14 @@ def simulate_ensemble(
     record_slot[record] = np.arange(len(record))
     trajectories = np.zeros((len(record), settings.n_records, K.N_RECORD_COLUMNS))
     quantities = np.zeros((K.N_QUANTITY_ROWS, padded))
-    _run_kernel(settings, threads, member_params, initial, h_sin, h_cos, record_slot, quantities, trajectories)
+    segments = np.zeros((K.N_SEGMENT_ROWS, int(settings.sub_windows), padded))
+    segments[[K.S_FIRST_CONTACT, K.S_FIRST_BACKWARD]] = -1.0  # an empty sub-window: no first event
+    _run_kernel(settings, threads, member_params, initial, h_sin, h_cos, record_slot, quantities, trajectories,
+                segments)
 
     quantities = quantities[:, :n]
-    table = summarize(quantities, members, settings)
+    table = pd.concat([summarize(quantities, members, settings),
+                       summarize_sub_windows(segments[:, :, :n], settings)], axis=1)
     final = quantities[[K.Q_FINAL_X, K.Q_FINAL_Y, K.Q_FINAL_VX, K.Q_FINAL_VY]].T.copy()
     traj = {}
     for slot, i in enumerate(record):
@@ -286,7 +328,7 @@ def simulate_ensemble(
 
 
 def _run_kernel(settings: RunSettings, threads: int | None, member_params, initial, h_sin, h_cos,
-                record_slot, quantities, trajectories) -> None:
+                record_slot, quantities, trajectories, segments) -> None:
     """Run the kernel of ``settings.stepping`` on ``threads`` threads (default all cores).
 
     The members are cut into one contiguous group of whole blocks per thread and each group runs
@@ -313,18 +355,22 @@ def _run_kernel(settings: RunSettings, threads: int | None, member_params, initi
         part_slot[recorded] = np.arange(len(recorded))
         part_trajectories = np.zeros((len(recorded),) + trajectories.shape[1:])
         part_quantities = np.zeros((quantities.shape[0], hi - lo))
+        part_segments = np.ascontiguousarray(segments[:, :, lo:hi])
         arrays = (np.ascontiguousarray(member_params[:, lo:hi]), np.ascontiguousarray(initial[:, lo:hi]),
                   np.ascontiguousarray(h_sin[:, lo:hi]), np.ascontiguousarray(h_cos[:, lo:hi]))
         if settings.adaptive:
             K.integrate_ensemble_adaptive(*arrays, float(settings.dt), float(settings.max_step),
                                           float(settings.t_end), float(settings.burn_in_time),
                                           float(settings.max_penetration), float(settings.record_interval),
-                                          part_slot, part_quantities, part_trajectories)
+                                          part_slot, part_quantities, part_trajectories,
+                                          np.ascontiguousarray(settings.sub_window_bounds[:-1]), part_segments)
         else:
             K.integrate_ensemble(*arrays, float(settings.dt), settings.n_steps, settings.n_burn,
                                  float(settings.max_penetration), int(settings.record_every), part_slot,
-                                 part_quantities, part_trajectories)
+                                 part_quantities, part_trajectories, settings.sub_window_start_steps,
+                                 part_segments)
         quantities[:, lo:hi] = part_quantities
+        segments[:, :, lo:hi] = part_segments
         trajectories[slots] = part_trajectories
 
     if groups == 1:
@@ -389,6 +435,32 @@ def summarize(quantities: np.ndarray, members: Sequence[BhaParams], settings: Ru
         }
     )
     return table
+
+
+def summarize_sub_windows(segments: np.ndarray, settings: RunSettings) -> pd.DataFrame:
+    """The kernel's sub-window accumulators ``segments`` (N_SEGMENT_ROWS, K, n) as the columns
+    ``swNN_*`` of :data:`SUB_WINDOW_COLUMNS`: time shares of each sub-window (fixed stepping:
+    states over the sub-window's states, the state at T in the last; adaptive: time over its
+    length), impact counts, and first-event times in s (NaN: none in that sub-window)."""
+    K_windows = int(settings.sub_windows)
+    if settings.adaptive:
+        length = np.diff(settings.sub_window_bounds)
+    else:
+        starts = settings.sub_window_start_steps
+        length = np.diff(np.append(starts, settings.n_steps + 1)).astype(np.float64)  # states
+    columns = {}
+    for k in range(K_windows):
+        contact = np.minimum(segments[K.S_CONTACT, k] / length[k], 1.0)  # a sum of steps: rounding
+        backward = np.minimum(segments[K.S_BACKWARD, k] / length[k], 1.0)
+        first = segments[K.S_FIRST_CONTACT, k]
+        first_backward = segments[K.S_FIRST_BACKWARD, k]
+        columns[sub_window_column(k, "contact_share")] = contact
+        columns[sub_window_column(k, "impacts")] = segments[K.S_IMPACTS, k].astype(np.int64)
+        columns[sub_window_column(k, "first_contact_time")] = np.where(first >= 0, first, np.nan)
+        columns[sub_window_column(k, "backward_whirl_share")] = backward
+        columns[sub_window_column(k, "first_backward_whirl_time")] = np.where(first_backward >= 0, first_backward,
+                                                                              np.nan)
+    return pd.DataFrame(columns)
 
 
 def trajectory_frame(record: np.ndarray, phases: np.ndarray, interval: float) -> pd.DataFrame:

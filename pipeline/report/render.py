@@ -21,6 +21,7 @@ from . import study_sections as sections
 from .cells import plain, table
 from .reproduction_sections import reproduction_section
 from .rare_sections import rare_section
+from .rate_sections import rate_section
 from .review_sections import review_section
 
 TEMPLATE_NAME = "template.html.j2"
@@ -85,6 +86,7 @@ def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], 
             tables, trajectories, results,
             sections.MAX_REPRODUCTION_TRAJECTORIES if reproduction["enabled"] else sections.MAX_TRAJECTORIES),
         "reproduction": reproduction,
+        "rates": rate_section(tables, config),
         "review": review_section(tables, config),
         "rare": rare_section(tables),
     }

@@ -229,7 +229,7 @@ def _check_window(study: Study, base, source: str) -> None:
     from ..model.solver import RunSettings
 
     sim = study.simulation
-    burn = RunSettings(t_end=sim.t_end, dt=sim.dt, burn_in=sim.burn_in).burn_in_time
+    burn = RunSettings(t_end=sim.t_end, dt=sim.dt, burn_in=sim.window_start).burn_in_time
     rpm = slowest_rpm(study, base)
     problem = check_analysis_window(sim.t_end, burn, rpm)
     if problem:

@@ -73,6 +73,10 @@ def _distinct(value, what: str = "values"):
     return value
 
 
+#: Fewest sub-windows a stationarity test compares: three degrees of freedom for the omnibus
+#: test, and a trend over fewer points than four says little.
+MIN_SUB_WINDOWS = 4
+
 Law = Literal["bending", "paper"]
 Stepping = Literal["fixed", "adaptive"]
 
@@ -80,7 +84,15 @@ Stepping = Literal["fixed", "adaptive"]
 class Simulation(_Section):
     t_end: float = Field(120.0, gt=0, allow_inf_nan=False)  # s
     dt: float = Field(1e-4, gt=0, allow_inf_nan=False)  # s
-    burn_in: float = Field(20.0, ge=0, allow_inf_nan=False)  # s, start of the analysis window
+    # s, start of the analysis window of the *_after_burn_in columns; "auto": that window starts at
+    # min(20 s, T/2) (solver.DEFAULT_BURN_IN) and the rates start at the earliest sub-window
+    # boundary after which the run is found stationary (pipeline/analysis/rates.py)
+    burn_in: float | Literal["auto"] = 20.0
+    # K equal sub-windows of [0, T] in which the kernel also counts contacts, impacts and
+    # sustained backward whirl: the stationarity tests compare them, and a rate can start at any
+    # of their boundaries. 12 gives 5 s pieces of a 60 s run, several rotations and collisions
+    # each; the tests need at least MIN_SUB_WINDOWS of them after the burn-in.
+    sub_windows: int = Field(12)
     max_penetration: float = Field(2e-3, gt=0, allow_inf_nan=False)  # m, see RunSettings
     record_per_scenario: int = Field(1, ge=0)  # trajectories kept per scenario (first replicates)
     record_every: int = Field(50, ge=1)  # steps between recorded trajectory samples
@@ -103,10 +115,31 @@ class Simulation(_Section):
     @field_validator("dt", "burn_in")
     @classmethod
     def _within_horizon(cls, value, info):
+        if value == "auto":
+            return value
+        if not math.isfinite(value):
+            raise ValueError(f"must be a finite number of seconds (or auto), got {value}")
+        if value < 0:
+            raise ValueError(f"must be at least 0 s (or auto), got {value} s")
         t_end = info.data.get("t_end")
         if t_end is not None and value >= t_end:
             raise ValueError(f"must be smaller than t_end = {t_end} s, got {value} s")
         return value
+
+    @field_validator("sub_windows")
+    @classmethod
+    def _enough_sub_windows(cls, value):
+        from ..model.solver import MAX_SUB_WINDOWS
+
+        if not MIN_SUB_WINDOWS <= value <= MAX_SUB_WINDOWS:
+            raise ValueError(f"must be an integer in {MIN_SUB_WINDOWS}..{MAX_SUB_WINDOWS}: the stationarity test "
+                             f"compares at least {MIN_SUB_WINDOWS} sub-windows, got {value}")
+        return value
+
+    @property
+    def window_start(self) -> float | None:
+        """The start of the *_after_burn_in window in s (None: the solver's default)."""
+        return None if self.burn_in == "auto" else float(self.burn_in)
 
 
 #: The schedulers bha knows by name; anything else must be a dask scheduler address.
@@ -291,15 +324,28 @@ class OperatingPoint(_Section):
     weight_on_bit: float = Field(gt=0, allow_inf_nan=False)
 
 
+class RateTarget(_Section):
+    """An envelope's target as a rate: the first-event hazard per hour of ``event`` after the
+    burn-in (pipeline/analysis/rates.py) must stay at or below ``rate_per_hour``."""
+
+    event: Literal["contact", "backward_whirl"] = "contact"
+    rate_per_hour: float = Field(gt=0, allow_inf_nan=False)  # 1/h
+
+
 class Envelope(_Section):
-    """The operating envelope at resolution: for each weight on bit (and candidate), the largest
-    rotation speed with P(event) <= target, found by a sequential bisection on the rpm lattice
+    """The operating envelope at resolution, for each weight on bit (and candidate).
+
+    With a rate ``target: {event, rate_per_hour}``: the severity curve, every lattice speed's
+    rate per hour with more replicates only where a point is undecided, and the safe rpm
+    intervals and unsafe bands it gives, assuming nothing about how risk varies with rpm
+    (pipeline/analysis/rate_curve.py). With a probability ``target``: the largest speed with
+    P(event) <= target by a sequential bisection, which assumes P rises with rpm
     (pipeline/analysis/envelope_search.py)."""
 
     medium: str = "air"
     set: dict[str, Any] = Field(default_factory=dict)
-    event: str = "contact_after_burn_in"
-    target: float = Field(0.1, gt=0, lt=1)
+    event: str = "contact_after_burn_in"  # of a probability target
+    target: RateTarget | Annotated[float, Field(gt=0, lt=1)] = 0.1
     rpm: RpmRange
     weight_on_bit: _items(StrictFloat, min_length=1)  # N
     batch: int = Field(128, ge=1)  # replicates per look at a point
@@ -310,6 +356,31 @@ class Envelope(_Section):
     @classmethod
     def _event(cls, value):
         return _known_event(value)
+
+    @field_validator("target", mode="before")
+    @classmethod
+    def _target(cls, value):
+        """One message per way to get the target wrong (a union's own message names only its
+        first branch)."""
+        if isinstance(value, dict):
+            unknown = sorted(set(value) - {"event", "rate_per_hour"})
+            if unknown:
+                raise ValueError(f"unknown key {unknown[0]!r} of a rate target {{event, rate_per_hour}}")
+            if "rate_per_hour" not in value:
+                raise ValueError("a rate target needs rate_per_hour (1/h), e.g. {event: contact, rate_per_hour: 1.0}")
+            rate = value["rate_per_hour"]
+            if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (math.isfinite(rate) and rate > 0):
+                raise ValueError(f"rate_per_hour must be a positive finite number of events per hour, got {short_repr(rate)}")
+            if value.get("event", "contact") not in ("contact", "backward_whirl"):
+                raise ValueError(f"the event of a rate target must be contact or backward_whirl, got "
+                                 f"{short_repr(value.get('event'))}")
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"must be a probability in (0, 1) or a rate {{event: contact, rate_per_hour: 1.0}}, "
+                             f"got {short_repr(value)}")
+        if not 0 < value < 1:
+            raise ValueError(f"a probability target must be greater than 0 and less than 1, got {value}")
+        return float(value)
 
     @field_validator("weight_on_bit")
     @classmethod
@@ -539,6 +610,14 @@ class Sensitivity(_Section):
         return value
 
 
+class Operation(_Section):
+    """How long the operation the rates answer for lasts."""
+
+    # h: P(event within the exposure) = 1 - exp(-rate x exposure) is reported beside each rate;
+    # one hour of drilling at a speed is the unit a driller plans in
+    exposure: float = Field(1.0, gt=0, allow_inf_nan=False)
+
+
 class Study(_Section):
     name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_-]*$")  # outputs go to data/<name>/, reports/<name>.html
     seed: int = Field(ge=0)
@@ -546,6 +625,7 @@ class Study(_Section):
     simulation: Simulation = Simulation()
     execution: Execution = Execution()
     analysis: Analysis = Analysis()
+    operation: Operation = Operation()
     scenarios: Scenarios = Scenarios()
     sweeps: dict[str, Sweep] = Field(default_factory=dict)
     grids: dict[str, Grid] = Field(default_factory=dict)

@@ -5,6 +5,9 @@ seed: 11
 bha: configs/bha.yaml
 simulation: {t_end: 3.0, dt: 1.0e-4, burn_in: 1.0, max_penetration: 2.0e-3, record_per_scenario: 0, record_every: 100}
 execution: {chunk_size: 32, scheduler: synchronous}
+operation:
+  exposure: 1.0
+
 analysis: {confidence: 0.95, target_half_width: 0.05, bootstrap: 20, max_failed_fraction: 0.5}
 scenarios: {replicates: 6, cases: {}}
 sweeps:

@@ -13,6 +13,9 @@ simulation:
 execution:
   chunk_size: 32
   scheduler: synchronous
+operation:
+  exposure: 1.0
+
 analysis:
   confidence: 0.95
   target_half_width: 0.05

@@ -30,7 +30,7 @@ from pipeline.vocabulary import EVENTS, quantity
 from .conftest import HOSTILE_NAME
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-STUDY_SECTIONS = ("conclusions", "summary", "configuration", "probabilities", "distributions", "sensitivity", "convergence",
+STUDY_SECTIONS = ("conclusions", "summary", "configuration", "rates", "probabilities", "distributions", "sensitivity", "convergence",
                   "failures", "trajectories")
 TINY_VARIANTS = ("tiny_report", "constant_report", "all_constant_report", "penetration_report",
                  "no_sensitivity_report", "escaped_report")
@@ -62,7 +62,10 @@ def _images(text: str) -> list[dict]:
 
 
 def _section(text: str, name: str) -> str:
-    start = re.search(f'<section id="{name}"[ >]', text).start()
+    found = re.search(f'<section id="{name}"[ >]', text)
+    if found is None:  # a section the study has nothing for (the rates of a table set without them)
+        return ""
+    start = found.start()
     return text[start:text.index("</section>", start)]
 
 
@@ -174,6 +177,9 @@ def _study_images(rendered) -> dict[str, int]:
     convergence = tables.get("convergence_probability")
     return {
         "conclusions": 0, "summary": 0, "configuration": 0,
+        # the log-survival of first contacts (and the rpm curve of an envelope)
+        "rates": int(tables.get("rate_survival") is not None and (tables["rate_survival"]["event"] == "contact").any())
+        + int(tables.get("envelope_curve") is not None and len(tables["envelope_curve"]) > 0),
         "probabilities": int(tables["probabilities"]["scenario"].isin(shown).any()),
         "distributions": int(len(members) > 0),
         # bars for every quantity that varied and has an estimate (constant or undefined: words)
@@ -215,10 +221,11 @@ def test_every_image_is_an_embedded_figure_and_one_per_figure(variant, request):
 
 
 def test_tiny_report_draws_every_kind_of_figure(tiny_report):
-    # probabilities, distributions, Sobol, convergence, and each recorded trajectory
+    # rates (log-survival), probabilities, distributions, Sobol, convergence, and each recorded
+    # trajectory
     n_recorded = tiny_report.trajectories["realization"].nunique()
     assert n_recorded == len(tiny_report.config["scenarios"]["cases"]) * tiny_report.config["simulation"]["record_per_scenario"]
-    assert tiny_report.drawn == 4 + n_recorded
+    assert tiny_report.drawn == 5 + n_recorded
 
 
 def test_nothing_is_fetched_from_outside_the_file(tiny_report):
@@ -305,9 +312,10 @@ def test_study_without_sensitivity_design_renders(no_sensitivity_report, tiny_re
     assert "sensitivity" not in no_sensitivity_report.config and "sobol" not in no_sensitivity_report.tables
     text = no_sensitivity_report.text
     assert "no sensitivity design" in _section(text, "sensitivity")
-    # probabilities, distributions, convergence (one panel) and the recorded trajectories: no Sobol figure
+    # rates (log-survival), probabilities, distributions, convergence (one panel) and the recorded
+    # trajectories: no Sobol figure
     n_recorded = no_sensitivity_report.trajectories["realization"].nunique()
-    assert no_sensitivity_report.drawn == len(_images(text)) == 3 + min(MAX_TRAJECTORIES, n_recorded)
+    assert no_sensitivity_report.drawn == len(_images(text)) == 4 + min(MAX_TRAJECTORIES, n_recorded)
     # an empty sobol table means the same as none
     tables = dict(tiny_report.tables, sobol=tiny_report.tables["sobol"].iloc[0:0])
     text = render_report(tiny_report.study, tables, tiny_report.results, tiny_report.trajectories.iloc[0:0])
@@ -322,7 +330,7 @@ def test_all_constant_sobol_draws_no_bars(all_constant_report):
     assert "contacted_after_burn_in did not vary over the design" in section
     assert "<img" not in section and "<table" not in section
     n_recorded = all_constant_report.trajectories["realization"].nunique()
-    assert all_constant_report.drawn == 3 + min(MAX_TRAJECTORIES, n_recorded)
+    assert all_constant_report.drawn == 4 + min(MAX_TRAJECTORIES, n_recorded)  # with the rates' figure
 
 
 def test_trajectories_one_per_scenario_first_and_at_most_six(tiny_report):

@@ -1,0 +1,220 @@
+"""The report's first answer: rates per hour of drilling in the stationary part of each run.
+
+A table of the first-event hazards (contact, sustained backward whirl) and the impact rate with
+their intervals, P(event within the study's exposure), the burn-in each rate starts at and why a
+rate is missing; the candidates' rate ratios; the log-survival of first-event times per case (a
+straight line for a constant hazard, the fitted rate drawn over it); and the severity-against-rpm
+curve of the envelope's points with the bands above the rate target shaded. Every number comes
+from the analysis tables ``rates``, ``rate_comparison``, ``rate_survival`` and
+``stationary_shares`` (:mod:`pipeline.analysis.rates`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from ..vocabulary import DASH
+from .cells import HtmlTable, embed_figure, is_missing, num, table
+from .review_sections import VERDICT_COLOURS
+from .style import MAX_WIDTH, figure_style
+
+EVENT_WORDS = {"contact": "wall contact", "backward_whirl": "sustained backward whirl", "impact": "impacts"}
+
+#: Panels of the log-survival figure: one per case; a study with more cases shows the first ones.
+MAX_SURVIVAL_PANELS = 6
+
+
+def exposure_words(hours: float) -> str:
+    """``1 hour``, ``30 minutes``, ``8 hours`` of drilling."""
+    if hours < 1.0:
+        return f"{hours * 60:g} minutes"
+    return f"{hours:g} hour" + ("" if hours == 1.0 else "s")
+
+
+def _rate(value, low, high) -> str:
+    if is_missing(value):
+        return DASH
+    return f"{num(value, 3)} [{num(low, 3)}, {num(high, 3)}]"
+
+
+def _rates_table(rates: pd.DataFrame) -> HtmlTable:
+    out = HtmlTable(["candidate", "case", "rpm", "WOB (kN)", "medium", "event", "rate per hour [95 %]",
+                     "mean time to event (h)", "P(within exposure)", "burn-in (s)", "members", "events", "note"],
+                    [False, False, True, True, False, False, True, True, True, True, True, True, False], flag=12)
+    for row in rates.itertuples():
+        p = DASH if is_missing(row.p_exposure) else f"{row.p_exposure:.3f} [{row.p_exposure_low:.3f}, {row.p_exposure_high:.3f}]"
+        out.add([row.candidate or DASH, row.case, num(row.rpm), f"{row.weight_on_bit / 1e3:g}", row.medium,
+                 EVENT_WORDS.get(row.event, row.event), _rate(row.rate_per_hour, row.ci_low, row.ci_high),
+                 num(row.mean_time_to_event_hours, 3), p, num(row.burn_in_s, 3), num(row.members), num(row.events),
+                 row.note or DASH], "" if row.stationary else "miss")
+    return out
+
+
+def _ratio_table(comparison: pd.DataFrame) -> HtmlTable:
+    out = HtmlTable(["candidate", "case", "event", "rate candidate (1/h)", "rate baseline (1/h)", "ratio [95 %]",
+                     "events (candidate, baseline)", "verdict", "note"],
+                    [False, False, False, True, True, True, True, False, False], flag=7)
+    for row in comparison.itertuples():
+        ratio = DASH if is_missing(row.ratio) else f"{num(row.ratio, 3)} [{num(row.ci_low, 3)}, {num(row.ci_high, 3)}]"
+        out.add([row.candidate, row.case, EVENT_WORDS.get(row.event, row.event), num(row.rate_candidate, 3),
+                 num(row.rate_baseline, 3), ratio, f"{row.events_candidate}, {row.events_baseline}", row.verdict,
+                 row.note or DASH], "miss" if row.verdict == "riskier" else "")
+    return out
+
+
+def _shares_table(shares: pd.DataFrame) -> HtmlTable:
+    out = HtmlTable(["candidate", "case", "share of time", "value [95 %]", "burn-in (s)", "note"],
+                    [False, False, False, True, True, False])
+    for row in shares.itertuples():
+        value = DASH if is_missing(row.value) else f"{row.value:.3f} [{row.ci_low:.3f}, {row.ci_high:.3f}]"
+        out.add([row.candidate or DASH, row.case, row.share.replace("_", " ").replace(" time share", ""), value,
+                 num(row.burn_in_s, 3), row.note or DASH], "" if row.stationary else "miss")
+    return out
+
+
+def survival_figure(survival: pd.DataFrame, event: str = "contact"):
+    """Log-survival of the first ``event`` after the burn-in against time, one panel per case and
+    one line per candidate, with the constant-hazard fit exp(-rate (t - b)) dashed."""
+    rows = survival[survival["event"] == event]
+    cases = list(dict.fromkeys(rows["case"]))[:MAX_SURVIVAL_PANELS]
+    columns = min(3, len(cases))
+    lines = -(-len(cases) // columns)
+    with figure_style():
+        fig, axes = plt.subplots(lines, columns, figsize=(min(MAX_WIDTH, 3.3 * columns + 0.6), 2.9 * lines + 0.5),
+                                 layout="constrained", squeeze=False)
+        for ax, case in zip(axes.flat, cases):
+            for candidate, curve in rows[rows["case"] == case].groupby("candidate", sort=False):
+                curve = curve.sort_values("t")
+                line, = ax.step(curve["t"], curve["survival"], where="post", label=candidate or case)
+                if curve["fitted"].notna().any():
+                    ax.plot(curve["t"], curve["fitted"], "--", color=line.get_color(), linewidth=1)
+                ax.axvline(curve["burn_in_s"].iloc[0], color=line.get_color(), linewidth=0.6, alpha=0.5)
+            ax.set_yscale("log")
+            ax.set_title(case)
+            ax.set_xlabel("time t (s)")
+            ax.set_ylabel(f"P(no {EVENT_WORDS[event]} since the burn-in)")
+        for ax in list(axes.flat)[len(cases):]:
+            ax.set_visible(False)
+        axes.flat[0].legend(loc="lower left", fontsize="small")
+    return fig
+
+
+def rpm_curve_figure(curve: pd.DataFrame, bands: pd.DataFrame | None, operating_point: Mapping[str, float] | None):
+    """Rate per hour (log scale) against rpm of an envelope's lattice (``envelope_curve``), one
+    panel per weight on bit and one line per candidate, intervals as bars; the unsafe bands of
+    ``envelope_bands`` shaded, labelled open where they reach the lattice's edge. A zero rate sits
+    on the axis' floor; a cross at the top marks a point not stationary by t_end."""
+    wobs = sorted(curve["weight_on_bit"].unique())
+    target = float(curve["target_per_hour"].iloc[0])
+    event = str(curve["event"].iloc[0])
+    with figure_style():
+        fig, axes = plt.subplots(1, len(wobs), figsize=(min(MAX_WIDTH, 3.6 * len(wobs) + 0.8), 3.8),
+                                 layout="constrained", squeeze=False, sharey=True)
+        finite = curve["ci_high"].replace([np.inf, -np.inf], np.nan)
+        top = float(np.nanmax([finite.max(), target * 10.0])) * 2.0
+        # the floor: a decade and a half below the target, or below the smallest positive rate
+        positive = curve["rate_per_hour"].where(curve["rate_per_hour"] > 0)
+        bottom = float(np.nanmin([target / 30.0, positive.min() / 3.0]))
+        step = float(np.min(np.diff(np.sort(curve["rpm"].unique())))) if curve["rpm"].nunique() > 1 else 1.0
+        for ax, wob in zip(axes.flat, wobs):
+            here = curve[curve["weight_on_bit"] == wob]
+            for candidate, rows in here.groupby("candidate", sort=False):
+                rows = rows.sort_values("rpm")
+                rpm = rows["rpm"].to_numpy(dtype=float)
+                rate = rows["rate_per_hour"].to_numpy(dtype=float)
+                low, high = rows["ci_low"].to_numpy(dtype=float), rows["ci_high"].to_numpy(dtype=float)
+                shown = np.where(rate > 0, rate, bottom)
+                line, = ax.plot(rpm, shown, "o-", markersize=3, label=candidate or "design")
+                ax.vlines(rpm, np.maximum(np.nan_to_num(low, nan=bottom), bottom),
+                          np.minimum(np.nan_to_num(high, nan=top), top), color=line.get_color(), alpha=0.45)
+                missing = ~np.isfinite(rate)
+                ax.plot(rpm[missing], np.full(missing.sum(), top / 1.5), "x", color=line.get_color())
+            if bands is not None:
+                unsafe = bands[(bands["weight_on_bit"] == wob) & (bands["kind"] == "unsafe")]
+                for band in unsafe.itertuples():
+                    ax.axvspan(band.rpm_from - step / 2, band.rpm_to + step / 2, color="#d62828", alpha=0.07,
+                               linewidth=0)
+                    for flag, x in ((band.open_below, band.rpm_from), (band.open_above, band.rpm_to)):
+                        if flag:
+                            ax.annotate("open", (x, top / 3), fontsize="x-small", ha="center", color="#d62828")
+            ax.axhline(target, color="black", linewidth=0.8, linestyle=":")
+            if operating_point and float(operating_point.get("weight_on_bit", math.nan)) == float(wob):
+                ax.axvline(float(operating_point["rpm"]), color="black", linewidth=1.2, label="operating point")
+            ax.set_yscale("log")
+            ax.set_ylim(bottom, top)
+            ax.set_title(f"WOB {wob / 1e3:g} kN")
+            ax.set_xlabel("rotation speed (rpm)")
+        axes.flat[0].set_ylabel(f"{EVENT_WORDS[event]} rate per hour")
+        axes.flat[0].legend(loc="lower right", fontsize="small")
+    return fig
+
+
+def _bands_table(bands: pd.DataFrame) -> HtmlTable:
+    out = HtmlTable(["candidate", "WOB (kN)", "kind", "rpm", "bounded by", "certain"],
+                    [False, True, False, False, False, False])
+    for row in bands.itertuples():
+        below = "open" if row.open_below else num(row.bound_below)
+        above = "open" if row.open_above else num(row.bound_above)
+        span = f"{num(row.rpm_from)}-{num(row.rpm_to)}"
+        out.add([row.candidate or DASH, f"{row.weight_on_bit / 1e3:g}", row.kind, span, f"{below} / {above}",
+                 num(bool(row.certain))], "miss" if row.kind == "unsafe" else "")
+    return out
+
+
+def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -> dict[str, Any]:
+    """The template's rates context; ``enabled`` only when the analysis wrote ``rates``."""
+    rates = table(tables, "rates")
+    if rates is None:
+        return {"enabled": False}
+    operation = study.get("operation") or {}
+    hours = float(operation.get("exposure", rates["exposure"].iloc[0]))
+    cases = rates[rates["case"] != "envelope"]
+    section: dict[str, Any] = {"enabled": True, "exposure_words": exposure_words(hours), "lines": [],
+                               "table": None, "ratios": None, "shares": None, "survival": None, "curve": None,
+                               "bands": None}
+    for row in cases[cases["event"] == "contact"].itertuples():
+        who = f"{row.candidate} / {row.case}" if row.candidate else row.case
+        if row.stationary and not is_missing(row.rate_per_hour):
+            section["lines"].append(
+                f"{who}: {num(row.rate_per_hour, 3)} first contacts per hour [{num(row.ci_low, 3)}, {num(row.ci_high, 3)}], "
+                f"P(contact within {exposure_words(hours)}) = {row.p_exposure:.2f} "
+                f"[{row.p_exposure_low:.2f}, {row.p_exposure_high:.2f}] (after a burn-in of {row.burn_in_s:g} s)")
+        else:
+            section["lines"].append(f"{who}: {row.note}")
+    if len(cases):
+        section["table"] = _rates_table(cases)
+    comparison = table(tables, "rate_comparison")
+    if comparison is not None:
+        section["ratios"] = _ratio_table(comparison)
+    shares = table(tables, "stationary_shares")
+    if shares is not None:
+        section["shares"] = _shares_table(shares[shares["case"] != "envelope"])
+    survival = table(tables, "rate_survival")
+    if survival is not None and (survival["event"] == "contact").any():
+        section["survival"] = embed_figure(
+            lambda: survival_figure(survival),
+            "Survival of the first wall contact after the burn-in (Kaplan-Meier, censored at T and at failures) on a "
+            "log scale: a constant hazard is a straight line, and the dashed line is exp(-rate (t - b)) with the "
+            "rate in the table. A curve that bends away from its line is a rate that still changes.",
+            "log-survival of first-contact times against time")
+    envelope = study.get("envelope") or {}
+    curve, bands = table(tables, "envelope_curve"), table(tables, "envelope_bands")
+    if curve is not None:
+        target = float(curve["target_per_hour"].iloc[0])
+        event = str(curve["event"].iloc[0])
+        section["curve"] = embed_figure(
+            lambda: rpm_curve_figure(curve, bands, envelope.get("operating_point")),
+            f"The {EVENT_WORDS[event]} rate per hour against rotation speed at every lattice speed of the envelope, "
+            f"with its exact Poisson interval at the look where it was decided (bars; Bonferroni over the looks). "
+            f"A zero rate sits on the axis' floor and a cross marks a point whose rate is not stationary by t_end. "
+            f"Shaded: the rpm bands where a candidate's rate is not known to stay at or below the target of "
+            f"{target:g} per hour (dotted); nothing assumes that risk rises with rpm, and 'open' marks a band that "
+            f"reaches the lattice's edge.", "rate per hour against rotation speed")
+    if bands is not None:
+        section["bands"] = _bands_table(bands)
+    return section
