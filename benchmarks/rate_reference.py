@@ -1,20 +1,21 @@
 """Rates per hour against an independent long-run reference, and what a rate to +-20 % costs
 against the window probability (issue 22).
 
-For the paper's BHA in air (20 kN, f = 1 Hz) at several speeds:
+For the paper's BHA in air (20 kN, f = 1 Hz) at several speeds, the onset rate of wall contact
+(how often a collar that has not touched since the start-up first touches, per hour):
 
-- **the study's way**: ``members`` runs of 60 s with 12 sub-windows, the first-contact hazard
-  after the automatic burn-in by :func:`pipeline.analysis.rates.scenario_rates`;
-- **the reference**: ``members // 4`` runs of 600 s, and the hazard computed without the
-  sub-window machinery, from the kernel's own ``first_contact_time_after_burn_in`` after a
-  120 s start-up: events over member-time at risk, plain numpy, with the survival
-  -ln(1 - P(first contact within t)) / t at several t beside it (a constant hazard makes them
-  equal);
-- **the window probability** P(contact within the 40 s after a 20 s start-up) of the 60 s runs,
-  the number the design review read before, and its P(within 1 h) if it were read as a rate.
+- **the study's way**: runs of 60 s (``members``) and of 300 s (``members // 4``) with 12
+  sub-windows, the rate after the automatic burn-in by
+  :func:`pipeline.analysis.rates.scenario_rates`;
+- **the reference**: ``members // 4`` runs of 600 s, the rate after 120 s computed without the
+  sub-window or hazard code, from the kernel's whole-run ``first_contact_time`` in plain numpy;
+  beside it P(first contact within t of the 20 s start-up) and -ln(1 - P) / t at several t
+  (equal for a constant hazard: the issue's reading of a window probability);
+- **the window probability** P(contact within the 40 s after a 20 s start-up), the number the
+  design review read before.
 
-Then the cost: member-hours and wall time until the 45 rpm rate's exact 95 % interval is within
-+-20 % (relative half-width <= 0.2) with 600 s runs, against 60 s runs, and against the cost of the
+Then the cost: member-hours and wall time until the 45 rpm onset rate's exact 95 % interval is
+within +-20 % (relative half-width <= 0.2) with runs of 600 and 300 s, against the cost of the
 window probability to +-0.02 (the design review's precision target).
 
 Run: ``python -m benchmarks.rate_reference [members]`` (default 2048; a few minutes on 2 cores).
@@ -56,14 +57,16 @@ def _run(params, name: str, members: int, t_end: float, burn_in: float, sub_wind
     return table, time.perf_counter() - start
 
 
-def reference_rate(table, burn_in: float, t_end: float) -> tuple[float, float, float, int, float]:
-    """(rate per hour, low, high, events, member-hours) of the first contact after ``burn_in``
-    from the kernel's window columns: each member at risk from burn_in to its first contact or T."""
-    first = table["first_contact_time_after_burn_in"].to_numpy(dtype=float)
+def reference_rate(table, start: float, t_end: float) -> tuple[float, float, float, int, float]:
+    """(rate per hour, low, high, onsets, member-hours) of the first wall contact after
+    ``start`` among the members that have not touched by then, from the kernel's whole-run
+    ``first_contact_time``: plain numpy, none of the sub-window or hazard code."""
+    first = table["first_contact_time"].to_numpy(dtype=float)
     ok = (table["status"].astype(str) == "ok").to_numpy()
-    happened = np.isfinite(first) & ok
-    at_risk = np.where(happened, first, t_end) - burn_in
-    hours = float(at_risk[ok | happened].sum()) / 3600.0
+    free = ~(first < start)
+    happened = free & np.isfinite(first)
+    at_risk = np.where(happened, first, t_end)[free & (ok | happened)] - start
+    hours = float(at_risk.sum()) / 3600.0
     events = int(happened.sum())
     alpha = 0.05
     low = stats.chi2.ppf(alpha / 2, 2 * events) / (2 * hours) if events else 0.0
@@ -71,22 +74,41 @@ def reference_rate(table, burn_in: float, t_end: float) -> tuple[float, float, f
     return events / hours, low, high, events, hours
 
 
-def survival_rates(table, burn_in: float, horizons) -> list[float]:
-    """-ln(1 - P(first contact within t of the burn-in)) / t per hour, at each t in ``horizons`` (s)."""
-    first = table["first_contact_time_after_burn_in"].to_numpy(dtype=float) - burn_in
-    return [-math.log(max(1.0 - float(np.mean(first <= t)), 1e-12)) / t * 3600.0 for t in horizons]
+def survival_rates(table, start: float, horizons) -> list[tuple[float, float]]:
+    """(P(first contact within t after ``start`` | free at start), -ln(1 - P) / t per hour) for t
+    in ``horizons`` (s): the issue's reading of a window probability; equal rates mean a
+    constant hazard."""
+    first = table["first_contact_time"].to_numpy(dtype=float)
+    free = ~(first < start)
+    since = first[free] - start
+    out = []
+    for t in horizons:
+        p = float(np.mean(since <= t))
+        out.append((p, -math.log(max(1.0 - p, 1e-12)) / t * 3600.0))
+    return out
 
 
-def members_for_precision(params, t_end: float, burn_in: float, batch: int, limit: int, relative: float = 0.2):
-    """Run batches of ``t_end`` s members until the reference rate's relative half-width is at most
-    ``relative``; (members, member-hours simulated, wall s, rate, low, high)."""
+def study_rate(params, name: str, members: int, t_end: float) -> tuple[str, float]:
+    """The study's way: ``t_end`` s runs, 12 sub-windows, burn-in auto; (text, rate)."""
+    table, wall = _run(params, name, members, t_end, min(20.0, t_end / 2), 12)
+    rates, _, _ = scenario_rates(_Study(t_end, 12), table, 0.95)
+    contact = next(r for r in rates if r["event"] == "contact")
+    if not contact["stationary"]:
+        return f"not stationary ({wall:.0f} s)", math.nan
+    return (f"{contact['rate_per_hour']:.3g} [{contact['ci_low']:.3g}, {contact['ci_high']:.3g}] "
+            f"from {contact['burn_in_s']:.0f} s ({wall:.0f} s)"), contact["rate_per_hour"]
+
+
+def members_for_precision(params, t_end: float, start: float, batch: int, limit: int, relative: float = 0.2):
+    """Run batches of ``t_end`` s members until the onset rate after ``start`` has a relative
+    half-width of at most ``relative``; (members, member-hours simulated, wall s, rate, low, high)."""
     tables, wall, members = [], 0.0, 0
     while members < limit:
-        table, seconds = _run(params, f"precision-{t_end:g}-{members}", batch, t_end, burn_in, 1, seed=23)
+        table, seconds = _run(params, f"precision-{t_end:g}-{members}", batch, t_end, 20.0, 1, seed=23)
         tables.append(table)
         wall += seconds
         members += batch
-        rate, low, high, events, _ = reference_rate(pd.concat(tables), burn_in, t_end)
+        rate, low, high, events, _ = reference_rate(pd.concat(tables), start, t_end)
         if events and (high - low) / 2 <= relative * rate:
             break
     return members, members * t_end / 3600.0, wall, rate, low, high
@@ -94,31 +116,28 @@ def members_for_precision(params, t_end: float, burn_in: float, batch: int, limi
 
 def main(members: int = 2048) -> None:
     base = load_params("configs/bha.yaml")
-    print(f"{'rpm':>4s} | {'study 60 s: rate/h [95 %]':>27s} burn-in | {'reference 600 s: rate/h [95 %]':>30s} "
-          f"| -ln S(t)/t at 100/200/400 s | P(40 s window) -> P(1 h) if read as a rate")
+    horizons = (40.0, 100.0, 200.0, 400.0, 580.0)
+    print("onset rate of wall contact per hour [95 %]; window P = P(contact within the 40 s after a 20 s start-up)")
     for rpm in SPEEDS:
         params = with_overrides(base, {"operation.rpm": rpm}, source="rate reference")
-        short, short_wall = _run(params, f"short-{rpm:g}", members, 60.0, 20.0, 12)
-        rates, _, _ = scenario_rates(_Study(60.0, 12), short, 0.95)
-        contact = next(r for r in rates if r["event"] == "contact")
-        long, long_wall = _run(params, f"long-{rpm:g}", members // 4, 600.0, 120.0, 1)
+        short_text, _ = study_rate(params, f"short-{rpm:g}", members, 60.0)
+        medium_text, _ = study_rate(params, f"medium-{rpm:g}", members // 4, 300.0)
+        long, long_wall = _run(params, f"long-{rpm:g}", members // 4, 600.0, 20.0, 1)
         rate, low, high, events, hours = reference_rate(long, 120.0, 600.0)
-        survival = survival_rates(long, 120.0, (100.0, 200.0, 400.0))
-        window = float(short["contacted_after_burn_in"].mean())
-        as_rate = -math.log(max(1 - window, 1e-12)) / 40.0 * 3600.0
-        study_text = (f"{contact['rate_per_hour']:.3g} [{contact['ci_low']:.3g}, {contact['ci_high']:.3g}]"
-                      if contact["stationary"] else "not stationary")
-        print(f"{rpm:4g} | {study_text:>27s} {contact['burn_in_s']:5.0f} s | "
-              f"{rate:.3g} [{low:.3g}, {high:.3g}] ({events} of {members // 4}) | "
-              f"{' / '.join(f'{s:.3g}' for s in survival)} | {window:.3f} -> {-math.expm1(-as_rate):.3f}"
-              f"   (wall {short_wall:.1f} s + {long_wall:.1f} s)", flush=True)
+        survival = survival_rates(long, 20.0, horizons)
+        window = survival[0][0]
+        print(f"{rpm:g} rpm: window P (600 s runs) = {window:.3f}; study T = 60 s: {short_text}; "
+              f"T = 300 s: {medium_text}; reference, 600 s runs after 120 s: {rate:.3g} [{low:.3g}, {high:.3g}] "
+              f"({events} onsets, {hours:.1f} member-hours, {long_wall:.0f} s)", flush=True)
+        print("   P(first contact within t of the start-up), -ln(1 - P)/t per hour: "
+              + "; ".join(f"t = {t:g} s: {p:.2f}, {r:.3g}" for t, (p, r) in zip(horizons, survival)), flush=True)
 
-    print("\ncost at 45 rpm: members until the rate's 95 % interval is within +-20 %")
+    print("\ncost at 45 rpm: members until the onset rate's 95 % interval is within +-20 %")
     params = with_overrides(base, {"operation.rpm": 45.0}, source="rate reference")
-    for t_end, batch in ((600.0, 64), (60.0, 512)):
-        n, member_hours, wall, rate, low, high = members_for_precision(params, t_end, 20.0, batch, 32768)
-        print(f"  runs of {t_end:4g} s: {n} members, {member_hours:.1f} member-hours simulated, wall {wall:.1f} s, "
-              f"rate {rate:.3g} [{low:.3g}, {high:.3g}] per hour")
+    for t_end, start, batch in ((600.0, 120.0, 64), (300.0, 100.0, 128)):
+        n, member_hours, wall, rate, low, high = members_for_precision(params, t_end, start, batch, 32768)
+        print(f"  runs of {t_end:4g} s, rate after {start:g} s: {n} members, {member_hours:.1f} member-hours simulated, "
+              f"wall {wall:.1f} s, rate {rate:.3g} [{low:.3g}, {high:.3g}] per hour")
     # the window probability to +-0.02 (Wilson), as the design review sampled it
     table, wall = _run(params, "window-45", 4096, 60.0, 20.0, 1, seed=24)
     outcomes = table["contacted_after_burn_in"].to_numpy()

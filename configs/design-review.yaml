@@ -1,22 +1,27 @@
 # A design review: the paper's BHA (configs/bha.yaml) as the baseline against three candidates, a
-# 309 and a 310 mm stabilizer and a 19 m span, on the same collision sequences (common random numbers),
-# with the operating envelope of each at 1 rpm resolution over an rpm x weight-on-bit window and
-# the operating point sampled until its probabilities are known to +-0.02. The report is
-# reports/design-review.html (`dvc repro report@design-review`); README "A design review in five
-# steps" says how to make one for another BHA.
+# 309 and a 310 mm stabilizer and a 19 m span, on the same collision sequences (common random numbers).
+# Its first answers are rates per hour of drilling (onsets of wall contact and of sustained backward
+# whirl, P(contact within one hour)) after a burn-in that the stationarity tests find; then each
+# candidate's severity curve over 30-60 rpm at 1 rpm with its safe intervals and unsafe bands at
+# 10, 20 and 30 kN; the window probabilities at the operating point, sampled to +-0.02, stay for
+# reference. The report is reports/design-review.html (`dvc repro report@design-review`); README
+# "A design review in five steps" says how to make one for another BHA.
 name: design-review
 seed: 20261215
 bha: configs/bha.yaml
 
 simulation:
-  t_end: 60.0         # s: a shorter horizon than the paper's 120 s keeps the review to minutes. The
-                      # rates per hour (analysis/rates.parquet, the report's first section) do not
-                      # depend on it once a run is stationary; the window probabilities (contact
-                      # within the 40 s after a 20 s start-up) do, and are kept only for reference
+  t_end: 120.0        # s, the paper's horizon. The rates per hour (analysis/rates.parquet, the
+                      # report's first section) do not depend on it once a run is stationary; the
+                      # window probabilities (contact within the 100 s after a 20 s start-up) do,
+                      # and are kept only for reference. 60 s runs are too short near 44-46 rpm
+                      # (README "Rates per hour"): the tests find no stationary part there
   dt: 1.0e-4          # s, the step near the wall (configs/reproduction.yaml audits it)
   burn_in: auto       # the rates start where the tests find the run stationary; the window of the
                       # *_after_burn_in columns starts at 20 s
-  sub_windows: 12     # 5 s sub-windows: the stationarity tests compare them
+  sub_windows: 6      # 20 s sub-windows: the stationarity tests compare them. At 45 rpm and f = 1 Hz
+                      # the contact hazard beats with the 4 s period of 1 Hz - 0.75 Hz, so a
+                      # sub-window must hold several beats or the beat reads as a trend
   max_penetration: 2.0e-3
   stepping: adaptive
   max_step: 5.0e-3
@@ -60,12 +65,12 @@ envelope:
   # the severity curve: every lattice speed's first-contact rate per hour after the burn-in, with
   # the rpm bands above one first contact per hour of drilling shaded (no assumption that risk
   # rises with rpm). A point without contacts is safe once its exact upper bound is below 1/h:
-  # about 5 member-hours (Bonferroni over the four looks), 300-400 members of 60 s
+  # about 5 member-hours (Bonferroni over the four looks), about 200 members of 120 s
   target: {event: contact, rate_per_hour: 1.0}
   rpm: {low: 30.0, high: 60.0, resolution: 1.0}
   weight_on_bit: [10000.0, 20000.0, 30000.0]
-  batch: 128          # replicates per look at a lattice point
-  max_replicates: 512 # four looks; undecided points are classified by their estimate
+  batch: 64           # replicates per look at a lattice point
+  max_replicates: 256 # four looks; undecided points are classified by their estimate
   operating_point: {rpm: 45.0, weight_on_bit: 20000.0}
 
 sweeps: {}

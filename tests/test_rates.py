@@ -126,14 +126,16 @@ def test_a_constant_hazard_is_recovered_with_its_exposure_probability():
 
 
 def test_auto_burn_in_skips_a_constructed_transient_and_a_slow_one_is_not_a_number():
-    """A hazard 6x higher over the first 200 s of 600 s: auto starts after it and recovers the
-    late rate. A transient to the end of the run: "not stationary by t_end", no rate, the horizon
-    to extend to named."""
-    rate = 20.0 / 3600.0
-    rows = _constructed_members(rate, 600.0, 12, 6000, seed=9, transient_end=200.0, transient_factor=6.0)
+    """An onset hazard 5x higher over the first 200 s of 600 s (20/h, then 4/h; a third of the
+    members is still free at 200 s): auto starts after it and recovers the late rate to +-15 %.
+    A transient to the end of the run: "not stationary by t_end", no rate, the horizon to extend
+    to named."""
+    rate = 4.0 / 3600.0
+    rows = _constructed_members(rate, 600.0, 12, 6000, seed=9, transient_end=200.0, transient_factor=5.0)
     contact = next(r for r in scenario_rates(_Study("auto", 600.0, 12), rows, 0.95)[0] if r["event"] == "contact")
     assert 200.0 <= contact["burn_in_s"] <= 300.0
-    assert contact["ci_low"] <= 20.0 <= contact["ci_high"]
+    assert contact["ci_low"] <= 4.0 <= contact["ci_high"] and contact["ci_high"] / contact["ci_low"] < 1.35
+    assert contact["members"] > 1500
     fixed = next(r for r in scenario_rates(_Study(0.0, 600.0, 12), rows, 0.95)[0] if r["event"] == "contact")
     assert not fixed["stationary"] and math.isnan(fixed["rate_per_hour"]) and "1200 s" in fixed["note"]
     rising = _rising_members(600.0, 12, 6000, seed=13)
@@ -142,10 +144,11 @@ def test_auto_burn_in_skips_a_constructed_transient_and_a_slow_one_is_not_a_numb
 
 
 def _rising_members(t_end, K, n, seed):
-    """Contacts of a Poisson process whose intensity grows through the run, lam(t) = a t (40 per
-    hour at T): the first event after b_k by inversion, sqrt(b_k^2 + 2 E / a), E exponential."""
+    """Contacts of a Poisson process whose intensity grows through the run, lam(t) = a t (4 per
+    hour at T, so that most members are still free of contact at the end and every sub-window
+    has events): the first event after b_k by inversion, sqrt(b_k^2 + 2 E / a), E exponential."""
     rng = np.random.default_rng(seed)
-    a = 40.0 / 3600.0 / t_end
+    a = 4.0 / 3600.0 / t_end
     bounds = np.arange(K + 1) * t_end / K
     columns = {"status": ["ok"] * n, "failure_time": np.full(n, np.nan), "dt": 1e-4, "stepping": "adaptive"}
     for name in ("first_contact_time", "first_backward_whirl_time"):
@@ -182,15 +185,19 @@ def test_the_review_pipeline_writes_rates_and_the_report_leads_with_them(review)
     assert len(held) and (held["ci_low"] <= held["rate_per_hour"]).all() and (held["rate_per_hour"] <= held["ci_high"]).all()
     first = held[held["event"] != "impact"]
     np.testing.assert_allclose(first["p_exposure"], -np.expm1(-first["rate_per_hour"] * first["exposure"]))
-    # the events a first-event rate counts are the members with an event after the burn-in
+    # at 55 rpm every collar touches within the 2 s burn-in: no onset is left to time, and
+    # P(contact within the exposure) is 1
     contact = rates[(rates["event"] == "contact") & (rates["case"] == "fast")]
-    assert (contact["events"] <= contact["members"]).all() and not contact["stationary"].all()
+    assert (contact["members"] == 0).all() and contact["rate_per_hour"].isna().all()
+    assert (contact["p_exposure"] == 1.0).all() and contact["note"].str.contains("before the burn-in").all()
     missing = rates[~rates["stationary"]]
-    assert missing["rate_per_hour"].isna().all() and missing["note"].str.contains("not stationary by t_end").all()
+    assert len(missing) and missing["rate_per_hour"].isna().all()
+    assert missing["note"].str.contains("not stationary by t_end").all()
     html = Path("reports/tiny-review.html").read_text()
     assert html.index('id="rates"') < html.index('id="review"') < html.index('id="probabilities"')
     assert "Rates per hour of drilling" in html and "within 1 hour of drilling" in html
-    assert "not stationary by t_end" in html  # the 8 s runs at 55 rpm are still in their transient
+    for note in rates.loc[rates["case"] != "envelope", "note"].unique():
+        assert note in html  # every reason a rate is missing reaches the reader
     comparison = pd.read_parquet("data/tiny-review/analysis/rate_comparison.parquet")
     assert set(comparison["verdict"]) <= {"safer", "riskier", "indistinguishable", "unknown"}
 
@@ -329,3 +336,72 @@ def test_bad_rate_targets_are_refused_in_one_line(review, capsys, target, key):
     tree["envelope"]["target"] = target
     Path("configs/bad.yaml").write_text(yaml.safe_dump(tree, sort_keys=False))
     refused(capsys, ["sample", "--study", "configs/bad.yaml"], "configs/bad.yaml", key)
+
+
+# ---- tried as a hostile user ----------------------------------------------------------------
+def _stages(study, *names):
+    for stage in names:
+        assert main([stage, "--study", study]) == 0, stage
+
+
+def test_a_changed_exposure_makes_the_report_refuse_until_analyzed_again(review, capsys):
+    """P(within the exposure) is computed by analyze: a report after an edit of
+    operation.exposure would show the old hour's probabilities, so it is refused."""
+    study = "configs/study-tiny-review.yaml"
+    _stages(study, "sample", "simulate", "analyze")
+    tree = yaml.safe_load(Path(study).read_text())
+    tree["operation"] = {"exposure": 8.0}
+    Path(study).write_text(yaml.safe_dump(tree, sort_keys=False))
+    capsys.readouterr()
+    assert main(["report", "--study", study]) != 0
+    assert "analysis options" in capsys.readouterr().err
+    _stages(study, "analyze", "report")
+    rates = pd.read_parquet("data/tiny-review/analysis/rates.parquet")
+    assert (rates["exposure"] == 8.0).all()
+    assert "within 8 hours of drilling" in Path("reports/tiny-review.html").read_text()
+
+
+def test_changed_sub_windows_refuse_the_old_results(review, capsys):
+    """The sub-window bounds decide every rate: results simulated with 12 sub-windows are not
+    analyzed as if they had 6 (the design, which records the simulation section, is older)."""
+    study = "configs/study-tiny-review.yaml"
+    _stages(study, "sample", "simulate")
+    tree = yaml.safe_load(Path(study).read_text())
+    tree["simulation"]["sub_windows"] = 6
+    Path(study).write_text(yaml.safe_dump(tree, sort_keys=False))
+    capsys.readouterr()
+    assert main(["analyze", "--study", study]) != 0
+    assert "bha sample" in capsys.readouterr().err
+    assert not Path("data/tiny-review/analysis/rates.parquet").exists()
+
+
+def test_an_analysis_interrupted_in_the_rates_leaves_no_analysis_to_report(review, monkeypatch, capsys):
+    study = "configs/study-tiny-review.yaml"
+    _stages(study, "sample", "simulate")
+    from pipeline.analysis import study_tables
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patched:
+        patched.setattr(study_tables, "rate_tables", interrupted)
+        assert main(["analyze", "--study", study]) == 130
+    capsys.readouterr()
+    assert main(["report", "--study", study]) != 0
+    assert "holds no complete analysis" in capsys.readouterr().err
+    _stages(study, "analyze", "report")
+
+
+@pytest.mark.parametrize("target, needle", [
+    ({"event": "contact", "rate_per_hour": 2.0, "window": 40}, "unknown key 'window'"),
+    ({"event": "contact", "rate_per_hour": float("nan")}, "positive finite"),
+    ({"event": "contact", "rate_per_hour": True}, "positive finite"),
+    ("one per hour", "a probability in (0, 1) or a rate"),
+    (1.5, "less than 1"),
+])
+def test_every_wrong_target_says_what_is_wrong(review, capsys, target, needle):
+    path = Path("configs/study-tiny-review.yaml")
+    tree = yaml.safe_load(path.read_text())
+    tree["envelope"]["target"] = target
+    Path("configs/bad.yaml").write_text(yaml.safe_dump(tree, sort_keys=False))
+    refused(capsys, ["sample", "--study", "configs/bad.yaml"], "envelope.target", needle)

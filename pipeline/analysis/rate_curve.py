@@ -36,6 +36,7 @@ from .hazard import safe_intervals, unsafe_bands
 NOT_STATIONARY = "not stationary"
 UNCERTAIN = "uncertain"
 BASIS_NOT_STATIONARY = "not stationary by t_end"
+BASIS_ALL_BEFORE = "every member before the burn-in"
 
 CURVE_COLUMNS = ["rpm", "replicates", "events", "exposure_hours", "rate_per_hour", "ci_low", "ci_high",
                  "burn_in_s", "stationary", "classification", "basis"]
@@ -88,7 +89,9 @@ def _classify(rpm: float, rows: pd.DataFrame, looks: tuple[int, ...], rate_of, t
         row = rate_of(rows.iloc[:look], confidence)
         used = look
         rate, low, high = row["rate_per_hour"], row["ci_low"], row["ci_high"]
-        if not row["stationary"]:
+        if row.get("all_before_burn_in"):  # every member touched before the burn-in
+            classification, basis = UNSAFE, BASIS_ALL_BEFORE
+        elif not row["stationary"]:
             classification, basis = NOT_STATIONARY, BASIS_NOT_STATIONARY
         elif high <= target:
             classification, basis = SAFE, BASIS_INTERVAL
@@ -138,7 +141,8 @@ def search_curve(lattice: Sequence[float], members: Mapping[float, pd.DataFrame]
     rpm = [p.rpm for p in points]
     # a point is safe in the bands only when its interval says so (an estimate at max is not)
     high = [p.ci_high if p.basis == BASIS_INTERVAL else math.inf for p in points]
-    low = [p.ci_low if p.stationary and p.basis == BASIS_INTERVAL else -math.inf for p in points]
+    low = [math.inf if p.basis == BASIS_ALL_BEFORE else
+           (p.ci_low if p.stationary and p.basis == BASIS_INTERVAL else -math.inf) for p in points]
     low = [min(lo, hi) for lo, hi in zip(low, high)]
     return RateCurve(True, {}, tuple(points), tuple(unsafe_bands(rpm, low, high, target)),
                      tuple(safe_intervals(rpm, low, high, target)), spent, target, looks, look_confidence)

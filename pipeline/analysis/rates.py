@@ -6,10 +6,14 @@ start-up)", answers a question of the simulation's horizon, not of the operation
 changes it. A rate per hour does not depend on T once the run is stationary, so for every
 scenario (each candidate x case and each envelope point) this module reports, after a burn-in:
 
-- the first-event hazard per hour of wall contact and of sustained backward whirl (events over
-  the member-hours at risk after the burn-in, censored at T or at a failure) with the exact
-  Poisson interval, the mean time to the first event (1/rate) and P(event within the study's
-  ``operation.exposure`` hours) = 1 - exp(-rate x exposure);
+- the onset rate per hour of wall contact and of sustained backward whirl: how often a collar
+  that has not touched the wall (or whirled backward) since the start-up does so for the first
+  time. Events are first occurrences after the burn-in among the members still free of the event
+  there, over their member-hours at risk (censored at T or at a failure), with the exact Poisson
+  interval; the mean time to the onset (1/rate) and P(event within the study's
+  ``operation.exposure`` hours of drilling) = 1 - exp(-rate x exposure). A collar that touches
+  keeps touching (at 44-45 rpm the impact rate of the population still grows after 250 s), so
+  the onset, not a recurrence, is the event whose rate settles;
 - the stationary impact rate per hour and the time shares on the wall and in sustained backward
   whirl, each with an interval across members (members are independent; their counts are not
   Poisson).
@@ -71,7 +75,8 @@ RATE_COLUMN_UNITS = {
     "case": "the case (or 'envelope' for an envelope point)", "rpm": "rotation speed, rpm",
     "weight_on_bit": "weight on bit, N", "medium": "air or mud",
     "event": "contact, backward_whirl (first-event hazards) or impact (recurrent rate)",
-    "members": "members at risk at the burn-in", "events": "first events (impacts for 'impact') after the burn-in",
+    "members": "members still free of the event at the burn-in (all ok members for 'impact')",
+    "events": "onsets after the burn-in (impacts for 'impact')",
     "exposure_hours": "member-hours observed after the burn-in (at risk, for a first event)",
     "rate_per_hour": "events / exposure_hours, 1/h (NaN: not stationary by t_end)",
     "ci_low": "lower bound of the rate, 1/h (exact Poisson for first events, t across members for impacts)",
@@ -165,8 +170,10 @@ def _end_times(rows: pd.DataFrame, t_end: float) -> np.ndarray:
 
 def first_event_rate(study, rows: pd.DataFrame, event: str, confidence: float,
                      settings: RunSettings | None = None) -> tuple[dict, np.ndarray, int]:
-    """The first-event hazard of ``event`` (a key of :data:`FIRST_EVENTS`) over one scenario's
-    members ``rows``: (the rate row, the (n, K) first-event times, the burn-in's sub-window index).
+    """The onset rate of ``event`` (a key of :data:`FIRST_EVENTS`) over one scenario's members
+    ``rows``: the hazard of its first occurrence since t = 0 after the burn-in, among the members
+    still free of it there (left truncation). Returns (the rate row, (the first occurrences and
+    end times of those members), the burn-in's sub-window index).
 
     The row holds ``members, events, exposure_hours, rate_per_hour, ci_low, ci_high, burn_in_s,
     t_end_s, sub_windows_tested, p_stationary, stationary, exposure, note``; without a
@@ -177,17 +184,25 @@ def first_event_rate(study, rows: pd.DataFrame, event: str, confidence: float,
     t_end = float(study.simulation.t_end)
     end_time = _end_times(rows, t_end)
     column, words = FIRST_EVENTS[event]
-    first = _matrix(rows, column, K)
+    first = first_occurrence(_matrix(rows, column, K))
+
+    def at_risk(k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The members still free of the event at bounds[k] (left truncation): their first
+        occurrences and end times."""
+        free = ~(hazard.first_event_after(first, 0) < bounds[k])  # NaN (never) stays free
+        return first[free], end_time[free]
 
     def p_value_at(k: int) -> float:
-        table = hazard.segment_hazard(first, bounds, end_time, k)
+        first_k, end_k = at_risk(k)
+        table = hazard.segment_hazard(first_k, bounds, end_k, k)
         return hazard.hazard_trend_p_value(table.events, table.exposure)
 
     fixed = study.simulation.window_start
     start, p = _choose_burn_in(p_value_at, bounds, fixed)
     shown = start if start is not None else (max(K - MIN_SUB_WINDOWS, 0) if fixed is None
                                              else min(_first_boundary_at_or_after(bounds, fixed), K - 1))
-    table = hazard.segment_hazard(first, bounds, end_time, shown)
+    first_free, end_free = at_risk(shown)
+    table = hazard.segment_hazard(first_free, bounds, end_free, shown)
     hours = table.total_exposure / hazard.SECONDS_PER_HOUR
     row = {"event": event, "members": table.members, "events": table.total_events, "exposure_hours": hours,
            "burn_in_s": float(bounds[shown]), "t_end_s": t_end, "sub_windows_tested": K - shown,
@@ -197,12 +212,27 @@ def first_event_rate(study, rows: pd.DataFrame, event: str, confidence: float,
             _not_stationary_note(t_end, f"hazard of {words.split(' (')[0]}") if math.isfinite(p)
             else "too few sub-windows after the fixed burn-in to check stationarity"))
     elif not hours > 0:
-        row.update(rate_per_hour=math.nan, ci_low=math.nan, ci_high=math.nan,
-                   note="no member-time at risk after the burn-in")
+        already = bool(np.isfinite(hazard.first_event_after(first, 0)).any())
+        row.update(rate_per_hour=math.nan, ci_low=math.nan, ci_high=math.nan, note=(
+            f"every member had its first {words.split(' (')[0]} before the burn-in at {bounds[shown]:g} s: the onset "
+            "is faster than the sub-windows resolve" if already else "no member-time at risk after the burn-in"))
+        row["all_before_burn_in"] = already
     else:
         rate, low, high = table.rate_per_hour(confidence)
         row.update(rate_per_hour=rate, ci_low=low, ci_high=high, note="")
-    return row, first, shown
+    return row, (first_free, end_free), shown
+
+
+def first_occurrence(segment_first: np.ndarray) -> np.ndarray:
+    """(n, K): each member's first event time since t = 0 in its sub-window, NaN elsewhere: the
+    onset of the event, whatever the member did after it."""
+    out = np.full_like(segment_first, np.nan)
+    seen = np.isfinite(segment_first)
+    has = seen.any(axis=1)
+    column = np.argmax(seen, axis=1)
+    rows = np.flatnonzero(has)
+    out[rows, column[has]] = segment_first[rows, column[has]]
+    return out
 
 
 def scenario_rates(study, rows: pd.DataFrame, confidence: float) -> tuple[list[dict], list[dict], list[dict]]:
@@ -218,9 +248,9 @@ def scenario_rates(study, rows: pd.DataFrame, confidence: float) -> tuple[list[d
     rate_rows, share_rows, survival_rows = [], [], []
 
     for event in FIRST_EVENTS:
-        row, first, shown = first_event_rate(study, rows, event, confidence, settings)
+        row, (first, end_free), shown = first_event_rate(study, rows, event, confidence, settings)
         rate_rows.append(row)
-        survival_rows.extend(_survival_rows(event, first, bounds, end_time, shown, row["rate_per_hour"]))
+        survival_rows.extend(_survival_rows(event, first, bounds, end_free, shown, row["rate_per_hour"]))
 
     # impacts: a recurrent count, per member and second of each sub-window (ok members only)
     impacts = _matrix(rows[ok], "impacts", K) / np.diff(bounds)
@@ -256,6 +286,9 @@ def scenario_rates(study, rows: pd.DataFrame, confidence: float) -> tuple[list[d
                                                                        int(ok.sum()))})
 
     for row in rate_rows:
+        if row.pop("all_before_burn_in", False):  # every member had it: certain within any exposure
+            row.update(p_exposure=1.0, p_exposure_low=1.0, p_exposure_high=1.0, mean_time_to_event_hours=math.nan)
+            continue
         rate = row["rate_per_hour"]
         stationary = row["stationary"] and row["event"] != IMPACT_EVENT and math.isfinite(rate)
         for name, value in (("p_exposure", rate), ("p_exposure_low", row["ci_low"]),
@@ -267,8 +300,9 @@ def scenario_rates(study, rows: pd.DataFrame, confidence: float) -> tuple[list[d
 
 def _survival_rows(event: str, first: np.ndarray, bounds: np.ndarray, end_time: np.ndarray, start: int,
                    rate_per_hour: float) -> list[dict]:
-    """Kaplan-Meier survival of the first event after ``bounds[start]`` (scipy.stats.ecdf with
-    right-censored data), at its steps, with the constant-hazard curve exp(-rate (t - b))."""
+    """Kaplan-Meier survival of the onset after ``bounds[start]`` of the members still free of it
+    there (``first`` and ``end_time`` are theirs; scipy.stats.ecdf with right-censored data), at
+    its steps, with the constant-hazard curve exp(-rate (t - b))."""
     b = float(bounds[start])
     t1 = hazard.first_event_after(first, start)
     observed = end_time > b
@@ -342,6 +376,9 @@ def rate_comparison(study, rates: pd.DataFrame) -> pd.DataFrame:
             if not (c["stationary"] and b["stationary"]):
                 row.update(ratio=math.nan, ci_low=math.nan, ci_high=math.nan, verdict="unknown",
                            note="a rate is not stationary by t_end")
+            elif not (c["exposure_hours"] > 0 and b["exposure_hours"] > 0):
+                row.update(ratio=math.nan, ci_low=math.nan, ci_high=math.nan, verdict="unknown",
+                           note="no member-time at risk after the burn-in in one of the two")
             else:
                 ratio, low, high = hazard.rate_ratio_interval(int(c["events"]), float(c["exposure_hours"]),
                                                               int(b["events"]), float(b["exposure_hours"]),

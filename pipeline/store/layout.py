@@ -419,7 +419,11 @@ class StudyStore:
 
     # ---- analysis ----
     def analysis_options_hash(self) -> str:
-        return json_digest(self.study.model_dump(mode="json")["analysis"])
+        """The options the analyze stage reads beside the results: ``analysis`` and ``operation``
+        (the exposure a rate's P(within the exposure) is for), so that a report never shows
+        numbers made for other options."""
+        study = self.study.model_dump(mode="json")
+        return json_digest({"analysis": study["analysis"], "operation": study["operation"]})
 
     def begin_analysis(self) -> None:
         """Invalidate the current analysis before rewriting it: an interrupted analyze leaves
