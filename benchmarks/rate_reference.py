@@ -88,10 +88,10 @@ def survival_rates(table, start: float, horizons) -> list[tuple[float, float]]:
     return out
 
 
-def study_rate(params, name: str, members: int, t_end: float) -> tuple[str, float]:
-    """The study's way: ``t_end`` s runs, 12 sub-windows, burn-in auto; (text, rate)."""
-    table, wall = _run(params, name, members, t_end, min(20.0, t_end / 2), 12)
-    rates, _, _ = scenario_rates(_Study(t_end, 12), table, 0.95)
+def study_rate(params, name: str, members: int, t_end: float, sub_windows: int = 12) -> tuple[str, float]:
+    """The study's way: ``t_end`` s runs, ``sub_windows`` sub-windows, burn-in auto; (text, rate)."""
+    table, wall = _run(params, name, members, t_end, min(20.0, t_end / 2), sub_windows)
+    rates, _, _ = scenario_rates(_Study(t_end, sub_windows), table, 0.95)
     contact = next(r for r in rates if r["event"] == "contact")
     if not contact["stationary"]:
         return f"not stationary ({wall:.0f} s)", math.nan
@@ -121,12 +121,14 @@ def main(members: int = 2048) -> None:
     for rpm in SPEEDS:
         params = with_overrides(base, {"operation.rpm": rpm}, source="rate reference")
         short_text, _ = study_rate(params, f"short-{rpm:g}", members, 60.0)
+        review_text, _ = study_rate(params, f"review-{rpm:g}", members // 2, 120.0, 6)
         medium_text, _ = study_rate(params, f"medium-{rpm:g}", members // 4, 300.0)
         long, long_wall = _run(params, f"long-{rpm:g}", members // 4, 600.0, 20.0, 1)
         rate, low, high, events, hours = reference_rate(long, 120.0, 600.0)
         survival = survival_rates(long, 20.0, horizons)
         window = survival[0][0]
         print(f"{rpm:g} rpm: window P (600 s runs) = {window:.3f}; study T = 60 s: {short_text}; "
+              f"T = 120 s (6 sub-windows, as configs/design-review.yaml): {review_text}; "
               f"T = 300 s: {medium_text}; reference, 600 s runs after 120 s: {rate:.3g} [{low:.3g}, {high:.3g}] "
               f"({events} onsets, {hours:.1f} member-hours, {long_wall:.0f} s)", flush=True)
         print("   P(first contact within t of the start-up), -ln(1 - P)/t per hour: "

@@ -324,20 +324,6 @@ def test_a_rate_envelope_through_the_pipeline_gives_bands_and_the_rpm_figure(rev
     assert 'id="rates-rpm"' in html and "Safe rpm intervals and unsafe bands" in html
 
 
-@pytest.mark.parametrize("target, key", [
-    ({"event": "contact", "rate_per_hour": 0.0}, "envelope.target"),
-    ({"event": "contact", "rate_per_hour": -1.0}, "envelope.target"),
-    ({"event": "rolling", "rate_per_hour": 1.0}, "envelope.target"),
-    ({"event": "contact"}, "envelope.target"),
-])
-def test_bad_rate_targets_are_refused_in_one_line(review, capsys, target, key):
-    path = Path("configs/study-tiny-review.yaml")
-    tree = yaml.safe_load(path.read_text())
-    tree["envelope"]["target"] = target
-    Path("configs/bad.yaml").write_text(yaml.safe_dump(tree, sort_keys=False))
-    refused(capsys, ["sample", "--study", "configs/bad.yaml"], "configs/bad.yaml", key)
-
-
 # ---- tried as a hostile user ----------------------------------------------------------------
 def _stages(study, *names):
     for stage in names:
@@ -393,6 +379,10 @@ def test_an_analysis_interrupted_in_the_rates_leaves_no_analysis_to_report(revie
 
 
 @pytest.mark.parametrize("target, needle", [
+    ({"event": "contact", "rate_per_hour": 0.0}, "positive finite"),
+    ({"event": "contact", "rate_per_hour": -1.0}, "positive finite"),
+    ({"event": "rolling", "rate_per_hour": 1.0}, "contact or backward_whirl"),
+    ({"event": "contact"}, "needs rate_per_hour"),
     ({"event": "contact", "rate_per_hour": 2.0, "window": 40}, "unknown key 'window'"),
     ({"event": "contact", "rate_per_hour": float("nan")}, "positive finite"),
     ({"event": "contact", "rate_per_hour": True}, "positive finite"),

@@ -56,8 +56,8 @@ def _rates_table(rates: pd.DataFrame) -> HtmlTable:
 
 
 def _ratio_table(comparison: pd.DataFrame) -> HtmlTable:
-    out = HtmlTable(["candidate", "case", "event", "rate candidate (1/h)", "rate baseline (1/h)", "ratio [95 %]",
-                     "events (candidate, baseline)", "verdict", "note"],
+    out = HtmlTable(["candidate", "case", "event", "candidate (1/h)", "baseline (1/h)", "ratio [95 %]",
+                     "events", "verdict", "note"],
                     [False, False, False, True, True, True, True, False, False], flag=7)
     for row in comparison.itertuples():
         ratio = DASH if is_missing(row.ratio) else f"{num(row.ratio, 3)} [{num(row.ci_low, 3)}, {num(row.ci_high, 3)}]"
@@ -183,7 +183,7 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
             section["lines"].append(
                 f"{who}: {num(row.rate_per_hour, 3)} first contacts per hour [{num(row.ci_low, 3)}, {num(row.ci_high, 3)}], "
                 f"P(contact within {exposure_words(hours)}) = {row.p_exposure:.2f} "
-                f"[{row.p_exposure_low:.2f}, {row.p_exposure_high:.2f}] (after a burn-in of {row.burn_in_s:g} s)")
+                f"[{row.p_exposure_low:.2f}, {row.p_exposure_high:.2f}] (after a burn-in of {row.burn_in_s:.3g} s)")
         else:
             section["lines"].append(f"{who}: {row.note}")
     if len(cases):
