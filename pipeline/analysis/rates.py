@@ -118,14 +118,24 @@ def _first_boundary_at_or_after(bounds: np.ndarray, time: float) -> int:
     return int(np.searchsorted(bounds[:-1], time - 1e-9 * max(time, 1.0), side="left"))
 
 
-def _choose_burn_in(p_value_at, bounds: np.ndarray, fixed: float | None) -> tuple[int | None, float]:
-    """(start index or None, its p-value): the auto burn-in, or the check at a fixed one."""
+def _choose_burn_in(p_value_at, bounds: np.ndarray, fixed: float | None,
+                    earliest: float = 0.0) -> tuple[int | None, float]:
+    """(start index or None, its p-value): the auto burn-in, or the check at a fixed one.
+
+    ``auto`` tries the boundaries from the first one at or after ``earliest`` (the start-up
+    window, min(20 s, T/2)): from rest the first beats of the free vibration reach nearly twice
+    the steady orbit (docs/model.md section 7), and with few events a test cannot tell them from
+    a stationary part, so no rate starts inside them (at 45 rpm a 120 s study with 400 members
+    passed at 10 s and read 5.3 per hour against 7.3 from 600 s runs). Where fewer than
+    MIN_SUB_WINDOWS sub-windows follow that boundary, the last MIN_SUB_WINDOWS are tried."""
     K = len(bounds) - 1
     if fixed is None:
-        start = hazard.auto_burn_in(p_value_at, K, MIN_SUB_WINDOWS, STATIONARITY_ALPHA)
-        if start is None:
+        first = max(min(_first_boundary_at_or_after(bounds, earliest), K - MIN_SUB_WINDOWS), 0)
+        found = hazard.auto_burn_in(lambda k: p_value_at(k + first), K - first, MIN_SUB_WINDOWS,
+                                    STATIONARITY_ALPHA)
+        if found is None:
             return None, p_value_at(K - MIN_SUB_WINDOWS)
-        return start, p_value_at(start)
+        return found + first, p_value_at(found + first)
     start = _first_boundary_at_or_after(bounds, fixed)
     if K - start < 2:  # fewer than two sub-windows left: nothing to compare
         return None, math.nan
@@ -198,7 +208,7 @@ def first_event_rate(study, rows: pd.DataFrame, event: str, confidence: float,
         return hazard.hazard_trend_p_value(table.events, table.exposure)
 
     fixed = study.simulation.window_start
-    start, p = _choose_burn_in(p_value_at, bounds, fixed)
+    start, p = _choose_burn_in(p_value_at, bounds, fixed, settings.burn_in_time)
     shown = start if start is not None else (max(K - MIN_SUB_WINDOWS, 0) if fixed is None
                                              else min(_first_boundary_at_or_after(bounds, fixed), K - 1))
     first_free, end_free = at_risk(shown)
@@ -254,7 +264,7 @@ def scenario_rates(study, rows: pd.DataFrame, confidence: float) -> tuple[list[d
 
     # impacts: a recurrent count, per member and second of each sub-window (ok members only)
     impacts = _matrix(rows[ok], "impacts", K) / np.diff(bounds)
-    start, p = _choose_burn_in(lambda k: _count_p_value(impacts[:, k:]), bounds, fixed)
+    start, p = _choose_burn_in(lambda k: _count_p_value(impacts[:, k:]), bounds, fixed, settings.burn_in_time)
     shown = start if start is not None else max(K - MIN_SUB_WINDOWS, 0)
     lengths = np.diff(bounds)[shown:]
     per_member = (impacts[:, shown:] * lengths).sum(axis=1) / lengths.sum() * hazard.SECONDS_PER_HOUR
@@ -272,7 +282,8 @@ def scenario_rates(study, rows: pd.DataFrame, confidence: float) -> tuple[list[d
 
     for share, column in SHARES.items():
         values = _matrix(rows[ok], column, K)
-        start, p = _choose_burn_in(lambda k, v=values: _count_p_value(v[:, k:]), bounds, fixed)
+        start, p = _choose_burn_in(lambda k, v=values: _count_p_value(v[:, k:]), bounds, fixed,
+                                   settings.burn_in_time)
         shown = start if start is not None else max(K - MIN_SUB_WINDOWS, 0)
         lengths = np.diff(bounds)[shown:]
         per_member = (values[:, shown:] * lengths).sum(axis=1) / lengths.sum()

@@ -28,6 +28,11 @@ EVENT_WORDS = {"contact": "wall contact", "backward_whirl": "sustained backward 
 #: Panels of the log-survival figure: one per case; a study with more cases shows the first ones.
 MAX_SURVIVAL_PANELS = 6
 
+#: Lines of the section's lead and rows of its tables: a study of hundreds of scenarios (the
+#: reproduction study) keeps the rest in analysis/rates.parquet, and the report under 3 MB.
+MAX_RATE_LINES = 12
+MAX_RATE_ROWS = 60
+
 
 def exposure_words(hours: float) -> str:
     """``1 hour``, ``30 minutes``, ``8 hours`` of drilling."""
@@ -176,8 +181,14 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
     cases = rates[rates["case"] != "envelope"]
     section: dict[str, Any] = {"enabled": True, "exposure_words": exposure_words(hours), "lines": [],
                                "table": None, "ratios": None, "shares": None, "survival": None, "curve": None,
-                               "bands": None}
-    for row in cases[cases["event"] == "contact"].itertuples():
+                               "bands": None, "more": ""}
+    contact = cases[cases["event"] == "contact"]
+    if len(cases) > MAX_RATE_ROWS:  # many scenarios: contact rows of the first ones only
+        kept = contact.head(MAX_RATE_ROWS)
+        section["more"] = (f"The tables show the contact rates of the first {len(kept)} of {len(contact)} scenarios; "
+                           "every rate and share is in analysis/rates.parquet and stationary_shares.parquet.")
+        cases = kept
+    for row in contact.head(MAX_RATE_LINES).itertuples():
         who = f"{row.candidate} / {row.case}" if row.candidate else row.case
         if row.stationary and not is_missing(row.rate_per_hour):
             section["lines"].append(
@@ -193,7 +204,9 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
         section["ratios"] = _ratio_table(comparison)
     shares = table(tables, "stationary_shares")
     if shares is not None:
-        section["shares"] = _shares_table(shares[shares["case"] != "envelope"])
+        shares = shares[shares["scenario"].isin(cases["scenario"])]
+        if len(shares):
+            section["shares"] = _shares_table(shares)
     survival = table(tables, "rate_survival")
     if survival is not None and (survival["event"] == "contact").any():
         section["survival"] = embed_figure(
