@@ -146,7 +146,10 @@ L_RUN_TOUCHED = _L + 52  # 1 once the current backward-whirl run has touched the
 # at every sub-window boundary
 L_SEG_CONTACTS, L_SEG_IMPACTS, L_SEG_FIRST = _L + 53, _L + 54, _L + 55
 L_SEG_BACKWARD, L_SEG_FIRST_BACKWARD = _L + 56, _L + 57
-N_LANE_ROWS = _L + 58
+# the block's count of lanes that may touch the wall (the same in every lane): kept in the saved
+# end state, so that a continued run takes the branches the single long run takes
+L_BLOCK_TOUCHING = _L + 58
+N_LANE_ROWS = _L + 59
 
 #: A run of consecutive states whirling backward (d theta / dt < 0, on or off the wall) that has
 #: touched the wall counts as *sustained backward whirl* once it has lasted this long, s. A
@@ -417,11 +420,42 @@ def _run_stage(L, step, weight, sixth, last, series, contact):
     return _stage(L, step, weight, sixth, last, False, False)
 
 
+@njit(inline="always")
+def _start_block(L, member_params, initial_state, dt, lo):
+    """Fill block ``lo``'s lane buffer for a run from t = 0; return (sub-window 0, the count of
+    lanes whose state at t = 0 may touch the wall)."""
+    W = L.shape[1]
+    L[:N_PARAM_ROWS] = member_params[:, lo:lo + W]
+    L[L_X:L_X + 4] = initial_state[:, lo:lo + W]
+    touching = 0  # lanes whose current stage state may touch the wall
+    for j in range(W):
+        L[L_HALF_COS, j] = math.cos(L[ROW_OMEGA, j] * (0.5 * dt))
+        L[L_HALF_SIN, j] = math.sin(L[ROW_OMEGA, j] * (0.5 * dt))
+        L[L_COS, j] = 1.0  # cos(Omega t) at t = 0
+        L[L_ALIVE, j] = 1.0
+        L[L_FIRST, j] = -1.0
+        L[L_FAILURE, j] = -1.0
+        L[L_RUN_START, j] = -1.0
+        L[L_SUSTAINED, j] = -1.0
+        L[L_SEG_FIRST, j] = -1.0
+        L[L_SEG_FIRST_BACKWARD, j] = -1.0
+        L[L_PREV_X, j] = L[L_X, j]
+        L[L_PREV_Y, j] = L[L_Y, j]
+        L[L_IN_CONTACT, j] = 0.0  # so that a start on the wall counts as an impact at t = 0
+        x = L[L_X, j]; y = L[L_Y, j]
+        L[L_SR, j] = math.sqrt(x * x + y * y)
+        L[L_SSPEED, j] = math.sqrt(L[L_VX, j] * L[L_VX, j] + L[L_VY, j] * L[L_VY, j])
+        c_0 = L[ROW_COLLAR_CLEARANCE, j]
+        touching += 1 if x * x + y * y > c_0 * c_0 * (1.0 - CONTACT_TEST_MARGIN) else 0
+    return 0, touching
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta, dt,
                        n_steps, n_burn, max_penetration, record_every, record_slot, quantities,
-                       trajectories, segment_starts, segments):
-    """Advance every member from t = 0 to ``n_steps * dt`` with classical RK4.
+                       trajectories, segment_starts, segments, start_step, resume_lanes, end_lanes):
+    """Advance every member from t = 0 (or from a saved state at step ``start_step``) to
+    ``n_steps * dt`` with classical RK4.
 
     Parameters
     ----------
@@ -440,6 +474,19 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
     segment_starts : (K,) int64, the first step (state index) of each sub-window: 0 first, then
         increasing, each at most ``n_steps``.
     segments : (N_SEGMENT_ROWS, K, n) float64 output, rows ``S_*`` per sub-window.
+    start_step : 0 for a run from t = 0; otherwise the step at which ``resume_lanes`` was saved
+        (the ``n_steps`` of the earlier run, after ``n_burn``). ``trajectories`` and ``segments``
+        must then hold the earlier run's rows and sub-windows, and ``segment_starts`` must begin
+        with the earlier run's.
+    resume_lanes : (N_LANE_ROWS, n) float64, the earlier run's ``end_lanes`` (read only when
+        ``start_step > 0``; any (N_LANE_ROWS, 0) array otherwise).
+    end_lanes : (N_LANE_ROWS, n) float64 output, every lane's buffer at step ``n_steps`` before
+        the final state is observed: what a continued run resumes from. Pass an
+        (N_LANE_ROWS, 0) array to skip it.
+
+    A continued run repeats exactly the arithmetic of the single long run: every lane's buffer
+    is its whole state (accumulators, forcing phase, winding count, the block's branch flag),
+    and nothing before ``start_step`` depends on ``n_steps``.
     """
     n_members = member_params.shape[1]
     n_segments = segment_starts.shape[0]
@@ -449,40 +496,24 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
     for block in prange(n_members // W):
         lo = block * W
         L = np.zeros((N_LANE_ROWS, W))
-        L[:N_PARAM_ROWS] = member_params[:, lo:lo + W]
-        L[L_X:L_X + 4] = initial_state[:, lo:lo + W]
         recording = False
         series = True
         for j in range(W):
-            series = series and L[ROW_SIN2_BETA, j] <= SERIES_MAX_SIN2
-            L[L_HALF_COS, j] = math.cos(L[ROW_OMEGA, j] * (0.5 * dt))
-            L[L_HALF_SIN, j] = math.sin(L[ROW_OMEGA, j] * (0.5 * dt))
-            L[L_COS, j] = 1.0  # cos(Omega t) at t = 0
-            L[L_ALIVE, j] = 1.0
-            L[L_FIRST, j] = -1.0
-            L[L_FAILURE, j] = -1.0
-            L[L_RUN_START, j] = -1.0
-            L[L_SUSTAINED, j] = -1.0
-            L[L_SEG_FIRST, j] = -1.0
-            L[L_SEG_FIRST_BACKWARD, j] = -1.0
-            L[L_PREV_X, j] = L[L_X, j]
-            L[L_PREV_Y, j] = L[L_Y, j]
-            L[L_IN_CONTACT, j] = 0.0  # so that a start on the wall counts as an impact at t = 0
+            series = series and member_params[ROW_SIN2_BETA, lo + j] <= SERIES_MAX_SIN2
             recording = recording or record_slot[lo + j] >= 0
-        if recording:
-            _record(trajectories, record_slot, lo, 0, L)
-
-        touching = 0  # lanes whose current stage state may touch the wall
-        for j in range(W):
-            x = L[L_X, j]; y = L[L_Y, j]
-            L[L_SR, j] = math.sqrt(x * x + y * y)
-            L[L_SSPEED, j] = math.sqrt(L[L_VX, j] * L[L_VX, j] + L[L_VY, j] * L[L_VY, j])
-            c_0 = L[ROW_COLLAR_CLEARANCE, j]
-            touching += 1 if x * x + y * y > c_0 * c_0 * (1.0 - CONTACT_TEST_MARGIN) else 0
+        if start_step > 0:  # continue from the saved buffer
+            L[:] = resume_lanes[:, lo:lo + W]
+            touching = int(L[L_BLOCK_TOUCHING, 0])
+            segment = 0  # the sub-window of the last state before ``start_step``
+            while segment + 1 < n_segments and segment_starts[segment + 1] <= start_step - 1:
+                segment += 1
+        else:
+            segment, touching = _start_block(L, member_params, initial_state, dt, lo)
+            if recording:
+                _record(trajectories, record_slot, lo, 0, L)
         next_switch = 0  # first step at which some lane's phase index changes
-        segment = 0  # the sub-window of the state at step n
-        next_segment = segment_starts[1] if n_segments > 1 else n_steps + 1
-        for n in range(n_steps):
+        next_segment = segment_starts[segment + 1] if segment + 1 < n_segments else n_steps + 1
+        for n in range(start_step, n_steps):
             t = n * dt
             if n == n_burn:
                 _open_window(L)
@@ -542,6 +573,10 @@ def integrate_ensemble(member_params, initial_state, phase_h_sin_beta, phase_h_c
                 # centre: the wrapper cuts every row after the failure time
                 _record(trajectories, record_slot, lo, (n + 1) // record_every, L)
 
+        if end_lanes.shape[1] > 0:  # the state a continued run starts from
+            for j in range(W):
+                L[L_BLOCK_TOUCHING, j] = touching
+            end_lanes[:, lo:lo + W] = L
         # ---- observe the final state, close the window ----
         if n_steps == n_burn:
             _open_window(L)
@@ -697,7 +732,9 @@ A_T_START, A_OPENED = _A + 84, _A + 85  # the step's start time; 1 when the wind
 A_SEG_CONTACT_TIME, A_SEG_IMPACTS, A_SEG_FIRST = _A + 86, _A + 87, _A + 88
 A_SEG_BACKWARD_TIME, A_SEG_FIRST_BACKWARD, A_IN_SUSTAINED = _A + 89, _A + 90, _A + 91
 A_SEG_INDEX, A_SEG_END = _A + 92, _A + 93
-N_ADAPTIVE_ROWS = _A + 94
+# continuation: 1 once the lane's buffer was saved for a continued run; 1 in the step that saves it
+A_END_SAVED, A_SAVE_NOW = _A + 94, _A + 95
+N_ADAPTIVE_ROWS = _A + 96
 
 
 @njit(inline="always", error_model="numpy")
@@ -976,9 +1013,38 @@ def _adaptive_load(L, j, i, member_params, initial_state, phase_h_sin_beta, phas
 
 
 @njit(inline="always")
-def _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts):
+def _adaptive_resume(L, j, i, resume_lanes, phase_h_sin_beta, phase_h_cos_beta, t_burn, t_end,
+                     segment_starts):
+    """Continue member ``i`` in lane ``j`` from its saved buffer: the next phase switch, the
+    next event and the sub-window's end as the longer run sees them. A member that failed in the
+    earlier run is finished at once (``A_DONE``)."""
+    for row in range(N_ADAPTIVE_ROWS):
+        L[row, j] = resume_lanes[row, i]
+    L[A_MEMBER, j] = i
+    if L[A_ALIVE, j] == 0.0:
+        L[A_DONE, j] = 1.0
+        return
+    _adaptive_switch_phase(L, j, int(L[A_PHASE, j]), phase_h_sin_beta, phase_h_cos_beta, i)
+    _adaptive_enter_segment(L, j, segment_starts)
+    _adaptive_next_event(L, j, t_burn, t_end)
+
+
+@njit(inline="always")
+def _adaptive_save(L, j, end_lanes):
+    """Keep lane ``j``'s buffer as its member's end state (once; none when ``end_lanes`` is empty)."""
+    if end_lanes.shape[1] > 0 and L[A_END_SAVED, j] == 0.0:
+        i = int(L[A_MEMBER, j])
+        for row in range(N_ADAPTIVE_ROWS):
+            end_lanes[row, i] = L[row, j]
+        L[A_END_SAVED, j] = 1.0
+
+
+@njit(inline="always")
+def _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts, end_lanes):
     """Write lane ``j``'s member into ``quantities`` (rows ``Q_*``), as the fixed kernel does, and
-    its last sub-window into ``segments``."""
+    its last sub-window into ``segments``; keep its buffer in ``end_lanes`` unless the step that
+    reached ``t_end`` kept it already (a member that failed: its state at the failure)."""
+    _adaptive_save(L, j, end_lanes)
     _adaptive_flush_segment(L, j, segments, segment_starts)
     i = int(L[A_MEMBER, j])
     if L[A_WINDOW_OPEN, j] == 0.0:  # failed before the window opened: the window saw nothing
@@ -1020,8 +1086,10 @@ def _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts):
 @njit(cache=True, nogil=True, error_model="numpy")
 def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
                                 dt, max_step, t_end, t_burn, max_penetration, record_interval,
-                                record_slot, quantities, trajectories, segment_starts, segments):
-    """Advance every member from t = 0 to ``t_end`` with classical RK4 on its own clock.
+                                record_slot, quantities, trajectories, segment_starts, segments,
+                                resume_lanes, end_lanes):
+    """Advance every member from t = 0 (or from its saved state) to ``t_end`` with classical RK4
+    on its own clock.
 
     Parameters
     ----------
@@ -1039,6 +1107,15 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
     segment_starts : (K,) float64, the start time of each sub-window, s: 0 first, increasing.
     segments : (N_SEGMENT_ROWS, K, n) float64 output, rows ``S_*`` per sub-window (the wrapper
         fills it with the values of an empty sub-window first).
+    resume_lanes : (N_ADAPTIVE_ROWS, n) float64, an earlier run's ``end_lanes`` to continue from,
+        or an (N_ADAPTIVE_ROWS, 0) array for a run from t = 0. A continued run needs the earlier
+        run's trajectory rows and sub-windows in ``trajectories`` and ``segments``, and
+        ``segment_starts`` that begin with the earlier run's and hold no new start before its
+        horizon.
+    end_lanes : (N_ADAPTIVE_ROWS, n) float64 output (or (N_ADAPTIVE_ROWS, 0) to skip), each
+        member's buffer at the start of the first step whose length the horizon ``t_end``
+        decided: up to there the single longer run takes the same steps, so a continuation from
+        it repeats that run's arithmetic exactly. A member that failed keeps its failing state.
     """
     n_members = member_params.shape[1]
     n_records = trajectories.shape[1]
@@ -1047,6 +1124,8 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
     series = True
     for i in range(n_members):
         series = series and member_params[ROW_SIN2_BETA, i] <= SERIES_MAX_SIN2
+    resuming = resume_lanes.shape[1] > 0
+    saving = end_lanes.shape[1] > 0
     queued = 0  # next member to start
     active = 0
     for j in range(W):
@@ -1055,12 +1134,16 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
     # fill the lanes; a member that fails at t = 0 is finished at once
     for j in range(W):
         while queued < n_members and L[A_MEMBER, j] < 0.0:
-            _adaptive_load(L, j, queued, member_params, initial_state, phase_h_sin_beta,
-                           phase_h_cos_beta, dt, max_step, t_burn, t_end, max_penetration,
-                           record_slot, trajectories, segment_starts)
+            if resuming:
+                _adaptive_resume(L, j, queued, resume_lanes, phase_h_sin_beta, phase_h_cos_beta,
+                                 t_burn, t_end, segment_starts)
+            else:
+                _adaptive_load(L, j, queued, member_params, initial_state, phase_h_sin_beta,
+                               phase_h_cos_beta, dt, max_step, t_burn, t_end, max_penetration,
+                               record_slot, trajectories, segment_starts)
             queued += 1
             if L[A_DONE, j] > 0.0:
-                _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts)
+                _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts, end_lanes)
                 L[A_MEMBER, j] = -1.0
             else:
                 active += 1
@@ -1071,6 +1154,7 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
 
     while active > 0:
         # ---- each lane chooses its step from its own state ----
+        saves = 0
         for j in range(W):
             r = L[A_SR, j]
             speed = L[A_SSPEED, j]
@@ -1099,6 +1183,12 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
             event_step = remaining <= h * (1.0 + EVENT_SLACK)
             h = remaining if event_step else h
             idle = L[A_DONE, j] > 0.0
+            # the first attempt of the first step that the horizon shortens: the end state to keep
+            # (a retry after a rejection has A_FORCE_FINE set; a later step is too late)
+            save = (event_step & (not idle) & (L[A_EVENT, j] == t_end) & (L[A_FORCE_FINE, j] == 0.0)
+                    & (L[A_END_SAVED, j] == 0.0))
+            L[A_SAVE_NOW, j] = 1.0 if save else 0.0
+            saves += 1 if save else 0
             h = 0.0 if idle else h
             L[A_H, j] = h
             L[A_HALF, j] = 0.5 * h
@@ -1122,6 +1212,10 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
             L[A_SX, j] = L[A_X, j]; L[A_SY, j] = L[A_Y, j]
             L[A_SVX, j] = L[A_VX, j]; L[A_SVY, j] = L[A_VY, j]
             L[A_SUM_X, j] = 0.0; L[A_SUM_Y, j] = 0.0; L[A_SUM_VX, j] = 0.0; L[A_SUM_VY, j] = 0.0
+        if saving and saves > 0:  # the buffer as the step starts (its scratch rows are rewritten
+            for j in range(W):  # before they are read when a continued run takes this step)
+                if L[A_SAVE_NOW, j] > 0.0:
+                    _adaptive_save(L, j, end_lanes)
         # ---- forcing phase sin/cos(Omega t) at t + h/2 and t + h by rotation ----
         for j in range(W):
             sin_mid = L[A_SIN, j] * L[A_ROT_C, j] + L[A_COS, j] * L[A_ROT_S, j]
@@ -1237,16 +1331,21 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
                                        phase_h_cos_beta, i)
             if done:
                 L[A_DONE, j] = 1.0
-                _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts)
+                _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts, end_lanes)
                 L[A_MEMBER, j] = -1.0
                 active -= 1
                 while queued < n_members and L[A_MEMBER, j] < 0.0:
-                    _adaptive_load(L, j, queued, member_params, initial_state, phase_h_sin_beta,
-                                   phase_h_cos_beta, dt, max_step, t_burn, t_end,
-                                   max_penetration, record_slot, trajectories, segment_starts)
+                    if resuming:
+                        _adaptive_resume(L, j, queued, resume_lanes, phase_h_sin_beta,
+                                         phase_h_cos_beta, t_burn, t_end, segment_starts)
+                    else:
+                        _adaptive_load(L, j, queued, member_params, initial_state, phase_h_sin_beta,
+                                       phase_h_cos_beta, dt, max_step, t_burn, t_end,
+                                       max_penetration, record_slot, trajectories, segment_starts)
                     queued += 1
                     if L[A_DONE, j] > 0.0:
-                        _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts)
+                        _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts,
+                                         end_lanes)
                         L[A_MEMBER, j] = -1.0
                     else:
                         active += 1

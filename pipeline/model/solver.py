@@ -4,7 +4,9 @@
 for all), the members' phase-angle sequences and a :class:`RunSettings`, packs them into the
 kernel's float64 arrays, runs :func:`pipeline.model.kernel.integrate_ensemble` and returns an
 :class:`EnsembleResult`: a DataFrame of the per-realization quantities of docs/model.md section 7 and
-the decimated trajectories of the members asked for.
+the decimated trajectories of the members asked for. With ``keep_state=True`` the result also
+holds a :class:`ContinuationState`, from which :func:`continue_ensemble` raises the horizon without
+starting over: the continued run equals the single long run bit for bit, with either stepping.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import hashlib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Iterator, Sequence
 
 import numba
@@ -196,6 +198,35 @@ class EnsembleResult:
     #: per member: accepted steps, fine steps (dt near the wall), rejected long steps; for fixed
     #: stepping every step is a fine one
     steps: pd.DataFrame | None = None
+    #: what :func:`continue_ensemble` needs to raise the horizon (``keep_state=True`` only)
+    state: ContinuationState | None = None
+
+
+@dataclass(frozen=True)
+class ContinuationState:
+    """Everything a run leaves for its continuation (lifetime: between one run and the next).
+
+    ``lanes`` is each member's whole kernel buffer (state, time, phase index, every accumulator;
+    rows ``kernel.L_*`` or ``kernel.A_*``) where the run stopped depending on its horizon: at
+    step N before the final state is observed (fixed stepping), or at the start of the first step
+    that the horizon shortened (adaptive). ``segments`` and ``trajectories`` are the kernel's raw
+    outputs, which the continued run extends. The other fields identify the run, so that a
+    continuation with other members, phases or settings is refused.
+    """
+
+    settings: RunSettings
+    members: tuple[BhaParams, ...]
+    member_params: np.ndarray  # (N_PARAM_ROWS, padded)
+    phase_h_sin: np.ndarray  # (n_phases, padded)
+    phase_h_cos: np.ndarray
+    record: tuple[int, ...]
+    lanes: np.ndarray  # (N_LANE_ROWS or N_ADAPTIVE_ROWS, padded)
+    segments: np.ndarray  # (N_SEGMENT_ROWS, K, padded)
+    trajectories: np.ndarray  # (n_recorded, n_records, N_RECORD_COLUMNS)
+
+    @property
+    def t_end(self) -> float:
+        return self.settings.t_end
 
 
 def member_param_column(params: BhaParams) -> np.ndarray:
@@ -240,6 +271,7 @@ def simulate_ensemble(
     record: Sequence[int] = (),
     initial_state: np.ndarray | None = None,
     threads: int | None = None,
+    keep_state: bool = False,
 ) -> EnsembleResult:
     """Integrate an ensemble and summarize each member.
 
@@ -253,6 +285,8 @@ def simulate_ensemble(
     initial_state : (n, 4) x, y, vx, vy; default each member's ``initial.*`` keys.
     threads : numba threads (default all); 1 runs the serial build of the same kernel, which
         is safe to call from several threads at once.
+    keep_state : also return the :class:`ContinuationState` that :func:`continue_ensemble`
+        continues from (``result.state``).
     """
     n = len(phases)
     if n == 0:
@@ -282,6 +316,99 @@ def simulate_ensemble(
         initial = np.asarray(initial_state, dtype=np.float64).reshape(n, 4)
     initial = np.ascontiguousarray(initial[source].T)
 
+    h_sin, h_cos = _phase_arrays(members, phases, source)
+    return _integrate(members, phases, settings, record, member_params, initial, h_sin, h_cos, threads,
+                      keep_state, resume=None)
+
+
+def continue_ensemble(state: ContinuationState, phases: Sequence[np.ndarray], t_end: float,
+                      sub_windows: int | None = None, threads: int | None = None,
+                      keep_state: bool = False) -> EnsembleResult:
+    """Raise the horizon of a kept run to ``t_end`` without starting over.
+
+    Parameters
+    ----------
+    state : ``result.state`` of a run made with ``keep_state=True``.
+    phases : per member, phase angles long enough for ``t_end``; the phases the earlier run used
+        before its horizon must be the same (a seeded draw of more phases from the same seed
+        extends the earlier draw).
+    t_end : new horizon, s (at least the earlier one).
+    sub_windows : number of sub-windows of the longer run (default: the earlier run's count
+        scaled with the horizon). The earlier run's sub-windows must be its first ones, so the
+        sub-window length must stay the same.
+    threads, keep_state : as for :func:`simulate_ensemble`.
+
+    Returns the :class:`EnsembleResult` of the single run to ``t_end``: bit for bit the same
+    numbers, with either stepping (tests/test_continuation.py checks both).
+    """
+    old = state.settings
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end >= old.t_end):
+        raise ValueError(f"t_end must be a number at least the earlier horizon {old.t_end:g} s, got {t_end!r}")
+    if sub_windows is None:
+        sub_windows = int(round(old.sub_windows * t_end / old.t_end))
+    settings = replace(old, t_end=float(t_end), sub_windows=int(sub_windows),
+                       burn_in=old.burn_in_time)
+    n = len(state.members)
+    if len(phases) != n:
+        raise ValueError(f"{len(phases)} phase sequences for the {n} members of the earlier run")
+    _check_sub_windows(old, settings)
+    width = K.BLOCK_WIDTH
+    padded = state.lanes.shape[1]
+    source = np.minimum(np.arange(padded), n - 1)
+    h_sin, h_cos = _phase_arrays(state.members, phases, source)
+    _check_phase_prefix(state, h_sin, h_cos)
+    assert padded == -(-n // width) * width
+    return _integrate(list(state.members), phases, settings, list(state.record), state.member_params, None,
+                      h_sin, h_cos, threads, keep_state, resume=state)
+
+
+def _check_sub_windows(old: RunSettings, new: RunSettings) -> None:
+    """The longer run's sub-windows must begin with the earlier run's, and its next one may not
+    start before the earlier horizon (otherwise the earlier last sub-window was cut differently)."""
+    k_old = int(old.sub_windows)
+    if new.adaptive:
+        old_starts, new_starts = old.sub_window_bounds[:-1], new.sub_window_bounds[:-1]
+        old_end, new_next = old.t_end, new.sub_window_bounds[k_old] if len(new_starts) > k_old else math.inf
+    else:
+        old_starts, new_starts = old.sub_window_start_steps, new.sub_window_start_steps
+        old_end = old.n_steps
+        new_next = new_starts[k_old] if len(new_starts) > k_old else math.inf
+    if len(new_starts) < k_old or not np.array_equal(new_starts[:k_old], old_starts) or new_next < old_end:
+        raise ValueError(f"sub_windows = {new.sub_windows} over {new.t_end:g} s does not extend the earlier "
+                         f"{old.sub_windows} over {old.t_end:g} s: keep the sub-window length "
+                         f"({old.t_end / old.sub_windows:g} s)")
+
+
+def _phases_before(settings: RunSettings, frequency: float) -> int:
+    """How many phases the kernel puts in force before the horizon (the phase index of the last
+    step's start, plus one)."""
+    if settings.adaptive:  # phase k starts at k / f exactly
+        k = max(int(math.ceil(settings.t_end * frequency)), 1)
+        while k > 1 and (k - 1) / frequency >= settings.t_end:
+            k -= 1
+        while k / frequency < settings.t_end:
+            k += 1
+        return k
+    last_start = (settings.n_steps - 1) * settings.dt
+    return int(last_start * frequency + K.PHASE_INDEX_GUARD) + 1
+
+
+def _check_phase_prefix(state: ContinuationState, h_sin: np.ndarray, h_cos: np.ndarray) -> None:
+    """Refuse a continuation whose phases differ from the earlier run's before its horizon."""
+    old_sin, old_cos = state.phase_h_sin, state.phase_h_cos
+    for i, p in enumerate(state.members):
+        used = _phases_before(state.settings, p.excitation_collision_frequency)
+        rows_old = np.minimum(np.arange(used), old_sin.shape[0] - 1)  # the kernel holds the last phase
+        rows_new = np.minimum(np.arange(used), h_sin.shape[0] - 1)
+        if not (np.array_equal(old_sin[rows_old, i], h_sin[rows_new, i])
+                and np.array_equal(old_cos[rows_old, i], h_cos[rows_new, i])):
+            raise ValueError(f"member {i}: its phases before {state.settings.t_end:g} s differ from the earlier "
+                             f"run's; a continuation must extend the same sequence")
+
+
+def _phase_arrays(members: Sequence[BhaParams], phases: Sequence[np.ndarray], source: np.ndarray):
+    """The kernel's ``h_k sin(beta)``, ``h_k cos(beta)`` arrays (n_phases, padded) (eqs. 17-19)."""
+    n = len(phases)
     n_phases = max(len(phi) for phi in phases)
     h_sin = np.empty((n_phases, n))
     h_cos = np.empty((n_phases, n))
@@ -291,9 +418,14 @@ def simulate_ensemble(
         h = p.derived.stabilizer_clearance * (1.0 + np.cos(held)) / 2.0  # eqs. (17)-(19)
         h_sin[:, i] = h * math.sin(p.derived.friction_angle)
         h_cos[:, i] = h * math.cos(p.derived.friction_angle)
-    h_sin = np.ascontiguousarray(h_sin[:, source])
-    h_cos = np.ascontiguousarray(h_cos[:, source])
+    return np.ascontiguousarray(h_sin[:, source]), np.ascontiguousarray(h_cos[:, source])
 
+
+def _integrate(members, phases, settings: RunSettings, record, member_params, initial, h_sin, h_cos,
+               threads, keep_state: bool, resume: ContinuationState | None) -> EnsembleResult:
+    """Run the kernel on packed arrays (from t = 0, or from ``resume``) and build the result."""
+    n = len(members)
+    padded = member_params.shape[1]
     every = int(settings.record_every)
     record_slot = np.full(padded, -1, dtype=np.int64)
     record_slot[record] = np.arange(len(record))
@@ -301,9 +433,26 @@ def simulate_ensemble(
     quantities = np.zeros((K.N_QUANTITY_ROWS, padded))
     segments = np.zeros((K.N_SEGMENT_ROWS, int(settings.sub_windows), padded))
     segments[[K.S_FIRST_CONTACT, K.S_FIRST_BACKWARD]] = -1.0  # an empty sub-window: no first event
+    lane_rows = K.N_ADAPTIVE_ROWS if settings.adaptive else K.N_LANE_ROWS
+    if resume is not None:  # the earlier run's sub-windows and trajectory rows, extended here
+        k_old = resume.segments.shape[1]
+        segments[:, :k_old] = resume.segments
+        trajectories[:, :resume.trajectories.shape[1]] = resume.trajectories
+        resume_lanes = resume.lanes
+        start_step = resume.settings.n_steps
+        initial = np.zeros((4, padded))
+    else:
+        resume_lanes = np.zeros((lane_rows, 0))
+        start_step = 0
+    end_lanes = np.zeros((lane_rows, padded if keep_state else 0))
     _run_kernel(settings, threads, member_params, initial, h_sin, h_cos, record_slot, quantities, trajectories,
-                segments)
+                segments, start_step, resume_lanes, end_lanes)
 
+    state = None
+    if keep_state:
+        state = ContinuationState(settings=settings, members=tuple(members), member_params=member_params,
+                                  phase_h_sin=h_sin, phase_h_cos=h_cos, record=tuple(record), lanes=end_lanes,
+                                  segments=segments.copy(), trajectories=trajectories.copy())
     quantities = quantities[:, :n]
     table = pd.concat([summarize(quantities, members, settings),
                        summarize_sub_windows(segments[:, :, :n], settings)], axis=1)
@@ -324,11 +473,12 @@ def simulate_ensemble(
     else:
         steps = pd.DataFrame({"steps": np.full(n, settings.n_steps), "fine_steps": np.full(n, settings.n_steps),
                               "rejected_steps": np.zeros(n, dtype=np.int64)})
-    return EnsembleResult(quantities=table, trajectories=traj, final_state=final, steps=steps)
+    return EnsembleResult(quantities=table, trajectories=traj, final_state=final, steps=steps, state=state)
 
 
 def _run_kernel(settings: RunSettings, threads: int | None, member_params, initial, h_sin, h_cos,
-                record_slot, quantities, trajectories, segments) -> None:
+                record_slot, quantities, trajectories, segments, start_step=0, resume_lanes=None,
+                end_lanes=None) -> None:
     """Run the kernel of ``settings.stepping`` on ``threads`` threads (default all cores).
 
     The members are cut into one contiguous group of whole blocks per thread and each group runs
@@ -337,6 +487,9 @@ def _run_kernel(settings: RunSettings, threads: int | None, member_params, initi
     (``parallel=True``) is not used: on this project's machines its build ran at half the speed
     per core of the serial one, so two threads were no faster than one (issue 13).
     """
+    lane_rows = K.N_ADAPTIVE_ROWS if settings.adaptive else K.N_LANE_ROWS
+    resume_lanes = np.zeros((lane_rows, 0)) if resume_lanes is None else resume_lanes
+    end_lanes = np.zeros((lane_rows, 0)) if end_lanes is None else end_lanes
     available = numba.config.NUMBA_NUM_THREADS
     wanted = available if threads is None else int(threads)
     if not 1 <= wanted <= available:
@@ -353,9 +506,11 @@ def _run_kernel(settings: RunSettings, threads: int | None, member_params, initi
         slots = local_slot[recorded]
         part_slot = np.full(hi - lo, -1, dtype=np.int64)
         part_slot[recorded] = np.arange(len(recorded))
-        part_trajectories = np.zeros((len(recorded),) + trajectories.shape[1:])
+        part_trajectories = trajectories[slots]  # a copy: zeros, or the rows of the run continued
         part_quantities = np.zeros((quantities.shape[0], hi - lo))
         part_segments = np.ascontiguousarray(segments[:, :, lo:hi])
+        part_resume = np.ascontiguousarray(resume_lanes[:, lo:hi]) if resume_lanes.shape[1] else resume_lanes
+        part_end = np.zeros((end_lanes.shape[0], hi - lo if end_lanes.shape[1] else 0))
         arrays = (np.ascontiguousarray(member_params[:, lo:hi]), np.ascontiguousarray(initial[:, lo:hi]),
                   np.ascontiguousarray(h_sin[:, lo:hi]), np.ascontiguousarray(h_cos[:, lo:hi]))
         if settings.adaptive:
@@ -363,14 +518,17 @@ def _run_kernel(settings: RunSettings, threads: int | None, member_params, initi
                                           float(settings.t_end), float(settings.burn_in_time),
                                           float(settings.max_penetration), float(settings.record_interval),
                                           part_slot, part_quantities, part_trajectories,
-                                          np.ascontiguousarray(settings.sub_window_bounds[:-1]), part_segments)
+                                          np.ascontiguousarray(settings.sub_window_bounds[:-1]), part_segments,
+                                          part_resume, part_end)
         else:
             K.integrate_ensemble(*arrays, float(settings.dt), settings.n_steps, settings.n_burn,
                                  float(settings.max_penetration), int(settings.record_every), part_slot,
                                  part_quantities, part_trajectories, settings.sub_window_start_steps,
-                                 part_segments)
+                                 part_segments, int(start_step), part_resume, part_end)
         quantities[:, lo:hi] = part_quantities
         segments[:, :, lo:hi] = part_segments
+        if end_lanes.shape[1]:
+            end_lanes[:, lo:hi] = part_end
         trajectories[slots] = part_trajectories
 
     if groups == 1:
