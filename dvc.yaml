@@ -30,7 +30,12 @@ stages:
         - pipeline/paper.py
         - pipeline/vocabulary.py
         - pipeline/store
-        - pipeline/model
+        - pipeline/model/__init__.py
+        - pipeline/model/config_input.py
+        - pipeline/model/equations.py
+        - pipeline/model/kernel.py
+        - pipeline/model/params.py
+        - pipeline/model/solver.py
       params:
         - ${item.study}:
             - seed
@@ -110,7 +115,12 @@ stages:
         - pipeline/stages/analyze.py
         - pipeline/store
         - pipeline/analysis
-        - pipeline/model
+        - pipeline/model/__init__.py
+        - pipeline/model/config_input.py
+        - pipeline/model/equations.py
+        - pipeline/model/kernel.py
+        - pipeline/model/params.py
+        - pipeline/model/solver.py
         - pipeline/study
         - pipeline/paper.py
         - pipeline/vocabulary.py
@@ -155,7 +165,12 @@ stages:
         - pipeline/analysis/probabilities.py
         - pipeline/analysis/sobol.py
         - pipeline/analysis/summary.py
-        - pipeline/model
+        - pipeline/model/__init__.py
+        - pipeline/model/config_input.py
+        - pipeline/model/equations.py
+        - pipeline/model/kernel.py
+        - pipeline/model/params.py
+        - pipeline/model/solver.py
         - pipeline/study
         - pipeline/paper.py
         - pipeline/vocabulary.py

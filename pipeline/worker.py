@@ -15,6 +15,7 @@ import pandas as pd
 
 from .cluster import ClusterError, code_identity, worker_address
 from .model.params import DEFAULT_MAX_STEP, MEDIUM_PRESETS, BhaParams, params_from_tree, with_overrides
+from .model.continuation import continue_ensemble, rebuild_state
 from .model.solver import RunSettings, simulate_ensemble
 from .sampling import DESIGN_COLUMNS, phases_from_seed
 
@@ -31,6 +32,10 @@ class ChunkTask:
     # the client's (version, kernel fingerprint): a worker of other code refuses the task, so a
     # worker that joins the cluster after the check is refused too (None: no check)
     expected_code: tuple[str, str] | None = None
+    keep_state: bool = False  # return the members' end states (execution.keep_end_states)
+    # continue the members from these end states instead of starting at t = 0: the simulation
+    # section they were saved under and their groups (pipeline.store.end_states)
+    resume: dict | None = None
 
 
 @dataclass
@@ -42,6 +47,8 @@ class ChunkOutput:
     table: pd.DataFrame
     trajectories: pd.DataFrame | None
     kernel_seconds: float
+    end_states: list[dict] | None = None  # per kernel call, as pipeline.store.end_states writes them
+    continued_from: float | None = None  # the horizon the members continued from, s
 
 
 def run_settings(simulation: dict, dt: float | None = None, stepping: str | None = None) -> RunSettings:
@@ -106,12 +113,25 @@ def compute_chunk(task: ChunkTask) -> ChunkOutput:
     pieces, trajectories = [], {}
     start = time.perf_counter()
     recorded_positions = set(record.tolist())
+    saved = {}
+    if task.resume is not None:
+        saved = {(float(g["dt"]), str(g["stepping"])): g for g in task.resume["groups"]}
+    end_states = [] if task.keep_state else None
     # one kernel call per time step and stepping scheme (only the time-step audit mixes them)
     for dt, stepping in sorted(set(zip(dts.tolist(), steppings.tolist()))):
         index = np.flatnonzero((dts == dt) & (steppings == stepping))
         local_record = [k for k, i in enumerate(index) if int(i) in recorded_positions]
-        result = simulate_ensemble([members[i] for i in index], [phases[i] for i in index],
-                                   run_settings(task.simulation, dt, stepping), record=local_record, threads=1)
+        group_members = [members[i] for i in index]
+        settings = run_settings(task.simulation, dt, stepping)
+        if task.resume is None:
+            result = simulate_ensemble(group_members, [phases[i] for i in index], settings, record=local_record,
+                                       threads=1, keep_state=task.keep_state)
+        else:
+            result = _continue_group(task, saved, dt, stepping, index, rows, group_members, local_record,
+                                     [phases[i] for i in index], settings)
+        if end_states is not None:
+            end_states.append({"dt": dt, "stepping": stepping, "positions": index, "lanes": result.state.lanes,
+                               "segments": result.state.segments, "trajectories": result.state.trajectories})
         pieces.append(result.quantities.set_axis(index))
         for k in local_record:
             trajectories[int(index[k])] = result.trajectories[k]
@@ -128,7 +148,24 @@ def compute_chunk(task: ChunkTask) -> ChunkOutput:
                 frame.insert(0, column, rows.iloc[position][column])
             frames.append(frame)
         recorded = pd.concat(frames, ignore_index=True)
-    return ChunkOutput(task.first, task.last, table, recorded, kernel_seconds)
+    continued_from = None if task.resume is None else float(task.resume["simulation"]["t_end"])
+    return ChunkOutput(task.first, task.last, table, recorded, kernel_seconds, end_states, continued_from)
+
+
+def _continue_group(task: ChunkTask, saved: dict, dt: float, stepping: str, index: np.ndarray, rows: pd.DataFrame,
+                    members: list[BhaParams], record: list[int], phases: list[np.ndarray], settings: RunSettings):
+    """Continue one kernel call's members from their saved end states to the task's horizon."""
+    group = saved.get((float(dt), str(stepping)))
+    if group is None or not np.array_equal(np.asarray(group["positions"]), index):
+        raise ValueError(f"the end states of realizations {task.first}..{task.last} hold no kernel call at "
+                         f"dt = {dt:g} s, {stepping} stepping, for these members")
+    earlier = task.resume["simulation"]
+    old_settings = run_settings(earlier, dt, stepping)
+    old_phases = [phases_from_seed(rows.loc[i, "seed"], earlier["t_end"], p.excitation_collision_frequency)
+                  for i, p in zip(index, members)]
+    state = rebuild_state(old_settings, members, old_phases, record, group["lanes"], group["segments"],
+                                      group["trajectories"])
+    return continue_ensemble(state, phases, settings=settings, threads=1, keep_state=task.keep_state)
 
 
 @dataclass(frozen=True)

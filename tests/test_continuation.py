@@ -11,7 +11,8 @@ import pandas as pd
 import pytest
 
 from pipeline.model.params import with_overrides
-from pipeline.model.solver import RunSettings, continue_ensemble, simulate_ensemble
+from pipeline.model.continuation import continue_ensemble
+from pipeline.model.solver import RunSettings, simulate_ensemble
 from pipeline.sampling import phases_from_seed
 
 #: 33 members: one whole block of the fixed kernel and one padded one

@@ -1,12 +1,16 @@
 """Readable wrappers around the kernel: run settings, ensemble in, tables out.
 
+This module is long because the settings, the packing of the kernel's input arrays and the
+unpacking of its outputs must agree row for row (rows ``kernel.ROW_*``, ``Q_*``, ``S_*``), and
+they are read and changed together.
+
 :func:`simulate_ensemble` takes validated parameters (one :class:`BhaParams` per member, or one
 for all), the members' phase-angle sequences and a :class:`RunSettings`, packs them into the
 kernel's float64 arrays, runs :func:`pipeline.model.kernel.integrate_ensemble` and returns an
 :class:`EnsembleResult`: a DataFrame of the per-realization quantities of docs/model.md section 7 and
 the decimated trajectories of the members asked for. With ``keep_state=True`` the result also
-holds a :class:`ContinuationState`, from which :func:`continue_ensemble` raises the horizon without
-starting over: the continued run equals the single long run bit for bit, with either stepping.
+holds a :class:`~pipeline.model.continuation.ContinuationState`, from which
+:func:`~pipeline.model.continuation.continue_ensemble` raises the horizon without starting over.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import hashlib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Iterator, Sequence
 
 import numba
@@ -33,9 +37,9 @@ from .params import DEFAULT_MAX_STEP, STEPPING_SCHEMES, BhaParams
 #: change of a label elsewhere never touches the simulation.
 STATUS_NAMES = {K.STATUS_OK: "ok", K.STATUS_NON_FINITE: "non_finite", K.STATUS_PENETRATION: "penetration"}
 
-#: The source files whose code decides a realization's numbers: the kernel, this wrapper and the
-#: parameter derivations. A change to any of them makes every stored part stale.
-KERNEL_SOURCES = ("kernel.py", "solver.py", "params.py")
+#: The source files whose code decides a realization's numbers: the kernel, this wrapper, its
+#: continuation and the parameter derivations. A change to any of them makes every stored part stale.
+KERNEL_SOURCES = ("kernel.py", "solver.py", "continuation.py", "params.py")
 
 
 def code_digest(source: str) -> bytes:
@@ -198,7 +202,8 @@ class EnsembleResult:
     #: per member: accepted steps, fine steps (dt near the wall), rejected long steps; for fixed
     #: stepping every step is a fine one
     steps: pd.DataFrame | None = None
-    #: what :func:`continue_ensemble` needs to raise the horizon (``keep_state=True`` only)
+    #: what :func:`pipeline.model.continuation.continue_ensemble` needs to raise the horizon
+    #: (``keep_state=True`` only)
     state: ContinuationState | None = None
 
 
@@ -285,8 +290,8 @@ def simulate_ensemble(
     initial_state : (n, 4) x, y, vx, vy; default each member's ``initial.*`` keys.
     threads : numba threads (default all); 1 runs the serial build of the same kernel, which
         is safe to call from several threads at once.
-    keep_state : also return the :class:`ContinuationState` that :func:`continue_ensemble`
-        continues from (``result.state``).
+    keep_state : also return the :class:`~pipeline.model.continuation.ContinuationState` that
+        :func:`~pipeline.model.continuation.continue_ensemble` continues from (``result.state``).
     """
     n = len(phases)
     if n == 0:
@@ -321,91 +326,6 @@ def simulate_ensemble(
                       keep_state, resume=None)
 
 
-def continue_ensemble(state: ContinuationState, phases: Sequence[np.ndarray], t_end: float,
-                      sub_windows: int | None = None, threads: int | None = None,
-                      keep_state: bool = False) -> EnsembleResult:
-    """Raise the horizon of a kept run to ``t_end`` without starting over.
-
-    Parameters
-    ----------
-    state : ``result.state`` of a run made with ``keep_state=True``.
-    phases : per member, phase angles long enough for ``t_end``; the phases the earlier run used
-        before its horizon must be the same (a seeded draw of more phases from the same seed
-        extends the earlier draw).
-    t_end : new horizon, s (at least the earlier one).
-    sub_windows : number of sub-windows of the longer run (default: the earlier run's count
-        scaled with the horizon). The earlier run's sub-windows must be its first ones, so the
-        sub-window length must stay the same.
-    threads, keep_state : as for :func:`simulate_ensemble`.
-
-    Returns the :class:`EnsembleResult` of the single run to ``t_end``: bit for bit the same
-    numbers, with either stepping (tests/test_continuation.py checks both).
-    """
-    old = state.settings
-    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end >= old.t_end):
-        raise ValueError(f"t_end must be a number at least the earlier horizon {old.t_end:g} s, got {t_end!r}")
-    if sub_windows is None:
-        sub_windows = int(round(old.sub_windows * t_end / old.t_end))
-    settings = replace(old, t_end=float(t_end), sub_windows=int(sub_windows),
-                       burn_in=old.burn_in_time)
-    n = len(state.members)
-    if len(phases) != n:
-        raise ValueError(f"{len(phases)} phase sequences for the {n} members of the earlier run")
-    _check_sub_windows(old, settings)
-    width = K.BLOCK_WIDTH
-    padded = state.lanes.shape[1]
-    source = np.minimum(np.arange(padded), n - 1)
-    h_sin, h_cos = _phase_arrays(state.members, phases, source)
-    _check_phase_prefix(state, h_sin, h_cos)
-    assert padded == -(-n // width) * width
-    return _integrate(list(state.members), phases, settings, list(state.record), state.member_params, None,
-                      h_sin, h_cos, threads, keep_state, resume=state)
-
-
-def _check_sub_windows(old: RunSettings, new: RunSettings) -> None:
-    """The longer run's sub-windows must begin with the earlier run's, and its next one may not
-    start before the earlier horizon (otherwise the earlier last sub-window was cut differently)."""
-    k_old = int(old.sub_windows)
-    if new.adaptive:
-        old_starts, new_starts = old.sub_window_bounds[:-1], new.sub_window_bounds[:-1]
-        old_end, new_next = old.t_end, new.sub_window_bounds[k_old] if len(new_starts) > k_old else math.inf
-    else:
-        old_starts, new_starts = old.sub_window_start_steps, new.sub_window_start_steps
-        old_end = old.n_steps
-        new_next = new_starts[k_old] if len(new_starts) > k_old else math.inf
-    if len(new_starts) < k_old or not np.array_equal(new_starts[:k_old], old_starts) or new_next < old_end:
-        raise ValueError(f"sub_windows = {new.sub_windows} over {new.t_end:g} s does not extend the earlier "
-                         f"{old.sub_windows} over {old.t_end:g} s: keep the sub-window length "
-                         f"({old.t_end / old.sub_windows:g} s)")
-
-
-def _phases_before(settings: RunSettings, frequency: float) -> int:
-    """How many phases the kernel puts in force before the horizon (the phase index of the last
-    step's start, plus one)."""
-    if settings.adaptive:  # phase k starts at k / f exactly
-        k = max(int(math.ceil(settings.t_end * frequency)), 1)
-        while k > 1 and (k - 1) / frequency >= settings.t_end:
-            k -= 1
-        while k / frequency < settings.t_end:
-            k += 1
-        return k
-    last_start = (settings.n_steps - 1) * settings.dt
-    return int(last_start * frequency + K.PHASE_INDEX_GUARD) + 1
-
-
-def _check_phase_prefix(state: ContinuationState, h_sin: np.ndarray, h_cos: np.ndarray) -> None:
-    """Refuse a continuation whose phases differ from the earlier run's before its horizon."""
-    old_sin, old_cos = state.phase_h_sin, state.phase_h_cos
-    for i, p in enumerate(state.members):
-        used = _phases_before(state.settings, p.excitation_collision_frequency)
-        rows_old = np.minimum(np.arange(used), old_sin.shape[0] - 1)  # the kernel holds the last phase
-        rows_new = np.minimum(np.arange(used), h_sin.shape[0] - 1)
-        if not (np.array_equal(old_sin[rows_old, i], h_sin[rows_new, i])
-                and np.array_equal(old_cos[rows_old, i], h_cos[rows_new, i])):
-            raise ValueError(f"member {i}: its phases before {state.settings.t_end:g} s differ from the earlier "
-                             f"run's; a continuation must extend the same sequence")
-
-
 def _phase_arrays(members: Sequence[BhaParams], phases: Sequence[np.ndarray], source: np.ndarray):
     """The kernel's ``h_k sin(beta)``, ``h_k cos(beta)`` arrays (n_phases, padded) (eqs. 17-19)."""
     n = len(phases)
@@ -422,7 +342,7 @@ def _phase_arrays(members: Sequence[BhaParams], phases: Sequence[np.ndarray], so
 
 
 def _integrate(members, phases, settings: RunSettings, record, member_params, initial, h_sin, h_cos,
-               threads, keep_state: bool, resume: ContinuationState | None) -> EnsembleResult:
+               threads, keep_state: bool, resume=None) -> EnsembleResult:
     """Run the kernel on packed arrays (from t = 0, or from ``resume``) and build the result."""
     n = len(members)
     padded = member_params.shape[1]

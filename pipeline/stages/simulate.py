@@ -28,10 +28,12 @@ import pandas as pd
 
 from ..cluster import check_workers, code_identity, scheduler_address
 from ..model.params import load_params
-from ..model.solver import RunSettings, simulate_ensemble
+from ..model.continuation import check_continuable
+from ..model.solver import RunSettings, kernel_fingerprint, simulate_ensemble
 # the worker's side: re-exported, so that the stage's tasks and their functions are found here
 from ..worker import ChunkOutput, ChunkTask, compute_chunk, member_params, run_settings  # noqa: F401
 from ..store import StoreError, StudyStore, display_path
+from ..store.end_states import read_end_states, write_end_states
 
 #: Schedulers that run in this process instead of on a dask cluster.
 LOCAL_SCHEDULERS = ("threads", "synchronous")
@@ -89,16 +91,31 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             log(f"ignoring {display_path(path)}: not written by bha")
         held = np.zeros(len(design), dtype=bool)
         held[scan.covered()] = True
+        base = load_params(study.bha_path).to_dict()
+        simulation = study.model_dump(mode="json")["simulation"]
+        keep_states = bool(study.execution.keep_end_states)
+        lineage = store.lineage(design, base)
+        continuations, stale = store.scan_end_states(design, lineage, held)
+        continuations, unfit = _fit_continuations(continuations, design, simulation)
+        for path, reason in stale + unfit:
+            log(f"removing {display_path(path)}: {reason}")
+            store.remove(path)
+        continuing = np.zeros(len(design), dtype=bool)
+        for first, last, _, _ in continuations:
+            continuing[first:last + 1] = True
+        if continuations:
+            horizons = sorted({document["t_end"] for *_, document in continuations})
+            log(f"{int(continuing.sum())} realizations continue from their end states at "
+                f"{', '.join(f'{h:g}' for h in horizons)} s to {simulation['t_end']:g} s "
+                f"({len(continuations)} parts)")
         sequential = bool((design["sequence"].astype(str) != "").any())
         results = store.read_held_results(design, digest) if sequential else None
         needed = _needed(study, design, results) if sequential else np.ones(len(design), dtype=bool)
-        ranges = plan_ranges(np.flatnonzero(needed & ~held), chunk_size)
+        ranges = plan_ranges(np.flatnonzero(needed & ~held & ~continuing), chunk_size)
         log(f"{len(design)} realizations: {int(held.sum())} held by {len(scan.parts)} parts, "
-            f"{int((needed & ~held).sum())} to run in {len(ranges)} chunks of up to {chunk_size}"
+            f"{int((needed & ~held & ~continuing).sum())} to run in {len(ranges)} chunks of up to {chunk_size}"
             + (" (a sequential design: more follow as its rules ask)" if sequential else ""))
 
-        base = load_params(study.bha_path).to_dict()
-        simulation = study.model_dump(mode="json")["simulation"]
         start = time.perf_counter()
         kernel_seconds, written, rounds, chunks, rare = 0.0, 0, 0, 0, 0
         arrived: list[pd.DataFrame] = []
@@ -112,20 +129,35 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             table = output.table.copy()
             table["design_hash"] = digest
             store.write_part(digest, output.first, output.last, table, output.trajectories)
+            state_path = store.end_state_path(output.first, output.last)
+            if output.end_states is not None:  # after the part: a state never outlives its part's write
+                write_end_states(state_path, {"first": output.first, "last": output.last, "lineage": lineage,
+                                              "t_end": simulation["t_end"], "design_hash": digest,
+                                              "kernel": kernel_fingerprint(), "simulation": simulation,
+                                              "window_start": store.window_start(),
+                                              "sub_window_length": simulation["t_end"] / simulation["sub_windows"]},
+                                 output.end_states)
+            elif output.continued_from is not None:  # continued, its end states not kept: the old ones are spent
+                store.remove(state_path)
             held[output.first:output.last + 1] = True
             if sequential:
                 arrived.append(table)
             kernel_seconds += output.kernel_seconds
             written += len(expected)
 
+        def tasks_for(ranges):
+            return [ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
+                              keep_state=keep_states) for first, last in ranges]
+
         finished = False
         try:
             with _Executor(scheduler, workers, progress, scheduler_timeout, named_by, log) as execute:
-                while ranges:
+                first_round = _continuation_tasks(continuations, design, base, simulation, keep_states)
+                while ranges or first_round:
                     rounds += 1
-                    chunks += len(ranges)
-                    execute([ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity())
-                             for first, last in ranges], accept)
+                    chunks += len(ranges) + len(first_round)
+                    execute(first_round + tasks_for(ranges), accept)
+                    first_round = []
                     if not sequential:
                         break
                     results = pd.concat([results, *arrived], ignore_index=True)
@@ -160,6 +192,37 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
                 store.log_run(run)
         store.complete_parts(design, digest, needed)  # never report complete what the disk does not hold
     return run
+
+
+def _fit_continuations(continuations: list, design: pd.DataFrame, simulation: dict) -> tuple[list, list]:
+    """Split the end-state files of a shorter horizon into those every kernel call of which a
+    continuation to the study's settings can equal, and the others with the reason."""
+    fit, unfit = [], []
+    for first, last, path, document in continuations:
+        rows = design.iloc[first:last + 1]
+        try:
+            for dt, stepping in sorted(set(zip(rows["dt"].tolist(), rows["stepping"].astype(str).tolist()))):
+                check_continuable(run_settings(document["simulation"], dt, stepping),
+                                  run_settings(simulation, dt, stepping))
+        except (ValueError, KeyError, TypeError) as exc:
+            unfit.append((path, f"cannot be continued ({exc})"))
+            continue
+        fit.append((first, last, path, document))
+    return fit, unfit
+
+
+def _continuation_tasks(continuations: list, design: pd.DataFrame, base: dict, simulation: dict,
+                        keep_states: bool) -> list[ChunkTask]:
+    """One task per end-state file: its members continue from their saved states."""
+    tasks = []
+    for first, last, path, document in continuations:
+        try:
+            _, groups = read_end_states(path)
+        except ValueError as exc:
+            raise StoreError(path, str(exc), "remove it: its realizations then start over") from None
+        tasks.append(ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
+                               keep_state=keep_states, resume={"simulation": document["simulation"], "groups": groups}))
+    return tasks
 
 
 def _warm_up() -> None:

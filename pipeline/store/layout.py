@@ -35,6 +35,7 @@ from .files import (
     write_text_atomic,
 )
 from ..model.solver import kernel_fingerprint
+from .end_states import STATE_NAME, lineage_hash, read_end_state_document, state_name
 from .lock import study_lock
 
 #: The study keys that decide the design (and, through it, the results).
@@ -108,6 +109,7 @@ class StudyStore:
         self.results_dir = self.data_dir / "results"
         self.trajectories_dir = self.data_dir / "trajectories"
         self.rare_events_dir = self.data_dir / "rare_events"
+        self.end_states_dir = self.data_dir / "end_states"
         self.analysis_dir = self.data_dir / "analysis"
         self.manifest_path = self.analysis_dir / "manifest.json"
         self.metrics_path = self.data_dir / "metrics.json"
@@ -268,6 +270,80 @@ class StudyStore:
         if "realization" not in frame or not np.array_equal(np.unique(frame["realization"].to_numpy()), np.sort(wanted)):
             return f"its trajectory file {path.name} does not hold exactly the recorded members {wanted.tolist()}"
         return None
+
+    # ---- end states (continuation to a longer horizon) ----
+    def window_start(self) -> float:
+        """The start of the study's analysis window, s (``burn_in: auto`` resolved as the solver
+        resolves it: :attr:`pipeline.model.solver.RunSettings.burn_in_time`)."""
+        window_start = self.study.simulation.window_start
+        if window_start is None:
+            from ..model.solver import DEFAULT_BURN_IN
+
+            window_start = min(DEFAULT_BURN_IN, float(self.study.simulation.t_end) / 2)
+        return float(window_start)
+
+    def lineage(self, design: pd.DataFrame, base_params: dict) -> str:
+        """The design hash of this study with its horizon taken out (:func:`lineage_hash`)."""
+        simulation = self.study.model_dump(mode="json")["simulation"]
+        return lineage_hash(design, simulation, self.window_start(), base_params)
+
+    def end_state_path(self, first: int, last: int) -> Path:
+        return self.end_states_dir / state_name(first, last)
+
+    def scan_end_states(self, design: pd.DataFrame, lineage: str, held: np.ndarray
+                        ) -> tuple[list[tuple[int, int, Path, dict]], list[tuple[Path, str]]]:
+        """Judge every end-state file against the current study: (continuable, stale).
+
+        Continuable: of this lineage and kernel, a shorter horizon than the study's, a range of
+        the design that no current part holds and no other continuable file overlaps. A file of
+        the current horizon whose part is held is kept (neither list); anything else is stale,
+        with the reason."""
+        continuable, stale = [], []
+        if not self.end_states_dir.is_dir():
+            return continuable, stale
+        t_end = float(self.study.simulation.t_end)
+        taken = held.copy()
+        for path in sorted(self.end_states_dir.iterdir()):
+            if path.name.startswith(".") and ".tmp-" in path.name:
+                stale.append((path, "an interrupted write"))
+                continue
+            match = STATE_NAME.match(path.name)
+            if not match:
+                continue
+            first, last = int(match[1]), int(match[2])
+            try:
+                document = read_end_state_document(path)
+            except ValueError as exc:
+                stale.append((path, str(exc)))
+                continue
+            horizon = document.get("t_end")
+            if not (0 <= first <= last < len(design)) or document.get("first") != first or document.get("last") != last:
+                reason = "its range is not in the design"
+            elif document.get("format") != 1 or document.get("lineage") != lineage:
+                reason = "belongs to another design (not only another horizon)"
+                length = float(self.study.simulation.t_end) / int(self.study.simulation.sub_windows)
+                if document.get("sub_window_length") not in (None, length):
+                    reason = (f"has sub-windows of {document['sub_window_length']:g} s, the study {length:g} s "
+                              f"(raise simulation.sub_windows with t_end to continue)")
+                elif document.get("window_start") not in (None, self.window_start()):
+                    reason = (f"has its window from {document['window_start']:g} s, the study from "
+                              f"{self.window_start():g} s")
+            elif document.get("kernel") != kernel_fingerprint():
+                reason = "was saved by other simulation code"
+            elif not isinstance(horizon, (int, float)) or horizon > t_end:
+                reason = f"ends at {horizon} s, after the study's horizon {t_end:g} s"
+            elif horizon == t_end:
+                if held[first:last + 1].all():
+                    continue  # the end states of a current part
+                reason = "its part is gone"
+            elif taken[first:last + 1].any():
+                reason = "its realizations are held already"
+            else:
+                taken[first:last + 1] = True
+                continuable.append((first, last, path, document))
+                continue
+            stale.append((path, reason))
+        return continuable, stale
 
     def remove(self, path: Path) -> None:
         """Delete a file the caller has proven unusable (the caller says why). Anything that is

@@ -159,6 +159,9 @@ class Execution(_Section):
     chunk_size: int = Field(128, ge=1)  # realizations per Parquet part and dask task
     scheduler: str | None = None  # None: LocalCluster on all cores; 'threads'; or tcp://host:port
     workers: int | None = Field(None, ge=1)  # LocalCluster workers (default: one per core)
+    # keep every member's end state (data/<study>/end_states/), so that a later run with a longer
+    # simulation.t_end continues each member instead of starting over (about 1 kB per member)
+    keep_end_states: bool = False
 
     @field_validator("scheduler")
     @classmethod
