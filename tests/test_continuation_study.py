@@ -155,3 +155,18 @@ def test_files_in_end_states_that_bha_did_not_write_are_left_alone(project, caps
     _edit(STUDY, t_end=3.0, sub_windows=12)
     out = _run(capsys)
     assert "realizations continue" in out and notes.read_text() == "mine"
+
+
+def test_a_continuation_on_a_real_local_cluster_equals_the_long_study(project, capsys, reference):
+    """The end states travel to dask workers in the tasks and come back in the outputs."""
+    _edit(STUDY, t_end=2.0, sub_windows=8)
+    _run(capsys)
+    _edit(STUDY, t_end=3.0, sub_windows=12)
+    tree = yaml.safe_load(Path(STUDY).read_text())
+    tree["execution"]["scheduler"] = None
+    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
+    capsys.readouterr()
+    assert main(["sample", "--study", STUDY]) == 0
+    assert main(["simulate", "--study", STUDY, "--workers", "2", "--no-progress"]) == 0
+    assert "realizations continue from their end states at 2 s to 3 s" in capsys.readouterr().out
+    pd.testing.assert_frame_equal(_results(project), reference, check_exact=True)

@@ -571,3 +571,26 @@ def test_the_precision_table(reference):
         k = int(members.contacted_after_burn_in.sum())
         low, high = wilson_interval(k, row.replicates, study.analysis.confidence)
         assert row.achieved_half_width == pytest.approx((high - low) / 2, rel=1e-9)
+
+
+def test_a_rate_precision_target_runs_at_least_the_probability_rule_and_reports_its_stop(review, reference, capsys):
+    """``precision: {relative_half_width}`` beside ``half_width``: each case runs at least the
+    replicates the probability rule alone ran (the two rules combine by the larger count), the
+    precision table says where and why the rate rule stopped, and the report shows it."""
+    tree = yaml.safe_load(Path(STUDY).read_text())
+    _set(["scenarios", "precision"], {"half_width": 0.1, "relative_half_width": 0.5, "max_replicates": 96,
+                                      "batch": 32})(tree)
+    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
+    assert main(["sample", "--study", STUDY]) == 0
+    assert main(["simulate", "--study", STUDY, "--no-progress"]) == 0
+    assert main(["analyze", "--study", STUDY]) == 0
+    assert main(["report", "--study", STUDY]) == 0
+    run = collect()
+    table = run.tables["precision"].set_index(["candidate", "scenario"])
+    before = reference.tables["precision"].set_index(["candidate", "scenario"])
+    assert (table["replicates"] >= before["replicates"]).all()
+    allowed = ("relative half-width met", "maximum reached", "not stationary by t_end", "every member's onset")
+    assert all(reason.startswith(allowed) for reason in table["rate_stopped"]), table["rate_stopped"]
+    assert (table["relative_half_width_target"] == 0.5).all() and (table["rate_events"] == "contact").all()
+    html = (review / "reports" / "tiny-review.html").read_text()
+    assert "rates stopped" in html and "target (relative)" in html

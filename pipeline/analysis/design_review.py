@@ -54,7 +54,8 @@ CURVE_TABLE_COLUMNS = ["candidate", "weight_on_bit", "event", "target_per_hour",
 BAND_COLUMNS = ["candidate", "weight_on_bit", "event", "target_per_hour", "kind", "rpm_from", "rpm_to",
                 "bound_below", "bound_above", "open_below", "open_above", "certain"]
 PRECISION_COLUMNS = ["candidate", "scenario", "events", "half_width_target", "replicates", "max_replicates",
-                     "look", "stopped", "achieved_half_width"]
+                     "look", "stopped", "achieved_half_width", "rate_events", "relative_half_width_target",
+                     "achieved_relative_half_width", "rate_stopped"]
 
 
 def _case_rows(results: pd.DataFrame, candidate: str, case: str) -> pd.DataFrame:
@@ -150,11 +151,22 @@ def sequential_tables(study, design: pd.DataFrame, results: pd.DataFrame) -> dic
             spec_name = decision.scenario
             case = spec_name.split("/", 1)[1] if decision.candidate else spec_name
             precision = (study.scenarios.cases[case].precision or study.scenarios.precision)
+            rate_stop = decision.rate_decision
+            replicates = max(d.replicates_needed for d in (stop, rate_stop) if d is not None)
             precision_rows.append({
-                "candidate": decision.candidate, "scenario": case, "events": ", ".join(precision.events),
-                "half_width_target": precision.half_width, "replicates": stop.replicates_needed,
-                "max_replicates": precision.max_replicates, "look": stop.look, "stopped": stop.reason,
-                "achieved_half_width": max(stop.half_widths.values()) if stop.half_widths else math.nan})
+                "candidate": decision.candidate, "scenario": case,
+                "events": ", ".join(precision.events) if stop is not None else "",
+                "half_width_target": precision.half_width if stop is not None else math.nan,
+                "replicates": replicates, "max_replicates": precision.max_replicates,
+                "look": max(d.look for d in (stop, rate_stop) if d is not None),
+                "stopped": stop.reason if stop is not None else "",
+                "achieved_half_width": max(stop.half_widths.values()) if stop is not None and stop.half_widths
+                else math.nan,
+                "rate_events": ", ".join(precision.rate_events) if rate_stop is not None else "",
+                "relative_half_width_target": precision.relative_half_width if rate_stop is not None else math.nan,
+                "achieved_relative_half_width": max(rate_stop.half_widths.values())
+                if rate_stop is not None and rate_stop.half_widths else math.nan,
+                "rate_stopped": rate_stop.reason if rate_stop is not None else ""})
     tables = {}
     if study.envelope is not None and isinstance(study.envelope.target, RateTarget):
         tables["envelope_curve"] = pd.DataFrame(curve_rows, columns=CURVE_TABLE_COLUMNS)

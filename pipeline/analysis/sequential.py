@@ -4,8 +4,9 @@ A design's rows of a *sequence* (column ``sequence`` of the design, :mod:`pipeli
 drawn in full but simulated only as far as a rule asks:
 
 - ``precision/<scenario>``: batches of replicates until every targeted event's Wilson
-  half-width meets the scenario's target or its maximum is reached
-  (:func:`pipeline.analysis.paired.precision_stop`);
+  half-width meets the scenario's target (:func:`pipeline.analysis.paired.precision_stop`), and
+  every targeted onset rate its relative half-width
+  (:func:`pipeline.analysis.rate_precision.rate_precision_stop`), or its maximum is reached;
 - ``envelope/<candidate>/wob=<N>``: with a rate target, the severity curve over the whole rpm
   lattice (:func:`pipeline.analysis.rate_curve.search_curve`); with a probability target, a
   bisection for the largest speed with P(event) <= target, which assumes P rises with rpm
@@ -30,6 +31,7 @@ from .envelope_search import BoundarySearch, search_boundary
 from .rate_curve import search_curve
 from .rates import first_event_rate
 from .paired import PrecisionDecision, precision_stop
+from .rate_precision import rate_precision_stop
 from .probabilities import event_outcomes
 
 #: The envelope's looks test at 1 - (1 - confidence) / looks each (a Bonferroni correction over
@@ -46,9 +48,10 @@ class SequenceDecision:
     kind: str  # "precision" or "envelope"
     candidate: str
     done: bool
-    decision: PrecisionDecision | BoundarySearch
+    decision: PrecisionDecision | BoundarySearch | None  # None: a precision sequence with a rate target only
     scenario: str = ""  # the scenario of a precision sequence
     weight_on_bit: float = float("nan")  # N, of an envelope sequence
+    rate_decision: PrecisionDecision | None = None  # a precision sequence's rate target
 
 
 @dataclass(frozen=True)
@@ -122,13 +125,23 @@ def plan_realizations(study, design: pd.DataFrame, results: pd.DataFrame | None)
         first = specs[names[0]]
         if sequence.startswith("precision/"):
             precision = first.precision
-            outcomes = {event: _outcome_prefix(rows, held, is_held, event) for event in precision.events}
-            decision = precision_stop(outcomes, precision.half_width, precision.batch, precision.max_replicates,
-                                      confidence)
-            wanted = rows["replicate"].to_numpy() < decision.replicates_needed
+            decision = rate_decision = None
+            count, done = 0, True
+            if precision.half_width is not None:
+                outcomes = {event: _outcome_prefix(rows, held, is_held, event) for event in precision.events}
+                decision = precision_stop(outcomes, precision.half_width, precision.batch, precision.max_replicates,
+                                          confidence)
+                count, done = decision.replicates_needed, decision.decided
+            if precision.relative_half_width is not None:
+                members = _member_prefix(rows, held, is_held)
+                rate_decision = rate_precision_stop(
+                    members, lambda prefix, event: first_event_rate(study, prefix, event, confidence)[0],
+                    precision.rate_events, precision.relative_half_width, precision.batch, precision.max_replicates)
+                count, done = max(count, rate_decision.replicates_needed), done and rate_decision.decided
+            wanted = rows["replicate"].to_numpy() < count
             needed[rows.index[wanted]] = True
-            decisions.append(SequenceDecision(sequence, "precision", first.candidate, decision.decided, decision,
-                                              scenario=first.name))
+            decisions.append(SequenceDecision(sequence, "precision", first.candidate, done, decision,
+                                              scenario=first.name, rate_decision=rate_decision))
             continue
         envelope = study.envelope
         by_speed = {float(specs[name].value): rows[rows["scenario"] == name] for name in names}

@@ -113,13 +113,28 @@ def _envelope_table(envelope: pd.DataFrame) -> HtmlTable:
     return out
 
 
+#: How a precision rule may stop without a miss.
+_MET = ("half-width met", "relative half-width met", "")
+
+
 def _precision_table(precision: pd.DataFrame) -> HtmlTable:
-    out = HtmlTable(["candidate", "scenario", "events", "target half-width", "replicates", "maximum", "stopped",
-                     "widest half-width"], [False, False, False, True, True, True, False, True], flag=6)
+    rates = "rate_stopped" in precision and bool((precision["rate_stopped"].astype(str) != "").any())
+    header = ["candidate", "scenario", "events", "target half-width", "replicates", "maximum", "stopped",
+              "widest half-width"]
+    numeric = [False, False, False, True, True, True, False, True]
+    if rates:
+        header += ["rates", "target (relative)", "rates stopped", "widest (relative)"]
+        numeric += [False, True, False, True]
+    out = HtmlTable(header, numeric, flag=6)
     for row in precision.itertuples():
-        out.add([row.candidate or DASH, row.scenario, row.events, num(row.half_width_target), num(row.replicates),
-                 num(row.max_replicates), row.stopped, num(row.achieved_half_width, 3)],
-                "" if row.stopped == "half-width met" else "miss")
+        cells = [row.candidate or DASH, row.scenario, row.events or DASH, num(row.half_width_target),
+                 num(row.replicates), num(row.max_replicates), row.stopped or DASH, num(row.achieved_half_width, 3)]
+        met = row.stopped in _MET
+        if rates:
+            cells += [row.rate_events or DASH, num(row.relative_half_width_target), row.rate_stopped or DASH,
+                      num(row.achieved_relative_half_width, 3)]
+            met = met and (row.rate_stopped in _MET or row.rate_stopped.startswith("every member"))
+        out.add(cells, "" if met else "miss")
     return out
 
 

@@ -197,14 +197,25 @@ def _known_event(name: str) -> str:
 
 class Precision(_Section):
     """Sampling to a precision instead of a fixed M: batches of ``batch`` replicates until every
-    event's Wilson half-width is at most ``half_width`` or ``max_replicates`` are spent. The looks
-    are the fixed schedule batch, 2 batch, ..., max_replicates, so the result is deterministic for
-    a seed (pipeline/analysis/paired.py, ``precision_stop``)."""
+    event's Wilson half-width is at most ``half_width``, and (with ``relative_half_width``) every
+    onset rate of ``rate_events`` is known to +-``relative_half_width`` of itself, or until
+    ``max_replicates`` are spent. The looks are the fixed schedule batch, 2 batch, ...,
+    max_replicates, so the result is deterministic for a seed (pipeline/analysis/paired.py,
+    ``precision_stop``; pipeline/analysis/rate_precision.py)."""
 
-    half_width: float = Field(gt=0, lt=0.5)
+    half_width: float | None = Field(None, gt=0, lt=0.5)  # of the window probabilities of ``events``
+    relative_half_width: float | None = Field(None, gt=0, lt=1)  # of the onset rates of ``rate_events``
     max_replicates: int = Field(ge=1)
     batch: int = Field(256, ge=1)
     events: _items(StrictStr, min_length=1) = ("contact_after_burn_in",)
+    rate_events: _items(Literal["contact", "backward_whirl"], min_length=1) = ("contact",)
+
+    @model_validator(mode="after")
+    def _a_target(self):
+        if self.half_width is None and self.relative_half_width is None:
+            raise ValueError("give half_width (of window probabilities), relative_half_width (of rates per "
+                             "hour) or both")
+        return self
 
     @field_validator("events")
     @classmethod
