@@ -25,8 +25,10 @@ from .style import MAX_WIDTH, figure_style
 
 EVENT_WORDS = {"contact": "wall contact", "backward_whirl": "sustained backward whirl", "impact": "impacts"}
 
-#: Panels of the log-survival figure: one per case; a study with more cases shows the first ones.
-MAX_SURVIVAL_PANELS = 6
+#: Panels of the log-survival figure: one per case; a study with more cases shows the first ones
+#: (four in two columns: six panels' SVG took 90 kB, most of it tick labels, and pushed the
+#: reproduction report past 3 MB).
+MAX_SURVIVAL_PANELS = 4
 
 #: Lines of the section's lead and rows of its tables: a study of hundreds of scenarios (the
 #: reproduction study) keeps the rest in analysis/rates.parquet, and the report under 3 MB.
@@ -82,19 +84,37 @@ def _shares_table(shares: pd.DataFrame) -> HtmlTable:
     return out
 
 
+#: A survival curve is drawn at most at this many times: a panel is about 330 px wide, so a step
+#: function of thousands of onsets looks the same at 2 px per point, and its SVG stays small (six
+#: panels of 2000 points took 120 kB, and the reproduction report must fit in 3 MB).
+MAX_SURVIVAL_POINTS = 150
+
+
+def _thinned(curve: pd.DataFrame) -> pd.DataFrame:
+    """The step curve at most :data:`MAX_SURVIVAL_POINTS` evenly spaced times (the value in
+    force at each, the first and last kept)."""
+    if len(curve) <= MAX_SURVIVAL_POINTS:
+        return curve
+    t = curve["t"].to_numpy()
+    grid = np.linspace(t[0], t[-1], MAX_SURVIVAL_POINTS)
+    index = np.searchsorted(t, grid, side="right") - 1
+    thinned = curve.iloc[np.unique(np.clip(index, 0, len(t) - 1))].copy()
+    return pd.concat([thinned, curve.iloc[[-1]]]).drop_duplicates(subset="t", keep="last")
+
+
 def survival_figure(survival: pd.DataFrame, event: str = "contact"):
     """Log-survival of the first ``event`` after the burn-in against time, one panel per case and
     one line per candidate, with the constant-hazard fit exp(-rate (t - b)) dashed."""
     rows = survival[survival["event"] == event]
     cases = list(dict.fromkeys(rows["case"]))[:MAX_SURVIVAL_PANELS]
-    columns = min(3, len(cases))
+    columns = min(2, len(cases))
     lines = -(-len(cases) // columns)
     with figure_style():
         fig, axes = plt.subplots(lines, columns, figsize=(min(MAX_WIDTH, 3.3 * columns + 0.6), 2.9 * lines + 0.5),
                                  layout="constrained", squeeze=False)
         for ax, case in zip(axes.flat, cases):
             for candidate, curve in rows[rows["case"] == case].groupby("candidate", sort=False):
-                curve = curve.sort_values("t")
+                curve = _thinned(curve.sort_values("t"))
                 line, = ax.step(curve["t"], curve["survival"], where="post", label=candidate or case)
                 if curve["fitted"].notna().any():
                     ax.plot(curve["t"], curve["fitted"], "--", color=line.get_color(), linewidth=1)
