@@ -81,6 +81,7 @@ stages:
         - pipeline/analysis/paired.py
         - pipeline/analysis/probabilities.py
         - pipeline/analysis/rate_curve.py
+        - pipeline/analysis/rate_precision.py
         - pipeline/analysis/rates.py
         - pipeline/analysis/sequential.py
         - pipeline/analysis/sobol.py
@@ -160,6 +161,7 @@ stages:
         - pipeline/analysis/hazard.py
         - pipeline/analysis/paired.py
         - pipeline/analysis/rate_curve.py
+        - pipeline/analysis/rate_precision.py
         - pipeline/analysis/rates.py
         - pipeline/analysis/sequential.py
         - pipeline/analysis/probabilities.py
