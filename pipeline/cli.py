@@ -329,6 +329,33 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_extend(args: argparse.Namespace) -> int:
+    from .extend import run_extend
+    from .stages.analyze import StudyFailed, run_analyze
+    from .stages.sample import run_sample
+    from .stages.simulate import run_simulate
+
+    def run_round(study):
+        run_sample(study, args.study)
+        run_simulate(study, args.study, scheduler=args.scheduler, workers=args.workers, chunk_size=args.chunk_size,
+                     progress=not args.no_progress)
+        return run_analyze(study, args.study)
+
+    _load_study(args)  # a bad study file is refused before anything runs
+    try:
+        rounds = run_extend(args.study, args.max_t_end, run_round)
+    except StudyFailed as exc:
+        print(f"bha: study failed: {exc}", file=sys.stderr)
+        return 1
+    horizons = " -> ".join(f"{r.t_end:g} s" for r in rounds)
+    if rounds[-1].not_stationary:
+        print(f"not stationary by {rounds[-1].t_end:g} s after {horizons}: {len(rounds[-1].not_stationary)} rates "
+              f"still change; a larger --max-t-end may reach them", file=sys.stderr)
+        return 1
+    print(f"stationary after {horizons}; {display_path(Path(args.study))} now says t_end = {rounds[-1].t_end:g} s")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from benchmarks.harness import as_json, format_table, run_bench
 
@@ -406,6 +433,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="render the study's self-contained HTML report")
     p.add_argument("--study", type=Path, default=Path("configs/study.yaml"))
     p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("extend", help="run the study, doubling simulation.t_end until every rate is stationary")
+    p.add_argument("--study", type=Path, default=Path("configs/study.yaml"))
+    p.add_argument("--max-t-end", type=_positive_float, required=True, metavar="S",
+                   help="the longest horizon to go to, s (the study file is edited up to it)")
+    p.add_argument("--scheduler", type=_scheduler, default=None, help="as for bha simulate")
+    p.add_argument("--workers", type=_positive_int, default=None, help="as for bha simulate")
+    p.add_argument("--chunk-size", type=_positive_int, default=None, help="as for bha simulate")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_extend)
 
     p = sub.add_parser("bench", help="time the fixed and adaptive kernels against the baseline, 1 and all threads")
     p.add_argument("--realizations", type=_positive_int, default=256)

@@ -178,7 +178,7 @@ def test_results_and_tables_are_identical_across_chunk_sizes_and_schedulers(revi
     assert_bit_identical(other.held, reference.held, "held results")
     assert_bit_identical(other.results, reference.results, "results")
     assert set(other.tables) == set(reference.tables)
-    for name in ("envelope", "envelope_points", "precision", "comparison", "comparison_medians"):
+    for name in ("envelope_curve", "envelope_bands", "precision", "comparison", "comparison_medians"):
         assert name in reference.tables, name
     for name, table in reference.tables.items():
         assert_bit_identical(other.tables[name], table, f"analysis/{name}")
@@ -393,6 +393,10 @@ HOSTILE = {
     "rpm fixed in the envelope": (_set(["envelope", "set"], {"operation.rpm": 50.0}), "envelope.set",
                                   "operation.rpm is an axis of the envelope"),
     "target 1.5": (_set(["envelope", "target"], 1.5), "envelope.target", "less than 1"),
+    "bisection of a rate": (lambda tree: tree["envelope"].update(method="bisection",
+                                                                 target={"event": "contact", "rate_per_hour": 1.0}),
+                            "envelope", "method: bisection needs a probability target"),
+    "unknown method": (_set(["envelope", "method"], "golden-section"), "envelope.method", "'curve' or 'bisection'"),
     "boolean weight on bit": (_set(["envelope", "weight_on_bit"], [True]), "envelope.weight_on_bit.0",
                               "not a boolean"),
     "candidates with nothing to compare on": (
@@ -509,46 +513,98 @@ def test_pairing_narrows_the_interval_when_the_candidates_mostly_agree(reference
     assert row.verdict == "indistinguishable"
 
 
-def test_the_envelope_table(reference):
-    envelope, points = reference.tables["envelope"], reference.tables["envelope_points"]
+def _envelope_sequence(results, candidate, wob, rpm):
+    """One lattice speed's members of an envelope sequence, in replicate order."""
+    sequence = results[results.sequence == f"envelope/{candidate}/wob={wob:g}"]
+    return sequence[sequence["operation.rpm"] == rpm].sort_values("replicate")
+
+
+def test_the_probability_curve_table(reference):
+    """The default envelope of a probability target: every lattice speed evaluated (nothing
+    assumes P rises with rpm), each point's P and Wilson interval recomputed from the members the
+    results hold, its classification read off the interval, and the safe intervals and unsafe
+    bands partitioning the lattice with only interval-safe speeds in the safe ones."""
+    from pipeline.analysis.design_review import PROBABILITY_CURVE_TABLE_COLUMNS
+
+    curve, bands = reference.tables["envelope_curve"], reference.tables["envelope_bands"]
+    assert "envelope" not in reference.tables and "envelope_points" not in reference.tables
+    assert list(curve.columns) == PROBABILITY_CURVE_TABLE_COLUMNS
+    assert "target_probability" in bands and "target_per_hour" not in bands
     spec = reference.study.envelope
+    assert spec.method == "curve" and spec.target == 0.1
     lattice = spec.rpm.points()
-    resolution = spec.rpm.resolution
-    assert len(envelope) == len(CANDIDATES) * len(WOBS)
-    assert set(zip(envelope.candidate, envelope.weight_on_bit)) == {(c, w) for c in CANDIDATES for w in WOBS}
     looks = look_schedule(spec.batch, spec.max_replicates)
+    level = 1 - (1 - reference.study.analysis.confidence) / len(looks)  # Bonferroni over the looks
     results = reference.results
-    for row in envelope.itertuples():
-        mine = points[(points.candidate == row.candidate) & (points.weight_on_bit == row.weight_on_bit)]
-        assert len(mine) >= 2 and set(mine.rpm) <= set(lattice)
-        for value in (row.rpm_limit, row.rpm_low, row.rpm_high):
-            assert np.isnan(value) or value in lattice, row
-        safe, unsafe = mine[mine.classification == "safe"].rpm, mine[mine.classification == "unsafe"].rpm
-        if len(safe) and len(unsafe):
-            assert safe.max() < unsafe.min(), "a bisection classifies every safe speed below every unsafe one"
-        if np.isnan(row.rpm_limit):
-            assert lattice[0] in set(unsafe), "a NaN limit means the lowest speed is unsafe"
-        elif row.rpm_limit < lattice[-1]:
-            assert row.rpm_limit == safe.max() and row.rpm_limit + resolution == unsafe.min(), row
-        if np.isfinite(row.rpm_low) and np.isfinite(row.rpm_limit):
-            assert row.rpm_low <= row.rpm_limit
-        if np.isfinite(row.rpm_high) and np.isfinite(row.rpm_limit):
-            assert row.rpm_limit + resolution <= row.rpm_high
-        if np.isfinite(row.rpm_low) and np.isfinite(row.rpm_high):
-            assert row.rpm_low < row.rpm_high
-        assert row.realizations == mine.replicates.sum()
-        sequence = results[results.sequence == f"envelope/{row.candidate}/wob={row.weight_on_bit:g}"]
-        assert len(sequence) == row.realizations, "the results hold what the search used, no more"
-        for point in mine.itertuples():
+    for (candidate, wob), rows in curve.groupby(["candidate", "weight_on_bit"]):
+        assert sorted(rows.rpm) == lattice
+        assert (rows.event == spec.event).all() and (rows.target_probability == spec.target).all()
+        held = results[results.sequence == f"envelope/{candidate}/wob={wob:g}"]
+        assert len(held) == rows.replicates.sum(), "the results hold what the curve used, no more"
+        for point in rows.itertuples():
             assert point.replicates in looks
-            outcomes = sequence[sequence["operation.rpm"] == point.rpm].sort_values("replicate")
-            assert outcomes.replicate.tolist() == list(range(point.replicates))
-            assert point.successes == int(outcomes.contacted_after_burn_in.sum()) and point.trials == point.replicates
+            members = _envelope_sequence(results, candidate, wob, point.rpm)
+            assert members.replicate.tolist() == list(range(point.replicates))
+            # counted: ok members, and those that failed by penetrating the wall (in contact there)
+            touched = members.contacted_after_burn_in.astype(bool)
+            counted = (members.status == "ok") | ((members.status == "penetration") & touched)
+            successes = int((touched & counted).sum())
+            assert (point.trials, point.successes) == (int(counted.sum()), successes)
+            assert point.p_hat == pytest.approx(successes / point.trials)
+            low, high = wilson_interval(successes, point.trials, level)
+            assert (point.ci_low, point.ci_high) == pytest.approx((low, high), rel=1e-12)
             if point.basis == "interval":
-                assert (point.high <= spec.target) if point.classification == "safe" else (point.low > spec.target)
+                assert (high <= spec.target) if point.classification == "safe" else (low > spec.target)
             else:
                 assert point.basis == "estimate at max" and point.replicates == looks[-1]
-                assert point.classification == ("safe" if point.p_hat <= spec.target else "unsafe")
+                assert low <= spec.target < high
+        mine = bands[(bands.candidate == candidate) & (bands.weight_on_bit == wob)]
+        where = {r: [b.kind for b in mine.itertuples() if b.rpm_from <= r <= b.rpm_to] for r in lattice}
+        assert all(len(kinds) == 1 for kinds in where.values()), where
+        safe_by_interval = set(rows[(rows.classification == "safe") & (rows.basis == "interval")].rpm)
+        assert {r for r, kinds in where.items() if kinds == ["safe"]} == safe_by_interval
+
+
+def test_a_bisection_checks_its_assumption_at_first_depth(review):
+    """``method: bisection``: every lattice speed is looked at once before the bisection starts
+    (all in envelope_points with at least one look), and the envelope row says whether the check
+    held; where it held, the bisection's calls are ordered (safe below unsafe) and the limit is
+    the largest safe speed below the first unsafe one."""
+    tree = yaml.safe_load(Path(STUDY).read_text())
+    tree["envelope"]["method"] = "bisection"
+    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
+    for stage in ("sample", "simulate", "analyze", "report"):
+        assert main([stage, "--study", STUDY, *(["--no-progress"] if stage == "simulate" else [])]) == 0, stage
+    run = collect()
+    envelope, points = run.tables["envelope"], run.tables["envelope_points"]
+    assert "envelope_curve" not in run.tables
+    spec = run.study.envelope
+    lattice = spec.rpm.points()
+    resolution = spec.rpm.resolution
+    looks = look_schedule(spec.batch, spec.max_replicates)
+    assert len(envelope) == len(CANDIDATES) * len(WOBS)
+    for row in envelope.itertuples():
+        mine = points[(points.candidate == row.candidate) & (points.weight_on_bit == row.weight_on_bit)]
+        assert sorted(mine.rpm) == lattice, "the first depth looks at every speed"
+        assert (mine.replicates >= looks[0]).all() and set(mine.replicates) <= set(looks)
+        assert row.realizations == mine.replicates.sum()
+        sequence = run.results[run.results.sequence == f"envelope/{row.candidate}/wob={row.weight_on_bit:g}"]
+        assert len(sequence) == row.realizations, "the results hold what the search used, no more"
+        confident = mine[mine.basis == "interval"]
+        safe, unsafe = confident[confident.classification == "safe"].rpm, confident[confident.classification == "unsafe"].rpm
+        if row.note.startswith("not monotone at first depth"):
+            assert np.isnan(row.rpm_limit) and len(unsafe) and len(safe) and unsafe.min() < safe.max()
+            continue
+        assert "checked at first depth" in row.note
+        assert not (len(safe) and len(unsafe)) or safe.max() < unsafe.min()
+        probed = mine[mine.basis != "first depth"]
+        if np.isfinite(row.rpm_limit) and row.rpm_limit < lattice[-1]:
+            calls = probed.set_index("rpm").classification
+            assert calls[row.rpm_limit] == "safe" and calls[row.rpm_limit + resolution] == "unsafe", row
+        for value in (row.rpm_limit, row.rpm_low, row.rpm_high):
+            assert np.isnan(value) or value in lattice, row
+    html = (review / "reports" / "tiny-review.html").read_text()
+    assert "found by bisection" in html
 
 
 def test_the_precision_table(reference):

@@ -244,8 +244,12 @@ def _bands(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
                 parts.append(span + (" (open)" if row.open_below or row.open_above else ""))
             return ", ".join(parts) or "none"
         name = f"{candidate} at " if candidate else "at "
-        target = rows["target_per_hour"].iloc[0]
-        out.append(("envelope", "finding", f"{name}{wob / 1e3:g} kN: safe ({rows['event'].iloc[0]} rate <= {target:g}/h) "
+        event = rows["event"].iloc[0]
+        if "target_per_hour" in rows:
+            criterion = f"{event} rate <= {rows['target_per_hour'].iloc[0]:g}/h"
+        else:
+            criterion = f"{EVENTS[event].short if event in EVENTS else event} <= {rows['target_probability'].iloc[0]:g}"
+        out.append(("envelope", "finding", f"{name}{wob / 1e3:g} kN: safe ({criterion}) "
                     f"at {spans('safe')} rpm; not safe at {spans('unsafe')} rpm."))
     return out
 

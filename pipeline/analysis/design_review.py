@@ -4,8 +4,10 @@ precision-sampled scenario stopped.
 
 Contract: :func:`design_review_tables` takes the study, its design and the results the
 sequential rules needed (:mod:`pipeline.analysis.sequential`) and returns the tables
-``comparison`` (probabilities), ``comparison_medians``, ``envelope``, ``envelope_points`` and
-``precision`` (each only when the study has what it needs). Pure functions of tables.
+``comparison`` (probabilities), ``comparison_medians``, ``envelope_curve`` and ``envelope_bands``
+(the rpm curve, of rates or of probabilities) or ``envelope`` and ``envelope_points`` (a
+bisection's), and ``precision`` (each only when the study has what it needs). Pure functions of
+tables.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from .paired import (
 )
 from .probabilities import event_outcomes, ok_mask
 from ..study.schema import RateTarget
-from .rate_curve import CURVE_COLUMNS, RateCurve
+from .rate_curve import CURVE_COLUMNS, PROBABILITY, RATE, RateCurve, curve_columns
 from .sequential import plan_realizations
 
 #: The events a comparison reports: contact at all, contact after the start-up transient and the
@@ -50,7 +52,11 @@ ENVELOPE_COLUMNS = ["candidate", "weight_on_bit", "rpm_limit", "rpm_low", "rpm_h
 POINT_COLUMNS = ["candidate", "weight_on_bit", "rpm", "replicates", "trials", "successes", "p_hat", "low", "high",
                  "classification", "basis"]
 CURVE_TABLE_COLUMNS = ["candidate", "weight_on_bit", "event", "target_per_hour", *CURVE_COLUMNS]
-#: One row per safe interval or unsafe band of an rpm curve (rpm; bounds None at the lattice's end)
+#: The curve table of a probability target: P(event) per lattice speed with its Wilson interval.
+PROBABILITY_CURVE_TABLE_COLUMNS = ["candidate", "weight_on_bit", "event", "target_probability",
+                                   *curve_columns(PROBABILITY)]
+#: One row per safe interval or unsafe band of an rpm curve (rpm; bounds None at the lattice's end);
+#: a probability target's table has target_probability in place of target_per_hour.
 BAND_COLUMNS = ["candidate", "weight_on_bit", "event", "target_per_hour", "kind", "rpm_from", "rpm_to",
                 "bound_below", "bound_above", "open_below", "open_above", "certain"]
 PRECISION_COLUMNS = ["candidate", "scenario", "events", "half_width_target", "replicates", "max_replicates",
@@ -123,12 +129,13 @@ def sequential_tables(study, design: pd.DataFrame, results: pd.DataFrame) -> dic
         if decision.kind == "envelope" and isinstance(decision.decision, RateCurve):
             curve = decision.decision
             key = {"candidate": decision.candidate, "weight_on_bit": decision.weight_on_bit}
-            event = study.envelope.target.event
-            curve_rows += [{**key, "event": event, "target_per_hour": curve.target, **row}
+            target_column = curve.measure.target_column
+            event = study.envelope.target.event if curve.measure is RATE else study.envelope.event
+            curve_rows += [{**key, "event": event, target_column: curve.target, **row}
                            for row in curve.table().to_dict("records")]
             for kind, intervals in (("unsafe", curve.bands), ("safe", curve.safe)):
                 for band in intervals:
-                    band_rows.append({**key, "event": event, "target_per_hour": curve.target, "kind": kind,
+                    band_rows.append({**key, "event": event, target_column: curve.target, "kind": kind,
                                       "rpm_from": band["low"], "rpm_to": band["high"],
                                       "bound_below": band["low_bound"], "bound_above": band["high_bound"],
                                       "open_below": band["open_low"], "open_above": band["open_high"],
@@ -168,9 +175,12 @@ def sequential_tables(study, design: pd.DataFrame, results: pd.DataFrame) -> dic
                 if rate_stop is not None and rate_stop.half_widths else math.nan,
                 "rate_stopped": rate_stop.reason if rate_stop is not None else ""})
     tables = {}
-    if study.envelope is not None and isinstance(study.envelope.target, RateTarget):
-        tables["envelope_curve"] = pd.DataFrame(curve_rows, columns=CURVE_TABLE_COLUMNS)
-        tables["envelope_bands"] = pd.DataFrame(band_rows, columns=BAND_COLUMNS).astype(
+    if study.envelope is not None and study.envelope.method == "curve":
+        rate = isinstance(study.envelope.target, RateTarget)
+        bands = BAND_COLUMNS if rate else [c.replace("target_per_hour", "target_probability") for c in BAND_COLUMNS]
+        tables["envelope_curve"] = pd.DataFrame(curve_rows, columns=CURVE_TABLE_COLUMNS if rate
+                                                else PROBABILITY_CURVE_TABLE_COLUMNS)
+        tables["envelope_bands"] = pd.DataFrame(band_rows, columns=bands).astype(
             {"bound_below": float, "bound_above": float})
     elif study.envelope is not None:
         tables["envelope"] = pd.DataFrame(envelope_rows, columns=ENVELOPE_COLUMNS)

@@ -14,8 +14,10 @@ total number of replicates one speed must have before the next call (``requests`
 schedule :func:`look_schedule`), the replay is deterministic, independent of dict order, and a
 decision already taken never changes when more outcomes arrive later.
 
-Assumption: P(event) is non-decreasing in rpm over the window. The resolution of the answer is
-the lattice spacing (:func:`rpm_lattice`). Pure functions; no randomness here (the caller's
+Assumption: P(event) is non-decreasing in rpm over the window; ``check_first_depth`` checks it
+on one look at every speed before bisecting, and the pipeline always does (bands of critical
+speed break it: :mod:`pipeline.analysis.rate_curve` is the envelope that assumes nothing, and the
+pipeline's default). The resolution of the answer is the lattice spacing (:func:`rpm_lattice`). Pure functions; no randomness here (the caller's
 simulator draws the outcomes).
 
 Caveat (repeated looks): a point is tested at every look until one is decisive, so with the
@@ -71,6 +73,8 @@ UNSAFE = "unsafe"
 BASIS_INTERVAL = "interval"
 BASIS_ESTIMATE = "estimate at max"
 BASIS_NO_TRIALS = "no valid trial"
+#: A speed only the first-depth check looked at, classified by its first look's estimate.
+BASIS_FIRST_DEPTH = "first depth"
 
 EVALUATED_COLUMNS = ["rpm", "replicates", "trials", "successes", "p_hat", "low", "high",
                      "classification", "basis"]
@@ -316,8 +320,18 @@ def search_boundary(
     max_replicates: int = 4096,
     confidence: float = 0.95,
     adjust_for_looks: bool = False,
+    check_first_depth: bool = False,
 ) -> BoundarySearch:
     """Replay the noisy bisection for the largest speed with P(event) <= ``target``.
+
+    With ``check_first_depth`` the search first looks at *every* lattice speed once (the first
+    look, ``batch`` replicates) and checks its assumption there: if a speed is confidently unsafe
+    below a speed confidently safe (Wilson bounds at the look's level), P is not monotone in rpm,
+    the bisection's answer would be wrong, and the search stops with a NaN limit and a note
+    naming the two speeds (the pipeline's ``envelope.method: bisection`` always checks; the rpm
+    curve of :mod:`pipeline.analysis.rate_curve` assumes nothing). First-depth points the
+    bisection never probes are in ``evaluated`` with basis :data:`BASIS_FIRST_DEPTH` (or
+    ``interval`` when their first look decides them).
 
     Each point is classified from the first n of its outcomes at the looks n of
     :func:`look_schedule` (the same for every point): ``'safe'`` once the Wilson upper bound is
@@ -343,6 +357,8 @@ def search_boundary(
     confidence : two-sided level of each Wilson interval, in (0, 1).
     adjust_for_looks : if True, each look uses ``1 - (1 - confidence) / len(looks)`` instead
         (Bonferroni over the looks; see the module's caveat on repeated looks).
+    check_first_depth : look at every speed first and refuse to bisect a curve that is not
+        monotone there (above).
 
     Returns
     -------
@@ -376,12 +392,45 @@ def search_boundary(
             evaluated.append(point)
         return point, request
 
+    depth: list[EvaluatedPoint] = []  # the first-depth points, in lattice order
+
+    def with_depth() -> tuple[EvaluatedPoint, ...]:
+        """The evaluated points, then the first-depth points the bisection did not probe."""
+        probed = {p.rpm for p in evaluated}
+        return tuple(evaluated) + tuple(p for p in depth if p.rpm not in probed)
+
+    def depth_spent() -> int:
+        probed = {p.rpm for p in evaluated}
+        return sum(p.replicates for p in depth if p.rpm not in probed)
+
     def pending(i: int, request: int) -> BoundarySearch:
         return BoundarySearch(False, {float(speeds[i]): request}, math.nan, math.nan, math.nan,
-                              tuple(evaluated), "", spent, target, confidence, looks, look_confidence)
+                              with_depth(), "", spent + depth_spent(), target, confidence, looks, look_confidence)
 
     notes: list[str] = []
     last = speeds.size - 1
+    if check_first_depth:
+        first = looks[0]
+        short = {float(speeds[i]): first for i in range(speeds.size) if data.get(i, empty).size < first}
+        if short:
+            return BoundarySearch(False, short, math.nan, math.nan, math.nan, (), "", 0, target, confidence, looks,
+                                  look_confidence)
+        for i in range(speeds.size):
+            point, _, _ = _classify(float(speeds[i]), data[i], (first,), target, look_confidence)
+            if point.basis != BASIS_INTERVAL:
+                point = EvaluatedPoint(point.rpm, point.replicates, point.trials, point.successes, point.p_hat,
+                                       point.low, point.high, point.classification, BASIS_FIRST_DEPTH)
+            depth.append(point)
+        confident = [p for p in depth if p.basis == BASIS_INTERVAL]
+        unsafe_below = next(((u, s) for u in confident if u.classification == UNSAFE
+                             for s in confident if s.classification == SAFE and s.rpm > u.rpm), None)
+        if unsafe_below is not None:
+            u, s = unsafe_below
+            note = (f"not monotone at first depth: {u.rpm:g} rev/min is confidently unsafe (P >= {u.low:.3g}) below "
+                    f"{s.rpm:g} rev/min, confidently safe (P <= {s.high:.3g}); a bisection would be wrong here, so "
+                    "there is no limit: use envelope.method: curve for the safe intervals and unsafe bands")
+            return BoundarySearch(True, {}, math.nan, math.nan, math.nan, tuple(depth), note,
+                                  sum(p.replicates for p in depth), target, confidence, looks, look_confidence)
     point, request = probe(0)
     if point is None:
         return pending(0, request)
@@ -435,13 +484,16 @@ def search_boundary(
     if no_trials:
         notes.append("no valid trial in max_replicates, counted unsafe: "
                      + ", ".join(f"{p.rpm:g} rev/min" for p in no_trials))
-    confident_safe = [p.rpm for p in evaluated if p.basis == BASIS_INTERVAL and p.classification == SAFE]
-    confident_unsafe = [p.rpm for p in evaluated if p.basis == BASIS_INTERVAL and p.classification == UNSAFE]
+    confident_safe = [p.rpm for p in with_depth() if p.basis == BASIS_INTERVAL and p.classification == SAFE]
+    confident_unsafe = [p.rpm for p in with_depth() if p.basis == BASIS_INTERVAL and p.classification == UNSAFE]
     rpm_low = max(confident_safe) if confident_safe else math.nan
     rpm_high = min(confident_unsafe) if confident_unsafe else math.nan
     if math.isnan(rpm_low):
         notes.append("no speed is confidently safe: rpm_low is NaN")
     if math.isnan(rpm_high):
         notes.append("no speed is confidently unsafe: rpm_high is NaN (no upper bound in the window)")
-    return BoundarySearch(True, {}, limit, rpm_low, rpm_high, tuple(evaluated), "; ".join(notes),
-                          spent, target, confidence, looks, look_confidence)
+    if depth:
+        notes.append(f"checked at first depth: no speed of the {speeds.size} is confidently unsafe below a "
+                     "confidently safe one")
+    return BoundarySearch(True, {}, limit, rpm_low, rpm_high, with_depth(), "; ".join(notes),
+                          spent + depth_spent(), target, confidence, looks, look_confidence)

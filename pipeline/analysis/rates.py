@@ -156,8 +156,13 @@ def _missing_note(p: float, t_end: float, what: str, members: int) -> str:
     return _not_stationary_note(t_end, what)
 
 
+#: How a rate's note begins when the rate still changes at the end of the run (a longer
+#: simulation.t_end helps; ``bha extend`` raises it until no note begins so).
+NOT_STATIONARY_NOTE = "not stationary by t_end"
+
+
 def _not_stationary_note(t_end: float, what: str) -> str:
-    return (f"not stationary by t_end: the {what} still changes over the last {MIN_SUB_WINDOWS} sub-windows; "
+    return (f"{NOT_STATIONARY_NOTE}: the {what} still changes over the last {MIN_SUB_WINDOWS} sub-windows; "
             f"extend simulation.t_end to at least {2 * t_end:g} s")
 
 

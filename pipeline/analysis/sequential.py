@@ -7,9 +7,11 @@ drawn in full but simulated only as far as a rule asks:
   half-width meets the scenario's target (:func:`pipeline.analysis.paired.precision_stop`), and
   every targeted onset rate its relative half-width
   (:func:`pipeline.analysis.rate_precision.rate_precision_stop`), or its maximum is reached;
-- ``envelope/<candidate>/wob=<N>``: with a rate target, the severity curve over the whole rpm
-  lattice (:func:`pipeline.analysis.rate_curve.search_curve`); with a probability target, a
-  bisection for the largest speed with P(event) <= target, which assumes P rises with rpm
+- ``envelope/<candidate>/wob=<N>``: the severity curve over the whole rpm lattice, of the
+  first-event rate per hour (a rate target) or of P(event) (a probability target)
+  (:func:`pipeline.analysis.rate_curve.search_curve`); or, with ``method: bisection`` and a
+  probability target, a bisection for the largest speed with P(event) <= target that checks at
+  one look of every speed that P rises with rpm
   (:func:`pipeline.analysis.envelope_search.search_boundary`).
 
 Both rules look only at prefixes of each scenario's replicates (replicate 0, 1, ...) on a fixed
@@ -28,7 +30,7 @@ import pandas as pd
 
 from ..study.schema import RateTarget
 from .envelope_search import BoundarySearch, search_boundary
-from .rate_curve import search_curve
+from .rate_curve import PROBABILITY, RATE, probability_row, search_curve
 from .rates import first_event_rate
 from .paired import PrecisionDecision, precision_stop
 from .rate_precision import rate_precision_stop
@@ -145,13 +147,22 @@ def plan_realizations(study, design: pd.DataFrame, results: pd.DataFrame | None)
             continue
         envelope = study.envelope
         by_speed = {float(specs[name].value): rows[rows["scenario"] == name] for name in names}
-        if isinstance(envelope.target, RateTarget):
+        if envelope.method == "curve":
             members = {rpm: _member_prefix(point, held, is_held) for rpm, point in by_speed.items()}
-            event = envelope.target.event
-            curve = search_curve(sorted(by_speed), members,
-                                 lambda prefix, level: first_event_rate(study, prefix, event, level)[0],
-                                 envelope.target.rate_per_hour, envelope.batch, envelope.max_replicates, confidence,
-                                 adjust_for_looks=ADJUST_ENVELOPE_LOOKS)
+            if isinstance(envelope.target, RateTarget):
+                event, target, measure = envelope.target.event, envelope.target.rate_per_hour, RATE
+
+                def severity(prefix, level):
+                    return first_event_rate(study, prefix, event, level)[0]
+            else:
+                event, target, measure = envelope.event, envelope.target, PROBABILITY
+
+                def severity(prefix, level):
+                    counted, happened = event_outcomes(prefix, event)
+                    return probability_row(int(counted.sum()), int((counted & happened).sum()), level)
+            curve = search_curve(sorted(by_speed), members, severity, target, envelope.batch,
+                                 envelope.max_replicates, confidence, adjust_for_looks=ADJUST_ENVELOPE_LOOKS,
+                                 measure=measure)
             counts = {point.rpm: point.replicates for point in curve.points}
             counts.update(curve.requests)
             for rpm, count in counts.items():
@@ -162,7 +173,8 @@ def plan_realizations(study, design: pd.DataFrame, results: pd.DataFrame | None)
             continue
         outcomes = {rpm: _outcome_prefix(point, held, is_held, envelope.event) for rpm, point in by_speed.items()}
         search = search_boundary(sorted(by_speed), outcomes, envelope.target, envelope.batch,
-                                 envelope.max_replicates, confidence, adjust_for_looks=ADJUST_ENVELOPE_LOOKS)
+                                 envelope.max_replicates, confidence, adjust_for_looks=ADJUST_ENVELOPE_LOOKS,
+                                 check_first_depth=True)
         counts = {point.rpm: point.replicates for point in search.evaluated}
         for rpm, count in search.requests.items():
             counts[rpm] = max(counts.get(rpm, 0), count)

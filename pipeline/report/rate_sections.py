@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ..vocabulary import DASH
+from ..vocabulary import DASH, EVENTS
 from .cells import HtmlTable, embed_figure, is_missing, num, table
 from .review_sections import VERDICT_COLOURS
 from .style import MAX_WIDTH, figure_style
@@ -129,21 +129,37 @@ def survival_figure(survival: pd.DataFrame, event: str = "contact"):
     return fig
 
 
-def rpm_curve_figure(curve: pd.DataFrame, bands: pd.DataFrame | None, operating_point: Mapping[str, float] | None):
-    """Rate per hour (log scale) against rpm of an envelope's lattice (``envelope_curve``), one
-    panel per weight on bit and one line per candidate, intervals as bars; the unsafe bands of
-    ``envelope_bands`` shaded, labelled open where they reach the lattice's edge. A zero rate sits
-    on the axis' floor; a cross at the top marks a point not stationary by t_end."""
-    wobs = sorted(curve["weight_on_bit"].unique())
-    target = float(curve["target_per_hour"].iloc[0])
+def curve_measure(curve: pd.DataFrame) -> tuple[str, str]:
+    """The value and target columns of an ``envelope_curve`` table: a rate curve's
+    (rate_per_hour, target_per_hour) or a probability curve's (p_hat, target_probability)."""
+    return ("rate_per_hour", "target_per_hour") if "rate_per_hour" in curve else ("p_hat", "target_probability")
+
+
+def _severity_label(curve: pd.DataFrame) -> str:
     event = str(curve["event"].iloc[0])
+    if "rate_per_hour" in curve:
+        return f"{EVENT_WORDS.get(event, event)} rate per hour"
+    return EVENTS[event].short if event in EVENTS else f"P({event})"
+
+
+def rpm_curve_figure(curve: pd.DataFrame, bands: pd.DataFrame | None, operating_point: Mapping[str, float] | None):
+    """Severity (log scale) against rpm of an envelope's lattice (``envelope_curve``: a rate per
+    hour or a probability), one panel per weight on bit and one line per candidate, intervals as
+    bars; the unsafe bands of ``envelope_bands`` shaded, labelled open where they reach the
+    lattice's edge. A zero sits on the axis' floor; a cross at the top marks a point not
+    stationary by t_end (or without a valid member)."""
+    wobs = sorted(curve["weight_on_bit"].unique())
+    value, target_column = curve_measure(curve)
+    target = float(curve[target_column].iloc[0])
     with figure_style():
         fig, axes = plt.subplots(1, len(wobs), figsize=(min(MAX_WIDTH, 3.6 * len(wobs) + 0.8), 3.8),
                                  layout="constrained", squeeze=False, sharey=True)
         finite = curve["ci_high"].replace([np.inf, -np.inf], np.nan)
         top = float(np.nanmax([finite.max(), target * 10.0])) * 2.0
-        # the floor: a decade and a half below the target, or below the smallest positive rate
-        positive = curve["rate_per_hour"].where(curve["rate_per_hour"] > 0)
+        if value == "p_hat":
+            top = 1.5  # a probability's axis ends just above 1
+        # the floor: a decade and a half below the target, or below the smallest positive value
+        positive = curve[value].where(curve[value] > 0)
         bottom = float(np.nanmin([target / 30.0, positive.min() / 3.0]))
         step = float(np.min(np.diff(np.sort(curve["rpm"].unique())))) if curve["rpm"].nunique() > 1 else 1.0
         for ax, wob in zip(axes.flat, wobs):
@@ -151,7 +167,7 @@ def rpm_curve_figure(curve: pd.DataFrame, bands: pd.DataFrame | None, operating_
             for candidate, rows in here.groupby("candidate", sort=False):
                 rows = rows.sort_values("rpm")
                 rpm = rows["rpm"].to_numpy(dtype=float)
-                rate = rows["rate_per_hour"].to_numpy(dtype=float)
+                rate = rows[value].to_numpy(dtype=float)
                 low, high = rows["ci_low"].to_numpy(dtype=float), rows["ci_high"].to_numpy(dtype=float)
                 shown = np.where(rate > 0, rate, bottom)
                 line, = ax.plot(rpm, shown, "o-", markersize=3, label=candidate or "design")
@@ -174,7 +190,7 @@ def rpm_curve_figure(curve: pd.DataFrame, bands: pd.DataFrame | None, operating_
             ax.set_ylim(bottom, top)
             ax.set_title(f"WOB {wob / 1e3:g} kN")
             ax.set_xlabel("rotation speed (rpm)")
-        axes.flat[0].set_ylabel(f"{EVENT_WORDS[event]} rate per hour")
+        axes.flat[0].set_ylabel(_severity_label(curve))
         axes.flat[0].legend(loc="lower right", fontsize="small")
     return fig
 
@@ -238,16 +254,25 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
     envelope = study.get("envelope") or {}
     curve, bands = table(tables, "envelope_curve"), table(tables, "envelope_bands")
     if curve is not None:
-        target = float(curve["target_per_hour"].iloc[0])
+        value, target_column = curve_measure(curve)
+        target = float(curve[target_column].iloc[0])
         event = str(curve["event"].iloc[0])
+        if value == "rate_per_hour":
+            what = (f"The {EVENT_WORDS[event]} rate per hour against rotation speed at every lattice speed of the "
+                    "envelope, with its exact Poisson interval at the look where it was decided (bars; Bonferroni "
+                    "over the looks). A zero rate sits on the axis' floor and a cross marks a point whose rate is not "
+                    "stationary by t_end. ")
+            limit = f"rate is not known to stay at or below the target of {target:g} per hour"
+        else:
+            what = (f"{_severity_label(curve)} against rotation speed at every lattice speed of the envelope, with "
+                    "its Wilson interval at the look where it was decided (bars; Bonferroni over the looks): a "
+                    f"probability of the run's window of {float(study.get('simulation', {}).get('t_end', math.nan)):g} s, "
+                    "not of an hour of drilling (a rate target gives that). A zero sits on the axis' floor. ")
+            limit = f"probability is not known to stay at or below the target of {target:g}"
         section["curve"] = embed_figure(
             lambda: rpm_curve_figure(curve, bands, envelope.get("operating_point")),
-            f"The {EVENT_WORDS[event]} rate per hour against rotation speed at every lattice speed of the envelope, "
-            f"with its exact Poisson interval at the look where it was decided (bars; Bonferroni over the looks). "
-            f"A zero rate sits on the axis' floor and a cross marks a point whose rate is not stationary by t_end. "
-            f"Shaded: the rpm bands where a candidate's rate is not known to stay at or below the target of "
-            f"{target:g} per hour (dotted); nothing assumes that risk rises with rpm, and 'open' marks a band that "
-            f"reaches the lattice's edge.", "rate per hour against rotation speed")
+            what + f"Shaded: the rpm bands where a candidate's {limit} (dotted); nothing assumes that risk rises with "
+            "rpm, and 'open' marks a band that reaches the lattice's edge.", "severity against rotation speed")
     if bands is not None:
         section["bands"] = _bands_table(bands)
     return section

@@ -171,9 +171,11 @@ def review_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any])
             f"{EVENTS[envelope.event.iloc[0]].short} is at most the target (line), found by bisection on the rpm "
             "lattice; the band runs from the largest speed confidently safe to the smallest confidently unsafe "
             "(Wilson intervals, corrected for the repeated looks). The hatched region is confidently safe for "
-            "every candidate; the star is the operating point. The bisection assumes that P rises with rpm and does "
-            "not check it: a band of critical speed between two safe speeds is invisible to it (an envelope with a "
-            "rate target evaluates the whole lattice instead).", "largest safe rotation speed against weight on bit")
+            "every candidate; the star is the operating point. The bisection assumes that P rises with rpm; it checked "
+            "that on one look at every lattice speed first and gives no limit where a speed is confidently unsafe "
+            "below a confidently safe one (the note says which). A band narrower than the lattice spacing, or one "
+            "that the first look cannot resolve, still escapes it: method: curve, the default, refines every "
+            "lattice speed and assumes nothing.", "largest safe rotation speed against weight on bit")
     if precision is not None:
         section["precision"] = _precision_table(precision)
     return section

@@ -349,17 +349,19 @@ class RateTarget(_Section):
 class Envelope(_Section):
     """The operating envelope at resolution, for each weight on bit (and candidate).
 
-    With a rate ``target: {event, rate_per_hour}``: the severity curve, every lattice speed's
-    rate per hour with more replicates only where a point is undecided, and the safe rpm
-    intervals and unsafe bands it gives, assuming nothing about how risk varies with rpm
-    (pipeline/analysis/rate_curve.py). With a probability ``target``: the largest speed with
-    P(event) <= target by a sequential bisection, which assumes P rises with rpm
-    (pipeline/analysis/envelope_search.py)."""
+    ``method: curve`` (the default): the severity curve, every lattice speed's rate per hour
+    (a rate ``target: {event, rate_per_hour}``) or P(``event``) (a probability ``target``) with
+    more replicates only where a point is undecided, and the safe rpm intervals and unsafe bands
+    it gives, assuming nothing about how risk varies with rpm (pipeline/analysis/rate_curve.py).
+    ``method: bisection`` (a probability target only): the largest speed with P(event) <= target
+    by a sequential bisection, which assumes P rises with rpm and checks it at one look of every
+    speed first; where the check fails it gives no limit (pipeline/analysis/envelope_search.py)."""
 
     medium: str = "air"
     set: dict[str, Any] = Field(default_factory=dict)
     event: str = "contact_after_burn_in"  # of a probability target
     target: RateTarget | Annotated[float, Field(gt=0, lt=1)] = 0.1
+    method: Literal["curve", "bisection"] = "curve"
     rpm: RpmRange
     weight_on_bit: _items(StrictFloat, min_length=1)  # N
     batch: int = Field(128, ge=1)  # replicates per look at a point
@@ -415,6 +417,9 @@ class Envelope(_Section):
     def _batch_fits(self):
         if self.batch > self.max_replicates:
             raise ValueError(f"batch = {self.batch} must not exceed max_replicates = {self.max_replicates}")
+        if self.method == "bisection" and isinstance(self.target, RateTarget):
+            raise ValueError("method: bisection needs a probability target; a rate target's envelope is the "
+                             "rpm curve (method: curve), which assumes nothing about how the rate varies with rpm")
         return self
 
 

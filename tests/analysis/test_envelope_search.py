@@ -310,3 +310,52 @@ def test_bad_inputs_are_refused(outcomes, kwargs, message):
 def test_bad_lattices_are_refused(lattice, message):
     with pytest.raises(ValueError, match=message):
         search_boundary(lattice, {}, TARGET, BATCH, MAX_REPLICATES)
+
+
+# ---------------------------------------------------------------- (d) the first-depth check
+
+def band(low, high):
+    """A constructed curve with one unsafe band of critical speed: P = 1 in [low, high], else 0."""
+    return lambda rpm: 1.0 if low <= rpm <= high else 0.0
+
+
+def test_the_first_depth_check_refuses_to_bisect_a_band_of_critical_speed():
+    """P = 1 at 40-42 rpm and 0 elsewhere: the plain bisection sees 30 (safe) and 70 (safe) and
+    calls the whole window safe; the checked one looks at every speed once, finds 40 rpm
+    confidently unsafe below 43 confidently safe (the first such pair), and gives no limit."""
+    plain, _, _ = drive(band(40.0, 42.0), np.random.default_rng(11))
+    assert plain.rpm_limit == 70.0, "the unchecked bisection misses the band (why the check exists)"
+    checked, outcomes, asked = drive(band(40.0, 42.0), np.random.default_rng(11), check_first_depth=True)
+    assert checked.done and math.isnan(checked.rpm_limit)
+    assert math.isnan(checked.rpm_low) and math.isnan(checked.rpm_high)
+    assert checked.note.startswith("not monotone at first depth: 40 rev/min is confidently unsafe")
+    assert "below 43 rev/min, confidently safe" in checked.note and "method: curve" in checked.note
+    assert sorted(p.rpm for p in checked.evaluated) == list(LATTICE)
+    assert all(p.replicates == BATCH for p in checked.evaluated)
+    assert checked.realizations == BATCH * LATTICE.size
+    assert asked == [(float(s), BATCH) for s in LATTICE], "one request of the first look at every speed"
+
+
+def test_a_monotone_curve_passes_the_check_and_bisects_to_the_same_limit():
+    """On the logistic (monotone) the checked search reaches the plain search's limit from the
+    same outcomes, and holds every lattice speed at least at its first look."""
+    plain, outcomes, _ = drive(logistic, np.random.default_rng(12))
+    checked, more, _ = drive(logistic, np.random.default_rng(12), check_first_depth=True)
+    assert "checked at first depth" in checked.note
+    assert sorted(p.rpm for p in checked.evaluated) == list(LATTICE)
+    # the same limit from the same dice: replay the plain search on the checked run's outcomes
+    replay = search_boundary(LATTICE, more, TARGET, BATCH, MAX_REPLICATES)
+    assert replay.done and checked.rpm_limit == replay.rpm_limit
+    assert abs(checked.rpm_limit - R_STAR) <= 2.0
+    probed = {p.rpm for p in replay.evaluated}
+    only_first = [p for p in checked.evaluated if p.rpm not in probed]
+    assert all(p.replicates == BATCH for p in only_first)
+    assert checked.realizations == replay.realizations + BATCH * len(only_first)
+    # the bracket may only tighten: a first-depth point decided by its interval is a valid claim
+    assert checked.rpm_low >= replay.rpm_low and checked.rpm_high <= replay.rpm_high
+
+
+def test_the_check_does_not_flag_noise_at_the_first_look():
+    """A flat P just under the target everywhere: no look is confident, so nothing is flagged."""
+    result, _, _ = drive(lambda rpm: 0.09, np.random.default_rng(13), check_first_depth=True, max_replicates=512)
+    assert not result.note.startswith("not monotone")
