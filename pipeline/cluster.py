@@ -24,11 +24,11 @@ class ClusterError(RuntimeError):
 @functools.lru_cache(maxsize=1)
 def code_identity() -> tuple[str, str]:
     """This process's bha version and simulation-code fingerprint (what a worker must share with
-    the client): ``(pipeline.__version__, solver.kernel_fingerprint())``."""
+    the client): ``(pipeline.__version__, provenance.code_fingerprint())``."""
     from . import __version__
-    from .model.solver import kernel_fingerprint  # numba's import: only where code is compared
+    from .provenance import code_fingerprint
 
-    return (__version__, kernel_fingerprint())
+    return (__version__, code_fingerprint())
 
 
 def _worker_identity() -> tuple[str, str]:

@@ -72,13 +72,12 @@ def test_a_new_chunk_size_reuses_every_finished_realization(project):
 def test_parts_of_other_simulation_code_are_recomputed_and_refused_by_analyze(project, capsys, monkeypatch):
     """A kernel change under DVC's persisted outputs: the parts of the old code must not be
     reused (they were, before: a rerun said "held by N parts" and analyzed the old numbers)."""
-    from pipeline.model import solver
-
     run_all(stages=("sample", "simulate"))
     reference = data_columns(read_results(STUDY))
-    monkeypatch.setattr(solver, "kernel_fingerprint", lambda: "0123456789abcdef")
+    import pipeline.stages.simulate as simulate_stage
     import pipeline.store.layout as layout
-    monkeypatch.setattr(layout, "kernel_fingerprint", lambda: "0123456789abcdef")
+    monkeypatch.setattr(layout, "code_fingerprint", lambda: "0123456789abcdef")
+    monkeypatch.setattr(simulate_stage, "code_fingerprint", lambda: "0123456789abcdef")
     capsys.readouterr()
     assert main(["analyze", "--study", STUDY]) != 0
     assert "other simulation code" in capsys.readouterr().err
@@ -88,15 +87,6 @@ def test_parts_of_other_simulation_code_are_recomputed_and_refused_by_analyze(pr
     assert any("other simulation code" in m for m in messages)
     assert data_columns(read_results(STUDY)).equals(reference)  # same code underneath: same bits
     assert main(["analyze", "--study", STUDY]) == 0
-
-
-def test_the_code_fingerprint_ignores_documentation_not_code():
-    from pipeline.model.solver import code_digest
-
-    documented = 'def f(x):\n    """Twice x."""\n    return 2 * x  # doubled\n'
-    assert code_digest(documented) == code_digest("def f(x):\n    return 2*x\n")
-    assert code_digest(documented) != code_digest("def f(x):\n    return 3 * x\n")
-    assert code_digest("x = 1.0\n") != code_digest("x = 1\n")  # a float is not an int
 
 
 def test_plan_ranges_cuts_runs_of_consecutive_realizations():

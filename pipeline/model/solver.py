@@ -16,11 +16,7 @@ holds a :class:`~pipeline.model.continuation.ContinuationState`, from which
 from __future__ import annotations
 
 import math
-import ast
-import functools
-import hashlib
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Iterator, Sequence
@@ -36,36 +32,6 @@ from .params import DEFAULT_MAX_STEP, STEPPING_SCHEMES, BhaParams
 #: ``Status`` names the same words for every floor above (a test keeps the two equal), so that a
 #: change of a label elsewhere never touches the simulation.
 STATUS_NAMES = {K.STATUS_OK: "ok", K.STATUS_NON_FINITE: "non_finite", K.STATUS_PENETRATION: "penetration"}
-
-#: The source files whose code decides a realization's numbers: the kernel, this wrapper, its
-#: continuation and the parameter derivations. A change to any of them makes every stored part stale.
-KERNEL_SOURCES = ("kernel.py", "solver.py", "continuation.py", "params.py")
-
-
-def code_digest(source: str) -> bytes:
-    """The syntax tree of Python ``source`` without its docstrings, as bytes: equal for two
-    sources that differ only in comments, docstrings or layout."""
-    tree = ast.parse(source)
-    for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body
-                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
-                and isinstance(body[0].value.value, str)):
-            node.body = body[1:] or [ast.Pass()]
-    return ast.dump(tree).encode()
-
-
-@functools.lru_cache(maxsize=1)
-def kernel_fingerprint() -> str:
-    """A digest (16 hex digits) of the code of :data:`KERNEL_SOURCES`: stored with every part, so
-    that a part computed by other code is recomputed instead of mixed with this code's results.
-    Documentation edits leave it unchanged (:func:`code_digest`); any change to the code does not.
-    """
-    digest = hashlib.sha256()
-    for name in KERNEL_SOURCES:
-        digest.update(code_digest((Path(__file__).parent / name).read_text(encoding="utf-8")))
-    return digest.hexdigest()[:16]
-
 
 #: Most sub-windows of a run: two digits in the column names ``swNN_*``, and more than a few
 #: dozen leave too few events in each for the stationarity tests to mean anything.

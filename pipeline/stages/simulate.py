@@ -26,14 +26,16 @@ import time
 import numpy as np
 import pandas as pd
 
-from ..cluster import check_workers, code_identity, scheduler_address
+from ..cluster import ClusterError, check_workers, code_identity, scheduler_address
 from ..model.params import load_params
 from ..model.continuation import check_continuable
-from ..model.solver import RunSettings, kernel_fingerprint, simulate_ensemble
+from ..model.solver import RunSettings, simulate_ensemble
+from ..provenance import code_fingerprint
 # the worker's side: re-exported, so that the stage's tasks and their functions are found here
 from ..worker import ChunkOutput, ChunkTask, compute_chunk, member_params, run_settings  # noqa: F401
 from ..store import StoreError, StudyStore, display_path
 from ..store.end_states import read_end_states, write_end_states
+from ..store.result_schema import result_problem
 
 #: Schedulers that run in this process instead of on a dask cluster.
 LOCAL_SCHEDULERS = ("threads", "synchronous")
@@ -124,8 +126,14 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             nonlocal kernel_seconds, written
             expected = np.arange(output.first, output.last + 1)
             if not np.array_equal(output.table["realization"].to_numpy(), expected):
-                raise StoreError(store.results_dir, f"a worker returned other rows than realizations "
-                                 f"{output.first}..{output.last}")
+                raise ClusterError(f"a worker returned other rows than realizations {output.first}..{output.last}; "
+                                   "nothing of it is written")
+            # checked on receipt: the rows asked for (seeds and parameters), the schema, the ranges
+            problem = result_problem(output.table, design.iloc[output.first:output.last + 1],
+                                     float(simulation["t_end"]), int(simulation["sub_windows"]))
+            if problem is not None:
+                raise ClusterError(f"the results a worker returned for realizations {output.first}..{output.last} "
+                                   f"{problem} (pipeline/store/result_schema.py); nothing of it is written")
             table = output.table.copy()
             table["design_hash"] = digest
             store.write_part(digest, output.first, output.last, table, output.trajectories)
@@ -133,7 +141,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             if output.end_states is not None:  # after the part: a state never outlives its part's write
                 write_end_states(state_path, {"first": output.first, "last": output.last, "lineage": lineage,
                                               "t_end": simulation["t_end"], "design_hash": digest,
-                                              "kernel": kernel_fingerprint(), "simulation": simulation,
+                                              "kernel": code_fingerprint(), "simulation": simulation,
                                               "window_start": store.window_start(),
                                               "sub_window_length": simulation["t_end"] / simulation["sub_windows"]},
                                  output.end_states)
@@ -145,13 +153,15 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             kernel_seconds += output.kernel_seconds
             written += len(expected)
 
+        identity = f"{digest[:16]}-{code_fingerprint()}"  # in every task key: no two studies or codes share one
+
         def tasks_for(ranges):
             return [ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
                               keep_state=keep_states) for first, last in ranges]
 
         finished = False
         try:
-            with _Executor(scheduler, workers, progress, scheduler_timeout, named_by, log) as execute:
+            with _Executor(scheduler, workers, progress, scheduler_timeout, named_by, log, identity) as execute:
                 first_round = _continuation_tasks(continuations, design, base, simulation, keep_states)
                 while ranges or first_round:
                     rounds += 1
@@ -319,6 +329,15 @@ def _needed(study, design: pd.DataFrame, results: pd.DataFrame | None) -> np.nda
     return plan_realizations(study, design, results).needed
 
 
+def task_key(identity: str, task: ChunkTask) -> str:
+    """The dask key of a chunk: ``chunk-<design hash>-<code fingerprint>-<first>-<last>-<run>``,
+    where the run is ``fresh`` or ``from<T>`` (continued from horizon T), ``+states`` when it
+    returns its end states. A scheduler hands a client the result it holds under a key, so the
+    key names everything the result depends on."""
+    run = "fresh" if task.resume is None else f"from{float(task.resume['simulation']['t_end']):g}"
+    return f"chunk-{identity}-{task.first}-{task.last}-{run}{'+states' if task.keep_state else ''}"
+
+
 class _Executor:
     """Runs lists of tasks and hands each output to ``accept`` (in this thread) as it arrives.
 
@@ -327,8 +346,11 @@ class _Executor:
     """
 
     def __init__(self, scheduler: str | None, workers: int | None, progress: bool, scheduler_timeout: float = 10.0,
-                 named_by: str = "--scheduler", log=print):
+                 named_by: str = "--scheduler", log=print, identity: str = ""):
         self.scheduler, self.workers, self.progress = scheduler, workers, progress
+        # the study's design hash and code fingerprint: part of every task key, so that two studies
+        # (or two codes) on one scheduler never share a key and so never each other's results
+        self.identity = identity
         self.timeout, self.named_by, self.log = scheduler_timeout, named_by, log
         self.client = self.cluster = None
 
@@ -387,9 +409,10 @@ class _Executor:
                 return
             from dask.distributed import as_completed as dask_completed
 
-            # a part's key names its realizations; a rare-event batch gets a fresh key from dask
+            # a part's key names its study (design hash, code), realizations and kind of run; a
+            # rare-event batch gets a fresh key from dask
             futures = [self.client.submit(function, task, pure=False, retries=3,
-                                          **({"key": f"chunk-{task.first}-{task.last}"}
+                                          **({"key": task_key(self.identity, task)}
                                              if function is compute_chunk else {})) for task in tasks]
             try:
                 for future in dask_completed(futures):

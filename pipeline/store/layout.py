@@ -34,7 +34,8 @@ from .files import (
     write_table,
     write_text_atomic,
 )
-from ..model.solver import kernel_fingerprint
+from ..provenance import code_fingerprint
+from .result_schema import result_problem
 from .end_states import STATE_NAME, lineage_hash, read_end_state_document, state_name
 from .lock import study_lock
 
@@ -250,14 +251,19 @@ class StudyStore:
             return exc.problem, ""
         if meta.get("design_hash") != design_digest:
             return f"was computed for design {meta.get('design_hash')}, the current design is {design_digest}", ""
-        if meta.get("kernel") != kernel_fingerprint():
+        if meta.get("kernel") != code_fingerprint():
             return (f"was computed by other simulation code (kernel {meta.get('kernel')}, this one is "
-                    f"{kernel_fingerprint()})"), ""
+                    f"{code_fingerprint()})"), ""
         if meta.get("first") != first or meta.get("last") != last:
             return "its metadata does not match its name", ""
         expected = design["realization"].to_numpy()[first:last + 1]
         if "realization" not in frame or not np.array_equal(frame["realization"].to_numpy(), expected):
             return f"does not hold exactly realizations {first}..{last}", ""
+        simulation = self.study.simulation
+        problem = result_problem(frame, design.iloc[first:last + 1], float(simulation.t_end),
+                                 int(simulation.sub_windows), design_digest)
+        if problem is not None:
+            return f"{problem} (the results schema, pipeline/store/result_schema.py)", ""
         return None, meta["digest"]
 
     def _check_trajectories(self, path: Path, first: int, last: int, wanted: np.ndarray, design_digest: str) -> str | None:
@@ -328,7 +334,7 @@ class StudyStore:
                 elif document.get("window_start") not in (None, self.window_start()):
                     reason = (f"has its window from {document['window_start']:g} s, the study from "
                               f"{self.window_start():g} s")
-            elif document.get("kernel") != kernel_fingerprint():
+            elif document.get("kernel") != code_fingerprint():
                 reason = "was saved by other simulation code"
             elif not isinstance(horizon, (int, float)) or horizon > t_end:
                 reason = f"ends at {horizon} s, after the study's horizon {t_end:g} s"
@@ -363,7 +369,7 @@ class StudyStore:
         # the part is written last: its presence marks the range complete
         path = self.results_dir / self.part_name(first, last)
         digest = write_table(table, path, {"kind": "results", "design_hash": design_digest, "first": first,
-                                           "last": last, "rows": len(table), "kernel": kernel_fingerprint()})
+                                           "last": last, "rows": len(table), "kernel": code_fingerprint()})
         return PartInfo(path, first, last, digest, trajectory_path)
 
     def complete_parts(self, design: pd.DataFrame, design_digest: str,
@@ -432,7 +438,7 @@ class StudyStore:
                          summary: dict) -> str:
         """Write one scenario's subset-simulation levels and its estimate, atomically."""
         return write_table(levels, self.rare_event_path(scenario),
-                           {"kind": "rare_event", "design_hash": design_digest, "kernel": kernel_fingerprint(),
+                           {"kind": "rare_event", "design_hash": design_digest, "kernel": code_fingerprint(),
                             "scenario": scenario, "options": options, "summary": summary})
 
     def read_rare_event(self, design_digest: str, scenario: str, options: dict,
@@ -451,7 +457,7 @@ class StudyStore:
         problem = None
         if meta.get("design_hash") != design_digest:
             problem = f"was computed for design {meta.get('design_hash')}, the current design is {design_digest}"
-        elif meta.get("kernel") != kernel_fingerprint():
+        elif meta.get("kernel") != code_fingerprint():
             problem = "was computed by other simulation code"
         elif meta.get("scenario") != scenario or meta.get("options") != options:
             problem = "was computed for another scenario or other rare-event options"

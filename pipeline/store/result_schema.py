@@ -1,0 +1,125 @@
+"""The schema of a results part, checked where results arrive (from a worker) and where they
+are read back (from disk): the columns and dtypes, the design rows the part was asked for, and
+the ranges every valid member's quantities must lie in.
+
+What this is for: a part's digest proves the file is the one written, not that what was written
+is right. A worker can return another study's rows (the same task key on a shared scheduler),
+and a file can be rewritten with its digest. :func:`result_problem` names the first rule a table
+breaks, or returns None; the simulate stage refuses such a chunk before writing it, and the store
+rejects such a part (and simulate recomputes it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..model.solver import SUB_WINDOW_COLUMNS, sub_window_column
+
+#: Quantity columns of a part and their dtype kinds (f float, b bool, i integer, O category of
+#: status): the table of pipeline.model.solver.simulate_ensemble (tests/test_store.py checks the
+#: two agree).
+QUANTITY_KINDS = {
+    "r_max": "f", "x_max": "f", "y_max": "f", "v_max": "f", "contacted": "b", "contact_time_fraction": "f",
+    "impact_count": "i", "first_contact_time": "f", "peak_contact_force": "f", "r_max_after_burn_in": "f",
+    "contacted_after_burn_in": "b", "contact_time_fraction_after_burn_in": "f", "impact_count_after_burn_in": "i",
+    "first_contact_time_after_burn_in": "f", "peak_contact_force_after_burn_in": "f", "mean_whirl_speed": "f",
+    "backward_whirl": "b", "rolling": "b", "status": "category", "failure_time": "f", "contact_whirl_speed": "f",
+    "sustained_backward_whirl_time": "f",
+}
+SUB_WINDOW_KINDS = {"contact_share": "f", "impacts": "i", "first_contact_time": "f", "backward_whirl_share": "f",
+                    "first_backward_whirl_time": "f"}
+
+#: Quantities every valid ("ok") member has as a finite number (the others may be NaN: no contact,
+#: no whirl in contact, no failure).
+FINITE_WHEN_OK = ("r_max", "x_max", "y_max", "v_max", "contact_time_fraction", "peak_contact_force",
+                  "r_max_after_burn_in", "contact_time_fraction_after_burn_in", "peak_contact_force_after_burn_in",
+                  "mean_whirl_speed")
+
+#: Quantities in [0, 1] (shares of time), and quantities >= 0 (lengths, speeds, forces, counts).
+FRACTIONS = ("contact_time_fraction", "contact_time_fraction_after_burn_in")
+NON_NEGATIVE = ("r_max", "x_max", "y_max", "v_max", "peak_contact_force", "r_max_after_burn_in",
+                "peak_contact_force_after_burn_in", "impact_count", "impact_count_after_burn_in")
+#: Times that lie in [0, t_end] where they are numbers.
+TIMES = ("first_contact_time", "first_contact_time_after_burn_in", "failure_time", "sustained_backward_whirl_time")
+
+#: Slack on [0, t_end] for event times (s): a float sum of steps may end a few ulps past T.
+TIME_SLACK = 1e-9
+
+
+def _kind_ok(series: pd.Series, kind: str) -> bool:
+    if kind == "category":
+        return isinstance(series.dtype, pd.CategoricalDtype)
+    return series.dtype.kind == kind or (kind == "i" and series.dtype.kind == "u")
+
+
+def expected_columns(design_columns, sub_windows: int) -> list[str]:
+    """The columns of a part, in order: the design's, the quantities, the sub-window columns."""
+    sub = [sub_window_column(k, name) for k in range(int(sub_windows)) for name in SUB_WINDOW_COLUMNS]
+    return [*design_columns, *QUANTITY_KINDS, *sub]
+
+
+def result_problem(table: pd.DataFrame, rows: pd.DataFrame, t_end: float, sub_windows: int,
+                   design_hash: str | None = None) -> str | None:
+    """The first rule ``table`` (a part, or a chunk a worker returned) breaks, in words, or None.
+
+    Parameters
+    ----------
+    table : the part's rows, in realization order.
+    rows : the design rows it was asked for (same order).
+    t_end : the study's horizon, s.
+    sub_windows : the study's sub-window count.
+    design_hash : when given, the column ``design_hash`` must hold it in every row (a part on disk).
+    """
+    wanted = expected_columns(rows.columns, sub_windows) + (["design_hash"] if design_hash is not None else [])
+    missing = [c for c in wanted if c not in table.columns]
+    if missing:
+        return f"lacks the column{'s' if len(missing) > 1 else ''} {', '.join(missing[:4])}"
+    extra = [c for c in table.columns if c not in wanted]
+    if extra:
+        return f"has columns no part has: {', '.join(map(str, extra[:4]))}"
+    if len(table) != len(rows):
+        return f"has {len(table)} rows for {len(rows)} realizations"
+    for column in rows.columns:  # the design rows asked for, bit for bit (seeds, parameters, names)
+        mine, asked = table[column].reset_index(drop=True), rows[column].reset_index(drop=True)
+        if mine.dtype != asked.dtype and not (mine.dtype.kind in "OUS" and asked.dtype.kind in "OUS"):
+            return f"column {column} is {mine.dtype}, the design's is {asked.dtype}"
+        if asked.dtype.kind == "f":
+            same = np.array_equal(mine.to_numpy().view(np.uint64), asked.to_numpy(dtype=np.float64).view(np.uint64))
+        else:
+            same = bool((mine.astype(str).to_numpy() == asked.astype(str).to_numpy()).all())
+        if not same:
+            return f"column {column} differs from the design rows asked for (another study's or design's results)"
+    if design_hash is not None and not (table["design_hash"].astype(str) == design_hash).all():
+        return f"holds rows of another design hash than {design_hash}"
+    kinds = {**QUANTITY_KINDS, **{sub_window_column(k, name): kind for k in range(int(sub_windows))
+                                 for name, kind in SUB_WINDOW_KINDS.items()}}
+    for column, kind in kinds.items():
+        if not _kind_ok(table[column], kind):
+            return f"column {column} is {table[column].dtype}, not of kind {kind}"
+    status = table["status"].astype(str)
+    from ..vocabulary import Status
+
+    known = {s.value for s in Status}
+    if not status.isin(known).all():
+        return f"has a status outside {sorted(known)}"
+    ok = (status == "ok").to_numpy()
+    for column in FINITE_WHEN_OK:
+        values = table[column].to_numpy(dtype=np.float64)
+        if not np.isfinite(values[ok]).all():
+            return f"has a non-finite {column} in a member whose status is ok"
+    for column in FRACTIONS + tuple(c for c in kinds if c.endswith("_share")):
+        values = table[column].to_numpy(dtype=np.float64)
+        values = values[np.isfinite(values)]
+        if ((values < 0) | (values > 1)).any():
+            return f"has {column} outside [0, 1]"
+    for column in NON_NEGATIVE + tuple(c for c in kinds if c.endswith("_impacts")):
+        values = table[column].to_numpy(dtype=np.float64)
+        if (values[np.isfinite(values)] < 0).any():
+            return f"has a negative {column}"
+    for column in TIMES + tuple(c for c in kinds if c.endswith("_time") and c.startswith("sw")):
+        values = table[column].to_numpy(dtype=np.float64)
+        values = values[np.isfinite(values)]
+        if ((values < -TIME_SLACK) | (values > t_end + TIME_SLACK)).any():
+            return f"has {column} outside [0, t_end = {t_end:g} s]"
+    return None
