@@ -13,16 +13,18 @@
 stages:
   sample:
     foreach:
-      full: {study: configs/study.yaml}
-      quick: {study: configs/study-quick.yaml}
-      reproduction: {study: configs/reproduction.yaml}
-      design-review: {study: configs/design-review.yaml}
-      rare-events: {study: configs/rare-events.yaml}
+      full: {study: configs/study.yaml, bha: configs/bha.yaml}
+      quick: {study: configs/study-quick.yaml, bha: configs/bha.yaml}
+      reproduction: {study: configs/reproduction.yaml, bha: configs/bha.yaml}
+      design-review: {study: configs/design-review.yaml, bha: configs/bha.yaml}
+      rare-events: {study: configs/rare-events.yaml, bha: configs/bha.yaml}
     do:
       cmd: bha sample --study ${item.study}
       deps:
-        - configs/bha.yaml
         - pipeline/__init__.py
+        - pipeline/provenance.py
+        # the BHA files the study reads: its bha: and its candidates' (bha checks that they are here)
+        - ${item.bha}
         - pipeline/stages/__init__.py
         - pipeline/stages/sample.py
         - pipeline/sampling.py
@@ -52,16 +54,19 @@ stages:
         - data/${key}/design.parquet
   simulate:
     foreach:
-      full: {study: configs/study.yaml}
-      quick: {study: configs/study-quick.yaml}
-      reproduction: {study: configs/reproduction.yaml}
-      design-review: {study: configs/design-review.yaml}
-      rare-events: {study: configs/rare-events.yaml}
+      full: {study: configs/study.yaml, bha: configs/bha.yaml}
+      quick: {study: configs/study-quick.yaml, bha: configs/bha.yaml}
+      reproduction: {study: configs/reproduction.yaml, bha: configs/bha.yaml}
+      design-review: {study: configs/design-review.yaml, bha: configs/bha.yaml}
+      rare-events: {study: configs/rare-events.yaml, bha: configs/bha.yaml}
     do:
       cmd: bha simulate --study ${item.study}
       deps:
         - data/${key}/design.parquet
         - pipeline/__init__.py
+        - pipeline/provenance.py
+        # the BHA files the study reads: its bha: and its candidates' (bha checks that they are here)
+        - ${item.bha}
         - pipeline/stages/__init__.py
         - pipeline/stages/simulate.py
         - pipeline/worker.py
@@ -100,11 +105,11 @@ stages:
             persist: true
   analyze:
     foreach:
-      full: {study: configs/study.yaml}
-      quick: {study: configs/study-quick.yaml}
-      reproduction: {study: configs/reproduction.yaml}
-      design-review: {study: configs/design-review.yaml}
-      rare-events: {study: configs/rare-events.yaml}
+      full: {study: configs/study.yaml, bha: configs/bha.yaml}
+      quick: {study: configs/study-quick.yaml, bha: configs/bha.yaml}
+      reproduction: {study: configs/reproduction.yaml, bha: configs/bha.yaml}
+      design-review: {study: configs/design-review.yaml, bha: configs/bha.yaml}
+      rare-events: {study: configs/rare-events.yaml, bha: configs/bha.yaml}
     do:
       cmd: bha analyze --study ${item.study}
       deps:
@@ -112,6 +117,9 @@ stages:
         - data/${key}/results
         - data/${key}/rare_events
         - pipeline/__init__.py
+        - pipeline/provenance.py
+        # the BHA files the study reads: its bha: and its candidates' (bha checks that they are here)
+        - ${item.bha}
         - pipeline/stages/__init__.py
         - pipeline/stages/analyze.py
         - pipeline/store
@@ -137,11 +145,11 @@ stages:
             cache: false
   report:
     foreach:
-      full: {study: configs/study.yaml}
-      quick: {study: configs/study-quick.yaml}
-      reproduction: {study: configs/reproduction.yaml}
-      design-review: {study: configs/design-review.yaml}
-      rare-events: {study: configs/rare-events.yaml}
+      full: {study: configs/study.yaml, bha: configs/bha.yaml}
+      quick: {study: configs/study-quick.yaml, bha: configs/bha.yaml}
+      reproduction: {study: configs/reproduction.yaml, bha: configs/bha.yaml}
+      design-review: {study: configs/design-review.yaml, bha: configs/bha.yaml}
+      rare-events: {study: configs/rare-events.yaml, bha: configs/bha.yaml}
     do:
       cmd: bha report --study ${item.study}
       deps:
@@ -150,6 +158,9 @@ stages:
         - data/${key}/results
         - data/${key}/trajectories
         - pipeline/__init__.py
+        - pipeline/provenance.py
+        # the BHA files the study reads: its bha: and its candidates' (bha checks that they are here)
+        - ${item.bha}
         - pipeline/stages/__init__.py
         - pipeline/stages/report.py
         - pipeline/store

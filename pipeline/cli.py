@@ -273,9 +273,14 @@ def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
 
 
 def _load_study(args: argparse.Namespace):
-    from .study import load_study
+    """The study of a stage command, refused when DVC would not see an edit of a file it reads."""
+    from .study import load_study, project_root
+    from .study.dvc_deps import check_dvc_deps
 
-    return load_study(args.study)
+    study = load_study(args.study)
+    # the stage this command runs under DVC (bha extend runs three: every stage is checked)
+    check_dvc_deps(study, args.study, project_root(), None if args.command == "extend" else args.command)
+    return study
 
 
 def _cmd_sample(args: argparse.Namespace) -> int:

@@ -151,7 +151,7 @@ def dvc_project(study: str = STUDY):
     .dvcignore, .gitignore and plot templates, in a fresh git repository with DVC initialized."""
     pipeline = yaml.safe_load((REPO / "dvc.yaml").read_text())
     for stage in pipeline["stages"].values():
-        stage["foreach"] = {"tiny": {"study": study}}
+        stage["foreach"] = {"tiny": {"study": study, "bha": "configs/bha.yaml"}}
     pipeline["metrics"] = ["data/tiny/metrics.json"]
     pipeline["plots"] = [
         {"convergence": {"template": "convergence", "x": "sample_size",
