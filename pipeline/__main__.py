@@ -1,5 +1,5 @@
 """``python -m pipeline`` is the ``bha`` command."""
 
-from .cli import main
+from .entry import run
 
-raise SystemExit(main())
+raise SystemExit(run())

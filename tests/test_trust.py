@@ -169,3 +169,71 @@ def test_two_studies_on_one_scheduler_keep_their_own_results(tmp_path_factory):
                     "--scheduler", "synchronous"], cwd=second, check=True, capture_output=True)
     local = pd.concat([pd.read_parquet(p) for p in sorted((second / "data" / "tiny" / "results").glob("*.parquet"))])
     pd.testing.assert_frame_equal(local.sort_values("realization").reset_index(drop=True), frames[1])
+
+
+# ---- scheduler addresses that are not dask --------------------------------------------------
+def _serve(mode: str):
+    """A TCP service on loopback that is not dask: silent, or sending garbage; returns its port."""
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    held = []
+
+    def loop():
+        while True:
+            try:
+                connection, _ = server.accept()
+            except OSError:
+                return
+            held.append(connection)
+            if mode == "garbage":
+                connection.sendall(b"\xff\xfe not dask \x00\x01" * 100)
+            elif mode == "close":
+                connection.close()
+
+    threading.Thread(target=loop, daemon=True).start()
+    return server.getsockname()[1], server
+
+
+@pytest.mark.parametrize("mode, rule", [
+    ("silent", "sent no dask handshake within 2 s"),
+    ("garbage", "the service sent what dask cannot read"),
+    ("close", "closed the connection without a dask handshake"),
+])
+def test_a_service_that_is_not_dask_is_refused_within_the_timeout(project, capsys, mode, rule):
+    import time
+
+    port, server = _serve(mode)
+    try:
+        _stages("sample")
+        capsys.readouterr()
+        start = time.monotonic()
+        code = main(["simulate", "--study", STUDY, "--scheduler", f"tcp://127.0.0.1:{port}",
+                     "--scheduler-timeout", "2", "--no-progress"])
+        elapsed = time.monotonic() - start
+    finally:
+        server.close()
+    assert code == 2
+    err = one_line_error(capsys)
+    assert f"--scheduler: tcp://127.0.0.1:{port}: " in err and rule in err and "command line" in err, err
+    assert elapsed < 2 + 8, f"refused after {elapsed:.1f} s, --scheduler-timeout 2"
+    assert not list(Path("data/tiny/results").glob("part-*.parquet"))
+
+
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:notaport", "tcp://[::1", "tcp://host:99999"])
+def test_an_address_dask_cannot_parse_is_one_line_naming_where_it_came_from(project, capsys, address):
+    _stages("sample")
+    capsys.readouterr()
+    assert main(["simulate", "--study", STUDY, "--scheduler", address, "--scheduler-timeout", "2"]) == 2
+    err = one_line_error(capsys)
+    assert f"--scheduler: {address}: " in err and ("cannot parse" in err or "no dask scheduler answered" in err), err
+
+
+def test_a_scheduler_address_with_a_trailing_newline_is_refused_at_load(project, capsys):
+    text = Path(STUDY).read_text().replace("scheduler: synchronous", 'scheduler: "tcp://127.0.0.1:8786\\n"')
+    Path(STUDY).write_text(text)
+    assert main(["sample", "--study", STUDY]) == 2
+    assert "execution.scheduler" in one_line_error(capsys)

@@ -70,7 +70,9 @@ class Borehole(_Section):
 
 class Operation(_Section):
     weight_on_bit: float = Field(20e3, ge=0, allow_inf_nan=False)  # P, N
-    rpm: float = Field(45.0, ge=0, allow_inf_nan=False)  # Omega, rev/min
+    # Omega, rev/min; > 0: a collar that does not turn has no unbalance forcing and no rotation
+    # period (the window and the excitation are measured in it)
+    rpm: float = Field(45.0, gt=0, allow_inf_nan=False)
 
 
 class Fluid(_Section):
@@ -80,7 +82,9 @@ class Fluid(_Section):
 
 class Contact(_Section):
     hertz_coefficient: float = Field(6.78e11, gt=0, allow_inf_nan=False)  # k_h, N/m^1.5
-    friction_coefficient: float = Field(0.2, ge=0, allow_inf_nan=False)  # mu_h, -
+    # mu_h, -; at most 1: steel on rock or casing is 0.1-0.5 (mud 0.1, air 0.2 here), and above 1
+    # the Coulomb force exceeds the normal force, which no lubricated or dry contact of a BHA reaches
+    friction_coefficient: float = Field(0.2, ge=0, le=1.0, allow_inf_nan=False)
     # beta in degrees; below 90 deg so that cos(beta) > 0 (a friction angle is atan(mu) < 90 deg).
     friction_angle_deg: float = Field(0.5, ge=0, lt=90, allow_inf_nan=False)
 
@@ -187,6 +191,11 @@ def parse_override(text: str) -> tuple[str, Any]:
         value = yaml.safe_load(raw)
     except yaml.YAMLError:
         value = raw
+    if isinstance(value, str):  # YAML 1.1 reads 1e6 (no dot) as a string: a number is meant
+        try:
+            value = float(value.strip())
+        except ValueError:
+            pass
     return key.strip(), value
 
 

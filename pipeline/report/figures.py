@@ -319,5 +319,5 @@ def trajectory_panels(trajectory: pd.DataFrame, collar_clearance: float, title: 
     _style(ax_phi, f"(f) stabilizer contact phase angle, {shown}", "t (s)", "phase angle \u03c6 (rad)")
 
     if title:
-        fig.suptitle(title, fontsize=FONT["suptitle"])
+        fig.suptitle(title, fontsize=FONT["suptitle"], parse_math=False)  # "$" in a title is text
     return fig

@@ -47,6 +47,9 @@ _RC = {
     "ytick.labelsize": SMALL_PT,
     "legend.fontsize": SMALL_PT,
     "legend.title_fontsize": SMALL_PT,
+    # names are text: a scenario called "$x$" or a title with "$" is drawn as written, not as
+    # mathtext (which fails on an unbalanced "$")
+    "text.parse_math": False,
 }
 
 

@@ -25,7 +25,7 @@ import pandas as pd
 
 from .files import _jsonable, design_hash
 
-STATE_NAME = re.compile(r"^states-(\d{7})-(\d{7})\.npz$")
+STATE_NAME = re.compile(r"states-(\d{7})-(\d{7})\.npz")
 
 #: The simulation keys a longer horizon may change: the horizon itself, and the sub-window count
 #: that keeps the sub-window length (``burn_in`` enters the lineage as the window start it gives).

@@ -42,8 +42,8 @@ from .lock import study_lock
 #: The study keys that decide the design (and, through it, the results).
 SAMPLING_KEYS = ("seed", "simulation", "scenarios", "sweeps", "grids", "audit", "sensitivity", "candidates", "envelope")
 
-PART_NAME = re.compile(r"^part-(\d{7})-(\d{7})\.parquet$")
-TRAJECTORY_NAME = re.compile(r"^trajectories-(\d{7})-(\d{7})\.parquet$")
+PART_NAME = re.compile(r"part-(\d{7})-(\d{7})\.parquet")
+TRAJECTORY_NAME = re.compile(r"trajectories-(\d{7})-(\d{7})\.parquet")
 
 
 @dataclass(frozen=True)
@@ -195,7 +195,7 @@ class StudyStore:
         trajectory_files: dict[tuple[int, int], Path] = {}
         if self.trajectories_dir.is_dir():
             for path in sorted(self.trajectories_dir.iterdir()):
-                match = TRAJECTORY_NAME.match(path.name)
+                match = TRAJECTORY_NAME.fullmatch(path.name)
                 if path.name.startswith(".") and ".tmp-" in path.name:
                     scan.leftovers.append(path)
                 elif match:
@@ -207,7 +207,7 @@ class StudyStore:
                 if path.name.startswith(".") and ".tmp-" in path.name:
                     scan.leftovers.append(path)
                     continue
-                match = PART_NAME.match(path.name)
+                match = PART_NAME.fullmatch(path.name)
                 if not match:
                     if path.name.startswith("part-") and path.name.endswith(".parquet"):
                         scan.rejected.append((path, "is not named part-FIRST-LAST.parquet (an older layout)"))
@@ -313,7 +313,7 @@ class StudyStore:
             if path.name.startswith(".") and ".tmp-" in path.name:
                 stale.append((path, "an interrupted write"))
                 continue
-            match = STATE_NAME.match(path.name)
+            match = STATE_NAME.fullmatch(path.name)
             if not match:
                 continue
             first, last = int(match[1]), int(match[2])

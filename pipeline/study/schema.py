@@ -144,12 +144,12 @@ class Simulation(_Section):
 
 #: The schedulers bha knows by name; anything else must be a dask scheduler address.
 SCHEDULER_WORDS = ("threads", "synchronous")
-SCHEDULER_ADDRESS = re.compile(r"^(tcp|tls|ws|wss|inproc|ucx)://\S+$")
+SCHEDULER_ADDRESS = re.compile(r"(tcp|tls|ws|wss|inproc|ucx)://\S+")  # fullmatch (a trailing newline fails)
 
 
 def check_scheduler(value: str | None) -> str | None:
     """A scheduler word or address, or ValueError naming the allowed ones."""
-    if value is None or value in SCHEDULER_WORDS or SCHEDULER_ADDRESS.match(value):
+    if value is None or value in SCHEDULER_WORDS or SCHEDULER_ADDRESS.fullmatch(value):
         return value
     raise ValueError(f"must be {' or '.join(repr(w) for w in SCHEDULER_WORDS)} or a dask scheduler address "
                      f"such as tcp://host:8786, got {short_repr(value)}")
@@ -297,7 +297,8 @@ class Candidates(_Section):
     @classmethod
     def _names(cls, value):
         for name in value:
-            if not re.match(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", name):
+            # fullmatch: "$" of re.match also matches before a trailing newline
+            if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", name):
                 raise ValueError(f"a candidate name must be letters, digits, '.', '_' or '-', got {short_repr(name)}")
         return value
 
