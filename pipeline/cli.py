@@ -275,7 +275,7 @@ def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
 def _load_study(args: argparse.Namespace):
     """The study of a stage command, refused when DVC would not see an edit of a file it reads."""
     from .study import load_study, project_root
-    from .study.dvc_deps import check_dvc_deps
+    from .dvc_deps import check_dvc_deps
 
     study = load_study(args.study)
     # the stage this command runs under DVC (bha extend runs three: every stage is checked)

@@ -1,8 +1,10 @@
 """What bha needs from a dask cluster beyond dask itself: which scheduler a run uses (the command
-line, the study file or ``DASK_SCHEDULER_ADDRESS``), and that every worker runs the client's code.
+line, the study file or ``DASK_SCHEDULER_ADDRESS``), how a client connects to one given by
+address (:func:`connect`: the address parsed, probed for dask's handshake, connected under a
+hard deadline, with TLS where the study gives it), and that every worker runs the client's code.
 
 A part computed by a worker of another bha version, or of other simulation code, would carry the
-client's kernel fingerprint without being that code's result. So before a run the client asks
+client's code fingerprint without being that code's result. So before a run the client asks
 every worker for its ``(version, kernel fingerprint)`` (:func:`check_workers`) and refuses the
 cluster if one differs; every task also carries the client's identity and a worker of other
 code refuses it (``pipeline.stages.simulate.compute_chunk``), which covers workers that join
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import os
+import time
 
 
 class ClusterError(RuntimeError):
@@ -80,3 +83,116 @@ def scheduler_address(given: str | None, from_study: str | None) -> tuple[str | 
         except ValueError as exc:
             raise ConfigError(SCHEDULER_VARIABLE, str(exc), "the environment") from None
     return None, "execution.scheduler"
+
+
+#: The longest dask handshake a probe reads (bytes): a scheduler's is under 100 bytes; a length
+#: beyond this is a service that is not dask (a garbage length made dask allocate gigabytes).
+MAX_HANDSHAKE_BYTES = 1 << 16
+
+
+def probe_scheduler(address: str, timeout: float) -> str | None:
+    """Why ``address`` (``tcp://host:port``) is not a dask scheduler, or None where it answers
+    with dask's handshake within ``timeout`` s. A dask TCP server sends its handshake on connect:
+    8 bytes of message length, 8 of frame count, 8 per frame length, then a msgpack mapping with
+    ``compression`` and ``python``. Other schemes (tls://, ws://) are not probed here."""
+    import socket
+    import struct
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    scheme, location = parse_address(address)
+    if scheme != "tcp":
+        return None
+    host, port = parse_host_port(location)
+    deadline = time.monotonic() + timeout
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            data = b""
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return f"something listens there but sent no dask handshake within {timeout:g} s"
+                sock.settimeout(left)
+                try:
+                    chunk = sock.recv(4096)
+                except socket.timeout:
+                    continue
+                if not chunk:
+                    return "the service closed the connection without a dask handshake"
+                data += chunk
+                if len(data) >= 8:
+                    length = struct.unpack("<Q", data[:8])[0]
+                    if not 16 <= length <= MAX_HANDSHAKE_BYTES:
+                        return f"the service sent what dask cannot read (a message of {length} bytes announced)"
+                    if len(data) >= 8 + length:
+                        break
+    except OSError as exc:
+        return f"no dask scheduler answered ({exc.strerror or type(exc).__name__})"
+    try:
+        import msgpack
+
+        frames = struct.unpack("<Q", data[8:16])[0]
+        start = 16 + 8 * frames
+        handshake = msgpack.unpackb(data[start:8 + length], raw=False, strict_map_key=False)
+    except Exception:  # any way the bytes are not dask's handshake
+        return "the service sent what dask cannot read (not a dask handshake)"
+    if not isinstance(handshake, dict) or "python" not in handshake:
+        return "the service answered, but not with a dask handshake"
+    return None
+
+
+def connect(scheduler: str | None, workers: int | None, timeout: float = 10.0, named_by: str = "--scheduler",
+            security=None):
+    """A dask client: an existing cluster by address (refused in one line when dask cannot parse
+    the address, when nothing answers as a dask scheduler within ``timeout`` seconds, or when
+    the service there is not dask), or a LocalCluster on this machine."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        from .model.params import ConfigError
+
+        where = "command line" if named_by.startswith("--") else None
+
+        def refuse(reason: str):
+            return ConfigError(named_by, f"{scheduler}: {reason}", where)
+
+        try:
+            problem = probe_scheduler(scheduler, timeout)
+        except (ValueError, TypeError) as exc:
+            raise refuse(f"dask cannot parse this address ({one_line_text(exc)})") from None
+        if problem is not None:
+            raise refuse(problem)
+        # the probe passed; the client's own connection still gets a hard deadline
+        outcome: dict = {}
+
+        def connect():
+            try:
+                outcome["client"] = Client(scheduler, timeout=timeout,
+                                           **({"security": security} if security is not None else {}))
+            except BaseException as exc:  # reported in this thread below
+                outcome["error"] = exc
+
+        import threading
+
+        thread = threading.Thread(target=connect, name="bha-connect", daemon=True)
+        thread.start()
+        thread.join(timeout + 5.0)  # 5 s: dask's own timeout, then its cleanup
+        if "client" in outcome:
+            return outcome["client"], None
+        exc = outcome.get("error")
+        if exc is None:
+            raise refuse(f"no dask scheduler answered within {timeout:g} s")
+        if isinstance(exc, (ValueError, TypeError)):
+            raise refuse(f"dask cannot parse this address ({one_line_text(exc)})") from None
+        if isinstance(exc, (OSError, TimeoutError)):
+            raise refuse(f"no dask scheduler answered within {timeout:g} s ({one_line_text(exc)})") from None
+        raise refuse(f"the service is not a dask scheduler ({type(exc).__name__}: {one_line_text(exc)})") from None
+    n_workers = workers or os.cpu_count() or 1
+    # the dashboard on a free port of this machine only; its address is printed
+    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0")
+    return Client(cluster), cluster
+
+
+def one_line_text(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return (text.splitlines()[0] if text else type(exc).__name__)[:160]

@@ -12,7 +12,7 @@ import yaml
 
 from pipeline.cli import main
 from pipeline.study import load_study
-from pipeline.study.dvc_deps import dvc_stages, undeclared_inputs
+from pipeline.dvc_deps import dvc_stages, undeclared_inputs
 from tests.helpers import one_line_error
 from tests.test_pipeline import dvc_project
 

@@ -148,3 +148,14 @@ def test_a_design_too_large_for_the_memory_is_refused_before_it_is_built(project
     err = one_line_error(capsys)
     assert "sensitivity.n" in err and "GiB this machine has available" in err, err
     assert not Path("data/tiny/design.parquet").exists()
+
+
+def test_an_rpm_too_fast_for_the_adaptive_step_is_refused_at_load(project, capsys):
+    """Omega max_step / 2 must stay at most 0.5 (the kernel's rotation series): at 5 ms that is
+    Omega <= 200 rad/s, 1910 rpm. A Sobol range up to 3000 rpm is refused at load, naming the
+    key, instead of failing inside simulate."""
+    _edit(lambda t: t["sensitivity"]["parameters"]["operation.rpm"].update(high=3000.0))
+    assert main(["sample", "--study", STUDY]) == 2
+    err = one_line_error(capsys)
+    assert "simulation.max_step" in err and "3000 rpm" in err and "at most 0.00318 s" in err, err
+    assert not Path("data").exists()

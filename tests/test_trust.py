@@ -237,3 +237,47 @@ def test_a_scheduler_address_with_a_trailing_newline_is_refused_at_load(project,
     Path(STUDY).write_text(text)
     assert main(["sample", "--study", STUDY]) == 2
     assert "execution.scheduler" in one_line_error(capsys)
+
+
+# ---- TLS -----------------------------------------------------------------------------------------
+def test_a_tls_scheduler_is_used_with_the_studys_certificates_and_refused_without(project, tmp_path, capsys):
+    """A TLS scheduler and worker on loopback (distributed.Security.temporary: a throw-away CA and
+    certificates): the study's execution.tls connects and the results equal a synchronous run;
+    without TLS settings the same address is refused in one line within the timeout."""
+    import yaml
+    from distributed import LocalCluster, Security
+
+    _stages("sample", "simulate")
+    reference = data_columns(read_results(STUDY))
+    shutil.rmtree("data/tiny/results")
+    shutil.rmtree("data/tiny/trajectories")
+    security = Security.temporary()
+    files = {}
+    for name, pem in (("ca_file", security.tls_ca_file), ("cert", security.tls_client_cert),
+                      ("key", security.tls_client_key)):
+        files[name] = tmp_path / f"{name}.pem"
+        files[name].write_text(pem)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tls://", security=security,
+                      dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tls://")
+        assert main(["simulate", "--study", STUDY, "--scheduler", address, "--scheduler-timeout", "3",
+                     "--no-progress"]) == 2
+        err = one_line_error(capsys)
+        assert f"--scheduler: {address}: " in err, err
+        tree = yaml.safe_load(Path(STUDY).read_text())
+        tree["execution"]["tls"] = {key: str(path) for key, path in files.items()}
+        Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
+        assert main(["simulate", "--study", STUDY, "--scheduler", address, "--no-progress"]) == 0
+    assert data_columns(read_results(STUDY)).equals(reference)
+
+
+def test_tls_files_that_do_not_exist_are_refused_at_load(project, capsys):
+    import yaml
+
+    tree = yaml.safe_load(Path(STUDY).read_text())
+    tree["execution"]["tls"] = {"ca_file": "/nonexistent/ca.pem", "cert": "c.pem", "key": "k.pem"}
+    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
+    assert main(["sample", "--study", STUDY]) == 2
+    err = one_line_error(capsys)
+    assert "execution.tls.ca_file" in err and "no such file" in err, err

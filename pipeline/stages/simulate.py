@@ -26,7 +26,7 @@ import time
 import numpy as np
 import pandas as pd
 
-from ..cluster import ClusterError, check_workers, code_identity, scheduler_address
+from ..cluster import ClusterError, check_workers, code_identity, connect, scheduler_address
 from ..model.params import load_params
 from ..model.continuation import check_continuable
 from ..model.solver import RunSettings, simulate_ensemble
@@ -161,7 +161,8 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
 
         finished = False
         try:
-            with _Executor(scheduler, workers, progress, scheduler_timeout, named_by, log, identity) as execute:
+            with _Executor(scheduler, workers, progress, scheduler_timeout, named_by, log, identity,
+                           study.execution.security()) as execute:
                 first_round = _continuation_tasks(continuations, design, base, simulation, keep_states)
                 while ranges or first_round:
                     rounds += 1
@@ -302,117 +303,6 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-#: The longest dask handshake a probe reads (bytes): a scheduler's is under 100 bytes; a length
-#: beyond this is a service that is not dask (a garbage length made dask allocate gigabytes).
-MAX_HANDSHAKE_BYTES = 1 << 16
-
-
-def probe_scheduler(address: str, timeout: float) -> str | None:
-    """Why ``address`` (``tcp://host:port``) is not a dask scheduler, or None where it answers
-    with dask's handshake within ``timeout`` s. A dask TCP server sends its handshake on connect:
-    8 bytes of message length, 8 of frame count, 8 per frame length, then a msgpack mapping with
-    ``compression`` and ``python``. Other schemes (tls://, ws://) are not probed here."""
-    import socket
-    import struct
-
-    from distributed.comm.addressing import parse_address, parse_host_port
-
-    scheme, location = parse_address(address)
-    if scheme != "tcp":
-        return None
-    host, port = parse_host_port(location)
-    deadline = time.monotonic() + timeout
-    try:
-        with socket.create_connection((host, port), timeout=timeout) as sock:
-            data = b""
-            while True:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return f"something listens there but sent no dask handshake within {timeout:g} s"
-                sock.settimeout(left)
-                try:
-                    chunk = sock.recv(4096)
-                except socket.timeout:
-                    continue
-                if not chunk:
-                    return "the service closed the connection without a dask handshake"
-                data += chunk
-                if len(data) >= 8:
-                    length = struct.unpack("<Q", data[:8])[0]
-                    if not 16 <= length <= MAX_HANDSHAKE_BYTES:
-                        return f"the service sent what dask cannot read (a message of {length} bytes announced)"
-                    if len(data) >= 8 + length:
-                        break
-    except OSError as exc:
-        return f"no dask scheduler answered ({exc.strerror or type(exc).__name__})"
-    try:
-        import msgpack
-
-        frames = struct.unpack("<Q", data[8:16])[0]
-        start = 16 + 8 * frames
-        handshake = msgpack.unpackb(data[start:8 + length], raw=False, strict_map_key=False)
-    except Exception:  # any way the bytes are not dask's handshake
-        return "the service sent what dask cannot read (not a dask handshake)"
-    if not isinstance(handshake, dict) or "python" not in handshake:
-        return "the service answered, but not with a dask handshake"
-    return None
-
-
-def _client(scheduler: str | None, workers: int | None, timeout: float = 10.0, named_by: str = "--scheduler"):
-    """A dask client: an existing cluster by address (refused in one line when dask cannot parse
-    the address, when nothing answers as a dask scheduler within ``timeout`` seconds, or when
-    the service there is not dask), or a LocalCluster on this machine."""
-    from dask.distributed import Client, LocalCluster
-
-    if scheduler:
-        from ..model.params import ConfigError
-
-        where = "command line" if named_by.startswith("--") else None
-
-        def refuse(reason: str):
-            return ConfigError(named_by, f"{scheduler}: {reason}", where)
-
-        try:
-            problem = probe_scheduler(scheduler, timeout)
-        except (ValueError, TypeError) as exc:
-            raise refuse(f"dask cannot parse this address ({one_line_text(exc)})") from None
-        if problem is not None:
-            raise refuse(problem)
-        # the probe passed; the client's own connection still gets a hard deadline
-        outcome: dict = {}
-
-        def connect():
-            try:
-                outcome["client"] = Client(scheduler, timeout=timeout)
-            except BaseException as exc:  # reported in this thread below
-                outcome["error"] = exc
-
-        import threading
-
-        thread = threading.Thread(target=connect, name="bha-connect", daemon=True)
-        thread.start()
-        thread.join(timeout + 5.0)  # 5 s: dask's own timeout, then its cleanup
-        if "client" in outcome:
-            return outcome["client"], None
-        exc = outcome.get("error")
-        if exc is None:
-            raise refuse(f"no dask scheduler answered within {timeout:g} s")
-        if isinstance(exc, (ValueError, TypeError)):
-            raise refuse(f"dask cannot parse this address ({one_line_text(exc)})") from None
-        if isinstance(exc, (OSError, TimeoutError)):
-            raise refuse(f"no dask scheduler answered within {timeout:g} s ({one_line_text(exc)})") from None
-        raise refuse(f"the service is not a dask scheduler ({type(exc).__name__}: {one_line_text(exc)})") from None
-    n_workers = workers or os.cpu_count() or 1
-    # the dashboard on a free port of this machine only; its address is printed
-    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0")
-    return Client(cluster), cluster
-
-
-def one_line_text(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return (text.splitlines()[0] if text else type(exc).__name__)[:160]
-
-
 def _needed(study, design: pd.DataFrame, results: pd.DataFrame | None) -> np.ndarray:
     """The design rows a sequential design needs now (pipeline/analysis/sequential.py)."""
     from ..analysis.sequential import plan_realizations
@@ -437,11 +327,12 @@ class _Executor:
     """
 
     def __init__(self, scheduler: str | None, workers: int | None, progress: bool, scheduler_timeout: float = 10.0,
-                 named_by: str = "--scheduler", log=print, identity: str = ""):
+                 named_by: str = "--scheduler", log=print, identity: str = "", security=None):
         self.scheduler, self.workers, self.progress = scheduler, workers, progress
         # the study's design hash and code fingerprint: part of every task key, so that two studies
         # (or two codes) on one scheduler never share a key and so never each other's results
         self.identity = identity
+        self.security = security  # a distributed.Security for a tls:// scheduler, or None
         self.timeout, self.named_by, self.log = scheduler_timeout, named_by, log
         self.client = self.cluster = None
 
@@ -465,7 +356,7 @@ class _Executor:
         if self.client is None:  # the first round with tasks
             _warm_up()
             if scheduler not in ("synchronous", "threads"):  # connect first: an unreachable scheduler is one line
-                self.client, self.cluster = _client(scheduler, workers, self.timeout, self.named_by)
+                self.client, self.cluster = connect(scheduler, workers, self.timeout, self.named_by, self.security)
                 link = getattr(self.client, "dashboard_link", None)
                 if self.progress and link:
                     self.log(f"dask dashboard: {link}")

@@ -6,6 +6,7 @@ key path as the file writes it and the rule, raised before anything runs.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -99,6 +100,7 @@ def load_study(path: str | Path) -> Study:
     _check_time_step(study, base, source)
     _check_points_physics(study, base, source)
     _check_window(study, base, source)
+    _check_adaptive_step(study, base, source)
     return study
 
 
@@ -197,8 +199,9 @@ def _check_points_physics(study: Study, base, source: str) -> None:
                           {"operation.rpm": rpm, "operation.weight_on_bit": wob})
 
 
-def slowest_rpm(study: Study, base) -> float:
-    """The slowest rotation speed (rpm) any realization of the study can have."""
+def _study_rpms(study: Study, base, high: bool) -> list[float]:
+    """Every rotation speed (rpm) a realization of the study can have at the ``high`` (or low)
+    end of each range: the scenarios, audit cases, sweeps, grids, envelope and Sobol bounds."""
     rpms = [base.operation_rpm]
     for case in list(study.scenarios.cases.values()) + list((study.audit.cases if study.audit else {}).values()):
         rpms.append(case.set.get("operation.rpm", base.operation_rpm))
@@ -208,11 +211,39 @@ def slowest_rpm(study: Study, base) -> float:
             if axis.parameter == "operation.rpm":
                 rpms += axis.points()
     if study.envelope is not None:
-        rpms.append(study.envelope.rpm.low)
+        rpms.append(study.envelope.rpm.high if high else study.envelope.rpm.low)
     if study.sensitivity is not None and "operation.rpm" in study.sensitivity.parameters:
         spec = study.sensitivity.parameters["operation.rpm"]
-        rpms.append(spec.value if spec.distribution == "fixed" else spec.low)
-    return min(float(r) for r in rpms if isinstance(r, (int, float)) and not isinstance(r, bool) and r > 0)
+        rpms.append(spec.value if spec.distribution == "fixed" else (spec.high if high else spec.low))
+    return [float(r) for r in rpms if isinstance(r, (int, float)) and not isinstance(r, bool) and r > 0]
+
+
+def slowest_rpm(study: Study, base) -> float:
+    """The slowest rotation speed (rpm) any realization of the study can have."""
+    return min(_study_rpms(study, base, high=False))
+
+
+def fastest_rpm(study: Study, base) -> float:
+    """The fastest rotation speed (rpm) any realization of the study can have (a Sobol range's
+    upper bound where rpm is uncertain)."""
+    return max(_study_rpms(study, base, high=True))
+
+
+def _check_adaptive_step(study: Study, base, source: str) -> None:
+    """Refuse a ``max_step`` that adaptive stepping cannot take at the study's fastest rotation
+    (the kernel's rotation series are exact only for Omega h / 2 <= MAX_HALF_ANGLE), here at load
+    instead of mid-simulate."""
+    from ..model.kernel import MAX_HALF_ANGLE
+
+    steppings = {study.simulation.stepping} | {spec.stepping for spec in study.expanded_scenarios() if spec.stepping}
+    if "adaptive" not in steppings:
+        return
+    rpm = fastest_rpm(study, base)
+    omega = rpm * 2.0 * math.pi / 60.0
+    limit = 2.0 * MAX_HALF_ANGLE / omega
+    if study.simulation.max_step > limit:
+        raise ConfigError("simulation.max_step", f"{study.simulation.max_step:g} s is too long for adaptive stepping "
+                          f"at the study's fastest rotation, {rpm:g} rpm: at most {limit:.3g} s", source)
 
 
 def check_analysis_window(t_end: float, burn_in: float, rpm: float) -> str | None:

@@ -155,6 +155,22 @@ def check_scheduler(value: str | None) -> str | None:
                      f"such as tcp://host:8786, got {short_repr(value)}")
 
 
+class Tls(_Section):
+    """The client's TLS files for a ``tls://`` scheduler (PEM paths; outside the project is fine:
+    certificates often live in ~/.dask)."""
+
+    ca_file: str
+    cert: str
+    key: str
+
+    @field_validator("ca_file", "cert", "key")
+    @classmethod
+    def _exists(cls, value):
+        if not Path(value).expanduser().is_file():
+            raise ValueError(f"no such file: {short_repr(value)}")
+        return str(Path(value).expanduser())
+
+
 class Execution(_Section):
     chunk_size: int = Field(128, ge=1)  # realizations per Parquet part and dask task
     scheduler: str | None = None  # None: LocalCluster on all cores; 'threads'; or tcp://host:port
@@ -162,11 +178,23 @@ class Execution(_Section):
     # keep every member's end state (data/<study>/end_states/), so that a later run with a longer
     # simulation.t_end continues each member instead of starting over (about 1 kB per member)
     keep_end_states: bool = False
+    # TLS for a tls:// scheduler: a distributed.Security that requires encryption (None: dask's
+    # own configuration, DASK_DISTRIBUTED__COMM__TLS__*, decides)
+    tls: Tls | None = None
 
     @field_validator("scheduler")
     @classmethod
     def _scheduler(cls, value):
         return check_scheduler(value)
+
+    def security(self):
+        """The ``distributed.Security`` of :attr:`tls`, or None."""
+        if self.tls is None:
+            return None
+        from distributed import Security
+
+        return Security(tls_ca_file=self.tls.ca_file, tls_client_cert=self.tls.cert, tls_client_key=self.tls.key,
+                        require_encryption=True)
 
 
 class Analysis(_Section):

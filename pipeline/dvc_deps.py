@@ -19,7 +19,7 @@ from pathlib import Path
 
 import yaml
 
-from ..model.params import ConfigError
+from .model.params import ConfigError
 
 _ITEM = re.compile(r"\$\{\s*item\.([A-Za-z0-9_-]+)\s*\}")
 _KEY = re.compile(r"\$\{\s*key\s*\}")
