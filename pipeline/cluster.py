@@ -127,7 +127,7 @@ def probe_scheduler(address: str, timeout: float) -> str | None:
                     if len(data) >= 8 + length:
                         break
     except OSError as exc:
-        return f"no dask scheduler answered ({exc.strerror or type(exc).__name__})"
+        return f"no dask scheduler answered within {timeout:g} s ({exc.strerror or type(exc).__name__})"
     try:
         import msgpack
 

@@ -428,8 +428,9 @@ def test_summary_counts_are_those_of_the_study(variant, request):
 
 def test_the_design_review_section(review_report):
     """The review section says, per candidate and scenario, what the comparison table says, and
-    draws the forest plot and the envelope chart; the envelope table lists every candidate and
-    weight on bit; the reproduction section stays off (its envelope is the grid's, not this one)."""
+    draws the forest plot and the envelope's rpm curve (of P, the tiny review's probability
+    target); the curve holds every candidate, weight on bit and lattice speed, and its bands are
+    tabled; the reproduction section stays off (its envelope is the grid's, not this one)."""
     text, tables = review_report.text, review_report.tables
     assert 'id="review"' in text and 'id="repro-claims"' not in text
     comparison = tables["comparison"]
@@ -437,9 +438,10 @@ def test_the_design_review_section(review_report):
         assert f"{row.scenario}: {row.candidate}" in text
         assert f"[{row.ci_low:+.3f}, {row.ci_high:+.3f}]" in text
     assert 'alt="forest plot of paired probability differences"' in text
-    assert 'alt="largest safe rotation speed against weight on bit"' in text
-    envelope = tables["envelope"]
-    assert len(envelope) == 2 * 2  # two candidates x two weights on bit
+    assert 'alt="severity against rotation speed"' in text and "Safe rpm intervals and unsafe bands" in text
+    assert "not of an hour of drilling" in text  # the probability curve says which window it is of
+    curve = tables["envelope_curve"]
+    assert len(curve) == 2 * 2 * 9  # two candidates x two weights on bit x nine lattice speeds
     assert "Sampling to a precision" in text and len(tables["precision"]) == 2
 
 
