@@ -4,7 +4,9 @@ the same event in the same scenario, and how many plain realizations the same pr
 Contract: :func:`rare_event_tables` takes the study, the results (the scenario rows) and the
 verified subset-simulation files (``{scenario: (levels, metadata)}``, written by the simulate
 stage) and returns ``rare_events`` (one row per scenario) and ``rare_event_levels`` (one row
-per level). Pure functions of tables.
+per level). Each level is checked against the scenario's plain members where they resolve it
+(:mod:`.level_check`); an estimate with a level that disagrees is ``flagged``. Pure functions
+of tables.
 """
 
 from __future__ import annotations
@@ -13,13 +15,19 @@ import math
 
 import pandas as pd
 
+import numpy as np
+
+from ..model.params import MEDIUM_PRESETS, with_overrides
+from ..study.schema import RARE_EVENT_MARGINS
+from .level_check import check_levels, check_summary
 from .probabilities import event_outcomes, wilson_interval
 from .subset import INTEGER_TOLERANCE, equivalent_monte_carlo_samples
 
 RARE_EVENT_COLUMNS = ["scenario", "event", "method", "p0", "samples_per_level", "probability", "cov", "ci_low",
                       "ci_high", "levels", "evaluations", "reached", "bias_note", "plain_successes", "plain_trials",
                       "plain_probability", "plain_ci_low", "plain_ci_high", "plain_needed_for_same_cov",
-                      "realizations_ratio", "ideal_realizations_ratio"]
+                      "realizations_ratio", "ideal_realizations_ratio", "levels_checked", "levels_disagreeing",
+                      "flagged", "check_note"]
 
 
 def ideal_realizations_ratio(probability: float, p0: float) -> float:
@@ -53,8 +61,19 @@ def ideal_realizations_ratio(probability: float, p0: float) -> float:
     return (1.0 - probability) / (probability * variance_times_n * cost_over_n)
 
 
-def rare_event_tables(study, results: pd.DataFrame, estimates: dict) -> dict[str, pd.DataFrame]:
-    """One row per rare-event scenario, and the levels of each (see the module docstring)."""
+def plain_margins(members: pd.DataFrame, event: str, collar_clearance: float) -> np.ndarray:
+    """The margins c_0 - r (m) of a scenario's plain members, as subset simulation defines them
+    (pipeline/worker.py ``compute_margins``): a penetration failure has its (negative) margin at
+    the failing state; a non-finite member has none (NaN)."""
+    quantity = members[RARE_EVENT_MARGINS[event]].to_numpy(dtype=np.float64)
+    margins = collar_clearance - quantity
+    return np.where(members["status"].astype(str).to_numpy() == "non_finite", np.nan, margins)
+
+
+def rare_event_tables(study, results: pd.DataFrame, estimates: dict, base_params=None) -> dict[str, pd.DataFrame]:
+    """One row per rare-event scenario, and the levels of each (see the module docstring);
+    ``base_params`` (the study's BHA) gives each scenario's c_0 for the level check (without it,
+    nothing is checked)."""
     confidence = study.analysis.confidence
     rows, levels = [], []
     for spec in study.expanded_scenarios():
@@ -63,6 +82,19 @@ def rare_event_tables(study, results: pd.DataFrame, estimates: dict) -> dict[str
         frame, meta = estimates[spec.name]
         summary = meta["summary"]
         members = results[(results["kind"].astype(str) == "scenario") & (results["scenario"] == spec.name)]
+        level_frame = frame.copy()
+        level_frame.insert(0, "scenario", spec.name)
+        checked = disagreeing = 0
+        note = "no BHA parameters: the levels are not checked"
+        if base_params is not None:
+            params = with_overrides(base_params, {**MEDIUM_PRESETS[spec.medium], **spec.overrides},
+                                    source=f"scenario {spec.name}")
+            margins = plain_margins(members, spec.rare_event.event, params.derived.collar_clearance)
+            check = check_levels(frame["threshold"], frame["probability"], frame["delta"], margins, confidence)
+            for column in check.columns:
+                level_frame[column] = check[column].to_numpy()
+            checked, disagreeing, note = check_summary(check)
+        levels.append(level_frame)
         counted, happened = event_outcomes(members, spec.rare_event.event)
         trials, successes = int(counted.sum()), int(happened.sum())
         low, high = wilson_interval(successes, trials, confidence)
@@ -81,10 +113,9 @@ def rare_event_tables(study, results: pd.DataFrame, estimates: dict) -> dict[str
             # the same ratio for subset simulation with independent conditional samples: the bound
             # that no tuning of the chains can pass (at the estimate's probability)
             "ideal_realizations_ratio": (ideal_realizations_ratio(summary["probability"], spec.rare_event.p0)
-                                         if summary["reached"] else math.nan)})
-        level_frame = frame.copy()
-        level_frame.insert(0, "scenario", spec.name)
-        levels.append(level_frame)
+                                         if summary["reached"] else math.nan),
+            "levels_checked": checked, "levels_disagreeing": disagreeing, "flagged": disagreeing > 0,
+            "check_note": note})
     if not rows:
         return {}
     return {"rare_events": pd.DataFrame(rows, columns=RARE_EVENT_COLUMNS),

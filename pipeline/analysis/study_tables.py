@@ -199,7 +199,7 @@ def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFra
     if design is not None:
         tables.update(design_review_tables(study, design, results))
     if rare_estimates:
-        tables.update(rare_event_tables(study, results, rare_estimates))
+        tables.update(rare_event_tables(study, results, rare_estimates, base_params))
     tables.update(rate_tables(study, results, base_params))
     tables["targets"] = targets_table(tables.get("probabilities"), tables.get("sobol"), options.target_half_width,
                                       options.confidence)

@@ -457,3 +457,12 @@ def test_the_rare_event_section(rare_report):
     assert 'alt="rare-event probabilities by subset simulation and plain Monte Carlo"' in text
     assert len(rare_report.tables["rare_event_levels"]) == row.levels
     assert ("an upper bound" in text) == (not row.reached)
+    # every level against the plain sample (issue 24): the figure, the table's verdicts, the note
+    levels = rare_report.tables["rare_event_levels"]
+    assert 'alt="subset levels against the plain sample"' in text
+    assert levels["plain_trials"].eq(row.plain_trials).all()
+    for level in levels.itertuples():
+        verdict = ("not checkable (fewer than 10 plain members below)" if not level.checkable else
+                   "agrees" if level.agrees else "disagrees")
+        assert verdict in text
+    assert row.check_note in text
