@@ -36,6 +36,21 @@ MAX_TRAJECTORIES = 6
 MAX_REPRODUCTION_TRAJECTORIES = 4
 MAX_FAILED_LISTED = 50
 
+#: The columns of a failed member's state at its failure, each with its factor to the unit shown.
+#: Both kernels freeze a member at the state that failed and fold that state in (a penetration is
+#: a contact), so for a penetration r_max is the failing state's radius and the peak forces are
+#: those of its depth: the integration's numbers where it left the physics, not a collar's.
+FAILING_STATE_COLUMNS: dict[str, float] = {"r_max": 1e3, "v_max": 1.0, "peak_contact_force": 1e-6}
+FAILED_MEMBER_HEADERS = {"failure_time": "failure time (s)", "r_max": "r at failure (mm)",
+                         "v_max": "largest speed (m/s)", "peak_contact_force": "force at failure (MN)"}
+FAILING_STATE_NOTE = (
+    "The last three columns are the state each penetration failed at: the member is frozen there, and the "
+    "results keep it in r_max, v_max and the peak contact forces. That state is where the integration left "
+    "the physics (the paper law's force is singular at r = s_0, and one step can throw a member metres per "
+    "second faster and centimetres past the wall), so its radius, speed and Hertz force are not those of a "
+    "collar. Every statistic in this report uses the ok members only; a query of the results should keep "
+    "the rows whose status is ok the same way.")
+
 Tables = Mapping[str, pd.DataFrame]
 
 
@@ -351,7 +366,7 @@ def failures_section(tables: Tables, results: pd.DataFrame) -> dict[str, Any]:
     n_total = int(failures["n"].sum()) if failures is not None else 0
     n_failed = n_total - (int(failures["ok"].sum()) if failures is not None else 0)
     section: dict[str, Any] = {"n_failed": n_failed, "n_total": n_total, "table": None, "members": None,
-                               "members_truncated": 0}
+                               "members_truncated": 0, "members_note": ""}
     if n_failed == 0:
         section["sentence"] = (
             f"All {n_total} realizations finished with status ok: no member diverged to a non-finite state or "
@@ -371,17 +386,21 @@ def failures_section(tables: Tables, results: pd.DataFrame) -> dict[str, Any]:
                  num(row.get("penetration")), num(row.get("failed_fraction"), 3)], "miss" if failed else "")
     section["table"] = out
     bad = results[results["status"].astype(str) != Status.OK.value] if "status" in results else results.iloc[0:0]
-    numeric = ("sample_index", "replicate", "failure_time")
-    columns = [c for c in ("scenario", "kind", "sample_index", "replicate", "status", "failure_time") if c in bad]
-    members = HtmlTable([c.replace("_", " ") + (" (s)" if c == "failure_time" else "") for c in columns],
+    numeric = ("sample_index", "replicate", "failure_time", *FAILING_STATE_COLUMNS)
+    columns = [c for c in ("scenario", "kind", "sample_index", "replicate", "status", "failure_time",
+                           *FAILING_STATE_COLUMNS) if c in bad]
+    members = HtmlTable([FAILED_MEMBER_HEADERS.get(c, c.replace("_", " ")) for c in columns],
                         [c in numeric for c in columns])
     for _, row in bad.head(MAX_FAILED_LISTED).iterrows():
         members.add([DASH if c == "sample_index" and not is_missing(row[c]) and row[c] < 0 else
+                     DASH if c in FAILING_STATE_COLUMNS and str(row["status"]) != Status.PENETRATION.value else
+                     num(row[c] * FAILING_STATE_COLUMNS[c], 4) if c in FAILING_STATE_COLUMNS else
                      num(row[c], 6) if c in numeric else
                      _label(tables, row[c]) if c == "scenario" else
                      (DASH if is_missing(row[c]) else row[c]) for c in columns])
     members.collapse_above = 0  # the list of failed members is folded: the counts above say enough
     section["members"] = members
+    section["members_note"] = FAILING_STATE_NOTE if any(c in bad for c in FAILING_STATE_COLUMNS) else ""
     section["members_truncated"] = max(0, len(bad) - MAX_FAILED_LISTED)
     return section
 

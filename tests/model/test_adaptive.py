@@ -9,7 +9,7 @@ import pytest
 from scipy.stats import binom
 
 from pipeline.model import RunSettings, load_params, simulate_ensemble
-from pipeline.sampling import replicate_phases
+from pipeline.sampling import phases_from_seed, realization_seed, replicate_phases
 
 from .test_kernel import FIXED_PI, circular_orbit_radius
 
@@ -187,6 +187,31 @@ def test_failures_end_the_member_and_free_its_lane():
     assert 0 < q.failure_time.iloc[2] < 1e-3
     assert q.iloc[0].equals(q.iloc[3])
     assert np.isnan(q.mean_whirl_speed.iloc[1])
+
+
+def test_an_adaptive_failure_is_frozen_at_the_state_that_failed():
+    """A paper-law member at 50 rpm (study seed 0, replicate 2 of scenario "failing", found among
+    the 4 x 128 members that give tests/model/test_kernel.py its FAILING) reaches r = s_0 from
+    below in a step of dt, meets the law's singular force there (docs/model.md section 4) and is
+    thrown through the wall at hundreds of m/s. Its quantities are those of the failing state,
+    as with fixed stepping: a run stopped at its failure time gives the same accumulators (to
+    the rounding of the last step's length, which that run ends on its horizon), and nothing
+    after the failure moves them."""
+    params = load_params(overrides={"model.restoring_law": "paper", "operation.rpm": 50.0})
+    phases = [phases_from_seed(realization_seed(0, "scenario", "failing", -1, 2), 25.0, 1.0)]
+    long_run = simulate_ensemble(params, phases, adaptive(t_end=25.0, dt=1e-4, burn_in=10.0), threads=1).quantities
+    failed = long_run.iloc[0]
+    assert failed.status == "penetration" and 10.0 < failed.failure_time < 25.0
+    c_0 = params.derived.collar_clearance
+    # the failing state: beyond the bound, reached from inside it within one step of dt
+    assert failed.r_max > c_0 + 2e-3 and failed.r_max - c_0 < failed.v_max * 1e-4
+    stopped = simulate_ensemble(params, phases, adaptive(t_end=failed.failure_time, dt=1e-4, burn_in=10.0),
+                                threads=1).quantities.iloc[0]
+    for column in ("r_max", "x_max", "y_max", "v_max", "peak_contact_force", "first_contact_time",
+                   "r_max_after_burn_in", "peak_contact_force_after_burn_in", "failure_time"):
+        assert stopped[column] == pytest.approx(failed[column], rel=1e-9), column
+    for column in ("status", "contacted", "impact_count", "contacted_after_burn_in", "impact_count_after_burn_in"):
+        assert stopped[column] == failed[column], column
 
 
 def test_settings_refuse_inconsistent_steps():

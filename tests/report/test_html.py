@@ -292,6 +292,15 @@ def test_failed_members_appear_in_the_failures_section(penetration_report):
         assert (member["scenario"], member["replicate"], member["status"]) == (
             row.scenario, str(row.replicate), row.status)
     assert any(member["status"] == "penetration" for member in listed)
+    # each penetration is listed with the state it failed at, which lies beyond the bound (1e-9 m
+    # here) by construction of the status, and the list says that state is not a collar's state
+    clearance = penetration_report.tables["settings"]["collar_clearance"].iloc[0]
+    for member, row in zip(listed, failed.itertuples()):
+        assert member["r at failure (mm)"] == num(row.r_max * 1e3, 4)
+        assert member["largest speed (m/s)"] == num(row.v_max, 4)
+        assert member["force at failure (MN)"] == num(row.peak_contact_force * 1e-6, 4)
+        assert row.r_max > clearance + 1e-9 and row.peak_contact_force > 0
+    assert "not those of a collar" in section and "the rows whose status is ok" in section
     # the failed members leave every Sobol quantity without an estimate here: said in words
     sobol = penetration_report.tables["sobol"]
     undefined = [q for q, rows in sobol.groupby("quantity", sort=False) if rows[["S1", "ST"]].isna().all(axis=None)]
