@@ -19,9 +19,10 @@ import pandas as pd
 
 from pipeline.analysis.probabilities import wilson_interval
 from pipeline.model.params import MEDIUM_PRESETS, load_params, with_overrides
-from pipeline.model.solver import RunSettings, simulate_ensemble
+from pipeline.model.solver import simulate_ensemble
 from pipeline.sampling import replicate_phases
 from pipeline.study import load_study
+from pipeline.worker import run_settings
 
 BATCH = 20000  # realizations per kernel call: a few seconds each on 2 threads
 
@@ -36,8 +37,7 @@ def main(argv=None) -> int:
     case = study.scenarios.cases[args.scenario]
     params = with_overrides(load_params(study.bha_path), {**MEDIUM_PRESETS[case.medium], **case.set})
     sim = study.simulation
-    settings = RunSettings(t_end=sim.t_end, dt=sim.dt, burn_in=sim.burn_in, stepping=sim.stepping,
-                           max_step=sim.max_step, max_penetration=sim.max_penetration)
+    settings = run_settings(sim.model_dump(mode="json"))  # burn_in: auto as the simulate stage reads it
     start, margins, hits = time.perf_counter(), [], 0
     for batch in range(args.batches):
         phases = replicate_phases(study.seed + batch, f"brute-force/{args.scenario}", BATCH, sim.t_end,

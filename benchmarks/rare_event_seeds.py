@@ -16,9 +16,10 @@ from scipy import stats
 
 from pipeline.analysis.subset import equivalent_monte_carlo_samples, subset_simulation
 from pipeline.model.params import MEDIUM_PRESETS, load_params, with_overrides
-from pipeline.model.solver import RunSettings, simulate_ensemble
+from pipeline.model.solver import simulate_ensemble
 from pipeline.sampling import phase_count
 from pipeline.study import load_study
+from pipeline.worker import run_settings
 
 
 def main(argv=None) -> int:
@@ -32,8 +33,7 @@ def main(argv=None) -> int:
     options = case.rare_event
     params = with_overrides(load_params(study.bha_path), {**MEDIUM_PRESETS[case.medium], **case.set})
     sim = study.simulation
-    settings = RunSettings(t_end=sim.t_end, dt=sim.dt, burn_in=sim.burn_in, stepping=sim.stepping,
-                           max_step=sim.max_step, max_penetration=sim.max_penetration)
+    settings = run_settings(sim.model_dump(mode="json"))  # burn_in: auto as the simulate stage reads it
     column = "r_max_after_burn_in" if options.event == "contact_after_burn_in" else "r_max"
 
     def margins(z: np.ndarray) -> np.ndarray:

@@ -40,7 +40,7 @@ def _estimate(study) -> tuple[pd.DataFrame, dict]:
     store = store_of(STUDY)
     design, meta = store.read_design()
     spec = next(s for s in study.expanded_scenarios() if s.rare_event is not None)
-    return store.read_rare_event(meta["design_hash"], spec.name, spec.rare_event.model_dump(mode="json"))
+    return store.read_rare_event(meta["design_hash"], spec.name, spec.rare_event.estimator_options(), 0)
 
 
 def test_the_estimate_is_a_function_of_the_seed_and_survives_a_rerun(rare):
@@ -65,7 +65,7 @@ def test_the_estimate_is_a_function_of_the_seed_and_survives_a_rerun(rare):
     assert main(["analyze", "--study", STUDY]) == 0
     table = pd.read_parquet("data/tiny-rare/analysis/rare_events.parquet")
     row = table.iloc[0]
-    assert row.probability == summary["probability"] and row.plain_trials == 400
+    assert row.repeat_min <= summary["probability"] <= row.repeat_max and row.plain_trials == 400
     assert row.ci_low <= row.probability <= row.ci_high
 
 
@@ -87,7 +87,7 @@ def test_a_damaged_or_stale_estimate_is_recomputed_by_simulate_and_refused_by_an
     design, meta = store.read_design()
     assert store.read_rare_event(meta["design_hash"], "ds-309", {"p0": 0.2}, refuse=False) is None
     with pytest.raises(Exception) as caught:
-        store.read_rare_event("another-design", "ds-309", study.scenarios.cases["ds-309"].rare_event.model_dump())
+        store.read_rare_event("another-design", "ds-309", study.scenarios.cases["ds-309"].rare_event.estimator_options())
     assert "design" in str(caught.value)
 
 
@@ -118,6 +118,15 @@ def test_the_limit_state_is_the_kernels_margin_to_the_wall(rare):
     ({"max_levels": 0}, "max_levels", "greater than or equal to 1"),
     ({"samples_per_level": True}, "samples_per_level", "not a boolean"),
     ({"p0": 1.0}, "p0", "less than 1"),
+    # repeats and their relative target (issue 24)
+    ({"repeats": 1}, "repeats", "greater than or equal to 2"),  # no spread from one run
+    ({"repeats": 2.5}, "repeats", "integer"),
+    ({"repeats": "many"}, "repeats", "integer"),
+    ({"repeats": 100}, "repeats", "less than or equal to 64"),
+    ({"target_cov": 0}, "target_cov", "greater than 0"),
+    ({"target_cov": float("nan")}, "target_cov", "finite"),
+    ({"target_cov": 2.0}, "target_cov", "less than or equal to 1"),
+    ({"target_cov": "tight"}, "target_cov", "number"),
 ])
 def test_bad_rare_event_options_are_refused_by_name(rare, options, key, words):
     tree = yaml.safe_load(Path(STUDY).read_text())
@@ -179,3 +188,86 @@ def test_the_report_shows_the_ideal_ratio_and_copes_without_it():
     assert shown.count(DASH) >= 2  # the unreached row: no ratio of either kind
     old = pd.DataFrame([_rare_row()]).drop(columns="ideal_realizations_ratio")
     assert "30.0x" in cells(old)
+
+
+def _repeat_paths(n=3):
+    return [store_of(STUDY).rare_event_path("ds-309", k) for k in range(n)]
+
+
+def test_repeats_are_independent_and_pooled_by_analyze(rare):
+    """Three repeats with seeds of their own (repeat 0's is the seed of the estimate before
+    repeats existed); analyze's estimate is their mean, and the same bits come from threads."""
+    from pipeline.sampling import realization_seed
+
+    assert main(["sample", "--study", STUDY]) == 0
+    study = load_study(STUDY)
+    run = run_simulate(study, STUDY, progress=False, log=quiet)
+    store = store_of(STUDY)
+    digest = store.read_design()[1]["design_hash"]
+    spec = next(s for s in study.expanded_scenarios() if s.rare_event is not None)
+    repeats = store.read_rare_repeats(digest, spec)
+    seeds = [meta["summary"]["seed"] for _, meta in repeats]
+    assert seeds[0] == realization_seed(study.seed, "rare", "ds-309", -1, 0) and len(set(seeds)) == 3
+    assert run["rare_event_realizations"] == sum(meta["summary"]["evaluations"] for _, meta in repeats)
+    references = [path.read_bytes() for path in _repeat_paths()]
+    for path in _repeat_paths():
+        path.unlink()
+    run_simulate(study, STUDY, scheduler="threads", workers=2, chunk_size=7, progress=False, log=quiet)
+    assert [path.read_bytes() for path in _repeat_paths()] == references
+    assert main(["analyze", "--study", STUDY]) == 0
+    row = pd.read_parquet("data/tiny-rare/analysis/rare_events.parquet").iloc[0]
+    assert row.probability == np.mean([meta["summary"]["probability"] for _, meta in repeats])
+    assert row.repeats == 3 and row.evaluations == run["rare_event_realizations"]
+
+
+def test_an_interrupted_second_repeat_keeps_the_first_and_analyze_waits(rare, monkeypatch, capsys):
+    """Ctrl-C inside repeat 1: repeat 0 is kept, analyze refuses naming the missing repeat, and
+    the rerun computes repeats 1 and 2 only, to the bits of an uninterrupted run."""
+    import pipeline.analysis.subset as subset
+
+    assert main(["sample", "--study", STUDY]) == 0
+    study = load_study(STUDY)
+    run_simulate(study, STUDY, progress=False, log=quiet)
+    references = [path.read_bytes() for path in _repeat_paths()]
+    for path in _repeat_paths():
+        path.unlink()
+    real, calls = subset.subset_simulation, []
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(subset, "subset_simulation", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_simulate(study, STUDY, scheduler="synchronous", progress=False, log=quiet)
+    monkeypatch.setattr(subset, "subset_simulation", real)
+    assert [path.exists() for path in _repeat_paths()] == [True, False, False]
+    assert _repeat_paths()[0].read_bytes() == references[0]
+    capsys.readouterr()
+    assert main(["analyze", "--study", STUDY]) == 2
+    err = capsys.readouterr().err
+    assert _repeat_paths()[1].name in err and "bha simulate" in err
+    again = run_simulate(study, STUDY, scheduler="synchronous", progress=False, log=quiet)
+    assert [path.read_bytes() for path in _repeat_paths()] == references
+    evaluations = [store_of(STUDY).read_rare_event(store_of(STUDY).read_design()[1]["design_hash"], "ds-309",
+                                                   study.scenarios.cases["ds-309"].rare_event.estimator_options(),
+                                                   k)[1]["summary"]["evaluations"] for k in (1, 2)]
+    assert again["rare_event_realizations"] == sum(evaluations)
+
+
+def test_fewer_repeats_remove_the_extra_files_and_keep_the_others(rare):
+    assert main(["sample", "--study", STUDY]) == 0
+    run_simulate(load_study(STUDY), STUDY, progress=False, log=quiet)
+    kept = [(p.stat().st_ino, p.stat().st_mtime_ns) for p in _repeat_paths(2)]
+    tree = yaml.safe_load(Path(STUDY).read_text())
+    tree["scenarios"]["cases"]["ds-309"]["rare_event"]["repeats"] = 2
+    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
+    assert main(["sample", "--study", STUDY]) == 0  # the design does not change
+    again = run_simulate(load_study(STUDY), STUDY, progress=False, log=quiet)
+    assert again["rare_event_realizations"] == 0
+    assert [(p.stat().st_ino, p.stat().st_mtime_ns) for p in _repeat_paths(2)] == kept
+    assert not _repeat_paths()[2].exists()
+    assert main(["analyze", "--study", STUDY]) == 0
+    assert len(pd.read_parquet("data/tiny-rare/analysis/rare_event_repeats.parquet")) == 2

@@ -41,19 +41,45 @@ def _headline(tables: dict[str, pd.DataFrame], scenarios: list[str], labels: dic
         return []
     out = []
     rows = probabilities[probabilities["scenario"].astype(str).isin(scenarios)]
+    rare = _rare_estimates(tables)
     for event in HEADLINE_EVENTS:
         part = rows[rows["event"] == event]
         if part.empty:
             continue
         short = EVENTS[event].short
         if part["scenario"].nunique() <= MAX_NAMED_SCENARIOS:
-            bits = [f"{labels.get(r.scenario, r.scenario)} {_probability(r._asdict())}" for r in part.itertuples()]
+            bits = [f"{labels.get(r.scenario, r.scenario)} "
+                    + (_rare_probability(rare[(str(r.scenario), event)], r._asdict())
+                       if (str(r.scenario), event) in rare else _probability(r._asdict()))
+                    for r in part.itertuples()]
             out.append(("headline", "finding", f"{short}: " + "; ".join(bits) + "."))
             continue
         medium_of = tables["scenarios"].set_index("scenario")["medium"].astype(str) if "scenarios" in tables else None
         for medium, group in part.groupby(part["scenario"].map(medium_of) if medium_of is not None else "all"):
             out.append(("headline", "finding", _range_sentence(short, str(medium), group, labels)))
     return out
+
+
+def _rare_estimates(tables: dict[str, pd.DataFrame]) -> dict[tuple[str, str], dict]:
+    """The rare-event rows by (scenario, event)."""
+    rare = tables.get("rare_events")
+    if rare is None or rare.empty:
+        return {}
+    return {(str(row["scenario"]), str(row["event"])): row.to_dict() for _, row in rare.iterrows()}
+
+
+def _rare_probability(rare: dict, plain: dict) -> str:
+    """A headline probability that subset simulation estimated: that estimate with the wider of
+    its repeat and within-run intervals, unless the level check flagged it or it never reached
+    the event (then the plain estimate, and why)."""
+    plain_text = f"plain {int(plain['successes'])} of {int(plain['trials'])}"
+    if bool(rare.get("flagged")):
+        return (f"{_probability(plain)} (plain; the subset-simulation estimate is flagged by its level check "
+                f"and is no answer)")
+    if not bool(rare.get("reached")):
+        return f"{_probability(plain)} (plain; subset simulation did not reach the event)"
+    return (f"{rare['probability']:.2g} [{rare['ci_low']:.2g}, {rare['ci_high']:.2g}] (subset simulation, "
+            f"{int(rare['repeats'])} repeats, c.o.v. {rare['cov']:.2f}; {plain_text})")
 
 
 def _range_sentence(short: str, medium: str, group: pd.DataFrame, labels: dict[str, str]) -> str:
@@ -122,15 +148,44 @@ def _precision(tables: dict[str, pd.DataFrame], labels: dict[str, str]) -> list[
     targets = tables.get("targets")
     if targets is None or targets.empty:
         return []
+    relative = (targets["kind"].astype(str) == "rare_event" if "kind" in targets
+                else pd.Series(False, index=targets.index))
+    out = _relative_precision(targets[relative], labels)
+    targets = targets[~relative]
+    if targets.empty:
+        return out
     missed = targets[~targets["meets_target"].astype(bool)]
     target = float(targets["target"].iloc[0])
     if missed.empty:
-        return [("precision", "finding", f"All {len(targets)} estimates meet the precision target "
-                 f"(half-width {target:g}).")]
+        return out + [("precision", "finding", f"All {len(targets)} estimates meet the precision target "
+                       f"(half-width {target:g}).")]
     worst = missed.sort_values("half_width", ascending=False).iloc[0]
-    return [("precision", "warning", f"{len(missed)} of {len(targets)} estimates do not meet the precision "
-             f"target (half-width {target:g}); the widest: {_estimate_name(worst, labels)}, half-width {worst['half_width']:.2g}"
-             + (f", about {int(worst['needed_size'])} needed" if not _missing(worst.get("needed_size")) else "") + ".")]
+    return out + [("precision", "warning", f"{len(missed)} of {len(targets)} estimates do not meet the precision "
+                   f"target (half-width {target:g}); the widest: {_estimate_name(worst, labels)}, half-width "
+                   f"{worst['half_width']:.2g}"
+                   + (f", about {int(worst['needed_size'])} needed" if not _missing(worst.get("needed_size")) else "")
+                   + ".")]
+
+
+def _relative_precision(targets: pd.DataFrame, labels: dict[str, str]) -> list[tuple[str, str, str]]:
+    """One sentence on the small probabilities, judged by their c.o.v. (never a half-width)."""
+    if targets.empty:
+        return []
+    bits = [f"{EVENTS[str(r.event)].short if str(r.event) in EVENTS else r.event} in "
+            f"{labels.get(r.scenario, r.scenario)}: c.o.v. {r.half_width:.2f}" for r in targets.itertuples()]
+    missed = targets[~targets["meets_target"].astype(bool)]
+    if missed.empty:
+        return [("precision", "finding", f"All {len(targets)} small probabilities meet their relative precision "
+                 f"target (c.o.v. <= {_targets_text(targets)}, from the spread of independent repeats where it is "
+                 f"the wider): " + "; ".join(bits) + ".")]
+    return [("precision", "warning", f"{len(missed)} of {len(targets)} small probabilities miss their relative "
+             f"precision target (c.o.v. <= {_targets_text(targets)}): " + "; ".join(
+                 f"{labels.get(r.scenario, r.scenario)}: {r.statement}" for r in missed.itertuples()) + ".")]
+
+
+def _targets_text(targets: pd.DataFrame) -> str:
+    values = sorted({float(v) for v in targets["target"]})
+    return ", ".join(f"{v:g}" for v in values)
 
 
 def _missing(value) -> bool:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pandas as pd
 
 from ..model.solver import RunSettings
@@ -84,13 +85,38 @@ def scenarios_table(study) -> pd.DataFrame:
 
 
 def targets_table(probability_table: pd.DataFrame | None, sobol_table: pd.DataFrame | None, target: float,
-                  confidence: float) -> pd.DataFrame:
+                  confidence: float, rare_events: pd.DataFrame | None = None) -> pd.DataFrame:
     """One row per headline estimate: its half-width against the target, the size that would
     meet it and a sentence (:func:`pipeline.analysis.convergence.meets_target`). Sobol rows whose
-    quantity is constant or undefined say so instead."""
+    quantity is constant or undefined say so instead.
+
+    A probability that a scenario also estimates by subset simulation (``rare_events``) is judged
+    by that estimate's relative precision instead: kind ``rare_event``, ``half_width`` its c.o.v.
+    and ``target`` the scenario's ``rare_event.target_cov`` (an absolute half-width of 0.05 says
+    nothing of a probability of 1e-5)."""
     parts = []
+    rare_keys = set()
+    if rare_events is not None and len(rare_events):
+        rows = []
+        for row in rare_events.itertuples():
+            rare_keys.add((str(row.scenario), str(row.event)))
+            flagged = bool(row.flagged)
+            statement = (f"subset simulation, {row.repeats} repeats: c.o.v. {row.cov:.2g} ({row.cov_source}) "
+                         f"{'<=' if row.cov <= row.target_cov else '>'} target {row.target_cov:g}")
+            if flagged:
+                statement += "; flagged by the level check: no estimate"
+            elif not row.reached:
+                statement += "; the event was not reached: a bound, not an estimate"
+            rows.append({"kind": "rare_event", "scenario": row.scenario, "event": row.event,
+                         "estimate": f"P({row.event}) in {row.scenario}", "value": row.probability,
+                         "sample_size": row.evaluations, "half_width": row.cov, "target": row.target_cov,
+                         "meets_target": bool(row.meets_target) and not flagged, "needed_size": math.nan,
+                         "statement": statement})
+        parts.append(pd.DataFrame(rows))
     if probability_table is not None and len(probability_table):
         headline = probability_table[probability_table["event"].isin(HEADLINE_EVENTS)]
+        covered = [(str(a), str(b)) in rare_keys for a, b in zip(headline["scenario"], headline["event"])]
+        headline = headline[~np.asarray(covered, dtype=bool)] if len(headline) else headline
         if len(headline):
             part = convergence.meets_target(headline, target, confidence)
             part.insert(0, "kind", "probability")
@@ -202,7 +228,7 @@ def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFra
         tables.update(rare_event_tables(study, results, rare_estimates, base_params))
     tables.update(rate_tables(study, results, base_params))
     tables["targets"] = targets_table(tables.get("probabilities"), tables.get("sobol"), options.target_half_width,
-                                      options.confidence)
+                                      options.confidence, tables.get("rare_events"))
     tables["conclusions"] = conclusions.conclusions_table(tables)
     return tables
 

@@ -1,8 +1,10 @@
-"""The rare-event part of the report: each subset-simulation estimate beside the plain Monte Carlo
-estimate of the same event, with the realizations each needed, and the levels' thresholds and
-acceptance rates, and every level against the plain sample of the same scenario where that
-sample resolves it (a flagged estimate says so first). Every number comes from the analysis
-tables ``rare_events`` and ``rare_event_levels`` (:mod:`pipeline.analysis.rare_events`).
+"""The rare-event part of the report: each subset-simulation estimate, pooled over its independent
+repeats with the wider of their spread and the within-run c.o.v., beside the plain Monte Carlo
+estimate of the same event, with the realizations each needed; every repeat; the levels'
+thresholds and acceptance rates, and every level against the plain sample of the same scenario
+where that sample resolves it (a flagged estimate says so first). Every number comes from the
+analysis tables ``rare_events``, ``rare_event_repeats`` and ``rare_event_levels``
+(:mod:`pipeline.analysis.rare_events`).
 """
 
 from __future__ import annotations
@@ -17,34 +19,42 @@ from ..vocabulary import DASH, EVENTS
 from .cells import HtmlTable, embed_figure, is_missing, num, table
 from .style import figure_style
 
+SUBSET, PLAIN, REPEAT = "#1d3557", "#e76f51", "#8da9c4"
 
-def estimates_figure(rare: pd.DataFrame):
-    """Subset simulation and plain Monte Carlo side by side per scenario, log scale."""
+
+def estimates_figure(rare: pd.DataFrame, repeats: pd.DataFrame | None = None):
+    """Per scenario, log scale: the pooled subset estimate with its interval, each repeat's
+    estimate (small dots: their spread is the uncertainty), and plain Monte Carlo (Wilson)."""
     with figure_style():
-        fig, ax = plt.subplots(figsize=(7.5, 0.9 + 0.55 * len(rare)), layout="constrained")
+        fig, ax = plt.subplots(figsize=(7.5, 0.9 + 0.6 * len(rare)), layout="constrained")
         y = np.arange(len(rare))[::-1]
         for yi, row in zip(y, rare.itertuples()):
-            ax.plot([row.ci_low, row.ci_high], [yi + 0.12] * 2, color="#1d3557", linewidth=2)
-            ax.plot([row.probability], [yi + 0.12], "o", color="#1d3557",
-                    label="subset simulation" if yi == y[0] else None)
+            if repeats is not None and len(repeats):
+                mine = repeats[repeats["scenario"] == row.scenario]["probability"].to_numpy(dtype=float)
+                mine = mine[mine > 0]
+                ax.plot(mine, np.full(mine.size, yi + 0.28), ".", color=REPEAT, markersize=6,
+                        label="one repeat" if yi == y[0] else None)
+            ax.plot([row.ci_low, row.ci_high], [yi + 0.08] * 2, color=SUBSET, linewidth=2)
+            ax.plot([row.probability], [yi + 0.08], "o", color=SUBSET,
+                    label="subset simulation, mean of the repeats" if yi == y[0] else None)
             if row.plain_trials:
                 low = max(row.plain_ci_low, 1e-7)  # an interval from 0 has no place on a log axis
-                ax.plot([low, row.plain_ci_high], [yi - 0.12] * 2, color="#e76f51", linewidth=2)
+                ax.plot([low, row.plain_ci_high], [yi - 0.2] * 2, color=PLAIN, linewidth=2)
                 if row.plain_probability > 0:
-                    ax.plot([row.plain_probability], [yi - 0.12], "s", color="#e76f51",
+                    ax.plot([row.plain_probability], [yi - 0.2], "s", color=PLAIN,
                             label="plain Monte Carlo" if yi == y[0] else None)
         ax.set_xscale("log")
         ax.set_ylim(-0.5, len(rare) - 0.5)
         ax.set_yticks(y, rare.scenario.tolist())
         ax.set_xlabel(f"{EVENTS[rare.event.iloc[0]].short} (log scale)")
-        ax.legend(loc="best")
+        ax.legend(loc="best", fontsize="small")
     return fig
 
 
 def levels_figure(levels: pd.DataFrame):
-    """Per scenario, P(margin <= b) against the threshold b (mm): the subset levels (circles, the
-    lognormal interval of their cumulative c.o.v.) and the plain sample's share below the same b
-    (squares, Wilson), which is the independent check wherever it has members there."""
+    """Per scenario, P(margin <= b) against the threshold b (mm): each repeat's level curve (thin
+    lines, circles) and the plain sample's share below the same thresholds (squares, Wilson),
+    which is the independent check wherever it has members there."""
     scenarios = list(dict.fromkeys(levels["scenario"]))
     columns = min(2, len(scenarios))
     rows = -(-len(scenarios) // columns)
@@ -52,16 +62,18 @@ def levels_figure(levels: pd.DataFrame):
         fig, axes = plt.subplots(rows, columns, figsize=(7.5, 2.6 * rows + 0.4), layout="constrained", squeeze=False)
         for ax, scenario in zip(axes.flat, scenarios):
             mine = levels[levels["scenario"] == scenario]
-            b = mine["threshold"].to_numpy(dtype=float) * 1e3
-            p = mine["probability"].to_numpy(dtype=float)
-            ax.errorbar(b, p, yerr=[p - mine["level_ci_low"].to_numpy(float), mine["level_ci_high"].to_numpy(float) - p],
-                        fmt="o-", color="#1d3557", markersize=4, linewidth=1, label="subset levels")
+            repeat_ids = list(dict.fromkeys(mine["repeat"])) if "repeat" in mine else [None]
+            for k in repeat_ids:
+                one = mine if k is None else mine[mine["repeat"] == k]
+                ax.plot(one["threshold"].to_numpy(dtype=float) * 1e3, one["probability"].to_numpy(dtype=float),
+                        "o-", color=SUBSET, markersize=3, linewidth=0.8, alpha=0.6,
+                        label="subset levels, one line per repeat" if k == repeat_ids[0] else None)
             plain = mine[mine["plain_below"] > 0]
             if len(plain):
                 q = plain["plain_probability"].to_numpy(dtype=float)
                 ax.errorbar(plain["threshold"].to_numpy(float) * 1e3, q,
                             yerr=[q - plain["plain_ci_low"].to_numpy(float), plain["plain_ci_high"].to_numpy(float) - q],
-                            fmt="s", color="#e76f51", markersize=4, linewidth=1, label="plain sample")
+                            fmt="s", color=PLAIN, markersize=3, linewidth=0.8, label="plain sample below b")
             bad = mine[mine["agrees"] == False]  # noqa: E712 (None: not checkable)
             if len(bad):
                 ax.plot(bad["threshold"].to_numpy(float) * 1e3, bad["probability"].to_numpy(float), "x",
@@ -76,26 +88,42 @@ def levels_figure(levels: pd.DataFrame):
     return fig
 
 
+def _interval(p, low, high) -> str:
+    return f"{p:.3g} [{low:.2g}, {high:.2g}]"
+
+
+def _target_cell(row) -> str:
+    target = getattr(row, "target_cov", None)
+    if is_missing(target):
+        return DASH
+    return f"{'met' if bool(row.meets_target) else 'missed'} (<= {target:g})"
+
+
 def rare_section(tables: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
     rare = table(tables, "rare_events")
     if rare is None:
         return {"enabled": False}
-    out = HtmlTable(["scenario", "subset [95 %]", "c.o.v.", "levels", "realizations", "plain [95 %]", "plain n",
-                     "plain n, same c.o.v.", "ratio", "ideal ratio"],
-                    [False, True, True, True, True, True, True, True, True, True])
+    pooled = "repeats" in rare.columns
+    header = ["scenario", "estimate [95 %]", "c.o.v."]
+    if pooled:
+        header += ["from", "within-run c.o.v.", "one repeat's c.o.v.", "repeats", "target c.o.v."]
+    header += ["levels", "realizations", "plain [95 %]", "plain n", "plain n, same c.o.v.", "ratio", "ideal ratio"]
+    out = HtmlTable(header, [h not in ("scenario", "from", "target c.o.v.") for h in header])
     notes = []
     checked = "flagged" in rare.columns
     for row in rare[rare["flagged"]].itertuples() if checked else ():
         notes.append(f"{row.scenario}: flagged, not an answer: {row.check_note}")
     for row in rare.itertuples():
-        plain = (DASH if not row.plain_trials else
-                 f"{row.plain_probability:.3g} [{row.plain_ci_low:.2g}, {row.plain_ci_high:.2g}]")
-        out.add([row.scenario, f"{row.probability:.3g} [{row.ci_low:.2g}, {row.ci_high:.2g}]", num(row.cov, 2),
-                 num(row.levels), num(row.evaluations), plain, num(row.plain_trials),
-                 DASH if is_missing(row.plain_needed_for_same_cov) else f"{row.plain_needed_for_same_cov:.3g}",
-                 DASH if is_missing(row.realizations_ratio) else f"{row.realizations_ratio:.1f}x",
-                 DASH if is_missing(ideal := getattr(row, "ideal_realizations_ratio", None)) else f"{ideal:.1f}x"],
-                "" if row.reached and not (checked and row.flagged) else "miss")
+        plain = DASH if not row.plain_trials else _interval(row.plain_probability, row.plain_ci_low, row.plain_ci_high)
+        cells = [row.scenario, _interval(row.probability, row.ci_low, row.ci_high), num(row.cov, 2)]
+        if pooled:
+            cells += [row.cov_source, num(row.within_cov, 2), num(row.repeat_spread, 2), num(row.repeats),
+                      _target_cell(row)]
+        cells += [num(row.levels), num(row.evaluations), plain, num(row.plain_trials),
+                  DASH if is_missing(row.plain_needed_for_same_cov) else f"{row.plain_needed_for_same_cov:.3g}",
+                  DASH if is_missing(row.realizations_ratio) else f"{row.realizations_ratio:.1f}x",
+                  DASH if is_missing(ideal := getattr(row, "ideal_realizations_ratio", None)) else f"{ideal:.1f}x"]
+        out.add(cells, "" if row.reached and not (checked and row.flagged) else "miss")
         notes.append(f"{row.scenario}: " + (row.bias_note if row.reached else
                                             "the failure domain was not reached within max_levels: the "
                                             "estimate is an upper bound")
@@ -104,41 +132,57 @@ def rare_section(tables: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
         notes.append("ideal ratio: what subset simulation would save at the same probability and p0 if every "
                      "level's samples were independent draws from its conditional distribution; Markov chains "
                      "cannot do better, and the measured ratio falls short of it by their correlation (gamma)")
+    repeats = table(tables, "rare_event_repeats")
+    repeat_table = None
+    if repeats is not None:
+        repeat_table = HtmlTable(["scenario", "repeat", "estimate [95 %], within-run", "c.o.v.", "levels",
+                                  "realizations", "levels checked", "disagreeing"],
+                                 [False, True, True, True, True, True, True, True])
+        for row in repeats.itertuples():
+            repeat_table.add([row.scenario, num(row.repeat), _interval(row.probability, row.ci_low, row.ci_high),
+                              num(row.cov, 2), num(row.levels), num(row.evaluations), num(row.levels_checked),
+                              num(row.levels_disagreeing)],
+                             "miss" if row.levels_disagreeing or not row.reached else "")
     levels = table(tables, "rare_event_levels")
     level_table = level_figure = None
     if levels is not None:
         check = "agrees" in levels.columns
-        header = ["scenario", "level", "threshold (mm)", "P(level)", "acceptance", "gamma", "spread", "P so far"]
-        numeric = [False, True, True, True, True, True, True, True]
+        by_repeat = "repeat" in levels.columns
+        header = ["scenario"] + (["repeat"] if by_repeat else []) + ["level", "threshold (mm)", "P(level)",
+                                                                     "acceptance", "gamma", "spread", "P so far"]
+        numeric = [h != "scenario" for h in header]
         if check:
             header += ["P so far [95 %]", "plain below", "plain [95 %]", "check"]
             numeric += [True, True, True, False]
         level_table = HtmlTable(header, numeric)
+        level_table.collapse_above = 0  # folded: the figure above says it at a glance
         for row in levels.itertuples():
-            cells = [row.scenario, num(row.level), f"{row.threshold * 1e3:.3f}",
-                     num(row.conditional_probability, 3), num(row.acceptance_rate, 2), num(row.gamma, 2),
-                     num(row.proposal_spread, 2), f"{row.probability:.3g}"]
+            cells = [row.scenario] + ([num(row.repeat)] if by_repeat else []) + [
+                num(row.level), f"{row.threshold * 1e3:.3f}", num(row.conditional_probability, 3),
+                num(row.acceptance_rate, 2), num(row.gamma, 2), num(row.proposal_spread, 2), f"{row.probability:.3g}"]
             flag = ""
             if check:
                 verdict = ("not checkable (fewer than 10 plain members below)" if not row.checkable else
                            "agrees" if row.agrees else "disagrees")
                 cells += [f"[{row.level_ci_low:.2g}, {row.level_ci_high:.2g}]", num(row.plain_below),
-                          f"{row.plain_probability:.3g} [{row.plain_ci_low:.2g}, {row.plain_ci_high:.2g}]", verdict]
+                          _interval(row.plain_probability, row.plain_ci_low, row.plain_ci_high), verdict]
                 flag = "miss" if verdict == "disagrees" else ""
             level_table.add(cells, flag)
         if check:
             level_figure = embed_figure(
                 lambda: levels_figure(levels),
-                "Every subset-simulation level against the plain sample of the same scenario: circles, the level's "
-                "estimate of P(margin <= b) with the interval of its cumulative c.o.v.; squares, the share of the plain "
-                "members below the same threshold (Wilson). Where the plain sample has at least 10 members below b the "
-                "two are compared, and a cross marks a level whose intervals do not overlap: its estimate is flagged "
-                "and is no answer.", "subset levels against the plain sample")
-    return {"enabled": True, "table": out, "levels": level_table, "levels_figure": level_figure, "notes": notes,
-            "figure": embed_figure(lambda: estimates_figure(rare),
-                                   "Each rare-event probability by subset simulation (circles, its interval from the "
-                                   "estimator's coefficient of variation) and by plain Monte Carlo of the same "
-                                   "scenario (squares, Wilson interval; a plain estimate of 0 shows its interval "
-                                   "only). Subset simulation runs Markov chains on the standard-normal image of the "
-                                   "collision sequence, level by level towards the wall.",
+                "Every subset-simulation level of every repeat against the plain sample of the same scenario: "
+                "lines, each repeat's estimates of P(margin <= b) level by level; squares, the share of the plain "
+                "members below the same thresholds (Wilson). Where the plain sample has at least 10 members below b "
+                "the two are compared, and a cross marks a level whose intervals do not overlap: its estimate is "
+                "flagged and is no answer.", "subset levels against the plain sample")
+    return {"enabled": True, "table": out, "repeats": repeat_table, "levels": level_table,
+            "levels_figure": level_figure, "notes": notes,
+            "figure": embed_figure(lambda: estimates_figure(rare, repeats),
+                                   "Each rare-event probability by subset simulation (circles: the mean of the "
+                                   "independent repeats, with the wider of the repeats' and the within-run interval; "
+                                   "dots: each repeat) and by plain Monte Carlo of the same scenario (squares, Wilson "
+                                   "interval; a plain estimate of 0 shows its interval only). Subset simulation runs "
+                                   "Markov chains on the standard-normal image of the collision sequence, level by "
+                                   "level towards the wall.",
                                    "rare-event probabilities by subset simulation and plain Monte Carlo")}

@@ -41,8 +41,9 @@ def run_analyze(study, study_file, log=print) -> dict[str, pd.DataFrame]:
         digest = meta["design_hash"]
         results = store.read_results(design, digest, results_plan(study, design))
         store.begin_analysis()
-        # every rare-event estimate of this design and code, verified (else: run bha simulate)
-        rare = {spec.name: store.read_rare_event(digest, spec.name, spec.rare_event.model_dump(mode="json"))
+        # every repeat of every rare-event estimate of this design and code, verified (else: run
+        # bha simulate)
+        rare = {spec.name: store.read_rare_repeats(digest, spec)
                 for spec in study.expanded_scenarios() if spec.rare_event is not None}
         tables = analyze_tables(study, results.frame, load_params(study.bha_path), design, rare)
         store.write_analysis(tables, {"design_hash": digest, "results_hash": results.digest})

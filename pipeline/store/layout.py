@@ -429,24 +429,24 @@ class StudyStore:
         used = [p for p in parts if needed[p.first:p.last + 1].any()]
         return Results(frame.reset_index(drop=True), results_hash(used), used)
 
-    # ---- rare-event estimates (subset simulation), one file per scenario ----
-    def rare_event_path(self, scenario: str) -> Path:
+    # ---- rare-event estimates (subset simulation), one file per scenario and repeat ----
+    def rare_event_path(self, scenario: str, repeat: int = 0) -> Path:
         slug = re.sub(r"[^A-Za-z0-9_.-]", "_", scenario)
-        return self.rare_events_dir / f"rare-{slug}-{json_digest(scenario)[:8]}.parquet"
+        return self.rare_events_dir / f"rare-{slug}-{json_digest(scenario)[:8]}-r{int(repeat):02d}.parquet"
 
     def write_rare_event(self, design_digest: str, scenario: str, options: dict, levels: pd.DataFrame,
-                         summary: dict) -> str:
-        """Write one scenario's subset-simulation levels and its estimate, atomically."""
-        return write_table(levels, self.rare_event_path(scenario),
+                         summary: dict, repeat: int = 0) -> str:
+        """Write one repeat of one scenario's subset simulation (levels and estimate), atomically."""
+        return write_table(levels, self.rare_event_path(scenario, repeat),
                            {"kind": "rare_event", "design_hash": design_digest, "kernel": code_fingerprint(),
-                            "scenario": scenario, "options": options, "summary": summary})
+                            "scenario": scenario, "repeat": int(repeat), "options": options, "summary": summary})
 
-    def read_rare_event(self, design_digest: str, scenario: str, options: dict,
+    def read_rare_event(self, design_digest: str, scenario: str, options: dict, repeat: int = 0,
                         refuse: bool = True) -> tuple[pd.DataFrame, dict] | None:
-        """One scenario's verified estimate: of this design, this simulation code and these
-        options. ``refuse``: raise StoreError naming the file (analyze, report); else None
-        (simulate then recomputes it)."""
-        path = self.rare_event_path(scenario)
+        """One repeat's verified estimate: of this design, this simulation code, these estimator
+        options and this repeat. ``refuse``: raise StoreError naming the file (analyze, report);
+        else None (simulate then recomputes it)."""
+        path = self.rare_event_path(scenario, repeat)
         remedy = self.command("simulate")
         try:
             frame, meta = read_table(path, "rare_event", remedy)
@@ -459,13 +459,28 @@ class StudyStore:
             problem = f"was computed for design {meta.get('design_hash')}, the current design is {design_digest}"
         elif meta.get("kernel") != code_fingerprint():
             problem = "was computed by other simulation code"
-        elif meta.get("scenario") != scenario or meta.get("options") != options:
-            problem = "was computed for another scenario or other rare-event options"
+        elif meta.get("scenario") != scenario or meta.get("options") != options or meta.get("repeat") != repeat:
+            problem = "was computed for another scenario, other rare-event options or another repeat"
         if problem is None:
             return frame, meta
         if refuse:
             raise StoreError(path, problem, remedy)
         return None
+
+    def read_rare_repeats(self, design_digest: str, spec) -> list[tuple[pd.DataFrame, dict]]:
+        """Every repeat of a scenario's rare event (``spec`` an expanded scenario), verified."""
+        options = spec.rare_event.estimator_options()
+        return [self.read_rare_event(design_digest, spec.name, options, k) for k in range(spec.rare_event.repeats)]
+
+    def remove_stale_rare_events(self, keep: set[Path]) -> list[Path]:
+        """Delete rare-event files the study no longer asks for (a repeat beyond ``repeats``, a
+        scenario gone, a file from before repeats); returns what was removed."""
+        if not self.rare_events_dir.is_dir():
+            return []
+        stale = [p for p in sorted(self.rare_events_dir.glob("rare-*.parquet")) if p not in keep]
+        for path in stale:
+            path.unlink()
+        return stale
 
     def read_trajectories(self, parts: list[PartInfo]) -> pd.DataFrame:
         """The recorded trajectories of verified parts, as one long table."""

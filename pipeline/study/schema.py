@@ -273,6 +273,17 @@ class RareEvent(_Section):
     p0: float = Field(0.1, gt=0, lt=1)  # the conditional probability of each level
     samples_per_level: int = Field(2000, ge=10)
     max_levels: int = Field(10, ge=1, le=30)
+    # independent runs of the estimator, each with a seed of its own: the estimate is their mean,
+    # and its uncertainty the wider of their spread and the within-run c.o.v. (which counts the
+    # chains' correlation within a level but not across levels, and understates at the last ones)
+    repeats: int = Field(8, ge=2, le=64)
+    # the relative precision a small probability is judged by: the c.o.v. of the mean of the
+    # repeats (an absolute half-width says nothing of a probability of 1e-5)
+    target_cov: float = Field(0.3, gt=0, le=1, allow_inf_nan=False)
+
+    def estimator_options(self) -> dict:
+        """The options that decide one repeat's numbers (its store key with the repeat index)."""
+        return self.model_dump(mode="json", exclude={"repeats", "target_cov"})
 
     @field_validator("event")
     @classmethod

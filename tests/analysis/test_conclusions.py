@@ -195,3 +195,60 @@ def test_conclusions_name_generated_scenarios_by_their_labels():
     text = conclusions_table({"probabilities": probabilities, "scenarios": scenarios, "targets": targets}).text.tolist()
     assert any("air, f = 0.2 Hz, bending 0.20 [" in t for t in text), text
     assert any("P(contact after burn-in) in base, air, dt = 5e-05 s, bending" in t for t in text), text
+
+
+# ---- small probabilities (issue 24, item 4) ----
+def _rare_row(scenario, probability, low, high, cov=0.15, flagged=False, reached=True, meets=True, target=0.3):
+    return {"scenario": scenario, "event": "contact_after_burn_in", "probability": probability, "ci_low": low,
+            "ci_high": high, "cov": cov, "cov_source": "repeats", "repeats": 8, "target_cov": target,
+            "meets_target": meets, "flagged": flagged, "reached": reached, "evaluations": 36800}
+
+
+def _rare_tables(rare_rows):
+    from pipeline.analysis.study_tables import targets_table
+
+    probabilities = pd.DataFrame(probability_rows("f-0.2", 1, 40000) + probability_rows("ds-309", 143, 40000))
+    probabilities["half_width"] = (probabilities.ci_high - probabilities.ci_low) / 2
+    probabilities["n_failed"] = 0
+    scenarios = pd.DataFrame({"scenario": ["f-0.2", "ds-309"], "medium": ["air", "air"], "shown": [True, True]})
+    rare = pd.DataFrame(rare_rows)
+    tables = {"probabilities": probabilities, "scenarios": scenarios, "rare_events": rare,
+              "targets": targets_table(probabilities, None, 0.05, 0.95, rare)}
+    return tables, conclusions_table(tables)
+
+
+def test_the_headline_gives_the_rare_event_estimate_not_the_plain_zero():
+    tables, table = _rare_tables([_rare_row("f-0.2", 4.6e-5, 3.1e-5, 6.9e-5)])
+    contact = table[table.kind == "headline"].text.iloc[0]
+    assert "f-0.2 4.6e-05 [3.1e-05, 6.9e-05] (subset simulation, 8 repeats, c.o.v. 0.15; plain 1 of 40000)" in contact
+    assert "f-0.2 0.0000" not in contact
+    plain = tables["probabilities"].iloc[2]  # ds-309 has no rare event: its plain Wilson estimate stays
+    assert f"ds-309 {format_probability(plain.estimate, plain.ci_low, plain.ci_high)}" in contact
+    # the precision sentences: the relative target for the small one, the half-width for the rest
+    precision = table[table.kind == "precision"].text.tolist()
+    assert any("small probabilities meet their relative precision target (c.o.v. <= 0.3" in t
+               and "c.o.v. 0.15" in t for t in precision)
+    targets = tables["targets"]
+    small = targets[targets.kind == "rare_event"]
+    assert len(small) == 1 and small.half_width.iloc[0] == 0.15 and small.target.iloc[0] == 0.3
+    # the plain row of the same scenario and event is judged by the relative target only
+    plain_rows = targets[(targets.kind == "probability") & (targets.scenario == "f-0.2")]
+    assert set(plain_rows.event) == {"backward_whirl_in_contact"}
+    assert any("estimates meet the precision target (half-width 0.05)" in t for t in precision)
+
+
+def test_a_flagged_or_unreached_estimate_stays_out_of_the_headline():
+    _, table = _rare_tables([_rare_row("f-0.2", 1.3e-4, 7e-5, 2.3e-4, flagged=True, meets=True)])
+    contact = table[table.kind == "headline"].text.iloc[0]
+    assert "1.3e-04" not in contact and "flagged by its level check and is no answer" in contact
+    assert any(level == "warning" and "miss their relative" in text
+               for level, text in zip(table.level, table.text))
+    _, table = _rare_tables([_rare_row("f-0.2", 1e-6, 0.0, 5e-6, reached=False, meets=False)])
+    contact = table[table.kind == "headline"].text.iloc[0]
+    assert "did not reach the event" in contact
+
+
+def test_a_cov_above_its_target_is_a_warning():
+    _, table = _rare_tables([_rare_row("f-0.2", 4.6e-5, 2e-5, 1e-4, cov=0.45, meets=False)])
+    warning = table[(table.kind == "precision") & (table.level == "warning")].text.iloc[0]
+    assert "1 of 1 small probabilities miss" in warning and "c.o.v. 0.45" in warning and "> target 0.3" in warning

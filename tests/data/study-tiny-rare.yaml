@@ -1,5 +1,5 @@
 # A tiny rare-event study for the pipeline tests (seconds): subset simulation with 100 samples per
-# level on a 309 mm stabilizer at 48 rpm over 8 s, beside 400 plain realizations.
+# level (3 independent repeats) on a 309 mm stabilizer at 47.4 rpm over 8 s (P about 0.0065), beside 400 plain realizations.
 name: tiny-rare
 seed: 13
 bha: configs/bha.yaml
@@ -26,8 +26,8 @@ scenarios:
   cases:
     ds-309:
       medium: air
-      set: {stabilizer.diameter: 0.309, operation.rpm: 47.0}
-      rare_event: {event: contact_after_burn_in, p0: 0.1, samples_per_level: 100, max_levels: 6}
+      set: {stabilizer.diameter: 0.309, operation.rpm: 47.4}
+      rare_event: {event: contact_after_burn_in, p0: 0.1, samples_per_level: 100, max_levels: 6, repeats: 3}
 sweeps: {}
 grids: {}
 audit: null

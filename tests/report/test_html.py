@@ -464,10 +464,22 @@ def test_the_rare_event_section(rare_report):
     assert f"{row.probability:.3g} [{row.ci_low:.2g}, {row.ci_high:.2g}]" in text
     assert f"[{row.plain_ci_low:.2g}, {row.plain_ci_high:.2g}]" in text
     assert 'alt="rare-event probabilities by subset simulation and plain Monte Carlo"' in text
-    assert len(rare_report.tables["rare_event_levels"]) == row.levels
-    assert ("an upper bound" in text) == (not row.reached)
-    # every level against the plain sample (issue 24): the figure, the table's verdicts, the note
+    # the repeats (issue 24): the estimate is their mean, each is listed, the interval is the wider
+    repeats = rare_report.tables["rare_event_repeats"]
+    assert len(repeats) == row.repeats == 3 and repeats["seed"].nunique() == 3
+    assert row.probability == repeats["probability"].mean()
+    assert row["cov"] == max(row.within_cov, row.repeat_cov)  # (row.cov is the Series method)
+    for one in repeats.itertuples():
+        assert f"{one.probability:.3g} [{one.ci_low:.2g}, {one.ci_high:.2g}]" in text
+    assert "Repeats" in text and f"{'met' if row.meets_target else 'missed'} (&lt;= {row.target_cov:g})" in text
     levels = rare_report.tables["rare_event_levels"]
+    assert levels.groupby("repeat").size().to_dict() == dict(zip(repeats["repeat"], repeats["levels"]))
+    assert ("an upper bound" in text) == (not row.reached)
+    # the headline gives this estimate, not the plain count, and judges it by its c.o.v.
+    conclusions = _section(text, "conclusions")
+    assert f"{row.probability:.2g} [{row.ci_low:.2g}, {row.ci_high:.2g}] (subset simulation, 3 repeats" in conclusions
+    assert "relative precision target" in conclusions
+    # every level against the plain sample (issue 24): the figure, the table's verdicts, the note
     assert 'alt="subset levels against the plain sample"' in text
     assert levels["plain_trials"].eq(row.plain_trials).all()
     for level in levels.itertuples():
