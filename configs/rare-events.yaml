@@ -30,6 +30,10 @@ analysis:
   max_failed_fraction: 0.01
 
 scenarios:
+  # every rare event runs 16 independent repeats (seeds of their own): the estimate is their mean,
+  # its interval the wider of their spread and the within-run one. 8 were not enough at 0.2 Hz: the
+  # spread of 8 estimates is itself uncertain, and the first 8 there sat 1.9x above the mean of 88
+  # other seeds (README, "Small probabilities")
   # the plain Monte Carlo reference: 40,000 per scenario resolves P = 1e-3 to a relative
   # half-width of about 30 % (Wilson, 40 events)
   replicates: 40000
@@ -37,19 +41,19 @@ scenarios:
     ds-309:
       medium: air
       set: {stabilizer.diameter: 0.309}
-      rare_event: {event: contact_after_burn_in, p0: 0.1, samples_per_level: 1000}
+      rare_event: {event: contact_after_burn_in, p0: 0.1, samples_per_level: 1000, repeats: 16}
     f-0.2:
       medium: air
       set: {excitation.collision_frequency: 0.2}
-      rare_event: {event: contact_after_burn_in, p0: 0.1, samples_per_level: 1000}
+      rare_event: {event: contact_after_burn_in, p0: 0.1, samples_per_level: 1000, repeats: 16}
     rpm-42:
       medium: air
       set: {operation.rpm: 42.0}
-      rare_event: {event: contact_after_burn_in, p0: 0.1, samples_per_level: 1000}
+      rare_event: {event: contact_after_burn_in, p0: 0.1, samples_per_level: 1000, repeats: 16}
     rpm-40:
       medium: air
       set: {operation.rpm: 40.0}
-      rare_event: {event: contact_after_burn_in, p0: 0.1, samples_per_level: 1000}
+      rare_event: {event: contact_after_burn_in, p0: 0.1, samples_per_level: 1000, repeats: 16}
 
 sweeps: {}
 grids: {}
