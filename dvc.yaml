@@ -193,9 +193,12 @@ stages:
         - reports/${key}.html
 
 metrics:
+  # every study's: dvc exp show, dvc metrics show and dvc metrics diff (--all: unchanged ones too)
   - data/full/metrics.json
   - data/quick/metrics.json
   - data/reproduction/metrics.json
+  - data/design-review/metrics.json
+  - data/rare-events/metrics.json
 
 plots:
   # one line per scenario (template .dvc/plots/convergence.json), log-log; the Sobol bars carry
@@ -226,3 +229,25 @@ plots:
       x_label: total Sobol index ST, with its bootstrap half-width
       y:
         data/quick/plots/sobol.csv: label
+  # the design review: each candidate's first-contact rate over the rpm lattice at every weight
+  # on bit (.dvc/plots/rate_curve.json), and each candidate's rate over the baseline's, case by
+  # case, with its exact interval (.dvc/plots/interval.json)
+  - First-contact rate per hour against rpm, design review:
+      template: rate_curve
+      x: rpm
+      x_label: rotation speed (rpm)
+      y:
+        data/design-review/plots/rate_curve.csv: rate_per_hour
+      y_label: first wall contacts per hour of drilling
+  - Rate ratio candidate / baseline with its 95 % interval, design review:
+      template: interval
+      x: estimate
+      x_label: first-contact rate, candidate over baseline (below 1 is safer)
+      y:
+        data/design-review/plots/rate_ratio.csv: label
+  - Subset-simulation estimates with their 95 % intervals, rare events:
+      template: interval_log
+      x: estimate
+      x_label: P(contact after burn-in), subset simulation (log scale)
+      y:
+        data/rare-events/plots/rare_events.csv: label

@@ -42,12 +42,14 @@ operation:
   exposure: 1.0       # h: P(event within one hour of drilling at a point) beside each rate
 
 candidates:
+  # overrides nest (set: {stabilizer: {diameter: ...}}) so that dvc exp run -S reaches them:
+  #   dvc exp run -S 'configs/design-review.yaml:candidates.designs.stabilizer-309.set.stabilizer.diameter=0.3095'
   baseline: paper-bha
   designs:
     paper-bha: {}                                    # Table 1/2: D_s = 308 mm, L = 21 m
-    stabilizer-309: {set: {stabilizer.diameter: 0.309}}  # 1 mm more stabilizer: a close pair
-    stabilizer-310: {set: {stabilizer.diameter: 0.310}}  # 2 mm more stabilizer, 0.6 mm radial clearance
-    span-19: {set: {collar.length: 19.0}}            # stabilizers 2 m closer
+    stabilizer-309: {set: {stabilizer: {diameter: 0.309}}}  # 1 mm more stabilizer: a close pair
+    stabilizer-310: {set: {stabilizer: {diameter: 0.310}}}  # 2 mm more stabilizer, 0.6 mm radial clearance
+    span-19: {set: {collar: {length: 19.0}}}          # stabilizers 2 m closer
 
 scenarios:
   replicates: 400     # unused: every case samples to the precision below
@@ -57,7 +59,7 @@ scenarios:
               events: [contact_after_burn_in, backward_whirl_in_contact]}
   cases:
     operating-point: {medium: air}                   # 45 rpm, 20 kN, f = 1 Hz (the BHA file's)
-    rpm-48:          {medium: air, set: {operation.rpm: 48.0}}  # 3 rpm faster: most members touch
+    rpm-48:          {medium: air, set: {operation: {rpm: 48.0}}}  # 3 rpm faster: most members touch
     mud:             {medium: mud}
 
 envelope:

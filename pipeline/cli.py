@@ -9,6 +9,7 @@ too (``BHA_TRACEBACK=1`` shows its traceback).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -173,6 +174,15 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     from .store import write_trajectory_file
     from .study import check_analysis_window
 
+    if args.study is not None:
+        return _replay_realization(args)
+    if args.realization is not None:
+        raise ConfigError("--realization", "replays a row of a study's design: give --study FILE too", "command line")
+    for flag, value in (("--t-end", args.t_end), ("--dt", args.dt), ("--out", args.out)):
+        if value is None:
+            raise ConfigError(flag, f"{flag} is needed (or --study FILE --realization N to replay a study's member)",
+                              "command line")
+    args.every = 10 if args.every is None else args.every
     out = output_path(args.out, "--out", ("data",), (".parquet",))
     params = _load_from_args(args)
     if args.initial is not None:
@@ -225,6 +235,74 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     print(f"wrote {display_path(out)} ({len(result.trajectories[0])} rows, every {settings.record_every} steps)")
     _print_summary(summary, params)
     return 0 if summary["status"] == Status.OK.value else 1
+
+
+def _replay_realization(args: argparse.Namespace) -> int:
+    """``bha trajectory --study FILE --realization N``: one row of the study's design, exactly as
+    the simulate stage ran it (the row's BHA, medium, step, stepping and seed; the study's horizon
+    and burn-in), with its trajectory recorded; compared with the stored result when there is one."""
+    import numpy as np
+
+    from .model.solver import simulate_ensemble
+    from .sampling import DESIGN_COLUMNS, build_design, phases_from_seed
+    from .store import StudyStore, write_trajectory_file
+    from .study import load_study
+    from .worker import member_params, run_settings
+
+    given = [flag for flag, value in (("--config", args.config), ("--set", args.overrides), ("--phi", args.phi),
+                                      ("--seed", args.seed), ("--initial", args.initial), ("--t-end", args.t_end),
+                                      ("--dt", args.dt), ("--burn-in", args.burn_in)) if value]
+    if args.medium != "air":
+        given.append("--medium")
+    if given:
+        raise ConfigError(given[0], f"{given[0]} cannot change a replayed member: the study file fixes its BHA, "
+                          "phases, horizon and step (drop it, or run bha trajectory without --study)", "command line")
+    if args.realization is None:
+        raise ConfigError("--realization", "which row of the design to replay: --realization N (the design's "
+                          "realization column)", "command line")
+    study = load_study(args.study)
+    base = load_params(study.bha_path)
+    design = build_design(study, base, source=str(args.study))
+    if not 0 <= args.realization < len(design):
+        raise ConfigError("--realization", f"{args.realization} is not a row of the design: it has realizations "
+                          f"0 to {len(design) - 1}", "command line")
+    row = design.iloc[args.realization]
+    parameter_columns = [c for c in design.columns if c not in DESIGN_COLUMNS]
+    params = member_params(base, row, parameter_columns)
+    simulation = study.model_dump(mode="json")["simulation"]
+    settings = run_settings(simulation, float(row["dt"]), str(row["stepping"]))
+    if args.every is not None:
+        settings = dataclasses.replace(settings, record_every=args.every)
+    default = Path("data") / study.name / "replays" / f"realization-{args.realization}.parquet"
+    out = output_path(args.out or default, "--out", ("data",), (".parquet",))
+    phases = phases_from_seed(int(row["seed"]), settings.t_end, params.excitation_collision_frequency)
+    result = simulate_ensemble(params, [phases], settings, record=[0])
+    summary = result.quantities.iloc[0].to_dict()
+    source = {"seed": int(row["seed"]), "study": display_path(args.study), "realization": int(args.realization)}
+    write_trajectory_file(out, result.trajectories[0], params, settings, summary, source)
+    where = ", ".join(f"{k} {row[k]}" for k in ("scenario", "candidate", "replicate") if str(row[k]) != "")
+    print(f"realization {args.realization} of {study.name} ({where}): wrote {display_path(out)} "
+          f"({len(result.trajectories[0])} rows, every {settings.record_every} steps)")
+    stored = StudyStore(study, args.study).stored_result(args.realization)
+    if stored is None:
+        print("no stored result of this realization to compare with (not simulated yet, or not needed by the "
+              "study's sequential rules)")
+    else:
+        different = [k for k, v in summary.items() if k in stored and not _same(stored[k], v)]
+        print("identical to the stored result in every column" if not different else
+              f"differs from the stored result in {', '.join(different)}: the store was made by other code "
+              "(bha simulate recomputes it)")
+    _print_summary(summary, params)
+    return 0 if summary["status"] == Status.OK.value else 1
+
+
+def _same(a, b) -> bool:
+    import numpy as np
+
+    try:
+        return bool(a == b or (np.isnan(a) and np.isnan(b)))
+    except TypeError:
+        return str(a) == str(b)
 
 
 def _print_summary(summary: dict, params) -> None:
@@ -383,25 +461,34 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="bha", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("trajectory", help="simulate one realization and write its trajectory (Parquet)")
+    p = sub.add_parser("trajectory", help="simulate one realization and write its trajectory (Parquet); "
+                                          "--study FILE --realization N replays a study's member")
     _add_config_arguments(p)
+    p.add_argument("--study", type=Path, default=None,
+                   help="replay a row of this study's design exactly (with --realization; the study fixes the "
+                        "BHA, phases, horizon and step)")
+    p.add_argument("--realization", type=_nonnegative_int, default=None,
+                   help="the design's realization number to replay (with --study)")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--phi", default=None, help="explicit phase angles P0,P1,... (rad); value k holds on [k/f, (k+1)/f), the last to the end")
     group.add_argument("--seed", type=_seed, default=None,
                        help="realization seed of the random phase sequence (default 0); the seed column of a "
                             "study's design replays that member")
     p.add_argument("--initial", default=None, metavar="X,Y,VX,VY", help="initial state, m and m/s (default: the config's initial.*)")
-    p.add_argument("--t-end", type=_positive_float, required=True, help="horizon T, s")
-    p.add_argument("--dt", type=_positive_float, required=True, help="RK4 step, s")
-    p.add_argument("--every", type=_positive_int, default=10,
-                   help="record every K x dt seconds (default 10; adaptive steps are interpolated there)")
+    p.add_argument("--t-end", type=_positive_float, default=None, help="horizon T, s (needed without --study)")
+    p.add_argument("--dt", type=_positive_float, default=None, help="RK4 step, s (needed without --study)")
+    p.add_argument("--every", type=_positive_int, default=None,
+                   help="record every K x dt seconds (default 10, or the study's record_every; adaptive steps "
+                        "are interpolated there)")
     p.add_argument("--burn-in", type=_nonnegative_float, default=None,
                    help="start of the analysis window, s (default min(20, T/2))")
     p.add_argument("--stepping", choices=["adaptive", "fixed"], default="adaptive",
                    help="adaptive (default): dt near the wall, up to --max-step off it; fixed: every step dt")
     p.add_argument("--max-step", type=_positive_float, default=DEFAULT_MAX_STEP,
                    help=f"longest adaptive step, s (default {DEFAULT_MAX_STEP:g})")
-    p.add_argument("--out", type=Path, required=True, help="output Parquet file, inside data/")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output Parquet file, inside data/ (needed without --study; with it, default "
+                        "data/<study>/replays/realization-N.parquet)")
     p.set_defaults(func=_cmd_trajectory)
 
     p = sub.add_parser("plot-trajectory", help="draw a trajectory as the paper's Fig. 4 panels")

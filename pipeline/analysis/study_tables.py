@@ -29,6 +29,7 @@ from . import (
     probabilities,
     sobol,
     summary,
+    verdicts,
 )
 from .design_review import design_review_tables
 from .rare_events import rare_event_tables
@@ -195,11 +196,12 @@ from .rates import rate_tables  # noqa: E402  (after the tables it builds on)
 
 
 def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFrame | None = None,
-                   rare_estimates: dict | None = None) -> dict[str, pd.DataFrame]:
+                   rare_estimates: dict | None = None, study_file: str | None = None) -> dict[str, pd.DataFrame]:
     """Every analysis table of a study, from its results (and its design, which a design review's
     sequential rules need, and its subset-simulation estimates)."""
     options = study.analysis
     tables: dict[str, pd.DataFrame] = {"settings": settings_table(study, base_params),
+                                       "designs": verdicts.designs_table(study, base_params),
                                        "failures": probabilities.failure_counts(results)}
     members = results[results.kind == "scenario"]
     if len(members):
@@ -219,6 +221,8 @@ def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFra
         tables.update(sobol_tables(study, results))
     if study.expanded_scenarios():
         tables["scenarios"] = scenarios_table(study)
+    if len(members):
+        tables["worst_members"] = verdicts.worst_members(results, study_file or f"configs/{study.name}.yaml")
     if study.sweeps or study.grids or study.audit is not None:
         tables.update(reproduction_tables(study, results, tables["scenarios"].drop(columns="shown"),
                                           tables["probabilities"]))
@@ -227,6 +231,9 @@ def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFra
     if rare_estimates:
         tables.update(rare_event_tables(study, results, rare_estimates, base_params))
     tables.update(rate_tables(study, results, base_params))
+    if study.candidates is not None and "rates" in tables:
+        tables["verdicts"] = verdicts.verdict_table(tables["rates"], tables.get("rate_comparison"),
+                                                    study.candidates.baseline)
     tables["targets"] = targets_table(tables.get("probabilities"), tables.get("sobol"), options.target_half_width,
                                       options.confidence, tables.get("rare_events"))
     tables["conclusions"] = conclusions.conclusions_table(tables)
@@ -279,6 +286,17 @@ def metrics(tables: dict[str, pd.DataFrame]) -> dict:
             if math.isfinite(row.difference):
                 out.setdefault("difference_contact_after_burn_in", {})[f"{row.candidate}_{row.scenario}"] = \
                     round(float(row.difference), 4)
+    rates = tables.get("rates")
+    if rates is not None and not rates.empty:
+        cases = rates[(rates["case"] != "envelope") & (rates["event"] == "contact")]
+        if cases["scenario"].nunique() <= MAX_METRIC_SCENARIOS:
+            for row in cases.itertuples():
+                if math.isfinite(row.rate_per_hour):
+                    out.setdefault("rate_contact_per_hour", {})[str(row.scenario)] = float(f"{row.rate_per_hour:.4g}")
+    if "verdicts" in tables:
+        for row in tables["verdicts"][tables["verdicts"]["event"] == "contact"].itertuples():
+            if math.isfinite(row.ratio):
+                out.setdefault("rate_ratio_contact", {})[f"{row.candidate}_{row.case}"] = float(f"{row.ratio:.4g}")
     if "crossings" in tables:
         for row in tables["crossings"].itertuples():
             if math.isfinite(row.estimate):
@@ -298,6 +316,21 @@ def plot_tables(tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
         table = tables["sobol"].copy()
         table["label"] = table["quantity"] + ": " + table["parameter"]
         plots["sobol"] = table[["label", "quantity", "parameter", "S1", "ST", "ST_conf"]]
+    curve = tables.get("envelope_curve")
+    if curve is not None and "rate_per_hour" in curve and not curve.empty:
+        frame = curve[["candidate", "weight_on_bit", "rpm", "rate_per_hour", "ci_low", "ci_high", "classification"]]
+        frame.insert(0, "series", [f"{c or 'design'} at {w / 1e3:g} kN" for c, w in zip(frame.candidate, frame.weight_on_bit)])
+        plots["rate_curve"] = frame
+    if "verdicts" in tables:
+        rows = tables["verdicts"]
+        rows = rows[(rows["event"] == "contact") & np.isfinite(rows["ratio"].astype(float))]
+        plots["rate_ratio"] = pd.DataFrame({"label": rows["candidate"] + " / " + rows["case"],
+                                            "estimate": rows["ratio"], "low": rows["ratio_low"],
+                                            "high": rows["ratio_high"], "verdict": rows["verdict"]})
+    if "rare_events" in tables:
+        rare = tables["rare_events"]
+        plots["rare_events"] = pd.DataFrame({"label": rare["scenario"], "estimate": rare["probability"],
+                                             "low": rare["ci_low"], "high": rare["ci_high"], "cov": rare["cov"]})
     else:
         plots["sobol"] = pd.DataFrame(columns=["label", "ST"])
     return plots

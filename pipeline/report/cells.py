@@ -125,8 +125,16 @@ class HtmlTable:
         return " ".join(c for c in ("num" if self.numeric[index] else "", "flag" if index == self.flag else "") if c)
 
     def add(self, cells: Sequence[Any], css: str = "") -> None:
-        """Add a row; a cell is text, or ``labelled(text, title)`` (shown with a hover title)."""
-        self.rows.append([c if isinstance(c, dict) else str(c) for c in cells])
+        """Add a row; a cell is text, ``labelled(text, title)`` (shown with a hover title) or a list
+        of those (one line each)."""
+        def cell(c):
+            if isinstance(c, dict):
+                return c
+            if isinstance(c, (list, tuple)):
+                return [cell(line) for line in c]
+            return str(c)
+
+        self.rows.append([cell(c) for c in cells])
         self.row_classes.append(css)
 
 

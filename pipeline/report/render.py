@@ -19,6 +19,7 @@ import yaml
 
 from . import study_sections as sections
 from .cells import plain, table
+from .decision_sections import decision_section
 from .reproduction_sections import reproduction_section
 from .rare_sections import rare_section
 from .rate_sections import rate_section
@@ -74,6 +75,7 @@ def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], 
         "provenance_line": provenance_line(provenance),
         "regenerate": provenance.get("command", ""),
         "conclusions": [] if conclusions is None else conclusions.to_dict("records"),
+        "decision": decision_section(tables),
         "summary": sections.summary_section(study, tables, scenarios),
         "config_yaml": yaml.safe_dump(plain(config), sort_keys=False, default_flow_style=False, allow_unicode=True),
         "clearance_mm": float(settings.get("collar_clearance", float("nan"))) * 1e3,

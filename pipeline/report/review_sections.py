@@ -16,10 +16,10 @@ import pandas as pd
 
 from ..analysis.design_review import scenario_answers
 from ..vocabulary import DASH, EVENTS, column_display
+from .decision_sections import VERDICT_COLOURS
 from .cells import HtmlTable, embed_figure, is_missing, num, table
 from .style import MAX_WIDTH, figure_style
 
-VERDICT_COLOURS = {"safer": "#2a9d8f", "riskier": "#d62828", "indistinguishable": "#6c757d", "unknown": "#adb5bd"}
 
 
 def forest_plot(comparison: pd.DataFrame):
@@ -155,7 +155,7 @@ def review_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any])
             "Each candidate against the baseline on the same collision sequences: replicate k of a candidate saw "
             "the phase sequence replicate k of the baseline saw, so the difference is the design's, not the dice's. "
             "Dot: the difference of the two probabilities; thin line: Newcombe's paired 95 % interval; pale bar: "
-            "the interval two independent samples of the same sizes would give. Green: safer, red: riskier, grey: "
+            "the interval two independent samples of the same sizes would give. Blue: safer, vermilion: riskier, grey: "
             "indistinguishable at the study's confidence.", "forest plot of paired probability differences")
         section["comparison"] = _comparison_table(comparison)
     if medians is not None:

@@ -52,12 +52,18 @@ _RC = {
     "text.parse_math": False,
 }
 
+#: The categorical colours of every figure: seaborn's "colorblind" palette (Okabe and Ito's
+#: colours, told apart under the common colour-vision deficiencies), instead of matplotlib's
+#: default cycle, whose green and red lines look alike to a red-green colour-blind reader.
+CATEGORICAL = sns.color_palette("colorblind")
+
 
 @contextlib.contextmanager
 def figure_style(style: str = "whitegrid") -> Iterator[None]:
     """Seaborn's ``style`` (``whitegrid``, ``white``, ...) and the report's font sizes, for the
     figures created inside the block only: the global rcParams are restored on exit."""
-    with plt.rc_context(), sns.axes_style(style), plt.rc_context(_RC):
+    with plt.rc_context(), sns.axes_style(style), plt.rc_context(_RC), \
+            plt.rc_context({"axes.prop_cycle": plt.cycler(color=CATEGORICAL)}):
         yield
 
 

@@ -45,7 +45,8 @@ def run_analyze(study, study_file, log=print) -> dict[str, pd.DataFrame]:
         # bha simulate)
         rare = {spec.name: store.read_rare_repeats(digest, spec)
                 for spec in study.expanded_scenarios() if spec.rare_event is not None}
-        tables = analyze_tables(study, results.frame, load_params(study.bha_path), design, rare)
+        tables = analyze_tables(study, results.frame, load_params(study.bha_path), design, rare,
+                                store.study_file)
         store.write_analysis(tables, {"design_hash": digest, "results_hash": results.digest})
         store.write_metrics(metrics(tables), plot_tables(tables))
     over = failure_verdicts(tables["failures"], study.analysis.max_failed_fraction)

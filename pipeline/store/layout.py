@@ -482,6 +482,18 @@ class StudyStore:
             path.unlink()
         return stale
 
+    def stored_result(self, realization: int) -> dict | None:
+        """The stored result row of one realization (a plain dict), or None when no part holds it.
+        Unverified: for comparing a replay with what the simulate stage wrote."""
+        if not self.results_dir.is_dir():
+            return None
+        for path in sorted(self.results_dir.glob("part-*.parquet")):
+            match = PART_NAME.fullmatch(path.name)
+            if match and int(match.group(1)) <= realization <= int(match.group(2)):
+                frame = pd.read_parquet(path, filters=[("realization", "==", realization)])
+                return frame.iloc[0].to_dict() if len(frame) else None
+        return None
+
     def read_trajectories(self, parts: list[PartInfo]) -> pd.DataFrame:
         """The recorded trajectories of verified parts, as one long table."""
         remedy = self.command("simulate")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -71,6 +72,28 @@ def _distinct(value, what: str = "values"):
     if repeated:
         raise ValueError(f"{what} must be distinct; repeated: {', '.join(repeated)}")
     return value
+
+
+def dotted_overrides(value: Any, what: str = "set") -> Any:
+    """BHA overrides as dotted keys: ``{stabilizer: {diameter: 0.31}}`` is
+    ``{stabilizer.diameter: 0.31}``. Both forms are accepted so that ``dvc exp run -S
+    study.yaml:candidates.designs.X.set.stabilizer.diameter=0.31`` reaches a key (DVC's ``-S`` walks
+    nested mappings by dots); a key given both ways is refused."""
+    if not isinstance(value, Mapping):
+        return value
+    flat: dict[str, Any] = {}
+    for key, item in value.items():
+        if isinstance(item, Mapping):
+            for inner, leaf in dotted_overrides(item, what).items():
+                name = f"{key}.{inner}"
+                if name in flat:
+                    raise ValueError(f"{what}: '{name}' is given twice (dotted and nested)")
+                flat[name] = leaf
+        else:
+            if key in flat:
+                raise ValueError(f"{what}: '{key}' is given twice (dotted and nested)")
+            flat[str(key)] = item
+    return flat
 
 
 #: Fewest sub-windows a stationarity test compares: three degrees of freedom for the omnibus
@@ -307,9 +330,14 @@ class RareEvent(_Section):
 
 class Scenario(_Section):
     medium: str = "air"
-    set: dict[str, Any] = Field(default_factory=dict)  # dotted BHA keys
+    set: dict[str, Any] = Field(default_factory=dict)  # BHA keys, dotted or nested (dotted_overrides)
     precision: Precision | None = None  # instead of scenarios.replicates (default scenarios.precision)
     rare_event: RareEvent | None = None  # a subset-simulation estimate beside the plain one
+
+    @field_validator("set", mode="before")
+    @classmethod
+    def _dotted(cls, value):
+        return dotted_overrides(value)
 
 
 class Scenarios(_Section):
@@ -321,8 +349,13 @@ class Scenarios(_Section):
 class Candidate(_Section):
     """A candidate design: dotted BHA overrides of the study's BHA, or its own BHA file."""
 
-    set: dict[str, Any] = Field(default_factory=dict)
+    set: dict[str, Any] = Field(default_factory=dict)  # BHA keys, dotted or nested (dotted_overrides)
     bha: str | None = None  # a BHA file in configs/; its values that differ from the study's BHA
+
+    @field_validator("set", mode="before")
+    @classmethod
+    def _dotted(cls, value):
+        return dotted_overrides(value)
 
 
 class Candidates(_Section):

@@ -21,12 +21,14 @@ VIEWPORT = {"width": 1280, "height": 800}
 MEASURE = """() => {
   const box = e => e.getBoundingClientRect();
   const conclusions = document.querySelector('#conclusions');
-  const table = document.querySelector('table');
+  // the first table after the conclusions (which hold the verdict and what was studied)
+  const table = [...document.querySelectorAll('table')].find(t => !conclusions.contains(t));
   return {
     scrollWidth: document.documentElement.scrollWidth,
     innerWidth: window.innerWidth,
     conclusionsBottom: box(conclusions).bottom,
     conclusionsItems: conclusions.querySelectorAll('li').length,
+    conclusionsTop: box(conclusions).top,
     firstTableTop: table ? box(table).top : null,
     images: [...document.images].map(i => ({
       complete: i.complete, natural: i.naturalWidth, shown: box(i).width, right: box(i).right,
@@ -76,7 +78,7 @@ def _assert_readable(layout: dict) -> None:
     factor 2 of its own resolution, no text under 12 px."""
     assert layout["scrollWidth"] <= layout["innerWidth"], "the page is wider than the window"
     assert layout["firstTableTop"] is not None and layout["conclusionsBottom"] <= layout["firstTableTop"]
-    assert layout["conclusionsBottom"] <= 2 * VIEWPORT["height"]
+    assert layout["conclusionsTop"] <= VIEWPORT["height"] / 2  # the conclusions start on the first screen
     for image in layout["images"]:
         assert image["complete"] and image["natural"] > 0 and image["alt"], image
         assert image["kind"] in ("image/png;bas", "image/svg+xml"), image
@@ -94,7 +96,10 @@ def test_report_in_headless_chromium(variant, request):
     layout, console_errors, page_errors, foreign_requests = _open(rendered.report_path, screenshot)
 
     assert console_errors == [] and page_errors == [] and foreign_requests == []
-    assert layout["conclusionsItems"] == len(rendered.tables["conclusions"]) > 0
+    conclusions = rendered.tables["conclusions"]
+    if "verdicts" in rendered.tables:  # the verdict table says what the rate and envelope findings said
+        conclusions = conclusions[~(conclusions["kind"].isin(["rates", "envelope"]) & (conclusions["level"] == "finding"))]
+    assert layout["conclusionsItems"] == len(conclusions) > 0
     assert len(layout["images"]) == rendered.drawn
     _assert_readable(layout)
     assert screenshot.stat().st_size > 50_000
