@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ..vocabulary import DASH, EVENTS
-from .cells import HtmlTable, embed_figure, is_missing, num, table
+from .cells import HtmlTable, embed_figure, is_missing, labelled, num, table
 from .review_sections import VERDICT_COLOURS
 from .style import MAX_WIDTH, figure_style
 
@@ -50,15 +50,17 @@ def _rate(value, low, high) -> str:
 
 
 def _rates_table(rates: pd.DataFrame) -> HtmlTable:
-    out = HtmlTable(["candidate", "case", "rpm", "WOB (kN)", "medium", "event", "rate per hour [95 %]",
-                     "mean time to event (h)", "P(within exposure)", "burn-in (s)", "members", "events", "note"],
-                    [False, False, True, True, False, False, True, True, True, True, True, True, False], flag=12)
+    out = HtmlTable(["candidate", "case", "point", "event", "rate per hour [95 %]", "mean time to event (h)",
+                     "P(within exposure)", "burn-in (s)", "members", "events", "note"],
+                    [False, False, False, False, True, True, True, True, True, True, False], flag=10)
     for row in rates.itertuples():
         p = DASH if is_missing(row.p_exposure) else f"{row.p_exposure:.3f} [{row.p_exposure_low:.3f}, {row.p_exposure_high:.3f}]"
-        out.add([row.candidate or DASH, row.case, num(row.rpm), f"{row.weight_on_bit / 1e3:g}", row.medium,
+        # the note's first clause, the whole of it on hover: the table stays within the page
+        note = labelled(row.note.split(":")[0], row.note) if row.note else DASH
+        out.add([row.candidate or DASH, row.case, f"{num(row.rpm)} rpm, {row.weight_on_bit / 1e3:g} kN, {row.medium}",
                  EVENT_WORDS.get(row.event, row.event), _rate(row.rate_per_hour, row.ci_low, row.ci_high),
                  num(row.mean_time_to_event_hours, 3), p, num(row.burn_in_s, 3), num(row.members), num(row.events),
-                 row.note or DASH], "" if row.stationary else "miss")
+                 note], "" if row.stationary else "miss")
     return out
 
 

@@ -79,11 +79,14 @@ def envelope_chart(envelope: pd.DataFrame, operating_point: Mapping[str, float] 
 
 
 def _comparison_table(comparison: pd.DataFrame) -> HtmlTable:
-    out = HtmlTable(["candidate", "scenario", "event", "P candidate", "P baseline", "difference", "paired 95 % interval",
-                     "independent interval", "pairs", "verdict"],
-                    [False, False, False, True, True, True, True, True, True, False], flag=9)
+    # P of both designs over the pairs (replicates 0..n-1 of each): a baseline's P here can differ
+    # from its P over all its replicates in the probabilities table, and the header says so
+    out = HtmlTable(["candidate", "scenario", "event", "P candidate / baseline, over the pairs", "difference",
+                     "paired 95 % interval", "independent interval", "pairs", "verdict"],
+                    [False, False, False, True, True, True, True, True, False], flag=8)
     for row in comparison.itertuples():
-        out.add([row.candidate, row.scenario, EVENTS[row.event].short, num(row.p_candidate, 3), num(row.p_baseline, 3),
+        out.add([row.candidate, row.scenario, EVENTS[row.event].short,
+                 f"{num(row.p_candidate, 3)} / {num(row.p_baseline, 3)}",
                  f"{row.difference:+.3f}", f"[{row.ci_low:+.3f}, {row.ci_high:+.3f}]",
                  f"[{row.independent_ci_low:+.3f}, {row.independent_ci_high:+.3f}]", num(row.n_pairs),
                  row.verdict], "miss" if row.verdict == "riskier" else "")

@@ -1,0 +1,68 @@
+"""The numbers the README quotes come from the committed outputs (issue 25, item 6): each figure
+below is read from the README's own text and compared with ``data/<study>/metrics.json`` (kept in
+git, written by ``dvc repro``) at the precision the README prints, so an edit of either that makes
+them disagree fails here."""
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+README = (REPO / "README.md").read_text(encoding="utf-8")
+
+
+def _metrics(study: str) -> dict:
+    return json.loads((REPO / "data" / study / "metrics.json").read_text())
+
+
+def _agrees(quoted: str, value: float) -> bool:
+    """``quoted`` (as printed: 7.80, 6.7e-5, 0.118) is ``value`` rounded to the digits it shows."""
+    mantissa = quoted.lower().split("e")[0].lstrip("-")
+    digits = len(mantissa.replace(".", "").lstrip("0")) or 1
+    return float(quoted) == pytest.approx(float(f"{value:.{digits}g}"), rel=1e-9)
+
+
+def _row(first_cell: str) -> list[str]:
+    """The cells of the README table row whose first cell is ``first_cell``."""
+    for line in README.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("|") and cells[0] == first_cell:
+            return cells
+    raise AssertionError(f"no README table row starts with {first_cell!r}")
+
+
+NUMBER = r"[-+]?\d[\d.]*(?:e[-+]?\d+)?"
+
+
+@pytest.mark.parametrize("label, scenario", [("D_s = 309 mm", "ds-309"), ("f = 0.2 Hz", "f-0.2"),
+                                             ("42 rpm", "rpm-42"), ("40 rpm", "rpm-40")])
+def test_the_rare_event_table_is_the_committed_estimate(label, scenario):
+    metrics = _metrics("rare-events")
+    cells = _row(label)
+    estimate = re.match(NUMBER, cells[1]).group(0)
+    assert _agrees(estimate, metrics["P_subset"][scenario]), (label, estimate, metrics["P_subset"][scenario])
+    within, repeats = re.findall(NUMBER, cells[2])[:2]
+    pooled = within if float(within) >= float(repeats) else repeats  # the c.o.v. is the larger of the two
+    assert _agrees(pooled, metrics["cov_subset"][scenario]), (label, pooled, metrics["cov_subset"][scenario])
+
+
+@pytest.mark.parametrize("label, key", [("paper-bha (baseline)", "paper-bha/operating-point"),
+                                        ("stabilizer-309", "stabilizer-309/operating-point")])
+def test_the_design_review_rates_are_the_committed_ones(label, key):
+    metrics = _metrics("design-review")
+    cells = _row(label)
+    rate = re.match(NUMBER, cells[1]).group(0)
+    assert _agrees(rate, metrics["rate_contact_per_hour"][key]), (label, rate)
+    if label == "stabilizer-309":
+        ratio = re.match(NUMBER, cells[2]).group(0)
+        assert _agrees(ratio, metrics["rate_ratio_contact"]["stabilizer-309_operating-point"]), ratio
+
+
+def test_the_design_reviews_realization_count_is_the_committed_one():
+    count = _metrics("design-review")["realizations"]
+    quoted = {int(n.replace(",", "")) for n in re.findall(r"(\d{2},\d{3}) (?:of the 144,384 )?realizations", README)}
+    assert count in quoted and len(quoted) >= 1
+    for number in re.findall(r"simulate ran (\d{2},\d{3})", README):
+        assert int(number.replace(",", "")) == count
