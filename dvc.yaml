@@ -32,6 +32,7 @@ stages:
         - pipeline/paper.py
         - pipeline/vocabulary.py
         - pipeline/store
+        - pipeline/data_dictionary.py
         - pipeline/model/__init__.py
         - pipeline/model/config_input.py
         - pipeline/model/equations.py
@@ -73,6 +74,7 @@ stages:
         - pipeline/rare.py
         - pipeline/cluster.py
         - pipeline/store
+        - pipeline/data_dictionary.py
         - pipeline/sampling.py
         - pipeline/study
         - pipeline/paper.py
@@ -123,6 +125,7 @@ stages:
         - pipeline/stages/__init__.py
         - pipeline/stages/analyze.py
         - pipeline/store
+        - pipeline/data_dictionary.py
         - pipeline/analysis
         - pipeline/model/__init__.py
         - pipeline/model/config_input.py
@@ -164,6 +167,7 @@ stages:
         - pipeline/stages/__init__.py
         - pipeline/stages/report.py
         - pipeline/store
+        - pipeline/data_dictionary.py
         - pipeline/report
         - pipeline/analysis/__init__.py
         - pipeline/analysis/convergence.py

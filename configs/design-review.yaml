@@ -33,7 +33,7 @@ execution:
 
 analysis:
   confidence: 0.95
-  target_half_width: 0.05
+  target_half_width: 0.02   # the precision rule's half-width below: one target per study
   bootstrap: 200
   # the paper's BHA in air: law bending, no member failed in the full study
   max_failed_fraction: 0.01

@@ -9,7 +9,6 @@ too (``BHA_TRACEBACK=1`` shows its traceback).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import os
@@ -20,6 +19,7 @@ from typing import Sequence
 from .cluster import ClusterError
 from .model.params import DEFAULT_MAX_STEP, ConfigError, load_params, one_line, parse_override, short_repr
 from .store import StoreError, display_path
+from .cli_output import output_path, print_summary as _print_summary
 from .vocabulary import Status
 
 EXIT_BAD_INPUT = 2
@@ -131,29 +131,6 @@ def _floats(text: str, count: int | None, what: str) -> list[float]:
     return values
 
 
-def output_path(text: Path, flag: str, folders: tuple[str, ...], suffixes: tuple[str, ...]) -> Path:
-    """An output file named on the command line, checked before any work: inside one of the
-    project's ``folders``, with one of ``suffixes``, not a folder, in a place we can write."""
-    from .study import project_root
-
-    if "\0" in str(text):
-        raise ConfigError(flag, "the path holds a null byte", "command line")
-    root = project_root()
-    path = (root / text).resolve()
-    if path.is_dir():
-        raise ConfigError(flag, f"{display_path(path)} is a folder, not a file", "command line")
-    allowed = [(root / folder).resolve() for folder in folders]
-    if not any(folder in path.parents for folder in allowed):
-        raise ConfigError(flag, f"must name a file inside {' or '.join(f + '/' for f in folders)} of the project, "
-                          f"got {short_repr(str(text))}", "command line")
-    if path.suffix.lower() not in suffixes:
-        raise ConfigError(flag, f"must end in {' or '.join(suffixes)}, got {short_repr(str(text))}", "command line")
-    existing = next(parent for parent in path.parents if parent.exists())
-    if not existing.is_dir() or not os.access(existing, os.W_OK):
-        raise ConfigError(flag, f"{display_path(existing)} cannot be written", "command line")
-    return path
-
-
 def _add_config_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, default=None, help="BHA configuration YAML (default: configs/bha.yaml)")
     parser.add_argument("--medium", default="air", help="medium preset: air (default) or mud")
@@ -175,7 +152,9 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     from .study import check_analysis_window
 
     if args.study is not None:
-        return _replay_realization(args)
+        from .replay import replay_command
+
+        return replay_command(args)
     if args.realization is not None:
         raise ConfigError("--realization", "replays a row of a study's design: give --study FILE too", "command line")
     for flag, value in (("--t-end", args.t_end), ("--dt", args.dt), ("--out", args.out)):
@@ -235,88 +214,6 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     print(f"wrote {display_path(out)} ({len(result.trajectories[0])} rows, every {settings.record_every} steps)")
     _print_summary(summary, params)
     return 0 if summary["status"] == Status.OK.value else 1
-
-
-def _replay_realization(args: argparse.Namespace) -> int:
-    """``bha trajectory --study FILE --realization N``: one row of the study's design, exactly as
-    the simulate stage ran it (the row's BHA, medium, step, stepping and seed; the study's horizon
-    and burn-in), with its trajectory recorded; compared with the stored result when there is one."""
-    import numpy as np
-
-    from .model.solver import simulate_ensemble
-    from .sampling import DESIGN_COLUMNS, build_design, phases_from_seed
-    from .store import StudyStore, write_trajectory_file
-    from .study import load_study
-    from .worker import member_params, run_settings
-
-    given = [flag for flag, value in (("--config", args.config), ("--set", args.overrides), ("--phi", args.phi),
-                                      ("--seed", args.seed), ("--initial", args.initial), ("--t-end", args.t_end),
-                                      ("--dt", args.dt), ("--burn-in", args.burn_in)) if value]
-    if args.medium != "air":
-        given.append("--medium")
-    if given:
-        raise ConfigError(given[0], f"{given[0]} cannot change a replayed member: the study file fixes its BHA, "
-                          "phases, horizon and step (drop it, or run bha trajectory without --study)", "command line")
-    if args.realization is None:
-        raise ConfigError("--realization", "which row of the design to replay: --realization N (the design's "
-                          "realization column)", "command line")
-    study = load_study(args.study)
-    base = load_params(study.bha_path)
-    design = build_design(study, base, source=str(args.study))
-    if not 0 <= args.realization < len(design):
-        raise ConfigError("--realization", f"{args.realization} is not a row of the design: it has realizations "
-                          f"0 to {len(design) - 1}", "command line")
-    row = design.iloc[args.realization]
-    parameter_columns = [c for c in design.columns if c not in DESIGN_COLUMNS]
-    params = member_params(base, row, parameter_columns)
-    simulation = study.model_dump(mode="json")["simulation"]
-    settings = run_settings(simulation, float(row["dt"]), str(row["stepping"]))
-    if args.every is not None:
-        settings = dataclasses.replace(settings, record_every=args.every)
-    default = Path("data") / study.name / "replays" / f"realization-{args.realization}.parquet"
-    out = output_path(args.out or default, "--out", ("data",), (".parquet",))
-    phases = phases_from_seed(int(row["seed"]), settings.t_end, params.excitation_collision_frequency)
-    result = simulate_ensemble(params, [phases], settings, record=[0])
-    summary = result.quantities.iloc[0].to_dict()
-    source = {"seed": int(row["seed"]), "study": display_path(args.study), "realization": int(args.realization)}
-    write_trajectory_file(out, result.trajectories[0], params, settings, summary, source)
-    where = ", ".join(f"{k} {row[k]}" for k in ("scenario", "candidate", "replicate") if str(row[k]) != "")
-    print(f"realization {args.realization} of {study.name} ({where}): wrote {display_path(out)} "
-          f"({len(result.trajectories[0])} rows, every {settings.record_every} steps)")
-    stored = StudyStore(study, args.study).stored_result(args.realization)
-    if stored is None:
-        print("no stored result of this realization to compare with (not simulated yet, or not needed by the "
-              "study's sequential rules)")
-    else:
-        different = [k for k, v in summary.items() if k in stored and not _same(stored[k], v)]
-        print("identical to the stored result in every column" if not different else
-              f"differs from the stored result in {', '.join(different)}: the store was made by other code "
-              "(bha simulate recomputes it)")
-    _print_summary(summary, params)
-    return 0 if summary["status"] == Status.OK.value else 1
-
-
-def _same(a, b) -> bool:
-    import numpy as np
-
-    try:
-        return bool(a == b or (np.isnan(a) and np.isnan(b)))
-    except TypeError:
-        return str(a) == str(b)
-
-
-def _print_summary(summary: dict, params) -> None:
-    """The realization's quantities, each with its SI unit (the vocabulary's)."""
-    from .vocabulary import QUANTITIES
-
-    width = max(len(k) for k in summary)
-    for key, value in summary.items():
-        text = f"{value:.6g}" if isinstance(value, float) else str(value)
-        unit = QUANTITIES[key].unit if key in QUANTITIES else ""
-        unit = "" if unit in ("-", "bool", "count") else unit
-        print(f"  {key:<{width}}  {text} {unit}".rstrip())
-    print(f"  {'c_0 (collar-wall clearance)':<{width}}  {params.derived.collar_clearance:.6g} m")
-    print(f"  {'rolling whirl speed':<{width}}  {params.derived.rolling_whirl_speed:.6g} rad/s")
 
 
 def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
@@ -439,6 +336,16 @@ def _cmd_extend(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import compare
+    from .study import project_root
+
+    out = output_path(args.out, "--out", ("reports",), (".html",))
+    written = compare(project_root(), args.revisions, out, args.studies or None)
+    print(f"wrote {display_path(written)}: {len(args.revisions)} revisions side by side")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from benchmarks.harness import as_json, format_table, run_bench
 
@@ -535,6 +442,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--chunk-size", type=_positive_int, default=None, help="as for bha simulate")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_extend)
+
+    p = sub.add_parser("compare", help="metrics and curves of commits or DVC experiments side by side, in one "
+                                       "offline HTML page")
+    p.add_argument("revisions", nargs="+", metavar="REV",
+                   help="workspace, a git revision (HEAD, main, a commit) or a DVC experiment's name")
+    p.add_argument("--study", dest="studies", action="append", default=[], metavar="NAME",
+                   help="compare this study only (repeatable; default: every study the revisions keep)")
+    p.add_argument("--out", type=Path, default=Path("reports/compare.html"),
+                   help="output page, inside reports/ (default reports/compare.html)")
+    p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("bench", help="time the fixed and adaptive kernels against the baseline, 1 and all threads")
     p.add_argument("--realizations", type=_positive_int, default=256)

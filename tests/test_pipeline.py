@@ -146,14 +146,15 @@ def test_analyze_refuses_results_of_another_design(project, capsys):
     assert "design" in capsys.readouterr().err
 
 
-def dvc_project(study: str = STUDY):
-    """The project's own dvc.yaml restricted to the tiny study, its code (the stages' deps), its
-    .dvcignore, .gitignore and plot templates, in a fresh git repository with DVC initialized."""
+def dvc_project(study: str = STUDY, key: str = "tiny"):
+    """The project's own dvc.yaml restricted to the tiny study (stage key ``key``, its name), its code
+    (the stages' deps), its .dvcignore, .gitignore and plot templates, in a fresh git repository with
+    DVC initialized."""
     pipeline = yaml.safe_load((REPO / "dvc.yaml").read_text())
     for stage in pipeline["stages"].values():
-        stage["foreach"] = {"tiny": {"study": study, "bha": "configs/bha.yaml"}}
-    pipeline["metrics"] = ["data/tiny/metrics.json"]
-    pipeline["plots"] = [
+        stage["foreach"] = {key: {"study": study, "bha": "configs/bha.yaml"}}
+    pipeline["metrics"] = [f"data/{key}/metrics.json"]
+    pipeline["plots"] = [] if key != "tiny" else [
         {"convergence": {"template": "convergence", "x": "sample_size",
                          "y": {"data/tiny/plots/convergence_probability.csv": "half_width"}}},
         {"sobol": {"template": "sobol", "x": "ST", "y": {"data/tiny/plots/sobol.csv": "label"}}}]
@@ -241,6 +242,37 @@ def test_dvc_repro_and_experiments_that_compare(project):
     run("dvc", "checkout", "--force")
     assert "up to date" in run("dvc", "status").stdout.lower()
     assert Path("reports/tiny.html").read_text() == baseline_report
+
+
+@pytest.mark.skipif(shutil.which("dvc") is None, reason="dvc is not installed")
+def test_a_candidates_override_is_an_experiment_that_dvc_compares(project):
+    """Issue 25: in a fresh repository, ``dvc exp run -S`` on a candidate's nested override reruns the
+    review, and ``dvc exp show`` has the review's metrics for the commit and the experiment: the same
+    baseline rates, another candidate."""
+    shutil.copy(REPO / "tests" / "data" / "study-tiny-review.yaml", "configs/study-tiny-review.yaml")
+    review = "configs/study-tiny-review.yaml"
+    run = dvc_project(review, "tiny-review")
+    run("dvc", "repro")
+    run("git", "add", "-A")
+    run("git", "commit", "-qm", "the review")
+    run("dvc", "exp", "run", "-S", f"{review}:candidates.designs.stabilizer-310.set.stabilizer.diameter=0.3095",
+        "report@tiny-review")
+    table = json.loads(run("dvc", "exp", "show", "--json").stdout)
+    rows = {}
+    for baseline in table:
+        for revision in [baseline] + [r for e in (baseline.get("experiments") or []) for r in e.get("revs", [])]:
+            data = revision.get("data") or {}
+            params = data["params"][review]["data"]
+            diameter = params["candidates"]["designs"]["stabilizer-310"]["set"]["stabilizer"]["diameter"]
+            rows[diameter] = data["metrics"]["data/tiny-review/metrics.json"]["data"]
+    assert sorted(rows) == [0.3095, 0.31], rows.keys()
+    before, after = rows[0.31], rows[0.3095]
+    for metrics in (before, after):
+        assert metrics["realizations"] > 0 and "P_contact_after_burn_in" in metrics
+    # the baseline's members are the same realizations in both: its numbers do not move
+    assert before["P_contact_after_burn_in"]["paper-bha/fast"] == after["P_contact_after_burn_in"]["paper-bha/fast"]
+    diff = json.loads(run("dvc", "metrics", "diff", "--all", "--json").stdout)["data/tiny-review/metrics.json"]
+    assert diff["realizations"]["new"] == after["realizations"]
 
 
 def flat(metrics: dict, prefix: str = "") -> dict:

@@ -26,6 +26,7 @@ from . import (
     convergence,
     crossing,
     envelope,
+    identity,
     probabilities,
     sobol,
     summary,
@@ -237,7 +238,8 @@ def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFra
     tables["targets"] = targets_table(tables.get("probabilities"), tables.get("sobol"), options.target_half_width,
                                       options.confidence, tables.get("rare_events"))
     tables["conclusions"] = conclusions.conclusions_table(tables)
-    return tables
+    known = identity.scenario_identity(study, base_params, study.simulation.t_end - burn_in_used(study.simulation))
+    return {name: identity.with_identity(name, table, known) for name, table in tables.items()}
 
 
 def failure_verdicts(failures: pd.DataFrame, limit: float) -> list[str]:

@@ -23,7 +23,7 @@ from ..study.schema import ENVELOPE_GROUP
 #: The columns of ``designs`` that describe a row; the BHA keys (``collar.length``, ...) follow.
 DESIGN_IDENTITY = ("candidate", "medium", "role")
 
-VERDICT_COLUMNS = ["candidate", "case", "rpm", "weight_on_bit", "medium", "event", "exposure_hours",
+VERDICT_COLUMNS = ["candidate", "case", "rpm", "weight_on_bit", "medium", "event", "exposure",
                    "rate_per_hour", "rate_low", "rate_high", "ratio", "ratio_low", "ratio_high", "verdict",
                    "p_exposure", "p_exposure_low", "p_exposure_high", "members", "events", "note"]
 
@@ -66,7 +66,7 @@ def verdict_table(rates: pd.DataFrame, comparison: pd.DataFrame | None, baseline
     rows = []
     for r in cases.itertuples():
         row = {"candidate": r.candidate, "case": r.case, "rpm": r.rpm, "weight_on_bit": r.weight_on_bit,
-               "medium": r.medium, "event": r.event, "exposure_hours": r.exposure,
+               "medium": r.medium, "event": r.event, "exposure": r.exposure,
                "rate_per_hour": r.rate_per_hour, "rate_low": r.ci_low, "rate_high": r.ci_high,
                "ratio": float("nan"), "ratio_low": float("nan"), "ratio_high": float("nan"),
                "verdict": BASELINE if r.candidate == baseline else "unknown",

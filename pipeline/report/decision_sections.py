@@ -127,7 +127,7 @@ def verdict_cell(row) -> list[Any]:
         ratio = f"\u00d7{row.ratio:.3g} [{row.ratio_low:.3g}, {row.ratio_high:.3g}]: {row.verdict}"
     lines = [rate, ratio]
     if not is_missing(row.p_exposure):
-        lines.append(f"P({row.exposure_hours:g} h) {row.p_exposure:.2f} [{row.p_exposure_low:.2f}, "
+        lines.append(f"P({row.exposure:g} h) {row.p_exposure:.2f} [{row.p_exposure_low:.2f}, "
                      f"{row.p_exposure_high:.2f}]")
     return lines
 

@@ -17,7 +17,7 @@ import pandas as pd
 
 from ..vocabulary import DASH, EVENTS
 from .cells import HtmlTable, embed_figure, is_missing, num, table
-from .style import figure_style
+from .style import figure_style, log_ticks
 
 SUBSET, PLAIN, REPEAT = "#1d3557", "#e76f51", "#8da9c4"
 
@@ -44,6 +44,7 @@ def estimates_figure(rare: pd.DataFrame, repeats: pd.DataFrame | None = None):
                     ax.plot([row.plain_probability], [yi - 0.2], "s", color=PLAIN,
                             label="plain Monte Carlo" if yi == y[0] else None)
         ax.set_xscale("log")
+        log_ticks(ax, "x")
         ax.set_ylim(-0.5, len(rare) - 0.5)
         ax.set_yticks(y, rare.scenario.tolist())
         ax.set_xlabel(f"{EVENTS[rare.event.iloc[0]].short} (log scale)")
@@ -79,6 +80,7 @@ def levels_figure(levels: pd.DataFrame):
                 ax.plot(bad["threshold"].to_numpy(float) * 1e3, bad["probability"].to_numpy(float), "x",
                         color="#d62828", markersize=10, label="disagrees")
             ax.set_yscale("log")
+            log_ticks(ax, "y")
             ax.set_title(scenario)
             ax.set_xlabel("margin threshold b (mm)")
             ax.set_ylabel("P(margin <= b)")
@@ -104,25 +106,28 @@ def rare_section(tables: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
     if rare is None:
         return {"enabled": False}
     pooled = "repeats" in rare.columns
-    header = ["scenario", "estimate [95 %]", "c.o.v."]
+    # 12 columns at most: the table fits the page at 1280 px (three pairs share a cell)
+    header = ["scenario", "estimate [95 %]", "c.o.v. (from)" if pooled else "c.o.v."]
     if pooled:
-        header += ["from", "within-run c.o.v.", "one repeat's c.o.v.", "repeats", "target c.o.v."]
-    header += ["levels", "realizations", "plain [95 %]", "plain n", "plain n, same c.o.v.", "ratio", "ideal ratio"]
-    out = HtmlTable(header, [h not in ("scenario", "from", "target c.o.v.") for h in header])
+        header += ["within-run c.o.v.", "one repeat's c.o.v.", "repeats", "target c.o.v."]
+    header += ["levels", "realizations", "plain [95 %] (n)", "plain n, same c.o.v.", "saving, real / ideal"]
+    out = HtmlTable(header, [h not in ("scenario", "target c.o.v.") for h in header])
     notes = []
     checked = "flagged" in rare.columns
     for row in rare[rare["flagged"]].itertuples() if checked else ():
         notes.append(f"{row.scenario}: flagged, not an answer: {row.check_note}")
     for row in rare.itertuples():
         plain = DASH if not row.plain_trials else _interval(row.plain_probability, row.plain_ci_low, row.plain_ci_high)
-        cells = [row.scenario, _interval(row.probability, row.ci_low, row.ci_high), num(row.cov, 2)]
+        cov = num(row.cov, 2) + (f" ({row.cov_source})" if pooled else "")
+        cells = [row.scenario, _interval(row.probability, row.ci_low, row.ci_high), cov]
         if pooled:
-            cells += [row.cov_source, num(row.within_cov, 2), num(row.repeat_spread, 2), num(row.repeats),
-                      _target_cell(row)]
-        cells += [num(row.levels), num(row.evaluations), plain, num(row.plain_trials),
+            cells += [num(row.within_cov, 2), num(row.repeat_spread, 2), num(row.repeats), _target_cell(row)]
+        ideal = getattr(row, "ideal_realizations_ratio", None)
+        saving = (DASH if is_missing(row.realizations_ratio) else f"{row.realizations_ratio:.1f}x") + " / " + \
+            (DASH if is_missing(ideal) else f"{ideal:.1f}x")
+        cells += [num(row.levels), num(row.evaluations), f"{plain} ({num(row.plain_trials)})",
                   DASH if is_missing(row.plain_needed_for_same_cov) else f"{row.plain_needed_for_same_cov:.3g}",
-                  DASH if is_missing(row.realizations_ratio) else f"{row.realizations_ratio:.1f}x",
-                  DASH if is_missing(ideal := getattr(row, "ideal_realizations_ratio", None)) else f"{ideal:.1f}x"]
+                  saving]
         out.add(cells, "" if row.reached and not (checked and row.flagged) else "miss")
         notes.append(f"{row.scenario}: " + (row.bias_note if row.reached else
                                             "the failure domain was not reached within max_levels: the "
@@ -185,4 +190,5 @@ def rare_section(tables: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
                                    "interval; a plain estimate of 0 shows its interval only). Subset simulation runs "
                                    "Markov chains on the standard-normal image of the collision sequence, level by "
                                    "level towards the wall.",
-                                   "rare-event probabilities by subset simulation and plain Monte Carlo")}
+                                   "rare-event probabilities by subset simulation: " + "; ".join(
+                                       f"{r.scenario} {r.probability:.3g}" for r in rare.itertuples()))}

@@ -21,7 +21,7 @@ import pandas as pd
 from ..vocabulary import DASH, EVENTS
 from .cells import HtmlTable, embed_figure, is_missing, labelled, num, table
 from .review_sections import VERDICT_COLOURS
-from .style import MAX_WIDTH, figure_style
+from .style import MAX_WIDTH, figure_style, log_ticks
 
 EVENT_WORDS = {"contact": "wall contact", "backward_whirl": "sustained backward whirl", "impact": "impacts"}
 
@@ -122,6 +122,7 @@ def survival_figure(survival: pd.DataFrame, event: str = "contact"):
                     ax.plot(curve["t"], curve["fitted"], "--", color=line.get_color(), linewidth=1)
                 ax.axvline(curve["burn_in_s"].iloc[0], color=line.get_color(), linewidth=0.6, alpha=0.5)
             ax.set_yscale("log")
+            log_ticks(ax, "y")
             ax.set_title(case)
             ax.set_xlabel("time t (s)")
             ax.set_ylabel(f"P(no {EVENT_WORDS[event]} since the burn-in)")
@@ -189,6 +190,7 @@ def rpm_curve_figure(curve: pd.DataFrame, bands: pd.DataFrame | None, operating_
             if operating_point and float(operating_point.get("weight_on_bit", math.nan)) == float(wob):
                 ax.axvline(float(operating_point["rpm"]), color="black", linewidth=1.2, label="operating point")
             ax.set_yscale("log")
+            log_ticks(ax, "y")
             ax.set_ylim(bottom, top)
             ax.set_title(f"WOB {wob / 1e3:g} kN")
             ax.set_xlabel("rotation speed (rpm)")
@@ -274,7 +276,20 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
         section["curve"] = embed_figure(
             lambda: rpm_curve_figure(curve, bands, envelope.get("operating_point")),
             what + f"Shaded: the rpm bands where a candidate's {limit} (dotted); nothing assumes that risk rises with "
-            "rpm, and 'open' marks a band that reaches the lattice's edge.", "severity against rotation speed")
+            "rpm, and 'open' marks a band that reaches the lattice's edge.", _curve_alt(curve, bands))
     if bands is not None:
         section["bands"] = _bands_table(bands)
     return section
+
+
+def _curve_alt(curve: pd.DataFrame, bands: pd.DataFrame | None) -> str:
+    """The severity figure's result in words: each candidate's safe speeds at each weight on bit."""
+    if bands is None or bands.empty:
+        return "severity against rotation speed"
+    parts = []
+    for (candidate, wob), rows in bands.groupby(["candidate", "weight_on_bit"], sort=False):
+        safe = rows[rows["kind"] == "safe"].sort_values("rpm_from")
+        spans = ", ".join(f"{r.rpm_from:g}" if r.rpm_from == r.rpm_to else f"{r.rpm_from:g}-{r.rpm_to:g}"
+                          for r in safe.itertuples()) or "none"
+        parts.append(f"{candidate or 'design'} at {wob / 1e3:g} kN safe at {spans} rpm")
+    return "severity against rotation speed: " + "; ".join(parts)

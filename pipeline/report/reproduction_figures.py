@@ -51,6 +51,7 @@ from .style import (
     SMALL_PT,
     figure_style,
     label_width,
+    log_ticks,
     subplots_wrapped,
     wrap_columns,
 )
@@ -484,6 +485,7 @@ def timestep_audit(audit: pd.DataFrame, quantities: Sequence[str] | None = None,
                     ax.plot(dt[ok], value[ok], ls="none", marker=marker, color=colour, ms=6)
                     ax.plot(dt[~ok], value[~ok], ls="none", marker=marker, mfc="white", mec=colour, mew=1.5, ms=7)
             ax.set_xscale("log")
+            log_ticks(ax, "x")
             steps = np.sort(pd.to_numeric(frame["dt"], errors="coerce").dropna().unique())
             ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
             ax.set_xticks(steps, [f"{dt:g}" for dt in steps])

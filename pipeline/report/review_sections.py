@@ -49,6 +49,8 @@ def forest_plot(comparison: pd.DataFrame):
 def envelope_chart(envelope: pd.DataFrame, operating_point: Mapping[str, float] | None, window: tuple[float, float]):
     """Largest speed with P(event) <= target against weight on bit, one line per candidate with
     its interval as a band; the region below the most conservative line is shaded safe."""
+    if envelope["weight_on_bit"].nunique() == 1:
+        return _single_weight_envelope(envelope, operating_point, window)
     with figure_style():
         fig, ax = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
         conservative = None
@@ -75,6 +77,29 @@ def envelope_chart(envelope: pd.DataFrame, operating_point: Mapping[str, float] 
         target = envelope.target.iloc[0]
         ax.set_title(f"Largest speed with {EVENTS[envelope.event.iloc[0]].short} <= {target:g}: drill below the line")
         ax.legend(loc="best")
+    return fig
+
+
+def _single_weight_envelope(envelope: pd.DataFrame, operating_point: Mapping[str, float] | None,
+                            window: tuple[float, float]):
+    """One weight on bit: a line over weight on bit would be a point, so one bar per candidate, its
+    limit, with the band from confidently safe to confidently unsafe."""
+    rows = envelope.reset_index(drop=True)
+    with figure_style():
+        fig, ax = plt.subplots(figsize=(7.5, 1.2 + 0.45 * len(rows)), layout="constrained")
+        y = np.arange(len(rows))
+        ax.barh(y, rows["rpm_limit"] - window[0], left=window[0], color="C0", alpha=0.6, label="largest safe speed")
+        low = rows["rpm_low"].fillna(window[0]).to_numpy(dtype=float)
+        high = rows["rpm_high"].fillna(window[1]).to_numpy(dtype=float)
+        ax.hlines(y, low, high, color="black", linewidth=2, label="confidently safe .. confidently unsafe")
+        if operating_point:
+            ax.axvline(operating_point["rpm"], color="black", linestyle=":", label="operating speed")
+        ax.set_yticks(y, [c or "design" for c in rows["candidate"]])
+        ax.set_xlim(window)
+        ax.set_xlabel(f"rotation speed (rpm) at {rows['weight_on_bit'].iloc[0] / 1e3:g} kN")
+        target = rows.target.iloc[0]
+        ax.set_title(f"Largest speed with {EVENTS[rows.event.iloc[0]].short} <= {target:g}")
+        ax.legend(loc="lower right", fontsize="small")
     return fig
 
 
@@ -159,7 +184,9 @@ def review_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any])
             "the phase sequence replicate k of the baseline saw, so the difference is the design's, not the dice's. "
             "Dot: the difference of the two probabilities; thin line: Newcombe's paired 95 % interval; pale bar: "
             "the interval two independent samples of the same sizes would give. Blue: safer, vermilion: riskier, grey: "
-            "indistinguishable at the study's confidence.", "forest plot of paired probability differences")
+            "indistinguishable at the study's confidence.",
+            "forest plot of paired differences against the baseline: " + ", ".join(
+                f"{count} {verdict}" for verdict, count in comparison["verdict"].value_counts().items()))
         section["comparison"] = _comparison_table(comparison)
     if medians is not None:
         section["medians"] = _median_table(medians)

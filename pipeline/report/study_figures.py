@@ -44,7 +44,7 @@ from ..vocabulary import (
     quantity,
 )
 from .cells import format_probability
-from .style import MAX_WIDTH, SMALL_PT, figure_style, label_width, subplots_wrapped
+from .style import MAX_WIDTH, SMALL_PT, figure_style, label_width, log_ticks, subplots_wrapped
 
 #: the two events the probability figure shows: steady contact and the whirl that matters
 FIGURE_EVENTS: tuple[str, ...] = HEADLINE_EVENTS
@@ -441,6 +441,7 @@ def _line_panels(sub, panels: list[tuple[str, pd.DataFrame, list[float]]], serie
             ax.axhline(target, color="red", ls="--", lw=1.2, label=f"target half-width {target:g}")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        log_ticks(ax)
         _plain_log_ticks(ax)
         ax.set_title(title)
         if k % ncols == 0:

@@ -237,8 +237,18 @@ def probabilities_section(tables: Tables, scenarios: list[str]) -> dict[str, Any
             lambda: sf.probability_intervals(frame, scenarios=scenarios, labels=_labels(tables)),
             f"{EVENTS['contact_after_burn_in'].short} and {EVENTS['backward_whirl_in_contact'].short} per scenario: "
             f"the dots are the estimates, the bars their 95 % Wilson intervals.",
-            "probabilities of contact after burn-in and of backward whirl in contact per scenario")
+            _probability_alt(frame, tables))
     return section
+
+
+def _probability_alt(frame: pd.DataFrame, tables) -> str:
+    """The figure's result in words: the range of P(contact after burn-in) over the scenarios."""
+    rows = frame[frame["event"] == "contact_after_burn_in"]
+    if rows.empty:
+        return "probabilities of backward whirl in contact per scenario"
+    low, high = rows.loc[rows["estimate"].idxmin()], rows.loc[rows["estimate"].idxmax()]
+    return (f"P(contact after burn-in) per scenario, from {low['estimate']:.3g} ({_label(tables, low['scenario'])}) "
+            f"to {high['estimate']:.3g} ({_label(tables, high['scenario'])}), with backward whirl in contact beside it")
 
 
 def distributions_section(tables: Tables, results: pd.DataFrame, scenarios: list[str]) -> dict[str, Any]:

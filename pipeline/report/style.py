@@ -109,3 +109,12 @@ def subplots_wrapped(n: int, max_columns: int, panel_width: float, panel_height:
     for ax in flat[n:]:
         ax.remove()
     return figure, flat[:n], (rows, columns)
+
+
+def log_ticks(ax, axis: str = "both") -> None:
+    """Label only the decades of a log axis: matplotlib also labels the minor ticks (2, 3, ...) of an
+    axis spanning about a decade, and on a short axis those labels run into each other."""
+    from matplotlib.ticker import NullFormatter
+
+    for name in ("x", "y") if axis == "both" else (axis,):
+        getattr(ax, f"{name}axis").set_minor_formatter(NullFormatter())

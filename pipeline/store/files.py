@@ -99,8 +99,11 @@ def _jsonable(value: Any) -> Any:
     return value if isinstance(value, (int, str)) or value is None else str(value)
 
 
-def write_table(frame: pd.DataFrame, path: str | Path, metadata: dict) -> str:
-    """Write ``frame`` to ``path`` atomically with ``metadata`` and its content digest.
+def write_table(frame: pd.DataFrame, path: str | Path, metadata: dict, units: dict[str, str] | None = None) -> str:
+    """Write ``frame`` to ``path`` atomically with ``metadata`` and its content digest; ``units``
+    (column -> unit, :mod:`pipeline.data_dictionary`) go into each field's Parquet metadata under
+    ``unit`` (``pyarrow.parquet.read_schema(path).field(name).metadata``). The digest is of the
+    values only: a unit changes no digest.
 
     The file is written under a temporary name in the same folder, flushed to disk and
     renamed into place, so a reader sees either the old file or the whole new one. Returns
@@ -110,6 +113,10 @@ def write_table(frame: pd.DataFrame, path: str | Path, metadata: dict) -> str:
     path.parent.mkdir(parents=True, exist_ok=True)
     table = pa.Table.from_pandas(frame, preserve_index=False)
     digest = frame_digest(table.to_pandas())
+    if units:
+        fields = [f.with_metadata({**(f.metadata or {}), b"unit": units[f.name].encode()}) if f.name in units else f
+                  for f in table.schema]
+        table = table.cast(pa.schema(fields, metadata=table.schema.metadata))
     document = {**metadata, "format": FORMAT_VERSION, "digest": digest}
     table = table.replace_schema_metadata({**(table.schema.metadata or {}),
                                            METADATA_KEY: json.dumps(_jsonable(document)).encode()})

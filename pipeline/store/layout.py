@@ -39,6 +39,20 @@ from .result_schema import result_problem
 from .end_states import STATE_NAME, lineage_hash, read_end_state_document, state_name
 from .lock import study_lock
 
+
+def column_units(table: str, columns) -> dict[str, str]:
+    """Each column's unit from the data dictionary (a column it does not know gets none; a test
+    keeps the dictionary complete)."""
+    from ..data_dictionary import unit
+
+    units = {}
+    for name in columns:
+        try:
+            units[str(name)] = unit(table, str(name))
+        except KeyError:
+            continue
+    return units
+
 #: The study keys that decide the design (and, through it, the results).
 SAMPLING_KEYS = ("seed", "simulation", "scenarios", "sweeps", "grids", "audit", "sensitivity", "candidates", "envelope")
 
@@ -547,7 +561,7 @@ class StudyStore:
         digests = {}
         for name, table in tables.items():
             digests[name] = write_table(table, self.analysis_dir / f"{name}.parquet",
-                                        {"kind": f"analysis/{name}", **provenance})
+                                        {"kind": f"analysis/{name}", **provenance}, column_units(name, table.columns))
         for path in self.analysis_dir.glob("*.parquet"):
             if path.stem not in tables:
                 path.unlink()

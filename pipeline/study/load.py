@@ -94,6 +94,7 @@ def load_study(path: str | Path) -> Study:
     if study.audit is not None:
         for name, case in study.audit.cases.items():
             _check_fixed_keys(f"audit.cases.{name}.set", case.set, [], source)
+    _check_one_target(study, source)
     from ..model.params import load_params
 
     base = load_params(study.bha_path)
@@ -102,6 +103,19 @@ def load_study(path: str | Path) -> Study:
     _check_window(study, base, source)
     _check_adaptive_step(study, base, source)
     return study
+
+
+def _check_one_target(study: Study, source: str) -> None:
+    """A study has one absolute precision target: the half-width its precision sampling stops at
+    is the one its targets table judges by (two targets in one report read as a contradiction)."""
+    target = study.analysis.target_half_width
+    rules = [("scenarios.precision.half_width", study.scenarios.precision)]
+    rules += [(f"scenarios.cases.{name}.precision.half_width", case.precision)
+              for name, case in study.scenarios.cases.items()]
+    for key, rule in rules:
+        if rule is not None and rule.half_width is not None and rule.half_width != target:
+            raise ConfigError("analysis.target_half_width", f"{target:g} differs from {key} {rule.half_width:g}: "
+                              f"a study has one precision target (set both to {rule.half_width:g})", source)
 
 
 #: What a candidate may not set, and why: it is a design, compared at the operating points and

@@ -98,7 +98,10 @@ def test_nested_overrides_are_the_same_study_as_dotted_ones(tmp_path, monkeypatc
     is the study ``set: {stabilizer.diameter: 0.31}`` is: the same overrides and the same study hash,
     so no realization is recomputed when a file changes form."""
     monkeypatch.chdir(tmp_path)
-    dotted_path = _project_with(tmp_path, lambda c: None)
+    def dot(config):
+        config["candidates"]["designs"]["stabilizer-310"] = {"set": {"stabilizer.diameter": 0.310}}
+        config["scenarios"]["cases"]["fast"]["set"] = {"operation.rpm": 55.0}
+    dotted_path = _project_with(tmp_path, dot)
 
     def nest(config):
         config["candidates"]["designs"]["stabilizer-310"] = {"set": {"stabilizer": {"diameter": 0.310}}}
@@ -126,3 +129,16 @@ def test_a_bad_nested_override_is_refused_by_its_dotted_name(tmp_path, monkeypat
     with pytest.raises(ConfigError) as error:
         load_study(path)
     assert needle in str(error.value)
+
+
+def test_a_study_with_two_precision_targets_is_refused(tmp_path, monkeypatch):
+    """The precision rule's half-width is the one the targets judge by: a different
+    analysis.target_half_width would put two targets in one report (issue 25)."""
+    monkeypatch.chdir(tmp_path)
+
+    def edit(config):
+        config["analysis"]["target_half_width"] = 0.05
+    with pytest.raises(ConfigError) as error:
+        load_study(_project_with(tmp_path, edit))
+    assert error.value.key == "analysis.target_half_width"
+    assert "differs from scenarios.precision.half_width 0.1" in str(error.value)

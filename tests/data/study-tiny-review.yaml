@@ -18,19 +18,19 @@ operation:
 
 analysis:
   confidence: 0.95
-  target_half_width: 0.05
+  target_half_width: 0.1   # the precision rule's half-width below: one target per study
   bootstrap: 50
   max_failed_fraction: 0.05
 candidates:
   baseline: paper-bha
   designs:
     paper-bha: {}
-    stabilizer-310: {set: {stabilizer.diameter: 0.310}}
+    stabilizer-310: {set: {stabilizer: {diameter: 0.310}}}  # nested: dvc exp run -S reaches it
 scenarios:
   replicates: 16
   precision: {half_width: 0.1, max_replicates: 96, batch: 32}
   cases:
-    fast: {medium: air, set: {operation.rpm: 55.0}}
+    fast: {medium: air, set: {operation: {rpm: 55.0}}}
 envelope:
   medium: air
   target: 0.1

@@ -22,7 +22,7 @@ MEASURE = """() => {
   const box = e => e.getBoundingClientRect();
   const conclusions = document.querySelector('#conclusions');
   // the first table after the conclusions (which hold the verdict and what was studied)
-  const table = [...document.querySelectorAll('table')].find(t => !conclusions.contains(t));
+  const table = [...document.querySelectorAll('table')].find(t => !(conclusions && conclusions.contains(t)));
   return {
     scrollWidth: document.documentElement.scrollWidth,
     innerWidth: window.innerWidth,
@@ -105,7 +105,9 @@ def test_report_in_headless_chromium(variant, request):
     assert screenshot.stat().st_size > 50_000
 
 
-PROJECT_REPORTS = sorted((Path(__file__).resolve().parents[2] / "reports").glob("*.html"))
+# every study's report (not the page of bha compare, which has no conclusions)
+PROJECT_REPORTS = sorted(p for p in (Path(__file__).resolve().parents[2] / "reports").glob("*.html")
+                         if p.stem != "compare")
 
 
 @pytest.mark.skipif(not PROJECT_REPORTS, reason="no report under reports/ (dvc repro makes them)")

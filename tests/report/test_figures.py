@@ -408,3 +408,21 @@ def test_long_scenario_labels_are_cut_in_the_middle_and_stay_distinct():
     a, b = "a" * 30 + "1" + "z" * 30, "a" * 30 + "2" + "z" * 30
     assert sf._names([a, b], None) == [a, b]
     assert sf._names(["p", "q"], {"p": long, "q": "mud"}) == [cut, "mud"]
+
+
+def test_an_envelope_at_one_weight_on_bit_is_one_bar_per_candidate():
+    """A line over weight on bit through one point draws nothing: one bar per candidate instead,
+    reaching its limit (issue 25)."""
+    import pandas as pd
+
+    from pipeline.report.review_sections import envelope_chart
+
+    envelope = pd.DataFrame({"candidate": ["a", "b"], "weight_on_bit": [2e4, 2e4], "rpm_limit": [42.0, 46.0],
+                             "rpm_low": [41.0, 45.0], "rpm_high": [43.0, float("nan")], "target": [0.1, 0.1],
+                             "event": ["contact_after_burn_in"] * 2})
+    fig = envelope_chart(envelope, {"rpm": 45.0, "weight_on_bit": 2e4}, (30.0, 60.0))
+    ax = fig.axes[0]
+    bars = [p for p in ax.patches if p.get_width() > 0]
+    assert sorted(p.get_x() + p.get_width() for p in bars) == [42.0, 46.0]
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["a", "b"]
+    plt.close(fig)

@@ -9,6 +9,7 @@ import base64
 import html
 import re
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -78,8 +79,9 @@ def _overlaps(boxes: list[list[float]]) -> list[tuple]:
 def test_the_first_screen_holds_the_verdict_and_the_studied_bha(variant, request):
     rendered = request.getfixturevalue(variant)
     layout, ticks = _pages(rendered.report_path, LAYOUT, svgs=True)
-    assert layout["reviewedTop"] is not None and layout["reviewedTop"] < FIRST_SCREEN["height"]
+    assert layout["reviewedTop"] is not None, "every report says what was studied"
     if variant == "review_report":
+        assert layout["reviewedTop"] < FIRST_SCREEN["height"]
         assert layout["verdictTop"] is not None, "a design review opens with its verdict table"
         assert layout["verdictBottom"] <= FIRST_SCREEN["height"], layout
         assert layout["verdictBottom"] <= layout["reviewedTop"]
@@ -87,6 +89,25 @@ def test_the_first_screen_holds_the_verdict_and_the_studied_bha(variant, request
     for figure in ticks:
         for axis in figure:
             assert _overlaps(axis["boxes"]) == [], f"tick labels overlap on {axis['id']}"
+
+
+PROJECT_REPORTS = sorted(p for p in (Path(__file__).resolve().parents[2] / "reports").glob("*.html")
+                         if p.stem != "compare")
+
+
+@pytest.mark.skipif(not PROJECT_REPORTS, reason="no report under reports/ (dvc repro makes them)")
+@pytest.mark.parametrize("report", PROJECT_REPORTS, ids=lambda p: p.stem)
+def test_the_shipped_reports_first_screens(report):
+    """The same checks on the reports ``dvc repro`` made in this checkout (a review's verdict on the
+    first screen; no table wider than its box; no overlapping tick labels)."""
+    layout, ticks = _pages(report, LAYOUT, svgs=True)
+    assert layout["reviewedTop"] is not None
+    if layout["verdictTop"] is not None:
+        assert layout["verdictBottom"] <= FIRST_SCREEN["height"] and layout["reviewedTop"] < FIRST_SCREEN["height"]
+    assert layout["overflowing"] == [], layout["overflowing"]
+    for figure in ticks:
+        for axis in figure:
+            assert _overlaps(axis["boxes"]) == [], f"{report.name}: tick labels overlap on {axis['id']}"
 
 
 def _verdict_rows(text: str) -> list[str]:
@@ -164,7 +185,8 @@ def test_the_worst_member_replays_bit_for_bit(review_report, capsys, monkeypatch
 ])
 def test_a_bad_replay_is_refused_by_name(review_report, capsys, monkeypatch, extra, needle):
     monkeypatch.chdir(review_report.root)
-    code = main(["trajectory", "--study", f"configs/{review_report.name}.yaml", *extra])
+    study_file = review_report.tables["worst_members"]["command"].iloc[0].split()[3]
+    code = main(["trajectory", "--study", study_file, *extra])
     assert code == 2 and needle in capsys.readouterr().err
 
 
@@ -174,3 +196,25 @@ def test_a_replay_needs_a_study_and_a_study_file_that_exists(review_report, caps
     assert "give --study FILE too" in capsys.readouterr().err
     assert main(["trajectory", "--study", "configs/nope.yaml", "--realization", "3"]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_printing_gives_a_summary_page_first(review_report, tmp_path):
+    """Printed to PDF, the navigation is gone, the conclusions (verdict, what was studied, findings)
+    end their page and no table is cut at the page's edge."""
+    playwright = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+    if CHROMIUM is None:
+        pytest.skip("no Chromium on this machine (.ci/run installs Debian's chromium)")
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox", "--disable-gpu"])
+        page = browser.new_page()
+        page.goto(review_report.report_path.as_uri(), wait_until="load")
+        page.emulate_media(media="print")
+        styles = page.evaluate("""() => ({
+          nav: getComputedStyle(document.querySelector('nav')).display,
+          breakAfter: getComputedStyle(document.querySelector('#conclusions')).breakAfter,
+          wraps: [...document.querySelectorAll('.table-wrap')].map(w => getComputedStyle(w).overflowX)})""")
+        pdf = page.pdf(format="A4")
+        browser.close()
+    assert styles["nav"] == "none" and styles["breakAfter"] == "page"
+    assert set(styles["wraps"]) == {"visible"}
+    assert pdf[:5] == b"%PDF-" and pdf.count(b"/Type /Page\n") + pdf.count(b"/Type /Page ") + pdf.count(b"/Type/Page") >= 2

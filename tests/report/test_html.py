@@ -176,7 +176,8 @@ def _study_images(rendered) -> dict[str, int]:
     sobol = tables.get("sobol")
     convergence = tables.get("convergence_probability")
     return {
-        "conclusions": 0, "summary": 0, "configuration": 0,
+        # the schematic of the studied BHA in its hole, drawn from the designs table
+        "conclusions": 0, "summary": 0, "configuration": int(tables.get("designs") is not None),
         # the log-survival of first contacts (and the rpm curve of an envelope)
         "rates": int(tables.get("rate_survival") is not None and (tables["rate_survival"]["event"] == "contact").any())
         + int(tables.get("envelope_curve") is not None and len(tables["envelope_curve"]) > 0),
@@ -222,10 +223,10 @@ def test_every_image_is_an_embedded_figure_and_one_per_figure(variant, request):
 
 def test_tiny_report_draws_every_kind_of_figure(tiny_report):
     # rates (log-survival), probabilities, distributions, Sobol, convergence, and each recorded
-    # trajectory
+    # trajectory, and the schematic of the studied BHA
     n_recorded = tiny_report.trajectories["realization"].nunique()
     assert n_recorded == len(tiny_report.config["scenarios"]["cases"]) * tiny_report.config["simulation"]["record_per_scenario"]
-    assert tiny_report.drawn == 5 + n_recorded
+    assert tiny_report.drawn == 6 + n_recorded
 
 
 def test_nothing_is_fetched_from_outside_the_file(tiny_report):
@@ -324,7 +325,8 @@ def test_study_without_sensitivity_design_renders(no_sensitivity_report, tiny_re
     # rates (log-survival), probabilities, distributions, convergence (one panel) and the recorded
     # trajectories: no Sobol figure
     n_recorded = no_sensitivity_report.trajectories["realization"].nunique()
-    assert no_sensitivity_report.drawn == len(_images(text)) == 4 + min(MAX_TRAJECTORIES, n_recorded)
+    # + 1: the schematic of the studied BHA
+    assert no_sensitivity_report.drawn == len(_images(text)) == 5 + min(MAX_TRAJECTORIES, n_recorded)
     # an empty sobol table means the same as none
     tables = dict(tiny_report.tables, sobol=tiny_report.tables["sobol"].iloc[0:0])
     text = render_report(tiny_report.study, tables, tiny_report.results, tiny_report.trajectories.iloc[0:0])
@@ -339,7 +341,7 @@ def test_all_constant_sobol_draws_no_bars(all_constant_report):
     assert "contacted_after_burn_in did not vary over the design" in section
     assert "<img" not in section and "<table" not in section
     n_recorded = all_constant_report.trajectories["realization"].nunique()
-    assert all_constant_report.drawn == 4 + min(MAX_TRAJECTORIES, n_recorded)  # with the rates' figure
+    assert all_constant_report.drawn == 5 + min(MAX_TRAJECTORIES, n_recorded)  # the rates' figure, the schematic
 
 
 def test_trajectories_one_per_scenario_first_and_at_most_six(tiny_report):
@@ -446,8 +448,14 @@ def test_the_design_review_section(review_report):
     for row in comparison[comparison.event == "contact_after_burn_in"].itertuples():
         assert f"{row.scenario}: {row.candidate}" in text
         assert f"[{row.ci_low:+.3f}, {row.ci_high:+.3f}]" in text
-    assert 'alt="forest plot of paired probability differences"' in text
-    assert 'alt="severity against rotation speed"' in text and "Safe rpm intervals and unsafe bands" in text
+    # the alt texts state the figures' results: the verdict counts, each design's safe speeds
+    counts = comparison["verdict"].value_counts()
+    assert 'alt="forest plot of paired differences against the baseline: ' + ", ".join(
+        f"{n} {v}" for v, n in counts.items()) + '"' in text
+    bands = tables["envelope_bands"]
+    first = bands.iloc[0]
+    assert f'alt="severity against rotation speed: {first.candidate} at {first.weight_on_bit / 1e3:g} kN safe at' in text
+    assert "Safe rpm intervals and unsafe bands" in text
     assert "not of an hour of drilling" in text  # the probability curve says which window it is of
     curve = tables["envelope_curve"]
     assert len(curve) == 2 * 2 * 9  # two candidates x two weights on bit x nine lattice speeds
@@ -463,7 +471,8 @@ def test_the_rare_event_section(rare_report):
     row = rare.iloc[0]
     assert f"{row.probability:.3g} [{row.ci_low:.2g}, {row.ci_high:.2g}]" in text
     assert f"[{row.plain_ci_low:.2g}, {row.plain_ci_high:.2g}]" in text
-    assert 'alt="rare-event probabilities by subset simulation and plain Monte Carlo"' in text
+    # the alt text states the result: each scenario's estimate
+    assert f'alt="rare-event probabilities by subset simulation: {row.scenario} {row.probability:.3g}' in text
     # the repeats (issue 24): the estimate is their mean, each is listed, the interval is the wider
     repeats = rare_report.tables["rare_event_repeats"]
     assert len(repeats) == row.repeats == 3 and repeats["seed"].nunique() == 3

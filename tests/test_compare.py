@@ -1,0 +1,95 @@
+"""``bha compare``: the metrics and curves of commits, DVC experiments and the workspace side by side
+in one offline page, opened in a real headless Chromium; bad revisions are refused by name."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from pipeline.cli import main
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+ENV = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
+       "GIT_COMMITTER_EMAIL": "t@t"}
+
+
+def _git(*args):
+    subprocess.run(["git", *args], check=True, capture_output=True, env=ENV)
+
+
+def _write(metrics: dict, ratio: float) -> None:
+    Path("data/review/plots").mkdir(parents=True, exist_ok=True)
+    Path("data/review/metrics.json").write_text(json.dumps(metrics))
+    Path("data/review/plots/rate_ratio.csv").write_text(
+        f"label,estimate,low,high,verdict\nc / op,{ratio},{ratio / 2},{ratio * 2},safer\n")
+    Path("data/review/plots/rate_curve.csv").write_text(
+        "series,candidate,weight_on_bit,rpm,rate_per_hour,ci_low,ci_high,classification\n"
+        + "".join(f"b at 20 kN,b,20000,{rpm},{rpm / 10 * ratio},0,1,safe\n" for rpm in (40, 41, 42)))
+
+
+@pytest.fixture
+def history(tmp_path, monkeypatch):
+    """A repository with two commits of a study's kept files and a DVC-experiment ref on the second."""
+    monkeypatch.chdir(tmp_path)
+    _git("init", "-q")
+    Path("README").write_text("x")
+    _git("add", "-A")
+    _git("commit", "-qm", "no data yet")
+    _write({"realizations": 100, "rate_ratio_contact": {"c_op": 0.12}}, 0.12)
+    _git("add", "-A")
+    _git("commit", "-qm", "first")
+    _write({"realizations": 100, "rate_ratio_contact": {"c_op": 0.3}}, 0.3)
+    _git("add", "-A")
+    _git("commit", "-qm", "second")
+    _git("update-ref", "refs/exps/ab/cdef0123/tame-kite", "HEAD")
+    _write({"realizations": 200, "rate_ratio_contact": {"c_op": 0.3}}, 0.3)  # the workspace, uncommitted
+    return tmp_path
+
+
+def test_revisions_side_by_side_offline(history, capsys):
+    assert main(["compare", "HEAD~1", "tame-kite", "workspace", "--out", "reports/compare.html"]) == 0
+    page = (history / "reports" / "compare.html").read_text()
+    # the changed metrics are highlighted, the unchanged one is not
+    assert "<tr class='changed'><td>rate_ratio_contact.c_op</td><td class='num'>0.12</td><td class='num'>0.3</td>" in page
+    assert "<tr class='changed'><td>realizations</td><td class='num'>100</td><td class='num'>100</td>" \
+           "<td class='num'>200</td>" in page
+    assert "2 of 2 metrics differ" in page
+    assert page.count("<img ") == 2  # the rate curve and the ratio intervals
+    if CHROMIUM is None:
+        pytest.skip("no Chromium on this machine (.ci/run installs Debian's chromium)")
+    playwright = pytest.importorskip("playwright.sync_api")
+    requests = []
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+        view = browser.new_page(viewport={"width": 1280, "height": 800})
+        view.on("request", lambda r: requests.append(r.url))
+        view.goto((history / "reports" / "compare.html").as_uri(), wait_until="load")
+        images = view.evaluate("() => [...document.images].map(i => [i.complete, i.naturalWidth])")
+        wide = view.evaluate("() => document.documentElement.scrollWidth <= window.innerWidth")
+        browser.close()
+    assert images and all(done and width > 0 for done, width in images)
+    assert wide
+    assert [u for u in requests if not u.startswith(("file:", "data:"))] == []
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["no-such-rev"], "neither a git revision nor a DVC experiment"),
+    (["HEAD~2"], "keeps no data/<study>/metrics.json"),
+    (["HEAD", "--study", "other"], "keeps no data/<study>/metrics.json for other"),
+    (["HEAD", "--out", "data/compare.html"], "inside reports/"),
+    (["HEAD", "--out", "reports/compare.txt"], "must end in .html"),
+])
+def test_a_bad_revision_or_output_is_refused_by_name(history, capsys, argv, needle):
+    assert main(["compare", *argv]) == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_a_corrupt_metrics_file_is_named(history, capsys):
+    Path("data/review/metrics.json").write_text("{not json")
+    assert main(["compare", "workspace"]) == 2
+    assert "data/review/metrics.json at workspace is not JSON" in capsys.readouterr().err
