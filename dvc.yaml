@@ -127,12 +127,13 @@ stages:
         - pipeline/store
         - pipeline/data_dictionary.py
         - pipeline/analysis
-        - pipeline/model/__init__.py
-        - pipeline/model/config_input.py
-        - pipeline/model/equations.py
-        - pipeline/model/kernel.py
-        - pipeline/model/params.py
-        - pipeline/model/solver.py
+        # a review's worst members are replayed through the kernel, exactly as simulate ran them
+        - pipeline/model
+        - pipeline/replay.py
+        - pipeline/cli_output.py
+        - pipeline/worker.py
+        - pipeline/cluster.py
+        - pipeline/sampling.py
         - pipeline/study
         - pipeline/paper.py
         - pipeline/vocabulary.py

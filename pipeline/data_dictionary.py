@@ -897,3 +897,14 @@ def column(table: str, name: str) -> Column:
 def unit(table: str, name: str) -> str:
     """The unit of column ``name`` of ``table`` (see :func:`column`)."""
     return column(table, name).unit
+
+
+# The worst members' trajectories, replayed by the analyze stage for a review's report: the columns
+# and meanings of a recorded trajectory file.
+TABLES["worst_trajectories"] = Table(
+    "worst member x recorded time",
+    "Each candidate's worst member by peak contact force after the burn-in (worst_members), replayed exactly "
+    "by the analyze stage and recorded like a trajectory file; only a study with candidates.",
+    TABLES["trajectories"].columns)
+for _name in TABLES["trajectories"].columns:
+    TABLE_COLUMNS[("worst_trajectories", _name)] = column("trajectories", _name)

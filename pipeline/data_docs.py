@@ -17,8 +17,9 @@ from .data_dictionary import TABLES, column
 LOCATIONS = {"design": "design.parquet", "results": "results/part-FFFFFFF-LLLLLLL.parquet",
              "trajectories": "trajectories/trajectories-FFFFFFF-LLLLLLL.parquet"}
 
-#: Tables written by something other than the analyze stage (no identity columns added).
-NOT_ANALYSIS = frozenset(LOCATIONS)
+#: Tables without the identity columns: those the analyze stage does not write, and the replayed
+#: worst trajectories (a trajectory file's columns, like the recorded ones).
+NOT_ANALYSIS = frozenset(LOCATIONS) | {"worst_trajectories"}
 
 
 def table_columns(name: str) -> list[str]:

@@ -14,11 +14,37 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from .cli_output import output_path, print_summary
 from .model.params import ConfigError, load_params
 from .store import display_path
 from .vocabulary import Status
+
+
+def replay_members(study, design: pd.DataFrame, realizations, base=None) -> pd.DataFrame:
+    """The recorded trajectories of ``realizations`` (rows of ``design``), each replayed as the
+    simulate stage ran it: one long table ``realization, scenario, replicate, t, x, y, ...`` as the
+    store's trajectory files have it."""
+    from .model.solver import simulate_ensemble
+    from .sampling import DESIGN_COLUMNS, phases_from_seed
+    from .worker import member_params, run_settings
+
+    base = base if base is not None else load_params(study.bha_path)
+    parameter_columns = [c for c in design.columns if c not in DESIGN_COLUMNS]
+    simulation = study.model_dump(mode="json")["simulation"]
+    indexed = design.set_index("realization", drop=False)
+    frames = []
+    for realization in realizations:
+        row = indexed.loc[int(realization)]
+        params = member_params(base, row, parameter_columns)
+        settings = run_settings(simulation, float(row["dt"]), str(row["stepping"]))
+        phases = phases_from_seed(int(row["seed"]), settings.t_end, params.excitation_collision_frequency)
+        frame = simulate_ensemble(params, [phases], settings, record=[0]).trajectories[0].copy()
+        for column in ("replicate", "scenario", "realization"):
+            frame.insert(0, column, row[column])
+        frames.append(frame)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
 def replay_command(args: argparse.Namespace) -> int:

@@ -44,7 +44,7 @@ from ..vocabulary import (
     quantity,
 )
 from .cells import format_probability
-from .style import MAX_WIDTH, SMALL_PT, figure_style, label_width, log_ticks, subplots_wrapped
+from .style import MAX_WIDTH, SMALL_PT, figure_style, label_width, subplots_wrapped
 
 #: the two events the probability figure shows: steady contact and the whirl that matters
 FIGURE_EVENTS: tuple[str, ...] = HEADLINE_EVENTS
@@ -395,14 +395,15 @@ def _reference_slope(ax, sizes: np.ndarray, widths: np.ndarray) -> None:
 
 
 def _plain_log_ticks(ax) -> None:
-    """Log axes labelled 10, 20, 50 and 0.05, not 10^1 and 5x10^-2; minor ticks labelled at 2, 3, 5."""
+    """Log axes labelled 10, 20, 50 and 0.05, not 10^1 and 5x10^-2; minor ticks labelled at 2 and 5
+    (3 sits 0.18 decade above 2: on a short panel their labels overlapped)."""
     plain = matplotlib.ticker.FuncFormatter(lambda value, _: f"{value:g}")
 
     def minor(value: float, _) -> str:
         if value <= 0:
             return ""
         mantissa = round(value / 10 ** math.floor(math.log10(value)), 6)
-        return f"{value:g}" if mantissa in (2.0, 3.0, 5.0) else ""
+        return f"{value:g}" if mantissa in (2.0, 5.0) else ""
 
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_formatter(plain)
@@ -441,7 +442,6 @@ def _line_panels(sub, panels: list[tuple[str, pd.DataFrame, list[float]]], serie
             ax.axhline(target, color="red", ls="--", lw=1.2, label=f"target half-width {target:g}")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        log_ticks(ax)
         _plain_log_ticks(ax)
         ax.set_title(title)
         if k % ncols == 0:

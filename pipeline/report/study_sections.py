@@ -466,4 +466,27 @@ def trajectories_section(tables: Tables, trajectories: pd.DataFrame,
             f"y(t) with ±c₀ dashed; (c) whirl angle and whirl speed (faint; bold: its mean over one "
             f"revolution); (d, e) phase portraits; (f) the stabilizer contact phase angle.",
             f"trajectory panels of realization {realization}", fmt="png"))
-    return {"figures": figures, "total": total, "shown": len(chosen)}
+    return {"figures": figures, "total": total, "shown": len(chosen), "worst": worst_figures(tables, results)}
+
+
+def worst_figures(tables: Tables, results: pd.DataFrame) -> list[dict[str, Any]]:
+    """Each candidate's worst member (``worst_trajectories``, replayed by the analyze stage), drawn
+    like a recorded one, with the command that replays it."""
+    worst, frames = table(tables, "worst_members"), table(tables, "worst_trajectories")
+    clearance = settings_of(tables).get("collar_clearance")
+    if worst is None or frames is None or clearance is None:
+        return []
+    figures = []
+    for row in worst[worst["realization"].isin(frames["realization"].unique())
+                     & (worst["criterion"] == "peak_contact_force_after_burn_in")].itertuples():
+        frame = frames[frames["realization"] == row.realization].sort_values("t")
+        title = f"{row.candidate}: worst member by peak contact force, {row.value / 1e3:.4g} kN (realization {row.realization})"
+        markers = _member_markers(results, row.realization, settings_of(tables).get("burn_in"))
+        figures.append(embed_figure(
+            lambda frame=frame, title=title, markers=markers: trajectory_panels(frame, clearance, title, **markers),
+            f"{row.candidate}'s worst member: realization {row.realization} ({row.scenario}, replicate "
+            f"{row.replicate}), the largest peak wall force after the burn-in of the design's ok members, "
+            f"{row.value / 1e3:.4g} kN. Replayed exactly by `{row.command}`. Panels as in the figures above.",
+            f"trajectory of {row.candidate}'s worst member, realization {row.realization}: peak contact force "
+            f"{row.value / 1e3:.4g} kN", fmt="png"))
+    return figures

@@ -25,12 +25,27 @@ from ..analysis.study_tables import (
 )
 from ..analysis.sequential import results_plan
 from ..model.params import load_params
+from ..replay import replay_members
 from ..store import StudyStore, display_path
 
 
 class StudyFailed(RuntimeError):
     """Too many members of a scenario (or of the Sobol design) failed for its statistics to be
     trusted."""
+
+
+#: A review's report draws each candidate's worst member (largest peak force after the burn-in),
+#: up to this many: a drawn trajectory is a PNG of about 0.2 MB.
+MAX_WORST_DRAWN = 4
+
+
+def worst_to_draw(tables: dict[str, pd.DataFrame]) -> list[int]:
+    """The realizations a design review's report draws: each candidate's worst by peak force."""
+    worst = tables.get("worst_members")
+    if worst is None or worst.empty or not (worst["candidate"].astype(str) != "").any():
+        return []
+    rows = worst[worst["criterion"] == "peak_contact_force_after_burn_in"]
+    return [int(r) for r in rows["realization"].head(MAX_WORST_DRAWN)]
 
 
 def run_analyze(study, study_file, log=print) -> dict[str, pd.DataFrame]:
@@ -45,8 +60,13 @@ def run_analyze(study, study_file, log=print) -> dict[str, pd.DataFrame]:
         # bha simulate)
         rare = {spec.name: store.read_rare_repeats(digest, spec)
                 for spec in study.expanded_scenarios() if spec.rare_event is not None}
-        tables = analyze_tables(study, results.frame, load_params(study.bha_path), design, rare,
-                                store.study_file)
+        base = load_params(study.bha_path)
+        tables = analyze_tables(study, results.frame, base, design, rare, store.study_file)
+        worst = worst_to_draw(tables)
+        if worst:
+            # the kernel replays them exactly (pipeline.replay); the report draws them
+            log(f"replaying {len(worst)} worst member{'s' if len(worst) != 1 else ''} for the report")
+            tables["worst_trajectories"] = replay_members(study, design, worst, base)
         store.write_analysis(tables, {"design_hash": digest, "results_hash": results.digest})
         store.write_metrics(metrics(tables), plot_tables(tables))
     over = failure_verdicts(tables["failures"], study.analysis.max_failed_fraction)
