@@ -244,6 +244,12 @@ plots:
       y:
         data/design-review/plots/rate_curve.csv: rate_per_hour
       y_label: first wall contacts per hour of drilling
+  - First-contact rate per hour of each candidate and case with its 95 % interval, design review:
+      template: interval
+      x: estimate
+      x_label: first wall contacts per hour of drilling (exact Poisson interval)
+      y:
+        data/design-review/plots/rates.csv: label
   - Rate ratio candidate / baseline with its 95 % interval, design review:
       template: interval
       x: estimate

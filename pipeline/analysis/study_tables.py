@@ -307,10 +307,11 @@ def metrics(tables: dict[str, pd.DataFrame]) -> dict:
 
 
 def plot_tables(tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
-    """The CSV files ``dvc plots`` draws."""
+    """The CSV files ``dvc plots`` draws (their columns stay as they are: a plot template reads them)."""
     plots = {}
     if "convergence_probability" in tables:
         conv = tables["convergence_probability"]
+        conv = conv.drop(columns=[c for c in identity.IDENTITY_COLUMNS if c in conv.columns])
         plots["convergence_probability"] = conv[conv.event == "contact_after_burn_in"]
     else:
         plots["convergence_probability"] = pd.DataFrame(columns=["scenario", "sample_size", "half_width"])
@@ -318,14 +319,21 @@ def plot_tables(tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
         table = tables["sobol"].copy()
         table["label"] = table["quantity"] + ": " + table["parameter"]
         plots["sobol"] = table[["label", "quantity", "parameter", "S1", "ST", "ST_conf"]]
+    else:
+        plots["sobol"] = pd.DataFrame(columns=["label", "ST"])
+    # a design review's: the envelope's rate curve, each case's rate and each candidate's rate ratio
     curve = tables.get("envelope_curve")
     if curve is not None and "rate_per_hour" in curve and not curve.empty:
         frame = curve[["candidate", "weight_on_bit", "rpm", "rate_per_hour", "ci_low", "ci_high", "classification"]]
         frame.insert(0, "series", [f"{c or 'design'} at {w / 1e3:g} kN" for c, w in zip(frame.candidate, frame.weight_on_bit)])
         plots["rate_curve"] = frame
     if "verdicts" in tables:
-        rows = tables["verdicts"]
-        rows = rows[(rows["event"] == "contact") & np.isfinite(rows["ratio"].astype(float))]
+        rows = tables["verdicts"][tables["verdicts"]["event"] == "contact"]
+        rated = rows[np.isfinite(rows["rate_per_hour"].astype(float))]
+        plots["rates"] = pd.DataFrame({"label": rated["candidate"] + " / " + rated["case"],
+                                       "estimate": rated["rate_per_hour"], "low": rated["rate_low"],
+                                       "high": rated["rate_high"]})
+        rows = rows[np.isfinite(rows["ratio"].astype(float))]
         plots["rate_ratio"] = pd.DataFrame({"label": rows["candidate"] + " / " + rows["case"],
                                             "estimate": rows["ratio"], "low": rows["ratio_low"],
                                             "high": rows["ratio_high"], "verdict": rows["verdict"]})
@@ -333,6 +341,4 @@ def plot_tables(tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
         rare = tables["rare_events"]
         plots["rare_events"] = pd.DataFrame({"label": rare["scenario"], "estimate": rare["probability"],
                                              "low": rare["ci_low"], "high": rare["ci_high"], "cov": rare["cov"]})
-    else:
-        plots["sobol"] = pd.DataFrame(columns=["label", "ST"])
     return plots

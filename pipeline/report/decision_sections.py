@@ -260,7 +260,12 @@ def decision_section(tables: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
         section["safe_speeds"] = safe_speeds_html(bands)
         section["safe_target"] = f"{bands['event'].iloc[0]} rate <= {bands['target_per_hour'].iloc[0]:g} per hour"
     worst = table(tables, "worst_members")
-    if worst is not None:
+    scenarios = table(tables, "scenarios")
+    if worst is not None and scenarios is not None and "shown" in scenarios:
+        # the scenarios the report's other sections show (a reproduction study has hundreds)
+        shown = set(scenarios.loc[scenarios["shown"].astype(bool), "scenario"].astype(str))
+        worst = worst[worst["scenario"].astype(str).isin(shown) | (worst["candidate"].astype(str) != "")]
+    if worst is not None and len(worst):
         section["worst"] = worst_html(worst)
     section["schematic"] = embed_figure(
         lambda: bha_schematic(designs),

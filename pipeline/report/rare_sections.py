@@ -157,8 +157,8 @@ def rare_section(tables: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
                                                                      "acceptance", "gamma", "spread", "P so far"]
         numeric = [h != "scenario" for h in header]
         if check:
-            header += ["P so far [95 %]", "plain below", "plain [95 %]", "check"]
-            numeric += [True, True, True, False]
+            header += ["P so far [95 %]", "plain [95 %] (members below)", "check"]
+            numeric += [True, True, False]
         level_table = HtmlTable(header, numeric)
         level_table.collapse_above = 0  # folded: the figure above says it at a glance
         for row in levels.itertuples():
@@ -169,8 +169,9 @@ def rare_section(tables: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
             if check:
                 verdict = ("not checkable (fewer than 10 plain members below)" if not row.checkable else
                            "agrees" if row.agrees else "disagrees")
-                cells += [f"[{row.level_ci_low:.2g}, {row.level_ci_high:.2g}]", num(row.plain_below),
-                          _interval(row.plain_probability, row.plain_ci_low, row.plain_ci_high), verdict]
+                cells += [f"[{row.level_ci_low:.2g}, {row.level_ci_high:.2g}]",
+                          f"{_interval(row.plain_probability, row.plain_ci_low, row.plain_ci_high)} "
+                          f"({num(row.plain_below)})", verdict]
                 flag = "miss" if verdict == "disagrees" else ""
             level_table.add(cells, flag)
         if check:

@@ -50,17 +50,23 @@ def _rate(value, low, high) -> str:
 
 
 def _rates_table(rates: pd.DataFrame) -> HtmlTable:
-    out = HtmlTable(["candidate", "case", "point", "event", "rate per hour [95 %]", "mean time to event (h)",
-                     "P(within exposure)", "burn-in (s)", "members", "events", "note"],
-                    [False, False, False, False, True, True, True, True, True, True, False], flag=10)
+    # a study without candidates has no candidate column, and events share a cell with members:
+    # the table fits the page at 1280 px even with the reproduction study's long case names
+    candidates = bool((rates["candidate"].astype(str) != "").any())
+    header = (["candidate"] if candidates else []) + ["case", "point", "event", "rate per hour [95 %]",
+                                                      "mean time to event (h)", "P(within exposure)", "burn-in (s)",
+                                                      "events / members", "note"]
+    out = HtmlTable(header, [h in ("rate per hour [95 %]", "mean time to event (h)", "P(within exposure)",
+                                   "burn-in (s)", "events / members") for h in header], flag=len(header) - 1)
     for row in rates.itertuples():
         p = DASH if is_missing(row.p_exposure) else f"{row.p_exposure:.3f} [{row.p_exposure_low:.3f}, {row.p_exposure_high:.3f}]"
-        # the note's first clause, the whole of it on hover: the table stays within the page
+        # the note's first clause, the whole of it on hover
         note = labelled(row.note.split(":")[0], row.note) if row.note else DASH
-        out.add([row.candidate or DASH, row.case, f"{num(row.rpm)} rpm, {row.weight_on_bit / 1e3:g} kN, {row.medium}",
+        out.add(([row.candidate] if candidates else []) + [
+                 row.case, f"{num(row.rpm)} rpm, {row.weight_on_bit / 1e3:g} kN, {row.medium}",
                  EVENT_WORDS.get(row.event, row.event), _rate(row.rate_per_hour, row.ci_low, row.ci_high),
-                 num(row.mean_time_to_event_hours, 3), p, num(row.burn_in_s, 3), num(row.members), num(row.events),
-                 note], "" if row.stationary else "miss")
+                 num(row.mean_time_to_event_hours, 3), p, num(row.burn_in_s, 3),
+                 f"{num(row.events)} / {num(row.members)}", note], "" if row.stationary else "miss")
     return out
 
 

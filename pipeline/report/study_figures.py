@@ -396,7 +396,8 @@ def _reference_slope(ax, sizes: np.ndarray, widths: np.ndarray) -> None:
 
 def _plain_log_ticks(ax) -> None:
     """Log axes labelled 10, 20, 50 and 0.05, not 10^1 and 5x10^-2; minor ticks labelled at 2 and 5
-    (3 sits 0.18 decade above 2: on a short panel their labels overlapped)."""
+    on an axis of at most a decade and a half (3 sits 0.18 decade above 2: on a short panel their
+    labels overlapped). Call after the data are drawn: the limits decide."""
     plain = matplotlib.ticker.FuncFormatter(lambda value, _: f"{value:g}")
 
     def minor(value: float, _) -> str:
@@ -405,9 +406,13 @@ def _plain_log_ticks(ax) -> None:
         mantissa = round(value / 10 ** math.floor(math.log10(value)), 6)
         return f"{value:g}" if mantissa in (2.0, 5.0) else ""
 
-    for axis in (ax.xaxis, ax.yaxis):
+    for axis, limits in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
         axis.set_major_formatter(plain)
-        axis.set_minor_formatter(matplotlib.ticker.FuncFormatter(minor))
+        low, high = sorted(abs(v) for v in limits)
+        # over more than about a decade and a half the decades are labels enough, and 2 and 5 of
+        # wide numbers (10000, 20000, 50000) run into each other on a small panel
+        few = low > 0 and math.log10(high / low) <= 1.6
+        axis.set_minor_formatter(matplotlib.ticker.FuncFormatter(minor) if few else matplotlib.ticker.NullFormatter())
     ax.grid(which="minor", lw=0.4, alpha=0.6)
 
 

@@ -218,3 +218,47 @@ def test_printing_gives_a_summary_page_first(review_report, tmp_path):
     assert styles["nav"] == "none" and styles["breakAfter"] == "page"
     assert set(styles["wraps"]) == {"visible"}
     assert pdf[:5] == b"%PDF-" and pdf.count(b"/Type /Page\n") + pdf.count(b"/Type /Page ") + pdf.count(b"/Type/Page") >= 2
+
+
+def test_a_replay_while_another_command_holds_the_study_still_replays_exactly(review_report, capsys, monkeypatch):
+    """The replay writes nothing of the study's and reads parts that are only ever replaced whole: it
+    runs while a stage holds the study's lock, and still matches the stored result."""
+    from pipeline.store import StudyStore
+    from pipeline.study import load_study
+
+    monkeypatch.chdir(review_report.root)
+    command = review_report.tables["worst_members"]["command"].iloc[-1]
+    study_file = command.split()[3]
+    store = StudyStore(load_study(study_file), study_file)
+    with store.lock("bha simulate (held by the test)", log=lambda *_: None):
+        assert main(command.split()[1:]) == 0
+    assert "identical to the stored result in every column" in capsys.readouterr().out
+
+
+def test_an_analyze_interrupted_while_it_replays_the_worst_is_refused_then_redone_exactly(review_report, tmp_path,
+                                                                                      capsys, monkeypatch):
+    """Ctrl-C while the analyze stage replays a worst member leaves no manifest: the report refuses
+    and names the command; the rerun writes the tables of an uninterrupted analysis, digest for
+    digest."""
+    import json
+
+    import pipeline.stages.analyze as analyze
+
+    root = tmp_path / "copy"
+    shutil.copytree(review_report.root, root)
+    monkeypatch.chdir(root)
+    study_file = review_report.tables["worst_members"]["command"].iloc[0].split()[3]
+    manifest = root / "data" / review_report.name / "analysis" / "manifest.json"
+    before = json.loads(manifest.read_text())["tables"]
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patch:
+        patch.setattr(analyze, "replay_members", interrupted)
+        assert main(["analyze", "--study", study_file]) == 130
+    assert not manifest.exists()
+    assert main(["report", "--study", study_file]) == 2
+    assert "bha analyze" in capsys.readouterr().err
+    assert main(["analyze", "--study", study_file]) == 0
+    assert json.loads(manifest.read_text())["tables"] == before
