@@ -184,10 +184,11 @@ def test_the_report_shows_the_ideal_ratio_and_copes_without_it():
 
     shown = cells(pd.DataFrame([_rare_row(), _rare_row(scenario="t", reached=False, realizations_ratio=float("nan"),
                                                        ideal_realizations_ratio=float("nan"))]))
-    assert "30.0x" in shown and "75.1x" in shown
-    assert shown.count(DASH) >= 2  # the unreached row: no ratio of either kind
+    # the real and the ideal saving share a cell ("75.1x / 30.0x")
+    assert any("30.0x" in c and "75.1x" in c for c in shown)
+    assert sum(str(c).count(DASH) for c in shown) >= 2  # the unreached row: no ratio of either kind
     old = pd.DataFrame([_rare_row()]).drop(columns="ideal_realizations_ratio")
-    assert "30.0x" in cells(old)
+    assert any("30.0x" in c for c in cells(old))
 
 
 def _repeat_paths(n=3):

@@ -194,7 +194,10 @@ def summary_section(study: Mapping[str, Any], tables: Tables, scenarios: list[st
         + (f" and {n_sensitivity} members of the sensitivity design" if n_sensitivity else "")
         + f". Each realization was integrated with RK4 over {num(t_end)} s, "
         + (f"with adaptive steps: dt = {num(dt)} s near the wall, up to {num(settings.get('max_step'))} s off it, "
-           f"every step ending on the phase switches (the numerics audit compares it with fixed steps). "
+           f"every step ending on the phase switches ("
+           + ("this study's numerics audit compares it with fixed steps). " if table(tables, "audit") is not None
+              else "the reproduction study's time-step audit, configs/reproduction.yaml, compares it with fixed "
+                   "steps). ")
            if settings.get("stepping") == "adaptive" else f"at a fixed step dt = {num(dt)} s. ")
         + f"Wall contact is reported in two variants: over the whole run [0, T], which includes the start-up "
         f"transient (started from rest, the first beat can reach nearly twice the steady orbit), and after a "

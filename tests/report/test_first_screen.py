@@ -262,3 +262,17 @@ def test_an_analyze_interrupted_while_it_replays_the_worst_is_refused_then_redon
     assert "bha analyze" in capsys.readouterr().err
     assert main(["analyze", "--study", study_file]) == 0
     assert json.loads(manifest.read_text())["tables"] == before
+
+
+def test_the_summary_names_the_audit_that_checks_adaptive_steps(review_report):
+    """A study without a numerics audit of its own does not speak of one: the summary names the
+    reproduction study's audit instead (issue 25's layout list)."""
+    from pipeline.report import study_sections
+
+    tables = dict(review_report.tables)
+    tables["settings"] = tables["settings"].assign(stepping="adaptive")
+    scenarios = study_sections.shown_scenarios(tables)
+    text = study_sections.summary_section(review_report.study, tables, scenarios)["paragraph"]
+    assert "audit" not in review_report.tables
+    assert "the reproduction study's time-step audit, configs/reproduction.yaml" in text
+    assert "this study's numerics audit" not in text
