@@ -36,7 +36,7 @@ stages:
         - pipeline/model/__init__.py
         - pipeline/model/config_input.py
         - pipeline/model/equations.py
-        - pipeline/model/kernel.py
+        - pipeline/model/kernel
         - pipeline/model/params.py
         - pipeline/model/solver.py
       params:
@@ -128,7 +128,13 @@ stages:
         - pipeline/data_dictionary.py
         - pipeline/analysis
         # a review's worst members are replayed through the kernel, exactly as simulate ran them
-        - pipeline/model
+        - pipeline/model/__init__.py
+        - pipeline/model/config_input.py
+        - pipeline/model/continuation.py
+        - pipeline/model/equations.py
+        - pipeline/model/kernel
+        - pipeline/model/params.py
+        - pipeline/model/solver.py
         - pipeline/replay.py
         - pipeline/cli_output.py
         - pipeline/worker.py
@@ -186,7 +192,7 @@ stages:
         - pipeline/model/__init__.py
         - pipeline/model/config_input.py
         - pipeline/model/equations.py
-        - pipeline/model/kernel.py
+        - pipeline/model/kernel
         - pipeline/model/params.py
         - pipeline/model/solver.py
         - pipeline/study

@@ -16,11 +16,19 @@ Compilation (or loading numba's cache) is timed separately as warm-up and exclud
 
 from __future__ import annotations
 
+import io
+import json
 import math
+import os
 import resource
 import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -246,3 +254,150 @@ def as_json(result: BenchResult) -> dict:
     data["speedup_adaptive_over_fixed"] = {str(n): result.ratio("adaptive", "fixed", n) for n in sorted({1, result.threads})}
     data["thread_scaling"] = {k: result.scaling(k) for k in KERNELS}
     return data
+
+
+# ---- the current code against an earlier revision (``bha bench --against REV``) ----
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+#: what an exported revision needs to run: the package, the default configuration it reads and
+#: the benchmark driver's imports
+EXPORTED_PATHS = ("pipeline", "configs", "benchmarks")
+
+
+def export_revision(revision: str, target: Path) -> str:
+    """Write the tree of git ``revision`` (its :data:`EXPORTED_PATHS`) into ``target``; return
+    the revision's short hash. Raises ValueError naming the revision when git cannot find it."""
+    try:
+        short = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "--short", f"{revision}^{{commit}}"],
+                               check=True, capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError) as error:
+        raise ValueError(f"--against {revision}: not a revision of the repository at {REPO_ROOT}") from error
+    archive = subprocess.run(["git", "-C", str(REPO_ROOT), "archive", short, *EXPORTED_PATHS],
+                             check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(target, filter="data")
+    return short
+
+
+class _Driver:
+    """A :mod:`benchmarks.revision_driver` process on the code at ``tree``, with an empty numba
+    cache of its own, so that its first call of each kernel is a cold compilation."""
+
+    def __init__(self, tree: Path, cache_dir: Path):
+        env = {**os.environ, "PYTHONPATH": str(tree), "NUMBA_CACHE_DIR": str(cache_dir)}
+        self.process = subprocess.Popen([sys.executable, str(REPO_ROOT / "benchmarks" / "revision_driver.py")],
+                                        cwd=tree, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+
+    def ask(self, command: dict) -> dict:
+        self.process.stdin.write(json.dumps(command) + "\n")
+        self.process.stdin.flush()
+        line = self.process.stdout.readline()
+        if not line:
+            raise RuntimeError(f"the benchmark driver stopped (exit {self.process.wait()})")
+        return json.loads(line)
+
+    def close(self) -> None:
+        self.process.stdin.close()
+        self.process.wait()
+
+
+def compare_revisions(revision: str, realizations: int = 256, t_end: float = 20.0, dt: float = 1e-4,
+                      law: str = "bending", rpm: float = 45.0, repeats: int = 3, threads: int = 1,
+                      seed: int = 2024) -> dict:
+    """The current code and ``revision`` side by side: per code, the cold compilation of each
+    kernel (an empty numba cache, one process at a time, so neither slows the other) and the
+    median wall time of each kernel at 1 and ``threads`` threads over ``repeats`` alternating
+    rounds (current, previous, current, ...), with core-ns per force evaluation."""
+    case = {"realizations": realizations, "t_end": t_end, "dt": dt, "law": law, "rpm": rpm, "seed": seed}
+    thread_counts = sorted({1, threads})
+    with tempfile.TemporaryDirectory(prefix="bha-bench-") as scratch:
+        scratch = Path(scratch)
+        short = export_revision(revision, scratch / "previous")
+        trees = {"current": REPO_ROOT, "previous": scratch / "previous"}
+        drivers = {name: _Driver(tree, scratch / f"numba-cache-{name}") for name, tree in trees.items()}
+        try:
+            for driver in drivers.values():
+                driver.ask({"case": case})
+            cold = {name: {} for name in trees}
+            for kernel in ("fixed", "adaptive"):
+                for name, driver in drivers.items():
+                    cold[name][kernel] = driver.ask({"warm": kernel})["wall_s"]
+            walls = {(name, kernel, n): [] for name in trees for kernel in ("fixed", "adaptive") for n in thread_counts}
+            steps = {}
+            for _ in range(repeats):
+                for (name, kernel, n), times in walls.items():
+                    answer = drivers[name].ask({"run": kernel, "threads": n})
+                    times.append(answer["wall_s"])
+                    steps[(name, kernel)] = answer
+        finally:
+            for driver in drivers.values():
+                driver.close()
+    result = {"revision": short, "case": case, "repeats": repeats}
+    for name in trees:
+        rows = []
+        for kernel in ("fixed", "adaptive"):
+            evaluations = 4 * steps[(name, kernel)]["steps"]
+            for n in thread_counts:
+                wall = statistics.median(walls[(name, kernel, n)])
+                rows.append({"kernel": kernel, "threads": n, "wall_s": wall, "realizations_per_s": realizations / wall,
+                             "core_ns_per_force_evaluation": wall * n / evaluations * 1e9})
+        single = {row["kernel"]: row["core_ns_per_force_evaluation"] for row in rows if row["threads"] == 1}
+        result[name] = {"cold_compile_s": cold[name], "cold_compile_total_s": sum(cold[name].values()),
+                        "timings": rows,
+                        # the cost of an adaptive step over a fixed one per force evaluation, one thread:
+                        # at a contact-heavy rpm (55) the issue-26 target is at most 1.2
+                        "adaptive_over_fixed_core_ns": single["adaptive"] / single["fixed"]}
+    result["cold_compile_ratio"] = {k: result["previous"]["cold_compile_s"][k] / result["current"]["cold_compile_s"][k]
+                                    for k in ("fixed", "adaptive")}
+    result["wall_ratio_current_over_previous"] = {
+        f"{row['kernel']}@{row['threads']}": row["wall_s"] / old["wall_s"]
+        for row, old in zip(result["current"]["timings"], result["previous"]["timings"])}
+    return result
+
+
+def format_comparison(result: dict) -> str:
+    """The human-readable side-by-side of :func:`compare_revisions`."""
+    c = result["case"]
+    lines = [f"current code against {result['revision']}: air, {c['rpm']:g} rpm, law {c['law']}, "
+             f"N = {c['realizations']}, T = {c['t_end']:g} s, dt = {c['dt']:g} s, median of {result['repeats']} "
+             "alternating rounds",
+             f"{'':<10}{'cold compile fixed':>20}{'adaptive':>10}"]
+    for name in ("previous", "current"):
+        cold = result[name]["cold_compile_s"]
+        lines.append(f"{name:<10}{cold['fixed']:>18.1f} s{cold['adaptive']:>8.1f} s")
+    lines.append("adaptive / fixed core-ns per force evaluation (1 thread): "
+                 + ", ".join(f"{name} {result[name]['adaptive_over_fixed_core_ns']:.2f}" for name in ("previous", "current")))
+    lines.append("")
+    lines.append(f"{'kernel':<10}{'threads':>8}{'previous wall':>15}{'current wall':>14}{'ratio':>8}"
+                 f"{'previous core-ns':>18}{'current core-ns':>17}")
+    for old, new in zip(result["previous"]["timings"], result["current"]["timings"]):
+        lines.append(f"{new['kernel']:<10}{new['threads']:>8}{old['wall_s']:>13.3f} s{new['wall_s']:>12.3f} s"
+                     f"{new['wall_s'] / old['wall_s']:>8.2f}{old['core_ns_per_force_evaluation']:>18.2f}"
+                     f"{new['core_ns_per_force_evaluation']:>17.2f}")
+    return "\n".join(lines)
+
+
+
+def bench_command(args, max_member_steps: float) -> str:
+    """What ``bha bench`` prints for its parsed arguments (bad combinations raise ConfigError)."""
+    from pipeline.model.config_input import ConfigError
+
+    if args.dt > args.t_end:
+        raise ConfigError("--dt", f"{args.dt:g} s is longer than --t-end {args.t_end:g} s", "command line")
+    if args.t_end / args.dt * args.realizations > max_member_steps:
+        raise ConfigError("--realizations", f"{args.realizations} x {args.t_end / args.dt:.3g} steps is more than "
+                          f"{max_member_steps:.0e} member-steps", "command line")
+    if args.scipy > args.realizations:
+        raise ConfigError("--scipy", f"times at most --realizations ({args.realizations}) members, got {args.scipy}",
+                          "command line")
+    if args.against is not None:  # this code and an earlier revision side by side
+        try:
+            result = compare_revisions(args.against, realizations=args.realizations, t_end=args.t_end, dt=args.dt,
+                                       law=args.law, rpm=args.rpm, repeats=args.repeats, threads=args.threads or 1)
+        except ValueError as error:
+            raise ConfigError("--against", str(error).removeprefix(f"--against {args.against}: "), "command line")
+        return json.dumps(result) if args.json else format_comparison(result)
+    result = run_bench(realizations=args.realizations, t_end=args.t_end, dt=args.dt, law=args.law,
+                       repeats=args.repeats, threads=args.threads, scipy_realizations=args.scipy, rpm=args.rpm)
+    return json.dumps(as_json(result)) if args.json else format_table(result)

@@ -9,7 +9,6 @@ too (``BHA_TRACEBACK=1`` shows its traceback).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -347,19 +346,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from benchmarks.harness import as_json, format_table, run_bench
+    from benchmarks.harness import bench_command
 
-    if args.dt > args.t_end:
-        raise ConfigError("--dt", f"{args.dt:g} s is longer than --t-end {args.t_end:g} s", "command line")
-    if args.t_end / args.dt * args.realizations > MAX_STEPS * 10:
-        raise ConfigError("--realizations", f"{args.realizations} x {args.t_end / args.dt:.3g} steps is more than "
-                          f"{MAX_STEPS * 10:.0e} member-steps", "command line")
-    if args.scipy > args.realizations:
-        raise ConfigError("--scipy", f"times at most --realizations ({args.realizations}) members, got {args.scipy}",
-                          "command line")
-    result = run_bench(realizations=args.realizations, t_end=args.t_end, dt=args.dt, law=args.law,
-                       repeats=args.repeats, threads=args.threads, scipy_realizations=args.scipy, rpm=args.rpm)
-    print(json.dumps(as_json(result)) if args.json else format_table(result))
+    print(bench_command(args, max_member_steps=MAX_STEPS * 10))
     return 0
 
 
@@ -464,6 +453,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rpm", type=_rpm, default=45.0, help="rotation speed, rpm (default 45; 55 is contact-heavy)")
     p.add_argument("--scipy", type=_nonnegative_int, default=0, metavar="K",
                    help="also time K realizations with scipy solve_ivp (RK45)")
+    p.add_argument("--against", metavar="REV", help="instead, time this code and git revision REV side by side: "
+                   "cold compilation of each kernel (empty numba caches) and the kernels, in alternating rounds")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_bench)
     return parser

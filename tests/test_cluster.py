@@ -158,7 +158,7 @@ def test_a_worker_of_other_code_is_refused_before_and_during_a_run(project, clus
     # a copy of the package whose kernel differs by one statement: another kernel fingerprint
     other = tmp_path / "other-code"
     shutil.copytree(REPO / "pipeline", other / "pipeline", ignore=shutil.ignore_patterns("__pycache__"))
-    kernel = other / "pipeline" / "model" / "kernel.py"
+    kernel = other / "pipeline" / "model" / "kernel" / "forces.py"
     kernel.write_text(kernel.read_text() + "\nOTHER_CODE = 1\n")
     other_env = {"PYTHONPATH": str(other)}
     assert main(["sample", "--study", STUDY]) == 0

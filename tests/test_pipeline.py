@@ -201,9 +201,9 @@ def test_dvc_repro_and_experiments_that_compare(project):
     assert run("git", "status", "--porcelain").stdout.strip() == ""  # nothing an unchanged repro rewrites
     assert "up to date" in run("dvc", "status").stdout.lower()
     # bytecode and numba's cache files next to the code are not the code (.dvcignore)
-    cache = Path("pipeline/model/__pycache__")
+    cache = Path("pipeline/model/kernel/__pycache__")
     cache.mkdir(exist_ok=True)
-    for name in ("kernel.cpython-311.pyc", "kernel.integrate_members-1.py311.nbi", "kernel.integrate_members-1.py311.1.nbc"):
+    for name in ("fixed.cpython-311.pyc", "fixed.integrate_ensemble-1.py311.nbi", "fixed.integrate_ensemble-1.py311.1.nbc"):
         (cache / name).write_bytes(b"\0" * 64)
     assert "up to date" in run("dvc", "status").stdout.lower()
     shown = run("dvc", "metrics", "show")

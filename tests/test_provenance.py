@@ -58,7 +58,7 @@ def test_an_edit_of_the_phase_draw_changes_the_fingerprint_and_a_docstring_does_
     assert code_fingerprint.__wrapped__(root) != before, "an edit of the phase draw's module changes it"
 
 
-@pytest.mark.parametrize("module", ["worker.py", "model/params.py", "model/kernel.py"])
+@pytest.mark.parametrize("module", ["worker.py", "model/params.py", "model/kernel/fixed.py", "model/kernel/layout.py"])
 def test_an_edit_anywhere_on_the_path_changes_the_fingerprint(tmp_path, module):
     root = _copy(tmp_path)
     before = code_fingerprint.__wrapped__(root)

@@ -383,6 +383,8 @@ def _run_kernel(settings: RunSettings, threads: int | None, member_params, initi
     width = K.BLOCK_WIDTH
     blocks = member_params.shape[1] // width
     groups = max(1, min(wanted, blocks))
+    # the series of r cos(alpha) when every member allows it: the same bits either way
+    kernel = K.entry_point(settings.adaptive, bool(np.all(member_params[K.ROW_SIN2_BETA] <= K.SERIES_MAX_SIN2)))
     bounds = [width * (blocks * g // groups) for g in range(groups + 1)]
 
     def run(g: int) -> None:
@@ -400,17 +402,14 @@ def _run_kernel(settings: RunSettings, threads: int | None, member_params, initi
         arrays = (np.ascontiguousarray(member_params[:, lo:hi]), np.ascontiguousarray(initial[:, lo:hi]),
                   np.ascontiguousarray(h_sin[:, lo:hi]), np.ascontiguousarray(h_cos[:, lo:hi]))
         if settings.adaptive:
-            K.integrate_ensemble_adaptive(*arrays, float(settings.dt), float(settings.max_step),
-                                          float(settings.t_end), float(settings.burn_in_time),
-                                          float(settings.max_penetration), float(settings.record_interval),
-                                          part_slot, part_quantities, part_trajectories,
-                                          np.ascontiguousarray(settings.sub_window_bounds[:-1]), part_segments,
-                                          part_resume, part_end)
+            kernel(*arrays, float(settings.dt), float(settings.max_step), float(settings.t_end),
+                   float(settings.burn_in_time), float(settings.max_penetration), float(settings.record_interval),
+                   part_slot, part_quantities, part_trajectories, np.ascontiguousarray(settings.sub_window_bounds[:-1]),
+                   part_segments, part_resume, part_end)
         else:
-            K.integrate_ensemble(*arrays, float(settings.dt), settings.n_steps, settings.n_burn,
-                                 float(settings.max_penetration), int(settings.record_every), part_slot,
-                                 part_quantities, part_trajectories, settings.sub_window_start_steps,
-                                 part_segments, int(start_step), part_resume, part_end)
+            kernel(*arrays, float(settings.dt), settings.n_steps, settings.n_burn, float(settings.max_penetration),
+                   int(settings.record_every), part_slot, part_quantities, part_trajectories,
+                   settings.sub_window_start_steps, part_segments, int(start_step), part_resume, part_end)
         quantities[:, lo:hi] = part_quantities
         segments[:, :, lo:hi] = part_segments
         if end_lanes.shape[1]:

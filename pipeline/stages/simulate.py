@@ -28,8 +28,8 @@ import pandas as pd
 
 from ..cluster import ClusterError, check_workers, code_identity, connect, scheduler_address
 from ..model.params import load_params
+from ..model.compilation import compile_kernels, series_allowed
 from ..model.continuation import check_continuable
-from ..model.solver import RunSettings, simulate_ensemble
 from ..provenance import code_fingerprint
 # the worker's side: re-exported, so that the stage's tasks and their functions are found here
 from ..worker import ChunkOutput, ChunkTask, compute_chunk, member_params, run_settings  # noqa: F401
@@ -236,13 +236,35 @@ def _continuation_tasks(continuations: list, design: pd.DataFrame, base: dict, s
     return tasks
 
 
-def _warm_up() -> None:
-    """Compile both kernels (or load them from numba's cache) once here, before workers start, so
-    that they load the cached machine code instead of each compiling it (in a fresh checkout the
-    adaptive kernel took each LocalCluster worker about two minutes of its first chunk)."""
-    for stepping in ("fixed", "adaptive"):
-        simulate_ensemble(load_params(), [np.array([1.0])], RunSettings(t_end=1e-3, dt=1e-4, stepping=stepping),
-                          threads=1)
+#: The design column (or base key) of the friction angle, which decides a kernel's entry point.
+FRICTION_ANGLE_KEY = "contact.friction_angle_deg"
+
+
+def kernels_needed(tasks: list) -> set[tuple[str, bool]]:
+    """The ``(stepping, series)`` kernels the tasks' kernel calls will use: one call per stepping
+    of a chunk (:func:`pipeline.worker.compute_chunk`), the series when every member of the call
+    allows it. A rare-event batch, which carries no design rows, runs its study's stepping."""
+    needed = set()
+    for task in tasks:
+        rows = getattr(task, "rows", getattr(task, "row", None))  # a chunk's rows, a margin batch's row
+        simulation = getattr(task, "simulation", {}) or {}
+        base_params = getattr(task, "base_params", {}) or {}
+        base_angle = base_params.get(FRICTION_ANGLE_KEY, 0.5)
+        if rows is None or "stepping" not in getattr(rows, "columns", ()):
+            needed.add((simulation.get("stepping", "fixed"), series_allowed(base_angle)))
+            continue
+        angles = rows[FRICTION_ANGLE_KEY] if FRICTION_ANGLE_KEY in rows.columns else pd.Series(base_angle, index=rows.index)
+        allowed = {angle: series_allowed(angle) for angle in set(angles.tolist())}
+        for stepping, group in angles.groupby(rows["stepping"].astype(str)):
+            needed.add((stepping, all(allowed[a] for a in group.tolist())))
+    return needed
+
+
+def _warm_up(tasks: list) -> None:
+    """Compile the kernels the tasks need (or load them from numba's cache) once here, before
+    workers start, so that they load the cached machine code instead of each compiling it; two
+    or more compile in parallel processes (:func:`pipeline.model.compilation.compile_kernels`)."""
+    compile_kernels(kernels_needed(tasks))
 
 
 class Progress:
@@ -354,7 +376,7 @@ class _Executor:
             return
         scheduler, workers = self.scheduler, self.workers
         if self.client is None:  # the first round with tasks
-            _warm_up()
+            _warm_up(tasks)
             if scheduler not in ("synchronous", "threads"):  # connect first: an unreachable scheduler is one line
                 self.client, self.cluster = connect(scheduler, workers, self.timeout, self.named_by, self.security)
                 link = getattr(self.client, "dashboard_link", None)
