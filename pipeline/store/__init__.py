@@ -34,32 +34,32 @@ named in one line instead of surfacing as a traceback.
 """
 
 
-from .files import (
-    FORMAT_VERSION,
-    METADATA_KEY,
-    StoreError,
-    StudyLocked,
-    design_hash,
-    display_path,
-    frame_digest,
-    json_digest,
-    read_metadata,
-    read_table,
-    read_trajectory_file,
-    write_table,
-    write_trajectory_file,
-)
-from .layout import (
-    SAMPLING_KEYS,
-    PartInfo,
-    Results,
-    ResultsScan,
-    StudyStore,
-    results_hash,
-)
+import importlib
+from typing import TYPE_CHECKING
+
+from .errors import StoreError, StudyLocked, display_path
+
+if TYPE_CHECKING:  # what the names below are (and what the import graph checks see)
+    from .files import (FORMAT_VERSION, METADATA_KEY, design_hash, frame_digest, json_digest, read_metadata,
+                        read_table, read_trajectory_file, write_table, write_trajectory_file)
+    from .layout import SAMPLING_KEYS, PartInfo, Results, ResultsScan, StudyStore, results_hash
+
+#: every other name of the store and the module it comes from, imported on first use: the
+#: command line needs only the errors, and the files' modules import pandas and pyarrow
+_LAZY = {
+    **dict.fromkeys(("FORMAT_VERSION", "METADATA_KEY", "design_hash", "frame_digest", "json_digest", "read_metadata",
+                     "read_table", "read_trajectory_file", "write_table", "write_trajectory_file"), ".files"),
+    **dict.fromkeys(("SAMPLING_KEYS", "PartInfo", "Results", "ResultsScan", "StudyStore", "results_hash"), ".layout"),
+}
 
 __all__ = [
     "FORMAT_VERSION", "METADATA_KEY", "SAMPLING_KEYS", "PartInfo", "Results", "ResultsScan", "StoreError",
     "StudyLocked", "StudyStore", "design_hash", "display_path", "frame_digest", "json_digest", "read_metadata",
     "read_table", "read_trajectory_file", "results_hash", "write_table", "write_trajectory_file",
 ]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -21,36 +21,13 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from .errors import StoreError, StudyLocked, display_path  # noqa: F401 (re-exported)
+
 #: Metadata key of the provenance document in every Parquet file the project writes.
 METADATA_KEY = b"bha"
 
 #: Version of the on-disk format; a file written with another version is not reused.
 FORMAT_VERSION = 2
-
-class StoreError(Exception):
-    """A file of a study that is missing, unreadable, foreign or out of date.
-
-    The message is one line: the file (relative to the project), what is wrong with it and,
-    where one exists, the command that brings it up to date.
-    """
-
-    def __init__(self, path: str | Path, problem: str, remedy: str | None = None):
-        self.path, self.problem, self.remedy = display_path(path), problem, remedy
-        super().__init__(f"{self.path}: {problem}" + (f": {remedy}" if remedy else ""))
-
-
-class StudyLocked(StoreError):
-    """Another process holds the study lock."""
-
-
-def display_path(path: str | Path) -> str:
-    """``path`` relative to the current directory (the project root) where it lies inside it."""
-    path = Path(path)
-    try:
-        return str(path.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(path)
-
 
 def _sha(*chunks: bytes) -> str:
     digest = hashlib.sha256()

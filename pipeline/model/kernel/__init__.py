@@ -16,12 +16,16 @@ The package holds all numba code, as ROSS keeps its kernels in one place, in fou
 Compilation (issue 26). Each kernel has two entry points, ``integrate_ensemble*`` and
 ``integrate_ensemble*_series`` (every member's friction angle small enough for the series of
 r cos(alpha)); :func:`entry_point` names the one a run needs, so a run compiles one function.
-Helpers are plain ``@njit`` functions, not ``inline="always"``: numba's own inlining copies a
-callee's IR into its caller before LLVM sees it, and on the adaptive kernel that pass alone
-took most of the 2-3 minutes of a cold compile; LLVM inlines the small helpers into the lane
-loops by itself, where vectorizing needs them. Flags that must be compile-time constants in a
-lane loop (``last``, ``series``, ``contact``) are passed as literals, and each kernel compiles
-exactly the four stage bodies (last or not, on the wall or not) it runs.
+numba's own inlining (``inline="always"``) copies a callee's IR into its caller before LLVM
+sees it, and its cost grows faster than the caller: with the stage bodies inlined at every call
+site and for every flag combination (8 copies in the fixed kernel, 32 in the adaptive one), a
+cold compile took 35 s and 165 s. Now only what a lane loop must see whole to vectorize is
+inlined (the force evaluation, the stage body, the observation of a state); every other helper
+is a plain call. The RK4 stages share one call site, ``last`` decided at run time (LLVM turns the
+loop-invariant flag into selects), and only ``series`` and ``contact`` stay literals, so each
+entry point holds two stage bodies. Literal integer arguments would each compile a helper once
+more, so the kernels pass ``np.int64`` values where a constant would do. ``bha bench --against
+REV`` measures the cold compile of both kernels side by side with an earlier revision.
 
 Layout, chosen for speed (issue 3; ``bha bench`` measures it): members are processed in blocks
 of ``BLOCK_WIDTH`` lanes, one block after the other (the kernels are serial; the solver runs one

@@ -201,8 +201,8 @@ def _adaptive_stage(L, index, last, series, contact):
 @njit(inline="always", error_model="numpy")
 def _run_adaptive_stage(L, index, last, series, contact):
     """:func:`_adaptive_stage` with ``contact`` (decided at run time for the whole block) turned
-    into a literal; ``last`` and ``series`` are literals already, ``index`` is not (so that
-    stages 0-2 share one compiled body)."""
+    into a literal; ``series`` is one already, ``index`` and ``last`` are not (so that the four
+    stages share one compiled body)."""
     if contact:
         return _adaptive_stage(L, index, last, series, True)
     return _adaptive_stage(L, index, last, series, False)

@@ -243,7 +243,7 @@ def _stage(L, step, weight, sixth, last, series, contact):
     The stage state (rows ``L_S*``, its r and speed in ``L_SR, L_SSPEED``, the forcing phase in
     ``L_SIN_STAGE, L_COS_STAGE``) gives k = (v, a); ``weight * k`` joins the RK4 sum, and the
     next stage state is ``X + step * k`` or, for the ``last`` stage, the new state
-    ``X + dt/6 (k1 + 2 k2 + 2 k3 + k4)``. ``last``, ``series`` and ``contact`` are literals.
+    ``X + dt/6 (k1 + 2 k2 + 2 k3 + k4)``. ``series`` and ``contact`` are literals, ``last`` is not.
     """
     touching = 0
     for j in range(BLOCK_WIDTH):
@@ -279,7 +279,7 @@ def _stage(L, step, weight, sixth, last, series, contact):
 @njit(inline="always", error_model="numpy")
 def _run_stage(L, step, weight, sixth, last, series, contact):
     """:func:`_stage` with ``contact`` (block-uniform, decided at run time) turned into a literal;
-    ``last`` and ``series`` are literals already."""
+    ``series`` is one already (the entry point's)."""
     if contact:
         return _stage(L, step, weight, sixth, last, series, True)
     return _stage(L, step, weight, sixth, last, series, False)
