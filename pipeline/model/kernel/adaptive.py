@@ -602,15 +602,14 @@ def _integrate(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
             L[A_COS_END, j] = cos_mid * L[A_ROT_C, j] - sin_mid * L[A_ROT_S, j]
             L[A_SIN_STAGE, j] = L[A_SIN, j]; L[A_COS_STAGE, j] = L[A_COS, j]
         # ---- RK4: stages at t, t + h/2, t + h/2, t + h ----
-        # (one call site, ``last`` decided at run time: see the fixed kernel's time loop)
-        for index in range(4):
+        for index in range(3):
             if index == 1:
                 for j in range(W):
                     L[A_SIN_STAGE, j] = L[A_SIN_MID, j]; L[A_COS_STAGE, j] = L[A_COS_MID, j]
-            elif index == 3:
-                for j in range(W):
-                    L[A_SIN_STAGE, j] = L[A_SIN_END, j]; L[A_COS_STAGE, j] = L[A_COS_END, j]
-            touching = _run_adaptive_stage(L, index, index == 3, series, touching > 0)
+            touching = _run_adaptive_stage(L, index, False, series, touching > 0)
+        for j in range(W):
+            L[A_SIN_STAGE, j] = L[A_SIN_END, j]; L[A_COS_STAGE, j] = L[A_COS_END, j]
+        touching = _run_adaptive_stage(L, 3, True, series, touching > 0)
         # ---- accept, or reject a long step that met the wall or s_0 ----
         rejected = 0
         for j in range(W):

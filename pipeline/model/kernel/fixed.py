@@ -387,20 +387,18 @@ def _integrate(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
                 L[L_SIN_STAGE, j] = L[L_SIN, j]; L[L_COS_STAGE, j] = L[L_COS, j]
             if n == n_burn:
                 _start_whirl_angle(L)
-            # ---- RK4: stages 1-4 at t, t + dt/2, t + dt/2, t + dt; the last one gives the new state.
-            # One call site, ``last`` decided at run time: numba compiles the stage once per
-            # ``contact`` value, and LLVM turns the loop-invariant ``last`` into selects ----
-            for stage in range(4):
+            # ---- RK4: stages 1-3 (t, t + dt/2, t + dt/2), then stage 4 (t + dt) and the update ----
+            for stage in range(3):
                 if stage == 1:
                     for j in range(W):
                         L[L_SIN_STAGE, j] = L[L_SIN_MID, j]; L[L_COS_STAGE, j] = L[L_COS_MID, j]
-                elif stage == 3:
-                    for j in range(W):
-                        L[L_SIN_STAGE, j] = L[L_SIN_END, j]; L[L_COS_STAGE, j] = L[L_COS_END, j]
-                        L[L_SIN, j] = L[L_SIN_END, j]; L[L_COS, j] = L[L_COS_END, j]
-                step = 0.5 * dt if stage < 2 else dt
-                weight = 1.0 if stage == 0 or stage == 3 else 2.0
-                touching = _run_stage(L, step, weight, sixth, stage == 3, series, touching > 0)
+                step = dt if stage == 2 else 0.5 * dt
+                weight = 1.0 if stage == 0 else 2.0
+                touching = _run_stage(L, step, weight, sixth, False, series, touching > 0)
+            for j in range(W):
+                L[L_SIN_STAGE, j] = L[L_SIN_END, j]; L[L_COS_STAGE, j] = L[L_COS_END, j]
+                L[L_SIN, j] = L[L_SIN_END, j]; L[L_COS, j] = L[L_COS_END, j]
+            touching = _run_stage(L, dt, 1.0, sixth, True, series, touching > 0)
             if recording and (n + 1) % record_every == 0:
                 # a failed member's record shows its failing state once, then rest at the
                 # centre: the wrapper cuts every row after the failure time
