@@ -272,7 +272,7 @@ def export_revision(revision: str, target: Path) -> str:
         short = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "--short", f"{revision}^{{commit}}"],
                                check=True, capture_output=True, text=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError) as error:
-        raise ValueError(f"--against {revision}: not a revision of the repository at {REPO_ROOT}") from error
+        raise ValueError(f"{revision!r} is not a revision of the repository at {REPO_ROOT}") from error
     archive = subprocess.run(["git", "-C", str(REPO_ROOT), "archive", short, *EXPORTED_PATHS],
                              check=True, capture_output=True).stdout
     with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
@@ -396,7 +396,7 @@ def bench_command(args, max_member_steps: float) -> str:
             result = compare_revisions(args.against, realizations=args.realizations, t_end=args.t_end, dt=args.dt,
                                        law=args.law, rpm=args.rpm, repeats=args.repeats, threads=args.threads or 1)
         except ValueError as error:
-            raise ConfigError("--against", str(error).removeprefix(f"--against {args.against}: "), "command line")
+            raise ConfigError("--against", str(error), "command line")
         return json.dumps(result) if args.json else format_comparison(result)
     result = run_bench(realizations=args.realizations, t_end=args.t_end, dt=args.dt, law=args.law,
                        repeats=args.repeats, threads=args.threads, scipy_realizations=args.scipy, rpm=args.rpm)

@@ -86,3 +86,26 @@ def test_scipy_reference_agrees_with_the_kernel():
     # kernel's, which samples every 1e-5 s; by the curvature over one RK45 step, ~1e-6 m
     assert reference["r_max"] <= kernel.quantities.r_max.iloc[0] + 1e-9
     assert reference["r_max"] == pytest.approx(kernel.quantities.r_max.iloc[0], abs=2e-6)
+
+
+def test_bench_against_a_revision_that_does_not_exist_is_one_line(capsys):
+    assert main(["bench", "--against", "no-such-revision-26", "--realizations", "32", "--t-end", "0.1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no-such-revision-26" in err and "--against" in err
+
+
+def test_an_exported_revision_runs_the_driver_on_its_own_code(tmp_path):
+    """``bha bench --against REV`` times REV's code: the export holds that revision's package and
+    the driver, started on it, imports the package from there (not this checkout's)."""
+    import subprocess
+    import sys
+
+    from benchmarks.harness import REPO_ROOT, export_revision
+
+    short = export_revision("HEAD", tmp_path)
+    assert short and (tmp_path / "pipeline" / "model" / "solver.py").is_file()
+    assert (tmp_path / "configs" / "bha.yaml").is_file()
+    where = subprocess.run([sys.executable, "-c", "import pipeline; print(pipeline.__file__)"], cwd=tmp_path,
+                           env={"PYTHONPATH": str(tmp_path), "PATH": ""}, capture_output=True, text=True, check=True)
+    assert where.stdout.strip() == str(tmp_path / "pipeline" / "__init__.py")
+    assert REPO_ROOT != tmp_path

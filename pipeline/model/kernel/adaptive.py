@@ -165,25 +165,29 @@ def _adaptive_stage(L, index, last, series, contact):
             L[ROW_GYROSCOPIC, j], L[ROW_ECCENTRIC_FORCE, j], L[ROW_DAMPING, j],
             L[ROW_STABILIZER_CLEARANCE, j], L[ROW_COLLAR_CLEARANCE, j], L[ROW_SURFACE_SPEED, j],
             L[ROW_HERTZ, j], L[ROW_FRICTION, j], L[ROW_SIN2_BETA, j], series, contact)
-        if index == 0:
-            L[A_AX0, j] = ax; L[A_AY0, j] = ay
-        if last:
-            L[A_AX3, j] = ax; L[A_AY3, j] = ay
-            sixth = L[A_SIXTH, j]
-            nx = L[A_X, j] + sixth * (L[A_SUM_X, j] + vx)
-            ny = L[A_Y, j] + sixth * (L[A_SUM_Y, j] + vy)
-            nvx = L[A_VX, j] + sixth * (L[A_SUM_VX, j] + ax)
-            nvy = L[A_VY, j] + sixth * (L[A_SUM_VY, j] + ay)
-            L[A_X, j] = nx; L[A_Y, j] = ny; L[A_VX, j] = nvx; L[A_VY, j] = nvy
-        else:
-            weight = 1.0 if index == 0 else 2.0
-            L[A_SUM_X, j] += weight * vx; L[A_SUM_Y, j] += weight * vy
-            L[A_SUM_VX, j] += weight * ax; L[A_SUM_VY, j] += weight * ay
-            step = L[A_H, j] if index == 2 else L[A_HALF, j]
-            nx = L[A_X, j] + step * vx
-            ny = L[A_Y, j] + step * vy
-            nvx = L[A_VX, j] + step * ax
-            nvy = L[A_VY, j] + step * ay
+        # as in the fixed kernel's stage: selects, not branches, so that every store is
+        # unconditional and the loop stays vectorized (``index`` and ``last`` are not literals)
+        first = index == 0
+        L[A_AX0, j] = ax if first else L[A_AX0, j]
+        L[A_AY0, j] = ay if first else L[A_AY0, j]
+        L[A_AX3, j] = ax if last else L[A_AX3, j]
+        L[A_AY3, j] = ay if last else L[A_AY3, j]
+        sixth = L[A_SIXTH, j]
+        weight = 1.0 if first else 2.0
+        step = L[A_H, j] if index == 2 else L[A_HALF, j]
+        sum_x = L[A_SUM_X, j]; sum_y = L[A_SUM_Y, j]; sum_vx = L[A_SUM_VX, j]; sum_vy = L[A_SUM_VY, j]
+        nx = L[A_X, j] + (sixth * (sum_x + vx) if last else step * vx)
+        ny = L[A_Y, j] + (sixth * (sum_y + vy) if last else step * vy)
+        nvx = L[A_VX, j] + (sixth * (sum_vx + ax) if last else step * ax)
+        nvy = L[A_VY, j] + (sixth * (sum_vy + ay) if last else step * ay)
+        L[A_SUM_X, j] = sum_x if last else sum_x + weight * vx
+        L[A_SUM_Y, j] = sum_y if last else sum_y + weight * vy
+        L[A_SUM_VX, j] = sum_vx if last else sum_vx + weight * ax
+        L[A_SUM_VY, j] = sum_vy if last else sum_vy + weight * ay
+        L[A_X, j] = nx if last else L[A_X, j]
+        L[A_Y, j] = ny if last else L[A_Y, j]
+        L[A_VX, j] = nvx if last else L[A_VX, j]
+        L[A_VY, j] = nvy if last else L[A_VY, j]
         L[A_SX, j] = nx; L[A_SY, j] = ny; L[A_SVX, j] = nvx; L[A_SVY, j] = nvy
         r2 = nx * nx + ny * ny
         r = math.sqrt(r2)
@@ -602,14 +606,15 @@ def _integrate(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
             L[A_COS_END, j] = cos_mid * L[A_ROT_C, j] - sin_mid * L[A_ROT_S, j]
             L[A_SIN_STAGE, j] = L[A_SIN, j]; L[A_COS_STAGE, j] = L[A_COS, j]
         # ---- RK4: stages at t, t + h/2, t + h/2, t + h ----
-        for index in range(3):
+        # (one call site, ``last`` decided at run time: see the fixed kernel's time loop)
+        for index in range(4):
             if index == 1:
                 for j in range(W):
                     L[A_SIN_STAGE, j] = L[A_SIN_MID, j]; L[A_COS_STAGE, j] = L[A_COS_MID, j]
-            touching = _run_adaptive_stage(L, index, False, series, touching > 0)
-        for j in range(W):
-            L[A_SIN_STAGE, j] = L[A_SIN_END, j]; L[A_COS_STAGE, j] = L[A_COS_END, j]
-        touching = _run_adaptive_stage(L, 3, True, series, touching > 0)
+            elif index == 3:
+                for j in range(W):
+                    L[A_SIN_STAGE, j] = L[A_SIN_END, j]; L[A_COS_STAGE, j] = L[A_COS_END, j]
+            touching = _run_adaptive_stage(L, index, index == 3, series, touching > 0)
         # ---- accept, or reject a long step that met the wall or s_0 ----
         rejected = 0
         for j in range(W):

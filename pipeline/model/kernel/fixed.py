@@ -254,19 +254,22 @@ def _stage(L, step, weight, sixth, last, series, contact):
             L[ROW_GYROSCOPIC, j], L[ROW_ECCENTRIC_FORCE, j], L[ROW_DAMPING, j],
             L[ROW_STABILIZER_CLEARANCE, j], L[ROW_COLLAR_CLEARANCE, j], L[ROW_SURFACE_SPEED, j],
             L[ROW_HERTZ, j], L[ROW_FRICTION, j], L[ROW_SIN2_BETA, j], series, contact)
-        if last:
-            nx = L[L_X, j] + sixth * (L[L_SUM_X, j] + vx)
-            ny = L[L_Y, j] + sixth * (L[L_SUM_Y, j] + vy)
-            nvx = L[L_VX, j] + sixth * (L[L_SUM_VX, j] + ax)
-            nvy = L[L_VY, j] + sixth * (L[L_SUM_VY, j] + ay)
-            L[L_X, j] = nx; L[L_Y, j] = ny; L[L_VX, j] = nvx; L[L_VY, j] = nvy
-        else:
-            L[L_SUM_X, j] += weight * vx; L[L_SUM_Y, j] += weight * vy
-            L[L_SUM_VX, j] += weight * ax; L[L_SUM_VY, j] += weight * ay
-            nx = L[L_X, j] + step * vx
-            ny = L[L_Y, j] + step * vy
-            nvx = L[L_VX, j] + step * ax
-            nvy = L[L_VY, j] + step * ay
+        # the last stage combines the RK4 sum into the new state, the others add to the sum; as
+        # selects, not branches (``last`` is not a literal): every store is unconditional, so
+        # the loop stays vectorized
+        sum_x = L[L_SUM_X, j]; sum_y = L[L_SUM_Y, j]; sum_vx = L[L_SUM_VX, j]; sum_vy = L[L_SUM_VY, j]
+        nx = L[L_X, j] + (sixth * (sum_x + vx) if last else step * vx)
+        ny = L[L_Y, j] + (sixth * (sum_y + vy) if last else step * vy)
+        nvx = L[L_VX, j] + (sixth * (sum_vx + ax) if last else step * ax)
+        nvy = L[L_VY, j] + (sixth * (sum_vy + ay) if last else step * ay)
+        L[L_SUM_X, j] = sum_x if last else sum_x + weight * vx
+        L[L_SUM_Y, j] = sum_y if last else sum_y + weight * vy
+        L[L_SUM_VX, j] = sum_vx if last else sum_vx + weight * ax
+        L[L_SUM_VY, j] = sum_vy if last else sum_vy + weight * ay
+        L[L_X, j] = nx if last else L[L_X, j]
+        L[L_Y, j] = ny if last else L[L_Y, j]
+        L[L_VX, j] = nvx if last else L[L_VX, j]
+        L[L_VY, j] = nvy if last else L[L_VY, j]
         L[L_SX, j] = nx; L[L_SY, j] = ny; L[L_SVX, j] = nvx; L[L_SVY, j] = nvy
         r2 = nx * nx + ny * ny
         L[L_SR, j] = math.sqrt(r2)
@@ -387,18 +390,20 @@ def _integrate(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
                 L[L_SIN_STAGE, j] = L[L_SIN, j]; L[L_COS_STAGE, j] = L[L_COS, j]
             if n == n_burn:
                 _start_whirl_angle(L)
-            # ---- RK4: stages 1-3 (t, t + dt/2, t + dt/2), then stage 4 (t + dt) and the update ----
-            for stage in range(3):
+            # ---- RK4: stages 1-4 at t, t + dt/2, t + dt/2, t + dt; the last one gives the new state.
+            # One call site, ``last`` decided at run time: numba compiles the stage once per
+            # ``contact`` value, and LLVM turns the loop-invariant ``last`` into selects ----
+            for stage in range(4):
                 if stage == 1:
                     for j in range(W):
                         L[L_SIN_STAGE, j] = L[L_SIN_MID, j]; L[L_COS_STAGE, j] = L[L_COS_MID, j]
-                step = dt if stage == 2 else 0.5 * dt
-                weight = 1.0 if stage == 0 else 2.0
-                touching = _run_stage(L, step, weight, sixth, False, series, touching > 0)
-            for j in range(W):
-                L[L_SIN_STAGE, j] = L[L_SIN_END, j]; L[L_COS_STAGE, j] = L[L_COS_END, j]
-                L[L_SIN, j] = L[L_SIN_END, j]; L[L_COS, j] = L[L_COS_END, j]
-            touching = _run_stage(L, dt, 1.0, sixth, True, series, touching > 0)
+                elif stage == 3:
+                    for j in range(W):
+                        L[L_SIN_STAGE, j] = L[L_SIN_END, j]; L[L_COS_STAGE, j] = L[L_COS_END, j]
+                        L[L_SIN, j] = L[L_SIN_END, j]; L[L_COS, j] = L[L_COS_END, j]
+                step = 0.5 * dt if stage < 2 else dt
+                weight = 1.0 if stage == 0 or stage == 3 else 2.0
+                touching = _run_stage(L, step, weight, sixth, stage == 3, series, touching > 0)
             if recording and (n + 1) % record_every == 0:
                 # a failed member's record shows its failing state once, then rest at the
                 # centre: the wrapper cuts every row after the failure time
