@@ -430,3 +430,33 @@ def test_store_paths_are_inside_the_project(project):
     for path in (store.design_path, store.results_dir, store.analysis_dir, store.lock_path, store.report_path):
         assert root in path.parents
     assert store_of(STUDY).command("analyze") == "run `bha analyze --study configs/study-tiny.yaml`"
+
+
+def test_a_store_reads_each_part_once_and_again_when_it_changes(project, monkeypatch):
+    """Issue 26: a store keeps the parts it verified (a sequential design scans the results more
+    than once), by file identity: a part rewritten during the store's life, even with the same
+    name and size, is read and verified again, so an edit is still caught."""
+    run_all(stages=("sample", "simulate"))
+    import pipeline.store.layout as layout
+
+    reads = []
+    real = layout.read_table
+    monkeypatch.setattr(layout, "read_table", lambda path, *a, **k: reads.append(Path(path).name) or real(path, *a, **k))
+    study = load_study(STUDY)
+    store = StudyStore(study, STUDY)
+    design, meta = store.read_design()
+    first = store.read_results(design, meta["design_hash"])
+    store.read_results(design, meta["design_hash"])
+    parts = sorted(p.name for p in Path("data/tiny/results").glob("part-*.parquet"))
+    assert sorted(n for n in reads if n.startswith("part-")) == parts  # twice asked, once read
+    victim = Path("data/tiny/results") / parts[1]
+    table = pd.read_parquet(victim)
+    table.loc[0, "r_max"] = table.loc[0, "r_max"] * 1.5
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    original = pq.read_schema(victim).metadata
+    pq.write_table(pa.Table.from_pandas(table, preserve_index=False).replace_schema_metadata(original), victim)
+    with pytest.raises(Exception, match="digest"):
+        store.read_results(design, meta["design_hash"])
+    assert len(first.frame) == len(design)

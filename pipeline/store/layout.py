@@ -127,6 +127,11 @@ class StudyStore:
         self.end_states_dir = self.data_dir / "end_states"
         self.analysis_dir = self.data_dir / "analysis"
         self.manifest_path = self.analysis_dir / "manifest.json"
+        # verified reads of parts and trajectory files, by file identity (issue 26): a stage
+        # scans the results more than once (a sequential design: held, then complete) and reads
+        # each verified file once; a file rewritten since has another identity and is read again
+        self._verified: dict[tuple, tuple] = {}
+        self._part_checks: dict[tuple, tuple[str | None, str]] = {}
         self.metrics_path = self.data_dir / "metrics.json"
         self.plots_dir = self.data_dir / "plots"
         self.run_log_path = self.data_dir / "runs.jsonl"
@@ -255,12 +260,40 @@ class StudyStore:
                 scan.rejected.append((path, "belongs to no usable part"))
         return scan
 
+    def _read_verified(self, path: Path, kind: str, remedy: str | None = None) -> tuple[pd.DataFrame, dict]:
+        """:func:`read_table`, once per file identity (path, inode, size, modification time) for
+        the life of this store; the frame returned is shared: callers copy before they change it."""
+        try:
+            stat = Path(path).stat()
+        except OSError:
+            return read_table(path, kind, remedy)  # names the missing file
+        key = (str(path), kind, stat.st_ino, stat.st_size, stat.st_mtime_ns)
+        if key not in self._verified:
+            self._verified[key] = read_table(path, kind, remedy)
+        return self._verified[key]
+
     def _check_part(self, path: Path, first: int, last: int, n: int, design: pd.DataFrame,
+                    design_digest: str) -> tuple[str | None, str]:
+        try:
+            stat = path.stat()
+            simulation = self.study.simulation  # the results schema checks against it
+            key = (str(path), stat.st_ino, stat.st_size, stat.st_mtime_ns, first, last, n, design_digest,
+                   float(simulation.t_end), int(simulation.sub_windows))
+        except OSError:
+            key = None
+        if key is not None and key in self._part_checks:
+            return self._part_checks[key]
+        outcome = self._judge_part(path, first, last, n, design, design_digest)
+        if key is not None:
+            self._part_checks[key] = outcome
+        return outcome
+
+    def _judge_part(self, path: Path, first: int, last: int, n: int, design: pd.DataFrame,
                     design_digest: str) -> tuple[str | None, str]:
         if not (0 <= first <= last < n):
             return f"realizations {first}..{last} are not in the design (0..{n - 1})", ""
         try:
-            frame, meta = read_table(path, "results")
+            frame, meta = self._read_verified(path, "results")
         except StoreError as exc:
             return exc.problem, ""
         if meta.get("design_hash") != design_digest:
@@ -282,7 +315,7 @@ class StudyStore:
 
     def _check_trajectories(self, path: Path, first: int, last: int, wanted: np.ndarray, design_digest: str) -> str | None:
         try:
-            frame, meta = read_table(path, "trajectories")
+            frame, meta = self._read_verified(path, "trajectories")
         except StoreError as exc:
             return f"its trajectory file {path.name} {exc.problem}"
         if meta.get("design_hash") != design_digest or meta.get("first") != first or meta.get("last") != last:
@@ -416,7 +449,7 @@ class StudyStore:
         if scan.rejected:
             path, reason = scan.rejected[0]
             raise StoreError(path, reason, self.command("simulate"))
-        frames = [read_table(p.path, "results", self.command("simulate"))[0] for p in scan.parts]
+        frames = [self._read_verified(p.path, "results", self.command("simulate"))[0] for p in scan.parts]
         if not frames:
             return pd.DataFrame(columns=["realization"])
         return pd.concat(frames, ignore_index=True).sort_values("realization").reset_index(drop=True)
@@ -431,7 +464,7 @@ class StudyStore:
         remedy = self.command("simulate")
         if plan is None:
             parts = self.complete_parts(design, design_digest)
-            frames = [read_table(p.path, "results", remedy)[0] for p in parts]
+            frames = [self._read_verified(p.path, "results", remedy)[0] for p in parts]
             frame = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
             return Results(frame.sort_values("realization").reset_index(drop=True), results_hash(parts), parts)
         held = self.read_held_results(design, design_digest)
@@ -511,7 +544,8 @@ class StudyStore:
     def read_trajectories(self, parts: list[PartInfo]) -> pd.DataFrame:
         """The recorded trajectories of verified parts, as one long table."""
         remedy = self.command("simulate")
-        frames = [read_table(p.trajectories, "trajectories", remedy)[0] for p in parts if p.trajectories is not None]
+        frames = [self._read_verified(p.trajectories, "trajectories", remedy)[0] for p in parts
+                  if p.trajectories is not None]
         if not frames:
             return pd.DataFrame(columns=["realization", "scenario", "replicate", "t", "x", "y", "vx", "vy", "r",
                                          "theta", "whirl_speed", "phi"])
