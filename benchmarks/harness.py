@@ -273,7 +273,12 @@ def export_revision(revision: str, target: Path) -> str:
                                check=True, capture_output=True, text=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError) as error:
         raise ValueError(f"{revision!r} is not a revision of the repository at {REPO_ROOT}") from error
-    archive = subprocess.run(["git", "-C", str(REPO_ROOT), "archive", short, *EXPORTED_PATHS],
+    listed = subprocess.run(["git", "-C", str(REPO_ROOT), "ls-tree", "--name-only", short],
+                            check=True, capture_output=True, text=True).stdout.split()
+    present = [path for path in EXPORTED_PATHS if path in listed]  # an early revision lacks benchmarks/
+    if "pipeline" not in present:
+        raise ValueError(f"{revision!r} holds no pipeline/ package to time")
+    archive = subprocess.run(["git", "-C", str(REPO_ROOT), "archive", short, *present],
                              check=True, capture_output=True).stdout
     with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
         tar.extractall(target, filter="data")
@@ -284,22 +289,39 @@ class _Driver:
     """A :mod:`benchmarks.revision_driver` process on the code at ``tree``, with an empty numba
     cache of its own, so that its first call of each kernel is a cold compilation."""
 
-    def __init__(self, tree: Path, cache_dir: Path):
+    def __init__(self, tree: Path, cache_dir: Path, label: str):
         env = {**os.environ, "PYTHONPATH": str(tree), "NUMBA_CACHE_DIR": str(cache_dir)}
+        self.label = label
+        # stderr to a file, not a pipe: a chatty driver can never block on a full pipe
+        self.errors = open(cache_dir.parent / f"driver-{cache_dir.name}.err", "w+")
         self.process = subprocess.Popen([sys.executable, str(REPO_ROOT / "benchmarks" / "revision_driver.py")],
-                                        cwd=tree, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                                        cwd=tree, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                        stderr=self.errors, text=True)
 
     def ask(self, command: dict) -> dict:
-        self.process.stdin.write(json.dumps(command) + "\n")
-        self.process.stdin.flush()
-        line = self.process.stdout.readline()
+        """Send one command and return the answer; ValueError naming the code's last error line
+        when the driver stopped (a revision whose API the driver does not know, a failed run)."""
+        try:
+            self.process.stdin.write(json.dumps(command) + "\n")
+            self.process.stdin.flush()
+            line = self.process.stdout.readline()
+        except BrokenPipeError:
+            line = ""
         if not line:
-            raise RuntimeError(f"the benchmark driver stopped (exit {self.process.wait()})")
+            self.process.wait()
+            self.errors.seek(0)
+            errors = [e for e in self.errors.read().splitlines() if e.strip()]
+            raise ValueError(f"the code of {self.label} could not be timed: "
+                             + (errors[-1].strip() if errors else f"exit {self.process.returncode}"))
         return json.loads(line)
 
     def close(self) -> None:
-        self.process.stdin.close()
+        try:
+            self.process.stdin.close()
+        except BrokenPipeError:
+            pass
         self.process.wait()
+        self.errors.close()
 
 
 def compare_revisions(revision: str, realizations: int = 256, t_end: float = 20.0, dt: float = 1e-4,
@@ -315,7 +337,9 @@ def compare_revisions(revision: str, realizations: int = 256, t_end: float = 20.
         scratch = Path(scratch)
         short = export_revision(revision, scratch / "previous")
         trees = {"current": REPO_ROOT, "previous": scratch / "previous"}
-        drivers = {name: _Driver(tree, scratch / f"numba-cache-{name}") for name, tree in trees.items()}
+        labels = {"current": "this checkout", "previous": f"revision {short}"}
+        drivers = {name: _Driver(tree, scratch / f"numba-cache-{name}", labels[name])
+                   for name, tree in trees.items()}
         try:
             for driver in drivers.values():
                 driver.ask({"case": case})

@@ -109,3 +109,21 @@ def test_an_exported_revision_runs_the_driver_on_its_own_code(tmp_path):
                            env={"PYTHONPATH": str(tmp_path), "PATH": ""}, capture_output=True, text=True, check=True)
     assert where.stdout.strip() == str(tmp_path / "pipeline" / "__init__.py")
     assert REPO_ROOT != tmp_path
+
+
+def test_bench_against_a_revision_the_driver_cannot_time_is_one_line(capsys):
+    """The project's first commit has neither benchmarks/ nor the API the driver uses: the
+    export takes what the revision has, and the failed import comes back as one line naming it."""
+    import subprocess
+
+    from benchmarks.harness import REPO_ROOT
+
+    roots = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-list", "--max-parents=0", "HEAD"],
+                           capture_output=True, text=True).stdout.split()
+    if not roots:
+        pytest.skip("no git history here")
+    root = roots[-1][:12]
+    assert main(["bench", "--against", root, "--realizations", "32", "--t-end", "0.01", "--repeats", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--against" in err and "could not be timed" in err
+    assert "internal error" not in err
