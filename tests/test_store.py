@@ -440,8 +440,10 @@ def test_a_store_reads_each_part_once_and_again_when_it_changes(project, monkeyp
     import pipeline.store.layout as layout
 
     reads = []
-    real = layout.read_table
+    real, real_many = layout.read_table, layout.read_tables
     monkeypatch.setattr(layout, "read_table", lambda path, *a, **k: reads.append(Path(path).name) or real(path, *a, **k))
+    monkeypatch.setattr(layout, "read_tables", lambda paths, *a, **k: reads.extend(Path(p).name for p in paths)
+                        or real_many(paths, *a, **k))
     study = load_study(STUDY)
     store = StudyStore(study, STUDY)
     design, meta = store.read_design()
@@ -460,3 +462,62 @@ def test_a_store_reads_each_part_once_and_again_when_it_changes(project, monkeyp
     with pytest.raises(Exception, match="digest"):
         store.read_results(design, meta["design_hash"])
     assert len(first.frame) == len(design)
+
+
+def _parts_read_alone(results_dir="data/tiny/results") -> pd.DataFrame:
+    from pipeline.store.files import read_table
+
+    frames = [read_table(path, "results")[0] for path in sorted(Path(results_dir).glob("part-*.parquet"))]
+    return pd.concat(frames, ignore_index=True).sort_values("realization").reset_index(drop=True)
+
+
+def test_parts_read_together_are_the_parts_read_alone(project):
+    """Issue 26: the store reads a study's parts as one set (read_tables: one frame, each
+    file's digest checked on its own rows). The frame is the concatenation of the parts read
+    one by one, dtype for dtype, with one contiguous Arrow buffer per string column (912 chunks
+    made every row selection of the design review's analysis 3x slower). A part of another
+    column order (a valid file of another schema) is read alone and joins the same frame."""
+    from pipeline.store.files import read_table, read_tables
+
+    run_all(stages=("sample", "simulate"))
+    reference = _parts_read_alone()
+    store = store_of(STUDY)
+    design, meta = store.read_design()
+    frame = store.read_results(design, meta["design_hash"]).frame
+    assert frame.equals(reference) and (frame.dtypes == reference.dtypes).all()
+    for column in frame.columns:
+        array = frame[column].array
+        if hasattr(array, "_pa_array"):
+            assert array._pa_array.num_chunks == 1, column
+    paths = sorted(Path("data/tiny/results").glob("part-*.parquet"))
+    tables, left_out = read_tables(paths, "results")
+    assert left_out == [] and list(tables.paths) == paths
+    for path in paths:
+        alone, alone_meta = read_table(path, "results")
+        assert tables.table(path).equals(alone) and tables.metadata[path] == alone_meta
+    middle = paths[len(paths) // 2]
+    alone, alone_meta = read_table(middle, "results")
+    write_table(alone[alone.columns[::-1]], middle, {k: v for k, v in alone_meta.items() if k not in ("digest", "format")})
+    tables, left_out = read_tables(paths, "results")
+    assert left_out == [middle] and middle not in tables.spans
+    frame = store_of(STUDY).read_results(design, meta["design_hash"]).frame
+    assert frame.equals(reference), "a part of another column order is read alone, into the same frame"
+
+
+@pytest.mark.parametrize("where", ["last", "middle"])
+def test_a_part_that_breaks_the_schema_among_good_ones_is_the_one_named(project, capsys, where):
+    """The results schema is checked on all parts at once; when that check fails each part is
+    judged alone, so the part named is the one that breaks it (not the first of the set)."""
+    from pipeline.store.files import read_table
+
+    run_all(stages=("sample", "simulate"))
+    paths = sorted(Path("data/tiny/results").glob("part-*.parquet"))
+    victim = paths[-1] if where == "last" else paths[len(paths) // 2]
+    frame, meta = read_table(victim, "results")
+    frame.loc[1, "contact_time_fraction"] = 1.5
+    write_table(frame, victim, {k: v for k, v in meta.items() if k not in ("digest", "format")})
+    capsys.readouterr()
+    assert main(["analyze", "--study", STUDY]) == 2
+    err = one_line_error(capsys)
+    assert victim.name in err and "contact_time_fraction outside [0, 1]" in err, err
+    assert all(p.name not in err for p in paths if p != victim)

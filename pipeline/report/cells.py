@@ -13,6 +13,8 @@ from __future__ import annotations
 import base64
 import io
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
@@ -188,6 +190,9 @@ def embed_figure(make: Callable[[], Figure], caption: str, alt: str, fmt: str = 
     is first reduced to it (its fonts keep their size in points). ``fmt``: ``svg`` (lines, bars,
     text: vector, small) or ``png`` (many points: a raster at ``dpi``, by default twice the
     display resolution).
+
+    Inside :func:`drawing_in_parallel` the figure is made now and drawn later, with the others,
+    on every core (its ``uri`` is filled in when the block ends).
     """
     fig = make()
     width_in, height_in = fig.get_size_inches()
@@ -196,7 +201,85 @@ def embed_figure(make: Callable[[], Figure], caption: str, alt: str, fmt: str = 
         fig.set_size_inches(width_in * scale, height_in * scale)
         width_in = MAX_FIGURE_PX / CSS_DPI
     width = int(round(width_in * CSS_DPI))
-    return {"uri": figure_to_data_uri(fig, fmt, dpi), "caption": caption, "alt": alt, "width": width}
+    entry = {"uri": None, "caption": caption, "alt": alt, "width": width}
+    if _QUEUE is None:
+        entry["uri"] = figure_to_data_uri(fig, fmt, dpi)
+        return entry
+    _QUEUE.append((entry, fig, fmt, dpi))
+    if len(_QUEUE) >= MAX_QUEUED_FIGURES:
+        _draw_queue()
+    return entry
+
+
+#: Figures made and not yet drawn, inside :func:`drawing_in_parallel` (None outside it).
+_QUEUE: list | None = None
+
+#: The most figures held open before they are drawn: a figure's drawing (layout, rasterizing,
+#: encoding) is most of its cost, so the queue is drawn when it holds this many, on every core;
+#: eight keep both cores busy and bound the memory of open figures (a trajectory figure holds a
+#: few MB of points).
+MAX_QUEUED_FIGURES = 8
+
+
+def _draw_queued(index: int) -> str:
+    """The data URI of queued figure ``index`` (run in a forked process, which holds the queue)."""
+    _, fig, fmt, dpi = _QUEUE[index]
+    return figure_to_data_uri(fig, fmt, dpi)
+
+
+def drawing_cores() -> int:
+    """The cores the figures are drawn on: those this process may run on."""
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def _draw_queue() -> None:
+    """Draw every queued figure, in forked processes when there are several figures and cores.
+
+    A forked process inherits the open figures, so nothing is pickled but the URI coming back;
+    the figures are the same objects drawn under the same rcParams, so each URI is the one a
+    sequential draw gives (tests/report/test_html.py compares). Where ``fork`` is not offered
+    (Windows, macOS's default) they are drawn here, one by one."""
+    import multiprocessing
+
+    queue = list(_QUEUE)
+    _QUEUE.clear()
+    processes = min(len(queue), drawing_cores())
+    try:
+        if processes > 1 and "fork" in multiprocessing.get_all_start_methods():
+            _QUEUE.extend(queue)  # the forked processes read it
+            try:
+                with multiprocessing.get_context("fork").Pool(processes) as pool:
+                    uris = pool.map(_draw_queued, range(len(queue)), chunksize=1)
+            finally:
+                _QUEUE.clear()
+        else:
+            uris = [figure_to_data_uri(fig, fmt, dpi) for _, fig, fmt, dpi in queue]
+        for (entry, *_), uri in zip(queue, uris):
+            entry["uri"] = uri
+    finally:
+        for _, fig, _, _ in queue:
+            plt.close(fig)
+
+
+@contextmanager
+def drawing_in_parallel() -> Iterator[None]:
+    """Inside this block :func:`embed_figure` makes each figure at once and draws the figures
+    together on every core (:data:`MAX_QUEUED_FIGURES` at a time), at the end of the block at
+    the latest. A figure that fails to make or draw raises as it would alone."""
+    global _QUEUE
+    outer, _QUEUE = _QUEUE, []
+    try:
+        yield
+        _draw_queue()
+    finally:
+        for _, fig, _, _ in _QUEUE:
+            plt.close(fig)
+        _QUEUE = outer
 
 
 def table(tables: Mapping[str, pd.DataFrame], name: str) -> pd.DataFrame | None:

@@ -229,7 +229,7 @@ def trajectory_panels(trajectory: pd.DataFrame, collar_clearance: float, title: 
 
     # overview: the whole run, the zoom shaded
     ax_all.plot(t, r, color="black", lw=0.4, label="r(t)")
-    ax_all.axhline(c0, color="red", ls="--", lw=0.9, label=f"c$_0$ = {c0:.1f} mm")
+    ax_all.axhline(c0, color="red", ls="--", lw=0.9, label=f"c\u2080 = {c0:.1f} mm")
     if tz.size and not whole:
         ax_all.axvspan(t0, t1, color="gold", alpha=0.3, lw=0, label=f"zoom: {shown}")
     if t.size:
@@ -248,7 +248,7 @@ def trajectory_panels(trajectory: pd.DataFrame, collar_clearance: float, title: 
     if not whole:
         ax_orbit.plot(x, y, color="0.75", lw=0.3)
     ax_orbit.plot(x[zoom], y[zoom], color="black", lw=0.5)
-    ax_orbit.plot(c0 * np.sin(ring), c0 * np.cos(ring), color="red", lw=1.2, label=f"c$_0$ = {c0:.1f} mm")
+    ax_orbit.plot(c0 * np.sin(ring), c0 * np.cos(ring), color="red", lw=1.2, label=f"c\u2080 = {c0:.1f} mm")
     ax_orbit.set_aspect("equal")
     ax_orbit.set_xlim(-lim, lim)
     ax_orbit.set_ylim(-lim, lim)
@@ -259,7 +259,7 @@ def trajectory_panels(trajectory: pd.DataFrame, collar_clearance: float, title: 
     ax_xy.plot(tz, x[zoom], lw=0.7, label="x")
     ax_xy.plot(tz, y[zoom], lw=0.7, label="y", alpha=0.85)
     for sign in (1, -1):
-        ax_xy.axhline(sign * c0, color="red", ls="--", lw=0.9, label="\u00b1c$_0$" if sign > 0 else None)
+        ax_xy.axhline(sign * c0, color="red", ls="--", lw=0.9, label="\u00b1c\u2080" if sign > 0 else None)
     _time_markers(ax_xy, t0, t1, burn_in, first_contact)
     ax_xy.set_ylim(-1.3 * lim, 1.3 * lim)  # room for the legend above the traces
     ax_xy.set_xlim(t0, t1 if t1 > t0 else t0 + 1.0)
@@ -288,7 +288,7 @@ def trajectory_panels(trajectory: pd.DataFrame, collar_clearance: float, title: 
     label_at = mtransforms.blended_transform_factory(ax_speed.transAxes, ax_speed.transData)
     finite_bulk = bulk[np.isfinite(bulk)]
     middle = float(np.median(finite_bulk)) if finite_bulk.size else 0.0
-    for value, style, text in ((rolling_speed, _ROLLING, "rolling \u2212\u03a9R$_o$/c$_0$"),
+    for value, style, text in ((rolling_speed, _ROLLING, "rolling \u2212\u03a9R\u2092/c\u2080"),
                                (omega, _OMEGA, "+\u03a9")):
         if value is not None:
             ax_speed.axhline(value, **style)

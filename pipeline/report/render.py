@@ -18,7 +18,7 @@ import pandas as pd
 import yaml
 
 from . import study_sections as sections
-from .cells import plain, table
+from .cells import drawing_in_parallel, plain, table
 from .decision_sections import decision_section
 from .reproduction_sections import reproduction_section
 from .rare_sections import rare_section
@@ -102,5 +102,8 @@ def _environment() -> jinja2.Environment:
 
 def render_report(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], results: pd.DataFrame,
                   trajectories: pd.DataFrame) -> str:
-    """The self-contained HTML page of a study (see :func:`build_context` for the inputs)."""
-    return _environment().get_template(TEMPLATE_NAME).render(**build_context(study, tables, results, trajectories))
+    """The self-contained HTML page of a study (see :func:`build_context` for the inputs); its
+    figures are drawn on every core (:func:`.cells.drawing_in_parallel`)."""
+    with drawing_in_parallel():
+        context = build_context(study, tables, results, trajectories)
+    return _environment().get_template(TEMPLATE_NAME).render(**context)

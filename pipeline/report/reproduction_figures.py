@@ -148,7 +148,7 @@ def sweep_panels(view: pd.DataFrame, role: Role, crossings: pd.DataFrame | None,
                                     color=colour, alpha=0.22, lw=0, label=f"{medium}: 5-95 %")
                     ax.plot(xs, _column(part, f"{quantity}_q50") * MM, color=colour, marker="o", ms=3, lw=1.5,
                             label=f"{medium}: median")
-                ax.axhline(c0, color="red", lw=1.3, label=f"c$_0$ = {c0:.1f} mm")
+                ax.axhline(c0, color="red", lw=1.3, label=f"c\u2080 = {c0:.1f} mm")
                 ax.set_ylabel(label)
                 ax.set_ylim(bottom=0)
                 ax.set_title(f"{law_label(law)}: {label.split(' (')[0]}")
@@ -258,7 +258,7 @@ def study_bars(view: pd.DataFrame, role: Role, collar_clearance: float) -> Figur
             ax.errorbar(xs + offset, median, yerr=err, fmt="o", ms=6, capsize=4, lw=1.4, color=colours[s],
                         mfc="white" if second[s] else colours[s], mew=1.5, label=f"{s[0]}, {s[1]}")
         c0 = collar_clearance * MM
-        ax.axhline(c0, color="red", lw=1.3, label=f"c$_0$ = {c0:.1f} mm")
+        ax.axhline(c0, color="red", lw=1.3, label=f"c\u2080 = {c0:.1f} mm")
         ax.set_ylim(bottom=0)
         ax.set_ylabel("r_max (mm): median, 5-95 %")
         ax.set_title("maximum displacement r_max")

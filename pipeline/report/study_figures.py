@@ -64,6 +64,8 @@ OUTSIDE_UNIT = "outside [0, 1]: not resolved at this N"
 MAX_LINES = 8
 
 _STRIP_POINTS = 1500  # at most this many points per scenario drawn over the boxes
+#: Half the spread of a strip's dots across its row (seaborn's stripplot with ``jitter=0.22``).
+STRIP_JITTER = 0.22
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 
@@ -233,8 +235,13 @@ def quantity_distributions(results: pd.DataFrame, collar_clearance: float,
                 sns.boxplot(data=data, x="value", y="scenario", hue="scenario", order=names, hue_order=names,
                             palette=palette, legend=False, showfliers=False, width=0.6, ax=ax,
                             boxprops={"alpha": 0.55})
-            sns.stripplot(data=points, x="value", y="scenario", order=names, color="black", size=2.2,
-                          alpha=0.45, jitter=0.22, ax=ax)
+            # the strip seaborn's stripplot draws (a category k at y = k, jittered by +-0.22 of
+            # its row, 2.2 pt dots), with the jitter from a seeded generator: stripplot draws it
+            # from the global np.random, which made every report's figure differ from the last
+            position = points["scenario"].map({name: k for k, name in enumerate(names)}).to_numpy(dtype=np.float64)
+            jitter = np.random.default_rng(k).uniform(-STRIP_JITTER, STRIP_JITTER, len(points))
+            ax.scatter(points["value"].to_numpy(dtype=np.float64), position + jitter, s=2.2 ** 2, color="black",
+                       alpha=0.45, linewidths=0, zorder=3)
             ax.set_xlabel(label)
             ax.set_ylabel("")
             if k % ncols:  # the scenario labels once per row, on the left
@@ -250,7 +257,7 @@ def quantity_distributions(results: pd.DataFrame, collar_clearance: float,
                     ax.set_xlim(-0.05, 1.0)
             if column == "r_max":
                 c0 = collar_clearance * QUANTITIES["r_max"].scale
-                ax.axvline(c0, color="red", lw=1.4, label=f"c$_0$ = {c0:.1f} mm (wall contact)")
+                ax.axvline(c0, color="red", lw=1.4, label=f"c\u2080 = {c0:.1f} mm (wall contact)")
                 ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), borderaxespad=0.2, frameon=False)
             if column == "mean_whirl_speed":
                 ax.axvline(0.0, color="grey", lw=1.0, ls="--")

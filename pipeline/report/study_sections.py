@@ -78,12 +78,21 @@ def scenario_members(results: pd.DataFrame) -> pd.DataFrame:
 
 def _label(tables: Tables, name) -> dict[str, str] | str:
     """A scenario's cell: its short label, the full name on hover."""
-    labels = scenario_labels(table(tables, "scenarios"))
+    labels = _labels(tables)
     return labelled(labels.get(str(name), str(name)), str(name))
 
 
+#: The labels of the last scenarios table asked for, with that table: a report labels a few
+#: hundred cells from one table (the reproduction study: 590 cells, 16 s when each cell computed
+#: every label again).
+_LABELS_OF: list = [None, {}]
+
+
 def _labels(tables: Tables) -> dict[str, str]:
-    return scenario_labels(table(tables, "scenarios"))
+    scenarios = table(tables, "scenarios")
+    if scenarios is None or _LABELS_OF[0] is not scenarios:
+        _LABELS_OF[:] = [scenarios, scenario_labels(scenarios)]
+    return dict(_LABELS_OF[1])  # a copy: the caller may change it
 
 
 def _parameter_cell(key: str, suffix: str = "") -> dict[str, str] | str:

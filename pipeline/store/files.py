@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -132,6 +132,100 @@ def read_table(path: str | Path, kind: str, remedy: str | None = None) -> tuple[
     if frame_digest(frame) != meta.get("digest"):
         raise StoreError(path, "does not match its content digest (edited or corrupt)", remedy)
     return frame, meta
+
+
+#: Threads :func:`read_tables` reads files with (pyarrow decodes Parquet without holding the GIL).
+#: Two, the project machine's cores: the design review's 912 parts took 4.0 s on one thread,
+#: 2.1 s on two and 2.5 s on four (a small file's decoding is a few ms, mostly per column).
+READ_THREADS = 2
+
+
+@dataclass(frozen=True)
+class TableSet:
+    """Tables of one kind and one schema, verified, as one frame.
+
+    ``frame`` holds every file's rows in the order of ``paths``; ``spans[path] = (start, stop)``
+    are that file's rows and ``metadata[path]`` its ``bha`` document. A file's rows are exactly
+    the frame :func:`read_table` returns for it (its content digest is checked on them)."""
+
+    frame: pd.DataFrame
+    paths: tuple[Path, ...]
+    spans: dict[Path, tuple[int, int]]
+    metadata: dict[Path, dict]
+
+    def table(self, path: Path) -> pd.DataFrame:
+        """One file's rows, indexed 0..n-1 as :func:`read_table` gives them."""
+        start, stop = self.spans[path]
+        return self.frame.iloc[start:stop].reset_index(drop=True)
+
+
+def _read_arrow(path: Path, kind: str) -> tuple[pa.Table, dict] | None:
+    """One file as an Arrow table with its ``bha`` document, or None for anything unusual (which
+    :func:`read_table` then names)."""
+    try:
+        handle = pq.ParquetFile(path, page_checksum_verification=True)
+        raw = (handle.schema_arrow.metadata or {}).get(METADATA_KEY)
+        meta = json.loads(raw) if raw else {}
+        if meta.get("kind") != kind or meta.get("format") != FORMAT_VERSION:
+            return None
+        return handle.read(), meta
+    except (OSError, pa.ArrowException, ValueError):
+        return None
+
+
+def read_tables(paths, kind: str) -> tuple[TableSet, list[Path]]:
+    """Read and verify many tables written by :func:`write_table` at once.
+
+    The files that share the most common schema come back as one :class:`TableSet`, decoded on
+    :data:`READ_THREADS` threads, concatenated once (one contiguous Arrow buffer per column, not
+    one chunk per file) and hashed once: each file's digest is checked on its own rows, which is
+    :func:`frame_digest` of that file alone because a row's hash depends only on that row.
+
+    Returns the set and the files left out of it (unreadable, another kind or schema, or a file
+    whose rows do not verify in the set): read those with :func:`read_table`, which names what
+    is wrong with each or verifies it alone.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    paths = [Path(p) for p in paths]
+    if len(paths) > 1:
+        with ThreadPoolExecutor(READ_THREADS) as pool:
+            loaded = list(pool.map(lambda path: _read_arrow(path, kind), paths))
+    else:
+        loaded = [_read_arrow(path, kind) for path in paths]
+    schemas: dict[pa.Schema, list[int]] = {}
+    for index, item in enumerate(loaded):
+        if item is not None:
+            schemas.setdefault(item[0].schema.remove_metadata(), []).append(index)
+    members = max(schemas.values(), key=len) if schemas else []
+    left_out = [path for index, path in enumerate(paths) if index not in set(members)]
+    if not members:
+        return TableSet(pd.DataFrame(), (), {}, {}), left_out
+    schema = loaded[members[0]][0].schema  # its pandas metadata restores the frame's dtypes
+    joined = pa.concat_tables([loaded[i][0].replace_schema_metadata(schema.metadata) for i in members])
+    frame = joined.combine_chunks().to_pandas()
+    signature = json.dumps([[str(c), str(t)] for c, t in zip(frame.columns, frame.dtypes)]).encode()
+    row_hashes = pd.util.hash_pandas_object(frame, index=False).to_numpy() if len(frame.columns) else None
+    keep = np.zeros(len(frame), dtype=bool)
+    kept: list[Path] = []
+    spans, metadata = {}, {}
+    start = kept_rows = 0  # the file's first row in the joined frame, and in the frame kept
+    for index in members:
+        table, meta = loaded[index]
+        stop = start + table.num_rows
+        values = row_hashes[start:stop].tobytes() if row_hashes is not None else b""
+        if _sha(signature, values) == meta.get("digest"):
+            keep[start:stop] = True
+            kept.append(paths[index])
+            spans[paths[index]] = (kept_rows, kept_rows + table.num_rows)
+            metadata[paths[index]] = meta
+            kept_rows += table.num_rows
+        else:
+            left_out.append(paths[index])
+        start = stop
+    if not keep.all():
+        frame = frame[keep].reset_index(drop=True)
+    return TableSet(frame, tuple(kept), spans, metadata), left_out
 
 
 def inspect_table(path: str | Path, kind: str, remedy: str | None = None) -> dict:

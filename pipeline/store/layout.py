@@ -30,7 +30,9 @@ from .files import (
     display_path,
     file_digest,
     json_digest,
+    TableSet,
     read_table,
+    read_tables,
     write_table,
     write_text_atomic,
 )
@@ -132,6 +134,11 @@ class StudyStore:
         # each verified file once; a file rewritten since has another identity and is read again
         self._verified: dict[tuple, tuple] = {}
         self._part_checks: dict[tuple, tuple[str | None, str]] = {}
+        # the parts read together (read_tables: one frame, one contiguous column each), by the
+        # identities of their files, and which set holds each file identity
+        self._table_sets: dict[tuple, TableSet] = {}
+        self._in_set: dict[tuple, TableSet] = {}
+        self._schema_sets: dict[tuple, frozenset] = {}
         self.metrics_path = self.data_dir / "metrics.json"
         self.plots_dir = self.data_dir / "plots"
         self.run_log_path = self.data_dir / "runs.jsonl"
@@ -221,8 +228,12 @@ class StudyStore:
                     trajectory_files[(int(match[1]), int(match[2]))] = path
                 else:
                     scan.ignored.append(path)
+        schema_kept: frozenset[Path] = frozenset()
         if self.results_dir.is_dir():
-            for path in sorted(self.results_dir.iterdir()):
+            listing = sorted(self.results_dir.iterdir())
+            tables = self._read_set([path for path in listing if PART_NAME.fullmatch(path.name)], "results")
+            schema_kept = self._schema_kept(tables, design, design_digest)
+            for path in listing:
                 if path.name.startswith(".") and ".tmp-" in path.name:
                     scan.leftovers.append(path)
                     continue
@@ -234,7 +245,7 @@ class StudyStore:
                         scan.ignored.append(path)
                     continue
                 first, last = int(match[1]), int(match[2])
-                reason, digest = self._check_part(path, first, last, n, design, design_digest)
+                reason, digest = self._check_part(path, first, last, n, design, design_digest, schema_kept)
                 wanted = recorded[(recorded >= first) & (recorded <= last)]
                 trajectory = trajectory_files.get((first, last))
                 if reason is None and len(wanted):
@@ -260,20 +271,97 @@ class StudyStore:
                 scan.rejected.append((path, "belongs to no usable part"))
         return scan
 
-    def _read_verified(self, path: Path, kind: str, remedy: str | None = None) -> tuple[pd.DataFrame, dict]:
-        """:func:`read_table`, once per file identity (path, inode, size, modification time) for
-        the life of this store; the frame returned is shared: callers copy before they change it."""
+    @staticmethod
+    def _identity(path: Path, kind: str) -> tuple | None:
+        """A file's identity (path, kind, inode, size, modification time), or None if it is gone."""
         try:
             stat = Path(path).stat()
         except OSError:
+            return None
+        return (str(path), kind, stat.st_ino, stat.st_size, stat.st_mtime_ns)
+
+    def _read_set(self, paths: list[Path], kind: str) -> TableSet:
+        """:func:`read_tables` of ``paths``, once per set of file identities for the life of
+        this store; a file the set leaves out is read alone by :meth:`_read_verified`."""
+        identities = [self._identity(path, kind) for path in paths]
+        key = tuple(identity for identity in identities if identity is not None)
+        if key not in self._table_sets:
+            tables, _ = read_tables([identity[0] for identity in key], kind)
+            self._table_sets[key] = tables
+            for identity in key:
+                if Path(identity[0]) in tables.spans:
+                    self._in_set[identity] = tables
+        return self._table_sets[key]
+
+    def _read_verified(self, path: Path, kind: str, remedy: str | None = None) -> tuple[pd.DataFrame, dict]:
+        """:func:`read_table`, once per file identity (path, inode, size, modification time) for
+        the life of this store, or its rows of a set read together (:meth:`_read_set`); the
+        frame returned may be shared: callers copy before they change it."""
+        key = self._identity(path, kind)
+        if key is None:
             return read_table(path, kind, remedy)  # names the missing file
-        key = (str(path), kind, stat.st_ino, stat.st_size, stat.st_mtime_ns)
+        if key in self._in_set:
+            tables = self._in_set[key]
+            return tables.table(Path(path)), tables.metadata[Path(path)]
         if key not in self._verified:
             self._verified[key] = read_table(path, kind, remedy)
         return self._verified[key]
 
+    def _schema_kept(self, tables: TableSet, design: pd.DataFrame, design_digest: str) -> frozenset[Path]:
+        """The parts of ``tables`` that hold exactly the design rows their names say and keep
+        the results schema, checked on all their rows at once (one :func:`result_problem` call
+        instead of one per part). Empty when any of them breaks a rule: each part is then
+        judged alone, and the one that breaks it is named."""
+        simulation = self.study.simulation
+        t_end, sub_windows = float(simulation.t_end), int(simulation.sub_windows)
+        key = (tuple(self._identity(path, "results") for path in tables.paths), len(design), design_digest,
+               t_end, sub_windows)
+        if key in self._schema_sets:
+            return self._schema_sets[key]
+        kept: list[Path] = []
+        rows: list[np.ndarray] = []
+        if "realization" in tables.frame:
+            held = tables.frame["realization"].to_numpy()
+            numbering = design["realization"].to_numpy()  # 0..n-1 (read_design checks it)
+            for path in tables.paths:
+                first, last = (int(group) for group in PART_NAME.fullmatch(path.name).groups())
+                start, stop = tables.spans[path]
+                if (0 <= first <= last < len(design) and stop - start == last - first + 1
+                        and np.array_equal(held[start:stop], numbering[first:last + 1])):
+                    kept.append(path)
+                    rows.append(np.arange(start, stop))
+        outcome: frozenset[Path] = frozenset()
+        if kept:
+            take = np.concatenate(rows)
+            frame = tables.frame if len(take) == len(tables.frame) else tables.frame.iloc[take]
+            asked = design.iloc[tables.frame["realization"].to_numpy()[take]]
+            if result_problem(frame, asked, t_end, sub_windows, design_digest) is None:
+                outcome = frozenset(kept)
+        self._schema_sets[key] = outcome
+        return outcome
+
+    def _results_frame(self, parts: list[PartInfo], remedy: str) -> pd.DataFrame:
+        """The rows of verified ``parts`` as one frame, sorted by realization: the rows of a set
+        read together are taken from its frame in one step (contiguous columns, which the
+        analysis indexes fast), any other part is read alone."""
+        pieces, taken = [], {}
+        for part in parts:
+            key = self._identity(part.path, "results")
+            if key in self._in_set:
+                tables = self._in_set[key]
+                taken.setdefault(id(tables), (tables, []))[1].append(np.arange(*tables.spans[part.path]))
+            else:
+                pieces.append(self._read_verified(part.path, "results", remedy)[0])
+        for tables, rows in taken.values():
+            take = np.concatenate(rows)
+            pieces.insert(0, tables.frame if len(take) == len(tables.frame) else tables.frame.iloc[take])
+        if not pieces:
+            return pd.DataFrame()
+        frame = pieces[0] if len(pieces) == 1 else pd.concat(pieces, ignore_index=True)
+        return frame.sort_values("realization").reset_index(drop=True)
+
     def _check_part(self, path: Path, first: int, last: int, n: int, design: pd.DataFrame,
-                    design_digest: str) -> tuple[str | None, str]:
+                    design_digest: str, schema_kept: frozenset = frozenset()) -> tuple[str | None, str]:
         try:
             stat = path.stat()
             simulation = self.study.simulation  # the results schema checks against it
@@ -283,13 +371,15 @@ class StudyStore:
             key = None
         if key is not None and key in self._part_checks:
             return self._part_checks[key]
-        outcome = self._judge_part(path, first, last, n, design, design_digest)
+        outcome = self._judge_part(path, first, last, n, design, design_digest, path in schema_kept)
         if key is not None:
             self._part_checks[key] = outcome
         return outcome
 
     def _judge_part(self, path: Path, first: int, last: int, n: int, design: pd.DataFrame,
-                    design_digest: str) -> tuple[str | None, str]:
+                    design_digest: str, schema_kept: bool = False) -> tuple[str | None, str]:
+        """Why the part at ``path`` is not usable, or None, and its digest. ``schema_kept``: its
+        rows passed :func:`result_problem` already, checked with its set (:meth:`_schema_kept`)."""
         if not (0 <= first <= last < n):
             return f"realizations {first}..{last} are not in the design (0..{n - 1})", ""
         try:
@@ -307,8 +397,8 @@ class StudyStore:
         if "realization" not in frame or not np.array_equal(frame["realization"].to_numpy(), expected):
             return f"does not hold exactly realizations {first}..{last}", ""
         simulation = self.study.simulation
-        problem = result_problem(frame, design.iloc[first:last + 1], float(simulation.t_end),
-                                 int(simulation.sub_windows), design_digest)
+        problem = None if schema_kept else result_problem(frame, design.iloc[first:last + 1], float(simulation.t_end),
+                                                          int(simulation.sub_windows), design_digest)
         if problem is not None:
             return f"{problem} (the results schema, pipeline/store/result_schema.py)", ""
         return None, meta["digest"]
@@ -449,10 +539,9 @@ class StudyStore:
         if scan.rejected:
             path, reason = scan.rejected[0]
             raise StoreError(path, reason, self.command("simulate"))
-        frames = [self._read_verified(p.path, "results", self.command("simulate"))[0] for p in scan.parts]
-        if not frames:
+        if not scan.parts:
             return pd.DataFrame(columns=["realization"])
-        return pd.concat(frames, ignore_index=True).sort_values("realization").reset_index(drop=True)
+        return self._results_frame(scan.parts, self.command("simulate"))
 
     def read_results(self, design: pd.DataFrame, design_digest: str, plan=None) -> Results:
         """All results of the design, verified and complete, with their results hash.
@@ -464,9 +553,7 @@ class StudyStore:
         remedy = self.command("simulate")
         if plan is None:
             parts = self.complete_parts(design, design_digest)
-            frames = [self._read_verified(p.path, "results", remedy)[0] for p in parts]
-            frame = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
-            return Results(frame.sort_values("realization").reset_index(drop=True), results_hash(parts), parts)
+            return Results(self._results_frame(parts, remedy), results_hash(parts), parts)
         held = self.read_held_results(design, design_digest)
         needed, done = plan(held)
         parts = self.complete_parts(design, design_digest, needed)

@@ -76,21 +76,21 @@ def run_study(tmp_path_factory, name: str, base: Path, edit: Callable[[dict], An
         (root / study_file).write_text(yaml.safe_dump(config, sort_keys=False))
 
     drawn: list = []
-    original = cells.figure_to_data_uri
+    original = cells._draw_queue
 
-    def counting(fig, *args, **kwargs):
-        drawn.append(fig)
-        return original(fig, *args, **kwargs)
+    def counting():  # the report draws its figures in batches (cells.drawing_in_parallel)
+        drawn.extend(fig for _, fig, _, _ in cells._QUEUE)
+        return original()
 
     with pytest.MonkeyPatch.context() as monkeypatch:
         monkeypatch.chdir(root)
         for stage in ("sample", "simulate", "analyze"):
             extra = ["--no-progress"] if stage == "simulate" else []
             assert main([stage, "--study", study_file] + extra) == 0, f"bha {stage} failed for {name}"
-        monkeypatch.setattr(cells, "figure_to_data_uri", counting)
+        monkeypatch.setattr(cells, "_draw_queue", counting)
         assert main(["report", "--study", study_file]) == 0, f"bha report failed for {name}"
         open_figures = plt.get_fignums()
-        monkeypatch.setattr(cells, "figure_to_data_uri", original)
+        monkeypatch.setattr(cells, "_draw_queue", original)
         # the report's inputs, read back as pipeline/stages/report.py reads them
         study = load_study(study_file)
         store = StudyStore(study, study_file)

@@ -12,6 +12,7 @@ import base64
 import re
 from html.parser import HTMLParser
 
+import matplotlib.artist
 import matplotlib.pyplot as plt
 import pandas as pd
 import pytest
@@ -496,3 +497,71 @@ def test_the_rare_event_section(rare_report):
                    "agrees" if level.agrees else "disagrees")
         assert verdict in text
     assert row.check_note in text
+
+
+def _without_run_stamp(text: str) -> str:
+    """The page without what changes from run to run by design: when, and at which commit."""
+    text = re.sub(r'content="\d{4}-\d\d-\d\d \d\d:\d\d [^"]*"', "", text)
+    return re.sub(r"generated \d{4}-\d\d-\d\d \d\d:\d\d \S+|commit [0-9a-f]+(\+changes)?", "", text)
+
+
+def test_the_page_is_the_same_drawn_in_parallel_or_alone_and_run_after_run(tiny_report, monkeypatch):
+    """Issue 26: the report's figures are drawn together in forked processes
+    (cells.drawing_in_parallel). Each figure must come out as drawn alone in this process, and
+    a second run must give the same page (it did not: seaborn's stripplot jittered its dots from
+    the global numpy random state), and no figure stays open."""
+    from pipeline.cli import main
+    from pipeline.report import cells
+
+    monkeypatch.chdir(tiny_report.root)
+    study_file = "configs/study-tiny.yaml"
+    assert main(["report", "--study", study_file]) == 0
+    again = tiny_report.report_path.read_text(encoding="utf-8")
+    assert _without_run_stamp(again) == _without_run_stamp(tiny_report.text)
+    assert plt.get_fignums() == []
+    monkeypatch.setattr(cells, "drawing_cores", lambda: 1)
+    assert main(["report", "--study", study_file]) == 0
+    alone = tiny_report.report_path.read_text(encoding="utf-8")
+    assert [i["src"] for i in _images(alone)] == [i["src"] for i in _images(tiny_report.text)]
+    assert _without_run_stamp(alone) == _without_run_stamp(tiny_report.text)
+
+
+class _RefusesToDraw(matplotlib.artist.Artist):
+    """An artist whose drawing raises (made fine, fails only when drawn)."""
+
+    def draw(self, renderer):
+        raise ValueError("refused while drawing")
+
+
+def _line(refuse: bool = False):
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    if refuse:
+        fig.add_artist(_RefusesToDraw())
+    return fig
+
+
+def test_a_figure_that_fails_among_figures_drawn_in_parallel_raises_and_leaves_nothing_open(monkeypatch):
+    """A figure that fails to make raises at once; one that fails to draw raises from its
+    forked process as it would alone. Either way every figure of the batch is closed."""
+    from pipeline.report import cells
+
+    monkeypatch.setattr(cells, "drawing_cores", lambda: 2)
+
+    def no_data():
+        raise RuntimeError("no data")
+
+    with pytest.raises(RuntimeError, match="no data"):
+        with cells.drawing_in_parallel():
+            queued = cells.embed_figure(_line, "a line", "a line")
+            cells.embed_figure(no_data, "bad", "bad")
+    assert queued["uri"] is None and plt.get_fignums() == []
+    with pytest.raises(ValueError, match="refused while drawing"):
+        with cells.drawing_in_parallel():
+            cells.embed_figure(_line, "a line", "a line")
+            cells.embed_figure(lambda: _line(refuse=True), "bad", "bad")
+    assert plt.get_fignums() == []
+    with cells.drawing_in_parallel():  # and the next report draws as before
+        figures = [cells.embed_figure(_line, "a line", "a line") for _ in range(3)]
+    assert all(f["uri"].startswith("data:image/svg+xml;base64,") for f in figures)
+    assert len({f["uri"] for f in figures}) == 1 and plt.get_fignums() == []
