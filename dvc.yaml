@@ -120,6 +120,7 @@ stages:
         - data/${key}/rare_events
         - pipeline/__init__.py
         - pipeline/provenance.py
+        - pipeline/forking.py
         # the BHA files the study reads: its bha: and its candidates' (bha checks that they are here)
         - ${item.bha}
         - pipeline/stages/__init__.py
@@ -169,6 +170,7 @@ stages:
         - data/${key}/trajectories
         - pipeline/__init__.py
         - pipeline/provenance.py
+        - pipeline/forking.py
         # the BHA files the study reads: its bha: and its candidates' (bha checks that they are here)
         - ${item.bha}
         - pipeline/stages/__init__.py

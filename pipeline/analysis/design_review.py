@@ -120,10 +120,11 @@ def comparison_tables(study, results: pd.DataFrame) -> dict[str, pd.DataFrame]:
             "comparison_medians": pd.DataFrame(median_rows, columns=MEDIAN_COLUMNS)}
 
 
-def sequential_tables(study, design: pd.DataFrame, results: pd.DataFrame) -> dict[str, pd.DataFrame]:
+def sequential_tables(study, design: pd.DataFrame, results: pd.DataFrame, plan=None) -> dict[str, pd.DataFrame]:
     """The envelope (one row per candidate and weight on bit), its evaluated points and the
-    precision table, from the decisions the sequential rules reach on ``results``."""
-    plan = plan_realizations(study, design, results)
+    precision table, from the decisions the sequential rules reach on ``results`` (``plan``:
+    those decisions when the caller has them, :meth:`.sequential.ResultsPlan.decided_for`)."""
+    plan = plan if plan is not None else plan_realizations(study, design, results)
     envelope_rows, point_rows, precision_rows, curve_rows, band_rows = [], [], [], [], []
     for decision in plan.sequences:
         if decision.kind == "envelope" and isinstance(decision.decision, RateCurve):
@@ -190,14 +191,15 @@ def sequential_tables(study, design: pd.DataFrame, results: pd.DataFrame) -> dic
     return tables
 
 
-def design_review_tables(study, design: pd.DataFrame, results: pd.DataFrame) -> dict[str, pd.DataFrame]:
+def design_review_tables(study, design: pd.DataFrame, results: pd.DataFrame, plan=None) -> dict[str, pd.DataFrame]:
     """Every design-review table the study produces (none for a study without candidates, an
-    envelope or precision sampling)."""
+    envelope or precision sampling); ``plan``: the sequential rules' decisions on ``results``,
+    when known."""
     tables = {}
     if study.candidates is not None and study.scenarios.cases:
         tables.update(comparison_tables(study, results))
     if (design["sequence"].astype(str) != "").any():
-        tables.update(sequential_tables(study, design, results))
+        tables.update(sequential_tables(study, design, results, plan))
     return tables
 
 

@@ -35,7 +35,6 @@ that the lattice point 44 rev/min has P = 0.099, [rpm_low, rpm_high] covered the
 
 from __future__ import annotations
 
-import functools
 import math
 import operator
 from dataclasses import dataclass, field
@@ -61,9 +60,6 @@ MIN_RESOLUTION = 1e-6
 #: Relative tolerance when checking that (high - low) is a whole number of resolutions.
 SPAN_TOLERANCE = 1e-9
 
-#: Wilson bounds cached per (successes, trials, confidence): the replay recomputes the same looks
-#: on every call. The bound keeps the cache's memory small.
-_WILSON_CACHE_SIZE = 1 << 16
 
 SAFE = "safe"
 UNSAFE = "unsafe"
@@ -80,9 +76,9 @@ EVALUATED_COLUMNS = ["rpm", "replicates", "trials", "successes", "p_hat", "low",
                      "classification", "basis"]
 
 
-@functools.lru_cache(maxsize=_WILSON_CACHE_SIZE)
-def _wilson(successes: int, trials: int, confidence: float) -> tuple[float, float]:
-    return wilson_interval(successes, trials, confidence)
+#: The Wilson bounds of a look (kept once per distinct counts by wilson_interval: the replay
+#: recomputes the same looks on every call).
+_wilson = wilson_interval
 
 
 def rpm_lattice(low: float, high: float, resolution: float) -> np.ndarray:

@@ -396,7 +396,9 @@ def _log_linear_trend_p_value(events: np.ndarray, exposure: np.ndarray, x: np.nd
                                 args=(events, log_exposure, x), xtol=1e-12)
     statistic = 2.0 * (_trend_log_likelihood(slope, events, log_exposure, x)
                        - _trend_log_likelihood(0.0, events, log_exposure, x))
-    return float(stats.chi2.sf(max(statistic, 0.0), 1))  # max: rounding at the null
+    # the chi-square(1) survival function, as stats.chi2.sf evaluates it (special.chdtrc) without
+    # that wrapper's argument checks; max: rounding at the null
+    return float(special.chdtrc(1, max(statistic, 0.0)))
 
 
 def hazard_trend_p_value(events, exposure) -> float:
@@ -479,7 +481,9 @@ def _hotelling_zero_mean_p_value(contrasts: np.ndarray) -> float | None:
         return None
     t2 = n * float(np.sum(along[~degenerate] ** 2 / eigenvalues[~degenerate]))
     f_statistic = (n - rank) / (rank * (n - 1)) * t2
-    return float(stats.f.sf(f_statistic, rank, n - rank))
+    # F(rank, n - rank) survival function, as stats.f.sf evaluates it (special.fdtrc) without
+    # that wrapper's argument checks: 11,690 calls in the reproduction study's analysis
+    return float(special.fdtrc(rank, n - rank, f_statistic))
 
 
 def count_trend_p_value(per_member) -> float:

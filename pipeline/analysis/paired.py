@@ -36,11 +36,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Mapping
 
 import numpy as np
 from scipy import stats
+
+from .probabilities import wilson_interval
 
 #: Fewest complete pairs for which :func:`paired_median_difference` reports an interval. Below
 #: about ten pairs the bootstrap distribution of a median takes only a handful of distinct
@@ -53,9 +54,6 @@ MIN_PAIRS_FOR_BOOTSTRAP = 10
 #: sampling variability.
 _ROUNDING_ULPS = 64
 
-#: Bound on the number of distinct (successes, trials, confidence) Wilson intervals kept in
-#: memory; a sequential study touches a few thousand, so this is never the limit in practice.
-_WILSON_CACHE_SIZE = 1 << 16
 
 
 # --------------------------------------------------------------------------------------------
@@ -94,11 +92,10 @@ def _as_paired(candidate, baseline, convert) -> tuple[np.ndarray, np.ndarray]:
     return candidate[complete], baseline[complete]
 
 
-@lru_cache(maxsize=_WILSON_CACHE_SIZE)
 def _wilson(successes: int, trials: int, confidence: float) -> tuple[float, float]:
-    """Wilson score interval (low, high) of ``successes`` in ``trials`` >= 1, from scipy."""
-    ci = stats.binomtest(successes, trials).proportion_ci(confidence_level=confidence, method="wilson")
-    return float(ci.low), float(ci.high)
+    """Wilson score interval (low, high) of ``successes`` in ``trials`` >= 1, from scipy (kept
+    once per distinct counts: :func:`pipeline.analysis.probabilities.wilson_interval`)."""
+    return wilson_interval(successes, trials, confidence)
 
 
 def _wilson_half_width(successes: int, trials: int, confidence: float) -> float:

@@ -13,6 +13,7 @@ other failed member is left out of the trials.
 from __future__ import annotations
 
 import warnings
+from functools import lru_cache
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -75,7 +76,7 @@ def event_outcomes(results: pd.DataFrame, event: str) -> tuple[np.ndarray, np.nd
     indicator = EVENTS[event](results).to_numpy(dtype=bool)
     counted = ok.copy()
     if event in CONTACT_EVENTS:
-        counted |= (results["status"].astype(str) == STATUS_PENETRATION).to_numpy() & indicator
+        counted |= status_is(results["status"], STATUS_PENETRATION) & indicator
     return counted, indicator & counted
 
 
@@ -94,10 +95,19 @@ def require_columns(results: pd.DataFrame, columns: Sequence[str], what: str) ->
         raise KeyError(f"{what} needs the result column(s) {missing}; the table has {list(results.columns)}")
 
 
-def ok_mask(results: pd.DataFrame) -> pd.Series:
+def status_is(status: pd.Series, value: str) -> np.ndarray:
+    """One bool per member: its status is ``value`` (a str or categorical column; a missing
+    status is no status). A categorical compares its codes: no string is made per member, which
+    took 5.6 s of the reproduction study's analysis, over 5,000 calls."""
+    if isinstance(status.dtype, pd.CategoricalDtype):
+        return (status == value).to_numpy(dtype=bool)
+    return (status.astype(str) == value).to_numpy()
+
+
+def ok_mask(results: pd.DataFrame) -> np.ndarray:
     """True for members whose status is ``'ok'`` (works on str and categorical columns)."""
     require_columns(results, ["status"], "ok_mask")
-    return (results["status"].astype(str) == STATUS_OK).to_numpy()
+    return status_is(results["status"], STATUS_OK)
 
 
 def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -120,6 +130,19 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
         raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
     if trials == 0:
         return (float("nan"), float("nan"))
+    return _wilson_bounds(successes, trials, float(confidence))
+
+
+#: Bound on the distinct (successes, trials, confidence) Wilson intervals kept in memory: the
+#: reproduction study's analysis asks for 5,987 intervals of 597 distinct counts, a sequential
+#: study for a few thousand, so this is never the limit in practice.
+WILSON_CACHE_SIZE = 1 << 16
+
+
+@lru_cache(maxsize=WILSON_CACHE_SIZE)
+def _wilson_bounds(successes: int, trials: int, confidence: float) -> tuple[float, float]:
+    """scipy's Wilson interval of valid counts, once per distinct counts (``binomtest`` also
+    computes a p-value, by a search over the binomial pmf: 1 ms a call)."""
     ci = stats.binomtest(successes, trials).proportion_ci(confidence_level=confidence, method="wilson")
     return (float(ci.low), float(ci.high))
 

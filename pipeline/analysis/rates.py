@@ -41,6 +41,7 @@ from scipy import stats
 from ..model.solver import RunSettings, sub_window_column
 from ..study.schema import ENVELOPE_GROUP, MIN_SUB_WINDOWS
 from . import hazard
+from .probabilities import status_is
 
 #: Significance level of every stationarity check: a run is called stationary after a boundary
 #: when no check rejects a constant rate there at 5 %.
@@ -178,7 +179,7 @@ def _member_interval(values: np.ndarray, confidence: float) -> tuple[float, floa
 
 def _end_times(rows: pd.DataFrame, t_end: float) -> np.ndarray:
     """Each member's observed end, s: T, or its failure time (where it is censored)."""
-    ok = rows["status"].astype(str).to_numpy() == "ok"
+    ok = status_is(rows["status"], "ok")
     failure = rows["failure_time"].to_numpy(dtype=np.float64)
     return np.where(ok, t_end, np.where(np.isfinite(failure), failure, 0.0))
 
@@ -258,8 +259,7 @@ def scenario_rates(study, rows: pd.DataFrame, confidence: float) -> tuple[list[d
     t_end = float(study.simulation.t_end)
     exposure_hours = float(study.operation.exposure)
     fixed = study.simulation.window_start
-    ok = rows["status"].astype(str).to_numpy() == "ok"
-    end_time = _end_times(rows, t_end)
+    ok = status_is(rows["status"], "ok")
     rate_rows, share_rows, survival_rows = [], [], []
 
     for event in FIRST_EVENTS:

@@ -186,15 +186,35 @@ def plan_realizations(study, design: pd.DataFrame, results: pd.DataFrame | None)
     return Plan(needed, tuple(decisions))
 
 
-def results_plan(study, design: pd.DataFrame):
+class ResultsPlan:
     """What :meth:`pipeline.store.StudyStore.read_results` needs to read a sequential design's
-    results (a function of the held results returning ``(needed, done)``), or None for a design
-    whose every row runs."""
-    if not (design["sequence"].astype(str) != "").any():
-        return None
+    results: called with the held results, it returns ``(needed, done)``, and it keeps the
+    :class:`Plan` it reached, which :meth:`decided_for` hands to the analysis instead of
+    replaying the rules a second time (2-3 s a replay in the design review)."""
 
-    def plan(held: pd.DataFrame):
-        decided = plan_realizations(study, design, held)
+    def __init__(self, study, design: pd.DataFrame):
+        self.study, self.design = study, design
+        self._last: tuple[np.ndarray, Plan] | None = None
+
+    def __call__(self, held: pd.DataFrame) -> tuple[np.ndarray, bool]:
+        decided = plan_realizations(self.study, self.design, held)
+        realizations = held["realization"].to_numpy(dtype=np.int64) if len(held) else np.empty(0, np.int64)
+        self._last = (realizations, decided)
         return decided.needed, decided.done
 
-    return plan
+    def decided_for(self, results: pd.DataFrame) -> Plan | None:
+        """The plan reached on exactly these results' realizations, or None (it was reached on
+        other rows, e.g. held members the rules did not need: replay it on ``results``)."""
+        if self._last is None or "realization" not in results:
+            return None
+        realizations, decided = self._last
+        same = np.array_equal(np.sort(results["realization"].to_numpy(dtype=np.int64)), np.sort(realizations))
+        return decided if same else None
+
+
+def results_plan(study, design: pd.DataFrame) -> ResultsPlan | None:
+    """The :class:`ResultsPlan` of a sequential design, or None for a design whose every row
+    runs."""
+    if not (design["sequence"].astype(str) != "").any():
+        return None
+    return ResultsPlan(study, design)

@@ -152,23 +152,45 @@ def targets_table(probability_table: pd.DataFrame | None, sobol_table: pd.DataFr
     return table[TARGET_COLUMNS]
 
 
-def reproduction_tables(study, results: pd.DataFrame, scenarios: pd.DataFrame,
-                        probability_table: pd.DataFrame) -> dict[str, pd.DataFrame]:
-    """The paper-reproduction tables: per-point summary, crossings, envelope, audit, claims."""
+def reproduction_pieces(study, results: pd.DataFrame, scenarios: pd.DataFrame, probability_table: pd.DataFrame):
+    """The paper-reproduction tables in two independent pieces and how to join them: the
+    crossings (a bootstrap of logistic fits, most of the time) and the rest (envelope, audit,
+    the sustained-whirl view the claims read); the claims need both.
+
+    Returns ``(pieces, join)``: ``join([piece() for piece in pieces])`` are the tables of
+    :func:`reproduction_tables`, however the pieces were run."""
     options = study.analysis
     points = summary.point_summary(results, scenarios, confidence=options.confidence)
     view = summary.scenario_view(points, probability_table)
-    out: dict[str, pd.DataFrame] = {"points": points}
-    crossings = crossing.crossings_table(view, results, seed=study.seed % (2**32), confidence=options.confidence)
-    out["crossings"] = crossings
-    regime = view[view["role"].astype(str) == Role.REGIME_MAP.value]
-    if len(regime):
-        out["envelope"] = envelope.operating_envelope(regime, target=ENVELOPE_TARGET)
-    if (view["role"].astype(str) == Role.TIME_STEP_AUDIT.value).any():
-        out["audit"] = audit.timestep_audit(view)
-    out["claims"] = claims.claims_table(view, crossings, results=results, t_end=float(study.simulation.t_end),
-                                        confidence=options.confidence)
-    return out
+    t_end = float(study.simulation.t_end)
+
+    def crossings() -> pd.DataFrame:
+        return crossing.crossings_table(view, results, seed=study.seed % (2**32), confidence=options.confidence)
+
+    def rest() -> tuple[dict[str, pd.DataFrame], pd.DataFrame]:
+        out = {}
+        regime = view[view["role"].astype(str) == Role.REGIME_MAP.value]
+        if len(regime):
+            out["envelope"] = envelope.operating_envelope(regime, target=ENVELOPE_TARGET)
+        if (view["role"].astype(str) == Role.TIME_STEP_AUDIT.value).any():
+            out["audit"] = audit.timestep_audit(view)
+        return out, claims.with_sustained_whirl(view, results, t_end, options.confidence)
+
+    def join(computed) -> dict[str, pd.DataFrame]:
+        crossings_table, (tables, claims_view) = computed
+        # the view holds the sustained-whirl columns already: the claims read no results
+        return {"points": points, "crossings": crossings_table, **tables,
+                "claims": claims.claims_table(claims_view, crossings_table, results=None, t_end=t_end,
+                                              confidence=options.confidence)}
+
+    return [crossings, rest], join
+
+
+def reproduction_tables(study, results: pd.DataFrame, scenarios: pd.DataFrame,
+                        probability_table: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """The paper-reproduction tables: per-point summary, crossings, envelope, audit, claims."""
+    pieces, join = reproduction_pieces(study, results, scenarios, probability_table)
+    return join([piece() for piece in pieces])
 
 
 def sobol_tables(study, results: pd.DataFrame) -> dict[str, pd.DataFrame]:
@@ -197,41 +219,75 @@ from .rates import rate_tables  # noqa: E402  (after the tables it builds on)
 
 
 def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFrame | None = None,
-                   rare_estimates: dict | None = None, study_file: str | None = None) -> dict[str, pd.DataFrame]:
+                   rare_estimates: dict | None = None, study_file: str | None = None,
+                   plan=None) -> dict[str, pd.DataFrame]:
     """Every analysis table of a study, from its results (and its design, which a design review's
-    sequential rules need, and its subset-simulation estimates)."""
+    sequential rules need, and its subset-simulation estimates); ``plan``: the sequential rules'
+    decisions on ``results`` when the caller has them (:meth:`.sequential.ResultsPlan.decided_for`).
+
+    The tables that depend on no other table but the probabilities and scenarios are computed
+    in independent groups on every core (:func:`pipeline.forking.fork_map`); the tables come back
+    in one order whatever the cores."""
+    from ..forking import fork_map
+
     options = study.analysis
     tables: dict[str, pd.DataFrame] = {"settings": settings_table(study, base_params),
                                        "designs": verdicts.designs_table(study, base_params),
                                        "failures": probabilities.failure_counts(results)}
     members = results[results.kind == "scenario"]
+    probability_table = scenario_table = None
     if len(members):
-        tables["probabilities"] = probabilities.scenario_probabilities(results, options.confidence,
-                                                                       options.target_half_width)
-        tables["quantiles"] = probabilities.scenario_quantiles(results)
-        tables["convergence_probability"] = pd.concat(
-            [convergence.probability_convergence(results, event, confidence=options.confidence)
-             for event in HEADLINE_EVENTS], ignore_index=True)
+        probability_table = probabilities.scenario_probabilities(results, options.confidence,
+                                                                 options.target_half_width)
+    if study.expanded_scenarios():
+        scenario_table = scenarios_table(study)
+
+    def first_contact() -> dict[str, pd.DataFrame]:
         curves = []
         for name in members.scenario.unique():
             curve = probabilities.first_contact_curve(results, study.simulation.t_end, name, options.confidence)
             curve.insert(0, "scenario", name)
             curves.append(curve)
-        tables["first_contact"] = pd.concat(curves, ignore_index=True)
-    if study.sensitivity is not None:
-        tables.update(sobol_tables(study, results))
-    if study.expanded_scenarios():
-        tables["scenarios"] = scenarios_table(study)
+        return {"first_contact": pd.concat(curves, ignore_index=True)}
+
+    # (name, group) in the order the tables are kept; each group returns its tables
+    groups: list[tuple[str, object]] = []
     if len(members):
-        tables["worst_members"] = verdicts.worst_members(results, study_file or f"configs/{study.name}.yaml")
+        groups += [
+            ("quantiles", lambda: {"quantiles": probabilities.scenario_quantiles(results)}),
+            ("convergence", lambda: {"convergence_probability": pd.concat(
+                [convergence.probability_convergence(results, event, confidence=options.confidence)
+                 for event in HEADLINE_EVENTS], ignore_index=True)}),
+            ("first_contact", first_contact)]
+    if study.sensitivity is not None:
+        groups.append(("sobol", lambda: sobol_tables(study, results)))
+    if len(members):
+        groups.append(("worst_members", lambda: {"worst_members": verdicts.worst_members(
+            results, study_file or f"configs/{study.name}.yaml")}))
+    join_reproduction = None
     if study.sweeps or study.grids or study.audit is not None:
-        tables.update(reproduction_tables(study, results, tables["scenarios"].drop(columns="shown"),
-                                          tables["probabilities"]))
+        pieces, join_reproduction = reproduction_pieces(study, results, scenario_table.drop(columns="shown"),
+                                                        probability_table)
+        groups += [("crossings", pieces[0]), ("reproduction", pieces[1])]
     if design is not None:
-        tables.update(design_review_tables(study, design, results))
+        groups.append(("design_review", lambda: design_review_tables(study, design, results, plan)))
     if rare_estimates:
-        tables.update(rare_event_tables(study, results, rare_estimates, base_params))
-    tables.update(rate_tables(study, results, base_params))
+        groups.append(("rare_events", lambda: rare_event_tables(study, results, rare_estimates, base_params)))
+    groups.append(("rates", lambda: rate_tables(study, results, base_params)))
+    # the longest groups are handed out first, so that the short ones fill the other cores
+    longest_first = sorted(range(len(groups)), key=lambda i: LONGEST_GROUPS.index(groups[i][0])
+                           if groups[i][0] in LONGEST_GROUPS else len(LONGEST_GROUPS))
+    computed = dict(zip(longest_first, fork_map([groups[i][1] for i in longest_first])))
+
+    if probability_table is not None:
+        tables["probabilities"] = probability_table
+    for index, (name, _) in enumerate(groups):
+        if name in AFTER_SCENARIOS and scenario_table is not None and "scenarios" not in tables:
+            tables["scenarios"] = scenario_table  # where it always stood: after the Sobol tables
+        if name == "crossings":
+            continue  # joined with the rest of the reproduction tables
+        tables.update(join_reproduction([computed[index - 1], computed[index]]) if name == "reproduction"
+                      else computed[index])
     if study.candidates is not None and "rates" in tables:
         tables["verdicts"] = verdicts.verdict_table(tables["rates"], tables.get("rate_comparison"),
                                                     study.candidates.baseline)
@@ -240,6 +296,16 @@ def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFra
     tables["conclusions"] = conclusions.conclusions_table(tables)
     known = identity.scenario_identity(study, base_params, study.simulation.t_end - burn_in_used(study.simulation))
     return {name: identity.with_identity(name, table, known) for name, table in tables.items()}
+
+
+#: The groups of :func:`analyze_tables` kept after the scenarios table (the order of the tables
+#: is the order they are written in).
+AFTER_SCENARIOS = ("worst_members", "crossings", "reproduction", "design_review", "rare_events", "rates")
+
+#: The groups of :func:`analyze_tables` that take longest, longest first (measured on the shipped
+#: studies: the crossings' bootstrap and the rates take most of the reproduction study's analysis,
+#: the sequential decisions and rates most of the design review's).
+LONGEST_GROUPS = ("crossings", "design_review", "rates", "reproduction", "first_contact", "rare_events", "sobol")
 
 
 def failure_verdicts(failures: pd.DataFrame, limit: float) -> list[str]:

@@ -221,44 +221,20 @@ _QUEUE: list | None = None
 MAX_QUEUED_FIGURES = 8
 
 
-def _draw_queued(index: int) -> str:
-    """The data URI of queued figure ``index`` (run in a forked process, which holds the queue)."""
-    _, fig, fmt, dpi = _QUEUE[index]
-    return figure_to_data_uri(fig, fmt, dpi)
-
-
-def drawing_cores() -> int:
-    """The cores the figures are drawn on: those this process may run on."""
-    import os
-
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
 def _draw_queue() -> None:
-    """Draw every queued figure, in forked processes when there are several figures and cores.
+    """Draw every queued figure, on every core (:func:`pipeline.forking.fork_map`).
 
     A forked process inherits the open figures, so nothing is pickled but the URI coming back;
     the figures are the same objects drawn under the same rcParams, so each URI is the one a
-    sequential draw gives (tests/report/test_html.py compares). Where ``fork`` is not offered
-    (Windows, macOS's default) they are drawn here, one by one."""
-    import multiprocessing
+    draw in this process gives (tests/report/test_html.py compares)."""
+    from functools import partial
+
+    from ..forking import fork_map
 
     queue = list(_QUEUE)
     _QUEUE.clear()
-    processes = min(len(queue), drawing_cores())
     try:
-        if processes > 1 and "fork" in multiprocessing.get_all_start_methods():
-            _QUEUE.extend(queue)  # the forked processes read it
-            try:
-                with multiprocessing.get_context("fork").Pool(processes) as pool:
-                    uris = pool.map(_draw_queued, range(len(queue)), chunksize=1)
-            finally:
-                _QUEUE.clear()
-        else:
-            uris = [figure_to_data_uri(fig, fmt, dpi) for _, fig, fmt, dpi in queue]
+        uris = fork_map([partial(figure_to_data_uri, fig, fmt, dpi) for _, fig, fmt, dpi in queue])
         for (entry, *_), uri in zip(queue, uris):
             entry["uri"] = uri
     finally:

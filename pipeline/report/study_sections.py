@@ -78,14 +78,10 @@ def scenario_members(results: pd.DataFrame) -> pd.DataFrame:
 
 def _label(tables: Tables, name) -> dict[str, str] | str:
     """A scenario's cell: its short label, the full name on hover."""
-    labels = _labels(tables)
-    return labelled(labels.get(str(name), str(name)), str(name))
+    return labelled(_labels(tables).get(str(name), str(name)), str(name))
 
 
-#: The labels of the last scenarios table asked for, with that table: a report labels a few
-#: hundred cells from one table (the reproduction study: 590 cells, 16 s when each cell computed
-#: every label again).
-_LABELS_OF: list = [None, {}]
+_LABELS_OF: list = [None, {}]  # the last scenarios table labelled, and its labels (590 cells: 16 s)
 
 
 def _labels(tables: Tables) -> dict[str, str]:

@@ -54,14 +54,16 @@ def run_analyze(study, study_file, log=print) -> dict[str, pd.DataFrame]:
     with store.lock("bha analyze", log=log):
         design, meta = store.read_design()
         digest = meta["design_hash"]
-        results = store.read_results(design, digest, results_plan(study, design))
+        planner = results_plan(study, design)
+        results = store.read_results(design, digest, planner)
         store.begin_analysis()
         # every repeat of every rare-event estimate of this design and code, verified (else: run
         # bha simulate)
         rare = {spec.name: store.read_rare_repeats(digest, spec)
                 for spec in study.expanded_scenarios() if spec.rare_event is not None}
         base = load_params(study.bha_path)
-        tables = analyze_tables(study, results.frame, base, design, rare, store.study_file)
+        decided = planner.decided_for(results.frame) if planner is not None else None
+        tables = analyze_tables(study, results.frame, base, design, rare, store.study_file, decided)
         worst = worst_to_draw(tables)
         if worst:
             # the kernel replays them exactly (pipeline.replay); the report draws them

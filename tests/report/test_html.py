@@ -510,16 +510,17 @@ def test_the_page_is_the_same_drawn_in_parallel_or_alone_and_run_after_run(tiny_
     (cells.drawing_in_parallel). Each figure must come out as drawn alone in this process, and
     a second run must give the same page (it did not: seaborn's stripplot jittered its dots from
     the global numpy random state), and no figure stays open."""
+    from pipeline import forking
     from pipeline.cli import main
-    from pipeline.report import cells
 
     monkeypatch.chdir(tiny_report.root)
     study_file = "configs/study-tiny.yaml"
+    monkeypatch.setattr(forking, "cores", lambda: 2)  # forked processes, even on one core
     assert main(["report", "--study", study_file]) == 0
     again = tiny_report.report_path.read_text(encoding="utf-8")
     assert _without_run_stamp(again) == _without_run_stamp(tiny_report.text)
     assert plt.get_fignums() == []
-    monkeypatch.setattr(cells, "drawing_cores", lambda: 1)
+    monkeypatch.setattr(forking, "cores", lambda: 1)
     assert main(["report", "--study", study_file]) == 0
     alone = tiny_report.report_path.read_text(encoding="utf-8")
     assert [i["src"] for i in _images(alone)] == [i["src"] for i in _images(tiny_report.text)]
@@ -544,9 +545,10 @@ def _line(refuse: bool = False):
 def test_a_figure_that_fails_among_figures_drawn_in_parallel_raises_and_leaves_nothing_open(monkeypatch):
     """A figure that fails to make raises at once; one that fails to draw raises from its
     forked process as it would alone. Either way every figure of the batch is closed."""
+    from pipeline import forking
     from pipeline.report import cells
 
-    monkeypatch.setattr(cells, "drawing_cores", lambda: 2)
+    monkeypatch.setattr(forking, "cores", lambda: 2)  # forked processes, even on one core
 
     def no_data():
         raise RuntimeError("no data")
