@@ -44,7 +44,8 @@ class _Parser(argparse.ArgumentParser):
     """argparse that exits with status 2 and one line, like a configuration error."""
 
     def error(self, message: str) -> None:  # noqa: D102
-        self.exit(EXIT_BAD_INPUT, f"bha: error: {one_line(message, 300)} (see bha {self.prog.split()[-1]} --help)\n")
+        # prog is "bha" or "bha <command>": the help to see is that parser's
+        self.exit(EXIT_BAD_INPUT, f"bha: error: {one_line(message, 300)} (see {self.prog} --help)\n")
 
 
 def _number(text: str, kind: str, low: float | None = None, high: float | None = None, strict_low: bool = False):
@@ -246,12 +247,28 @@ def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_file(value):
+    """``--study`` as given; a name that is no file but names a study under ``configs/``
+    (``--study design-review``) is refused with the file to give instead."""
+    from .model.config_input import ConfigError
+
+    text = str(value)
+    path = Path(text)
+    if "\0" in text or path.exists() or path.suffix or len(path.parts) != 1:
+        return value  # the loader names what is wrong with it
+    candidates = [f"configs/{value}.yaml", f"configs/study-{value}.yaml"]
+    found = [c for c in candidates if Path(c).is_file()] or (["configs/study.yaml"] if text == "full" else [])
+    if found:
+        raise ConfigError("<file>", f"does not exist; a study is named by its file: --study {found[0]}", text)
+    return value
+
+
 def _load_study(args: argparse.Namespace):
     """The study of a stage command, refused when DVC would not see an edit of a file it reads."""
     from .study import load_study, project_root
     from .dvc_deps import check_dvc_deps
 
-    study = load_study(args.study)
+    study = load_study(_study_file(args.study))
     # the stage this command runs under DVC (bha extend runs three: every stage is checked)
     check_dvc_deps(study, args.study, project_root(), None if args.command == "extend" else args.command)
     return study

@@ -245,6 +245,23 @@ def test_more_hostile_flags(project, capsys, argv, needle):
     refused(capsys, argv, needle)
 
 
+@pytest.mark.parametrize("name, study_file", [("study-tiny", "configs/study-tiny.yaml"),
+                                              ("tiny", "configs/study-tiny.yaml")])
+def test_a_study_given_by_its_name_is_refused_with_its_file(project, capsys, name, study_file):
+    """`bha analyze --study design-review` said only `design-review: <file>: does not exist`."""
+    message = refused(capsys, ["analyze", "--study", name], "does not exist")
+    assert f"--study {study_file}" in message
+
+
+def test_a_misspelt_option_points_to_the_help_of_its_parser(capsys):
+    """The top-level parser pointed to `bha bha --help`."""
+    assert main(["analyze", "--bogus"]) == 2
+    err = capsys.readouterr().err
+    assert "(see bha --help)" in err and "bha bha" not in err
+    assert main(["analyze", "--study"]) == 2
+    assert "(see bha analyze --help)" in capsys.readouterr().err
+
+
 def test_two_trajectories_to_one_file_at_once_leave_a_valid_file(project):
     """Concurrent writers of the same --out: each writes atomically, the file is one of them."""
     command = [sys.executable, "-m", "pipeline", "trajectory", "--t-end", "2", "--dt", "1e-4", "--out", "data/t.parquet"]
