@@ -4,6 +4,9 @@ Exit status: 0 success, 2 bad input (a configuration, file or argument error: on
 naming the file or flag, the key and the rule, before anything runs), 1 a run that failed (a
 diverged member, a failed study), 130 interrupted. An unexpected error is reported in one line
 too (``BHA_TRACEBACK=1`` shows its traceback).
+
+The module is long because it is the whole command line: every command's flags, their checks
+and the one-line messages of a bad flag live in this one parser, each command a short function.
 """
 
 from __future__ import annotations
