@@ -65,3 +65,29 @@ def test_a_piece_that_maps_pieces_runs_them_in_its_own_process():
         return {os.getpid()} == set(forking.fork_map([os.getpid, os.getpid]))
 
     assert forking.fork_map([nested, nested]) == [True, True]
+
+
+def test_the_analysis_tables_are_the_same_in_one_process_and_on_two(project, monkeypatch):
+    """analyze_tables runs its groups on every core: the tables, their order and their dtypes are
+    those of a run in one process (the shipped studies were checked the same way: `BHA_PROCESSES=1
+    bha analyze` leaves `dvc status` clean)."""
+    from pipeline.analysis.study_tables import analyze_tables
+    from pipeline.cli import main
+    from pipeline.model.params import load_params
+    from pipeline.store import StudyStore
+    from pipeline.study import load_study
+
+    study_file = "configs/study-tiny.yaml"
+    for stage in ("sample", "simulate"):
+        assert main([stage, "--study", study_file] + (["--no-progress"] if stage == "simulate" else [])) == 0
+    study = load_study(study_file)
+    store = StudyStore(study, study_file)
+    design, meta = store.read_design()
+    results = store.read_results(design, meta["design_hash"]).frame
+    base = load_params(study.bha_path)
+    forked = analyze_tables(study, results, base, design, {}, study_file)
+    monkeypatch.setattr(forking, "cores", lambda: 1)
+    alone = analyze_tables(study, results, base, design, {}, study_file)
+    assert list(forked) == list(alone) and len(alone) > 10
+    for name in alone:
+        assert forked[name].equals(alone[name]) and (forked[name].dtypes == alone[name].dtypes).all(), name
