@@ -521,3 +521,30 @@ def test_a_part_that_breaks_the_schema_among_good_ones_is_the_one_named(project,
     err = one_line_error(capsys)
     assert victim.name in err and "contact_time_fraction outside [0, 1]" in err, err
     assert all(p.name not in err for p in paths if p != victim)
+
+
+def test_a_part_rewritten_after_its_set_was_checked_is_judged_alone(project, monkeypatch):
+    """The schema is checked on a set's rows; a part rewritten (valid digest, broken schema)
+    between that check and its own judgment, in the same scan, must not pass on the set's
+    verdict: the verdict is kept by file identity, not by path."""
+    from pipeline.store.files import read_table
+
+    run_all(stages=("sample", "simulate"))
+    store = store_of(STUDY)
+    design, meta = store.read_design()
+    victim = sorted(Path("data/tiny/results").glob("part-*.parquet"))[2]
+    real = StudyStore._schema_kept
+
+    def then_rewrite(self, *args):
+        kept = real(self, *args)
+        assert kept, "the set's rows keep the schema"
+        frame, part_meta = read_table(victim, "results")
+        frame.loc[0, "contact_time_fraction"] = 1.5
+        time.sleep(0.01)  # another modification time
+        write_table(frame, victim, {k: v for k, v in part_meta.items() if k not in ("digest", "format")})
+        return kept
+
+    monkeypatch.setattr(StudyStore, "_schema_kept", then_rewrite)
+    scan = store.scan_results(design, meta["design_hash"])
+    rejected = {path.name: reason for path, reason in scan.rejected}
+    assert list(rejected) == [victim.name] and "contact_time_fraction outside [0, 1]" in rejected[victim.name]

@@ -139,6 +139,7 @@ class StudyStore:
         self._table_sets: dict[tuple, TableSet] = {}
         self._in_set: dict[tuple, TableSet] = {}
         self._schema_sets: dict[tuple, frozenset] = {}
+        self._set_identity: dict[Path, tuple] = {}  # a file's identity when its set was read
         self.metrics_path = self.data_dir / "metrics.json"
         self.plots_dir = self.data_dir / "plots"
         self.run_log_path = self.data_dir / "runs.jsonl"
@@ -228,7 +229,7 @@ class StudyStore:
                     trajectory_files[(int(match[1]), int(match[2]))] = path
                 else:
                     scan.ignored.append(path)
-        schema_kept: frozenset[Path] = frozenset()
+        schema_kept: frozenset[tuple] = frozenset()
         if self.results_dir.is_dir():
             listing = sorted(self.results_dir.iterdir())
             tables = self._read_set([path for path in listing if PART_NAME.fullmatch(path.name)], "results")
@@ -291,13 +292,16 @@ class StudyStore:
             for identity in key:
                 if Path(identity[0]) in tables.spans:
                     self._in_set[identity] = tables
+                    self._set_identity[Path(identity[0])] = identity
         return self._table_sets[key]
 
-    def _read_verified(self, path: Path, kind: str, remedy: str | None = None) -> tuple[pd.DataFrame, dict]:
+    def _read_verified(self, path: Path, kind: str, remedy: str | None = None,
+                       key: tuple | None = None) -> tuple[pd.DataFrame, dict]:
         """:func:`read_table`, once per file identity (path, inode, size, modification time) for
         the life of this store, or its rows of a set read together (:meth:`_read_set`); the
-        frame returned may be shared: callers copy before they change it."""
-        key = self._identity(path, kind)
+        frame returned may be shared: callers copy before they change it. ``key``: the identity
+        the caller judged the file by (default: the file's identity now)."""
+        key = key if key is not None else self._identity(path, kind)
         if key is None:
             return read_table(path, kind, remedy)  # names the missing file
         if key in self._in_set:
@@ -307,11 +311,12 @@ class StudyStore:
             self._verified[key] = read_table(path, kind, remedy)
         return self._verified[key]
 
-    def _schema_kept(self, tables: TableSet, design: pd.DataFrame, design_digest: str) -> frozenset[Path]:
-        """The parts of ``tables`` that hold exactly the design rows their names say and keep
-        the results schema, checked on all their rows at once (one :func:`result_problem` call
-        instead of one per part). Empty when any of them breaks a rule: each part is then
-        judged alone, and the one that breaks it is named."""
+    def _schema_kept(self, tables: TableSet, design: pd.DataFrame, design_digest: str) -> frozenset[tuple]:
+        """The file identities of the parts of ``tables`` that hold exactly the design rows their
+        names say and keep the results schema, checked on all their rows at once (one
+        :func:`result_problem` call instead of one per part). Empty when any of them breaks a
+        rule: each part is then judged alone, and the one that breaks it is named. Identities,
+        not paths: a part rewritten since its set was read is judged alone."""
         simulation = self.study.simulation
         t_end, sub_windows = float(simulation.t_end), int(simulation.sub_windows)
         key = (tuple(self._identity(path, "results") for path in tables.paths), len(design), design_digest,
@@ -330,13 +335,13 @@ class StudyStore:
                         and np.array_equal(held[start:stop], numbering[first:last + 1])):
                     kept.append(path)
                     rows.append(np.arange(start, stop))
-        outcome: frozenset[Path] = frozenset()
+        outcome: frozenset[tuple] = frozenset()
         if kept:
             take = np.concatenate(rows)
             frame = tables.frame if len(take) == len(tables.frame) else tables.frame.iloc[take]
             asked = design.iloc[tables.frame["realization"].to_numpy()[take]]
             if result_problem(frame, asked, t_end, sub_windows, design_digest) is None:
-                outcome = frozenset(kept)
+                outcome = frozenset(self._set_identity[path] for path in kept)
         self._schema_sets[key] = outcome
         return outcome
 
@@ -371,19 +376,22 @@ class StudyStore:
             key = None
         if key is not None and key in self._part_checks:
             return self._part_checks[key]
-        outcome = self._judge_part(path, first, last, n, design, design_digest, path in schema_kept)
+        identity = self._identity(path, "results")
+        outcome = self._judge_part(path, first, last, n, design, design_digest, identity, identity in schema_kept)
         if key is not None:
             self._part_checks[key] = outcome
         return outcome
 
     def _judge_part(self, path: Path, first: int, last: int, n: int, design: pd.DataFrame,
-                    design_digest: str, schema_kept: bool = False) -> tuple[str | None, str]:
-        """Why the part at ``path`` is not usable, or None, and its digest. ``schema_kept``: its
-        rows passed :func:`result_problem` already, checked with its set (:meth:`_schema_kept`)."""
+                    design_digest: str, identity: tuple | None = None,
+                    schema_kept: bool = False) -> tuple[str | None, str]:
+        """Why the part at ``path`` is not usable, or None, and its digest. ``identity``: the
+        file's identity it is judged by; ``schema_kept``: the rows of that identity passed
+        :func:`result_problem` already, checked with their set (:meth:`_schema_kept`)."""
         if not (0 <= first <= last < n):
             return f"realizations {first}..{last} are not in the design (0..{n - 1})", ""
         try:
-            frame, meta = self._read_verified(path, "results")
+            frame, meta = self._read_verified(path, "results", key=identity)
         except StoreError as exc:
             return exc.problem, ""
         if meta.get("design_hash") != design_digest:
