@@ -277,17 +277,18 @@ def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFra
     # the longest groups are handed out first, so that the short ones fill the other cores
     longest_first = sorted(range(len(groups)), key=lambda i: LONGEST_GROUPS.index(groups[i][0])
                            if groups[i][0] in LONGEST_GROUPS else len(LONGEST_GROUPS))
-    computed = dict(zip(longest_first, fork_map([groups[i][1] for i in longest_first])))
+    results_in_order = fork_map([groups[i][1] for i in longest_first])
+    computed = {groups[i][0]: result for i, result in zip(longest_first, results_in_order)}  # by group name
 
     if probability_table is not None:
         tables["probabilities"] = probability_table
-    for index, (name, _) in enumerate(groups):
+    for name, _ in groups:
         if name in AFTER_SCENARIOS and scenario_table is not None and "scenarios" not in tables:
             tables["scenarios"] = scenario_table  # where it always stood: after the Sobol tables
         if name == "crossings":
             continue  # joined with the rest of the reproduction tables
-        tables.update(join_reproduction([computed[index - 1], computed[index]]) if name == "reproduction"
-                      else computed[index])
+        tables.update(join_reproduction([computed["crossings"], computed["reproduction"]]) if name == "reproduction"
+                      else computed[name])
     if study.candidates is not None and "rates" in tables:
         tables["verdicts"] = verdicts.verdict_table(tables["rates"], tables.get("rate_comparison"),
                                                     study.candidates.baseline)
