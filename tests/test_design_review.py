@@ -215,6 +215,37 @@ def test_the_plan_on_the_held_results_is_done_and_needs_exactly_them(reference):
     assert len(plan.sequences) == len(CANDIDATES) * (1 + len(WOBS))
 
 
+def test_the_plan_decided_on_every_core_is_the_plan_decided_alone(reference, monkeypatch):
+    """The analyze and report stages decide the sequences in forked processes
+    (plan_realizations(parallel=True)); the decisions come back pickled. They must be the same
+    decisions, and give the same design-review tables bit for bit, as one process deciding in
+    order."""
+    import pickle
+
+    from pipeline import forking
+    from pipeline.analysis.design_review import design_review_tables
+
+    monkeypatch.setattr(forking, "cores", lambda: 2)  # forked processes, even on one core
+    study, design, held = reference.study, reference.design, reference.held
+    forked = plan_realizations(study, design, held, parallel=True)
+    alone = plan_realizations(study, design, held)
+    assert np.array_equal(forked.needed, alone.needed)
+    assert [repr(s) for s in forked.sequences] == [repr(s) for s in alone.sequences]
+    from_forks = design_review_tables(study, design, reference.results, forked)
+    in_order = design_review_tables(study, design, reference.results, alone)
+    assert list(from_forks) == list(in_order) and from_forks
+    for name in in_order:
+        assert_bit_identical(from_forks[name].reset_index(drop=True), in_order[name].reset_index(drop=True), name)
+    # what went wrong first: a severity measure that crossed a process was a copy, and the code
+    # asked `is PROBABILITY`, so a copied probability measure took a target of 2 as a rate
+    from pipeline.analysis.rate_curve import PROBABILITY, RATE
+
+    copied = pickle.loads(pickle.dumps(PROBABILITY))
+    assert copied is not PROBABILITY and copied == PROBABILITY and copied != RATE
+    with pytest.raises(ValueError, match="probability"):
+        copied.check_target(2.0)
+
+
 def test_the_rounds_replay_from_the_results_and_a_prefix_asks_for_a_superset(reference):
     study, design, held = reference.study, reference.design, reference.held
     rounds, final = replay_rounds(study, design, held)

@@ -131,7 +131,7 @@ def sequential_tables(study, design: pd.DataFrame, results: pd.DataFrame, plan=N
             curve = decision.decision
             key = {"candidate": decision.candidate, "weight_on_bit": decision.weight_on_bit}
             target_column = curve.measure.target_column
-            event = study.envelope.target.event if curve.measure is RATE else study.envelope.event
+            event = study.envelope.target.event if curve.measure == RATE else study.envelope.event
             curve_rows += [{**key, "event": event, target_column: curve.target, **row}
                            for row in curve.table().to_dict("records")]
             for kind, intervals in (("unsafe", curve.bands), ("safe", curve.safe)):

@@ -56,7 +56,7 @@ class Measure:
 
     def check_target(self, target) -> float:
         target = float(target)
-        if self is PROBABILITY:
+        if self == PROBABILITY:  # by value: a Measure that crossed a process (pickled) is a copy
             if not 0.0 < target < 1.0:
                 raise ValueError(f"target must be a probability in (0, 1), got {target}")
         elif not (math.isfinite(target) and target > 0):

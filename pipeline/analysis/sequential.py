@@ -94,7 +94,7 @@ def _outcome_prefix(rows: pd.DataFrame, held: pd.DataFrame, is_held: np.ndarray,
     return np.where(counted, happened.astype(np.float64), np.nan)
 
 
-def plan_realizations(study, design: pd.DataFrame, results: pd.DataFrame | None) -> Plan:
+def plan_realizations(study, design: pd.DataFrame, results: pd.DataFrame | None, parallel: bool = False) -> Plan:
     """The design rows needed now, given the results held so far.
 
     Parameters
@@ -104,13 +104,20 @@ def plan_realizations(study, design: pd.DataFrame, results: pd.DataFrame | None)
     design : the study's design (columns of :data:`pipeline.sampling.DESIGN_COLUMNS`).
     results : the held result rows (any subset of the design, with ``realization`` and the
         quantity columns), or None.
+    parallel : decide the sequences on every core (:func:`pipeline.forking.fork_map`; they are
+        independent, and each is decided by the same code either way). For a process that
+        holds no threads of its own: the analyze and report stages, not simulate's rounds,
+        which may run beside a dask cluster's threads.
 
     Returns
     -------
     :class:`Plan`; ``needed`` marks every row outside a sequence, and in each sequence the
     replicates its rule has looked at or asks for next.
     """
-    confidence = study.analysis.confidence
+    from functools import partial
+
+    from ..forking import fork_map
+
     needed = design["sequence"].astype(str).to_numpy() == ""
     is_held = np.zeros(len(design), dtype=bool)
     if results is not None and len(results):
@@ -119,71 +126,80 @@ def plan_realizations(study, design: pd.DataFrame, results: pd.DataFrame | None)
     else:
         held = pd.DataFrame(index=pd.Index([], dtype=np.int64))
     specs = {spec.name: spec for spec in study.expanded_scenarios() if spec.sequence}
-    decisions = []
-    sequential = design[~needed]
-    for sequence, rows in sequential.groupby("sequence", sort=True):
-        sequence = str(sequence)
-        names = rows["scenario"].astype(str).unique()
-        first = specs[names[0]]
-        if sequence.startswith("precision/"):
-            precision = first.precision
-            decision = rate_decision = None
-            count, done = 0, True
-            if precision.half_width is not None:
-                outcomes = {event: _outcome_prefix(rows, held, is_held, event) for event in precision.events}
-                decision = precision_stop(outcomes, precision.half_width, precision.batch, precision.max_replicates,
-                                          confidence)
-                count, done = decision.replicates_needed, decision.decided
-            if precision.relative_half_width is not None:
-                members = _member_prefix(rows, held, is_held)
-                rate_decision = rate_precision_stop(
-                    members, lambda prefix, event: first_event_rate(study, prefix, event, confidence)[0],
-                    precision.rate_events, precision.relative_half_width, precision.batch, precision.max_replicates)
-                count, done = max(count, rate_decision.replicates_needed), done and rate_decision.decided
-            wanted = rows["replicate"].to_numpy() < count
-            needed[rows.index[wanted]] = True
-            decisions.append(SequenceDecision(sequence, "precision", first.candidate, done, decision,
-                                              scenario=first.name, rate_decision=rate_decision))
-            continue
-        envelope = study.envelope
-        by_speed = {float(specs[name].value): rows[rows["scenario"] == name] for name in names}
-        if envelope.method == "curve":
-            members = {rpm: _member_prefix(point, held, is_held) for rpm, point in by_speed.items()}
-            if isinstance(envelope.target, RateTarget):
-                event, target, measure = envelope.target.event, envelope.target.rate_per_hour, RATE
+    pieces = [partial(_decide_sequence, study, specs, str(sequence), rows, held, is_held)
+              for sequence, rows in design[~needed].groupby("sequence", sort=True)]
+    decided = fork_map(pieces) if parallel else [piece() for piece in pieces]
+    for rows_needed, _ in decided:
+        needed[rows_needed] = True
+    return Plan(needed, tuple(decision for _, decision in decided))
 
-                def severity(prefix, level):
-                    return first_event_rate(study, prefix, event, level)[0]
-            else:
-                event, target, measure = envelope.event, envelope.target, PROBABILITY
 
-                def severity(prefix, level):
-                    counted, happened = event_outcomes(prefix, event)
-                    return probability_row(int(counted.sum()), int((counted & happened).sum()), level)
-            curve = search_curve(sorted(by_speed), members, severity, target, envelope.batch,
-                                 envelope.max_replicates, confidence, adjust_for_looks=ADJUST_ENVELOPE_LOOKS,
-                                 measure=measure)
-            counts = {point.rpm: point.replicates for point in curve.points}
-            counts.update(curve.requests)
-            for rpm, count in counts.items():
-                point = by_speed[float(rpm)]
-                needed[point.index[point["replicate"].to_numpy() < count]] = True
-            decisions.append(SequenceDecision(sequence, "envelope", first.candidate, curve.done, curve,
-                                              weight_on_bit=float(first.value2)))
-            continue
-        outcomes = {rpm: _outcome_prefix(point, held, is_held, envelope.event) for rpm, point in by_speed.items()}
-        search = search_boundary(sorted(by_speed), outcomes, envelope.target, envelope.batch,
-                                 envelope.max_replicates, confidence, adjust_for_looks=ADJUST_ENVELOPE_LOOKS,
-                                 check_first_depth=True)
-        counts = {point.rpm: point.replicates for point in search.evaluated}
-        for rpm, count in search.requests.items():
-            counts[rpm] = max(counts.get(rpm, 0), count)
-        for rpm, count in counts.items():
-            point = by_speed[float(rpm)]
-            needed[point.index[point["replicate"].to_numpy() < count]] = True
-        decisions.append(SequenceDecision(sequence, "envelope", first.candidate, search.done, search,
-                                          weight_on_bit=float(first.value2)))
-    return Plan(needed, tuple(decisions))
+def _decide_sequence(study, specs: dict, sequence: str, rows: pd.DataFrame, held: pd.DataFrame,
+                     is_held: np.ndarray) -> tuple[np.ndarray, SequenceDecision]:
+    """One sequence's rule replayed on the held results: (the design rows it needs, its
+    decision)."""
+    confidence = study.analysis.confidence
+    names = rows["scenario"].astype(str).unique()
+    first = specs[names[0]]
+    if sequence.startswith("precision/"):
+        precision = first.precision
+        decision = rate_decision = None
+        count, done = 0, True
+        if precision.half_width is not None:
+            outcomes = {event: _outcome_prefix(rows, held, is_held, event) for event in precision.events}
+            decision = precision_stop(outcomes, precision.half_width, precision.batch, precision.max_replicates,
+                                      confidence)
+            count, done = decision.replicates_needed, decision.decided
+        if precision.relative_half_width is not None:
+            members = _member_prefix(rows, held, is_held)
+            rate_decision = rate_precision_stop(
+                members, lambda prefix, event: first_event_rate(study, prefix, event, confidence)[0],
+                precision.rate_events, precision.relative_half_width, precision.batch, precision.max_replicates)
+            count, done = max(count, rate_decision.replicates_needed), done and rate_decision.decided
+        wanted = rows["replicate"].to_numpy() < count
+        return (rows.index[wanted].to_numpy(),
+                SequenceDecision(sequence, "precision", first.candidate, done, decision, scenario=first.name,
+                                 rate_decision=rate_decision))
+    envelope = study.envelope
+    by_speed = {float(specs[name].value): rows[rows["scenario"] == name] for name in names}
+    if envelope.method == "curve":
+        members = {rpm: _member_prefix(point, held, is_held) for rpm, point in by_speed.items()}
+        if isinstance(envelope.target, RateTarget):
+            event, target, measure = envelope.target.event, envelope.target.rate_per_hour, RATE
+
+            def severity(prefix, level):
+                return first_event_rate(study, prefix, event, level)[0]
+        else:
+            event, target, measure = envelope.event, envelope.target, PROBABILITY
+
+            def severity(prefix, level):
+                counted, happened = event_outcomes(prefix, event)
+                return probability_row(int(counted.sum()), int((counted & happened).sum()), level)
+        curve = search_curve(sorted(by_speed), members, severity, target, envelope.batch,
+                             envelope.max_replicates, confidence, adjust_for_looks=ADJUST_ENVELOPE_LOOKS,
+                             measure=measure)
+        counts = {point.rpm: point.replicates for point in curve.points}
+        counts.update(curve.requests)
+        return (_first_replicates(by_speed, counts),
+                SequenceDecision(sequence, "envelope", first.candidate, curve.done, curve,
+                                 weight_on_bit=float(first.value2)))
+    outcomes = {rpm: _outcome_prefix(point, held, is_held, envelope.event) for rpm, point in by_speed.items()}
+    search = search_boundary(sorted(by_speed), outcomes, envelope.target, envelope.batch,
+                             envelope.max_replicates, confidence, adjust_for_looks=ADJUST_ENVELOPE_LOOKS,
+                             check_first_depth=True)
+    counts = {point.rpm: point.replicates for point in search.evaluated}
+    for rpm, count in search.requests.items():
+        counts[rpm] = max(counts.get(rpm, 0), count)
+    return (_first_replicates(by_speed, counts),
+            SequenceDecision(sequence, "envelope", first.candidate, search.done, search,
+                             weight_on_bit=float(first.value2)))
+
+
+def _first_replicates(by_speed: dict[float, pd.DataFrame], counts: dict[float, int]) -> np.ndarray:
+    """The design rows of replicates 0 .. count - 1 at every speed of ``counts``."""
+    chosen = [by_speed[float(rpm)].index[by_speed[float(rpm)]["replicate"].to_numpy() < count].to_numpy()
+              for rpm, count in counts.items()]
+    return np.concatenate(chosen) if chosen else np.empty(0, dtype=np.int64)
 
 
 class ResultsPlan:
@@ -197,7 +213,7 @@ class ResultsPlan:
         self._last: tuple[np.ndarray, Plan] | None = None
 
     def __call__(self, held: pd.DataFrame) -> tuple[np.ndarray, bool]:
-        decided = plan_realizations(self.study, self.design, held)
+        decided = plan_realizations(self.study, self.design, held, parallel=True)
         realizations = held["realization"].to_numpy(dtype=np.int64) if len(held) else np.empty(0, np.int64)
         self._last = (realizations, decided)
         return decided.needed, decided.done

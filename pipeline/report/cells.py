@@ -191,70 +191,69 @@ def embed_figure(make: Callable[[], Figure], caption: str, alt: str, fmt: str = 
     text: vector, small) or ``png`` (many points: a raster at ``dpi``, by default twice the
     display resolution).
 
-    Inside :func:`drawing_in_parallel` the figure is made now and drawn later, with the others,
-    on every core (its ``uri`` is filled in when the block ends).
+    Inside :func:`drawing_in_parallel` nothing is made here: ``make`` is called later, with the
+    other figures, on every core (``uri`` and ``width`` are filled in when the block ends), so it
+    must read only what it is handed now (bind a loop's variables as default arguments).
     """
-    fig = make()
-    width_in, height_in = fig.get_size_inches()
-    if width_in * CSS_DPI > MAX_FIGURE_PX:
-        scale = MAX_FIGURE_PX / (width_in * CSS_DPI)
-        fig.set_size_inches(width_in * scale, height_in * scale)
-        width_in = MAX_FIGURE_PX / CSS_DPI
-    width = int(round(width_in * CSS_DPI))
-    entry = {"uri": None, "caption": caption, "alt": alt, "width": width}
+    entry = {"uri": None, "caption": caption, "alt": alt, "width": None}
     if _QUEUE is None:
-        entry["uri"] = figure_to_data_uri(fig, fmt, dpi)
+        entry["uri"], entry["width"] = _make_and_draw(make, fmt, dpi)
         return entry
-    _QUEUE.append((entry, fig, fmt, dpi))
-    if len(_QUEUE) >= MAX_QUEUED_FIGURES:
-        _draw_queue()
+    _QUEUE.append((entry, make, fmt, dpi))
     return entry
 
 
-#: Figures made and not yet drawn, inside :func:`drawing_in_parallel` (None outside it).
-_QUEUE: list | None = None
+def _make_and_draw(make: Callable[[], Figure], fmt: str, dpi: float) -> tuple[str, int]:
+    """(data URI, display width in px) of the figure ``make`` returns, fitted to the page and
+    closed."""
+    fig = make()
+    try:
+        width_in, height_in = fig.get_size_inches()
+        if width_in * CSS_DPI > MAX_FIGURE_PX:
+            scale = MAX_FIGURE_PX / (width_in * CSS_DPI)
+            fig.set_size_inches(width_in * scale, height_in * scale)
+            width_in = MAX_FIGURE_PX / CSS_DPI
+    except BaseException:
+        plt.close(fig)
+        raise
+    return figure_to_data_uri(fig, fmt, dpi), int(round(width_in * CSS_DPI))
 
-#: The most figures held open before they are drawn: a figure's drawing (layout, rasterizing,
-#: encoding) is most of its cost, so the queue is drawn when it holds this many, on every core;
-#: eight keep both cores busy and bound the memory of open figures (a trajectory figure holds a
-#: few MB of points).
-MAX_QUEUED_FIGURES = 8
+
+#: Figures queued and not yet made, inside :func:`drawing_in_parallel` (None outside it): the
+#: entry to fill, the function that makes the figure, its format and resolution.
+_QUEUE: list | None = None
 
 
 def _draw_queue() -> None:
-    """Draw every queued figure, on every core (:func:`pipeline.forking.fork_map`).
+    """Make and draw every queued figure, on every core (:func:`pipeline.forking.fork_map`).
 
-    A forked process inherits the open figures, so nothing is pickled but the URI coming back;
-    the figures are the same objects drawn under the same rcParams, so each URI is the one a
-    draw in this process gives (tests/report/test_html.py compares)."""
+    A forked process holds the frames each ``make`` reads, so nothing is pickled but the URI
+    coming back; each figure is made and drawn there by the same code under the same rcParams,
+    so each URI is the one a draw in this process gives (tests/report/test_html.py compares).
+    The rasters go first: a trajectory figure (PNG) takes 1-1.4 s, most others 0.1-0.8 s, so the
+    short ones fill the cores at the end."""
     from functools import partial
 
     from ..forking import fork_map
 
-    queue = list(_QUEUE)
+    queue = sorted(_QUEUE, key=lambda item: item[2] != "png")  # stable: otherwise in page order
     _QUEUE.clear()
-    try:
-        uris = fork_map([partial(figure_to_data_uri, fig, fmt, dpi) for _, fig, fmt, dpi in queue])
-        for (entry, *_), uri in zip(queue, uris):
-            entry["uri"] = uri
-    finally:
-        for _, fig, _, _ in queue:
-            plt.close(fig)
+    drawn = fork_map([partial(_make_and_draw, make, fmt, dpi) for _, make, fmt, dpi in queue])
+    for (entry, *_), (uri, width) in zip(queue, drawn):
+        entry["uri"], entry["width"] = uri, width
 
 
 @contextmanager
 def drawing_in_parallel() -> Iterator[None]:
-    """Inside this block :func:`embed_figure` makes each figure at once and draws the figures
-    together on every core (:data:`MAX_QUEUED_FIGURES` at a time), at the end of the block at
-    the latest. A figure that fails to make or draw raises as it would alone."""
+    """Inside this block :func:`embed_figure` queues each figure; at the end of the block they
+    are made and drawn together on every core. A figure that fails to make or draw raises, at
+    the end of the block, as it would alone, and no figure stays open."""
     global _QUEUE
     outer, _QUEUE = _QUEUE, []
     try:
         yield
         _draw_queue()
     finally:
-        for _, fig, _, _ in _QUEUE:
-            plt.close(fig)
         _QUEUE = outer
 
 

@@ -356,7 +356,7 @@ def _audit_section(audit: pd.DataFrame | None, view: pd.DataFrame | None) -> dic
         else:
             section["prediction"] = ""
         section["figure"] = embed_figure(
-            lambda: rf.timestep_audit(frame),
+            lambda frame=frame: rf.timestep_audit(frame),  # frame is rebound below: bind it now
             "Time-step audit with common random numbers (the same collision sequences at every dt, so every "
             "change between steps is discretization, not sampling): each quantity against dt on a log axis, one "
             "colour per restoring law, one dash per case; hollow markers: not within the tolerance of the value "

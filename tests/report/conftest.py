@@ -78,8 +78,8 @@ def run_study(tmp_path_factory, name: str, base: Path, edit: Callable[[dict], An
     drawn: list = []
     original = cells._draw_queue
 
-    def counting():  # the report draws its figures in batches (cells.drawing_in_parallel)
-        drawn.extend(fig for _, fig, _, _ in cells._QUEUE)
+    def counting():  # the report queues its figures and draws them together (cells.drawing_in_parallel)
+        drawn.extend(make for _, make, _, _ in cells._QUEUE)
         return original()
 
     with pytest.MonkeyPatch.context() as monkeypatch:

@@ -543,8 +543,9 @@ def _line(refuse: bool = False):
 
 
 def test_a_figure_that_fails_among_figures_drawn_in_parallel_raises_and_leaves_nothing_open(monkeypatch):
-    """A figure that fails to make raises at once; one that fails to draw raises from its
-    forked process as it would alone. Either way every figure of the batch is closed."""
+    """A figure that fails to make, or to draw, raises from its forked process as it would
+    alone, at the end of the block. Either way no figure stays open and no entry is half
+    filled."""
     from pipeline import forking
     from pipeline.report import cells
 
