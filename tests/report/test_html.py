@@ -527,6 +527,47 @@ def test_the_page_is_the_same_drawn_in_parallel_or_alone_and_run_after_run(tiny_
     assert _without_run_stamp(alone) == _without_run_stamp(tiny_report.text)
 
 
+@pytest.mark.parametrize("how", ["interrupted", "killed"])
+def test_a_report_stopped_while_its_figures_draw_keeps_the_last_page(tiny_report, monkeypatch, capsys, how):
+    """A Ctrl-C in a forked figure process (an interrupt, exit 130), or a figure process that
+    dies (killed, out of memory: BrokenProcessPool, exit 1 with one line): the report stage
+    stops, the page of the last finished report stays as it was, no figure stays open here,
+    and the next run draws the same page as before."""
+    import os
+
+    from pipeline import forking
+    from pipeline.cli import main
+    from pipeline.report import study_figures
+
+    monkeypatch.chdir(tiny_report.root)
+    study_file = "configs/study-tiny.yaml"
+    monkeypatch.setattr(forking, "cores", lambda: 2)  # forked processes, even on one core
+    before = tiny_report.report_path.read_bytes()
+    drawn = study_figures.probability_intervals
+
+    def stopped(*args, **kwargs):
+        if os.getpid() == parent:
+            raise AssertionError("the figure was made in the report's own process, not a forked one")
+        if how == "interrupted":
+            raise KeyboardInterrupt
+        os._exit(9)  # as a process killed by the kernel: no exception, no result
+
+    parent = os.getpid()
+    monkeypatch.setattr(study_figures, "probability_intervals", stopped)
+    status = main(["report", "--study", study_file])
+    err = capsys.readouterr().err
+    if how == "interrupted":
+        assert status == 130 and "interrupted" in err
+    else:
+        assert status == 1 and "BrokenProcessPool" in err and len(err.strip().splitlines()) == 1
+    assert tiny_report.report_path.read_bytes() == before
+    assert plt.get_fignums() == []
+    monkeypatch.setattr(study_figures, "probability_intervals", drawn)
+    assert main(["report", "--study", study_file]) == 0
+    again = tiny_report.report_path.read_text(encoding="utf-8")
+    assert _without_run_stamp(again) == _without_run_stamp(tiny_report.text)
+
+
 class _RefusesToDraw(matplotlib.artist.Artist):
     """An artist whose drawing raises (made fine, fails only when drawn)."""
 
