@@ -148,7 +148,7 @@ def test_an_interrupted_rare_event_leaves_no_estimate_and_the_rerun_gives_the_sa
 
     def interrupted(task):
         calls.append(task)
-        if len(calls) == 3:  # inside level 1's chains
+        if len(calls) == 3:  # inside the first step of the three repeats in lockstep
             raise KeyboardInterrupt
         return compute_margins(task)
 
@@ -222,9 +222,12 @@ def test_repeats_are_independent_and_pooled_by_analyze(rare):
 
 
 def test_an_interrupted_second_repeat_keeps_the_first_and_analyze_waits(rare, monkeypatch, capsys):
-    """Ctrl-C inside repeat 1: repeat 0 is kept, analyze refuses naming the missing repeat, and
-    the rerun computes repeats 1 and 2 only, to the bits of an uninterrupted run."""
-    import pipeline.analysis.subset as subset
+    """One repeat in flight at a time (rare.LOCKSTEP_SEARCHES = 1), Ctrl-C inside repeat 1: repeat
+    0 is kept, analyze refuses naming the missing repeat, and the rerun computes repeats 1 and 2
+    only, to the bits of the uninterrupted run, which ran all three in lockstep (one batch of
+    kernel runs per chain step of the three): a repeat's estimate does not depend on the
+    repeats run beside it."""
+    import pipeline.rare as rare_events
 
     assert main(["sample", "--study", STUDY]) == 0
     study = load_study(STUDY)
@@ -232,18 +235,24 @@ def test_an_interrupted_second_repeat_keeps_the_first_and_analyze_waits(rare, mo
     references = [path.read_bytes() for path in _repeat_paths()]
     for path in _repeat_paths():
         path.unlink()
-    real, calls = subset.subset_simulation, []
+    monkeypatch.setattr(rare_events, "LOCKSTEP_SEARCHES", 1)
+    written, write = [], rare_events._write
 
-    def interrupted(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 2:
+    def counted(*args, **kwargs):
+        write(*args, **kwargs)
+        written.append(args[2].repeat)
+
+    def interrupted(task):
+        if written:  # repeat 0 is written: the first batch of repeat 1
             raise KeyboardInterrupt
-        return real(*args, **kwargs)
+        return compute_margins(task)
 
-    monkeypatch.setattr(subset, "subset_simulation", interrupted)
+    monkeypatch.setattr(rare_events, "_write", counted)
+    monkeypatch.setattr(rare_events, "compute_margins", interrupted)
     with pytest.raises(KeyboardInterrupt):
         run_simulate(study, STUDY, scheduler="synchronous", progress=False, log=quiet)
-    monkeypatch.setattr(subset, "subset_simulation", real)
+    monkeypatch.setattr(rare_events, "compute_margins", compute_margins)
+    assert written == [0]
     assert [path.exists() for path in _repeat_paths()] == [True, False, False]
     assert _repeat_paths()[0].read_bytes() == references[0]
     capsys.readouterr()

@@ -55,7 +55,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Generator
 
 import numpy as np
 import pandas as pd
@@ -185,24 +185,10 @@ def _as_integer(value: float, what: str) -> int:
     return int(nearest)
 
 
-def _evaluate(limit_state: Callable[[np.ndarray], np.ndarray], z: np.ndarray, level: int) -> np.ndarray:
-    """The margins of the (n, d) points ``z``, checked: shape (n,), float64, no NaN.
-
-    Parameters
-    ----------
-    limit_state : callable
-        (n, d) float64 -> (n,) float64.
-    z : numpy.ndarray
-        Shape (n, d); the limit state gets a copy, so it may not alter the sampler's state.
-    level : int
-        The level, for the error messages.
-
-    Returns
-    -------
-    numpy.ndarray
-        Shape (n,), float64.
-    """
-    g = np.asarray(limit_state(z.copy()), dtype=np.float64)
+def _checked(margins, z: np.ndarray, level: int) -> np.ndarray:
+    """The margins of the points ``z`` of ``level`` as float64, refused (ValueError) when their
+    shape is not (n,) or one is NaN."""
+    g = np.asarray(margins, dtype=np.float64)
     if g.shape != (z.shape[0],):
         raise ValueError(f"limit_state must return an array of shape ({z.shape[0]},) for {z.shape[0]} points "
                          f"(level {level}), got shape {g.shape}")
@@ -299,6 +285,33 @@ def subset_simulation(
     SubsetResult
         A pure function of (limit_state, seed, options).
     """
+    search = subset_search(dimension, samples_per_level, p0, seed, max_levels, proposal_spread, confidence)
+    z, level = next(search)
+    while True:
+        try:
+            z, level = search.send(limit_state(z))  # z is the search's copy; it checks the margins
+        except StopIteration as done:
+            return done.value
+
+
+def subset_search(
+    dimension: int,
+    samples_per_level: int = 2000,
+    p0: float = 0.1,
+    seed: int = 0,
+    max_levels: int = 10,
+    proposal_spread: float = 0.6,
+    confidence: float = 0.95,
+) -> Generator[tuple[np.ndarray, int], np.ndarray, SubsetResult]:
+    """:func:`subset_simulation` for a caller that evaluates the points of many searches together
+    (pipeline/rare.py runs a scenario's repeats in lockstep, one batch of kernel runs per step).
+
+    The generator yields ``(Z, level)``, the next points to evaluate ((n, d) float64, a copy) and
+    their level, and is sent their margins g ((n,) float64, checked as :func:`subset_simulation`
+    checks them); it returns the :class:`SubsetResult` (``StopIteration.value``). The options are
+    :func:`subset_simulation`'s, checked at once; the same margins give the same result, bit for
+    bit, however the points were batched.
+    """
     if int(dimension) != dimension or dimension < 1:
         raise ValueError(f"dimension must be an integer >= 1, got {dimension!r}")
     if int(samples_per_level) != samples_per_level or samples_per_level < 2:
@@ -318,9 +331,16 @@ def subset_simulation(
         raise ValueError(f"N p0 must be >= 1, got N = {n}, p0 = {p0!r}")
     p0 = 1.0 / length  # exactly the p0 the layout realizes
 
+    return _search(d, n, length, n_chains, p0, seed, max_levels, proposal_spread, confidence)
+
+
+def _search(d: int, n: int, length: int, n_chains: int, p0: float, seed: int, max_levels: int,
+            proposal_spread: float, confidence: float) -> Generator[tuple[np.ndarray, int], np.ndarray, SubsetResult]:
+    """The levels of :func:`subset_search`, its options checked: N = ``n`` samples per level in
+    ``n_chains`` chains of ``length`` (p0 = 1 / length)."""
     children = np.random.SeedSequence(seed).spawn(int(max_levels))
     z = np.random.default_rng(children[0]).standard_normal((n, d))
-    g = _evaluate(limit_state, z, 0)
+    g = _checked((yield z.copy(), 0), z, 0)
     evaluations = n
     from_chains = False  # whether the current level's samples are N_c chains of length N_s (not level 0)
     acceptance, spread = float("nan"), float("nan")
@@ -357,7 +377,7 @@ def subset_simulation(
         for t in range(1, length):
             current = states[:, t - 1]
             proposal = rho * current + spread * rng.standard_normal((n_chains, d))
-            g_new = _evaluate(limit_state, proposal, j + 1)
+            g_new = _checked((yield proposal.copy(), j + 1), proposal, j + 1)
             evaluations += n_chains
             take = g_new <= threshold
             accepted += int(take.sum())
