@@ -14,6 +14,7 @@ from pipeline.analysis.subset import (
     LEVEL_COLUMNS,
     SubsetResult,
     chain_correlation_factor,
+    subset_search,
     subset_simulation,
 )
 from pipeline.analysis.rare_events import ideal_realizations_ratio
@@ -208,6 +209,55 @@ def test_bad_options_are_refused(options, message):
 def test_bad_limit_states_are_refused(limit_state, message):
     with pytest.raises(ValueError, match=message):
         subset_simulation(limit_state, 3, samples_per_level=100)
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"samples_per_level": 1005}, "N p0"),
+    ({"p0": 1.0}, "p0"),
+    ({"dimension": 0}, "dimension"),
+    ({"proposal_spread": 0.0}, "proposal_spread"),
+    ({"confidence": 1.0}, "confidence"),
+])
+def test_the_generator_refuses_bad_options_when_made_not_when_first_advanced(options, message):
+    arguments = {"dimension": 3, "samples_per_level": 100} | options
+    with pytest.raises(ValueError, match=message):
+        subset_search(**arguments)
+
+
+def test_searches_in_lockstep_give_each_search_alone_bit_for_bit():
+    """pipeline/rare.py advances many repeats together, evaluating all their points in one call:
+    each repeat's result must be the one it gives alone (its levels, estimate and evaluations),
+    whichever searches stop first; a bad margin sent to one is refused naming its level."""
+    dimension, beta = 8, -norm.ppf(2e-3)
+    limit_state = linear(dimension, beta)
+    seeds = [3, 4, 5, 6]
+    alone = [subset_simulation(limit_state, dimension, samples_per_level=200, seed=s) for s in seeds]
+    searches = {s: subset_search(dimension, samples_per_level=200, seed=s) for s in seeds}
+    asked = {s: next(search) for s, search in searches.items()}
+    together, calls = {}, 0
+    while asked:
+        points = np.concatenate([z for z, _ in asked.values()])
+        margins = limit_state(points)
+        calls += 1
+        offset, still = 0, {}
+        for s, (z, _) in asked.items():
+            try:
+                still[s] = searches[s].send(margins[offset:offset + len(z)])
+            except StopIteration as done:
+                together[s] = done.value
+            offset += len(z)
+        asked = still
+    assert len({len(r.levels) for r in alone}) > 1  # seed 5 takes a level more: it runs on alone
+    for s, result in zip(seeds, alone):
+        assert together[s].to_frame().equals(result.to_frame())
+        assert (together[s].probability, together[s].cov, together[s].evaluations) == \
+               (result.probability, result.cov, result.evaluations)
+    # one call per step of the longest search, not one per step of each
+    assert calls == max(1 + (len(r.levels) - 1) * 9 for r in alone)
+    search = subset_search(3, samples_per_level=100, seed=0)
+    z, level = next(search)
+    with pytest.raises(ValueError, match="level 0"):
+        search.send(np.full(len(z), np.nan))
 
 
 def test_efficiency_against_plain_monte_carlo_at_1e_3():
