@@ -548,3 +548,25 @@ def test_a_part_rewritten_after_its_set_was_checked_is_judged_alone(project, mon
     scan = store.scan_results(design, meta["design_hash"])
     rejected = {path.name: reason for path, reason in scan.rejected}
     assert list(rejected) == [victim.name] and "contact_time_fraction outside [0, 1]" in rejected[victim.name]
+
+
+def test_joined_frames_equal_pd_concat_with_every_column_in_one_buffer():
+    """simulate's sequential rounds join the results so far with each round's parts
+    (store.files.joined): the values and dtypes of pd.concat, each column one Arrow chunk (a
+    row selection on 900 chunks per string column made the plan 4x slower), and a first frame
+    with no rows and no dtype yet (nothing held) joins too."""
+    from pipeline.store.files import joined
+
+    parts = [pd.DataFrame({"realization": np.arange(k * 3, k * 3 + 3, dtype=np.int64),
+                           "status": pd.Categorical(["ok", "penetration", "ok"], categories=["ok", "penetration"]),
+                           "scenario": pd.array([f"s{k}", "b", None], dtype="string[pyarrow]"),
+                           "r_max": [0.1 * k, np.nan, -0.0]}) for k in range(4)]
+    together = joined(parts)
+    expected = pd.concat(parts, ignore_index=True)
+    pd.testing.assert_frame_equal(together, expected, check_exact=True)
+    assert np.signbit(together["r_max"].iloc[2])  # -0.0 stays -0.0
+    chunks = together["scenario"].array._pa_array.num_chunks
+    assert chunks == 1 and expected["scenario"].array._pa_array.num_chunks == 4
+    nothing_yet = pd.DataFrame(columns=["realization"])
+    first_round = joined([nothing_yet, *parts])
+    assert first_round["realization"].tolist() == list(range(12))

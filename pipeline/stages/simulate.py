@@ -35,6 +35,7 @@ from ..provenance import code_fingerprint
 from ..worker import ChunkOutput, ChunkTask, compute_chunk, member_params, run_settings  # noqa: F401
 from ..store import StoreError, StudyStore, display_path
 from ..store.end_states import read_end_states, write_end_states
+from ..store.files import joined
 from ..store.result_schema import result_problem
 
 #: Schedulers that run in this process instead of on a dask cluster.
@@ -171,7 +172,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
                     first_round = []
                     if not sequential:
                         break
-                    results = pd.concat([results, *arrived], ignore_index=True)
+                    results = joined([results, *arrived])  # one buffer per column: the plan selects rows
                     arrived.clear()
                     needed = _needed(study, design, results)
                     ranges = plan_ranges(np.flatnonzero(needed & ~held), chunk_size)

@@ -228,6 +228,16 @@ def read_tables(paths, kind: str) -> tuple[TableSet, list[Path]]:
     return TableSet(frame, tuple(kept), spans, metadata), left_out
 
 
+def joined(frames: list[pd.DataFrame]) -> pd.DataFrame:
+    """The frames one after the other (``pd.concat``, a fresh index), every column in one
+    buffer: ``pd.concat`` keeps a string column as one Arrow chunk per frame, and every row
+    selection then pays per chunk (the simulate stage's sequential plan, replayed after each
+    round on the results so far: 7.9 s on the design review's 912 parts against 2.0 s on one
+    buffer). The values and dtypes are those of ``pd.concat``."""
+    frame = pd.concat(frames, ignore_index=True)
+    return pa.Table.from_pandas(frame, preserve_index=False).combine_chunks().to_pandas()
+
+
 def inspect_table(path: str | Path, kind: str, remedy: str | None = None) -> dict:
     """The metadata of a table file, checked for existence, readability, kind and version."""
     path = Path(path)
