@@ -66,6 +66,7 @@ stages:
         - data/${key}/design.parquet
         - pipeline/__init__.py
         - pipeline/provenance.py
+        - pipeline/forking.py  # the sequential plan's module imports it (analyze and report decide on every core)
         # the BHA files the study reads: its bha: and its candidates' (bha checks that they are here)
         - ${item.bha}
         - pipeline/stages/__init__.py
