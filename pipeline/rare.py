@@ -42,7 +42,6 @@ class _Search:
     dimension: int  # phases per collision sequence
     steps: Generator
     asked: np.ndarray | None = None  # (n, d) standard normal points
-    level: int = 0
 
 
 def run_rare_events(study, store, design: pd.DataFrame, digest: str, execute, base: dict, simulation: dict,
@@ -98,7 +97,7 @@ def run_rare_events(study, store, design: pd.DataFrame, digest: str, execute, ba
     while pending or running:
         while pending and len(running) < LOCKSTEP_SEARCHES:
             search = pending.pop(0)
-            search.asked, search.level = next(search.steps)
+            search.asked, _ = next(search.steps)  # (points, their level)
             running.append(search)
         margins = _margins_of(running, execute, base, simulation, chunk_size)
         simulated += len(margins)
@@ -106,7 +105,7 @@ def run_rare_events(study, store, design: pd.DataFrame, digest: str, execute, ba
         for search in running:
             count = len(search.asked)
             try:
-                search.asked, search.level = search.steps.send(margins[offset:offset + count])
+                search.asked, _ = search.steps.send(margins[offset:offset + count])
                 still.append(search)
             except StopIteration as done:
                 _write(store, digest, search, done.value, log)
