@@ -11,7 +11,8 @@ Protocol: one JSON object per line on stdin, one per line on stdout.
 - ``{"case": {...}}`` sets the benchmark case (realizations, t_end, dt, law, rpm, seed);
 - ``{"warm": "fixed"}`` runs a 10-step ensemble and answers its wall time (the first call
   compiles the kernel or loads it from numba's cache);
-- ``{"run": "adaptive", "threads": 1}`` answers the wall time and the force evaluations.
+- ``{"run": "adaptive", "threads": 1}`` answers the wall time, the process's CPU time (which on
+  a virtual machine leaves out the time the host gave to others) and the force evaluations.
 """
 
 from __future__ import annotations
@@ -41,11 +42,12 @@ def main() -> int:
             answer = {"wall_s": time.perf_counter() - start}
         else:
             settings = RunSettings(t_end=case["t_end"], dt=case["dt"], stepping=command["run"])
-            start = time.perf_counter()
+            start, cpu_start = time.perf_counter(), time.process_time()
             result = simulate_ensemble([params] * case["realizations"], phases, settings, threads=command["threads"])
             wall = time.perf_counter() - start
+            cpu = time.process_time() - cpu_start
             steps = result.steps
-            answer = {"wall_s": wall, "steps": int(steps.steps.sum() + steps.rejected_steps.sum()),
+            answer = {"wall_s": wall, "cpu_s": cpu, "steps": int(steps.steps.sum() + steps.rejected_steps.sum()),
                       "fine_steps": int(steps.fine_steps.sum()), "accepted_steps": int(steps.steps.sum())}
         print(json.dumps(answer), flush=True)
     return 0
