@@ -71,6 +71,7 @@ stages:
         - ${item.bha}
         - pipeline/stages/__init__.py
         - pipeline/stages/simulate.py
+        - pipeline/batches.py
         - pipeline/worker.py
         - pipeline/rare.py
         - pipeline/cluster.py

@@ -27,6 +27,7 @@ from pipeline.cli import main
 from pipeline.model.params import ConfigError, load_params
 from pipeline.sampling import build_design
 from pipeline.stages import simulate as simulate_stage
+from pipeline.batches import part_ranges
 from pipeline.stages.simulate import ChunkTask, run_simulate
 from pipeline.store import StudyStore
 from pipeline.study import load_study
@@ -288,7 +289,7 @@ def interrupt_after(monkeypatch, chunks: int) -> list:
     original, calls = simulate_stage.compute_chunk, []
 
     def interrupted(task):
-        calls.append((task.first, task.last))
+        calls.append(part_ranges(task))
         if len(calls) > chunks:
             raise KeyboardInterrupt
         return original(task)
@@ -301,13 +302,16 @@ def test_an_interrupted_simulate_is_refused_by_analyze_and_resumed_to_the_same_b
                                                                                     monkeypatch):
     assert main(["sample", "--study", STUDY]) == 0
     with monkeypatch.context() as patch, pytest.raises(KeyboardInterrupt):
-        calls = interrupt_after(patch, 8)  # round 1 has 6 chunks: stops in round 2
+        # round 1's 640 realizations (38 parts) run as 2 tasks of 320 (one worker: batch_ranges
+        # asks for at least 640 / 2 a task); the run stops in round 2, in its first task
+        calls = interrupt_after(patch, 2)
         run_simulate(load_study(STUDY), STUDY, scheduler="synchronous", progress=False, log=quiet)
-    assert len(calls) == 9
+    assert len(calls) == 3
+    assert [sum(last - first + 1 for first, last in parts) for parts in calls[:2]] == [320, 320]
     assert not (DATA / ".lock").exists()
     kept = stamps(DATA / "results")
-    assert len(kept) == 8
-    held_before = sum(last - first + 1 for first, last in calls[:8])
+    assert len(kept) == sum(len(parts) for parts in calls[:2]) == 38
+    held_before = 640
 
     # (b) a partially simulated sequential design is refused, and no table is written
     for stage in ("analyze", "report"):

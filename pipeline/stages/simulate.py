@@ -1,13 +1,16 @@
 """The simulate stage: design -> kernel -> ``results/`` parts and ``trajectories/``, through dask.
 
 The realizations the results do not hold yet are cut into chunks of consecutive realizations
-(``--chunk-size``). Each chunk is one task that carries everything it needs (its design rows,
-the base BHA parameters, the simulation settings) and names no file: a worker rebuilds its
-members' parameters and collision sequences from the rows (nothing random is drawn here that
-the design does not fix), runs the kernel on one thread and returns the tables. The client, the
-study's one writer (it holds the study lock), verifies each returned chunk and writes its part
-and trajectory file atomically as it arrives, so an interruption loses at most the chunks in
-flight.
+(``--chunk-size``), one Parquet part each. Consecutive chunks go to one task, up to
+:data:`BATCH_REALIZATIONS` realizations (:func:`batch_ranges`), so that their members share a
+kernel call: the kernel's queue of lanes idles while its last members finish, and a call of 128
+members of the full study kept 61 % of its lanes busy against 87 % at 512. Each task carries
+everything it needs (its design rows, the base BHA parameters, the simulation settings) and names
+no file: a worker rebuilds its members' parameters and collision sequences from the rows (nothing
+random is drawn here that the design does not fix), runs the kernel on one thread and returns the
+tables. The client, the study's one writer (it holds the study lock), verifies each returned
+part and writes it and its trajectory file atomically as it arrives, so an interruption loses at
+most the parts of the tasks in flight.
 
 A rerun reuses every realization a verified part already holds, whatever the chunk size then
 and now, and computes only the rest; a part is deleted only when the store proves it unusable
@@ -18,6 +21,8 @@ same bit for bit however the study is split.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
 import sys
@@ -33,6 +38,7 @@ from ..model.continuation import check_continuable
 from ..provenance import code_fingerprint
 # the worker's side: re-exported, so that the stage's tasks and their functions are found here
 from ..worker import ChunkOutput, ChunkTask, compute_chunk, member_params, run_settings  # noqa: F401
+from ..batches import BatchTask, batch_ranges, realizations_of, split_output
 from ..store import StoreError, StudyStore, display_path
 from ..store.end_states import read_end_states, write_end_states
 from ..store.files import joined
@@ -123,42 +129,56 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
         kernel_seconds, written, rounds, chunks, rare = 0.0, 0, 0, 0, 0
         arrived: list[pd.DataFrame] = []
 
+        batched: dict[tuple[int, int], tuple] = {}  # (first, last) of a batch in flight -> its parts
+
         def accept(output: ChunkOutput) -> None:
             nonlocal kernel_seconds, written
-            expected = np.arange(output.first, output.last + 1)
-            if not np.array_equal(output.table["realization"].to_numpy(), expected):
-                raise ClusterError(f"a worker returned other rows than realizations {output.first}..{output.last}; "
-                                   "nothing of it is written")
-            # checked on receipt: the rows asked for (seeds and parameters), the schema, the ranges
-            problem = result_problem(output.table, design.iloc[output.first:output.last + 1],
-                                     float(simulation["t_end"]), int(simulation["sub_windows"]))
-            if problem is not None:
-                raise ClusterError(f"the results a worker returned for realizations {output.first}..{output.last} "
-                                   f"{problem} (pipeline/store/result_schema.py); nothing of it is written")
-            table = output.table.copy()
-            table["design_hash"] = digest
-            store.write_part(digest, output.first, output.last, table, output.trajectories)
-            state_path = store.end_state_path(output.first, output.last)
-            if output.end_states is not None:  # after the part: a state never outlives its part's write
-                write_end_states(state_path, {"first": output.first, "last": output.last, "lineage": lineage,
-                                              "t_end": simulation["t_end"], "design_hash": digest,
-                                              "kernel": code_fingerprint(), "simulation": simulation,
-                                              "window_start": store.window_start(),
-                                              "sub_window_length": simulation["t_end"] / simulation["sub_windows"]},
-                                 output.end_states)
-            elif output.continued_from is not None:  # continued, its end states not kept: the old ones are spent
-                store.remove(state_path)
-            held[output.first:output.last + 1] = True
-            if sequential:
-                arrived.append(table)
+            parts = split_output(output, batched.pop((output.first, output.last), None))
+            for part in parts:  # checked on receipt, every part before any is written
+                problem = result_problem(part.table, design.iloc[part.first:part.last + 1],
+                                         float(simulation["t_end"]), int(simulation["sub_windows"]))
+                if problem is not None:
+                    raise ClusterError(f"the results a worker returned for realizations {part.first}..{part.last} "
+                                       f"{problem} (pipeline/store/result_schema.py); nothing of it is written")
+            for part in parts:
+                table = part.table.copy()
+                table["design_hash"] = digest
+                store.write_part(digest, part.first, part.last, table, part.trajectories)
+                state_path = store.end_state_path(part.first, part.last)
+                if part.end_states is not None:  # after the part: a state never outlives its part's write
+                    write_end_states(state_path, {"first": part.first, "last": part.last, "lineage": lineage,
+                                                  "t_end": simulation["t_end"], "design_hash": digest,
+                                                  "kernel": code_fingerprint(), "simulation": simulation,
+                                                  "window_start": store.window_start(),
+                                                  "sub_window_length": simulation["t_end"] / simulation["sub_windows"]},
+                                     part.end_states)
+                elif part.continued_from is not None:  # continued, its end states not kept: the old ones are spent
+                    store.remove(state_path)
+                held[part.first:part.last + 1] = True
+                if sequential:
+                    arrived.append(table)
+                written += part.last - part.first + 1
             kernel_seconds += output.kernel_seconds
-            written += len(expected)
 
         identity = f"{digest[:16]}-{code_fingerprint()}"  # in every task key: no two studies or codes share one
 
         def tasks_for(ranges):
-            return [ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
-                              keep_state=keep_states) for first, last in ranges]
+            if keep_states:  # one end-state file per part: a task per part
+                return [ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
+                                  keep_state=True) for first, last in ranges]
+            tasks = []
+            # synchronous runs one task at a time: nothing waits on a batch, so it may reach the target
+            parallel = 1 if scheduler == "synchronous" else workers or os.cpu_count() or 1
+            for batch in batch_ranges(ranges, parallel):
+                first, last = batch[0][0], batch[-1][1]
+                if len(batch) == 1:
+                    tasks.append(ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity()))
+                    continue
+                positions = np.concatenate([np.arange(a, b + 1) for a, b in batch])
+                tasks.append(BatchTask(first, last, design.iloc[positions], base, simulation, code_identity(),
+                                       parts=tuple(batch)))
+                batched[(first, last)] = tuple(batch)
+            return tasks
 
         finished = False
         try:
@@ -336,9 +356,13 @@ def _needed(study, design: pd.DataFrame, results: pd.DataFrame | None) -> np.nda
 def task_key(identity: str, task: ChunkTask) -> str:
     """The dask key of a chunk: ``chunk-<design hash>-<code fingerprint>-<first>-<last>-<run>``,
     where the run is ``fresh`` or ``from<T>`` (continued from horizon T), ``+states`` when it
-    returns its end states. A scheduler hands a client the result it holds under a key, so the
+    returns its end states, and ``<n>parts<digest of their ranges>-`` comes before it for a task
+    of several parts. A scheduler hands a client the result it holds under a key, so the
     key names everything the result depends on."""
     run = "fresh" if task.resume is None else f"from{float(task.resume['simulation']['t_end']):g}"
+    if isinstance(task, BatchTask):  # several parts: which ones, by a digest of their ranges
+        ranges = hashlib.sha256(json.dumps(task.parts).encode()).hexdigest()[:16]
+        run = f"{len(task.parts)}parts{ranges}-{run}"
     return f"chunk-{identity}-{task.first}-{task.last}-{run}{'+states' if task.keep_state else ''}"
 
 
@@ -392,14 +416,14 @@ class _Executor:
                                  f"(dask worker {scheduler}); each is checked as it takes a task")
             elif scheduler == "synchronous":
                 self.client = False  # warmed up; no client to close
-        total = sum(task.last - task.first + 1 for task in tasks)
+        total = sum(realizations_of(task) for task in tasks)
         # a rare-event level's batches are short and many: the level is logged instead
         bar = Progress(total, enabled=self.progress and function is compute_chunk, log=self.log)
         try:
             if scheduler == "synchronous":
                 for task in tasks:
                     accept(function(task))
-                    bar.update(task.last - task.first + 1)
+                    bar.update(realizations_of(task))
                 return
             if scheduler == "threads":
                 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -410,7 +434,7 @@ class _Executor:
                         for future in as_completed(futures):
                             output = future.result()
                             accept(output)
-                            bar.update(output.last - output.first + 1)
+                            bar.update(realizations_of(output))
                     finally:
                         for future in futures:
                             future.cancel()
@@ -426,7 +450,7 @@ class _Executor:
                 for future in dask_completed(futures):
                     output = future.result()
                     accept(output)
-                    bar.update(output.last - output.first + 1)
+                    bar.update(realizations_of(output))
                     future.release()  # the client keeps no result it has written
             finally:
                 for future in futures:
