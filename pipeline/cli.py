@@ -297,6 +297,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(f"simulated {run['realizations_run']} of {run['realizations_needed']} realizations"
           + (f" (of {run['realizations']} drawn)" if sequential else "")
           + f" in {run['wall_seconds']:.1f} s ({run['chunks_run']} chunks"
+          + (f" in {run['tasks_run']} tasks" if run.get("tasks_run", run["chunks_run"]) != run["chunks_run"] else "")
           + (f" in {run['rounds']} rounds" if sequential else "")
           + f"; kernel {run['kernel_seconds']:.1f} core-s); the results hold all "
           + ("the sequential rules need" if sequential else "of them")

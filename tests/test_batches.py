@@ -141,6 +141,11 @@ def test_batched_parts_are_the_bytes_of_a_task_per_part(tmp_path, monkeypatch, o
     assert _digests(tmp_path) == one_task_per_part
     assert any(name.startswith("trajectories/") for name in one_task_per_part)  # recorded members split too
     assert run["realizations_run"] == sum(last - first + 1 for parts in calls for first, last in parts)
+    assert run["tasks_run"] == len(calls) and run["chunks_run"] == len(one_task_per_part_results(one_task_per_part))
+
+
+def one_task_per_part_results(digests: dict) -> list:
+    return [name for name in digests if name.startswith("results/")]
 
 
 def test_two_threads_batch_otherwise_and_write_the_same_bytes(tmp_path, monkeypatch, one_task_per_part):

@@ -126,7 +126,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             + (" (a sequential design: more follow as its rules ask)" if sequential else ""))
 
         start = time.perf_counter()
-        kernel_seconds, written, rounds, chunks, rare = 0.0, 0, 0, 0, 0
+        kernel_seconds, written, rounds, chunks, tasks_run, rare = 0.0, 0, 0, 0, 0, 0
         arrived: list[pd.DataFrame] = []
 
         batched: dict[tuple[int, int], tuple] = {}  # (first, last) of a batch in flight -> its parts
@@ -188,7 +188,9 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
                 while ranges or first_round:
                     rounds += 1
                     chunks += len(ranges) + len(first_round)
-                    execute(first_round + tasks_for(ranges), accept)
+                    round_tasks = first_round + tasks_for(ranges)
+                    tasks_run += len(round_tasks)
+                    execute(round_tasks, accept)
                     first_round = []
                     if not sequential:
                         break
@@ -211,6 +213,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
                 "realizations_run": int(written),
                 "rare_event_realizations": int(rare),
                 "chunks_run": chunks,
+                "tasks_run": tasks_run,  # chunks gathered into shared kernel calls (pipeline/batches.py)
                 "rounds": rounds,
                 "chunk_size": int(chunk_size),
                 "wall_seconds": time.perf_counter() - start,
