@@ -1,13 +1,90 @@
-"""Helpers of the pipeline tests: a study's store, its results, their data columns."""
+"""Helpers of the tests: where the repository is, the one way to write a study into a scratch
+project and the one way to run a stage, the commands a test starts (found from the running
+interpreter, never from PATH), a study's store, its results and their data columns."""
 
 from __future__ import annotations
 
+import shutil
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pandas as pd
+import yaml
 
 from pipeline.store import StudyStore
 from pipeline.study import load_study
+
+#: The repository root, and the tiny study files the pipeline tests run (tests/data/).
+REPO = Path(__file__).resolve().parents[1]
+TEST_DATA = REPO / "tests" / "data"
+
+#: The four stages of a study, in order.
+STAGES = ("sample", "simulate", "analyze", "report")
+
+
+# ---- scratch projects ------------------------------------------------------------------------
+def write_study(root: Path, base: str = "study-tiny.yaml", name: str | None = None,
+                edit: Callable[[dict], object] | None = None) -> str:
+    """Make ``root`` a scratch project: configs/bha.yaml and the study ``tests/data/<base>``,
+    renamed ``name`` and changed by ``edit`` (a function of the parsed file) when given.
+
+    Returns the study file relative to ``root`` (``configs/<file>``), as the stages take it.
+    An unedited study is copied byte for byte, so its comments and layout reach the stages.
+    """
+    configs = Path(root) / "configs"
+    configs.mkdir(parents=True, exist_ok=True)
+    shutil.copy(REPO / "configs" / "bha.yaml", configs / "bha.yaml")
+    if edit is None and name is None:
+        shutil.copy(TEST_DATA / base, configs / base)
+        return f"configs/{base}"
+    tree = yaml.safe_load((TEST_DATA / base).read_text())
+    if name is not None:
+        tree["name"] = name
+    if edit is not None:
+        edit(tree)
+    study_file = f"configs/{name or Path(base).stem}.yaml"
+    (Path(root) / study_file).write_text(yaml.safe_dump(tree, sort_keys=False))
+    return study_file
+
+
+def edit_study(study_file: str | Path, edit: Callable[[dict], object]) -> None:
+    """Change a study file in place through ``edit`` (a function of the parsed file)."""
+    path = Path(study_file)
+    tree = yaml.safe_load(path.read_text())
+    edit(tree)
+    path.write_text(yaml.safe_dump(tree, sort_keys=False))
+
+
+def run_stage(stage: str, study_file: str, *extra: str) -> int:
+    """``bha <stage> --study <study_file> [extra]`` in this process (progress bars off), as the
+    command line runs it; returns the exit status."""
+    from pipeline.cli import main
+
+    quiet_flag = ["--no-progress"] if stage in ("simulate", "extend") and "--no-progress" not in extra else []
+    return main([stage, "--study", str(study_file), *quiet_flag, *extra])
+
+
+def run_stages(study_file: str, *stages: str) -> None:
+    """Run ``stages`` (all four when none is given) and assert that each succeeds."""
+    for stage in stages or STAGES:
+        assert run_stage(stage, study_file) == 0, f"bha {stage} failed for {study_file}"
+
+
+def copy_project(source: Path, target: Path) -> Path:
+    """A copy of the finished project ``source`` at ``target``, for a test that changes it
+    (the shared original is read by other tests, on both workers)."""
+    shutil.copytree(source, target, symlinks=True, dirs_exist_ok=True)
+    return target
+
+
+# ---- commands a test starts --------------------------------------------------------------------
+def command(name: str) -> list[str]:
+    """The argv prefix that starts the installed tool ``name`` (dvc, dask, bha) with the
+    interpreter running the tests: ``python -m <module>``, so that a test runs wherever the
+    package is installed, its environment activated or not."""
+    modules = {"dvc": "dvc", "dask": "dask", "bha": "pipeline"}
+    return [sys.executable, "-m", modules[name]]
 
 #: Result columns that say how a result was computed, not what it is.
 BOOKKEEPING = ["design_hash"]

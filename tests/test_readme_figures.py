@@ -1,4 +1,4 @@
-"""The numbers the README quotes come from the committed outputs (issue 25, item 6): each figure
+"""The numbers the README quotes come from the committed outputs: each figure
 below is read from the README's own text and compared with ``data/<study>/metrics.json`` (kept in
 git, written by ``dvc repro``) at the precision the README prints, so an edit of either that makes
 them disagree fails here."""

@@ -1,4 +1,4 @@
-"""The two open questions of the reproduction (issue 14), on constructed data with known answers.
+"""The two open questions of the reproduction, on constructed data with known answers.
 
 1. The 13 rad/s claim read a second time, on the contact whirl speed of the members that enter
    sustained backward whirl: a population built to whirl at -13 rad/s on the wall agrees, one at

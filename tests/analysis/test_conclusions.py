@@ -197,7 +197,7 @@ def test_conclusions_name_generated_scenarios_by_their_labels():
     assert any("P(contact after burn-in) in base, air, dt = 5e-05 s, bending" in t for t in text), text
 
 
-# ---- small probabilities (issue 24, item 4) ----
+# ---- small probabilities ----
 def _rare_row(scenario, probability, low, high, cov=0.15, flagged=False, reached=True, meets=True, target=0.3):
     return {"scenario": scenario, "event": "contact_after_burn_in", "probability": probability, "ci_low": low,
             "ci_high": high, "cov": cov, "cov_source": "repeats", "repeats": 8, "target_cov": target,

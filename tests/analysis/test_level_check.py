@@ -1,4 +1,4 @@
-"""Subset-simulation levels against a plain sample (issue 24, item 1): on a constructed limit
+"""Subset-simulation levels against a plain sample: on a constructed limit
 state with two separated failure modes, where subset simulation is known to go wrong (its chains
 settle in the mode whose margins are small and miss the steep one that holds most of the
 probability), the check flags the estimates that miss the truth and no other, and on one mode it

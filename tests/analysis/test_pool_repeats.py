@@ -1,4 +1,4 @@
-"""Independent repeats of a rare-event estimator (issue 24, item 2): the pooled estimate is their
+"""Independent repeats of a rare-event estimator: the pooled estimate is their
 mean, its c.o.v. and interval the wider of the repeats' spread and the within-run c.o.v.
 
 Checked against what could be false: the formulas against a direct computation; the coverage of

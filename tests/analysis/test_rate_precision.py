@@ -1,4 +1,4 @@
-"""Sampling until a rate per hour is known to +-X % (issue 22): on constructed onset times of known
+"""Sampling until a rate per hour is known to +-X %: on constructed onset times of known
 hazard, the rule stops at the first look where the exact Poisson interval (computed here from
 scipy's chi-square quantiles, independently of the project's code) is narrow enough, stops early
 where more members cannot help, runs to the maximum where no onset happens, and the option is

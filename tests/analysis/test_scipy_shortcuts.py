@@ -1,5 +1,5 @@
 """The analysis calls three scipy.special functions where it called scipy.stats distributions
-(issue 26: the distributions' argument checks took most of the crossings' bootstrap and of the
+(the distributions' argument checks took most of the crossings' bootstrap and of the
 stationarity tests). The numbers must be the ones scipy.stats gives, bit for bit, or every
 analysis table would move: checked here on the values the analysis meets and at the ends of
 the support, so that a scipy whose distributions compute otherwise is caught."""

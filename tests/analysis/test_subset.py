@@ -302,6 +302,7 @@ def _ideal_subset_runs(p: float, p0: float, n: int, runs: int, seed: int) -> tup
     return estimates, costs
 
 
+@pytest.mark.slow  # about 10 s of repeated ideal subset simulations
 def test_ideal_ratio_formula_against_ideal_subset_simulation():
     """ideal_realizations_ratio against an independent simulation of ideal subset simulation
     (exact conditional sampling, by inversion of the normal tail), 2000 runs of N = 1000 (the squared c.o.v. known to about 3 %):
@@ -324,7 +325,7 @@ def test_ideal_ratio_formula_against_ideal_subset_simulation():
 
 
 def test_ideal_ratio_bounds_the_gain_at_1e_3_below_20x():
-    """The bound behind issue 15's target: at P = 1e-3 no p0 lets ideal subset simulation save
+    """The bound behind the small-probability cost target: at P = 1e-3 no p0 lets ideal subset simulation save
     20x. As p0 -> 1 the ratio tends to (1 - P) / (P (-ln P)(1 - ln P)) = 18.3 (N (-ln P) for the
     variance, N (1 - ln P) evaluations), and p0 = 1/2, the largest with an integer chain length
     1/p0, gives 18.2. At 1e-4 the bound is 75x for p0 = 0.1."""

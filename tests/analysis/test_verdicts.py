@@ -133,7 +133,7 @@ def test_a_bad_nested_override_is_refused_by_its_dotted_name(tmp_path, monkeypat
 
 def test_a_study_with_two_precision_targets_is_refused(tmp_path, monkeypatch):
     """The precision rule's half-width is the one the targets judge by: a different
-    analysis.target_half_width would put two targets in one report (issue 25)."""
+    analysis.target_half_width would put two targets in one report."""
     monkeypatch.chdir(tmp_path)
 
     def edit(config):

@@ -1,4 +1,4 @@
-"""Adaptive stepping (issue 13) against the reference solutions, against fixed stepping with
+"""Adaptive stepping against the reference solutions, against fixed stepping with
 common random numbers, and its invariants (a member's bits do not depend on its lane, its
 neighbours, the ensemble, the threads or on being recorded)."""
 
@@ -71,6 +71,7 @@ def test_orbit_microns_from_the_wall_takes_long_steps():
     assert not q.contacted and q.r_max == pytest.approx(A, abs=1e-8)
 
 
+@pytest.mark.slow  # runs long (about 20-35 s of kernel time on 2 cores)
 def test_a_design_far_beyond_the_reach_bound_keeps_the_statistics():
     """The radial reach bound assumes |a| <= REACH_ACCELERATION (4 m/s^2) off the wall. A collar
     with 80 times the eccentricity (a hostile input: eccentric force per unit mass 22.7 m/s^2,
@@ -144,6 +145,7 @@ def test_steps_end_on_the_phase_switches():
     assert again.quantities.equals(res.quantities)
 
 
+@pytest.mark.slow  # runs long (about 20-35 s of kernel time on 2 cores)
 def test_member_independent_of_lane_neighbours_threads_and_recording():
     settings = adaptive(t_end=4.0, dt=1e-4, burn_in=1.0)
     params = load_params(overrides={"excitation.collision_frequency": 5.0, "operation.rpm": 55})
@@ -160,6 +162,7 @@ def test_member_independent_of_lane_neighbours_threads_and_recording():
     assert recorded.quantities.equals(alone.quantities)  # dense output: recording changes no step
 
 
+@pytest.mark.slow  # runs long (about 20-35 s of kernel time on 2 cores)
 def test_recorded_trajectory_follows_the_fixed_step_one():
     """On and off the wall the interpolated rows stay within micrometres of fixed dt's."""
     params = load_params(overrides={"operation.rpm": 55})
@@ -268,7 +271,7 @@ def sobol_points(n: int) -> list[dict]:
 
 @pytest.mark.parametrize("case", [*AUDIT_CASES, SOBOL_POINTS])
 def test_adaptive_statistics_agree_with_fixed_dt_and_dt_half(case):
-    """The issue's audit, on distributions (a short collar is not converged member by member,
+    """The time-step audit, on distributions (a short collar is not converged member by member,
     docs/model.md section 4.1): against fixed dt and fixed dt/2, every probability within its
     paired 95 % interval, every median within 1 % or within the reference's 95 % interval.
     48 members, 40 s, burn-in 10 s."""

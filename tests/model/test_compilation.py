@@ -1,4 +1,4 @@
-"""Issue 26: a run compiles exactly the kernels it needs, and the choice of entry point never
+"""A run compiles exactly the kernels it needs, and the choice of entry point never
 changes a number."""
 
 import pandas as pd
@@ -45,6 +45,7 @@ def test_compile_kernels_in_processes_leaves_them_ready_here():
         compile_kernels([("rk45", True)])
 
 
+@pytest.mark.slow  # compiles each kernel cold in a fresh process (about 20 s each)
 @pytest.mark.parametrize("stepping", ["fixed", "adaptive"])
 def test_both_entry_points_give_the_same_bits(stepping):
     """The series of r cos(alpha) is exact where a member allows it: a member gets the same bits

@@ -223,7 +223,7 @@ def test_member_independent_of_a_neighbour_on_the_wall(air):
     assert np.array_equal(alone.final_state[0], together.final_state[0])
 
 
-# ---- failed members are frozen (issue 9) ----
+# ---- failed members are frozen ----
 #: Two members of law paper at 50 rpm that go deeper than 2 mm into the wall, found by searching
 #: 4 x 128 members (scenario "failing", study seeds 0-3): replicate 108 of seed 1 during the
 #: start-up transient, replicate 85 of seed 2 after the burn-in.
