@@ -8,9 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.helpers import direct_imports, import_closure, pipeline_modules
+from tests.helpers import REPO, direct_imports, import_closure, pipeline_modules
 
-REPO = Path(__file__).resolve().parents[1]
 MODULES = pipeline_modules(REPO / "pipeline")
 STAGES = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
 

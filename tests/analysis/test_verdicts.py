@@ -15,8 +15,8 @@ from pipeline.analysis.verdicts import designs_table, verdict_table, worst_membe
 from pipeline.model.params import ConfigError, load_params
 from pipeline.store import StudyStore
 from pipeline.study import load_study
+from tests.helpers import REPO
 
-REPO = Path(__file__).resolve().parents[2]
 
 
 def test_the_designs_are_the_bha_file_with_each_candidates_overrides_and_each_medium():
