@@ -1,8 +1,9 @@
-"""``bha extend``: the horizon doubled until every rate is stationary (issue 22). The next horizon
+"""``bha extend``: the horizon doubled until every rate is stationary. The next horizon
 keeps the sub-window length and respects --max-t-end and the kernel's sub-window limit; the study
 file is edited in place with its comments; each round continues every member from its end state;
 the rule stops at once when the rates are stationary, and says so when --max-t-end is too short;
-an interrupted round resumes; bad input is refused before anything runs."""
+an interrupted round resumes; bad input is refused before anything runs. The rounds start from a
+private copy of the tiny study finished at 4 s once per session (``finished_at_4s``)."""
 
 from __future__ import annotations
 
@@ -18,10 +19,10 @@ from pipeline.extend import next_horizon, not_stationary, set_simulation_keys
 from pipeline.model.config_input import ConfigError
 from pipeline.model.solver import MAX_SUB_WINDOWS
 from pipeline.store.layout import StudyStore
-from tests.helpers import one_line_error
+from tests.conftest import build_once
+from tests.helpers import copy_project, edit_study, one_line_error, run_stages, write_study
 
 STUDY = "configs/study-tiny.yaml"
-REPO = Path(__file__).resolve().parents[1]
 
 
 # ---- the next horizon ----------------------------------------------------------------------
@@ -92,15 +93,38 @@ def test_not_stationary_reads_only_the_notes_a_longer_horizon_helps():
 
 
 # ---- for real, on the tiny study -----------------------------------------------------------
-@pytest.fixture
-def project(tmp_path, monkeypatch):
-    (tmp_path / "configs").mkdir()
-    shutil.copy(REPO / "configs" / "bha.yaml", tmp_path / "configs" / "bha.yaml")
-    text = (REPO / "tests" / "data" / "study-tiny.yaml").read_text()
-    # keep end states; a fixed burn-in keeps the window's start, so each round continues
+def write_extend_study(root: Path) -> None:
+    """The tiny study at 4 s in 6 sub-windows, keeping end states, edited as text so that its
+    comments stay (a fixed burn-in keeps the window's start, so each round continues)."""
+    path = Path(root) / write_study(root)
+    text = path.read_text()
     text = text.replace("execution:\n", "execution:\n  keep_end_states: true\n")
     text = text.replace("  t_end: 3.0\n", "  t_end: 4.0\n  sub_windows: 6\n")
-    (tmp_path / STUDY).write_text(text)
+    path.write_text(text)
+
+
+@pytest.fixture
+def extend_project(tmp_path, monkeypatch):
+    """The extend study in a scratch project, as the current directory; nothing run."""
+    write_extend_study(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+@pytest.fixture(scope="session")
+def finished_at_4s(tmp_path_factory) -> Path:
+    """The extend study sampled, simulated and analyzed at 4 s, once per session (read-only)."""
+    def build(folder: Path) -> None:
+        write_extend_study(folder)
+        run_stages(STUDY, "sample", "simulate", "analyze")
+
+    return build_once(tmp_path_factory, "extend-tiny-4s", build)[0]
+
+
+@pytest.fixture
+def extend_copy(finished_at_4s, tmp_path, monkeypatch):
+    """A private copy of the study finished at 4 s, as the current directory."""
+    copy_project(finished_at_4s, tmp_path)
     monkeypatch.chdir(tmp_path)
     return tmp_path
 
@@ -110,7 +134,7 @@ def _results() -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True).sort_values("realization").reset_index(drop=True)
 
 
-def test_extend_doubles_until_the_limit_continuing_every_member(project, capsys):
+def test_extend_doubles_until_the_limit_continuing_every_member(extend_copy, capsys):
     """4 s -> 8 s -> 16 s under --max-t-end 16: every round after the first continues all 104
     members from their end states, the file ends at 16 s with 24 sub-windows and its comments,
     and the exit status says whether the rates became stationary, as the rates table does."""
@@ -134,12 +158,11 @@ def test_extend_doubles_until_the_limit_continuing_every_member(project, capsys)
     assert len(_results()) == 104 and (_results()["status"] == "ok").all()
 
 
-def test_extend_stops_at_once_and_leaves_the_file_alone_where_the_rates_are_stationary(project, capsys):
+def test_extend_stops_at_once_and_leaves_the_file_alone_where_the_rates_are_stationary(extend_project, capsys):
     """Where the first round finds nothing that a longer run would help, the file is untouched:
-    the mud case alone (no contact at 45 rpm in mud, so nothing that still changes)."""
-    tree = yaml.safe_load(Path(STUDY).read_text())
-    del tree["scenarios"]["cases"]["air-50rpm"]
-    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
+    the mud case alone (no contact at 45 rpm in mud, so nothing that still changes). The study
+    is run from nothing: extend's first round samples and simulates it."""
+    edit_study(STUDY, lambda tree: tree["scenarios"]["cases"].pop("air-50rpm"))
     text = Path(STUDY).read_text()
     capsys.readouterr()
     assert main(["extend", "--study", STUDY, "--max-t-end", "64", "--no-progress"]) == 0
@@ -150,7 +173,7 @@ def test_extend_stops_at_once_and_leaves_the_file_alone_where_the_rates_are_stat
     assert len(rates) == 3 and not not_stationary(rates)
 
 
-def test_an_interrupted_round_resumes_to_the_same_results(project, capsys, monkeypatch):
+def test_an_interrupted_round_resumes_to_the_same_results(extend_copy, capsys, monkeypatch):
     """Interrupted in its second round (after one part of the continuation), a rerun of the same
     command ends where an uninterrupted one does: the file already names the longer horizon, the
     parts written are kept, and the rest continue from their end states."""
@@ -175,12 +198,9 @@ def test_an_interrupted_round_resumes_to_the_same_results(project, capsys, monke
     assert "continue from their end states at 4 s to 8 s" in out
     resumed = _results()
     # the same study run to 8 s from the start
-    tree = yaml.safe_load(Path(STUDY).read_text())
-    tree["execution"]["keep_end_states"] = False
     shutil.rmtree("data")
-    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
-    for stage in ("sample", "simulate"):
-        assert main([stage, "--study", STUDY, *(["--no-progress"] if stage == "simulate" else [])]) == 0
+    edit_study(STUDY, lambda tree: tree["execution"].update(keep_end_states=False))
+    run_stages(STUDY, "sample", "simulate")
     pd.testing.assert_frame_equal(resumed, _results(), check_exact=True)
 
 
@@ -191,7 +211,7 @@ def test_an_interrupted_round_resumes_to_the_same_results(project, capsys, monke
     (["--max-t-end", "ten"], "--max-t-end", ""),
     ([], "--max-t-end", "required"),
 ])
-def test_bad_input_is_refused_before_anything_runs(project, capsys, argv, key, rule):
+def test_bad_input_is_refused_before_anything_runs(extend_project, capsys, argv, key, rule):
     text = Path(STUDY).read_text()
     assert main(["extend", "--study", STUDY, *argv]) == 2
     err = one_line_error(capsys)
@@ -199,7 +219,7 @@ def test_bad_input_is_refused_before_anything_runs(project, capsys, argv, key, r
     assert not Path("data").exists() and Path(STUDY).read_text() == text
 
 
-def test_a_flow_style_simulation_is_refused_before_anything_runs(project, capsys):
+def test_a_flow_style_simulation_is_refused_before_anything_runs(extend_project, capsys):
     tree = yaml.safe_load(Path(STUDY).read_text())
     rest = {key: value for key, value in tree.items() if key != "simulation"}
     flow = yaml.safe_dump({"simulation": tree["simulation"]}, default_flow_style=True).strip()[1:-1]
@@ -211,7 +231,7 @@ def test_a_flow_style_simulation_is_refused_before_anything_runs(project, capsys
     assert not Path("data").exists() and Path(STUDY).read_text() == text
 
 
-def test_a_second_extend_of_the_same_study_is_refused_while_one_runs(project, capsys):
+def test_a_second_extend_of_the_same_study_is_refused_while_one_runs(extend_project, capsys):
     """Two `bha extend` at once would both edit the file between rounds: the second is refused,
     naming the first, and changes nothing."""
     from pipeline.extend import EXTEND_LOCK

@@ -1,4 +1,4 @@
-"""The fingerprint of the code that decides a result (issue 23): derived from the worker's
+"""The fingerprint of the code that decides a result: derived from the worker's
 imports, so every module on the path from a design row to its quantities is in it (the
 phase-sequence draw of pipeline/sampling.py included), with the versions of numpy, numba and
 llvmlite; a code edit changes it, a documentation edit does not; a part of other code is
@@ -13,8 +13,7 @@ import pytest
 
 from pipeline import provenance
 from pipeline.provenance import NOT_DECIDING, code_digest, code_fingerprint, result_modules
-
-REPO = Path(__file__).resolve().parents[1]
+from tests.helpers import REPO
 
 
 def test_the_result_code_is_what_importing_the_worker_loads():

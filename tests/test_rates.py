@@ -1,7 +1,8 @@
-"""Rates per hour (issue 22): the kernel's sub-window accumulators agree with its whole-run ones
+"""Rates per hour: the kernel's sub-window accumulators agree with its whole-run ones
 and change no other number, the rate tables of a constructed process of known hazard recover it,
 the design-review pipeline writes the rate tables and the report leads with them, and bad rate
-options are refused in one line naming the key."""
+options are refused in one line naming the key. The pipeline cases read the finished tiny review
+(``review_finished``) or change a private copy of it (``review_copy``)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 
 from pipeline.analysis.rates import RATE_COLUMNS, RATE_COLUMN_UNITS, scenario_rates
 from pipeline.cli import main
@@ -20,9 +20,11 @@ from pipeline.model.params import with_overrides
 from pipeline.model.solver import SUB_WINDOW_COLUMNS, RunSettings, simulate_ensemble, sub_window_column
 from pipeline.sampling import phases_from_seed
 from pipeline.study import load_study
-from tests.test_bad_input import refused, variant
+from tests.conftest import finished_project
+from tests.helpers import edit_study, run_stages, write_study
+from tests.test_study_refusals import refused
 
-REPO = Path(__file__).resolve().parents[1]
+REVIEW = "configs/study-tiny-review.yaml"
 K = 6
 
 
@@ -162,22 +164,11 @@ def _rising_members(t_end, K, n, seed):
     return pd.DataFrame(columns)
 
 
-@pytest.fixture
-def review(tmp_path, monkeypatch):
-    (tmp_path / "configs").mkdir()
-    shutil.copy(REPO / "configs" / "bha.yaml", tmp_path / "configs" / "bha.yaml")
-    shutil.copy(REPO / "tests" / "data" / "study-tiny-review.yaml", tmp_path / "configs" / "study-tiny-review.yaml")
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
-def test_the_review_pipeline_writes_rates_and_the_report_leads_with_them(review):
-    study = "configs/study-tiny-review.yaml"
-    for stage in ("sample", "simulate", "analyze", "report"):
-        assert main([stage, "--study", study]) == 0, stage
-    rates = pd.read_parquet("data/tiny-review/analysis/rates.parquet")
+def test_the_review_pipeline_writes_rates_and_the_report_leads_with_them(review_finished):
+    data = review_finished / "data/tiny-review"
+    rates = pd.read_parquet(data / "analysis/rates.parquet")
     assert list(rates.columns) == RATE_COLUMNS and set(RATE_COLUMN_UNITS) == set(RATE_COLUMNS)
-    results = pd.concat([pd.read_parquet(p) for p in sorted(Path("data/tiny-review/results").glob("*.parquet"))])
+    results = pd.concat([pd.read_parquet(p) for p in sorted((data / "results").glob("*.parquet"))])
     simulated = results[results["kind"].isin(["scenario", "envelope"])]["scenario"].unique()
     assert set(rates["scenario"]) == set(simulated)
     assert (rates.groupby("scenario").size() == 3).all()  # contact, backward whirl, impacts
@@ -193,12 +184,12 @@ def test_the_review_pipeline_writes_rates_and_the_report_leads_with_them(review)
     missing = rates[~rates["stationary"]]
     assert len(missing) and missing["rate_per_hour"].isna().all()
     assert missing["note"].str.contains("not stationary by t_end").all()
-    html = Path("reports/tiny-review.html").read_text()
+    html = (review_finished / "reports/tiny-review.html").read_text()
     assert html.index('id="rates"') < html.index('id="review"') < html.index('id="probabilities"')
     assert "Rates per hour of drilling" in html and "within 1 hour of drilling" in html
     for note in rates.loc[rates["case"] != "envelope", "note"].unique():
         assert note in html  # every reason a rate is missing reaches the reader
-    comparison = pd.read_parquet("data/tiny-review/analysis/rate_comparison.parquet")
+    comparison = pd.read_parquet(data / "analysis/rate_comparison.parquet")
     assert set(comparison["verdict"]) <= {"safer", "riskier", "indistinguishable", "unknown"}
 
 
@@ -213,11 +204,11 @@ def test_the_review_pipeline_writes_rates_and_the_report_leads_with_them(review)
     (lambda t: t["simulation"].update(burn_in="automatic"), "simulation.burn_in"),
 ])
 def test_bad_rate_options_are_refused_in_one_line_naming_the_key(project, capsys, edit, key):
-    refused(capsys, ["sample", "--study", variant(edit)], "configs/variant.yaml", key)
+    refused(capsys, ["sample", "--study", write_study(project, name="variant", edit=edit)], "configs/variant.yaml", key)
 
 
 def test_auto_burn_in_keeps_the_window_at_its_default(project):
-    path = variant(lambda t: t["simulation"].update(burn_in="auto", t_end=60.0))
+    path = write_study(project, name="variant", edit=lambda t: t["simulation"].update(burn_in="auto", t_end=60.0))
     study = load_study(path)
     assert study.simulation.window_start is None and study.simulation.burn_in == "auto"
     assert RunSettings(t_end=60.0, dt=1e-4, burn_in=study.simulation.window_start).burn_in_time == 20.0
@@ -296,15 +287,16 @@ def test_the_curve_replays_and_asks_only_where_a_point_is_undecided():
         search_curve(lattice, full, _rate_of, 0.0, batch=32, max_replicates=256)
 
 
-def test_a_rate_envelope_through_the_pipeline_gives_bands_and_the_rpm_figure(review):
-    path = Path("configs/study-tiny-review.yaml")
-    tree = yaml.safe_load(path.read_text())
+def _rate_envelope(tree):
     tree["envelope"]["target"] = {"event": "contact", "rate_per_hour": 200.0}
     tree["simulation"]["burn_in"] = "auto"
-    path.write_text(yaml.safe_dump(tree, sort_keys=False))
-    for stage in ("sample", "simulate", "analyze", "report"):
-        assert main([stage, "--study", str(path)]) == 0, stage
-    analysis = Path("data/tiny-review/analysis")
+
+
+@pytest.mark.slow  # a study of its own (a rate target, burn_in auto) through all four stages
+def test_a_rate_envelope_through_the_pipeline_gives_bands_and_the_rpm_figure(tmp_path_factory):
+    key = "tiny-review-rate-envelope"
+    folder, _ = finished_project(tmp_path_factory, key, "study-tiny-review.yaml", edit=_rate_envelope)
+    analysis = folder / "data" / key / "analysis"
     curve = pd.read_parquet(analysis / "envelope_curve.parquet")
     bands = pd.read_parquet(analysis / "envelope_bands.parquet")
     assert not (analysis / "envelope.parquet").exists()  # no bisection: nothing assumes monotonicity
@@ -320,50 +312,38 @@ def test_a_rate_envelope_through_the_pipeline_gives_bands_and_the_rpm_figure(rev
         guessed = rows[rows["basis"] != "interval"]["rpm"]
         in_safe = [r for b in mine[mine["kind"] == "safe"].itertuples() for r in guessed if b.rpm_from <= r <= b.rpm_to]
         assert in_safe == []
-    html = Path("reports/tiny-review.html").read_text()
+    html = (folder / "reports" / f"{key}.html").read_text()
     assert 'id="rates-rpm"' in html and "Safe rpm intervals and unsafe bands" in html
 
 
 # ---- tried as a hostile user ----------------------------------------------------------------
-def _stages(study, *names):
-    for stage in names:
-        assert main([stage, "--study", study]) == 0, stage
-
-
-def test_a_changed_exposure_makes_the_report_refuse_until_analyzed_again(review, capsys):
+def test_a_changed_exposure_makes_the_report_refuse_until_analyzed_again(review_copy, capsys):
     """P(within the exposure) is computed by analyze: a report after an edit of
     operation.exposure would show the old hour's probabilities, so it is refused."""
-    study = "configs/study-tiny-review.yaml"
-    _stages(study, "sample", "simulate", "analyze")
-    tree = yaml.safe_load(Path(study).read_text())
-    tree["operation"] = {"exposure": 8.0}
-    Path(study).write_text(yaml.safe_dump(tree, sort_keys=False))
+    edit_study(REVIEW, lambda tree: tree.update(operation={"exposure": 8.0}))
     capsys.readouterr()
-    assert main(["report", "--study", study]) != 0
+    assert main(["report", "--study", REVIEW]) != 0
     assert "analysis options" in capsys.readouterr().err
-    _stages(study, "analyze", "report")
+    run_stages(REVIEW, "analyze", "report")
     rates = pd.read_parquet("data/tiny-review/analysis/rates.parquet")
     assert (rates["exposure"] == 8.0).all()
     assert "within 8 hours of drilling" in Path("reports/tiny-review.html").read_text()
 
 
-def test_changed_sub_windows_refuse_the_old_results(review, capsys):
+def test_changed_sub_windows_refuse_the_old_results(review_copy, capsys):
     """The sub-window bounds decide every rate: results simulated with 12 sub-windows are not
     analyzed as if they had 6 (the design, which records the simulation section, is older)."""
-    study = "configs/study-tiny-review.yaml"
-    _stages(study, "sample", "simulate")
-    tree = yaml.safe_load(Path(study).read_text())
-    tree["simulation"]["sub_windows"] = 6
-    Path(study).write_text(yaml.safe_dump(tree, sort_keys=False))
+    shutil.rmtree("data/tiny-review/analysis")  # where sample and simulate leave the study
+    edit_study(REVIEW, lambda tree: tree["simulation"].update(sub_windows=6))
     capsys.readouterr()
-    assert main(["analyze", "--study", study]) != 0
+    assert main(["analyze", "--study", REVIEW]) != 0
     assert "bha sample" in capsys.readouterr().err
     assert not Path("data/tiny-review/analysis/rates.parquet").exists()
 
 
-def test_an_analysis_interrupted_in_the_rates_leaves_no_analysis_to_report(review, monkeypatch, capsys):
-    study = "configs/study-tiny-review.yaml"
-    _stages(study, "sample", "simulate")
+def test_an_analysis_interrupted_in_the_rates_leaves_no_analysis_to_report(review_copy, monkeypatch, capsys):
+    """Interrupted in the rates, over a complete earlier analysis: the report refuses what is
+    left, and analyze and report run again to the end."""
     from pipeline.analysis import study_tables
 
     def interrupted(*args, **kwargs):
@@ -371,11 +351,11 @@ def test_an_analysis_interrupted_in_the_rates_leaves_no_analysis_to_report(revie
 
     with monkeypatch.context() as patched:
         patched.setattr(study_tables, "rate_tables", interrupted)
-        assert main(["analyze", "--study", study]) == 130
+        assert main(["analyze", "--study", REVIEW]) == 130
     capsys.readouterr()
-    assert main(["report", "--study", study]) != 0
+    assert main(["report", "--study", REVIEW]) != 0
     assert "holds no complete analysis" in capsys.readouterr().err
-    _stages(study, "analyze", "report")
+    run_stages(REVIEW, "analyze", "report")
 
 
 @pytest.mark.parametrize("target, needle", [
@@ -389,9 +369,7 @@ def test_an_analysis_interrupted_in_the_rates_leaves_no_analysis_to_report(revie
     ("one per hour", "a probability in (0, 1) or a rate"),
     (1.5, "less than 1"),
 ])
-def test_every_wrong_target_says_what_is_wrong(review, capsys, target, needle):
-    path = Path("configs/study-tiny-review.yaml")
-    tree = yaml.safe_load(path.read_text())
-    tree["envelope"]["target"] = target
-    Path("configs/bad.yaml").write_text(yaml.safe_dump(tree, sort_keys=False))
-    refused(capsys, ["sample", "--study", "configs/bad.yaml"], "envelope.target", needle)
+def test_every_wrong_target_says_what_is_wrong(project, capsys, target, needle):
+    bad = write_study(project, "study-tiny-review.yaml", name="bad",
+                      edit=lambda tree: tree["envelope"].update(target=target))
+    refused(capsys, ["sample", "--study", bad], "envelope.target", needle)

@@ -1,8 +1,9 @@
-"""The design-review loop (issue 12) tried as a hostile user would: inputs the loop was not built
+"""The design-review loop tried as a hostile user would: inputs the loop was not built
 for (a one-sample trajectory, a garbled run log, a scenario with no finished member, a study with
 more scenarios than dvc can show) and runs that overlap or stop half-way (a report while another
 stage holds the study, a report interrupted while it renders). Each must end in a clear message
-or a correct page, and never cost a finished result."""
+or a correct page, and never cost a finished result. The cases that need finished stages work on
+a private copy of the finished tiny project (``tiny_copy``) and run only the stage they are about."""
 
 import json
 import subprocess
@@ -22,19 +23,9 @@ from pipeline.report import render
 from pipeline.store import StudyStore
 from pipeline.study import load_study
 from pipeline.vocabulary import DASH
+from tests.helpers import one_line_error, run_stages
 
 STUDY = "configs/study-tiny.yaml"
-
-
-def run_stages(*stages):
-    for stage in stages:
-        assert main([stage, "--study", STUDY] + (["--no-progress"] if stage == "simulate" else [])) == 0, stage
-
-
-def one_line_error(capsys) -> str:
-    err = capsys.readouterr().err.strip()
-    assert "Traceback" not in err and len(err.splitlines()) == 1, err
-    return err
 
 
 # ---- bad inputs -------------------------------------------------------------------------------
@@ -49,7 +40,7 @@ def test_a_one_sample_trajectory_is_refused_with_what_to_do(project, capsys):
     assert not Path("reports/one.png").exists()
 
 
-@pytest.mark.parametrize("garbage", [
+GARBAGE = [
     "not json at all",
     '{"design_hash": "%s", "wall_seconds": "ten", "kernel_seconds": 1.0}',
     '{"design_hash": "%s", "wall_seconds": true, "kernel_seconds": 1.0}',
@@ -57,17 +48,37 @@ def test_a_one_sample_trajectory_is_refused_with_what_to_do(project, capsys):
     '{"design_hash": "%s", "wall_seconds": -5, "kernel_seconds": 1.0}',
     '["a", "list"]',
     '{"design_hash": "%s", "wall_sec',  # the line an interrupted write leaves
-])
-def test_a_garbled_run_log_costs_the_report_only_its_bad_lines(project, garbage):
-    run_stages("sample", "simulate", "analyze")
+]
+
+
+def _append_to_run_log(store, digest, garbage):
+    with open(store.run_log_path, "a") as handle:
+        handle.write((garbage % digest if "%s" in garbage else garbage) + "\n")
+
+
+@pytest.mark.parametrize("garbage", GARBAGE)
+def test_a_garbled_run_log_line_is_dropped_by_the_store(tiny_copy, garbage):
+    """Each kind of bad line alone: the store's runs are the good ones, as if it were not there
+    (the report reads the run log only through ``store.runs``)."""
     store = StudyStore(load_study(STUDY), STUDY)
     digest = store.read_design()[1]["design_hash"]
     good = store.runs(digest)
     assert len(good) == 1
-    with open(store.run_log_path, "a") as handle:
-        handle.write((garbage % digest if "%s" in garbage else garbage) + "\n")
+    _append_to_run_log(store, digest, garbage)
     assert store.runs(digest) == good
-    run_stages("report")
+
+
+def test_a_garbled_run_log_costs_the_report_only_its_bad_lines(tiny_copy):
+    """Every kind of bad line in one log: the report still renders, with the good run's time."""
+    store = StudyStore(load_study(STUDY), STUDY)
+    digest = store.read_design()[1]["design_hash"]
+    good = store.runs(digest)
+    assert len(good) == 1
+    for garbage in GARBAGE:
+        _append_to_run_log(store, digest, garbage)
+        assert store.runs(digest) == good
+    Path("reports/tiny.html").unlink()  # the page read below is this report's, not the copied one
+    run_stages(STUDY, "report")
     page = Path("reports/tiny.html").read_text()
     wall = good[0]["wall_seconds"]
     assert "run time" in page and (f"{wall:.1f} s wall" in page or f"{wall:.2f} s wall" in page)
@@ -113,8 +124,8 @@ with store.lock("bha analyze", log=lambda m: None):
 """
 
 
-def test_a_report_while_another_stage_holds_the_study_is_refused_and_the_old_report_kept(project, capsys):
-    run_stages("sample", "simulate", "analyze", "report")
+@pytest.mark.slow  # another process holds the study's lock; it is killed (SIGKILL) and its lock taken over
+def test_a_report_while_another_stage_holds_the_study_is_refused_and_the_old_report_kept(tiny_copy, capsys):
     before = Path("reports/tiny.html").read_bytes()
     holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, STUDY], stdout=subprocess.PIPE, text=True)
     try:
@@ -126,11 +137,10 @@ def test_a_report_while_another_stage_holds_the_study_is_refused_and_the_old_rep
         holder.kill()
         holder.wait(timeout=30)
     assert Path("reports/tiny.html").read_bytes() == before
-    run_stages("report")  # the lock of a killed holder is taken over
+    run_stages(STUDY, "report")  # the lock of a killed holder is taken over
 
 
-def test_a_report_interrupted_while_it_renders_leaves_the_old_one_whole(project, monkeypatch):
-    run_stages("sample", "simulate", "analyze", "report")
+def test_a_report_interrupted_while_it_renders_leaves_the_old_one_whole(tiny_copy, monkeypatch):
     before = Path("reports/tiny.html").read_bytes()
 
     def interrupted(*args, **kwargs):
@@ -143,5 +153,5 @@ def test_a_report_interrupted_while_it_renders_leaves_the_old_one_whole(project,
     assert sorted(p.name for p in Path("reports").iterdir()) == ["tiny.html"]  # no temporary left
     assert not Path("data/tiny/.lock").exists()
     monkeypatch.setattr("pipeline.stages.report.render_report", render.render_report)
-    run_stages("report")
+    run_stages(STUDY, "report")
     assert json.loads(Path("data/tiny/metrics.json").read_text())["realizations"] == 104

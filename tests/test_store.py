@@ -1,18 +1,18 @@
-"""The storage contract (issue 9), tried as a hostile user would: every stage verifies what it
-reads, nothing finished is lost to a flag, one writer per study, every file validated when
-read, failed members counted per scenario. Every case runs the real stages on the tiny study."""
+"""The storage contract, tried as a hostile user would: every stage verifies what it reads,
+nothing finished is lost to a flag, one writer per study, every file validated when read, failed
+members counted per scenario. Every case works on the real tiny study: most on a private copy of
+the finished one (``tiny_copy``), running only the stages the case is about; a refusal that comes
+before any work on a scratch project where nothing ran (``project``)."""
 
 import json
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 
 from pipeline.cli import main
 from pipeline.stages import analyze as analyze_stage
@@ -20,28 +20,16 @@ from pipeline.analysis.study_tables import failure_verdicts
 from pipeline.stages.simulate import plan_ranges, run_simulate
 from pipeline.store import StudyStore, write_table
 from pipeline.study import load_study
-from tests.helpers import data_columns, one_line_error, quiet, read_results, stamps, store_of
+from tests.helpers import (REPO, command, data_columns, edit_study, one_line_error, quiet, read_results,
+                           run_stages, stamps, store_of)
 
 STUDY = "configs/study-tiny.yaml"
-STAGES = ("sample", "simulate", "analyze", "report")
-
-
-def run_all(study=STUDY, stages=STAGES):
-    for stage in stages:
-        assert main([stage, "--study", study] + (["--no-progress"] if stage == "simulate" else [])) == 0, stage
-
-
-def edit_study(edit, path=STUDY):
-    tree = yaml.safe_load(Path(path).read_text())
-    edit(tree)
-    Path(path).write_text(yaml.safe_dump(tree, sort_keys=False))
 
 
 # ---- 3. nothing finished is thrown away by a flag --------------------------------------------
 @pytest.mark.parametrize("flag, value", [("--chunk-size", "-5"), ("--chunk-size", "0"), ("--chunk-size", "2.5"),
                                          ("--workers", "0"), ("--workers", "-1"), ("--chunk-size", "true")])
-def test_counts_must_be_positive_integers_and_nothing_is_deleted(project, capsys, flag, value):
-    run_all(stages=("sample", "simulate"))
+def test_counts_must_be_positive_integers_and_nothing_is_deleted(tiny_copy, capsys, flag, value):
     before = stamps("data/tiny/results")
     capsys.readouterr()
     assert main(["simulate", "--study", STUDY, flag, value]) == 2
@@ -50,11 +38,10 @@ def test_counts_must_be_positive_integers_and_nothing_is_deleted(project, capsys
     assert stamps("data/tiny/results") == before
 
 
-def test_a_new_chunk_size_reuses_every_finished_realization(project):
+def test_a_new_chunk_size_reuses_every_finished_realization(tiny_copy):
     """Parts of chunk size 16 survive a rerun at chunk size 5 (same inode and mtime); only the
     realizations no part holds are computed, in chunks of at most 5, and the data columns equal
     an uninterrupted run's."""
-    run_all(stages=("sample", "simulate"))
     reference = data_columns(read_results(STUDY))
     parts = sorted(Path("data/tiny/results").glob("part-*.parquet"))
     for lost in (parts[1], parts[4]):  # two chunks of 16 lost (realizations 16-31 and 64-79)
@@ -69,10 +56,9 @@ def test_a_new_chunk_size_reuses_every_finished_realization(project):
     assert data_columns(read_results(STUDY)).equals(reference)
 
 
-def test_parts_of_other_simulation_code_are_recomputed_and_refused_by_analyze(project, capsys, monkeypatch):
+def test_parts_of_other_simulation_code_are_recomputed_and_refused_by_analyze(tiny_copy, capsys, monkeypatch):
     """A kernel change under DVC's persisted outputs: the parts of the old code must not be
     reused (they were, before: a rerun said "held by N parts" and analyzed the old numbers)."""
-    run_all(stages=("sample", "simulate"))
     reference = data_columns(read_results(STUDY))
     import pipeline.stages.simulate as simulate_stage
     import pipeline.store.layout as layout
@@ -98,21 +84,19 @@ def test_plan_ranges_cuts_runs_of_consecutive_realizations():
 
 
 # ---- 2. the provenance chain ---------------------------------------------------------------
-def test_analyze_removes_tables_the_study_no_longer_produces(project):
-    run_all()
+def test_analyze_removes_tables_the_study_no_longer_produces(tiny_copy):
     assert Path("data/tiny/analysis/sobol.parquet").exists()
-    edit_study(lambda tree: tree.pop("sensitivity"))
-    run_all()
+    edit_study(STUDY, lambda tree: tree.pop("sensitivity"))
+    run_stages(STUDY)
     assert not Path("data/tiny/analysis/sobol.parquet").exists()
     assert not Path("data/tiny/analysis/convergence_sobol.parquet").exists()
     html = Path("reports/tiny.html").read_text()
     assert "This study has no sensitivity design" in html and "Sobol indices as numbers" not in html
 
 
-def test_report_refuses_an_analysis_of_another_design(project, capsys):
-    run_all()
-    edit_study(lambda tree: tree.update(seed=99))
-    run_all(stages=("sample", "simulate"))
+def test_report_refuses_an_analysis_of_another_design(tiny_copy, capsys):
+    edit_study(STUDY, lambda tree: tree.update(seed=99))
+    run_stages(STUDY, "sample", "simulate")
     capsys.readouterr()
     assert main(["report", "--study", STUDY]) == 2
     err = one_line_error(capsys)
@@ -120,8 +104,7 @@ def test_report_refuses_an_analysis_of_another_design(project, capsys):
     assert "run `bha analyze --study configs/study-tiny.yaml`" in err
 
 
-def test_report_refuses_incomplete_results(project, capsys):
-    run_all()
+def test_report_refuses_incomplete_results(tiny_copy, capsys):
     report = Path("reports/tiny.html").stat().st_mtime_ns
     sorted(Path("data/tiny/results").glob("part-*.parquet"))[3].unlink()
     capsys.readouterr()
@@ -132,18 +115,16 @@ def test_report_refuses_incomplete_results(project, capsys):
     assert Path("reports/tiny.html").stat().st_mtime_ns == report  # the old report is not replaced
 
 
-def test_analysis_made_with_other_options_is_refused(project, capsys):
-    run_all()
-    edit_study(lambda tree: tree["analysis"].update(confidence=0.9))
+def test_analysis_made_with_other_options_is_refused(tiny_copy, capsys):
+    edit_study(STUDY, lambda tree: tree["analysis"].update(confidence=0.9))
     capsys.readouterr()
     assert main(["report", "--study", STUDY]) == 2
     assert "other analysis options than configs/study-tiny.yaml" in one_line_error(capsys)
 
 
-def test_the_report_records_what_it_was_made_from(project):
-    run_all()
-    manifest = json.loads(Path("data/tiny/analysis/manifest.json").read_text())
-    html = Path("reports/tiny.html").read_text()
+def test_the_report_records_what_it_was_made_from(tiny_finished):
+    manifest = json.loads((tiny_finished / "data/tiny/analysis/manifest.json").read_text())
+    html = (tiny_finished / "reports/tiny.html").read_text()
     for key in ("design_hash", "results_hash"):
         assert f'<meta name="bha:{key}" content="{manifest[key]}">' in html
     assert f'<meta name="bha:analysis_digest" content="{manifest["digest"]}">' in html
@@ -154,9 +135,8 @@ def test_the_report_records_what_it_was_made_from(project):
     (lambda tree: tree["simulation"].update(t_end=4.0), "simulation"),
     (lambda tree: tree["scenarios"]["cases"]["air-50rpm"]["set"].update({"operation.rpm": 51.0}), "scenarios"),
 ])
-def test_a_study_changed_since_sample_is_refused_by_every_later_stage(project, capsys, edit, changed):
-    run_all()
-    edit_study(edit)
+def test_a_study_changed_since_sample_is_refused_by_every_later_stage(tiny_copy, capsys, edit, changed):
+    edit_study(STUDY, edit)
     before = stamps("data/tiny/results")
     for stage in ("simulate", "analyze", "report"):
         capsys.readouterr()
@@ -168,7 +148,7 @@ def test_a_study_changed_since_sample_is_refused_by_every_later_stage(project, c
 
 
 def test_a_changed_bha_file_makes_the_design_stale(project, capsys):
-    run_all(stages=("sample",))
+    run_stages(STUDY, "sample")
     Path("configs/bha.yaml").write_text(Path("configs/bha.yaml").read_text().replace("rpm: 45.0", "rpm: 46.0"))
     capsys.readouterr()
     assert main(["simulate", "--study", STUDY]) == 2
@@ -177,13 +157,12 @@ def test_a_changed_bha_file_makes_the_design_stale(project, capsys):
 
 # ---- 4. one writer per study -----------------------------------------------------------------
 def slow_study():
-    edit_study(lambda tree: (tree["simulation"].update(t_end=40.0), tree["execution"].update(chunk_size=8)))
+    edit_study(STUDY, lambda tree: (tree["simulation"].update(t_end=40.0), tree["execution"].update(chunk_size=8)))
 
 
 def start_simulate(*extra):
-    command = [sys.executable, "-m", "pipeline", "simulate", "--study", STUDY, "--scheduler", "synchronous",
-               "--no-progress", *extra]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    argv = [*command("bha"), "simulate", "--study", STUDY, "--scheduler", "synchronous", "--no-progress", *extra]
+    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lock = Path("data/tiny/.lock")
     deadline = time.time() + 120
     while time.time() < deadline and not (lock.exists() and lock.read_text().strip()):
@@ -192,9 +171,10 @@ def start_simulate(*extra):
     return process
 
 
+@pytest.mark.slow  # a second process simulates 40 s runs, holding the study's lock for seconds
 def test_a_second_simulate_is_refused_while_one_runs(project, capsys):
     slow_study()
-    run_all(stages=("sample",))
+    run_stages(STUDY, "sample")
     first = start_simulate("--chunk-size", "8")
     try:
         capsys.readouterr()
@@ -211,9 +191,10 @@ def test_a_second_simulate_is_refused_while_one_runs(project, capsys):
     assert not Path("data/tiny/.lock").exists()  # released
 
 
+@pytest.mark.slow  # SIGKILL of a simulating process, and the run resumed
 def test_a_lock_left_by_a_dead_process_is_taken_over(project):
     slow_study()
-    run_all(stages=("sample",))
+    run_stages(STUDY, "sample")
     first = start_simulate()
     first.send_signal(signal.SIGKILL)
     first.wait()
@@ -226,7 +207,7 @@ def test_a_lock_left_by_a_dead_process_is_taken_over(project):
 
 
 def test_a_garbled_lock_file_is_taken_over(project):
-    run_all(stages=("sample",))
+    run_stages(STUDY, "sample")
     Path("data/tiny/.lock").write_bytes(b"\x00\xffnot json")
     messages = []
     run_simulate(load_study(STUDY), STUDY, progress=False, log=messages.append)
@@ -235,7 +216,7 @@ def test_a_garbled_lock_file_is_taken_over(project):
 
 def test_an_interrupted_simulate_keeps_what_it_wrote_and_releases_the_lock(project, monkeypatch):
     """Ctrl-C in the middle of a run (raised while the client writes the third part)."""
-    run_all(stages=("sample",))
+    run_stages(STUDY, "sample")
     from pipeline import store as store_module
 
     original, calls = store_module.StudyStore.write_part, []
@@ -259,8 +240,7 @@ def test_an_interrupted_simulate_keeps_what_it_wrote_and_releases_the_lock(proje
     assert [r["finished"] for r in runs] == [False, True]
 
 
-def test_an_interrupted_analyze_leaves_no_analysis_the_report_would_show(project, capsys, monkeypatch):
-    run_all()
+def test_an_interrupted_analyze_leaves_no_analysis_the_report_would_show(tiny_copy, capsys, monkeypatch):
     from pipeline.store import layout as store_module
 
     calls = []
@@ -281,32 +261,29 @@ def test_an_interrupted_analyze_leaves_no_analysis_the_report_would_show(project
 
 
 # ---- 5. every file validated when read -------------------------------------------------------
-def test_a_truncated_trajectory_file_is_recomputed(project):
-    run_all()
+def test_a_truncated_trajectory_file_is_recomputed(tiny_copy):
     trajectories = sorted(Path("data/tiny/trajectories").glob("*.parquet"))[0]
     trajectories.write_bytes(trajectories.read_bytes()[:1000])
     messages = []
     run_simulate(load_study(STUDY), STUDY, progress=False, log=messages.append)
     assert any("part-0000000-0000015" in m and trajectories.name in m and "unreadable" in m for m in messages), messages
-    run_all(stages=("analyze", "report"))
+    run_stages(STUDY, "analyze", "report")
 
 
-@pytest.mark.parametrize("victim, named, command", [
+@pytest.mark.parametrize("victim, named, stage", [
     ("data/tiny/results/part-0000016-0000031.parquet", "data/tiny/results/part-0000016-0000031.parquet", "simulate"),
     ("data/tiny/design.parquet", "data/tiny/design.parquet", "sample"),
 ])
-def test_a_truncated_input_is_named_by_analyze(project, capsys, victim, named, command):
-    run_all(stages=("sample", "simulate"))
+def test_a_truncated_input_is_named_by_analyze(tiny_copy, capsys, victim, named, stage):
     Path(victim).write_bytes(Path(victim).read_bytes()[:700])
     capsys.readouterr()
     assert main(["analyze", "--study", STUDY]) == 2
     err = one_line_error(capsys)
-    assert f"{named}: is unreadable" in err and f"run `bha {command} --study" in err
+    assert f"{named}: is unreadable" in err and f"run `bha {stage} --study" in err
 
 
-def test_an_edited_part_is_caught_by_its_digest(project):
+def test_an_edited_part_is_caught_by_its_digest(tiny_copy):
     """A part whose numbers were changed and rewritten with its metadata intact."""
-    run_all(stages=("sample", "simulate"))
     path = sorted(Path("data/tiny/results").glob("part-*.parquet"))[2]
     table = pd.read_parquet(path)
     table.loc[0, "r_max"] = 1.0
@@ -321,8 +298,7 @@ def test_an_edited_part_is_caught_by_its_digest(project):
     assert read_results(STUDY).loc[32, "r_max"] != 1.0
 
 
-def test_a_design_replaced_by_another_kind_of_file(project, capsys):
-    run_all(stages=("sample", "simulate"))
+def test_a_design_replaced_by_another_kind_of_file(tiny_copy, capsys):
     part = sorted(Path("data/tiny/results").glob("part-*.parquet"))[0]
     Path("data/tiny/design.parquet").write_bytes(part.read_bytes())
     capsys.readouterr()
@@ -331,7 +307,7 @@ def test_a_design_replaced_by_another_kind_of_file(project, capsys):
 
 
 def test_a_directory_in_the_way_of_a_part(project, capsys):
-    run_all(stages=("sample",))
+    run_stages(STUDY, "sample")
     Path("data/tiny/results/part-0000000-0000015.parquet").mkdir(parents=True)
     capsys.readouterr()
     assert main(["simulate", "--study", STUDY, "--no-progress"]) == 2
@@ -340,8 +316,7 @@ def test_a_directory_in_the_way_of_a_part(project, capsys):
 
 
 @pytest.mark.parametrize("damage", ["garbage", "edited", "table missing"])
-def test_a_damaged_analysis_is_refused_by_the_report(project, capsys, damage):
-    run_all()
+def test_a_damaged_analysis_is_refused_by_the_report(tiny_copy, capsys, damage):
     manifest = Path("data/tiny/analysis/manifest.json")
     if damage == "garbage":
         manifest.write_text("{not json")
@@ -357,8 +332,7 @@ def test_a_damaged_analysis_is_refused_by_the_report(project, capsys, damage):
     assert "run `bha analyze --study configs/study-tiny.yaml`" in err
 
 
-def test_files_bha_did_not_write_are_left_alone(project):
-    run_all(stages=("sample", "simulate"))
+def test_files_bha_did_not_write_are_left_alone(tiny_copy):
     note = Path("data/tiny/results/NOTES.txt")
     note.write_text("mine")
     messages = []
@@ -390,8 +364,8 @@ def test_max_failed_fraction_is_checked_per_scenario():
 def test_a_scenario_over_the_failure_limit_fails_the_study(project, capsys):
     """A bound of 1 nm fails every member that touches: air at 50 rpm touches, mud at 45 rpm
     does not; the message names the scenario over the limit."""
-    edit_study(lambda tree: (tree["simulation"].update(max_penetration=1e-9), tree.pop("sensitivity")))
-    run_all(stages=("sample", "simulate"))
+    edit_study(STUDY, lambda tree: (tree["simulation"].update(max_penetration=1e-9), tree.pop("sensitivity")))
+    run_stages(STUDY, "sample", "simulate")
     capsys.readouterr()
     assert main(["analyze", "--study", STUDY]) == 1
     err = capsys.readouterr().err
@@ -403,7 +377,7 @@ def test_a_scenario_over_the_failure_limit_fails_the_study(project, capsys):
 
 
 # ---- 1. one package owns the data on disk (the import rules: tests/test_architecture.py) ----------
-PIPELINE = Path(__file__).resolve().parents[1] / "pipeline"
+PIPELINE = REPO / "pipeline"
 
 
 #: Modules that name the Parquet API only in text they write for people: docs/data.md shows how to
@@ -432,11 +406,10 @@ def test_store_paths_are_inside_the_project(project):
     assert store_of(STUDY).command("analyze") == "run `bha analyze --study configs/study-tiny.yaml`"
 
 
-def test_a_store_reads_each_part_once_and_again_when_it_changes(project, monkeypatch):
-    """Issue 26: a store keeps the parts it verified (a sequential design scans the results more
-    than once), by file identity: a part rewritten during the store's life, even with the same
-    name and size, is read and verified again, so an edit is still caught."""
-    run_all(stages=("sample", "simulate"))
+def test_a_store_reads_each_part_once_and_again_when_it_changes(tiny_copy, monkeypatch):
+    """A store keeps the parts it verified (a sequential design scans the results more than
+    once), by file identity: a part rewritten during the store's life, even with the same name
+    and size, is read and verified again, so an edit is still caught."""
     import pipeline.store.layout as layout
 
     reads = []
@@ -471,15 +444,14 @@ def _parts_read_alone(results_dir="data/tiny/results") -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True).sort_values("realization").reset_index(drop=True)
 
 
-def test_parts_read_together_are_the_parts_read_alone(project):
-    """Issue 26: the store reads a study's parts as one set (read_tables: one frame, each
+def test_parts_read_together_are_the_parts_read_alone(tiny_copy):
+    """The store reads a study's parts as one set (read_tables: one frame, each
     file's digest checked on its own rows). The frame is the concatenation of the parts read
     one by one, dtype for dtype, with one contiguous Arrow buffer per string column (912 chunks
     made every row selection of the design review's analysis 3x slower). A part of another
     column order (a valid file of another schema) is read alone and joins the same frame."""
     from pipeline.store.files import read_table, read_tables
 
-    run_all(stages=("sample", "simulate"))
     reference = _parts_read_alone()
     store = store_of(STUDY)
     design, meta = store.read_design()
@@ -505,12 +477,11 @@ def test_parts_read_together_are_the_parts_read_alone(project):
 
 
 @pytest.mark.parametrize("where", ["last", "middle"])
-def test_a_part_that_breaks_the_schema_among_good_ones_is_the_one_named(project, capsys, where):
+def test_a_part_that_breaks_the_schema_among_good_ones_is_the_one_named(tiny_copy, capsys, where):
     """The results schema is checked on all parts at once; when that check fails each part is
     judged alone, so the part named is the one that breaks it (not the first of the set)."""
     from pipeline.store.files import read_table
 
-    run_all(stages=("sample", "simulate"))
     paths = sorted(Path("data/tiny/results").glob("part-*.parquet"))
     victim = paths[-1] if where == "last" else paths[len(paths) // 2]
     frame, meta = read_table(victim, "results")
@@ -523,13 +494,12 @@ def test_a_part_that_breaks_the_schema_among_good_ones_is_the_one_named(project,
     assert all(p.name not in err for p in paths if p != victim)
 
 
-def test_a_part_rewritten_after_its_set_was_checked_is_judged_alone(project, monkeypatch):
+def test_a_part_rewritten_after_its_set_was_checked_is_judged_alone(tiny_copy, monkeypatch):
     """The schema is checked on a set's rows; a part rewritten (valid digest, broken schema)
     between that check and its own judgment, in the same scan, must not pass on the set's
     verdict: the verdict is kept by file identity, not by path."""
     from pipeline.store.files import read_table
 
-    run_all(stages=("sample", "simulate"))
     store = store_of(STUDY)
     design, meta = store.read_design()
     victim = sorted(Path("data/tiny/results").glob("part-*.parquet"))[2]

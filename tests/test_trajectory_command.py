@@ -1,14 +1,16 @@
-"""``bha trajectory`` and ``bha plot-trajectory`` end to end, through a real subprocess too."""
+"""``bha trajectory`` and ``bha plot-trajectory`` end to end (their refusals are in
+test_command_line_refusals.py), the figure's helpers on synthetic signals, and TeX in names and
+titles drawn as text."""
 
 import math
-import subprocess
-import sys
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import pytest
 
 from pipeline.cli import main
+from pipeline.report.style import figure_style
 from pipeline.store import read_metadata
 
 COLUMNS = ["t", "x", "y", "vx", "vy", "r", "theta", "whirl_speed", "phi"]
@@ -47,46 +49,6 @@ def test_trajectory_with_explicit_phi_and_initial(project):
     assert frame.y.iloc[0] == 0.01
     assert set(frame.phi.unique()) == {0.5, 1.5}
     assert read_metadata(out)["params"]["operation.rpm"] == 50
-
-
-@pytest.mark.parametrize("argv, needle", [
-    (["--phi", "0.5,9"], "--phi"),
-    (["--initial", "0,0,0"], "--initial"),
-    (["--dt", "0"], "dt"),
-    (["--set", "collar.length"], "KEY=VALUE"),
-])
-def test_bad_arguments_exit_2(project, capsys, argv, needle):
-    base = {"--t-end": "1", "--dt": "2e-4", "--out": "data/t.parquet"}
-    for flag in ("--dt",):
-        if flag in argv:
-            base.pop(flag)
-    args = ["trajectory", *argv, *[item for pair in base.items() for item in pair]]
-    assert main(args) == 2
-    assert needle in capsys.readouterr().err
-
-
-def test_time_step_too_coarse_for_the_contact(project, capsys):
-    """The largest dt that resolves a 1 m/s Hertz impact at the defaults is about 2.3e-4 s."""
-    assert main(["trajectory", "--t-end", "1", "--dt", "1e-3", "--out", "data/t.parquet"]) == 2
-    err = capsys.readouterr().err
-    assert "--dt" in err and "use dt <= 0.000229 s" in err
-
-
-def test_plot_refuses_a_foreign_file(project, capsys):
-    (project / "data").mkdir()
-    path = project / "data" / "foreign.parquet"
-    pd.DataFrame({"a": [1, 2]}).to_parquet(path)
-    assert main(["plot-trajectory", str(path), "--out", "reports/x.png"]) == 2
-    assert "not a trajectory" in capsys.readouterr().err
-
-
-def test_console_script_runs_as_module(project):
-    """``python -m pipeline``: the real entry point, a real process, a real exit status."""
-    bad = subprocess.run([sys.executable, "-m", "pipeline", "trajectory", "--set", "collar.inner_diameter=0.5",
-                          "--t-end", "1", "--dt", "1e-3", "--out", "data/t.parquet"],
-                         capture_output=True, text=True)
-    assert bad.returncode == 2
-    assert "collar.inner_diameter" in bad.stderr and "Traceback" not in bad.stderr
 
 
 # ------------------------------------------------------------------------------------------
@@ -130,13 +92,22 @@ def test_plot_dpi_and_svg(short_trajectory):
     assert "<svg" in text[:2000] and text.rstrip().endswith("</svg>")
 
 
-@pytest.mark.parametrize("window", ["0", "-1", "nan", "inf", "ten"])
-def test_plot_refuses_a_bad_window(project, capsys, window):
-    """Refused by argparse before the file is read (it need not exist): exit 2, one line."""
-    assert main(["plot-trajectory", "data/t.parquet", "--out", "reports/t.png", "--window", window]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--window" in err
-    assert not (project / "reports").exists()
+def test_tex_in_a_trajectory_title_is_drawn_as_text(short_trajectory):
+    svg = short_trajectory.parent.parent / "reports" / "t.svg"
+    assert main(["plot-trajectory", str(short_trajectory), "--out", str(svg), "--title", "rpm $\\x$ 45"]) == 0
+    assert svg.stat().st_size > 0
+
+
+# each of these raises ValueError in matplotlib's mathtext when parsed as math
+@pytest.mark.parametrize("label", [r"case $\x$ 50", "$x^$", r"$\frac{1}$", r"air-$\omega_$"])
+def test_tex_in_a_name_is_drawn_as_text(tmp_path, label):
+    with figure_style():
+        fig, ax = plt.subplots()
+        ax.plot([0, 1], [0, 1], label=label)
+        ax.set_title(label)
+        ax.legend()
+        fig.savefig(tmp_path / "figure.svg")  # mathtext would raise on an unbalanced "$"
+        plt.close(fig)
 
 
 # ------------------------------------------------------------------------------------------
