@@ -89,7 +89,7 @@ def finished_project(tmp_path_factory, key: str, base: str = "study-tiny.yaml", 
 def run_counting_figures(study_file: str, stages: tuple[str, ...]) -> dict:
     """Run ``stages``; of the report stage, what only its process sees: how many figures it
     drew (each is queued in :mod:`pipeline.report.cells` and drawn together) and the figures
-    left open after it (``plt.get_fignums()``)."""
+    it left open (``plt.get_fignums()`` after it, less those open before)."""
     import matplotlib.pyplot as plt
 
     from pipeline.report import cells
@@ -104,10 +104,11 @@ def run_counting_figures(study_file: str, stages: tuple[str, ...]) -> dict:
         drawn.extend(make for _, make, _, _ in cells._QUEUE)
         return original()
 
+    already_open = set(plt.get_fignums())  # left by an earlier test of this worker: not the report's
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(cells, "_draw_queue", counting)
         run_stages(study_file, "report")
-    return {"drawn": len(drawn), "open_figures": plt.get_fignums()}
+    return {"drawn": len(drawn), "open_figures": [n for n in plt.get_fignums() if n not in already_open]}
 
 
 def finished_info(tmp_path_factory, key: str, stages: tuple[str, ...] = STAGES) -> dict:

@@ -51,15 +51,27 @@ def history(tmp_path, monkeypatch):
     return tmp_path
 
 
-def test_revisions_side_by_side_offline(history, capsys):
+def _compare_page(history) -> Path:
+    """``bha compare`` of a commit, an experiment and the workspace, into reports/compare.html."""
     assert main(["compare", "HEAD~1", "tame-kite", "workspace", "--out", "reports/compare.html"]) == 0
-    page = (history / "reports" / "compare.html").read_text()
+    return history / "reports" / "compare.html"
+
+
+def test_revisions_side_by_side_offline(history, capsys):
+    page = _compare_page(history).read_text()
     # the changed metrics are highlighted, the unchanged one is not
     assert "<tr class='changed'><td>rate_ratio_contact.c_op</td><td class='num'>0.12</td><td class='num'>0.3</td>" in page
     assert "<tr class='changed'><td>realizations</td><td class='num'>100</td><td class='num'>100</td>" \
            "<td class='num'>200</td>" in page
     assert "2 of 2 metrics differ" in page
     assert page.count("<img ") == 2  # the rate curve and the ratio intervals
+
+
+@pytest.mark.slow  # a headless Chromium
+def test_the_compare_page_loads_offline_in_headless_chromium(history, capsys):
+    """The page of :func:`test_revisions_side_by_side_offline` opened at 1280 px: every image
+    loads, nothing is wider than the window, no request leaves the file."""
+    page = _compare_page(history)
     if CHROMIUM is None:
         pytest.skip("no Chromium on this machine (.ci/run installs Debian's chromium)")
     playwright = pytest.importorskip("playwright.sync_api")
@@ -68,7 +80,7 @@ def test_revisions_side_by_side_offline(history, capsys):
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
         view = browser.new_page(viewport={"width": 1280, "height": 800})
         view.on("request", lambda r: requests.append(r.url))
-        view.goto((history / "reports" / "compare.html").as_uri(), wait_until="load")
+        view.goto(page.as_uri(), wait_until="load")
         images = view.evaluate("() => [...document.images].map(i => [i.complete, i.naturalWidth])")
         wide = view.evaluate("() => document.documentElement.scrollWidth <= window.innerWidth")
         browser.close()

@@ -1,39 +1,34 @@
-"""Fixtures of the report tests: tiny studies run for real, each rendered once.
+"""Fixtures of the report tests: tiny studies run for real, each rendered once per session.
 
-Every fixture here runs a tiny study through the four stages of the ``bha`` command (sample,
-simulate, analyze, report) in a scratch project of its own, counting the figures the report
-stage draws (every one goes through :func:`pipeline.report.cells.figure_to_data_uri`), and
-then reads the analysis back through the store exactly as the report stage does. The tests
-compare the HTML against numbers taken from those tables.
+Every fixture here is a tiny study run through the four stages of the ``bha`` command (sample,
+simulate, analyze, report) once per test session, whichever xdist worker asks first
+(:func:`tests.conftest.finished_project`): the plain studies are the very projects of
+``tiny_finished``, ``review_finished``, ``repro_finished`` and ``rare_finished``, shared with
+the other test files. The building process counts the figures the report stage draws and the
+figures left open after it (:func:`tests.conftest.run_counting_figures`); every worker then
+reads the analysis back through the store exactly as the report stage does. The tests compare
+the HTML against numbers taken from those tables.
 
-The fixtures are session-scoped: the two report test files share the plain tiny study, and
-each variant is simulated and rendered once however many tests look at it.
+The projects are read-only: a test that runs a stage in one takes a copy
+(:func:`tests.helpers.copy_project`, the ``report_copy`` fixture below).
 """
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import matplotlib.pyplot as plt
 import pandas as pd
 import pytest
 import yaml
 
 from pipeline.analysis.sequential import results_plan
-from pipeline.cli import main
-from pipeline.report import cells
 from pipeline.store import StudyStore
 from pipeline.study import load_study
-
-REPO = Path(__file__).resolve().parents[2]
-TINY = REPO / "tests" / "data" / "study-tiny.yaml"
-TINY_REPRO = REPO / "tests" / "data" / "study-tiny-repro.yaml"
-TINY_REVIEW = REPO / "tests" / "data" / "study-tiny-review.yaml"
-TINY_RARE = REPO / "tests" / "data" / "study-tiny-rare.yaml"
+from tests.conftest import finished_info, finished_project
+from tests.helpers import copy_project
 
 #: A scenario case name that must reach the page as text, never as markup.
 HOSTILE_NAME = "<script>alert(1)</script>"
@@ -44,7 +39,8 @@ class Rendered:
     """One study run through every stage: its report and the tables it was made from."""
 
     name: str
-    root: Path  # the scratch project (configs/, data/, reports/)
+    root: Path  # the finished project (configs/, data/, reports/): shared, read-only
+    study_file: str  # the study file, relative to root (configs/<file>)
     config: dict  # the study file as written
     study: dict  # the validated study as the report stage passes it (model_dump)
     text: str  # reports/<name>.html
@@ -59,38 +55,16 @@ class Rendered:
         return self.root / "reports" / f"{self.name}.html"
 
 
-def run_study(tmp_path_factory, name: str, base: Path, edit: Callable[[dict], Any] | None = None) -> Rendered:
-    """Run ``base`` (edited by ``edit`` and renamed ``name`` when an edit is given) through
-    sample, simulate, analyze and report in a fresh scratch project."""
-    root = tmp_path_factory.mktemp(name)
-    (root / "configs").mkdir()
-    shutil.copy(REPO / "configs" / "bha.yaml", root / "configs" / "bha.yaml")
-    study_file = f"configs/{base.name}" if edit is None else f"configs/{name}.yaml"
-    config = yaml.safe_load(base.read_text())
-    if edit is None:
-        assert config["name"] == name, (base, name)
-        shutil.copy(base, root / study_file)
-    else:
-        config["name"] = name
-        edit(config)
-        (root / study_file).write_text(yaml.safe_dump(config, sort_keys=False))
-
-    drawn: list = []
-    original = cells._draw_queue
-
-    def counting():  # the report queues its figures and draws them together (cells.drawing_in_parallel)
-        drawn.extend(make for _, make, _, _ in cells._QUEUE)
-        return original()
-
+def run_study(tmp_path_factory, key: str, base: str, edit: Callable[[dict], Any] | None = None) -> Rendered:
+    """``tests/data/<base>`` (edited by ``edit`` and renamed ``key`` when an edit is given) through
+    sample, simulate, analyze and report, once per session; its report and the report's inputs,
+    read back (without writing) from the shared project."""
+    root, study_file = finished_project(tmp_path_factory, key, base, edit)
+    seen = finished_info(tmp_path_factory, key)
+    config = yaml.safe_load((root / study_file).read_text())
+    assert config["name"] == key, (base, key)
     with pytest.MonkeyPatch.context() as monkeypatch:
         monkeypatch.chdir(root)
-        for stage in ("sample", "simulate", "analyze"):
-            extra = ["--no-progress"] if stage == "simulate" else []
-            assert main([stage, "--study", study_file] + extra) == 0, f"bha {stage} failed for {name}"
-        monkeypatch.setattr(cells, "_draw_queue", counting)
-        assert main(["report", "--study", study_file]) == 0, f"bha report failed for {name}"
-        open_figures = plt.get_fignums()
-        monkeypatch.setattr(cells, "_draw_queue", original)
         # the report's inputs, read back as pipeline/stages/report.py reads them
         study = load_study(study_file)
         store = StudyStore(study, study_file)
@@ -99,8 +73,22 @@ def run_study(tmp_path_factory, name: str, base: Path, edit: Callable[[dict], An
         tables, _ = store.read_analysis(meta["design_hash"], results.digest)
         trajectories = store.read_trajectories(results.parts)
         info = study.model_dump(mode="json")
-    text = (root / "reports" / f"{name}.html").read_text(encoding="utf-8")
-    return Rendered(name, root, config, info, text, len(drawn), open_figures, tables, results.frame, trajectories)
+    text = (root / "reports" / f"{key}.html").read_text(encoding="utf-8")
+    return Rendered(key, root, study_file, config, info, text, seen["drawn"], seen["open_figures"], tables,
+                    results.frame, trajectories)
+
+
+@pytest.fixture
+def report_copy(tmp_path, monkeypatch) -> Callable[[Rendered], Path]:
+    """``report_copy(rendered)``: a private copy of a rendered study's project, as the current
+    directory, for a test that runs a stage or a replay in it."""
+
+    def copy(rendered: Rendered) -> Path:
+        root = copy_project(rendered.root, tmp_path / "copy")
+        monkeypatch.chdir(root)
+        return root
+
+    return copy
 
 
 # ------------------------------------------------------------------------------------------
@@ -163,62 +151,66 @@ def _bare_reproduction(config: dict) -> None:
 
 
 # ------------------------------------------------------------------------------------------
+# the plain studies: the keys and files of tiny_finished, review_finished, repro_finished and
+# rare_finished (tests/conftest.py), so that each is built once for the whole suite
 @pytest.fixture(scope="session")
 def tiny_report(tmp_path_factory) -> Rendered:
     """tests/data/study-tiny.yaml as it is: two scenarios, a Sobol design, no failure."""
-    return run_study(tmp_path_factory, "tiny", TINY)
-
-
-@pytest.fixture(scope="session")
-def constant_report(tmp_path_factory) -> Rendered:
-    """A mud design where contacted_after_burn_in is constant next to a varying r_max."""
-    return run_study(tmp_path_factory, "tinyconstant", TINY, _mud_design(["r_max", "contacted_after_burn_in"]))
-
-
-@pytest.fixture(scope="session")
-def all_constant_report(tmp_path_factory) -> Rendered:
-    """The same mud design with contacted_after_burn_in as its only Sobol quantity."""
-    return run_study(tmp_path_factory, "tinyallconstant", TINY, _mud_design(["contacted_after_burn_in"]))
-
-
-@pytest.fixture(scope="session")
-def penetration_report(tmp_path_factory) -> Rendered:
-    return run_study(tmp_path_factory, "tinypenetration", TINY, _penetrating)
-
-
-@pytest.fixture(scope="session")
-def no_sensitivity_report(tmp_path_factory) -> Rendered:
-    return run_study(tmp_path_factory, "tinynosensitivity", TINY, _without_sensitivity)
-
-
-@pytest.fixture(scope="session")
-def escaped_report(tmp_path_factory) -> Rendered:
-    return run_study(tmp_path_factory, "tinyescaped", TINY, _hostile_scenario)
-
-
-@pytest.fixture(scope="session")
-def long_name_report(tmp_path_factory) -> Rendered:
-    return run_study(tmp_path_factory, "tinylongname", TINY, _long_scenario_name)
+    return run_study(tmp_path_factory, "tiny", "study-tiny.yaml")
 
 
 @pytest.fixture(scope="session")
 def review_report(tmp_path_factory) -> Rendered:
     """tests/data/study-tiny-review.yaml as it is: candidates, precision sampling, an envelope."""
-    return run_study(tmp_path_factory, "tiny-review", TINY_REVIEW)
+    return run_study(tmp_path_factory, "tiny-review", "study-tiny-review.yaml")
 
 
 @pytest.fixture(scope="session")
 def rare_report(tmp_path_factory) -> Rendered:
     """tests/data/study-tiny-rare.yaml as it is: a subset-simulation estimate beside a plain one."""
-    return run_study(tmp_path_factory, "tiny-rare", TINY_RARE)
+    return run_study(tmp_path_factory, "tiny-rare", "study-tiny-rare.yaml")
 
 
 @pytest.fixture(scope="session")
 def repro_report(tmp_path_factory) -> Rendered:
     """tests/data/study-tiny-repro.yaml as it is: sweeps, a regime grid and a time-step audit."""
-    return run_study(tmp_path_factory, "tinyrepro", TINY_REPRO)
+    return run_study(tmp_path_factory, "tinyrepro", "study-tiny-repro.yaml")
+
+
+# the variants, each built once per session
+@pytest.fixture(scope="session")
+def constant_report(tmp_path_factory) -> Rendered:
+    """A mud design where contacted_after_burn_in is constant next to a varying r_max."""
+    return run_study(tmp_path_factory, "tinyconstant", "study-tiny.yaml",
+                     _mud_design(["r_max", "contacted_after_burn_in"]))
+
+
+@pytest.fixture(scope="session")
+def all_constant_report(tmp_path_factory) -> Rendered:
+    """The same mud design with contacted_after_burn_in as its only Sobol quantity."""
+    return run_study(tmp_path_factory, "tinyallconstant", "study-tiny.yaml", _mud_design(["contacted_after_burn_in"]))
+
+
+@pytest.fixture(scope="session")
+def penetration_report(tmp_path_factory) -> Rendered:
+    return run_study(tmp_path_factory, "tinypenetration", "study-tiny.yaml", _penetrating)
+
+
+@pytest.fixture(scope="session")
+def no_sensitivity_report(tmp_path_factory) -> Rendered:
+    return run_study(tmp_path_factory, "tinynosensitivity", "study-tiny.yaml", _without_sensitivity)
+
+
+@pytest.fixture(scope="session")
+def escaped_report(tmp_path_factory) -> Rendered:
+    return run_study(tmp_path_factory, "tinyescaped", "study-tiny.yaml", _hostile_scenario)
+
+
+@pytest.fixture(scope="session")
+def long_name_report(tmp_path_factory) -> Rendered:
+    return run_study(tmp_path_factory, "tinylongname", "study-tiny.yaml", _long_scenario_name)
 
 
 @pytest.fixture(scope="session")
 def bare_repro_report(tmp_path_factory) -> Rendered:
-    return run_study(tmp_path_factory, "tinyreprobare", TINY_REPRO, _bare_reproduction)
+    return run_study(tmp_path_factory, "tinyreprobare", "study-tiny-repro.yaml", _bare_reproduction)

@@ -2,7 +2,10 @@
 loads and is drawn at no less than its own resolution and no more than twice it, nothing is wider
 than the window, the conclusions are on screen above the first table, there are no console
 errors, no network request leaves the page, and a full-page screenshot is saved for a person to
-look at (``BHA_SCREENSHOT_DIR``, default: ``screenshots/`` of the study's scratch project)."""
+look at (``BHA_SCREENSHOT_DIR``, default: the test's own temporary folder, never the shared
+finished project).
+
+Slow: every test starts a headless Chromium."""
 
 import os
 import shutil
@@ -10,9 +13,12 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers import REPO
+
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 playwright = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium on this machine (.ci/run installs Debian's chromium)")
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(CHROMIUM is None, reason="no Chromium on this machine (.ci/run installs Debian's chromium)")]
 
 #: A laptop's window: the width a design review reads the report at.
 VIEWPORT = {"width": 1280, "height": 800}
@@ -90,9 +96,9 @@ def _assert_readable(layout: dict) -> None:
 
 @pytest.mark.parametrize("variant", ["tiny_report", "penetration_report", "repro_report", "long_name_report",
                                      "review_report", "rare_report"])
-def test_report_in_headless_chromium(variant, request):
+def test_report_in_headless_chromium(variant, request, tmp_path):
     rendered = request.getfixturevalue(variant)
-    screenshot = _screenshot_path(rendered.root / "screenshots", rendered.name)
+    screenshot = _screenshot_path(tmp_path, rendered.name)
     layout, console_errors, page_errors, foreign_requests = _open(rendered.report_path, screenshot)
 
     assert console_errors == [] and page_errors == [] and foreign_requests == []
@@ -105,9 +111,9 @@ def test_report_in_headless_chromium(variant, request):
     assert screenshot.stat().st_size > 50_000
 
 
-# every study's report (not the page of bha compare, which has no conclusions)
-PROJECT_REPORTS = sorted(p for p in (Path(__file__).resolve().parents[2] / "reports").glob("*.html")
-                         if p.stem != "compare")
+# every study's report (not the page of bha compare, which has no conclusions) that this checkout
+# holds: none in a fresh clone (reports/ is git-ignored), where the test below is one skip
+PROJECT_REPORTS = sorted(p for p in (REPO / "reports").glob("*.html") if p.stem != "compare")
 
 
 @pytest.mark.skipif(not PROJECT_REPORTS, reason="no report under reports/ (dvc repro makes them)")
@@ -119,5 +125,5 @@ def test_project_reports_read_well_at_a_laptops_width(report, tmp_path):
     assert console_errors == [] and page_errors == [] and foreign_requests == []
     assert layout["conclusionsItems"] > 0
     _assert_readable(layout)
-    # a report travels by mail to a design review: under 3 MB (issue 12)
+    # a report travels by mail to a design review: under 3 MB
     assert report.stat().st_size < 3_000_000, f"{report.name}: {report.stat().st_size / 1e6:.2f} MB"

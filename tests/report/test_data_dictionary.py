@@ -1,11 +1,9 @@
-"""The one vocabulary of the data (issue 25, item 3): every table the stages write and every column
+"""The one vocabulary of the data: every table the stages write and every column
 in it is in ``pipeline/data_dictionary.py``, the units it gives agree with the units the code
 states elsewhere, each analysis file carries them in its Parquet field metadata, and
 ``docs/data.md`` is exactly what ``python -m pipeline.data_docs`` writes."""
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import pandas as pd
 import pyarrow.parquet as pq
@@ -14,8 +12,8 @@ import pytest
 from pipeline.data_dictionary import TABLES, column
 from pipeline.data_docs import markdown, table_columns
 from pipeline.vocabulary import QUANTITIES
+from tests.helpers import REPO
 
-REPO = Path(__file__).resolve().parents[2]
 STUDIES = ["tiny_report", "review_report", "rare_report", "repro_report"]
 
 
@@ -59,7 +57,9 @@ def test_the_dictionary_agrees_with_the_units_the_code_states():
 
 
 def test_a_notebook_question_is_one_line(review_report):
-    """The three questions of the issue, each one documented line (README, "Your own review")."""
+    """Three questions a reviewer asks of the tables in a notebook (which verdict for one
+    candidate at one speed, the median of a quantity, the members that whirled backward), each
+    one documented line (README, "Your own review")."""
     analysis = review_report.root / "data" / review_report.name / "analysis"
     verdicts = pd.read_parquet(analysis / "verdicts.parquet")
     row = verdicts.query("candidate == 'stabilizer-310' and rpm == 55 and event == 'contact'")

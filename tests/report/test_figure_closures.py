@@ -8,11 +8,12 @@ handed to it reads such a name (a loop's variables are bound as default argument
 from __future__ import annotations
 
 import ast
-from pathlib import Path
 
 import pytest
 
-REPORT = Path(__file__).resolve().parents[2] / "pipeline" / "report"
+from tests.helpers import REPO
+
+REPORT = REPO / "pipeline" / "report"
 
 
 def _assigned_lines(function: ast.FunctionDef) -> dict[str, list[int]]:

@@ -412,7 +412,7 @@ def test_long_scenario_labels_are_cut_in_the_middle_and_stay_distinct():
 
 def test_an_envelope_at_one_weight_on_bit_is_one_bar_per_candidate():
     """A line over weight on bit through one point draws nothing: one bar per candidate instead,
-    reaching its limit (issue 25)."""
+    reaching its limit."""
     import pandas as pd
 
     from pipeline.report.review_sections import envelope_chart

@@ -1,7 +1,10 @@
-"""The first screen of a report decides (issue 25): the verdict table and what was studied are on
-screen at 1280 px, no table is wider than its box, tick labels do not run into each other, the
-verdict copies the rate tables' numbers, the studied BHA reads in field units, and the worst
-member of each design is one command away, replayed bit for bit."""
+"""The first screen of a report decides: the verdict table and what was studied are on screen at
+1280 px, no table is wider than its box, tick labels do not run into each other, the verdict
+copies the rate tables' numbers, the studied BHA reads in field units, and the worst member of
+each design is one command away, replayed bit for bit.
+
+The tests that open the page in a headless Chromium are slow; a test that replays a member or
+runs a stage does it in a copy of the finished review (``report_copy``)."""
 
 from __future__ import annotations
 
@@ -9,7 +12,6 @@ import base64
 import html
 import re
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -17,6 +19,7 @@ import pytest
 
 from pipeline.cli import main
 from pipeline.report.decision_sections import KG_M3_PER_PPG, NEWTON_PER_KLBF
+from tests.helpers import REPO, run_stage
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 
@@ -75,6 +78,7 @@ def _overlaps(boxes: list[list[float]]) -> list[tuple]:
     return hits
 
 
+@pytest.mark.slow  # a headless Chromium
 @pytest.mark.parametrize("variant", ["review_report", "tiny_report", "rare_report"])
 def test_the_first_screen_holds_the_verdict_and_the_studied_bha(variant, request):
     rendered = request.getfixturevalue(variant)
@@ -91,10 +95,12 @@ def test_the_first_screen_holds_the_verdict_and_the_studied_bha(variant, request
             assert _overlaps(axis["boxes"]) == [], f"tick labels overlap on {axis['id']}"
 
 
-PROJECT_REPORTS = sorted(p for p in (Path(__file__).resolve().parents[2] / "reports").glob("*.html")
-                         if p.stem != "compare")
+# the reports this checkout holds: none in a fresh clone (reports/ is git-ignored), where the
+# test below is one skip
+PROJECT_REPORTS = sorted(p for p in (REPO / "reports").glob("*.html") if p.stem != "compare")
 
 
+@pytest.mark.slow  # a headless Chromium
 @pytest.mark.skipif(not PROJECT_REPORTS, reason="no report under reports/ (dvc repro makes them)")
 @pytest.mark.parametrize("report", PROJECT_REPORTS, ids=lambda p: p.stem)
 def test_the_shipped_reports_first_screens(report):
@@ -152,7 +158,7 @@ def test_the_studied_bha_reads_in_si_and_field_units(review_report):
     assert KG_M3_PER_PPG == pytest.approx(119.826, abs=1e-3)
 
 
-def test_the_worst_member_replays_bit_for_bit(review_report, capsys, monkeypatch):
+def test_the_worst_member_replays_bit_for_bit(review_report, report_copy, capsys):
     """``bha trajectory --study FILE --realization N`` on the report's worst member gives every stored
     column of that member again, to the bit, and its trajectory file."""
     worst = review_report.tables["worst_members"]
@@ -165,13 +171,13 @@ def test_the_worst_member_replays_bit_for_bit(review_report, capsys, monkeypatch
                                     & (review_report.results["status"] == "ok")
                                     & (review_report.results["kind"] == "scenario")]
     assert row.value == members[row.criterion].max()
-    monkeypatch.chdir(review_report.root)
+    root = report_copy(review_report)  # the replay writes its trajectory file into the project
     argv = row.command.split()[1:]
     code = main(argv)
     printed = capsys.readouterr().out
     assert "identical to the stored result in every column" in printed, printed
     assert code == 0
-    out = review_report.root / "data" / review_report.name / "replays" / f"realization-{row.realization}.parquet"
+    out = root / "data" / review_report.name / "replays" / f"realization-{row.realization}.parquet"
     trajectory = pd.read_parquet(out)
     assert np.hypot(trajectory.x, trajectory.y).max() <= stored["r_max"] + 1e-12
 
@@ -183,21 +189,22 @@ def test_the_worst_member_replays_bit_for_bit(review_report, capsys, monkeypatch
     (["--realization", "0", "--seed", "3"], "cannot change a replayed member"),
     (["--realization", "0", "--medium", "mud"], "cannot change a replayed member"),
 ])
-def test_a_bad_replay_is_refused_by_name(review_report, capsys, monkeypatch, extra, needle):
-    monkeypatch.chdir(review_report.root)
+def test_a_bad_replay_is_refused_by_name(review_report, report_copy, capsys, extra, needle):
+    report_copy(review_report)
     study_file = review_report.tables["worst_members"]["command"].iloc[0].split()[3]
     code = main(["trajectory", "--study", study_file, *extra])
     assert code == 2 and needle in capsys.readouterr().err
 
 
-def test_a_replay_needs_a_study_and_a_study_file_that_exists(review_report, capsys, monkeypatch):
-    monkeypatch.chdir(review_report.root)
+def test_a_replay_needs_a_study_and_a_study_file_that_exists(review_report, report_copy, capsys):
+    report_copy(review_report)
     assert main(["trajectory", "--realization", "3"]) == 2
     assert "give --study FILE too" in capsys.readouterr().err
     assert main(["trajectory", "--study", "configs/nope.yaml", "--realization", "3"]) == 2
     assert "does not exist" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # a headless Chromium
 def test_printing_gives_a_summary_page_first(review_report, tmp_path):
     """Printed to PDF, the navigation is gone, the conclusions (verdict, what was studied, findings)
     end their page and no table is cut at the page's edge."""
@@ -220,13 +227,13 @@ def test_printing_gives_a_summary_page_first(review_report, tmp_path):
     assert pdf[:5] == b"%PDF-" and pdf.count(b"/Type /Page\n") + pdf.count(b"/Type /Page ") + pdf.count(b"/Type/Page") >= 2
 
 
-def test_a_replay_while_another_command_holds_the_study_still_replays_exactly(review_report, capsys, monkeypatch):
+def test_a_replay_while_another_command_holds_the_study_still_replays_exactly(review_report, report_copy, capsys):
     """The replay writes nothing of the study's and reads parts that are only ever replaced whole: it
     runs while a stage holds the study's lock, and still matches the stored result."""
     from pipeline.store import StudyStore
     from pipeline.study import load_study
 
-    monkeypatch.chdir(review_report.root)
+    report_copy(review_report)  # the lock and the replay's trajectory file are written into the project
     command = review_report.tables["worst_members"]["command"].iloc[-1]
     study_file = command.split()[3]
     store = StudyStore(load_study(study_file), study_file)
@@ -235,7 +242,7 @@ def test_a_replay_while_another_command_holds_the_study_still_replays_exactly(re
     assert "identical to the stored result in every column" in capsys.readouterr().out
 
 
-def test_an_analyze_interrupted_while_it_replays_the_worst_is_refused_then_redone_exactly(review_report, tmp_path,
+def test_an_analyze_interrupted_while_it_replays_the_worst_is_refused_then_redone_exactly(review_report, report_copy,
                                                                                       capsys, monkeypatch):
     """Ctrl-C while the analyze stage replays a worst member leaves no manifest: the report refuses
     and names the command; the rerun writes the tables of an uninterrupted analysis, digest for
@@ -244,9 +251,7 @@ def test_an_analyze_interrupted_while_it_replays_the_worst_is_refused_then_redon
 
     import pipeline.stages.analyze as analyze
 
-    root = tmp_path / "copy"
-    shutil.copytree(review_report.root, root)
-    monkeypatch.chdir(root)
+    root = report_copy(review_report)
     study_file = review_report.tables["worst_members"]["command"].iloc[0].split()[3]
     manifest = root / "data" / review_report.name / "analysis" / "manifest.json"
     before = json.loads(manifest.read_text())["tables"]
@@ -256,17 +261,17 @@ def test_an_analyze_interrupted_while_it_replays_the_worst_is_refused_then_redon
 
     with monkeypatch.context() as patch:
         patch.setattr(analyze, "replay_members", interrupted)
-        assert main(["analyze", "--study", study_file]) == 130
+        assert run_stage("analyze", study_file) == 130
     assert not manifest.exists()
-    assert main(["report", "--study", study_file]) == 2
+    assert run_stage("report", study_file) == 2
     assert "bha analyze" in capsys.readouterr().err
-    assert main(["analyze", "--study", study_file]) == 0
+    assert run_stage("analyze", study_file) == 0
     assert json.loads(manifest.read_text())["tables"] == before
 
 
 def test_the_summary_names_the_audit_that_checks_adaptive_steps(review_report):
     """A study without a numerics audit of its own does not speak of one: the summary names the
-    reproduction study's audit instead (issue 25's layout list)."""
+    reproduction study's audit instead."""
     from pipeline.report import study_sections
 
     tables = dict(review_report.tables)

@@ -474,7 +474,7 @@ def test_the_rare_event_section(rare_report):
     assert f"[{row.plain_ci_low:.2g}, {row.plain_ci_high:.2g}]" in text
     # the alt text states the result: each scenario's estimate
     assert f'alt="rare-event probabilities by subset simulation: {row.scenario} {row.probability:.3g}' in text
-    # the repeats (issue 24): the estimate is their mean, each is listed, the interval is the wider
+    # the repeats: the estimate is their mean, each is listed, the interval is the wider
     repeats = rare_report.tables["rare_event_repeats"]
     assert len(repeats) == row.repeats == 3 and repeats["seed"].nunique() == 3
     assert row.probability == repeats["probability"].mean()
@@ -489,7 +489,7 @@ def test_the_rare_event_section(rare_report):
     conclusions = _section(text, "conclusions")
     assert f"{row.probability:.2g} [{row.ci_low:.2g}, {row.ci_high:.2g}] (subset simulation, 3 repeats" in conclusions
     assert "relative precision target" in conclusions
-    # every level against the plain sample (issue 24): the figure, the table's verdicts, the note
+    # every level against the plain sample: the figure, the table's verdicts, the note
     assert 'alt="subset levels against the plain sample"' in text
     assert levels["plain_trials"].eq(row.plain_trials).all()
     for level in levels.itertuples():
@@ -505,30 +505,33 @@ def _without_run_stamp(text: str) -> str:
     return re.sub(r"generated \d{4}-\d\d-\d\d \d\d:\d\d \S+|commit [0-9a-f]+(\+changes)?", "", text)
 
 
-def test_the_page_is_the_same_drawn_in_parallel_or_alone_and_run_after_run(tiny_report, monkeypatch):
-    """Issue 26: the report's figures are drawn together in forked processes
-    (cells.drawing_in_parallel). Each figure must come out as drawn alone in this process, and
-    a second run must give the same page (it did not: seaborn's stripplot jittered its dots from
-    the global numpy random state), and no figure stays open."""
+@pytest.mark.slow  # two more report stages (about 12 s)
+def test_the_page_is_the_same_drawn_in_parallel_or_alone_and_run_after_run(tiny_report, report_copy, monkeypatch):
+    """The report's figures are drawn together in forked processes (cells.drawing_in_parallel).
+    Each figure must come out as drawn alone in this process, and a second run must give the
+    same page (it did not: seaborn's stripplot jittered its dots from the global numpy random
+    state), and no figure stays open."""
     from pipeline import forking
-    from pipeline.cli import main
+    from tests.helpers import run_stage
 
-    monkeypatch.chdir(tiny_report.root)
+    report_path = report_copy(tiny_report) / "reports" / f"{tiny_report.name}.html"
     study_file = "configs/study-tiny.yaml"
     monkeypatch.setattr(forking, "cores", lambda: 2)  # forked processes, even on one core
-    assert main(["report", "--study", study_file]) == 0
-    again = tiny_report.report_path.read_text(encoding="utf-8")
+    assert run_stage("report", study_file) == 0
+    again = report_path.read_text(encoding="utf-8")
     assert _without_run_stamp(again) == _without_run_stamp(tiny_report.text)
     assert plt.get_fignums() == []
     monkeypatch.setattr(forking, "cores", lambda: 1)
-    assert main(["report", "--study", study_file]) == 0
-    alone = tiny_report.report_path.read_text(encoding="utf-8")
+    assert run_stage("report", study_file) == 0
+    alone = report_path.read_text(encoding="utf-8")
     assert [i["src"] for i in _images(alone)] == [i["src"] for i in _images(tiny_report.text)]
     assert _without_run_stamp(alone) == _without_run_stamp(tiny_report.text)
 
 
+@pytest.mark.slow  # a forked figure process interrupted or killed, then a report stage again
 @pytest.mark.parametrize("how", ["interrupted", "killed"])
-def test_a_report_stopped_while_its_figures_draw_keeps_the_last_page(tiny_report, monkeypatch, capsys, how):
+def test_a_report_stopped_while_its_figures_draw_keeps_the_last_page(tiny_report, report_copy, monkeypatch, capsys,
+                                                                     how):
     """A Ctrl-C in a forked figure process (an interrupt, exit 130), or a figure process that
     dies (killed, out of memory: BrokenProcessPool, exit 1 with one line): the report stage
     stops, the page of the last finished report stays as it was, no figure stays open here,
@@ -536,13 +539,13 @@ def test_a_report_stopped_while_its_figures_draw_keeps_the_last_page(tiny_report
     import os
 
     from pipeline import forking
-    from pipeline.cli import main
     from pipeline.report import study_figures
+    from tests.helpers import run_stage
 
-    monkeypatch.chdir(tiny_report.root)
+    report_path = report_copy(tiny_report) / "reports" / f"{tiny_report.name}.html"
     study_file = "configs/study-tiny.yaml"
     monkeypatch.setattr(forking, "cores", lambda: 2)  # forked processes, even on one core
-    before = tiny_report.report_path.read_bytes()
+    before = report_path.read_bytes()
     drawn = study_figures.probability_intervals
 
     def stopped(*args, **kwargs):
@@ -554,17 +557,17 @@ def test_a_report_stopped_while_its_figures_draw_keeps_the_last_page(tiny_report
 
     parent = os.getpid()
     monkeypatch.setattr(study_figures, "probability_intervals", stopped)
-    status = main(["report", "--study", study_file])
+    status = run_stage("report", study_file)
     err = capsys.readouterr().err
     if how == "interrupted":
         assert status == 130 and "interrupted" in err
     else:
         assert status == 1 and "BrokenProcessPool" in err and len(err.strip().splitlines()) == 1
-    assert tiny_report.report_path.read_bytes() == before
+    assert report_path.read_bytes() == before
     assert plt.get_fignums() == []
     monkeypatch.setattr(study_figures, "probability_intervals", drawn)
-    assert main(["report", "--study", study_file]) == 0
-    again = tiny_report.report_path.read_text(encoding="utf-8")
+    assert run_stage("report", study_file) == 0
+    again = report_path.read_text(encoding="utf-8")
     assert _without_run_stamp(again) == _without_run_stamp(tiny_report.text)
 
 
