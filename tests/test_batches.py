@@ -1,8 +1,9 @@
 """Tasks of several parts (pipeline/batches.py): consecutive chunks share kernel calls, and the
-parts they write are the bytes that a task per part writes; a bad part of a task writes none."""
+parts they write are the bytes that a task per part writes; a bad part of a task writes none.
+
+The reference bytes (the tiny study with every part its own task) are built once per session."""
 
 import hashlib
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -12,15 +13,14 @@ import pytest
 import pipeline.batches as batches
 import pipeline.stages.simulate as simulate_stage
 from pipeline.batches import BatchTask, batch_ranges, part_ranges, split_output
-from pipeline.cli import main
 from pipeline.cluster import ClusterError
 from pipeline.stages.simulate import ChunkTask, task_key
 from pipeline.study import load_study
 from pipeline.worker import ChunkOutput
 
-from .helpers import quiet
+from tests.conftest import build_once
+from tests.helpers import quiet, run_stage, write_study
 
-REPO = Path(__file__).resolve().parents[1]
 STUDY = "configs/study-tiny.yaml"
 
 
@@ -99,9 +99,7 @@ def test_an_output_whose_rows_are_not_its_parts_is_refused():
 
 # ---- the parts on disk --------------------------------------------------------------------------
 def _project(root: Path) -> Path:
-    (root / "configs").mkdir(parents=True)
-    shutil.copy(REPO / "configs" / "bha.yaml", root / "configs" / "bha.yaml")
-    shutil.copy(REPO / "tests" / "data" / "study-tiny.yaml", root / "configs" / "study-tiny.yaml")
+    write_study(root)
     return root
 
 
@@ -114,22 +112,26 @@ def _digests(root: Path) -> dict:
 def _simulate(root: Path, monkeypatch, **options) -> dict:
     monkeypatch.chdir(root)
     if not (root / "data" / "tiny" / "design.parquet").exists():
-        assert main(["sample", "--study", STUDY]) == 0
+        assert run_stage("sample", STUDY) == 0
     return simulate_stage.run_simulate(load_study(STUDY), STUDY, progress=False, log=quiet, **options)
 
 
-@pytest.fixture(scope="module")
-def one_task_per_part(tmp_path_factory):
-    """The tiny study with every part its own task and kernel call (the reference bytes)."""
-    root = _project(tmp_path_factory.mktemp("single"))
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(batches, "BATCH_REALIZATIONS", 1)
-        calls = []
-        original = simulate_stage.compute_chunk
-        patch.setattr(simulate_stage, "compute_chunk", lambda task: calls.append(task) or original(task))
-        _simulate(root, patch, scheduler="synchronous")
-    assert calls and not any(isinstance(task, BatchTask) for task in calls)
-    return _digests(root)
+@pytest.fixture(scope="session")
+def one_task_per_part(tmp_path_factory) -> dict:
+    """The tiny study with every part its own task and kernel call: the digests of its parts
+    (the reference bytes), built once per session."""
+    def build(root: Path) -> dict:
+        _project(root)
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(batches, "BATCH_REALIZATIONS", 1)
+            calls = []
+            original = simulate_stage.compute_chunk
+            patch.setattr(simulate_stage, "compute_chunk", lambda task: calls.append(task) or original(task))
+            _simulate(root, patch, scheduler="synchronous")
+        assert calls and not any(isinstance(task, BatchTask) for task in calls)
+        return _digests(root)
+
+    return build_once(tmp_path_factory, "batches-one-task-per-part", build)[1]
 
 
 def test_batched_parts_are_the_bytes_of_a_task_per_part(tmp_path, monkeypatch, one_task_per_part):

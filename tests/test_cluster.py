@@ -12,21 +12,18 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from pipeline.cli import main
 from pipeline.cluster import SCHEDULER_VARIABLE, code_identity, scheduler_address
 from pipeline.model.params import ConfigError
 from pipeline.stages.simulate import run_simulate
 from pipeline.study import load_study
-from tests.helpers import data_columns, quiet, read_results, store_of
+from tests.helpers import REPO, command, data_columns, edit_study, quiet, read_results, run_stage, store_of
 
-REPO = Path(__file__).resolve().parents[1]
 STUDY = "configs/study-tiny.yaml"
 START_TIMEOUT = 60.0  # s: a scheduler or worker process that is not up by then is a failure
 
@@ -59,7 +56,7 @@ class Cluster:
         self.processes: list[subprocess.Popen] = []
         self.workers: dict[str, subprocess.Popen] = {}
         scheduler_file = root / "scheduler.json"
-        self.scheduler = self._spawn([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
+        self.scheduler = self._spawn([*command("dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
                                       "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(scheduler_file)],
                                      root, "scheduler")
         self.address = _wait(lambda: scheduler_file.exists() and json.loads(scheduler_file.read_text() or "{}")
@@ -82,7 +79,7 @@ class Cluster:
         home.mkdir()
         before = set(self.worker_addresses())
         self.workers[name] = self._spawn(
-            [sys.executable, "-m", "dask", "worker", self.address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
+            [*command("dask"), "worker", self.address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
              "--local-directory", str(home / "scratch"), "--name", name], home, name, env, private_data=True)
         _wait(lambda: set(self.worker_addresses()) - before, f"worker {name} joining")
 
@@ -115,17 +112,19 @@ def cluster(project, tmp_path_factory):
 
 def _longer_study(t_end: float = 12.0, chunk_size: int = 8) -> None:
     """The tiny study with longer runs and smaller chunks, on no scheduler of its own."""
-    text = Path(STUDY).read_text()
-    text = text.replace("t_end: 3.0", f"t_end: {t_end}").replace("chunk_size: 16", f"chunk_size: {chunk_size}")
-    text = text.replace("scheduler: synchronous", "scheduler: null")
-    Path(STUDY).write_text(text)
+    def edit(tree):
+        tree["simulation"]["t_end"] = t_end
+        tree["execution"].update(chunk_size=chunk_size, scheduler=None)
+
+    edit_study(STUDY, edit)
 
 
+@pytest.mark.slow  # separate dask processes and a LocalCluster
 def test_workers_without_the_clients_disk_return_every_part(project, cluster, monkeypatch):
     _longer_study()
     cluster.add_worker("worker-a")
     cluster.add_worker("worker-b")
-    assert main(["sample", "--study", STUDY]) == 0
+    assert run_stage("sample", STUDY) == 0
     run_simulate(load_study(STUDY), STUDY, workers=2, progress=False, log=quiet)  # a LocalCluster
     reference = data_columns(read_results(STUDY))
     shutil.rmtree(store_of(STUDY).results_dir)
@@ -153,6 +152,7 @@ def test_workers_without_the_clients_disk_return_every_part(project, cluster, mo
         assert not list((cluster.root / "worker-a").rglob("*.parquet"))
 
 
+@pytest.mark.slow  # separate dask processes
 def test_a_worker_of_other_code_is_refused_before_and_during_a_run(project, cluster, tmp_path, capsys):
     _longer_study(t_end=6.0, chunk_size=4)
     # a copy of the package whose kernel differs by one statement: another kernel fingerprint
@@ -161,11 +161,11 @@ def test_a_worker_of_other_code_is_refused_before_and_during_a_run(project, clus
     kernel = other / "pipeline" / "model" / "kernel" / "forces.py"
     kernel.write_text(kernel.read_text() + "\nOTHER_CODE = 1\n")
     other_env = {"PYTHONPATH": str(other)}
-    assert main(["sample", "--study", STUDY]) == 0
+    assert run_stage("sample", STUDY) == 0
 
     cluster.add_worker("good")
     cluster.add_worker("stale", env=other_env)
-    status = main(["simulate", "--study", STUDY, "--scheduler", cluster.address, "--no-progress"])
+    status = run_stage("simulate", STUDY, "--scheduler", cluster.address)
     err = capsys.readouterr().err.strip()
     assert status == 2 and len(err.splitlines()) == 1
     assert "1 of 2 dask workers run other code" in err and code_identity()[1] in err
@@ -213,9 +213,9 @@ def test_the_scheduler_address_comes_from_the_command_line_the_study_file_or_the
 
 def test_an_unreachable_scheduler_from_the_environment_is_one_line(project, monkeypatch, capsys):
     _longer_study(t_end=3.0)
-    assert main(["sample", "--study", STUDY]) == 0
+    assert run_stage("sample", STUDY) == 0
     monkeypatch.setenv(SCHEDULER_VARIABLE, "tcp://127.0.0.1:9")  # the discard port: nothing answers
-    status = main(["simulate", "--study", STUDY, "--scheduler-timeout", "2", "--no-progress"])
+    status = run_stage("simulate", STUDY, "--scheduler-timeout", "2")
     err = capsys.readouterr().err.strip()
     assert status == 2 and len(err.splitlines()) == 1
     assert SCHEDULER_VARIABLE in err and "tcp://127.0.0.1:9" in err

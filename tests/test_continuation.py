@@ -1,4 +1,4 @@
-"""Continuation (issue 22): a run whose horizon is raised from its saved end state equals the
+"""Continuation of a kernel run: a run whose horizon is raised from its saved end state equals the
 single long run, bit for bit, with fixed and with adaptive stepping: every quantity, every
 sub-window, the step counts and the recorded trajectories. Members that fail, a horizon that is
 no phase-switch time, phases that never switch, a chain of continuations and another thread

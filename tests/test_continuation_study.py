@@ -1,37 +1,41 @@
-"""A study's horizon raised (issue 22): with ``execution.keep_end_states`` the simulate stage keeps
-every member's end state, and a later run with a longer ``simulation.t_end`` continues each member
-from it. The continued results equal a study run to the longer horizon from the start, bit for bit,
+"""A study's horizon raised: with ``execution.keep_end_states`` the simulate stage keeps every
+member's end state, and a later run with a longer ``simulation.t_end`` continues each member from
+it. The continued results equal a study run to the longer horizon from the start, bit for bit,
 also after an interrupted continuation. End states that cannot be continued (another sub-window
 length, a longer horizon than the study's, a damaged file, other parameters) are removed with the
-reason, and their members start over."""
+reason, and their members start over.
+
+Two runs of the tiny study are built once per session and shared: the long study (3 s from the
+start, read-only) and the first half (2 s, its end states kept), which each test continues on a
+private copy."""
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pandas as pd
 import pytest
-import yaml
 
-from pipeline.cli import main
 from pipeline.store.layout import StudyStore
+from tests.conftest import build_once
+from tests.helpers import copy_project, edit_study, one_line_error, run_stage, run_stages, write_study
 
 STUDY = "configs/study-tiny.yaml"
 
 
 def _edit(path: str, **simulation):
-    tree = yaml.safe_load(Path(path).read_text())
-    tree["execution"]["keep_end_states"] = simulation.pop("keep", True)
-    # the window from t = 0: a 2 s run's window must hold a rotation period (1.7 s at 35 rpm)
-    tree["simulation"].update({"burn_in": 0.0, **simulation})
-    Path(path).write_text(yaml.safe_dump(tree, sort_keys=False))
+    def edit(tree):
+        tree["execution"]["keep_end_states"] = simulation.pop("keep", True)
+        # the window from t = 0: a 2 s run's window must hold a rotation period (1.7 s at 35 rpm)
+        tree["simulation"].update({"burn_in": 0.0, **simulation})
+
+    edit_study(path, edit)
 
 
 def _run(capsys) -> str:
     capsys.readouterr()
-    assert main(["sample", "--study", STUDY]) == 0
-    assert main(["simulate", "--study", STUDY]) == 0
+    assert run_stage("sample", STUDY) == 0
+    assert run_stage("simulate", STUDY) == 0
     return capsys.readouterr().out
 
 
@@ -45,46 +49,59 @@ def _states(root: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
 
 
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    """The tiny study run to 3 s from the start (12 sub-windows of 0.25 s)."""
-    root = tmp_path_factory.mktemp("reference")
-    (root / "configs").mkdir()
-    repo = Path(__file__).resolve().parents[1]
-    shutil.copy(repo / "configs" / "bha.yaml", root / "configs" / "bha.yaml")
-    shutil.copy(repo / "tests" / "data" / "study-tiny.yaml", root / "configs" / "study-tiny.yaml")
-    with pytest.MonkeyPatch.context() as patch:
-        patch.chdir(root)
-        _edit(STUDY, t_end=3.0, sub_windows=12, keep=False)
-        assert main(["sample", "--study", STUDY]) == 0
-        assert main(["simulate", "--study", STUDY]) == 0
-        assert _states(root) == []  # keep_end_states: false keeps none
-    return _results(root)
+def _built(tmp_path_factory, key: str, **simulation) -> Path:
+    """The tiny study with ``_edit(**simulation)`` through sample and simulate, once per session."""
+    def build(folder: Path) -> None:
+        write_study(folder)
+        _edit(STUDY, **simulation)
+        run_stages(STUDY, "sample", "simulate")
+
+    return build_once(tmp_path_factory, key, build)[0]
 
 
-def test_a_raised_horizon_continues_every_member_and_equals_the_long_study(project, capsys, reference):
-    _edit(STUDY, t_end=2.0, sub_windows=8)
-    _run(capsys)
-    states = _states(project)
+@pytest.fixture(scope="session")
+def long_study(tmp_path_factory) -> Path:
+    """The tiny study run to 3 s from the start (12 sub-windows of 0.25 s), no end states kept
+    (read-only)."""
+    return _built(tmp_path_factory, "continuation-long-3s", t_end=3.0, sub_windows=12, keep=False)
+
+
+@pytest.fixture(scope="session")
+def reference(long_study) -> pd.DataFrame:
+    assert _states(long_study) == []  # keep_end_states: false keeps none
+    return _results(long_study)
+
+
+@pytest.fixture
+def first_half(tmp_path_factory, tmp_path, monkeypatch) -> Path:
+    """A private copy of the tiny study run to 2 s (8 sub-windows) with its end states kept, as
+    the current directory."""
+    built = _built(tmp_path_factory, "continuation-first-half-2s", t_end=2.0, sub_windows=8)
+    copy_project(built, tmp_path)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def test_a_raised_horizon_continues_every_member_and_equals_the_long_study(first_half, capsys, reference):
+    states = _states(first_half)
     assert states and all(name.startswith("states-") for name in states)
     _edit(STUDY, t_end=3.0, sub_windows=12)
     out = _run(capsys)
     n = len(reference)
     assert f"{n} realizations continue from their end states at 2 s to 3 s" in out, out
     assert "0 to run" in out, out
-    pd.testing.assert_frame_equal(_results(project), reference, check_exact=True)
-    assert _states(project) == states  # the continued parts keep their (new) end states
+    pd.testing.assert_frame_equal(_results(first_half), reference, check_exact=True)
+    assert _states(first_half) == states  # the continued parts keep their (new) end states
     # and once more, from the continued run's end states
     _edit(STUDY, t_end=4.0, sub_windows=16)
     out = _run(capsys)
     assert f"{n} realizations continue from their end states at 3 s to 4 s" in out, out
 
 
-def test_an_interrupted_continuation_resumes_and_still_equals_the_long_study(project, capsys, reference, monkeypatch):
-    _edit(STUDY, t_end=2.0, sub_windows=8)
-    _run(capsys)
+def test_an_interrupted_continuation_resumes_and_still_equals_the_long_study(first_half, capsys, reference,
+                                                                             monkeypatch):
     _edit(STUDY, t_end=3.0, sub_windows=12)
-    assert main(["sample", "--study", STUDY]) == 0
+    assert run_stage("sample", STUDY) == 0
     written = []
     original = StudyStore.write_part
 
@@ -95,13 +112,13 @@ def test_an_interrupted_continuation_resumes_and_still_equals_the_long_study(pro
         return original(self, *args, **kwargs)
 
     monkeypatch.setattr(StudyStore, "write_part", interrupted)
-    assert main(["simulate", "--study", STUDY]) != 0
+    assert run_stage("simulate", STUDY) != 0
     monkeypatch.setattr(StudyStore, "write_part", original)
     capsys.readouterr()
-    assert main(["simulate", "--study", STUDY]) == 0
+    assert run_stage("simulate", STUDY) == 0
     out = capsys.readouterr().out
     assert "realizations continue from their end states at 2 s to 3 s" in out and "0 to run" in out, out
-    pd.testing.assert_frame_equal(_results(project), reference, check_exact=True)
+    pd.testing.assert_frame_equal(_results(first_half), reference, check_exact=True)
 
 
 @pytest.mark.parametrize("change, reason", [
@@ -110,63 +127,53 @@ def test_an_interrupted_continuation_resumes_and_still_equals_the_long_study(pro
     (dict(t_end=3.0, sub_windows=12, dt=5e-5), "belongs to another design"),
     (dict(t_end=3.0, sub_windows=12, burn_in=0.5), "has its window from 0 s, the study from 0.5 s"),
 ])
-def test_end_states_that_cannot_be_continued_are_removed_and_their_members_start_over(project, capsys, change,
+def test_end_states_that_cannot_be_continued_are_removed_and_their_members_start_over(first_half, capsys, change,
                                                                                       reason):
-    _edit(STUDY, t_end=2.0, sub_windows=8)
-    _run(capsys)
     _edit(STUDY, **change)
     out = _run(capsys)
     assert reason in out, out
     assert "removing data/tiny/end_states/states-" in out
     assert "realizations continue" not in out
-    started_over = _results(project)
+    started_over = _results(first_half)
     assert len(started_over) > 0 and (started_over["status"] == "ok").all()
-    assert len(_states(project)) > 0  # the new run's own end states
+    assert len(_states(first_half)) > 0  # the new run's own end states
 
 
-def test_a_damaged_end_state_file_starts_its_members_over_and_the_others_continue(project, capsys, reference):
-    _edit(STUDY, t_end=2.0, sub_windows=8)
-    _run(capsys)
-    folder = project / "data" / "tiny" / "end_states"
+def test_a_damaged_end_state_file_starts_its_members_over_and_the_others_continue(first_half, capsys, reference):
+    folder = first_half / "data" / "tiny" / "end_states"
     damaged = sorted(folder.iterdir())[0]
     damaged.write_bytes(damaged.read_bytes()[:100])
     _edit(STUDY, t_end=3.0, sub_windows=12)
     out = _run(capsys)
     assert f"removing data/tiny/end_states/{damaged.name}: is not a readable end-state file" in out, out
     assert "realizations continue from their end states" in out
-    pd.testing.assert_frame_equal(_results(project), reference, check_exact=True)
+    pd.testing.assert_frame_equal(_results(first_half), reference, check_exact=True)
 
 
 @pytest.mark.parametrize("value", ["yes", 1, None])
 def test_keep_end_states_must_be_a_boolean(project, capsys, value):
-    from tests.test_bad_input import refused
+    edit_study(STUDY, lambda tree: tree["execution"].update(keep_end_states=value))
+    capsys.readouterr()
+    assert run_stage("sample", STUDY) == 2
+    err = one_line_error(capsys)  # one line, no traceback
+    assert "execution.keep_end_states" in err and len(err) <= 400, err
 
-    tree = yaml.safe_load(Path(STUDY).read_text())
-    tree["execution"]["keep_end_states"] = value
-    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
-    refused(capsys, ["sample", "--study", STUDY], "execution.keep_end_states")
 
-
-def test_files_in_end_states_that_bha_did_not_write_are_left_alone(project, capsys):
-    _edit(STUDY, t_end=2.0, sub_windows=8)
-    _run(capsys)
-    notes = project / "data" / "tiny" / "end_states" / "notes.txt"
+def test_files_in_end_states_that_bha_did_not_write_are_left_alone(first_half, capsys):
+    notes = first_half / "data" / "tiny" / "end_states" / "notes.txt"
     notes.write_text("mine")
     _edit(STUDY, t_end=3.0, sub_windows=12)
     out = _run(capsys)
     assert "realizations continue" in out and notes.read_text() == "mine"
 
 
-def test_a_continuation_on_a_real_local_cluster_equals_the_long_study(project, capsys, reference):
+@pytest.mark.slow  # a dask LocalCluster
+def test_a_continuation_on_a_real_local_cluster_equals_the_long_study(first_half, capsys, reference):
     """The end states travel to dask workers in the tasks and come back in the outputs."""
-    _edit(STUDY, t_end=2.0, sub_windows=8)
-    _run(capsys)
     _edit(STUDY, t_end=3.0, sub_windows=12)
-    tree = yaml.safe_load(Path(STUDY).read_text())
-    tree["execution"]["scheduler"] = None
-    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
+    edit_study(STUDY, lambda tree: tree["execution"].update(scheduler=None))
     capsys.readouterr()
-    assert main(["sample", "--study", STUDY]) == 0
-    assert main(["simulate", "--study", STUDY, "--workers", "2", "--no-progress"]) == 0
+    assert run_stage("sample", STUDY) == 0
+    assert run_stage("simulate", STUDY, "--workers", "2") == 0
     assert "realizations continue from their end states at 2 s to 3 s" in capsys.readouterr().out
-    pd.testing.assert_frame_equal(_results(project), reference, check_exact=True)
+    pd.testing.assert_frame_equal(_results(first_half), reference, check_exact=True)

@@ -1,14 +1,16 @@
 """A design review for real on the tiny review study (tests/data/study-tiny-review.yaml): common
 random numbers in the design, results and tables independent of chunking and scheduler, the
 sequential plan's replay contract, interrupted and concurrent runs, hostile study files, and the
-invariants of the comparison, envelope and precision tables."""
+invariants of the comparison, envelope and precision tables.
+
+The reference is the shared finished review (``review_finished``, its own settings: chunks of 32,
+synchronous), read-only; a test that changes it works on ``review_copy``, and a test of another
+run starts from a scratch project (``review``)."""
 
 from __future__ import annotations
 
-import copy
 import json
 import os
-import shutil
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,14 +18,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 
 from pipeline.analysis.design_review import COMPARISON_EVENTS, comparison_tables
 from pipeline.analysis.envelope_search import look_schedule
 from pipeline.analysis.paired import precision_looks
 from pipeline.analysis.probabilities import wilson_interval
 from pipeline.analysis.sequential import plan_realizations, results_plan
-from pipeline.cli import main
 from pipeline.model.params import ConfigError, load_params
 from pipeline.sampling import build_design
 from pipeline.stages import simulate as simulate_stage
@@ -31,9 +31,8 @@ from pipeline.batches import part_ranges
 from pipeline.stages.simulate import ChunkTask, run_simulate
 from pipeline.store import StudyStore
 from pipeline.study import load_study
-from tests.helpers import one_line_error, quiet, stamps
+from tests.helpers import REPO, edit_study, one_line_error, quiet, run_stage, run_stages, stamps, write_study
 
-REPO = Path(__file__).resolve().parents[1]
 STUDY = "configs/study-tiny-review.yaml"
 DATA = Path("data/tiny-review")
 CANDIDATES = ("paper-bha", "stabilizer-310")
@@ -42,19 +41,18 @@ SIMULATE_REMEDY = "run `bha simulate --study configs/study-tiny-review.yaml`"
 
 
 # ---- a project with the tiny review, and what a finished run of it holds ---------------------
-def make_project(root: Path) -> Path:
-    (root / "configs").mkdir(parents=True, exist_ok=True)
-    shutil.copy(REPO / "configs" / "bha.yaml", root / "configs" / "bha.yaml")
-    shutil.copy(REPO / "tests" / "data" / "study-tiny-review.yaml", root / "configs" / "study-tiny-review.yaml")
-    return root
-
-
 @pytest.fixture
 def review(tmp_path, monkeypatch):
-    """A scratch project holding the tiny review, as the current directory."""
-    make_project(tmp_path)
+    """A scratch project holding the tiny review (nothing run), as the current directory."""
+    write_study(tmp_path, "study-tiny-review.yaml")
     monkeypatch.chdir(tmp_path)
     return tmp_path
+
+
+def variant(name: str, edit) -> str:
+    """The tiny review changed by ``edit``, written beside it as configs/<name>.yaml (study name
+    ``name``) in the current project."""
+    return write_study(Path.cwd(), "study-tiny-review.yaml", name=name, edit=edit)
 
 
 @dataclass
@@ -85,15 +83,11 @@ def collect() -> Run:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    """The tiny review run once with the study's own execution settings (chunks of 32,
-    synchronous): the reference every other run must reproduce bit for bit."""
-    root = make_project(tmp_path_factory.mktemp("reference"))
+def reference(review_finished):
+    """The shared finished tiny review (run with the study's own execution settings, chunks of 32,
+    synchronous), read back: the reference every other run must reproduce bit for bit."""
     with pytest.MonkeyPatch.context() as patch:
-        patch.chdir(root)
-        assert main(["sample", "--study", STUDY]) == 0
-        assert main(["simulate", "--study", STUDY, "--no-progress"]) == 0
-        assert main(["analyze", "--study", STUDY]) == 0
+        patch.chdir(review_finished)  # read only
         return collect()
 
 
@@ -153,20 +147,20 @@ def test_a_candidate_bha_file_is_the_same_design_as_its_overrides(review):
     text = Path("configs/bha.yaml").read_text()
     assert "diameter: 0.308" in text
     Path("configs/bha-310.yaml").write_text(text.replace("diameter: 0.308", "diameter: 0.310"))
-    tree = yaml.safe_load(Path(STUDY).read_text())
-    tree["candidates"]["designs"]["stabilizer-310"] = {"bha": "configs/bha-310.yaml"}
-    Path("configs/by-file.yaml").write_text(yaml.safe_dump(tree, sort_keys=False))
-    by_set, by_file = load_study(STUDY), load_study("configs/by-file.yaml")
+    # the same study name: only the way the candidate's BHA is given differs
+    with_file = variant("tiny-review", lambda tree: tree["candidates"]["designs"].update(
+        {"stabilizer-310": {"bha": "configs/bha-310.yaml"}}))
+    by_set, by_file = load_study(STUDY), load_study(with_file)
     base = load_params(by_set.bha_path)
     assert_bit_identical(build_design(by_set, base), build_design(by_file, base), "by file")
 
 
 # ---- 2. determinism independent of chunking, scheduler and rounds --------------------------------
+@pytest.mark.slow  # a whole review run again (about 10 s)
 def test_results_and_tables_are_identical_across_chunk_sizes_and_schedulers(review, reference):
-    assert main(["sample", "--study", STUDY]) == 0
-    assert main(["simulate", "--study", STUDY, "--no-progress", "--chunk-size", "7", "--scheduler", "threads",
-                 "--workers", "2"]) == 0
-    assert main(["analyze", "--study", STUDY]) == 0
+    assert run_stage("sample", STUDY) == 0
+    assert run_stage("simulate", STUDY, "--chunk-size", "7", "--scheduler", "threads", "--workers", "2") == 0
+    assert run_stage("analyze", STUDY) == 0
     other = collect()
     # the runs did split differently (else the comparison proves nothing)
     assert other.runs[-1]["chunk_size"] == 7 and other.runs[-1]["scheduler"] == "threads"
@@ -300,7 +294,7 @@ def interrupt_after(monkeypatch, chunks: int) -> list:
 
 def test_an_interrupted_simulate_is_refused_by_analyze_and_resumed_to_the_same_bits(review, reference, capsys,
                                                                                     monkeypatch):
-    assert main(["sample", "--study", STUDY]) == 0
+    assert run_stage("sample", STUDY) == 0
     with monkeypatch.context() as patch, pytest.raises(KeyboardInterrupt):
         # round 1's 640 realizations (38 parts) run as 2 tasks of 320 (one worker: batch_ranges
         # asks for at least 640 / 2 a task); the run stops in round 2, in its first task
@@ -316,7 +310,7 @@ def test_an_interrupted_simulate_is_refused_by_analyze_and_resumed_to_the_same_b
     # (b) a partially simulated sequential design is refused, and no table is written
     for stage in ("analyze", "report"):
         capsys.readouterr()
-        assert main([stage, "--study", STUDY]) == 2, stage
+        assert run_stage(stage, STUDY) == 2, stage
         err = one_line_error(capsys)
         assert "data/tiny-review/results" in err and SIMULATE_REMEDY in err, err
     assert not (DATA / "analysis").exists() or not list((DATA / "analysis").glob("*.parquet"))
@@ -329,35 +323,33 @@ def test_an_interrupted_simulate_is_refused_by_analyze_and_resumed_to_the_same_b
     assert all(after[name] == stamp for name, stamp in kept.items()), "a finished part was rewritten"
     runs = [json.loads(line) for line in (DATA / "runs.jsonl").read_text().splitlines()]
     assert [r["finished"] for r in runs] == [False, True]
-    assert main(["analyze", "--study", STUDY]) == 0
+    assert run_stage("analyze", STUDY) == 0
     resumed = collect()
     assert_bit_identical(resumed.held, reference.held, "resumed results")
     for name, table in reference.tables.items():
         assert_bit_identical(resumed.tables[name], table, f"resumed analysis/{name}")
 
 
-def test_analyze_refuses_a_finished_review_that_lost_a_part(review, capsys):
+def test_analyze_refuses_a_finished_review_that_lost_a_part(review_copy, capsys):
     """A part of the first round deleted after a complete run: the plan's replay has a gap and
     the store refuses, leaving the earlier analysis in place."""
-    for stage in ("sample", "simulate", "analyze"):
-        assert main([stage, "--study", STUDY] + (["--no-progress"] if stage == "simulate" else [])) == 0
     manifest = (DATA / "analysis" / "manifest.json").stat().st_mtime_ns
     tables = stamps(DATA / "analysis")
     (DATA / "results" / "part-0000000-0000031.parquet").unlink()
     capsys.readouterr()
-    assert main(["analyze", "--study", STUDY]) == 2
+    assert run_stage("analyze", STUDY) == 2
     err = one_line_error(capsys)
     assert "data/tiny-review/results: holds" in err and "sequential rules" in err and SIMULATE_REMEDY in err, err
     assert (DATA / "analysis" / "manifest.json").stat().st_mtime_ns == manifest
     assert stamps(DATA / "analysis") == tables
-    assert main(["report", "--study", STUDY]) == 2
+    assert run_stage("report", STUDY) == 2
     assert SIMULATE_REMEDY in one_line_error(capsys)
 
 
 def test_a_second_simulate_is_refused_while_one_runs(review, reference, capsys, monkeypatch):
     """A first simulate holds the lock (its first chunk waits); a second one, and an analyze,
     are refused in one line naming the holder; the first then finishes to the reference."""
-    assert main(["sample", "--study", STUDY]) == 0
+    assert run_stage("sample", STUDY) == 0
     original = simulate_stage.compute_chunk
     started, release = threading.Event(), threading.Event()
 
@@ -381,11 +373,10 @@ def test_a_second_simulate_is_refused_while_one_runs(review, reference, capsys, 
         assert started.wait(120), "the first simulate never started a chunk"
         before = stamps(DATA / "results")
         capsys.readouterr()
-        assert main(["simulate", "--study", STUDY, "--no-progress", "--scheduler", "synchronous",
-                     "--chunk-size", "3"]) == 2
+        assert run_stage("simulate", STUDY, "--scheduler", "synchronous", "--chunk-size", "3") == 2
         err = one_line_error(capsys)
         assert f"data/tiny-review: is in use by `bha simulate` (pid {os.getpid()} " in err, err
-        assert main(["analyze", "--study", STUDY]) == 2
+        assert run_stage("analyze", STUDY) == 2
         assert "is in use by `bha simulate`" in one_line_error(capsys)
         assert stamps(DATA / "results") == before
     finally:
@@ -449,24 +440,20 @@ HOSTILE = {
 @pytest.mark.parametrize("label", list(HOSTILE))
 def test_a_hostile_study_is_refused_naming_the_key(review, capsys, label):
     edit, key, rule = HOSTILE[label]
-    tree = copy.deepcopy(yaml.safe_load(Path(STUDY).read_text()))
-    edit(tree)
-    Path("configs/hostile.yaml").write_text(yaml.safe_dump(tree, sort_keys=False))
+    assert variant("hostile", edit) == "configs/hostile.yaml"
     with pytest.raises(ConfigError) as caught:
         load_study("configs/hostile.yaml")
     assert caught.value.key == key, str(caught.value)
     assert rule in str(caught.value) and "configs/hostile.yaml" in str(caught.value), str(caught.value)
     capsys.readouterr()
-    assert main(["sample", "--study", "configs/hostile.yaml"]) == 2
+    assert run_stage("sample", "configs/hostile.yaml") == 2
     err = one_line_error(capsys)
     assert key in err and rule in err, err
     assert not Path("data").exists()
 
 
 def test_a_candidate_may_not_fix_an_operating_axis(review):
-    tree = yaml.safe_load(Path(STUDY).read_text())
-    tree["candidates"]["designs"]["stabilizer-310"]["set"]["operation.rpm"] = 80.0
-    Path("configs/hostile.yaml").write_text(yaml.safe_dump(tree, sort_keys=False))
+    variant("hostile", _set(["candidates", "designs", "stabilizer-310", "set", "operation.rpm"], 80.0))
     with pytest.raises(ConfigError) as caught:
         load_study("configs/hostile.yaml")
     assert "operation.rpm" in caught.value.key
@@ -476,18 +463,14 @@ def test_a_candidate_bha_file_with_another_law_is_refused(review):
     text = Path("configs/bha.yaml").read_text().replace("restoring_law: bending", "restoring_law: paper")
     assert "restoring_law: paper" in text
     Path("configs/bha-paper.yaml").write_text(text)
-    tree = yaml.safe_load(Path(STUDY).read_text())
-    tree["candidates"]["designs"]["stabilizer-310"] = {"bha": "configs/bha-paper.yaml"}
-    Path("configs/hostile.yaml").write_text(yaml.safe_dump(tree, sort_keys=False))
+    variant("hostile", _set(["candidates", "designs", "stabilizer-310"], {"bha": "configs/bha-paper.yaml"}))
     with pytest.raises(ConfigError) as caught:
         load_study("configs/hostile.yaml")
     assert caught.value.key == "candidates.designs.stabilizer-310.bha" and "restoring_law" in caught.value.rule
 
 
 def test_a_missing_candidate_bha_file_names_the_key(review):
-    tree = yaml.safe_load(Path(STUDY).read_text())
-    tree["candidates"]["designs"]["stabilizer-310"] = {"bha": "configs/nope.yaml"}
-    Path("configs/hostile.yaml").write_text(yaml.safe_dump(tree, sort_keys=False))
+    variant("hostile", _set(["candidates", "designs", "stabilizer-310"], {"bha": "configs/nope.yaml"}))
     with pytest.raises(ConfigError) as caught:
         load_study("configs/hostile.yaml")
     assert caught.value.key == "candidates.designs.stabilizer-310.bha", str(caught.value)
@@ -600,16 +583,14 @@ def test_the_probability_curve_table(reference):
         assert {r for r, kinds in where.items() if kinds == ["safe"]} == safe_by_interval
 
 
+@pytest.mark.slow  # a whole review run again (about 10 s)
 def test_a_bisection_checks_its_assumption_at_first_depth(review):
     """``method: bisection``: every lattice speed is looked at once before the bisection starts
     (all in envelope_points with at least one look), and the envelope row says whether the check
     held; where it held, the bisection's calls are ordered (safe below unsafe) and the limit is
     the largest safe speed below the first unsafe one."""
-    tree = yaml.safe_load(Path(STUDY).read_text())
-    tree["envelope"]["method"] = "bisection"
-    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
-    for stage in ("sample", "simulate", "analyze", "report"):
-        assert main([stage, "--study", STUDY, *(["--no-progress"] if stage == "simulate" else [])]) == 0, stage
+    edit_study(STUDY, _set(["envelope", "method"], "bisection"))
+    run_stages(STUDY)
     run = collect()
     envelope, points = run.tables["envelope"], run.tables["envelope_points"]
     assert "envelope_curve" not in run.tables
@@ -664,18 +645,14 @@ def test_the_precision_table(reference):
         assert row.achieved_half_width == pytest.approx((high - low) / 2, rel=1e-9)
 
 
+@pytest.mark.slow  # a whole review run again (about 10 s)
 def test_a_rate_precision_target_runs_at_least_the_probability_rule_and_reports_its_stop(review, reference, capsys):
     """``precision: {relative_half_width}`` beside ``half_width``: each case runs at least the
     replicates the probability rule alone ran (the two rules combine by the larger count), the
     precision table says where and why the rate rule stopped, and the report shows it."""
-    tree = yaml.safe_load(Path(STUDY).read_text())
-    _set(["scenarios", "precision"], {"half_width": 0.1, "relative_half_width": 0.5, "max_replicates": 96,
-                                      "batch": 32})(tree)
-    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
-    assert main(["sample", "--study", STUDY]) == 0
-    assert main(["simulate", "--study", STUDY, "--no-progress"]) == 0
-    assert main(["analyze", "--study", STUDY]) == 0
-    assert main(["report", "--study", STUDY]) == 0
+    edit_study(STUDY, _set(["scenarios", "precision"], {"half_width": 0.1, "relative_half_width": 0.5,
+                                                         "max_replicates": 96, "batch": 32}))
+    run_stages(STUDY)
     run = collect()
     table = run.tables["precision"].set_index(["candidate", "scenario"])
     before = reference.tables["precision"].set_index(["candidate", "scenario"])

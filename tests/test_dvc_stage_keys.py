@@ -3,11 +3,9 @@ key that differs from the name makes DVC look for outputs that never appear), th
 are the same, and every study's metrics file is declared (so ``dvc exp show`` and ``dvc metrics
 diff`` cover it)."""
 
-from pathlib import Path
-
 import yaml
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.helpers import REPO
 
 
 def test_every_stage_key_is_its_studys_name_and_every_study_is_declared():

@@ -67,19 +67,17 @@ def test_a_piece_that_maps_pieces_runs_them_in_its_own_process():
     assert forking.fork_map([nested, nested]) == [True, True]
 
 
-def test_the_analysis_tables_are_the_same_in_one_process_and_on_two(project, monkeypatch):
+def test_the_analysis_tables_are_the_same_in_one_process_and_on_two(tiny_finished, monkeypatch):
     """analyze_tables runs its groups on every core: the tables, their order and their dtypes are
     those of a run in one process (the shipped studies were checked the same way: `BHA_PROCESSES=1
-    bha analyze` leaves `dvc status` clean)."""
+    bha analyze` leaves `dvc status` clean). On the shared finished tiny project's results."""
     from pipeline.analysis.study_tables import analyze_tables
-    from pipeline.cli import main
     from pipeline.model.params import load_params
     from pipeline.store import StudyStore
     from pipeline.study import load_study
 
+    monkeypatch.chdir(tiny_finished)  # reads only: the tables are compared in memory
     study_file = "configs/study-tiny.yaml"
-    for stage in ("sample", "simulate"):
-        assert main([stage, "--study", study_file] + (["--no-progress"] if stage == "simulate" else [])) == 0
     study = load_study(study_file)
     store = StudyStore(study, study_file)
     design, meta = store.read_design()

@@ -2,7 +2,10 @@
 a pure function of the seed and its options (the same bits by another scheduler and chunk size),
 a rerun keeps it, a damaged or stale estimate is recomputed by simulate and refused by analyze,
 the limit state is the kernel's margin (checked against plain runs of the same phases), and bad
-options are refused by name."""
+options are refused by name.
+
+The tests share the finished tiny rare-event study (``rare_finished``, all four stages, run with
+the study's own settings): one that changes it works on a private copy (``rare_copy``)."""
 
 from __future__ import annotations
 
@@ -15,23 +18,28 @@ import pytest
 import yaml
 from scipy import stats
 
-from pipeline.cli import main
 from pipeline.model.params import ConfigError, load_params, with_overrides
 from pipeline.model.solver import RunSettings, simulate_ensemble
 from pipeline.stages.simulate import run_simulate
 from pipeline.study import load_study
 from pipeline.worker import MarginTask, compute_margins
-from tests.helpers import quiet, store_of
+from tests.helpers import copy_project, edit_study, quiet, run_stage, store_of, write_study
 
-REPO = Path(__file__).resolve().parents[1]
 STUDY = "configs/study-tiny-rare.yaml"
 
 
 @pytest.fixture
 def rare(tmp_path, monkeypatch):
-    (tmp_path / "configs").mkdir()
-    shutil.copy(REPO / "configs" / "bha.yaml", tmp_path / "configs" / "bha.yaml")
-    shutil.copy(REPO / "tests" / "data" / "study-tiny-rare.yaml", tmp_path / STUDY)
+    """A scratch project holding the tiny rare-event study (nothing run), as the current directory."""
+    write_study(tmp_path, "study-tiny-rare.yaml")
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+@pytest.fixture
+def rare_copy(rare_finished, tmp_path, monkeypatch):
+    """A private copy of the finished tiny rare-event study, as the current directory."""
+    copy_project(rare_finished, tmp_path)
     monkeypatch.chdir(tmp_path)
     return tmp_path
 
@@ -43,11 +51,10 @@ def _estimate(study) -> tuple[pd.DataFrame, dict]:
     return store.read_rare_event(meta["design_hash"], spec.name, spec.rare_event.estimator_options(), 0)
 
 
-def test_the_estimate_is_a_function_of_the_seed_and_survives_a_rerun(rare):
-    assert main(["sample", "--study", STUDY]) == 0
+def test_the_estimate_is_a_function_of_the_seed_and_survives_a_rerun(rare_copy):
+    """The finished study's estimate (synchronous, the study's chunk size) is kept by a rerun, and
+    computed again by another scheduler and chunk size to the same bits."""
     study = load_study(STUDY)
-    run = run_simulate(study, STUDY, progress=False, log=quiet)
-    assert run["rare_event_realizations"] > 0
     levels, meta = _estimate(study)
     path = store_of(STUDY).rare_event_path("ds-309")
     stamp = (path.stat().st_ino, path.stat().st_mtime_ns)
@@ -56,27 +63,28 @@ def test_the_estimate_is_a_function_of_the_seed_and_survives_a_rerun(rare):
     assert again["rare_event_realizations"] == 0 and (path.stat().st_ino, path.stat().st_mtime_ns) == stamp
     # another scheduler and chunk size give the same bits
     path.unlink()
-    run_simulate(study, STUDY, scheduler="threads", workers=2, chunk_size=7, progress=False, log=quiet)
+    run = run_simulate(study, STUDY, scheduler="threads", workers=2, chunk_size=7, progress=False, log=quiet)
+    assert run["rare_event_realizations"] > 0
     levels2, meta2 = _estimate(study)
     assert levels2.equals(levels) and meta2["summary"] == meta["summary"]
     summary = meta["summary"]
     assert summary["evaluations"] == 100 + (summary["levels"] - 1) * 90  # N, then N p0 chains of 1/p0 - 1 steps
     # analyze puts it beside the plain estimate of the same scenario
-    assert main(["analyze", "--study", STUDY]) == 0
+    assert run_stage("analyze", STUDY) == 0
     table = pd.read_parquet("data/tiny-rare/analysis/rare_events.parquet")
     row = table.iloc[0]
     assert row.repeat_min <= summary["probability"] <= row.repeat_max and row.plain_trials == 400
     assert row.ci_low <= row.probability <= row.ci_high
 
 
-def test_a_damaged_or_stale_estimate_is_recomputed_by_simulate_and_refused_by_analyze(rare, capsys):
-    assert main(["sample", "--study", STUDY]) == 0
+def test_a_damaged_or_stale_estimate_is_recomputed_by_simulate_and_refused_by_analyze(rare_copy, capsys):
     study = load_study(STUDY)
-    run_simulate(study, STUDY, progress=False, log=quiet)
     path = store_of(STUDY).rare_event_path("ds-309")
     reference = path.read_bytes()
     path.write_bytes(reference[:300])  # truncated
-    assert main(["analyze", "--study", STUDY]) == 2
+    shutil.rmtree("data/tiny-rare/analysis")  # simulated, not yet analyzed
+    capsys.readouterr()
+    assert run_stage("analyze", STUDY) == 2
     err = capsys.readouterr().err
     assert path.name in err and "bha simulate" in err
     assert not Path("data/tiny-rare/analysis/manifest.json").exists()
@@ -91,10 +99,10 @@ def test_a_damaged_or_stale_estimate_is_recomputed_by_simulate_and_refused_by_an
     assert "design" in str(caught.value)
 
 
-def test_the_limit_state_is_the_kernels_margin_to_the_wall(rare):
+def test_the_limit_state_is_the_kernels_margin_to_the_wall(rare_finished, monkeypatch):
     """compute_margins on explicit phases equals c_0 - r_max_after_burn_in of plain runs of the
     same phases, pi Phi(z)."""
-    assert main(["sample", "--study", STUDY]) == 0
+    monkeypatch.chdir(rare_finished)  # reads the design only
     study = load_study(STUDY)
     design, _ = store_of(STUDY).read_design()
     row = design.iloc[[0]]
@@ -118,7 +126,7 @@ def test_the_limit_state_is_the_kernels_margin_to_the_wall(rare):
     ({"max_levels": 0}, "max_levels", "greater than or equal to 1"),
     ({"samples_per_level": True}, "samples_per_level", "not a boolean"),
     ({"p0": 1.0}, "p0", "less than 1"),
-    # repeats and their relative target (issue 24)
+    # repeats and their relative target
     ({"repeats": 1}, "repeats", "greater than or equal to 2"),  # no spread from one run
     ({"repeats": 2.5}, "repeats", "integer"),
     ({"repeats": "many"}, "repeats", "integer"),
@@ -135,13 +143,11 @@ def test_bad_rare_event_options_are_refused_by_name(rare, options, key, words):
     with pytest.raises(ConfigError) as caught:
         load_study("configs/bad.yaml")
     assert key in caught.value.key and words in str(caught.value), str(caught.value)
-    assert main(["sample", "--study", "configs/bad.yaml"]) == 2
+    assert run_stage("sample", "configs/bad.yaml") == 2
 
 
-def test_an_interrupted_rare_event_leaves_no_estimate_and_the_rerun_gives_the_same(rare, monkeypatch):
-    assert main(["sample", "--study", STUDY]) == 0
+def test_an_interrupted_rare_event_leaves_no_estimate_and_the_rerun_gives_the_same(rare_copy, monkeypatch):
     study = load_study(STUDY)
-    run_simulate(study, STUDY, progress=False, log=quiet)
     reference = store_of(STUDY).rare_event_path("ds-309").read_bytes()
     store_of(STUDY).rare_event_path("ds-309").unlink()
     calls = []
@@ -195,33 +201,32 @@ def _repeat_paths(n=3):
     return [store_of(STUDY).rare_event_path("ds-309", k) for k in range(n)]
 
 
-def test_repeats_are_independent_and_pooled_by_analyze(rare):
+def test_repeats_are_independent_and_pooled_by_analyze(rare_copy):
     """Three repeats with seeds of their own (repeat 0's is the seed of the estimate before
     repeats existed); analyze's estimate is their mean, and the same bits come from threads."""
     from pipeline.sampling import realization_seed
 
-    assert main(["sample", "--study", STUDY]) == 0
     study = load_study(STUDY)
-    run = run_simulate(study, STUDY, progress=False, log=quiet)
     store = store_of(STUDY)
     digest = store.read_design()[1]["design_hash"]
     spec = next(s for s in study.expanded_scenarios() if s.rare_event is not None)
     repeats = store.read_rare_repeats(digest, spec)
     seeds = [meta["summary"]["seed"] for _, meta in repeats]
     assert seeds[0] == realization_seed(study.seed, "rare", "ds-309", -1, 0) and len(set(seeds)) == 3
-    assert run["rare_event_realizations"] == sum(meta["summary"]["evaluations"] for _, meta in repeats)
     references = [path.read_bytes() for path in _repeat_paths()]
     for path in _repeat_paths():
         path.unlink()
-    run_simulate(study, STUDY, scheduler="threads", workers=2, chunk_size=7, progress=False, log=quiet)
+    # every repeat computed again: its kernel evaluations are the repeats' own, and its bits the same
+    run = run_simulate(study, STUDY, scheduler="threads", workers=2, chunk_size=7, progress=False, log=quiet)
+    assert run["rare_event_realizations"] == sum(meta["summary"]["evaluations"] for _, meta in repeats)
     assert [path.read_bytes() for path in _repeat_paths()] == references
-    assert main(["analyze", "--study", STUDY]) == 0
+    assert run_stage("analyze", STUDY) == 0
     row = pd.read_parquet("data/tiny-rare/analysis/rare_events.parquet").iloc[0]
     assert row.probability == np.mean([meta["summary"]["probability"] for _, meta in repeats])
     assert row.repeats == 3 and row.evaluations == run["rare_event_realizations"]
 
 
-def test_an_interrupted_second_repeat_keeps_the_first_and_analyze_waits(rare, monkeypatch, capsys):
+def test_an_interrupted_second_repeat_keeps_the_first_and_analyze_waits(rare_copy, monkeypatch, capsys):
     """One repeat in flight at a time (rare.LOCKSTEP_SEARCHES = 1), Ctrl-C inside repeat 1: repeat
     0 is kept, analyze refuses naming the missing repeat, and the rerun computes repeats 1 and 2
     only, to the bits of the uninterrupted run, which ran all three in lockstep (one batch of
@@ -229,9 +234,7 @@ def test_an_interrupted_second_repeat_keeps_the_first_and_analyze_waits(rare, mo
     repeats run beside it."""
     import pipeline.rare as rare_events
 
-    assert main(["sample", "--study", STUDY]) == 0
     study = load_study(STUDY)
-    run_simulate(study, STUDY, progress=False, log=quiet)
     references = [path.read_bytes() for path in _repeat_paths()]
     for path in _repeat_paths():
         path.unlink()
@@ -256,7 +259,7 @@ def test_an_interrupted_second_repeat_keeps_the_first_and_analyze_waits(rare, mo
     assert [path.exists() for path in _repeat_paths()] == [True, False, False]
     assert _repeat_paths()[0].read_bytes() == references[0]
     capsys.readouterr()
-    assert main(["analyze", "--study", STUDY]) == 2
+    assert run_stage("analyze", STUDY) == 2
     err = capsys.readouterr().err
     assert _repeat_paths()[1].name in err and "bha simulate" in err
     again = run_simulate(study, STUDY, scheduler="synchronous", progress=False, log=quiet)
@@ -267,17 +270,13 @@ def test_an_interrupted_second_repeat_keeps_the_first_and_analyze_waits(rare, mo
     assert again["rare_event_realizations"] == sum(evaluations)
 
 
-def test_fewer_repeats_remove_the_extra_files_and_keep_the_others(rare):
-    assert main(["sample", "--study", STUDY]) == 0
-    run_simulate(load_study(STUDY), STUDY, progress=False, log=quiet)
+def test_fewer_repeats_remove_the_extra_files_and_keep_the_others(rare_copy):
     kept = [(p.stat().st_ino, p.stat().st_mtime_ns) for p in _repeat_paths(2)]
-    tree = yaml.safe_load(Path(STUDY).read_text())
-    tree["scenarios"]["cases"]["ds-309"]["rare_event"]["repeats"] = 2
-    Path(STUDY).write_text(yaml.safe_dump(tree, sort_keys=False))
-    assert main(["sample", "--study", STUDY]) == 0  # the design does not change
+    edit_study(STUDY, lambda tree: tree["scenarios"]["cases"]["ds-309"]["rare_event"].update(repeats=2))
+    assert run_stage("sample", STUDY) == 0  # the design does not change
     again = run_simulate(load_study(STUDY), STUDY, progress=False, log=quiet)
     assert again["rare_event_realizations"] == 0
     assert [(p.stat().st_ino, p.stat().st_mtime_ns) for p in _repeat_paths(2)] == kept
     assert not _repeat_paths()[2].exists()
-    assert main(["analyze", "--study", STUDY]) == 0
+    assert run_stage("analyze", STUDY) == 0
     assert len(pd.read_parquet("data/tiny-rare/analysis/rare_event_repeats.parquet")) == 2
