@@ -10,7 +10,9 @@ from pathlib import Path
 import pytest
 from tests.helpers import REPO
 
-README = (REPO / "README.md").read_text(encoding="utf-8")
+#: The figures moved with their text out of the README into the guides.
+RARE = (REPO / "docs" / "guide" / "small-probabilities.md").read_text(encoding="utf-8")
+REVIEW = (REPO / "docs" / "guide" / "design-review.md").read_text(encoding="utf-8")
 
 
 def _metrics(study: str) -> dict:
@@ -24,9 +26,9 @@ def _agrees(quoted: str, value: float) -> bool:
     return float(quoted) == pytest.approx(float(f"{value:.{digits}g}"), rel=1e-9)
 
 
-def _row(first_cell: str) -> list[str]:
-    """The cells of the README table row whose first cell is ``first_cell``."""
-    for line in README.splitlines():
+def _row(first_cell: str, text: str) -> list[str]:
+    """The cells of the table row in ``text`` whose first cell is ``first_cell``."""
+    for line in text.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if line.startswith("|") and cells[0] == first_cell:
             return cells
@@ -40,7 +42,7 @@ NUMBER = r"[-+]?\d[\d.]*(?:e[-+]?\d+)?"
                                              ("42 rpm", "rpm-42"), ("40 rpm", "rpm-40")])
 def test_the_rare_event_table_is_the_committed_estimate(label, scenario):
     metrics = _metrics("rare-events")
-    cells = _row(label)
+    cells = _row(label, RARE)
     estimate = re.match(NUMBER, cells[1]).group(0)
     assert _agrees(estimate, metrics["P_subset"][scenario]), (label, estimate, metrics["P_subset"][scenario])
     within, repeats = re.findall(NUMBER, cells[2])[:2]
@@ -52,7 +54,7 @@ def test_the_rare_event_table_is_the_committed_estimate(label, scenario):
                                         ("stabilizer-309", "stabilizer-309/operating-point")])
 def test_the_design_review_rates_are_the_committed_ones(label, key):
     metrics = _metrics("design-review")
-    cells = _row(label)
+    cells = _row(label, REVIEW)
     rate = re.match(NUMBER, cells[1]).group(0)
     assert _agrees(rate, metrics["rate_contact_per_hour"][key]), (label, rate)
     if label == "stabilizer-309":
@@ -62,7 +64,7 @@ def test_the_design_review_rates_are_the_committed_ones(label, key):
 
 def test_the_design_reviews_realization_count_is_the_committed_one():
     count = _metrics("design-review")["realizations"]
-    quoted = {int(n.replace(",", "")) for n in re.findall(r"(\d{2},\d{3}) (?:of the 144,384 )?realizations", README)}
+    quoted = {int(n.replace(",", "")) for n in re.findall(r"(\d{2},\d{3}) (?:of the 144,384 )?realizations", REVIEW)}
     assert count in quoted and len(quoted) >= 1
-    for number in re.findall(r"simulate ran (\d{2},\d{3})", README):
+    for number in re.findall(r"simulate ran (\d{2},\d{3})", REVIEW):
         assert int(number.replace(",", "")) == count
