@@ -1,7 +1,7 @@
 """What lane compaction could at best give the adaptive kernel on the wall:
 ``python -m benchmarks.adaptive_profile``.
 
-Issue 26 asked for an adaptive step in contact at most 1.2x a fixed step per force evaluation,
+The performance target was an adaptive step in contact at most 1.2x a fixed step per force evaluation,
 perhaps by running the members that are on the wall together, as the fixed kernel runs its block
 ("lane compaction"). Such a block would spare its members two things: the step choice (on the
 wall the step is ``dt`` whatever the reach) and idle lanes. It could not spare them the rest of

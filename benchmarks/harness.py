@@ -370,7 +370,7 @@ def compare_revisions(revision: str, realizations: int = 256, t_end: float = 20.
         result[name] = {"cold_compile_s": cold[name], "cold_compile_total_s": sum(cold[name].values()),
                         "timings": rows,
                         # the cost of an adaptive step over a fixed one per force evaluation, one thread:
-                        # at a contact-heavy rpm (55) the issue-26 target is at most 1.2
+                        # at a contact-heavy rpm (55) the performance target is at most 1.2
                         "adaptive_over_fixed_core_ns": single["adaptive"] / single["fixed"]}
     result["cold_compile_ratio"] = {k: result["previous"]["cold_compile_s"][k] / result["current"]["cold_compile_s"][k]
                                     for k in ("fixed", "adaptive")}

@@ -1,5 +1,5 @@
 """Rates per hour against an independent long-run reference, and what a rate to +-20 % costs
-against the window probability (issue 22).
+against the window probability.
 
 For the paper's BHA in air (20 kN, f = 1 Hz) at several speeds, the onset rate of wall contact
 (how often a collar that has not touched since the start-up first touches, per hour):
