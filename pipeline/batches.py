@@ -1,4 +1,4 @@
-"""Tasks of several parts (issue 26): consecutive chunks of a simulate round gathered into one
+"""Tasks of several parts: consecutive chunks of a simulate round gathered into one
 task, so that their members share the kernel's queue of lanes, and a task's output split back
 into the parts it computed, each as a task of that part alone would have returned it.
 

@@ -1,4 +1,4 @@
-"""Sampling until a rate per hour is known to a relative precision (issue 22).
+"""Sampling until a rate per hour is known to a relative precision.
 
 ``scenarios.precision: {relative_half_width: 0.2, rate_events: [contact], ...}`` runs batches of
 replicates until each listed onset rate's exact Poisson interval (pipeline/analysis/rates.py) has

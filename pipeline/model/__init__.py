@@ -4,7 +4,7 @@ Nothing here knows about files, dask or plots.
 
 The parameters are imported at once; the equations and the solver (numpy, numba and pandas,
 most of a second) only when a name of theirs is first used, so that ``bha --help`` and the
-stages that never simulate do not pay for them (issue 26).
+stages that never simulate do not pay for them.
 """
 
 from __future__ import annotations

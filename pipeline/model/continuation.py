@@ -1,4 +1,4 @@
-"""Continuation: raise the horizon of a run without starting over (issue 22).
+"""Continuation: raise the horizon of a run without starting over.
 
 A run made with ``simulate_ensemble(..., keep_state=True)`` returns a :class:`ContinuationState`:
 each member's whole kernel buffer where the run stopped depending on its horizon, and the raw

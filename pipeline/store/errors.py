@@ -1,5 +1,5 @@
 """The store's errors and how it names a file: no numpy, pandas or pyarrow, so that the command
-line can catch them and print paths without importing the store's machinery (issue 26)."""
+line can catch them and print paths without importing the store's machinery."""
 
 from __future__ import annotations
 

@@ -129,7 +129,7 @@ class StudyStore:
         self.end_states_dir = self.data_dir / "end_states"
         self.analysis_dir = self.data_dir / "analysis"
         self.manifest_path = self.analysis_dir / "manifest.json"
-        # verified reads of parts and trajectory files, by file identity (issue 26): a stage
+        # verified reads of parts and trajectory files, by file identity: a stage
         # scans the results more than once (a sequential design: held, then complete) and reads
         # each verified file once; a file rewritten since has another identity and is read again
         self._verified: dict[tuple, tuple] = {}

@@ -11,9 +11,9 @@ The package holds all numba code, as ROSS keeps its kernels in one place, in fou
   constants both kernels share;
 - :mod:`.forces`: the force evaluation both kernels share (eqs. 12-29);
 - :mod:`.fixed`: the fixed-step kernel, its lane buffer and its observation of a state;
-- :mod:`.adaptive`: the adaptive kernel (issue 13), its lane buffer and its observation.
+- :mod:`.adaptive`: the adaptive kernel, its lane buffer and its observation.
 
-Compilation (issue 26). Each kernel has two entry points, ``integrate_ensemble*`` and
+Compilation. Each kernel has two entry points, ``integrate_ensemble*`` and
 ``integrate_ensemble*_series`` (every member's friction angle small enough for the series of
 r cos(alpha)); :func:`entry_point` names the one a run needs, so a run compiles one function.
 numba's own inlining (``inline="always"``) copies a callee's IR into its caller before LLVM
@@ -27,7 +27,7 @@ entry point holds two stage bodies. Literal integer arguments would each compile
 more, so the kernels pass ``np.int64`` values where a constant would do. ``bha bench --against
 REV`` measures the cold compile of both kernels side by side with an earlier revision.
 
-Layout, chosen for speed (issue 3; ``bha bench`` measures it): members are processed in blocks
+Layout, chosen for speed (``bha bench`` measures it): members are processed in blocks
 of ``BLOCK_WIDTH`` lanes, one block after the other (the kernels are serial; the solver runs one
 per thread on its own members). Inside a block the time loop is
 outermost and every inner loop runs over the block's lanes with struct-of-arrays state, so LLVM

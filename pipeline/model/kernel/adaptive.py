@@ -1,4 +1,4 @@
-"""The adaptive kernel: each member on its own clock with its own step (issue 13).
+"""The adaptive kernel: each member on its own clock with its own step.
 
 This module is long because the kernel's lane buffer, its choice of step, its observation of a
 state, its events and its queue of members must be read (and changed) together: each lane's
@@ -67,7 +67,7 @@ from .layout import (
 )
 
 # =============================================================================================
-# Adaptive stepping (issue 13): classical RK4, each member on its own clock with its own step
+# Adaptive stepping: classical RK4, each member on its own clock with its own step
 # =============================================================================================
 # Off the wall the motion has time scales of 0.4-1.3 s (docs/model.md section 4.1), which RK4
 # resolves with steps of milliseconds; only near the wall does the Hertz contact need the fine

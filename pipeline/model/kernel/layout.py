@@ -59,7 +59,7 @@ N_QUANTITY_ROWS = 27
 # ---- rows of the output array ``segments`` (shape (N_SEGMENT_ROWS, n_sub_windows, n_members)) ----
 # The run [0, T] is cut into sub-windows; a state belongs to the sub-window that holds its time
 # (the state at T to the last one). They let the analysis test whether the contact and whirl
-# statistics are stationary and measure rates after any sub-window boundary (issue 22).
+# statistics are stationary and measure rates after any sub-window boundary.
 S_CONTACT = 0  # states with r > c_0 (fixed kernel), or time on the wall, s (adaptive, left-point rule)
 S_IMPACTS = 1  # onsets of r > c_0
 S_FIRST_CONTACT = 2  # time of the first state with r > c_0 in the sub-window, s (-1: none)
