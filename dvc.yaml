@@ -1,38 +1,37 @@
-# The study pipeline: sample -> simulate -> analyze -> report, for the full study
-# (configs/study.yaml), the quick profile (configs/study-quick.yaml), the paper's studies
-# (configs/reproduction.yaml), a design review (configs/design-review.yaml) and the rare-event
-# verification (configs/rare-events.yaml).
-#   dvc repro                      everything (the full and reproduction studies take minutes,
-#                                  see README)
-#   dvc repro report@quick         the quick profile only (about two minutes)
-#   dvc repro report@reproduction  the paper's studies as Monte Carlo studies
-#   dvc repro report@design-review candidates, their envelopes and precision sampling (~1.5 min)
-#   dvc repro report@rare-events   subset simulation beside brute force (~2 min)
+# The study pipeline: sample -> simulate -> analyze -> report, for each study of `studies`
+# below: the full study, the quick profile (the main job), the paper's studies, a design review
+# and the rare-event verification (what each run costs: the README's table of studies).
+#   dvc repro                      everything
+#   dvc repro report@quick         the quick profile only
+#   dvc repro report@design-review candidates, their envelopes and precision sampling
 #   dvc exp run -S configs/study-quick.yaml:seed=1 report@quick   a parameter change, quick only
 # Each stage's deps include its own code; params list only the keys the stage reads.
-stages:
-  sample:
-    foreach:
+# The studies, each by its name (its data go to data/<name>/), its study file and the BHA files it
+# reads (bha checks that they are deps of the stages that run it).
+vars:
+  - studies:
       full: {study: configs/study.yaml, bha: configs/bha.yaml}
       quick: {study: configs/study-quick.yaml, bha: configs/bha.yaml}
       reproduction: {study: configs/reproduction.yaml, bha: configs/bha.yaml}
       design-review: {study: configs/design-review.yaml, bha: configs/bha.yaml}
       rare-events: {study: configs/rare-events.yaml, bha: configs/bha.yaml}
+stages:
+  sample:
+    foreach: ${studies}
     do:
       cmd: bha sample --study ${item.study}
       deps:
         - pipeline/__init__.py
-        - pipeline/provenance.py
         # the BHA files the study reads: its bha: and its candidates' (bha checks that they are here)
         - ${item.bha}
         - pipeline/stages/__init__.py
         - pipeline/stages/sample.py
-        - pipeline/sampling.py
         - pipeline/study
-        - pipeline/paper.py
-        - pipeline/vocabulary.py
         - pipeline/store
-        - pipeline/data_dictionary.py
+        - pipeline/reference/__init__.py
+        - pipeline/reference/data_dictionary.py
+        - pipeline/reference/paper.py
+        - pipeline/reference/vocabulary.py
         - pipeline/model/__init__.py
         - pipeline/model/config_input.py
         - pipeline/model/equations.py
@@ -54,47 +53,42 @@ stages:
       outs:
         - data/${key}/design.parquet
   simulate:
-    foreach:
-      full: {study: configs/study.yaml, bha: configs/bha.yaml}
-      quick: {study: configs/study-quick.yaml, bha: configs/bha.yaml}
-      reproduction: {study: configs/reproduction.yaml, bha: configs/bha.yaml}
-      design-review: {study: configs/design-review.yaml, bha: configs/bha.yaml}
-      rare-events: {study: configs/rare-events.yaml, bha: configs/bha.yaml}
+    foreach: ${studies}
     do:
       cmd: bha simulate --study ${item.study}
       deps:
         - data/${key}/design.parquet
         - pipeline/__init__.py
-        - pipeline/provenance.py
-        - pipeline/forking.py  # the sequential plan's module imports it (analyze and report decide on every core)
         # the BHA files the study reads: its bha: and its candidates' (bha checks that they are here)
         - ${item.bha}
         - pipeline/stages/__init__.py
         - pipeline/stages/simulate.py
-        - pipeline/batches.py
-        - pipeline/worker.py
-        - pipeline/rare.py
-        - pipeline/cluster.py
-        - pipeline/store
-        - pipeline/data_dictionary.py
-        - pipeline/sampling.py
+        - pipeline/execution/__init__.py
+        - pipeline/execution/batches.py
+        - pipeline/execution/cluster.py
+        - pipeline/execution/forking.py
+        - pipeline/execution/rare_events.py
+        - pipeline/execution/subset.py
+        - pipeline/execution/worker.py
         - pipeline/study
-        - pipeline/paper.py
-        - pipeline/vocabulary.py
+        - pipeline/store
+        - pipeline/reference/__init__.py
+        - pipeline/reference/data_dictionary.py
+        - pipeline/reference/paper.py
+        - pipeline/reference/vocabulary.py
         - pipeline/model
         # the sequential rules of a design review decide which realizations run
         - pipeline/analysis/__init__.py
         - pipeline/analysis/convergence.py
-        - pipeline/analysis/envelope_search.py
-        - pipeline/analysis/hazard.py
-        - pipeline/analysis/paired.py
         - pipeline/analysis/probabilities.py
-        - pipeline/analysis/rate_curve.py
-        - pipeline/analysis/rate_precision.py
-        - pipeline/analysis/rates.py
-        - pipeline/analysis/sequential.py
         - pipeline/analysis/sobol.py
-        - pipeline/analysis/subset.py
+        - pipeline/analysis/envelope/__init__.py
+        - pipeline/analysis/envelope/rate_curve.py
+        - pipeline/analysis/envelope/search.py
+        - pipeline/analysis/rates
+        - pipeline/analysis/review/__init__.py
+        - pipeline/analysis/review/paired.py
+        - pipeline/analysis/review/sequential.py
       params:
         - ${item.study}:
             - simulation
@@ -108,12 +102,7 @@ stages:
         - data/${key}/rare_events:
             persist: true
   analyze:
-    foreach:
-      full: {study: configs/study.yaml, bha: configs/bha.yaml}
-      quick: {study: configs/study-quick.yaml, bha: configs/bha.yaml}
-      reproduction: {study: configs/reproduction.yaml, bha: configs/bha.yaml}
-      design-review: {study: configs/design-review.yaml, bha: configs/bha.yaml}
-      rare-events: {study: configs/rare-events.yaml, bha: configs/bha.yaml}
+    foreach: ${studies}
     do:
       cmd: bha analyze --study ${item.study}
       deps:
@@ -121,16 +110,25 @@ stages:
         - data/${key}/results
         - data/${key}/rare_events
         - pipeline/__init__.py
-        - pipeline/provenance.py
-        - pipeline/forking.py
         # the BHA files the study reads: its bha: and its candidates' (bha checks that they are here)
         - ${item.bha}
         - pipeline/stages/__init__.py
         - pipeline/stages/analyze.py
-        - pipeline/store
-        - pipeline/data_dictionary.py
         - pipeline/analysis
-        # a review's worst members are replayed through the kernel, exactly as simulate ran them
+        - pipeline/study
+        - pipeline/store
+        - pipeline/reference/__init__.py
+        - pipeline/reference/data_dictionary.py
+        - pipeline/reference/paper.py
+        - pipeline/reference/vocabulary.py
+        # a review's worst members are replayed through the kernel, exactly as simulate ran them;
+        # the analysis tables' groups run on every core (forking)
+        - pipeline/execution/__init__.py
+        - pipeline/execution/cluster.py
+        - pipeline/execution/forking.py
+        - pipeline/execution/replay.py
+        - pipeline/execution/subset.py
+        - pipeline/execution/worker.py
         - pipeline/model/__init__.py
         - pipeline/model/config_input.py
         - pipeline/model/continuation.py
@@ -138,31 +136,20 @@ stages:
         - pipeline/model/kernel
         - pipeline/model/params.py
         - pipeline/model/solver.py
-        - pipeline/replay.py
-        - pipeline/cli_output.py
-        - pipeline/worker.py
-        - pipeline/cluster.py
-        - pipeline/sampling.py
-        - pipeline/study
-        - pipeline/paper.py
-        - pipeline/vocabulary.py
       params:
         - ${item.study}:
             - analysis
             - operation
       outs:
         - data/${key}/analysis
-        - data/${key}/metrics.json:
-            cache: false
         - data/${key}/plots:
             cache: false
+      metrics:
+        # every study's: dvc exp show, dvc metrics show and dvc metrics diff (--all: unchanged ones too)
+        - data/${key}/metrics.json:
+            cache: false
   report:
-    foreach:
-      full: {study: configs/study.yaml, bha: configs/bha.yaml}
-      quick: {study: configs/study-quick.yaml, bha: configs/bha.yaml}
-      reproduction: {study: configs/reproduction.yaml, bha: configs/bha.yaml}
-      design-review: {study: configs/design-review.yaml, bha: configs/bha.yaml}
-      rare-events: {study: configs/rare-events.yaml, bha: configs/bha.yaml}
+    foreach: ${studies}
     do:
       cmd: bha report --study ${item.study}
       deps:
@@ -171,37 +158,38 @@ stages:
         - data/${key}/results
         - data/${key}/trajectories
         - pipeline/__init__.py
-        - pipeline/provenance.py
-        - pipeline/forking.py
         # the BHA files the study reads: its bha: and its candidates' (bha checks that they are here)
         - ${item.bha}
         - pipeline/stages/__init__.py
         - pipeline/stages/report.py
-        - pipeline/store
-        - pipeline/data_dictionary.py
         - pipeline/report
+        - pipeline/study/__init__.py
+        - pipeline/study/load.py
+        - pipeline/study/schema.py
+        - pipeline/store
+        - pipeline/reference/__init__.py
+        - pipeline/reference/data_dictionary.py
+        - pipeline/reference/paper.py
+        - pipeline/reference/vocabulary.py
+        # the report's figures are drawn on every core (forking)
+        - pipeline/execution/__init__.py
+        - pipeline/execution/forking.py
         - pipeline/analysis/__init__.py
         - pipeline/analysis/convergence.py
-        - pipeline/analysis/design_review.py
-        - pipeline/analysis/envelope_search.py
-        - pipeline/analysis/hazard.py
-        - pipeline/analysis/paired.py
-        - pipeline/analysis/rate_curve.py
-        - pipeline/analysis/rate_precision.py
-        - pipeline/analysis/rates.py
-        - pipeline/analysis/sequential.py
         - pipeline/analysis/probabilities.py
         - pipeline/analysis/sobol.py
         - pipeline/analysis/summary.py
+        - pipeline/analysis/envelope/__init__.py
+        - pipeline/analysis/envelope/rate_curve.py
+        - pipeline/analysis/envelope/search.py
+        - pipeline/analysis/rates
+        - pipeline/analysis/review
         - pipeline/model/__init__.py
         - pipeline/model/config_input.py
         - pipeline/model/equations.py
         - pipeline/model/kernel
         - pipeline/model/params.py
         - pipeline/model/solver.py
-        - pipeline/study
-        - pipeline/paper.py
-        - pipeline/vocabulary.py
       outs:
         # in DVC's cache: dvc checkout and dvc exp apply bring back the report of the analysis
         # they bring back (a report outside the cache would stay as the last run left it)

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .harness import REPO_ROOT, _Driver
+from pipeline.bench.harness import REPO_ROOT, _Driver
 
 KERNEL_SOURCE = Path("pipeline") / "model" / "kernel" / "adaptive.py"
 
@@ -87,7 +87,7 @@ def lane_utilization(attempts: np.ndarray, width: int) -> float:
 
 def _case(realizations: int, t_end: float, rpm: float, seed: int):
     from pipeline.model import RunSettings, load_params
-    from pipeline.sampling import replicate_phases
+    from pipeline.study.sampling import replicate_phases
 
     params = load_params(overrides={"model.restoring_law": "bending", "operation.rpm": rpm})
     phases = replicate_phases(seed, "benchmark", realizations, t_end, params.excitation_collision_frequency,

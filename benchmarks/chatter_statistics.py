@@ -16,7 +16,7 @@ import numpy as np
 
 from pipeline.model import RunSettings, load_params, simulate_ensemble
 from pipeline.model.params import with_overrides
-from pipeline.sampling import replicate_phases
+from pipeline.study.sampling import replicate_phases
 
 QUANTITIES = ("contact_time_fraction_after_burn_in", "impact_count_after_burn_in", "r_max_after_burn_in",
               "v_max", "peak_contact_force_after_burn_in")

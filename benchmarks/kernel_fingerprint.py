@@ -22,7 +22,7 @@ import pandas as pd
 
 from pipeline.model import RunSettings, load_params, simulate_ensemble
 from pipeline.model.continuation import continue_ensemble
-from pipeline.sampling import replicate_phases
+from pipeline.study.sampling import replicate_phases
 
 #: realizations per case: two blocks of 32 lanes, the second one partly padded
 MEMBERS = 40

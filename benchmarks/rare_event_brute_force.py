@@ -20,9 +20,9 @@ import pandas as pd
 from pipeline.analysis.probabilities import wilson_interval
 from pipeline.model.params import MEDIUM_PRESETS, load_params, with_overrides
 from pipeline.model.solver import simulate_ensemble
-from pipeline.sampling import replicate_phases
-from pipeline.study import load_study
-from pipeline.worker import run_settings
+from pipeline.study.sampling import replicate_phases
+from pipeline.study.load import load_study
+from pipeline.execution.worker import run_settings
 
 BATCH = 20000  # realizations per kernel call: a few seconds each on 2 threads
 

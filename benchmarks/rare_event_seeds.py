@@ -14,12 +14,12 @@ import time
 import numpy as np
 from scipy import stats
 
-from pipeline.analysis.subset import equivalent_monte_carlo_samples, subset_simulation
+from pipeline.execution.subset import equivalent_monte_carlo_samples, subset_simulation
 from pipeline.model.params import MEDIUM_PRESETS, load_params, with_overrides
 from pipeline.model.solver import simulate_ensemble
-from pipeline.sampling import phase_count
-from pipeline.study import load_study
-from pipeline.worker import run_settings
+from pipeline.study.sampling import phase_count
+from pipeline.study.load import load_study
+from pipeline.execution.worker import run_settings
 
 
 def main(argv=None) -> int:

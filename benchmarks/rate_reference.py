@@ -6,7 +6,7 @@ For the paper's BHA in air (20 kN, f = 1 Hz) at several speeds, the onset rate o
 
 - **the study's way**: runs of 60 s (``members``) and of 300 s (``members // 4``) with 12
   sub-windows, the rate after the automatic burn-in by
-  :func:`pipeline.analysis.rates.scenario_rates`;
+  :func:`pipeline.analysis.rates.tables.scenario_rates`;
 - **the reference**: ``members // 4`` runs of 600 s, the rate after 120 s computed without the
   sub-window or hazard code, from the kernel's whole-run ``first_contact_time`` in plain numpy;
   beside it P(first contact within t of the 20 s start-up) and -ln(1 - P) / t at several t
@@ -31,10 +31,10 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from pipeline.analysis.rates import scenario_rates
+from pipeline.analysis.rates.tables import scenario_rates
 from pipeline.model import RunSettings, load_params, simulate_ensemble
 from pipeline.model.params import with_overrides
-from pipeline.sampling import replicate_phases
+from pipeline.study.sampling import replicate_phases
 
 SPEEDS = (44.0, 45.0, 46.0, 47.0)  # rpm: below the band where most collars touch at once (48 rpm)
 

@@ -38,7 +38,7 @@ scenarios:
   replicates: 400
   cases: {}
 
-# Each sweep and grid names the part of the paper it reproduces with its role (pipeline/paper.py):
+# Each sweep and grid names the part of the paper it reproduces with its role (pipeline/reference/paper.py):
 # the claims and the report find their data by role, whatever the group is called. The group
 # names are part of each scenario's name, hence of its seed: renaming one draws new sequences.
 sweeps:

@@ -1,5 +1,5 @@
 """``python -m pipeline`` is the ``bha`` command."""
 
-from .entry import run
+from .cli.entry import run
 
 raise SystemExit(run())

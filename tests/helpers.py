@@ -13,7 +13,7 @@ import pandas as pd
 import yaml
 
 from pipeline.store import StudyStore
-from pipeline.study import load_study
+from pipeline.study.load import load_study
 
 #: The repository root, and the tiny study files the pipeline tests run (tests/data/).
 REPO = Path(__file__).resolve().parents[1]
@@ -59,7 +59,7 @@ def edit_study(study_file: str | Path, edit: Callable[[dict], object]) -> None:
 def run_stage(stage: str, study_file: str, *extra: str) -> int:
     """``bha <stage> --study <study_file> [extra]`` in this process (progress bars off), as the
     command line runs it; returns the exit status."""
-    from pipeline.cli import main
+    from pipeline.cli.commands import main
 
     quiet_flag = ["--no-progress"] if stage in ("simulate", "extend") and "--no-progress" not in extra else []
     return main([stage, "--study", str(study_file), *quiet_flag, *extra])

@@ -12,7 +12,7 @@ from benchmarks.adaptive_profile import (
     lane_iterations,
     lane_utilization,
 )
-from benchmarks.harness import REPO_ROOT
+from pipeline.bench.harness import REPO_ROOT
 
 
 def _iterations_step_by_step(attempts, width):

@@ -26,8 +26,8 @@ def covered(path: Path, deps: set[str]) -> bool:
 @pytest.mark.parametrize("stage", sorted(STAGES))
 def test_each_stage_depends_on_exactly_the_code_it_runs(stage):
     # the stage module and the study schema whose object every stage receives (its methods run
-    # inside the stage); the command line itself (pipeline.cli) only parses and dispatches
-    closure = import_closure(f"pipeline.stages.{stage}", MODULES) | import_closure("pipeline.study", MODULES)
+    # inside the stage); the command line itself (pipeline.cli.commands) only parses and dispatches
+    closure = import_closure(f"pipeline.stages.{stage}", MODULES) | import_closure("pipeline.study.load", MODULES)
     files = {MODULES[name] for name in closure}
     deps = code_deps(stage)
     missing = sorted(p.relative_to(REPO).as_posix() for p in files if not covered(p, deps))
@@ -47,7 +47,7 @@ def test_no_import_cycle_and_no_stage_imports_another():
     for stage in stages:
         assert not (graph[stage] & (stages - {stage})), f"{stage} imports another stage"
     for name, targets in graph.items():
-        if not name.startswith("pipeline.stages") and name not in ("pipeline.cli", "pipeline.__main__"):
+        if not name.startswith("pipeline.stages") and name not in ("pipeline.cli.commands", "pipeline.__main__"):
             assert not any(t.startswith("pipeline.stages") for t in targets), f"{name} imports a stage"
     state = {}
 
@@ -87,13 +87,60 @@ def test_the_vocabulary_names_the_kernel_statuses():
     """The model defines the status words (it must not import the vocabulary, or a label change
     would rerun the simulation); the vocabulary's Status must say the same words, in order."""
     from pipeline.model.solver import STATUS_NAMES
-    from pipeline.vocabulary import Status
+    from pipeline.reference.vocabulary import Status
 
     assert list(STATUS_NAMES.values()) == [s.value for s in Status]
 
 
-def test_the_model_imports_nothing_above_it():
-    for name, path in MODULES.items():
-        if name.startswith("pipeline.model"):
-            above = {t for t in direct_imports(path, name, MODULES) if not t.startswith("pipeline.model")}
-            assert not above, f"{name} imports {sorted(above)} from a floor above the physics"
+#: The floors of pipeline/, from the ground up (docs/architecture.md draws them): a module may
+#: import its own floor and the floors below, never one above.
+FLOORS = (
+    ("pipeline", "pipeline.model"),  # the package's __init__ (its version) and the physics
+    ("pipeline.reference",),  # the words, the paper, the data dictionary
+    ("pipeline.study",),  # the study schema, loading it, the seeded designs
+    ("pipeline.store",),  # data/: layout, provenance, verified Parquet, the lock
+    ("pipeline.execution",),  # the worker, batches, cluster, rare-event runs, replays, forking
+    ("pipeline.analysis",),  # pure functions of tables
+    ("pipeline.report",),  # a pure view of the tables
+    ("pipeline.stages",),  # one module per dvc.yaml stage
+    ("pipeline.cli", "pipeline.bench", "pipeline.__main__"),  # the bha command
+)
+
+
+def floor_of(name: str) -> int:
+    """The floor of module ``name``: the floor of its longest prefix in :data:`FLOORS` (``pipeline``
+    itself is only the package's ``__init__``)."""
+    best = max(((len(prefix), floor) for floor, prefixes in enumerate(FLOORS) for prefix in prefixes
+                if name == prefix or ("." in prefix and name.startswith(prefix + "."))), default=None)
+    if best is None:
+        raise AssertionError(f"{name} is on no floor of FLOORS: add its package there")
+    return best[1]
+
+
+def imports_upward(graph: dict[str, set[str]]) -> list[str]:
+    return sorted(f"{name} imports {target}" for name, targets in graph.items() for target in targets
+                  if floor_of(target) > floor_of(name))
+
+
+def test_no_module_imports_a_floor_above_its_own():
+    graph = {name: direct_imports(path, name, MODULES) for name, path in MODULES.items()}
+    assert not imports_upward(graph)
+
+
+def test_the_floor_check_refuses_an_upward_import():
+    # the check above must be able to fail: the physics importing the store, a store module
+    # importing the analysis, and a module on no floor are all refused
+    assert imports_upward({"pipeline.model.solver": {"pipeline.store.files"}}) == [
+        "pipeline.model.solver imports pipeline.store.files"]
+    assert imports_upward({"pipeline.store.layout": {"pipeline.analysis.identity"}})
+    assert not imports_upward({"pipeline.analysis.identity": {"pipeline.store.layout"}})
+    with pytest.raises(AssertionError, match="on no floor"):
+        floor_of("pipeline.somewhere_new")
+
+
+def test_the_package_root_holds_only_its_init_main_and_packages():
+    root = REPO / "pipeline"
+    modules = sorted(p.name for p in root.glob("*.py"))
+    assert modules == ["__init__.py", "__main__.py"], modules
+    assert {p.name for p in root.iterdir() if p.is_dir() and (p / "__init__.py").exists()} == {
+        prefix.split(".")[1] for floor in FLOORS for prefix in floor if prefix.count(".") == 1 and "__" not in prefix}

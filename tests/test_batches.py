@@ -1,4 +1,4 @@
-"""Tasks of several parts (pipeline/batches.py): consecutive chunks share kernel calls, and the
+"""Tasks of several parts (pipeline/execution/batches.py): consecutive chunks share kernel calls, and the
 parts they write are the bytes that a task per part writes; a bad part of a task writes none.
 
 The reference bytes (the tiny study with every part its own task) are built once per session."""
@@ -10,13 +10,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import pipeline.batches as batches
+import pipeline.execution.batches as batches
 import pipeline.stages.simulate as simulate_stage
-from pipeline.batches import BatchTask, batch_ranges, part_ranges, split_output
-from pipeline.cluster import ClusterError
+from pipeline.execution.batches import BatchTask, batch_ranges, part_ranges, split_output
+from pipeline.execution.cluster import ClusterError
 from pipeline.stages.simulate import ChunkTask, task_key
-from pipeline.study import load_study
-from pipeline.worker import ChunkOutput
+from pipeline.study.load import load_study
+from pipeline.execution.worker import ChunkOutput
 
 from tests.conftest import build_once
 from tests.helpers import quiet, run_stage, write_study

@@ -6,11 +6,11 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks.baseline_kernel import run_baseline
-from pipeline.cli import main
+from pipeline.bench.baseline_kernel import run_baseline
+from pipeline.cli.commands import main
 from pipeline.model import RunSettings, load_params, simulate_ensemble
 from pipeline.model.solver import summarize
-from pipeline.sampling import replicate_phases
+from pipeline.study.sampling import replicate_phases
 
 
 # The paper law starts on its circular orbit (r = 10.9 mm): from rest it would cross r = s_0,
@@ -74,7 +74,7 @@ def test_scipy_reference_agrees_with_the_kernel():
     """solve_ivp (RK45, rtol 1e-8) on the readable reference equations and the production kernel
     at dt = 1e-5 s reach the same final state over 2 s off the wall (no contact, so no Hertz
     stiffness): the two differ by the integrators' errors, ~1e-9 m, far below any physics change."""
-    from benchmarks.scipy_reference import solve_with_scipy
+    from pipeline.bench.scipy_reference import solve_with_scipy
 
     params = load_params()
     phases = replicate_phases(8, "test", 1, 2.0, params.excitation_collision_frequency)
@@ -100,7 +100,7 @@ def test_an_exported_revision_runs_the_driver_on_its_own_code(tmp_path):
     import subprocess
     import sys
 
-    from benchmarks.harness import REPO_ROOT, export_revision
+    from pipeline.bench.harness import REPO_ROOT, export_revision
 
     short = export_revision("HEAD", tmp_path)
     assert short and (tmp_path / "pipeline" / "model" / "solver.py").is_file()
@@ -116,7 +116,7 @@ def test_bench_against_a_revision_the_driver_cannot_time_is_one_line(capsys):
     export takes what the revision has, and the failed import comes back as one line naming it."""
     import subprocess
 
-    from benchmarks.harness import REPO_ROOT
+    from pipeline.bench.harness import REPO_ROOT
 
     roots = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-list", "--max-parents=0", "HEAD"],
                            capture_output=True, text=True).stdout.split()

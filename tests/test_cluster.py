@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.cluster import SCHEDULER_VARIABLE, code_identity, scheduler_address
+from pipeline.execution.cluster import SCHEDULER_VARIABLE, code_identity, scheduler_address
 from pipeline.model.params import ConfigError
 from pipeline.stages.simulate import run_simulate
-from pipeline.study import load_study
+from pipeline.study.load import load_study
 from tests.helpers import REPO, command, data_columns, edit_study, quiet, read_results, run_stage, store_of
 
 STUDY = "configs/study-tiny.yaml"

@@ -16,8 +16,8 @@ import pandas as pd
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from pipeline import entry
-from pipeline.cli import main
+from pipeline.cli import entry
+from pipeline.cli.commands import main
 from pipeline.model.params import parse_override
 from tests.helpers import command, one_line_error
 from tests.test_study_refusals import MAX_MESSAGE, refused
@@ -163,7 +163,7 @@ def test_ctrl_c_during_the_imports_is_one_line(monkeypatch, capsys):
     real_import = builtins.__import__
 
     def interrupted(name, globals=None, locals=None, fromlist=(), level=0):
-        if name == "cli" and level == 1:
+        if name == "commands" and level == 1:
             raise KeyboardInterrupt
         return real_import(name, globals, locals, fromlist, level)
 

@@ -13,7 +13,7 @@ import pytest
 from pipeline.model.params import with_overrides
 from pipeline.model.continuation import continue_ensemble
 from pipeline.model.solver import RunSettings, simulate_ensemble
-from pipeline.sampling import phases_from_seed
+from pipeline.study.sampling import phases_from_seed
 
 #: 33 members: one whole block of the fixed kernel and one padded one
 MEMBERS = 33

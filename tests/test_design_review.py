@@ -19,18 +19,18 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.analysis.design_review import COMPARISON_EVENTS, comparison_tables
-from pipeline.analysis.envelope_search import look_schedule
-from pipeline.analysis.paired import precision_looks
+from pipeline.analysis.review.tables import COMPARISON_EVENTS, comparison_tables
+from pipeline.analysis.envelope.search import look_schedule
+from pipeline.analysis.review.paired import precision_looks
 from pipeline.analysis.probabilities import wilson_interval
-from pipeline.analysis.sequential import plan_realizations, results_plan
+from pipeline.analysis.review.sequential import plan_realizations, results_plan
 from pipeline.model.params import ConfigError, load_params
-from pipeline.sampling import build_design
+from pipeline.study.sampling import build_design
 from pipeline.stages import simulate as simulate_stage
-from pipeline.batches import part_ranges
+from pipeline.execution.batches import part_ranges
 from pipeline.stages.simulate import ChunkTask, run_simulate
 from pipeline.store import StudyStore
-from pipeline.study import load_study
+from pipeline.study.load import load_study
 from tests.helpers import REPO, edit_study, one_line_error, quiet, run_stage, run_stages, stamps, write_study
 
 STUDY = "configs/study-tiny-review.yaml"
@@ -217,8 +217,8 @@ def test_the_plan_decided_on_every_core_is_the_plan_decided_alone(reference, mon
     order."""
     import pickle
 
-    from pipeline import forking
-    from pipeline.analysis.design_review import design_review_tables
+    from pipeline.execution import forking
+    from pipeline.analysis.review.tables import design_review_tables
 
     monkeypatch.setattr(forking, "cores", lambda: 2)  # forked processes, even on one core
     study, design, held = reference.study, reference.design, reference.held
@@ -233,7 +233,7 @@ def test_the_plan_decided_on_every_core_is_the_plan_decided_alone(reference, mon
         assert_bit_identical(from_forks[name].reset_index(drop=True), in_order[name].reset_index(drop=True), name)
     # what went wrong first: a severity measure that crossed a process was a copy, and the code
     # asked `is PROBABILITY`, so a copied probability measure took a target of 2 as a rate
-    from pipeline.analysis.rate_curve import PROBABILITY, RATE
+    from pipeline.analysis.envelope.rate_curve import PROBABILITY, RATE
 
     copied = pickle.loads(pickle.dumps(PROBABILITY))
     assert copied is not PROBABILITY and copied == PROBABILITY and copied != RATE
@@ -542,7 +542,7 @@ def test_the_probability_curve_table(reference):
     assumes P rises with rpm), each point's P and Wilson interval recomputed from the members the
     results hold, its classification read off the interval, and the safe intervals and unsafe
     bands partitioning the lattice with only interval-safe speeds in the safe ones."""
-    from pipeline.analysis.design_review import PROBABILITY_CURVE_TABLE_COLUMNS
+    from pipeline.analysis.review.tables import PROBABILITY_CURVE_TABLE_COLUMNS
 
     curve, bands = reference.tables["envelope_curve"], reference.tables["envelope_bands"]
     assert "envelope" not in reference.tables and "envelope_points" not in reference.tables

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pipeline.dvc_deps import dvc_stages, undeclared_inputs
-from pipeline.study import load_study
+from pipeline.cli.dvc_deps import dvc_stages, undeclared_inputs
+from pipeline.study.load import load_study
 from tests.helpers import REPO, STAGES, one_line_error, run_stage, write_study
 from tests.test_dvc_pipeline import dvc_project, write_dvc_yaml
 

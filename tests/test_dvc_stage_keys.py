@@ -1,22 +1,27 @@
-"""dvc.yaml's stage lists name every study by its own ``name:`` (its data go to data/<name>/, so a
-key that differs from the name makes DVC look for outputs that never appear), the four stage lists
-are the same, and every study's metrics file is declared (so ``dvc exp show`` and ``dvc metrics
-diff`` cover it)."""
+"""dvc.yaml names its studies once, in the top-level ``vars``: every stage runs each of them, each
+by its own ``name:`` (its data go to data/<name>/, so a key that differs from the name makes DVC
+look for outputs that never appear), and the analyze stage declares each study's metrics file (so
+``dvc exp show`` and ``dvc metrics diff`` cover it)."""
 
 import yaml
 
+from pipeline.cli.dvc_deps import dvc_stages
 from tests.helpers import REPO
 
 
-def test_every_stage_key_is_its_studys_name_and_every_study_is_declared():
+def test_every_stage_runs_each_study_of_the_one_list_under_its_own_name():
     pipeline = yaml.safe_load((REPO / "dvc.yaml").read_text())
-    lists = {name: stage["foreach"] for name, stage in pipeline["stages"].items()}
-    assert set(lists) == {"sample", "simulate", "analyze", "report"}
-    first = lists["sample"]
-    for name, items in lists.items():
-        assert items == first, f"the {name} stage's foreach differs from sample's"
-    for key, item in first.items():
+    (variables,) = pipeline["vars"]
+    studies = variables["studies"]
+    assert set(pipeline["stages"]) == {"sample", "simulate", "analyze", "report"}
+    for name, stage in pipeline["stages"].items():
+        assert stage["foreach"] == "${studies}", f"the {name} stage does not run the one study list"
+    for key, item in studies.items():
         study = yaml.safe_load((REPO / item["study"]).read_text())
         assert study["name"] == key, f"{item['study']}: name {study['name']!r} is not its stage key {key!r}"
         assert (REPO / item["bha"]).exists(), item["bha"]
-        assert f"data/{key}/metrics.json" in pipeline["metrics"], f"data/{key}/metrics.json is not under metrics:"
+    resolved = dvc_stages(REPO / "dvc.yaml")
+    assert set(resolved) == {f"{stage}@{key}" for stage in pipeline["stages"] for key in studies}
+    for key in studies:
+        metrics = [next(iter(m)) for m in resolved[f"analyze@{key}"]["metrics"]]
+        assert metrics == [f"data/{key}/metrics.json"], metrics

@@ -14,8 +14,8 @@ import pandas as pd
 import pytest
 import yaml
 
-from pipeline.cli import main
-from pipeline.extend import next_horizon, not_stationary, set_simulation_keys
+from pipeline.cli.commands import main
+from pipeline.cli.extend import next_horizon, not_stationary, set_simulation_keys
 from pipeline.model.config_input import ConfigError
 from pipeline.model.solver import MAX_SUB_WINDOWS
 from pipeline.store.layout import StudyStore
@@ -234,7 +234,7 @@ def test_a_flow_style_simulation_is_refused_before_anything_runs(extend_project,
 def test_a_second_extend_of_the_same_study_is_refused_while_one_runs(extend_project, capsys):
     """Two `bha extend` at once would both edit the file between rounds: the second is refused,
     naming the first, and changes nothing."""
-    from pipeline.extend import EXTEND_LOCK
+    from pipeline.cli.extend import EXTEND_LOCK
     from pipeline.store.lock import study_lock
 
     text = Path(STUDY).read_text()

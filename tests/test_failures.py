@@ -15,9 +15,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipeline.cli import main
+from pipeline.cli.commands import main
 from pipeline.stages.simulate import run_simulate
-from pipeline.study import load_study
+from pipeline.study.load import load_study
 from tests.helpers import command, data_columns, edit_study, quiet, read_results, run_stages, store_of
 
 STUDY = "configs/study-tiny.yaml"

@@ -1,4 +1,4 @@
-"""pipeline.forking: the pieces of a stage on every core, in forked processes. The results are
+"""pipeline.execution.forking: the pieces of a stage on every core, in forked processes. The results are
 the pieces' own, in order; an exception (a KeyboardInterrupt too) comes back as it was raised; a
 process that dies is an error, not a wait without end (multiprocessing.Pool hung on both)."""
 
@@ -9,7 +9,7 @@ from concurrent.futures.process import BrokenProcessPool
 import numpy as np
 import pytest
 
-from pipeline import forking
+from pipeline.execution import forking
 
 
 @pytest.fixture(autouse=True)
@@ -74,7 +74,7 @@ def test_the_analysis_tables_are_the_same_in_one_process_and_on_two(tiny_finishe
     from pipeline.analysis.study_tables import analyze_tables
     from pipeline.model.params import load_params
     from pipeline.store import StudyStore
-    from pipeline.study import load_study
+    from pipeline.study.load import load_study
 
     monkeypatch.chdir(tiny_finished)  # reads only: the tables are compared in memory
     study_file = "configs/study-tiny.yaml"

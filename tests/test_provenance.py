@@ -1,6 +1,6 @@
 """The fingerprint of the code that decides a result: derived from the worker's
 imports, so every module on the path from a design row to its quantities is in it (the
-phase-sequence draw of pipeline/sampling.py included), with the versions of numpy, numba and
+phase-sequence draw of pipeline/study/sampling.py included), with the versions of numpy, numba and
 llvmlite; a code edit changes it, a documentation edit does not; a part of other code is
 recomputed."""
 
@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from pipeline import provenance
-from pipeline.provenance import NOT_DECIDING, code_digest, code_fingerprint, result_modules
+from pipeline.store import provenance
+from pipeline.store.provenance import NOT_DECIDING, code_digest, code_fingerprint, result_modules
 from tests.helpers import REPO
 
 
@@ -25,12 +25,12 @@ def test_the_result_code_is_what_importing_the_worker_loads():
     import sys
 
     loaded = json.loads(subprocess.run(
-        [sys.executable, "-c", "import json, sys, pipeline.worker; "
+        [sys.executable, "-c", "import json, sys, pipeline.execution.worker; "
          "print(json.dumps(sorted(m for m in sys.modules if m == 'pipeline' or m.startswith('pipeline.'))))"],
         capture_output=True, text=True, check=True, cwd=REPO).stdout)
     modules = result_modules()
     assert set(loaded) == set(modules) | set(NOT_DECIDING)
-    assert {"pipeline.worker", "pipeline.sampling", "pipeline.model.kernel", "pipeline.model.solver",
+    assert {"pipeline.execution.worker", "pipeline.study.sampling", "pipeline.model.kernel", "pipeline.model.solver",
             "pipeline.model.params", "pipeline.model.continuation"} <= set(modules)
     assert all(reason for reason in NOT_DECIDING.values())
 
@@ -51,13 +51,13 @@ def test_an_edit_of_the_phase_draw_changes_the_fingerprint_and_a_docstring_does_
     root = _copy(tmp_path)
     before = code_fingerprint(root)
     assert before == code_fingerprint(REPO / "pipeline")
-    _edit(root / "sampling.py", '"""The realization seed of one realization', '"""The seed of one realization')
+    _edit(root / "study/sampling.py", '"""The realization seed of one realization', '"""The seed of one realization')
     assert code_fingerprint.__wrapped__(root) == before, "a docstring edit keeps the fingerprint"
-    _edit(root / "sampling.py", "def phases_from_seed(", "def _unused():\n    return 1\n\n\ndef phases_from_seed(")
+    _edit(root / "study/sampling.py", "def phases_from_seed(", "def _unused():\n    return 1\n\n\ndef phases_from_seed(")
     assert code_fingerprint.__wrapped__(root) != before, "an edit of the phase draw's module changes it"
 
 
-@pytest.mark.parametrize("module", ["worker.py", "model/params.py", "model/kernel/fixed.py", "model/kernel/layout.py"])
+@pytest.mark.parametrize("module", ["execution/worker.py", "model/params.py", "model/kernel/fixed.py", "model/kernel/layout.py"])
 def test_an_edit_anywhere_on_the_path_changes_the_fingerprint(tmp_path, module):
     root = _copy(tmp_path)
     before = code_fingerprint.__wrapped__(root)
@@ -67,11 +67,11 @@ def test_an_edit_anywhere_on_the_path_changes_the_fingerprint(tmp_path, module):
 
 def test_a_new_module_imported_by_the_worker_joins_the_fingerprint(tmp_path):
     root = _copy(tmp_path)
-    (root / "newstep.py").write_text("SCALE = 1.0\n")
-    _edit(root / "worker.py", "from .sampling import", "from .newstep import SCALE  # noqa: F401\nfrom .sampling import")
-    assert "pipeline.newstep" in result_modules(root)
+    (root / "execution/newstep.py").write_text("SCALE = 1.0\n")
+    _edit(root / "execution/worker.py", "from ..study.sampling import", "from .newstep import SCALE  # noqa: F401\nfrom ..study.sampling import")
+    assert "pipeline.execution.newstep" in result_modules(root)
     before = code_fingerprint.__wrapped__(root)
-    (root / "newstep.py").write_text("SCALE = 2.0\n")
+    (root / "execution/newstep.py").write_text("SCALE = 2.0\n")
     assert code_fingerprint.__wrapped__(root) != before
 
 

@@ -21,8 +21,8 @@ from scipy import stats
 from pipeline.model.params import ConfigError, load_params, with_overrides
 from pipeline.model.solver import RunSettings, simulate_ensemble
 from pipeline.stages.simulate import run_simulate
-from pipeline.study import load_study
-from pipeline.worker import MarginTask, compute_margins
+from pipeline.study.load import load_study
+from pipeline.execution.worker import MarginTask, compute_margins
 from tests.helpers import copy_project, edit_study, quiet, run_stage, store_of, write_study
 
 STUDY = "configs/study-tiny-rare.yaml"
@@ -158,11 +158,11 @@ def test_an_interrupted_rare_event_leaves_no_estimate_and_the_rerun_gives_the_sa
             raise KeyboardInterrupt
         return compute_margins(task)
 
-    monkeypatch.setattr("pipeline.rare.compute_margins", interrupted)
+    monkeypatch.setattr("pipeline.execution.rare_events.compute_margins", interrupted)
     with pytest.raises(KeyboardInterrupt):
         run_simulate(study, STUDY, scheduler="synchronous", progress=False, log=quiet)
     assert not store_of(STUDY).rare_event_path("ds-309").exists()
-    monkeypatch.setattr("pipeline.rare.compute_margins", compute_margins)  # (undo() would also undo the chdir)
+    monkeypatch.setattr("pipeline.execution.rare_events.compute_margins", compute_margins)  # (undo() would also undo the chdir)
     run_simulate(study, STUDY, scheduler="synchronous", progress=False, log=quiet)
     assert store_of(STUDY).rare_event_path("ds-309").read_bytes() == reference
 
@@ -182,7 +182,7 @@ def test_the_report_shows_the_ideal_ratio_and_copes_without_it():
     """The rare-event table shows the ideal ratio beside the measured one; a NaN (an estimate
     that did not reach the event) is a dash, and a table from before the column still renders."""
     from pipeline.report.rare_sections import rare_section
-    from pipeline.vocabulary import DASH
+    from pipeline.reference.vocabulary import DASH
 
     def cells(frame):
         section = rare_section({"rare_events": frame})
@@ -204,7 +204,7 @@ def _repeat_paths(n=3):
 def test_repeats_are_independent_and_pooled_by_analyze(rare_copy):
     """Three repeats with seeds of their own (repeat 0's is the seed of the estimate before
     repeats existed); analyze's estimate is their mean, and the same bits come from threads."""
-    from pipeline.sampling import realization_seed
+    from pipeline.study.sampling import realization_seed
 
     study = load_study(STUDY)
     store = store_of(STUDY)
@@ -232,7 +232,7 @@ def test_an_interrupted_second_repeat_keeps_the_first_and_analyze_waits(rare_cop
     only, to the bits of the uninterrupted run, which ran all three in lockstep (one batch of
     kernel runs per chain step of the three): a repeat's estimate does not depend on the
     repeats run beside it."""
-    import pipeline.rare as rare_events
+    import pipeline.execution.rare_events as rare_events
 
     study = load_study(STUDY)
     references = [path.read_bytes() for path in _repeat_paths()]

@@ -14,12 +14,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.analysis.rates import RATE_COLUMNS, RATE_COLUMN_UNITS, scenario_rates
-from pipeline.cli import main
+from pipeline.analysis.rates.tables import RATE_COLUMNS, RATE_COLUMN_UNITS, scenario_rates
+from pipeline.cli.commands import main
 from pipeline.model.params import with_overrides
 from pipeline.model.solver import SUB_WINDOW_COLUMNS, RunSettings, simulate_ensemble, sub_window_column
-from pipeline.sampling import phases_from_seed
-from pipeline.study import load_study
+from pipeline.study.sampling import phases_from_seed
+from pipeline.study.load import load_study
 from tests.conftest import finished_project
 from tests.helpers import edit_study, run_stages, write_study
 from tests.test_study_refusals import refused
@@ -235,7 +235,7 @@ def _curve_members(lattice, n, seed):
 
 
 def _rate_of(prefix, level):
-    from pipeline.analysis.rates import first_event_rate
+    from pipeline.analysis.rates.tables import first_event_rate
 
     return first_event_rate(_Study("auto", 600.0, 12), prefix.reset_index(drop=True), "contact", level)[0]
 
@@ -244,8 +244,8 @@ def test_the_curve_finds_both_critical_bands_without_assuming_monotonicity():
     """On a 30-60 rpm lattice the constructed curve is above the 5/h target exactly at 39-41 and
     54-56 rpm. Both bands come back, bounded by safe speeds, with the safe intervals between them;
     a bisection would have seen only the ends (30 and 60 rpm, both safe) and called it all safe."""
-    from pipeline.analysis.rate_curve import search_curve
-    from pipeline.analysis.envelope_search import rpm_lattice
+    from pipeline.analysis.envelope.rate_curve import search_curve
+    from pipeline.analysis.envelope.search import rpm_lattice
 
     lattice = rpm_lattice(30.0, 60.0, 1.0)
     members = _curve_members(lattice, 256, seed=100)
@@ -268,7 +268,7 @@ def test_the_curve_finds_both_critical_bands_without_assuming_monotonicity():
 def test_the_curve_replays_and_asks_only_where_a_point_is_undecided():
     """With members only for the first look everywhere, the curve asks for a second look only at
     undecided speeds; given more, the points decided at the first look keep their numbers."""
-    from pipeline.analysis.rate_curve import search_curve
+    from pipeline.analysis.envelope.rate_curve import search_curve
 
     lattice = [36.0, 38.0, 40.0, 50.0]
     full = _curve_members(lattice, 256, seed=200)

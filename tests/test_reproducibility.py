@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from pipeline.model import RunSettings, load_params, simulate_ensemble
-from pipeline.sampling import replicate_phases
+from pipeline.study.sampling import replicate_phases
 from tests.helpers import REPO, run_stages
 from tests.reference_values import RELATIVE_TOLERANCE, differences, load_reference, tiny_results
 

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.cli import main
+from pipeline.cli.commands import main
 from pipeline.model.params import load_params
 from pipeline.model.solver import RunSettings, simulate_ensemble
 from pipeline.stages import simulate as simulate_stage

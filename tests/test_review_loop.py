@@ -18,11 +18,11 @@ import pytest
 
 from pipeline.analysis.conclusions import conclusions_table
 from pipeline.analysis.study_tables import MAX_METRIC_SCENARIOS, metrics
-from pipeline.cli import main
+from pipeline.cli.commands import main
 from pipeline.report import render
 from pipeline.store import StudyStore
-from pipeline.study import load_study
-from pipeline.vocabulary import DASH
+from pipeline.study.load import load_study
+from pipeline.reference.vocabulary import DASH
 from tests.helpers import one_line_error, run_stages
 
 STUDY = "configs/study-tiny.yaml"
@@ -116,7 +116,7 @@ HOLD_LOCK = """
 import sys, time
 from pipeline.store import StudyStore
 from pipeline.study import load_study
-from pipeline.vocabulary import DASH
+from pipeline.reference.vocabulary import DASH
 store = StudyStore(load_study(sys.argv[1]), sys.argv[1])
 with store.lock("bha analyze", log=lambda m: None):
     print("held", flush=True)

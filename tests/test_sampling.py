@@ -7,7 +7,7 @@ import zlib
 import numpy as np
 import pytest
 
-from pipeline.sampling import (
+from pipeline.study.sampling import (
     phase_count,
     phases_from_seed,
     realization_seed,

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.cli import main
+from pipeline.cli.commands import main
 from tests.helpers import data_columns, edit_study, one_line_error, read_results, run_stages
 from tests.test_study_refusals import refused
 

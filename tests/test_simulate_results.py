@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 
 from pipeline.stages.simulate import run_simulate
-from pipeline.study import load_study
+from pipeline.study.load import load_study
 from tests.helpers import command, data_columns, edit_study, quiet, read_results, run_stage, store_of
 
 STUDY = "configs/study-tiny.yaml"
@@ -40,7 +40,7 @@ def test_results_identical_across_chunking_and_workers(tiny_copy):
     # a different seed draws different collision sequences
     other = load_study(STUDY).model_copy(update={"seed": 8})
     from pipeline.model.params import load_params
-    from pipeline.sampling import build_design
+    from pipeline.study.sampling import build_design
 
     assert not np.array_equal(build_design(other, load_params(other.bha_path)).seed, store.read_design()[0].seed)
 

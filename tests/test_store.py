@@ -14,12 +14,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.cli import main
+from pipeline.cli.commands import main
 from pipeline.stages import analyze as analyze_stage
 from pipeline.analysis.study_tables import failure_verdicts
 from pipeline.stages.simulate import plan_ranges, run_simulate
 from pipeline.store import StudyStore, write_table
-from pipeline.study import load_study
+from pipeline.study.load import load_study
 from tests.helpers import (REPO, command, data_columns, edit_study, one_line_error, quiet, read_results,
                            run_stages, stamps, store_of)
 

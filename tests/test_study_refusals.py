@@ -20,10 +20,10 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from pipeline.cli import main
+from pipeline.cli.commands import main
 from pipeline.model.params import ConfigError, load_params
 from pipeline.stages.sample import DESIGN_BYTES_PER_REALIZATION, check_design_memory, design_size
-from pipeline.study import load_study
+from pipeline.study.load import load_study
 from tests.helpers import REPO, edit_study, one_line_error, write_study
 
 STUDY = "configs/study-tiny.yaml"
@@ -248,7 +248,7 @@ def test_memory_bombs_stay_bounded_in_a_real_process(project):
     limit = "import resource; resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30)); "
     for argv in (["sample", "--study", "configs/bomb.yaml"],
                  ["trajectory", "--t-end", "1e5", "--dt", "1e-4", "--every", "1", "--out", "data/t.parquet"]):
-        code = (f"{limit}import sys; from pipeline.cli import main; sys.exit(main({json.dumps(argv)}))")
+        code = (f"{limit}import sys; from pipeline.cli.commands import main; sys.exit(main({json.dumps(argv)}))")
         start = time.perf_counter()
         run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                              env={**os.environ, "PYTHONPATH": str(REPO)})

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.cli import main
+from pipeline.cli.commands import main
 from pipeline.report.style import figure_style
 from pipeline.store import read_metadata
 

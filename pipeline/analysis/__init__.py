@@ -15,12 +15,7 @@ Nothing here reads or writes files, starts dask or plots. Failed members are cou
 table; which of them a probability counts is :func:`.probabilities.event_outcomes`' rule.
 """
 
-from .convergence import (
-    default_sizes,
-    meets_target,
-    probability_convergence,
-    sobol_convergence,
-)
+from .convergence import default_sizes, meets_target, probability_convergence, sobol_convergence
 from .probabilities import (
     EVENTS,
     event_outcomes,

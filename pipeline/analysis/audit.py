@@ -12,7 +12,7 @@ import math
 
 import pandas as pd
 
-from ..paper import Role
+from ..reference.paper import Role
 from .probabilities import require_columns
 
 AUDIT_COLUMNS = ["case", "law", "medium", "stepping", "dt", "quantity", "value", "change", "converged"]

@@ -14,7 +14,15 @@ import math
 
 import pandas as pd
 
-from ..vocabulary import EVENTS, HEADLINE_EVENTS, QUANTITIES, format_probability, law_label, parameter, quantity
+from ..reference.vocabulary import (
+    EVENTS,
+    HEADLINE_EVENTS,
+    QUANTITIES,
+    format_probability,
+    law_label,
+    parameter,
+    quantity,
+)
 from .sobol import outside_unit_interval
 from .summary import scenario_labels
 

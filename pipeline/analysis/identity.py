@@ -13,14 +13,8 @@ import math
 
 import pandas as pd
 
+from ..reference.data_dictionary import IDENTITY_COLUMNS, OWN_WINDOW_TABLES
 from ..study.schema import ENVELOPE_GROUP
-
-#: The identity columns, in the order they follow ``scenario``.
-IDENTITY_COLUMNS = ("candidate", "case", "rpm", "weight_on_bit", "medium", "window_s")
-
-#: Tables that count their own window (rates start at each scenario's own burn-in): they get
-#: every identity column but ``window_s``.
-OWN_WINDOW_TABLES = frozenset({"rates", "stationary_shares", "rate_survival", "rate_comparison", "verdicts"})
 
 #: The scenario name of the Sobol design's rows (one per parameter sample, every point varies).
 SENSITIVITY = "sensitivity"

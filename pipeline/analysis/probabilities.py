@@ -20,9 +20,9 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..vocabulary import EVENTS as EVENT_WORDS
-from ..vocabulary import FAILURE_STATUSES as _FAILURES
-from ..vocabulary import Status
+from ..reference.vocabulary import EVENTS as EVENT_WORDS
+from ..reference.vocabulary import FAILURE_STATUSES as _FAILURES
+from ..reference.vocabulary import Status
 
 #: The status of a member whose quantities are valid.
 STATUS_OK = Status.OK.value
@@ -48,7 +48,7 @@ def _indicator(columns: tuple[str, ...]) -> Callable[[pd.DataFrame], pd.Series]:
 
 
 #: Event name -> function of the results table returning one bool per member (row), built from
-#: the definitions of :data:`pipeline.vocabulary.EVENTS`. ``backward_whirl_in_contact`` is the
+#: the definitions of :data:`pipeline.reference.vocabulary.EVENTS`. ``backward_whirl_in_contact`` is the
 #: backward whirl that matters for drilling (on the wall during the analysis window); plain
 #: ``backward_whirl`` also counts orbits that wind backwards about the centre off the wall.
 EVENTS: dict[str, Callable[[pd.DataFrame], pd.Series]] = {

@@ -17,23 +17,13 @@ import numpy as np
 import pandas as pd
 
 from ..model.solver import RunSettings
-from ..paper import Role
-from ..vocabulary import HEADLINE_EVENTS
-from . import (
-    audit,
-    claims,
-    conclusions,
-    convergence,
-    crossing,
-    envelope,
-    identity,
-    probabilities,
-    sobol,
-    summary,
-    verdicts,
-)
-from .design_review import design_review_tables
-from .rare_events import rare_event_tables
+from ..reference.paper import Role
+from ..reference.vocabulary import HEADLINE_EVENTS
+from . import audit, conclusions, convergence, identity, probabilities, sobol, summary, verdicts
+from .reproduction import claims, crossing
+from .envelope import table as envelope
+from .review.tables import design_review_tables
+from .rare_events.tables import rare_event_tables
 
 #: The per-scenario sections of a report show at most this many scenarios: a reproduction study
 #: has hundreds of generated scenarios, which its own sections show by role.
@@ -215,7 +205,7 @@ def sobol_tables(study, results: pd.DataFrame) -> dict[str, pd.DataFrame]:
         return {"sobol": table}
 
 
-from .rates import rate_tables  # noqa: E402  (after the tables it builds on)
+from .rates.tables import rate_tables  # noqa: E402  (after the tables it builds on)
 
 
 def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFrame | None = None,
@@ -226,9 +216,9 @@ def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFra
     decisions on ``results`` when the caller has them (:meth:`.sequential.ResultsPlan.decided_for`).
 
     The tables that depend on no other table but the probabilities and scenarios are computed
-    in independent groups on every core (:func:`pipeline.forking.fork_map`); the tables come back
+    in independent groups on every core (:func:`pipeline.execution.forking.fork_map`); the tables come back
     in one order whatever the cores."""
-    from ..forking import fork_map
+    from ..execution.forking import fork_map
 
     options = study.analysis
     tables: dict[str, pd.DataFrame] = {"settings": settings_table(study, base_params),

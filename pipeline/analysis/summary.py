@@ -21,10 +21,10 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..vocabulary import parameter
+from ..reference.vocabulary import parameter
 from .probabilities import EVENTS, ok_mask, require_columns
 
-#: The events the scenario view carries (definitions: ``pipeline.vocabulary.EVENTS``).
+#: The events the scenario view carries (definitions: ``pipeline.reference.vocabulary.EVENTS``).
 SUMMARY_EVENTS = ("contact_after_burn_in", "contact", "backward_whirl", "backward_whirl_in_contact")
 
 #: Quantities whose q05, q50 (with interval) and q95 :func:`point_summary` reports.

@@ -6,7 +6,7 @@ queries in one line.
 - :func:`verdict_table`: one row per candidate, case and rate event: the rate per hour of
   drilling with its interval, the ratio to the baseline's with its interval, the verdict and
   P(event within the exposure). Every number is copied from ``rates`` and ``rate_comparison``
-  (:mod:`pipeline.analysis.rates`), so the first screen and the rate section show one number per
+  (:mod:`pipeline.analysis.rates.tables`), so the first screen and the rate section show one number per
   quantity.
 
 Pure functions of the study, its base BHA and the other analysis tables.

@@ -12,14 +12,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING
 
-from .params import (
-    BhaParams,
-    ConfigError,
-    DerivedQuantities,
-    config_keys,
-    load_params,
-    with_overrides,
-)
+from .params import BhaParams, ConfigError, DerivedQuantities, config_keys, load_params, with_overrides
 
 if TYPE_CHECKING:  # what the names below are (and what the import graph checks see)
     from .equations import equations_of_motion, generalized_forces

@@ -20,7 +20,14 @@ import numpy as np
 
 from . import kernel as K
 from .params import BhaParams
-from .solver import ContinuationState, EnsembleResult, RunSettings, _integrate, _phase_arrays, member_param_column
+from .solver import (
+    ContinuationState,
+    EnsembleResult,
+    RunSettings,
+    _integrate,
+    _phase_arrays,
+    member_param_column,
+)
 
 
 def rebuild_state(settings: RunSettings, members: Sequence[BhaParams], phases: Sequence[np.ndarray],

@@ -21,13 +21,7 @@ from typing import Any, Literal, Mapping
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .config_input import (  # noqa: F401 (re-exported: the model's errors and its file reader)
-    MAX_CONFIG_BYTES,
-    ConfigError,
-    one_line,
-    read_yaml_mapping,
-    short_repr,
-)
+from .config_input import MAX_CONFIG_BYTES, ConfigError, one_line, read_yaml_mapping, short_repr
 
 #: Restoring-force laws (docs/model.md section 4).
 RESTORING_LAWS = ("bending", "paper")

@@ -28,7 +28,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..analysis.summary import scenario_labels  # noqa: F401 (re-exported: the report's scenario names)
-from ..vocabulary import DASH, format_probability, parameter  # noqa: F401 (format_probability: re-exported)
+from ..reference.vocabulary import DASH, format_probability, parameter  # noqa: F401 (format_probability: re-exported)
 
 #: CSS pixels per inch: a figure is shown at its own size, ``width_in * CSS_DPI`` pixels wide (an
 #: SVG's natural size is its size in points at 96 px per inch).
@@ -225,7 +225,7 @@ _QUEUE: list | None = None
 
 
 def _draw_queue() -> None:
-    """Make and draw every queued figure, on every core (:func:`pipeline.forking.fork_map`).
+    """Make and draw every queued figure, on every core (:func:`pipeline.execution.forking.fork_map`).
 
     A forked process holds the frames each ``make`` reads, so nothing is pickled but the URI
     coming back; each figure is made and drawn there by the same code under the same rcParams,
@@ -234,7 +234,7 @@ def _draw_queue() -> None:
     short ones fill the cores at the end."""
     from functools import partial
 
-    from ..forking import fork_map
+    from ..execution.forking import fork_map
 
     queue = sorted(_QUEUE, key=lambda item: item[2] != "png")  # stable: otherwise in page order
     _QUEUE.clear()

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.patches import Circle, Rectangle
 
-from ..vocabulary import DASH
+from ..reference.vocabulary import DASH
 from .cells import HtmlTable, embed_figure, is_missing, labelled, table
 from .style import figure_style
 

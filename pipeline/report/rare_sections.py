@@ -4,7 +4,7 @@ estimate of the same event, with the realizations each needed; every repeat; the
 thresholds and acceptance rates, and every level against the plain sample of the same scenario
 where that sample resolves it (a flagged estimate says so first). Every number comes from the
 analysis tables ``rare_events``, ``rare_event_repeats`` and ``rare_event_levels``
-(:mod:`pipeline.analysis.rare_events`).
+(:mod:`pipeline.analysis.rare_events.tables`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ..vocabulary import DASH, EVENTS
+from ..reference.vocabulary import DASH, EVENTS
 from .cells import HtmlTable, embed_figure, is_missing, num, table
 from .style import figure_style, log_ticks
 

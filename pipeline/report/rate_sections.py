@@ -6,7 +6,7 @@ rate is missing; the candidates' rate ratios; the log-survival of first-event ti
 straight line for a constant hazard, the fitted rate drawn over it); and the severity-against-rpm
 curve of the envelope's points with the bands above the rate target shaded. Every number comes
 from the analysis tables ``rates``, ``rate_comparison``, ``rate_survival`` and
-``stationary_shares`` (:mod:`pipeline.analysis.rates`).
+``stationary_shares`` (:mod:`pipeline.analysis.rates.tables`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ..vocabulary import DASH, EVENTS
+from ..reference.vocabulary import DASH, EVENTS
 from .cells import HtmlTable, embed_figure, is_missing, labelled, num, table
 from .review_sections import VERDICT_COLOURS
 from .style import MAX_WIDTH, figure_style, log_ticks

@@ -2,7 +2,7 @@
 
 The tables stay in SI (m, N, s) with rpm and Hz where the parameter's key names them
 (``operation.rpm``, ``excitation.collision_frequency``); millimetres, rpm and kN appear only on the
-axes, with the words and scales of :mod:`pipeline.vocabulary`. Each function returns an open
+axes, with the words and scales of :mod:`pipeline.reference.vocabulary`. Each function returns an open
 Figure; whoever embeds it closes it (:func:`pipeline.report.cells.embed_figure` does, right after
 saving it). Every figure is drawn inside :func:`.style.figure_style` (a local context: the global
 rcParams stay as they are; fonts >= 9 pt) and is at most :data:`.style.MAX_WIDTH` wide; panels
@@ -13,7 +13,7 @@ The inputs (contract of the reproduction tables):
 - the scenario view (:func:`pipeline.analysis.summary.scenario_view`): one row per scenario,
   ``scenario, group, role, medium, law, parameter, value, parameter2, value2, dt, ..., n,
   n_failed``, ``p_E, p_E_low, p_E_high`` for the events E and the quantiles ``x_max_q05 ...
-  r_max_q95`` (m); a figure selects its rows by role (:class:`pipeline.paper.Role`);
+  r_max_q95`` (m); a figure selects its rows by role (:class:`pipeline.reference.paper.Role`);
 - ``crossings``: ``role, group, medium, law, parameter, estimate, low, high, status, paper_value``;
 - ``envelope``: ``weight_on_bit, rpm_estimate, rpm_conservative, rpm_optimistic, target, note``;
 - ``audit``: ``case, law, medium, dt, quantity, value, change, converged``;
@@ -42,19 +42,11 @@ import seaborn as sns
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from ..paper import OPERATING_POINT, Role
-from ..vocabulary import EVENTS as EVENT_WORDS
-from ..vocabulary import HEADLINE_EVENTS, KN, MM, column_display, law_label, parameter
+from ..reference.paper import OPERATING_POINT, Role
+from ..reference.vocabulary import EVENTS as EVENT_WORDS
+from ..reference.vocabulary import HEADLINE_EVENTS, KN, MM, column_display, law_label, parameter
 from .study_figures import _ordered
-from .style import (
-    MAX_WIDTH,
-    SMALL_PT,
-    figure_style,
-    label_width,
-    log_ticks,
-    subplots_wrapped,
-    wrap_columns,
-)
+from .style import MAX_WIDTH, SMALL_PT, figure_style, label_width, log_ticks, subplots_wrapped, wrap_columns
 
 LAWS: tuple[str, ...] = ("bending", "paper")
 MEDIA: tuple[str, ...] = ("air", "mud")

@@ -2,8 +2,8 @@
 sweeps with their critical values (Figs. 10-11), the regime map with the operating envelope,
 the time-step audit and the horizon check. They are rendered when the analysis made any of
 their tables. Each function formats what the analysis computed and finds its rows by role
-(:class:`pipeline.paper.Role`); the paper's findings and headings come from
-:data:`pipeline.paper.ROLES`, the words and units from :mod:`pipeline.vocabulary`.
+(:class:`pipeline.reference.paper.Role`); the paper's findings and headings come from
+:data:`pipeline.reference.paper.ROLES`, the words and units from :mod:`pipeline.reference.vocabulary`.
 """
 
 from __future__ import annotations
@@ -15,27 +15,11 @@ import numpy as np
 import pandas as pd
 
 from ..analysis.summary import scenario_view
-from ..paper import MONTE_CARLO_NOTE, ROLES, Role
-from ..vocabulary import (
-    DASH,
-    EVENTS,
-    QUANTITIES,
-    VERDICTS,
-    column_display,
-    law_label,
-    parameter,
-)
+from ..reference.paper import MONTE_CARLO_NOTE, ROLES, Role
+from ..reference.vocabulary import DASH, EVENTS, QUANTITIES, VERDICTS, column_display, law_label, parameter
 from . import reproduction_figures as rf
 from . import study_figures as sf
-from .cells import (
-    HtmlTable,
-    embed_figure,
-    format_probability,
-    is_missing,
-    num,
-    table,
-    yes_no,
-)
+from .cells import HtmlTable, embed_figure, format_probability, is_missing, num, table, yes_no
 from .study_sections import settings_of
 
 #: The tables whose presence turns the reproduction sections on.
@@ -44,7 +28,7 @@ VERDICT_CLASSES = {"agrees": "v-agrees", "disagrees": "v-disagrees", "inconclusi
                    "not testable": "v-not-testable"}
 MAX_HORIZON_SCENARIOS = 8
 
-# the words of the events and quantities these sections name (pipeline.vocabulary)
+# the words of the events and quantities these sections name (pipeline.reference.vocabulary)
 P_AFTER = EVENTS["contact_after_burn_in"].short
 P_CONTACT = EVENTS["contact"].short
 P_BACKWARD = EVENTS["backward_whirl"].short

@@ -3,7 +3,7 @@ paired differences and one line per scenario), the operating envelope of each ca
 with the safe region shaded and the operating point marked, and its table) and where each
 precision-sampled scenario stopped. Every number comes from the analysis tables ``comparison``,
 ``comparison_medians``, ``envelope``, ``envelope_points`` and ``precision``
-(:mod:`pipeline.analysis.design_review`).
+(:mod:`pipeline.analysis.review.tables`).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ..analysis.design_review import scenario_answers
-from ..vocabulary import DASH, EVENTS, column_display
+from ..analysis.review.tables import scenario_answers
+from ..reference.vocabulary import DASH, EVENTS, column_display
 from .decision_sections import VERDICT_COLOURS
 from .cells import HtmlTable, embed_figure, is_missing, num, table
 from .style import MAX_WIDTH, figure_style

@@ -34,7 +34,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from ..analysis.sobol import outside_unit_interval
-from ..vocabulary import (
+from ..reference.vocabulary import (
     EVENTS,
     HEADLINE_EVENTS,
     QUANTITIES,

@@ -2,7 +2,7 @@
 convergence, failed members and trajectories. Each function takes the analysis tables (and, for
 the pictures of members, the results and trajectories) and returns what its part of the template
 needs; it formats and draws, and every number it shows comes from a table of
-:mod:`pipeline.analysis.study_tables`. Words and units come from :mod:`pipeline.vocabulary`.
+:mod:`pipeline.analysis.study_tables`. Words and units come from :mod:`pipeline.reference.vocabulary`.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Any, Mapping
 import pandas as pd
 
 from ..analysis.sobol import outside_unit_interval
-from ..vocabulary import DASH, EVENTS, QUANTITIES, STATUS_MEANINGS, Status, parameter, quantity
+from ..reference.vocabulary import DASH, EVENTS, QUANTITIES, STATUS_MEANINGS, Status, parameter, quantity
 from . import study_figures as sf
 from .cells import (
     HtmlTable,

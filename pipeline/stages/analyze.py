@@ -17,15 +17,10 @@ from __future__ import annotations
 
 import pandas as pd
 
-from ..analysis.study_tables import (
-    analyze_tables,
-    failure_verdicts,
-    metrics,
-    plot_tables,
-)
-from ..analysis.sequential import results_plan
+from ..analysis.study_tables import analyze_tables, failure_verdicts, metrics, plot_tables
+from ..analysis.review.sequential import results_plan
 from ..model.params import load_params
-from ..replay import replay_members
+from ..execution.replay import replay_members
 from ..store import StudyStore, display_path
 
 
@@ -66,7 +61,7 @@ def run_analyze(study, study_file, log=print) -> dict[str, pd.DataFrame]:
         tables = analyze_tables(study, results.frame, base, design, rare, store.study_file, decided)
         worst = worst_to_draw(tables)
         if worst:
-            # the kernel replays them exactly (pipeline.replay); the report draws them
+            # the kernel replays them exactly (pipeline.execution.replay); the report draws them
             log(f"replaying {len(worst)} worst member{'s' if len(worst) != 1 else ''} for the report")
             tables["worst_trajectories"] = replay_members(study, design, worst, base)
         store.write_analysis(tables, {"design_hash": digest, "results_hash": results.digest})

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..analysis.sequential import results_plan
+from ..analysis.review.sequential import results_plan
 from ..report.render import render_report
 from ..store import StudyStore
 

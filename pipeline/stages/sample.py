@@ -11,7 +11,7 @@ from __future__ import annotations
 import pandas as pd
 
 from ..model.params import ConfigError, load_params
-from ..sampling import build_design
+from ..study.sampling import build_design
 from ..store import StudyStore
 
 #: Peak memory of building a design, bytes per realization: 634 MB peak RSS for 163,864

@@ -31,14 +31,14 @@ import time
 import numpy as np
 import pandas as pd
 
-from ..cluster import ClusterError, check_workers, code_identity, connect, scheduler_address
+from ..execution.cluster import ClusterError, check_workers, code_identity, connect, scheduler_address
 from ..model.params import load_params
 from ..model.compilation import compile_kernels, series_allowed
 from ..model.continuation import check_continuable
-from ..provenance import code_fingerprint
+from ..store.provenance import code_fingerprint
 # the worker's side: re-exported, so that the stage's tasks and their functions are found here
-from ..worker import ChunkOutput, ChunkTask, compute_chunk, member_params, run_settings  # noqa: F401
-from ..batches import BatchTask, batch_ranges, realizations_of, split_output
+from ..execution.worker import ChunkOutput, ChunkTask, compute_chunk, member_params, run_settings  # noqa: F401
+from ..execution.batches import BatchTask, batch_ranges, realizations_of, split_output
 from ..store import StoreError, StudyStore, display_path
 from ..store.end_states import read_end_states, write_end_states
 from ..store.files import joined
@@ -201,7 +201,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
                     if ranges:
                         log(f"round {rounds} done: the sequential rules ask for "
                             f"{int((needed & ~held).sum())} more realizations")
-                from ..rare import run_rare_events
+                from ..execution.rare_events import run_rare_events
 
                 rare = run_rare_events(study, store, design, digest, execute, base, simulation, chunk_size, log)
             finished = True
@@ -213,7 +213,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
                 "realizations_run": int(written),
                 "rare_event_realizations": int(rare),
                 "chunks_run": chunks,
-                "tasks_run": tasks_run,  # chunks gathered into shared kernel calls (pipeline/batches.py)
+                "tasks_run": tasks_run,  # chunks gathered into shared kernel calls (pipeline/execution/batches.py)
                 "rounds": rounds,
                 "chunk_size": int(chunk_size),
                 "wall_seconds": time.perf_counter() - start,
@@ -266,7 +266,7 @@ FRICTION_ANGLE_KEY = "contact.friction_angle_deg"
 
 def kernels_needed(tasks: list) -> set[tuple[str, bool]]:
     """The ``(stepping, series)`` kernels the tasks' kernel calls will use: one call per stepping
-    of a chunk (:func:`pipeline.worker.compute_chunk`), the series when every member of the call
+    of a chunk (:func:`pipeline.execution.worker.compute_chunk`), the series when every member of the call
     allows it. A rare-event batch, which carries no design rows, runs its study's stepping."""
     needed = set()
     for task in tasks:
@@ -350,8 +350,8 @@ def _duration(seconds: float) -> str:
 
 
 def _needed(study, design: pd.DataFrame, results: pd.DataFrame | None) -> np.ndarray:
-    """The design rows a sequential design needs now (pipeline/analysis/sequential.py)."""
-    from ..analysis.sequential import plan_realizations
+    """The design rows a sequential design needs now (pipeline/analysis/review/sequential.py)."""
+    from ..analysis.review.sequential import plan_realizations
 
     return plan_realizations(study, design, results).needed
 

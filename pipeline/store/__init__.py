@@ -40,8 +40,18 @@ from typing import TYPE_CHECKING
 from .errors import StoreError, StudyLocked, display_path
 
 if TYPE_CHECKING:  # what the names below are (and what the import graph checks see)
-    from .files import (FORMAT_VERSION, METADATA_KEY, design_hash, frame_digest, json_digest, read_metadata,
-                        read_table, read_trajectory_file, write_table, write_trajectory_file)
+    from .files import (
+        FORMAT_VERSION,
+        METADATA_KEY,
+        design_hash,
+        frame_digest,
+        json_digest,
+        read_metadata,
+        read_table,
+        read_trajectory_file,
+        write_table,
+        write_trajectory_file,
+    )
     from .layout import SAMPLING_KEYS, PartInfo, Results, ResultsScan, StudyStore, results_hash
 
 #: every other name of the store and the module it comes from, imported on first use: the

@@ -78,7 +78,7 @@ def _jsonable(value: Any) -> Any:
 
 def write_table(frame: pd.DataFrame, path: str | Path, metadata: dict, units: dict[str, str] | None = None) -> str:
     """Write ``frame`` to ``path`` atomically with ``metadata`` and its content digest; ``units``
-    (column -> unit, :mod:`pipeline.data_dictionary`) go into each field's Parquet metadata under
+    (column -> unit, :mod:`pipeline.reference.data_dictionary`) go into each field's Parquet metadata under
     ``unit`` (``pyarrow.parquet.read_schema(path).field(name).metadata``). The digest is of the
     values only: a unit changes no digest.
 

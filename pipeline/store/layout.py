@@ -36,7 +36,7 @@ from .files import (
     write_table,
     write_text_atomic,
 )
-from ..provenance import code_fingerprint
+from .provenance import code_fingerprint
 from .result_schema import result_problem
 from .end_states import STATE_NAME, lineage_hash, read_end_state_document, state_name
 from .lock import study_lock
@@ -45,7 +45,7 @@ from .lock import study_lock
 def column_units(table: str, columns) -> dict[str, str]:
     """Each column's unit from the data dictionary (a column it does not know gets none; a test
     keeps the dictionary complete)."""
-    from ..data_dictionary import unit
+    from ..reference.data_dictionary import unit
 
     units = {}
     for name in columns:
@@ -533,7 +533,7 @@ class StudyStore:
         held[scan.covered()] = True
         wanted = np.ones(len(design), dtype=bool) if needed is None else np.asarray(needed, dtype=bool)
         if (wanted & ~held).any():
-            what = "the design's" if needed is None else "the sequential rules' (pipeline/analysis/sequential.py)"
+            what = "the design's" if needed is None else "the sequential rules' (pipeline/analysis/review/sequential.py)"
             raise StoreError(self.results_dir, f"holds {int((wanted & held).sum())} of {what} "
                              f"{int(wanted.sum())} realizations", remedy)
         return scan.parts

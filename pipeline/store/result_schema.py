@@ -98,7 +98,7 @@ def result_problem(table: pd.DataFrame, rows: pd.DataFrame, t_end: float, sub_wi
         if not _kind_ok(table[column], kind):
             return f"column {column} is {table[column].dtype}, not of kind {kind}"
     status = table["status"].astype(str)
-    from ..vocabulary import Status
+    from ..reference.vocabulary import Status
 
     known = {s.value for s in Status}
     if not status.isin(known).all():

@@ -7,36 +7,7 @@ simulation is chunked and scheduled, and what the analysis reports. One seed dri
 
 Errors are :class:`~pipeline.model.params.ConfigError`: one message with the file, the key and
 the rule, raised before anything runs. The schema is :mod:`.schema`, loading and the rules that
-need the whole study :mod:`.load`.
+need the whole study :mod:`.load`, the seeded draws of a design :mod:`.sampling`. This
+``__init__`` imports nothing: the worker imports :mod:`.sampling`, and the code fingerprint must
+not hold the schema.
 """
-
-from .load import check_analysis_window, load_study, slowest_rpm, study_as_dict
-from .schema import (
-    AUDIT_GROUP,
-    NOT_SWEPT,
-    SCHEDULER_WORDS,
-    SOBOL_QUANTITIES,
-    Analysis,
-    Audit,
-    Axis,
-    Distribution,
-    Execution,
-    Grid,
-    Scenario,
-    Scenarios,
-    ScenarioSpec,
-    Sensitivity,
-    Simulation,
-    Study,
-    Sweep,
-    check_scheduler,
-    confined_path,
-    project_root,
-)
-
-__all__ = [
-    "AUDIT_GROUP", "NOT_SWEPT", "SCHEDULER_WORDS", "SOBOL_QUANTITIES", "Analysis", "Audit", "Axis", "Distribution",
-    "Execution", "Grid", "Scenario", "ScenarioSpec", "Scenarios", "Sensitivity", "Simulation", "Study", "Sweep",
-    "check_analysis_window", "check_scheduler", "confined_path", "load_study", "project_root", "slowest_rpm",
-    "study_as_dict",
-]

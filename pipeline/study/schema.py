@@ -28,13 +28,8 @@ from pydantic import (
     model_validator,
 )
 
-from ..model.params import (
-    DEFAULT_MAX_STEP,
-    ConfigError,
-    _suggest,
-    short_repr,
-)
-from ..paper import ROLES, Role
+from ..model.params import DEFAULT_MAX_STEP, ConfigError, _suggest, short_repr
+from ..reference.paper import ROLES, Role
 
 
 def project_root() -> Path:
@@ -109,7 +104,7 @@ class Simulation(_Section):
     dt: float = Field(1e-4, gt=0, allow_inf_nan=False)  # s
     # s, start of the analysis window of the *_after_burn_in columns; "auto": that window starts at
     # min(20 s, T/2) (solver.DEFAULT_BURN_IN) and the rates start at the earliest sub-window
-    # boundary after which the run is found stationary (pipeline/analysis/rates.py)
+    # boundary after which the run is found stationary (pipeline/analysis/rates/tables.py)
     burn_in: float | Literal["auto"] = 20.0
     # K equal sub-windows of [0, T] in which the kernel also counts contacts, impacts and
     # sustained backward whirl: the stationarity tests compare them, and a rate can start at any
@@ -237,9 +232,9 @@ class Analysis(_Section):
         return _distinct(value, "the quantities")
 
 
-#: The events a precision target or an envelope may name (pipeline.vocabulary.EVENTS).
+#: The events a precision target or an envelope may name (pipeline.reference.vocabulary.EVENTS).
 def _known_event(name: str) -> str:
-    from ..vocabulary import EVENTS
+    from ..reference.vocabulary import EVENTS
 
     if name not in EVENTS:
         raise ValueError(f"unknown event '{name}'{_suggest(name, list(EVENTS))}")
@@ -251,8 +246,8 @@ class Precision(_Section):
     event's Wilson half-width is at most ``half_width``, and (with ``relative_half_width``) every
     onset rate of ``rate_events`` is known to +-``relative_half_width`` of itself, or until
     ``max_replicates`` are spent. The looks are the fixed schedule batch, 2 batch, ...,
-    max_replicates, so the result is deterministic for a seed (pipeline/analysis/paired.py,
-    ``precision_stop``; pipeline/analysis/rate_precision.py)."""
+    max_replicates, so the result is deterministic for a seed (pipeline/analysis/review/paired.py,
+    ``precision_stop``; pipeline/analysis/rates/precision.py)."""
 
     half_width: float | None = Field(None, gt=0, lt=0.5)  # of the window probabilities of ``events``
     relative_half_width: float | None = Field(None, gt=0, lt=1)  # of the onset rates of ``rate_events``
@@ -289,7 +284,7 @@ RARE_EVENT_MARGINS = {"contact": "r_max", "contact_after_burn_in": "r_max_after_
 
 class RareEvent(_Section):
     """A small probability by subset simulation on the standard-normal image of the collision
-    sequence (pipeline/analysis/subset.py), beside the scenario's plain Monte Carlo estimate."""
+    sequence (pipeline/execution/subset.py), beside the scenario's plain Monte Carlo estimate."""
 
     event: str = "contact_after_burn_in"
     method: Literal["subset"] = "subset"
@@ -401,7 +396,7 @@ class RpmRange(_Section):
 
     def points(self) -> list[float]:
         """The lattice low, low + resolution, ..., high (rev/min), rounded to 1e-9 rpm so that
-        40.000000001 prints and compares as 40 (pipeline.analysis.envelope_search.rpm_lattice)."""
+        40.000000001 prints and compares as 40 (pipeline.analysis.envelope.search.rpm_lattice)."""
         count = int(round((self.high - self.low) / self.resolution))
         return [float(v) for v in np.round(self.low + self.resolution * np.arange(count + 1), 9)]
 
@@ -413,7 +408,7 @@ class OperatingPoint(_Section):
 
 class RateTarget(_Section):
     """An envelope's target as a rate: the first-event hazard per hour of ``event`` after the
-    burn-in (pipeline/analysis/rates.py) must stay at or below ``rate_per_hour``."""
+    burn-in (pipeline/analysis/rates/tables.py) must stay at or below ``rate_per_hour``."""
 
     event: Literal["contact", "backward_whirl"] = "contact"
     rate_per_hour: float = Field(gt=0, allow_inf_nan=False)  # 1/h
@@ -425,10 +420,10 @@ class Envelope(_Section):
     ``method: curve`` (the default): the severity curve, every lattice speed's rate per hour
     (a rate ``target: {event, rate_per_hour}``) or P(``event``) (a probability ``target``) with
     more replicates only where a point is undecided, and the safe rpm intervals and unsafe bands
-    it gives, assuming nothing about how risk varies with rpm (pipeline/analysis/rate_curve.py).
+    it gives, assuming nothing about how risk varies with rpm (pipeline/analysis/envelope/rate_curve.py).
     ``method: bisection`` (a probability target only): the largest speed with P(event) <= target
     by a sequential bisection, which assumes P rises with rpm and checks it at one look of every
-    speed first; where the check fails it gives no limit (pipeline/analysis/envelope_search.py)."""
+    speed first; where the check fails it gives no limit (pipeline/analysis/envelope/search.py)."""
 
     medium: str = "air"
     set: dict[str, Any] = Field(default_factory=dict)
@@ -555,7 +550,7 @@ def _check_role(role: str | None, parameters: tuple[str, ...], allowed: tuple[st
 class Sweep(_Section):
     """One BHA key over a list of values, for each medium and restoring law (a paper study).
 
-    ``role`` names the part of the paper the sweep reproduces (:class:`pipeline.paper.Role`):
+    ``role`` names the part of the paper the sweep reproduces (:class:`pipeline.reference.paper.Role`):
     the claims and the report find their data by it, whatever the sweep is called.
     """
 
@@ -649,7 +644,7 @@ class ScenarioSpec:
     value: float = float("nan")
     parameter2: str = ""
     value2: float = float("nan")
-    role: str = ""  # the part of the paper it reproduces (pipeline.paper.Role), "" for none
+    role: str = ""  # the part of the paper it reproduces (pipeline.reference.paper.Role), "" for none
     stepping: str = ""  # "fixed" or "adaptive"; "" for the study's simulation.stepping
     candidate: str = ""  # the candidate design, "" in a study without candidates
     sequence: str = ""  # the sequential unit it belongs to ("" when all its replicates run)

@@ -15,10 +15,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.analysis.claims import CLAIMS, claims_table, sustained_whirl_summary
-from pipeline.analysis.claims import evaluate as evaluate_test
-from pipeline.analysis.crossing import BOUND_SPANS, OUTSIDE_SWEEP, crossing, crossings_table
-from pipeline.vocabulary import VERDICTS
+from pipeline.analysis.reproduction.claims import CLAIMS, claims_table, sustained_whirl_summary
+from pipeline.analysis.reproduction.claims import evaluate as evaluate_test
+from pipeline.analysis.reproduction.crossing import BOUND_SPANS, OUTSIDE_SWEEP, crossing, crossings_table
+from pipeline.reference.vocabulary import VERDICTS
 from tests.analysis.test_reproduction import members, scenario_table, view_of
 
 FREQUENCIES = (0.2, 1.0, 5.0)

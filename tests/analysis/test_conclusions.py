@@ -9,7 +9,7 @@ import pytest
 
 from pipeline.analysis.conclusions import CONCLUSION_COLUMNS, MAX_NAMED_SCENARIOS, conclusions_table
 from pipeline.analysis.summary import scenario_labels
-from pipeline.vocabulary import EVENTS, HEADLINE_EVENTS, QUANTITIES, format_probability
+from pipeline.reference.vocabulary import EVENTS, HEADLINE_EVENTS, QUANTITIES, format_probability
 
 
 def probability_rows(scenario: str, successes: int, trials: int, events=HEADLINE_EVENTS):

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.analysis.envelope_search import (
+from pipeline.analysis.envelope.search import (
     BASIS_ESTIMATE,
     BASIS_INTERVAL,
     BASIS_NO_TRIALS,

@@ -1,4 +1,4 @@
-"""Rates per hour after a burn-in (pipeline.analysis.hazard): the Garwood interval against
+"""Rates per hour after a burn-in (pipeline.analysis.rates.hazard): the Garwood interval against
 tabulated values and by the simulated coverage of censored first events after a burn-in, the
 hazard table against a brute-force count, the level and power of the stationarity tests (first
 events, and over-dispersed per-member counts), the automatic burn-in on a constructed transient,
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pipeline.analysis.hazard import (
+from pipeline.analysis.rates.hazard import (
     SECONDS_PER_HOUR,
     HazardTable,
     auto_burn_in,

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
-from pipeline.analysis.level_check import MIN_PLAIN_EVENTS, check_levels, check_summary, lognormal_interval
-from pipeline.analysis.subset import subset_simulation
+from pipeline.analysis.rare_events.level_check import MIN_PLAIN_EVENTS, check_levels, check_summary, lognormal_interval
+from pipeline.execution.subset import subset_simulation
 
 SEEDS = range(10)
 PLAIN = 20_000  # plain members: about 28 below the two-mode event, enough to check the last level

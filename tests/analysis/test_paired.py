@@ -1,4 +1,4 @@
-"""Paired comparison statistics and the sequential precision rule (pipeline.analysis.paired):
+"""Paired comparison statistics and the sequential precision rule (pipeline.analysis.review.paired):
 Newcombe's paired interval against a published example, coverage of every interval by
 simulation, the gain of pairing over independent samples, verdicts, and the stopping rule's
 schedule, prefix property and coverage."""
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pipeline.analysis.paired import (
+from pipeline.analysis.review.paired import (
     MIN_PAIRS_FOR_BOOTSTRAP,
     _first_look_meeting,
     independent_difference_interval,

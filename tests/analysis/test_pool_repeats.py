@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pipeline.analysis.rare_events import pool_repeats
-from pipeline.analysis.subset import subset_simulation
+from pipeline.analysis.rare_events.tables import pool_repeats
+from pipeline.execution.subset import subset_simulation
 
 
 def test_pooled_numbers_against_a_direct_computation():

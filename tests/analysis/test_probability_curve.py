@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 from scipy.stats import binomtest
 
-from pipeline.analysis.envelope_search import rpm_lattice
-from pipeline.analysis.rate_curve import PROBABILITY, curve_columns, probability_row, search_curve
+from pipeline.analysis.envelope.search import rpm_lattice
+from pipeline.analysis.envelope.rate_curve import PROBABILITY, curve_columns, probability_row, search_curve
 
 TARGET = 0.1
 

@@ -14,8 +14,8 @@ import pytest
 from pydantic import ValidationError
 from scipy.stats import chi2
 
-from pipeline.analysis.paired import precision_looks
-from pipeline.analysis.rate_precision import rate_precision_stop, relative_half_width
+from pipeline.analysis.review.paired import precision_looks
+from pipeline.analysis.rates.precision import rate_precision_stop, relative_half_width
 from pipeline.study.schema import Precision
 
 HORIZON = 100.0  # s, every member's end

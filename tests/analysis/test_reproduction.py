@@ -3,7 +3,7 @@ and intervals and the scenario view over the study's one probability table, the 
 crossing of a known population, the operating envelope of a grid built to have a known limit,
 the time-step audit of a converged and a non-converged case, and the claims' verdicts on views
 built to agree, disagree, overlap or lack the scenarios. Every capability finds its rows by the
-role a study gives its sweep (pipeline.paper.Role), never by the sweep's name."""
+role a study gives its sweep (pipeline.reference.paper.Role), never by the sweep's name."""
 
 import math
 
@@ -15,15 +15,15 @@ from hypothesis import strategies as st
 from scipy.stats import norm
 
 from pipeline.analysis.audit import AUDIT_COLUMNS, timestep_audit
-from pipeline.analysis.claims import CLAIMS as TABLE_CLAIMS
-from pipeline.analysis.claims import CLAIMS_COLUMNS, claims_table, combine_verdicts
-from pipeline.analysis.claims import evaluate as evaluate_test
-from pipeline.analysis.crossing import CROSSINGS_COLUMNS, crossing, crossings_table
-from pipeline.analysis.envelope import ENVELOPE_COLUMNS, operating_envelope
+from pipeline.analysis.reproduction.claims import CLAIMS as TABLE_CLAIMS
+from pipeline.analysis.reproduction.claims import CLAIMS_COLUMNS, claims_table, combine_verdicts
+from pipeline.analysis.reproduction.claims import evaluate as evaluate_test
+from pipeline.analysis.reproduction.crossing import CROSSINGS_COLUMNS, crossing, crossings_table
+from pipeline.analysis.envelope.table import ENVELOPE_COLUMNS, operating_envelope
 from pipeline.analysis.probabilities import scenario_probabilities
 from pipeline.analysis.summary import median_interval, point_summary, scenario_view
-from pipeline.paper import CLAIMS, Role
-from pipeline.vocabulary import VERDICTS
+from pipeline.reference.paper import CLAIMS, Role
+from pipeline.reference.vocabulary import VERDICTS
 
 #: The sweep names of configs/reproduction.yaml and the roles they carry.
 ROLE_OF = {"frequency": "collision_frequency", "stabilizer": "stabilizer_diameter", "rpm": "rotation_speed",

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy import special, stats
 
-from pipeline.analysis import crossing, hazard
+from pipeline.analysis.rates import hazard
+from pipeline.analysis.reproduction import crossing
 
 RNG = np.random.default_rng(20261221)
 STATISTICS = np.concatenate([RNG.exponential(3.0, 4000), RNG.exponential(300.0, 1000),

@@ -10,14 +10,14 @@ import pandas as pd
 import pytest
 from scipy.stats import chi2, norm
 
-from pipeline.analysis.subset import (
+from pipeline.execution.subset import (
     LEVEL_COLUMNS,
     SubsetResult,
     chain_correlation_factor,
     subset_search,
     subset_simulation,
 )
-from pipeline.analysis.rare_events import ideal_realizations_ratio
+from pipeline.analysis.rare_events.tables import ideal_realizations_ratio
 
 SEEDS = 200  # runs per accuracy check: the coverage is then known to +- 0.02 (binomial s.e.)
 N = 1000  # samples per level in the accuracy checks
@@ -225,7 +225,7 @@ def test_the_generator_refuses_bad_options_when_made_not_when_first_advanced(opt
 
 
 def test_searches_in_lockstep_give_each_search_alone_bit_for_bit():
-    """pipeline/rare.py advances many repeats together, evaluating all their points in one call:
+    """pipeline/execution/rare_events.py advances many repeats together, evaluating all their points in one call:
     each repeat's result must be the one it gives alone (its levels, estimate and evaluations),
     whichever searches stop first; a bad margin sent to one is refused naming its level."""
     dimension, beta = 8, -norm.ppf(2e-3)

@@ -14,7 +14,7 @@ import yaml
 from pipeline.analysis.verdicts import designs_table, verdict_table, worst_members
 from pipeline.model.params import ConfigError, load_params
 from pipeline.store import StudyStore
-from pipeline.study import load_study
+from pipeline.study.load import load_study
 from tests.helpers import REPO
 
 

@@ -9,7 +9,7 @@ import pytest
 from scipy.stats import binom
 
 from pipeline.model import RunSettings, load_params, simulate_ensemble
-from pipeline.sampling import phases_from_seed, realization_seed, replicate_phases
+from pipeline.study.sampling import phases_from_seed, realization_seed, replicate_phases
 
 from .test_kernel import FIXED_PI, circular_orbit_radius
 

@@ -7,9 +7,9 @@ import pytest
 from pipeline.model import RunSettings, load_params, simulate_ensemble
 from pipeline.model import kernel as K
 from pipeline.model.compilation import compile_kernels, series_allowed
-from pipeline.sampling import replicate_phases
+from pipeline.study.sampling import replicate_phases
 from pipeline.stages.simulate import kernels_needed
-from pipeline.worker import ChunkTask
+from pipeline.execution.worker import ChunkTask
 
 
 def test_the_series_boundary_is_the_kernels_own():

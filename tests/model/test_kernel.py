@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import brentq
 
 from pipeline.model import RunSettings, load_params, simulate_ensemble
-from pipeline.sampling import phases_from_seed, realization_seed, replicate_phases
+from pipeline.study.sampling import phases_from_seed, realization_seed, replicate_phases
 
 FIXED_PI = [np.array([math.pi])]  # phi held at pi: h = 0, alpha = 0
 

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from pipeline.cli import main
+from pipeline.cli.commands import main
 from pipeline.model import ConfigError, config_keys, load_params
 
 # docs/model.md section 2, to the digits given there (relative tolerance: half a unit in the last digit).

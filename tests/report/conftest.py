@@ -24,9 +24,9 @@ import pandas as pd
 import pytest
 import yaml
 
-from pipeline.analysis.sequential import results_plan
+from pipeline.analysis.review.sequential import results_plan
 from pipeline.store import StudyStore
-from pipeline.study import load_study
+from pipeline.study.load import load_study
 from tests.conftest import finished_info, finished_project
 from tests.helpers import copy_project
 

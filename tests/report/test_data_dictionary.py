@@ -1,7 +1,7 @@
 """The one vocabulary of the data: every table the stages write and every column
-in it is in ``pipeline/data_dictionary.py``, the units it gives agree with the units the code
+in it is in ``pipeline/reference/data_dictionary.py``, the units it gives agree with the units the code
 states elsewhere, each analysis file carries them in its Parquet field metadata, and
-``docs/data.md`` is exactly what ``python -m pipeline.data_docs`` writes."""
+``docs/data.md`` is exactly what ``python -m pipeline.reference.data_docs`` writes."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline.data_dictionary import TABLES, column
-from pipeline.data_docs import markdown, table_columns
-from pipeline.vocabulary import QUANTITIES
+from pipeline.reference.data_dictionary import TABLES, column
+from pipeline.reference.data_docs import markdown, table_columns
+from pipeline.reference.vocabulary import QUANTITIES
 from tests.helpers import REPO
 
 STUDIES = ["tiny_report", "review_report", "rare_report", "repro_report"]
@@ -19,7 +19,7 @@ STUDIES = ["tiny_report", "review_report", "rare_report", "repro_report"]
 
 def test_docs_data_md_is_the_generated_one():
     committed = (REPO / "docs" / "data.md").read_text(encoding="utf-8")
-    assert committed == markdown(), "regenerate: python -m pipeline.data_docs > docs/data.md"
+    assert committed == markdown(), "regenerate: python -m pipeline.reference.data_docs > docs/data.md"
 
 
 @pytest.mark.parametrize("variant", STUDIES)
@@ -28,7 +28,7 @@ def test_every_column_the_stages_write_is_in_the_dictionary_with_its_unit_in_the
     data = rendered.root / "data" / rendered.name
     for path in sorted((data / "analysis").glob("*.parquet")):
         name = path.stem
-        assert name in TABLES, f"analysis table {name} is not in pipeline/data_dictionary.py"
+        assert name in TABLES, f"analysis table {name} is not in pipeline/reference/data_dictionary.py"
         schema = pq.read_schema(path)
         documented = set(table_columns(name))
         for field in schema:
@@ -41,8 +41,8 @@ def test_every_column_the_stages_write_is_in_the_dictionary_with_its_unit_in_the
 
 
 def test_the_dictionary_agrees_with_the_units_the_code_states():
-    """The per-realization quantities' SI units (pipeline.vocabulary.QUANTITIES) and the rates'
-    (pipeline.analysis.rates.RATE_COLUMN_UNITS) are the dictionary's."""
+    """The per-realization quantities' SI units (pipeline.reference.vocabulary.QUANTITIES) and the rates'
+    (pipeline.analysis.rates.tables.RATE_COLUMN_UNITS) are the dictionary's."""
     physical = {"m", "m/s", "s", "N", "rad/s"}
     for name, quantity in QUANTITIES.items():
         if quantity.unit in physical:

@@ -20,11 +20,11 @@ from matplotlib.container import ErrorbarContainer
 from matplotlib.text import Text
 
 from pipeline.analysis.sobol import outside_unit_interval
-from pipeline.paper import Role
+from pipeline.reference.paper import Role
 from pipeline.report import reproduction_figures as rf
 from pipeline.report import study_figures as sf
 from pipeline.report.style import MAX_WIDTH, SMALL_PT, figure_style, panel_grid
-from pipeline.vocabulary import EVENTS, HEADLINE_EVENTS, QUANTITIES, parameter
+from pipeline.reference.vocabulary import EVENTS, HEADLINE_EVENTS, QUANTITIES, parameter
 
 CLEARANCE = 0.0413  # m
 EVENTS_DRAWN = ("contact_after_burn_in", "backward_whirl_in_contact")

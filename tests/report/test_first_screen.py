@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.cli import main
+from pipeline.cli.commands import main
 from pipeline.report.decision_sections import KG_M3_PER_PPG, NEWTON_PER_KLBF
 from tests.helpers import REPO, run_stage
 
@@ -231,7 +231,7 @@ def test_a_replay_while_another_command_holds_the_study_still_replays_exactly(re
     """The replay writes nothing of the study's and reads parts that are only ever replaced whole: it
     runs while a stage holds the study's lock, and still matches the stored result."""
     from pipeline.store import StudyStore
-    from pipeline.study import load_study
+    from pipeline.study.load import load_study
 
     report_copy(review_report)  # the lock and the replay's trajectory file are written into the project
     command = review_report.tables["worst_members"]["command"].iloc[-1]

@@ -26,7 +26,7 @@ from pipeline.report.study_sections import (
     MAX_TRAJECTORIES,
     select_trajectories,
 )
-from pipeline.vocabulary import EVENTS, quantity
+from pipeline.reference.vocabulary import EVENTS, quantity
 
 from .conftest import HOSTILE_NAME
 
@@ -511,7 +511,7 @@ def test_the_page_is_the_same_drawn_in_parallel_or_alone_and_run_after_run(tiny_
     Each figure must come out as drawn alone in this process, and a second run must give the
     same page (it did not: seaborn's stripplot jittered its dots from the global numpy random
     state), and no figure stays open."""
-    from pipeline import forking
+    from pipeline.execution import forking
     from tests.helpers import run_stage
 
     report_path = report_copy(tiny_report) / "reports" / f"{tiny_report.name}.html"
@@ -538,7 +538,7 @@ def test_a_report_stopped_while_its_figures_draw_keeps_the_last_page(tiny_report
     and the next run draws the same page as before."""
     import os
 
-    from pipeline import forking
+    from pipeline.execution import forking
     from pipeline.report import study_figures
     from tests.helpers import run_stage
 
@@ -590,7 +590,7 @@ def test_a_figure_that_fails_among_figures_drawn_in_parallel_raises_and_leaves_n
     """A figure that fails to make, or to draw, raises from its forked process as it would
     alone, at the end of the block. Either way no figure stays open and no entry is half
     filled."""
-    from pipeline import forking
+    from pipeline.execution import forking
     from pipeline.report import cells
 
     monkeypatch.setattr(forking, "cores", lambda: 2)  # forked processes, even on one core

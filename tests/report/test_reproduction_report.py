@@ -15,13 +15,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.paper import Role
+from pipeline.reference.paper import Role
 from pipeline.report import cells
 from pipeline.report import reproduction_figures as rf
 from pipeline.report.cells import num
 from pipeline.report.render import render_report
 from pipeline.report.reproduction_sections import VERDICT_CLASSES, reproduction_section
-from pipeline.vocabulary import DASH, column_display, law_label, parameter
+from pipeline.reference.vocabulary import DASH, column_display, law_label, parameter
 
 from .test_html import (
     STUDY_SECTIONS,

@@ -1,0 +1,264 @@
+"""``bha compare REV...``: the metrics and curves of several commits or DVC experiments side by side,
+in one self-contained HTML page that opens with no network (DVC's own ``dvc plots diff`` page
+loads vega from a CDN).
+
+A revision is anything git resolves (``HEAD``, ``main``, a commit, a tag), a DVC experiment's name
+(``dvc exp show`` lists them; its ref is ``refs/exps/.../<name>``) or ``workspace`` (the files as
+they are now). What is compared is what git keeps of every study: ``data/<study>/metrics.json`` and
+the plot CSVs under ``data/<study>/plots/`` (README "Data layout"). The large data stay in DVC's
+cache and are not read.
+"""
+
+from __future__ import annotations
+
+import html
+import io
+import json
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from ..model.params import ConfigError
+from ..report.cells import embed_figure
+from ..report.style import figure_style
+
+WORKSPACE = "workspace"
+
+#: A curve figure names its lines in a legend up to this many; beyond, the legend would hide the plot.
+MAX_LEGEND_LINES = 16
+
+#: The plot CSVs a comparison draws, and how: the x and y columns and the kind of figure.
+CURVES = {
+    "rate_curve": ("rpm", "rate_per_hour", "series", "first wall contacts per hour"),
+    "convergence_probability": ("sample_size", "half_width", "scenario", "95 % half-width of P(contact after burn-in)"),
+}
+INTERVALS = {
+    "rate_ratio": "first-contact rate, candidate over baseline",
+    "rare_events": "P(contact after burn-in), subset simulation",
+}
+
+
+@dataclass
+class Revision:
+    """One revision's kept files: ``metrics[study]`` and ``plots[study][name]``."""
+
+    name: str
+    commit: str
+    metrics: dict[str, dict] = field(default_factory=dict)
+    plots: dict[str, dict[str, pd.DataFrame]] = field(default_factory=dict)
+
+
+def _git(root: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=60)
+
+
+def resolve(root: Path, name: str) -> str:
+    """The commit of ``name`` (a git revision or a DVC experiment's name); ConfigError otherwise."""
+    if name == WORKSPACE:
+        return WORKSPACE
+    done = _git(root, "rev-parse", "--verify", "--quiet", f"{name}^{{commit}}")
+    if done.returncode == 0:
+        return done.stdout.strip()
+    refs = _git(root, "for-each-ref", "--format=%(refname) %(objectname)", "refs/exps")
+    matches = [line.split()[1] for line in refs.stdout.splitlines() if line.split()[0].rsplit("/", 1)[-1] == name]
+    if len(matches) == 1:
+        return matches[0]
+    if len(matches) > 1:
+        raise ConfigError("REV", f"{name!r} names {len(matches)} DVC experiments: give the commit instead", "command line")
+    raise ConfigError("REV", f"{name!r} is neither a git revision nor a DVC experiment of this repository "
+                      "(git log, dvc exp show)", "command line")
+
+
+def _files(root: Path, commit: str) -> list[str]:
+    if commit == WORKSPACE:
+        return sorted(str(p.relative_to(root)) for p in root.glob("data/*/metrics.json")) + \
+            sorted(str(p.relative_to(root)) for p in root.glob("data/*/plots/*.csv"))
+    done = _git(root, "ls-tree", "-r", "--name-only", commit, "--", "data")
+    return [line for line in done.stdout.splitlines()
+            if line.endswith("/metrics.json") or ("/plots/" in line and line.endswith(".csv"))]
+
+
+def _read(root: Path, commit: str, path: str) -> str:
+    if commit == WORKSPACE:
+        return (root / path).read_text(encoding="utf-8")
+    done = _git(root, "show", f"{commit}:{path}")
+    if done.returncode != 0:
+        raise ConfigError("REV", f"cannot read {path} at {commit[:12]}: {done.stderr.strip()}", "command line")
+    return done.stdout
+
+
+def load_revision(root: Path, name: str, studies: list[str] | None = None) -> Revision:
+    """The metrics and plot CSVs ``name`` keeps, for ``studies`` (default: every study it has)."""
+    commit = resolve(root, name)
+    revision = Revision(name, commit)
+    for path in _files(root, commit):
+        parts = Path(path).parts  # data/<study>/metrics.json or data/<study>/plots/<name>.csv
+        study = parts[1]
+        if studies and study not in studies:
+            continue
+        text = _read(root, commit, path)
+        if parts[-1] == "metrics.json":
+            try:
+                revision.metrics[study] = json.loads(text)
+            except json.JSONDecodeError as exc:
+                raise ConfigError("REV", f"{path} at {name} is not JSON: {exc}", "command line") from None
+        else:
+            try:
+                revision.plots.setdefault(study, {})[Path(path).stem] = pd.read_csv(io.StringIO(text))
+            except (pd.errors.ParserError, pd.errors.EmptyDataError):
+                continue  # an empty plot file (a study without that plot)
+    if not revision.metrics:
+        wanted = f" for {', '.join(studies)}" if studies else ""
+        raise ConfigError("REV", f"{name} keeps no data/<study>/metrics.json{wanted}: nothing to compare",
+                          "command line")
+    return revision
+
+
+def flatten(metrics: dict, prefix: str = "") -> dict[str, Any]:
+    """``{"a": {"b": 1}}`` as ``{"a.b": 1}``: the names ``dvc metrics`` gives."""
+    out: dict[str, Any] = {}
+    for key, value in metrics.items():
+        if isinstance(value, dict):
+            out.update(flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def metric_rows(revisions: list[Revision], study: str) -> list[dict]:
+    """One row per metric of ``study``: its value at each revision and whether they differ."""
+    flat = [flatten(r.metrics.get(study, {})) for r in revisions]
+    keys = list(dict.fromkeys(k for f in flat for k in f))
+    rows = []
+    for key in keys:
+        values = [f.get(key) for f in flat]
+        rows.append({"metric": key, "values": values, "changed": len({json.dumps(v) for v in values}) > 1})
+    return rows
+
+
+def _curve_figure(revisions: list[Revision], study: str, plot: str):
+    x, y, series, label = CURVES[plot]
+    styles = ["-", "--", ":", "-."]
+    with figure_style():
+        fig, ax = plt.subplots(figsize=(7.5, 6.0), layout="constrained")
+        for k, revision in enumerate(revisions):
+            frame = revision.plots.get(study, {}).get(plot)
+            if frame is None or frame.empty:
+                continue
+            for j, (name, rows) in enumerate(frame.groupby(series, sort=False)):
+                rows = rows.sort_values(x)
+                ax.plot(rows[x], rows[y], styles[k % len(styles)], marker="o", markersize=3, color=f"C{j % 10}",
+                        label=f"{name} ({revision.name})")
+        if len(ax.get_lines()) > MAX_LEGEND_LINES:
+            ax.set_title(f"{study}: {plot.replace('_', ' ')}, {len(ax.get_lines())} lines, one line style per "
+                         "revision (too many to name)")
+        else:
+            ax.legend(fontsize="x-small", ncols=2, loc="upper center", bbox_to_anchor=(0.5, -0.18))
+            ax.set_title(f"{study}: {plot.replace('_', ' ')}, one line style per revision")
+        if plot == "convergence_probability":
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        else:
+            ax.set_yscale("symlog", linthresh=0.1)
+        ax.set_xlabel(x.replace("_", " "))
+        ax.set_ylabel(label)
+    return fig
+
+
+def _interval_figure(revisions: list[Revision], study: str, plot: str):
+    frames = [(r.name, r.plots.get(study, {}).get(plot)) for r in revisions]
+    frames = [(n, f) for n, f in frames if f is not None and not f.empty]
+    labels = list(dict.fromkeys(label for _, f in frames for label in f["label"]))
+    with figure_style():
+        fig, ax = plt.subplots(figsize=(7.5, 0.8 + 0.35 * len(labels) * len(frames)), layout="constrained")
+        step = 0.8 / max(len(frames), 1)
+        for k, (name, frame) in enumerate(frames):
+            for row in frame.itertuples():
+                yi = labels.index(row.label) + k * step
+                ax.plot([row.low, row.high], [yi, yi], color=f"C{k}", linewidth=2)
+                ax.plot([row.estimate], [yi], "o", color=f"C{k}", label=name if row.Index == 0 else None)
+        ax.set_yticks(np.arange(len(labels)) + 0.4 - step / 2, labels)
+        ax.invert_yaxis()
+        if plot == "rare_events":
+            ax.set_xscale("log")
+        else:
+            ax.axvline(1.0, color="black", linewidth=0.8)
+        ax.set_xlabel(INTERVALS[plot])
+        ax.legend(fontsize="x-small", loc="best")
+        ax.set_title(f"{study}: {plot.replace('_', ' ')} with 95 % intervals, one colour per revision")
+    return fig
+
+
+def _cell(value) -> str:
+    if value is None:
+        return "\u2013"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return html.escape(str(value))
+
+
+STYLE = """
+body { margin: 0; font: 15px/1.5 system-ui, sans-serif; color: #1d232a; }
+main { max-width: 1120px; margin: 0 auto; padding: 1.5rem 1.25rem 3rem; }
+h2 { border-bottom: 2px solid #d5dae0; margin-top: 2rem; }
+.table-wrap { overflow-x: auto; }
+table { border-collapse: collapse; font-size: 0.86rem; }
+th, td { padding: 0.25rem 0.6rem; border-bottom: 1px solid #d5dae0; text-align: left; overflow-wrap: break-word; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+tr.changed td { background: #fff4e0; font-weight: 600; }
+figure img { max-width: 100%; height: auto; border: 1px solid #d5dae0; }
+figcaption { color: #5a6470; font-size: 0.86rem; }
+"""
+
+
+def render(revisions: list[Revision]) -> str:
+    """The comparison page: per study, the metrics table (changed rows highlighted) and the curves."""
+    studies = list(dict.fromkeys(s for r in revisions for s in r.metrics))
+    names = [f"{html.escape(r.name)}<br><code>{r.commit[:10]}</code>" for r in revisions]
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>bha compare</title>"
+             f"<style>{STYLE}</style></head><body><main><h1>Comparison of {len(revisions)} revisions</h1>",
+             "<p>Every study's metrics (<code>data/&lt;study&gt;/metrics.json</code>) and plot CSVs as each revision "
+             "keeps them; a highlighted row differs between revisions.</p>"]
+    for study in studies:
+        rows = metric_rows(revisions, study)
+        changed = sum(r["changed"] for r in rows)
+        parts.append(f"<section id='{html.escape(study)}'><h2>{html.escape(study)}</h2>"
+                     f"<p>{changed} of {len(rows)} metrics differ.</p><div class='table-wrap'><table>"
+                     "<thead><tr><th>metric</th>" + "".join(f"<th>{n}</th>" for n in names) + "</tr></thead><tbody>")
+        for row in rows:
+            parts.append(f"<tr class='{'changed' if row['changed'] else ''}'><td>{html.escape(row['metric'])}</td>"
+                         + "".join(f"<td class='num'>{_cell(v)}</td>" for v in row["values"]) + "</tr>")
+        parts.append("</tbody></table></div>")
+        present = {p for r in revisions for p in r.plots.get(study, {}) if not r.plots[study][p].empty}
+        for plot in CURVES:
+            if plot in present:
+                f = embed_figure(lambda: _curve_figure(revisions, study, plot), "", f"{study} {plot} by revision")
+                parts.append(f"<figure><img src='{f['uri']}' alt='{html.escape(f['alt'])}' width='{f['width']}'>"
+                             f"</figure>")
+        for plot in INTERVALS:
+            if plot in present:
+                f = embed_figure(lambda: _interval_figure(revisions, study, plot), "", f"{study} {plot} by revision")
+                parts.append(f"<figure><img src='{f['uri']}' alt='{html.escape(f['alt'])}' width='{f['width']}'>"
+                             f"</figure>")
+        parts.append("</section>")
+    parts.append("</main></body></html>")
+    return "".join(parts)
+
+
+def compare(root: Path, names: list[str], out: Path, studies: list[str] | None = None) -> Path:
+    """Load every revision, render the page and write it to ``out`` (atomically)."""
+    if len(names) < 1:
+        raise ConfigError("REV", "name at least one revision (workspace, HEAD, a commit, an experiment)",
+                          "command line")
+    revisions = [load_revision(root, name, studies) for name in names]
+    text = render(revisions)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    temporary = out.with_name(f".{out.name}.tmp")
+    temporary.write_text(text, encoding="utf-8")
+    temporary.replace(out)
+    return out

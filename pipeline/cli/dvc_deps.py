@@ -1,0 +1,149 @@
+"""Are the files a study reads dependencies of the DVC stages that run it?
+
+What this is for: DVC reruns a stage only when one of its ``deps`` changes. A study's BHA file
+(``bha:``) and its candidates' BHA files are inputs of every stage (each validates them on load,
+sample builds the design from them), so a file missing from a stage's deps can be edited without
+``dvc status`` noticing, and the report keeps the old numbers. :func:`undeclared_inputs` reads
+the project's ``dvc.yaml`` (its ``foreach`` items resolved as DVC does for ``${item.*}`` and
+``${key}``), finds the stages whose command runs this study file, and names every BHA file of the
+study that is not among their deps. The stage commands refuse such a study
+(:func:`check_dvc_deps`). Outside a DVC project (no dvc.yaml), or for a study no stage runs, there
+is nothing to check.
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+import yaml
+
+from ..model.params import ConfigError
+
+_ITEM = re.compile(r"\$\{\s*item\.([A-Za-z0-9_-]+)\s*\}")
+_KEY = re.compile(r"\$\{\s*key\s*\}")
+
+
+def _resolve(value, key: str, item: dict):
+    if isinstance(value, str):
+        value = _KEY.sub(key, value)
+        return _ITEM.sub(lambda m: str(item.get(m.group(1), m.group(0))), value)
+    if isinstance(value, list):
+        return [_resolve(v, key, item) for v in value]
+    if isinstance(value, dict):
+        return {_resolve(k, key, item): _resolve(v, key, item) for k, v in value.items()}
+    return value
+
+
+def _file_vars(tree: dict) -> dict:
+    """The variables a ``dvc.yaml`` defines in its own top-level ``vars`` (dicts; a file name among
+    them, such as ``params.yaml``, is DVC's to read and defines nothing here)."""
+    found: dict = {}
+    for entry in tree.get("vars") or []:
+        if isinstance(entry, dict):
+            found.update(entry)
+    return found
+
+
+def _resolve_var(value, variables: dict):
+    """``foreach: ${studies}`` (or ``${a.b}``) as the value it names; any other value as it is."""
+    match = re.fullmatch(r"\$\{\s*([\w.-]+)\s*\}", value) if isinstance(value, str) else None
+    if match is None:
+        return value
+    for part in match.group(1).split("."):
+        if not isinstance(variables, dict) or part not in variables:
+            return {}
+        variables = variables[part]
+    return variables
+
+
+def dvc_stages(path: Path) -> dict[str, dict]:
+    """{stage name (``simulate@quick``): its definition with ``${item.*}`` and ``${key}``
+    resolved} of a ``dvc.yaml``; an unreadable file has none."""
+    try:
+        tree = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except (OSError, yaml.YAMLError):
+        return {}
+    stages = {}
+    variables = _file_vars(tree)
+    for name, stage in (tree.get("stages") or {}).items():
+        if not isinstance(stage, dict):
+            continue
+        if "foreach" in stage and isinstance(stage.get("do"), dict):
+            items = _resolve_var(stage["foreach"], variables)
+            pairs = items.items() if isinstance(items, dict) else ((str(v), v) for v in items or [])
+            for key, item in pairs:
+                stages[f"{name}@{key}"] = _resolve(stage["do"], str(key), item if isinstance(item, dict) else {})
+        else:
+            stages[name] = stage
+    return stages
+
+
+def _dep_paths(stage: dict) -> list[str]:
+    deps = stage.get("deps") or []
+    return [next(iter(d)) if isinstance(d, dict) else str(d) for d in deps]
+
+
+def _runs_study(stage: dict, study_file: str, command: str | None) -> bool:
+    """Does the stage run ``bha <command> --study <study_file>`` (any bha command when None)?"""
+    commands = stage.get("cmd") or []
+    for line in commands if isinstance(commands, list) else [commands]:
+        try:
+            words = shlex.split(str(line))
+        except ValueError:
+            continue
+        if command is not None and words[1:2] != [command]:
+            continue
+        for flag, value in zip(words, words[1:]):
+            if flag == "--study" and Path(value).as_posix() == study_file:
+                return True
+    return False
+
+
+def study_inputs(study) -> dict[str, Path]:
+    """{key in the study file: path} of every BHA file the study reads."""
+    inputs = {"bha": study.bha_path}
+    if study.candidates is not None:
+        for name, design in study.candidates.designs.items():
+            if design.bha is not None:
+                inputs[f"candidates.designs.{name}.bha"] = study.candidate_bha_path(name)
+    return inputs
+
+
+def undeclared_inputs(study, study_file, root: Path, command: str | None = None) -> list[tuple[str, str, str]]:
+    """(key, file, stage) for every BHA file of ``study`` that a stage of ``root/dvc.yaml`` running
+    ``bha <command>`` (any, when None) on ``study_file`` does not list among its deps (a folder dep
+    that holds it counts)."""
+    dvc_yaml = root / "dvc.yaml"
+    if not dvc_yaml.is_file():
+        return []
+    try:
+        relative = Path(study_file).resolve().relative_to(root.resolve()).as_posix()
+    except ValueError:
+        return []
+    missing = []
+    for name, stage in dvc_stages(dvc_yaml).items():
+        if not _runs_study(stage, relative, command):
+            continue
+        deps = [d.rstrip("/") for d in _dep_paths(stage)]
+        for key, path in study_inputs(study).items():
+            try:
+                file = path.resolve().relative_to(root.resolve()).as_posix()
+            except ValueError:
+                continue
+            if not any(file == d or file.startswith(d + "/") for d in deps):
+                missing.append((key, file, name))
+    return missing
+
+
+def check_dvc_deps(study, study_file, root: Path, command: str | None = None) -> None:
+    """Refuse (:class:`ConfigError`, naming the key, the file and the stage) a study that reads a
+    BHA file that the DVC stage of ``bha <command>`` (every stage, when None) does not depend on."""
+    missing = undeclared_inputs(study, study_file, root, command)
+    if missing:
+        key, file, stage = missing[0]
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise ConfigError(key, f"{file} is read by this study but is not a dependency of {stage} in dvc.yaml, so "
+                          f"`dvc repro` would not rerun it when {file} changes; add it to that stage's deps{more}",
+                          str(study_file))

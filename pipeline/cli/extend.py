@@ -1,0 +1,188 @@
+"""Raise a study's horizon until its rates are stationary: ``bha extend``.
+
+What this is for: a rate per hour is reported only where the trend test finds the stationary part
+of the run (``burn_in: auto``); near a critical speed the start-up transient can outlast the
+horizon, and the rate then reads "not stationary by t_end" with no number. This rule runs the
+study (sample, simulate, analyze), and while some rate is not stationary it doubles
+``simulation.t_end`` and ``simulation.sub_windows`` in the study file (the sub-window length, and
+so every earlier bound, stays the same), and runs again, up to ``--max-t-end``. With
+``execution.keep_end_states: true`` each round continues every member from its end state
+(docs/model.md section 5.2), so a round costs only the added time, and its results equal a run to
+the longer horizon from the start, bit for bit.
+
+The study file stays the record of what the results are: the rule edits exactly the two keys, in
+place, keeping every other line and comment, and checks the edit by reading the file back. An
+interrupted round leaves a consistent file (written whole, by rename) and results the next
+``bha extend`` or ``bha simulate`` goes on from.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import yaml
+
+from ..analysis.rates.tables import NOT_STATIONARY_NOTE
+from ..model.config_input import ConfigError
+from ..model.solver import DEFAULT_BURN_IN, MAX_SUB_WINDOWS
+from ..store import StudyStore
+from ..store.lock import study_lock
+from ..study.load import load_study
+
+#: The lock file of a running ``bha extend`` in the study's data folder (beside the stages' .lock).
+EXTEND_LOCK = ".extend.lock"
+
+#: Relative slack when counting whole sub-windows under --max-t-end (binary residue of t_end / K).
+_WINDOW_SLACK = 1e-9
+
+
+@dataclass(frozen=True)
+class ExtensionRound:
+    """One run of the study: its horizon, and the rates not stationary by it ("scenario: event")."""
+
+    t_end: float  # s
+    sub_windows: int
+    not_stationary: tuple[str, ...]
+
+
+def next_horizon(t_end: float, sub_windows: int, max_t_end: float) -> tuple[float, int] | None:
+    """The next horizon (s) and sub-window count: twice the sub-windows of the same length, or as
+    many as fit under ``max_t_end`` and MAX_SUB_WINDOWS; None when not one more fits."""
+    window = t_end / sub_windows
+    fitting = math.floor(max_t_end / window * (1.0 + _WINDOW_SLACK))
+    count = min(2 * sub_windows, fitting, MAX_SUB_WINDOWS)
+    if count <= sub_windows:
+        return None
+    return float(round(count * window, 9)), int(count)  # 1e-9 s: the residue of count * window
+
+
+def _scalar(value) -> str:
+    """A YAML scalar as safe_dump writes it (16.0, 24), so that it reads back as the same number."""
+    return yaml.safe_dump(value).splitlines()[0]
+
+
+def set_simulation_keys(path: str | Path, values: dict[str, object], *, dry_run: bool = False) -> None:
+    """Set keys of the top-level ``simulation:`` block of a study file in place.
+
+    Each key's line keeps its indentation and trailing comment; a key that is not there is added
+    after the block's last key. The file is written whole (temporary file, then rename) and read
+    back: the result must parse to the old tree with exactly these keys changed, or it is not
+    written. A ``simulation`` in flow style (``simulation: {t_end: 8}``) is refused. ``dry_run``:
+    check that the edit can be made, and write nothing.
+    """
+    path = Path(path)
+    text = path.read_text()
+    before = yaml.safe_load(text)
+    lines = text.splitlines(keepends=True)
+    start = next((i for i, line in enumerate(lines) if re.match(r"simulation:\s*(#.*)?$", line.rstrip("\n"))), None)
+    if start is None:
+        raise ConfigError("simulation", "bha extend edits t_end in a block 'simulation:' with one key per line; "
+                          "this file has none", str(path))
+    end = start + 1
+    while end < len(lines) and (not lines[end].strip() or lines[end].startswith((" ", "\t", "#"))):
+        end += 1
+    keys = [i for i in range(start + 1, end) if re.match(r"[ \t]+[A-Za-z_]", lines[i])]
+    if not keys:
+        raise ConfigError("simulation", "the simulation block has no keys to edit", str(path))
+    indent = re.match(r"[ \t]+", lines[keys[0]]).group(0)
+    last = keys[-1]
+    for key, value in values.items():
+        pattern = re.compile(rf"^{re.escape(indent)}{re.escape(key)}:[ \t]*([^#\n]*?)([ \t]*#.*)?(\n?)$")
+        found = next((i for i in keys if pattern.match(lines[i])), None)
+        if found is None:
+            last += 1
+            lines.insert(last, f"{indent}{key}: {_scalar(value)}\n")
+            keys.append(last)
+        else:
+            match = pattern.match(lines[found])
+            lines[found] = f"{indent}{key}: {_scalar(value)}{match.group(2) or ''}{match.group(3)}"
+    edited = "".join(lines)
+    try:
+        after = yaml.safe_load(edited)
+    except yaml.YAMLError:  # the edit broke the file (e.g. removed an anchor a later key names)
+        after = None
+    expected = {**before, "simulation": {**before["simulation"], **values}}
+    if after != expected:
+        raise ConfigError("simulation", "could not edit t_end and sub_windows in place (is the block written "
+                          "one key per line?); set them by hand", str(path))
+    if dry_run:
+        return
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w") as out:
+            out.write(edited)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def not_stationary(rates) -> tuple[str, ...]:
+    """The rates of a ``rates`` table that a longer horizon would help: "scenario: event"."""
+    stuck = rates[rates["note"].astype(str).str.startswith(NOT_STATIONARY_NOTE)]
+    return tuple(f"{row.scenario}: {row.event}" for row in stuck.itertuples())
+
+
+def run_extend(study_file: str | Path, max_t_end: float, run_round: Callable[[object], dict], *,
+               log=print) -> list[ExtensionRound]:
+    """Run the study, raising its horizon until every rate is stationary or ``max_t_end`` (s) is
+    reached; returns the rounds.
+
+    ``run_round(study)`` runs the study's stages (sample, simulate, analyze: the CLI passes them,
+    as no module but the CLI imports a stage) and returns the analysis tables.
+    """
+    if isinstance(max_t_end, bool) or not (math.isfinite(max_t_end) and max_t_end > 0):
+        raise ConfigError("--max-t-end", f"must be a positive number of seconds, got {max_t_end!r}", "command line")
+    study = load_study(study_file)
+    if max_t_end < study.simulation.t_end:
+        raise ConfigError("--max-t-end", f"{max_t_end:g} s is below the study's simulation.t_end = "
+                          f"{study.simulation.t_end:g} s", "command line")
+    # refused before anything runs: a file whose horizon cannot be edited in place
+    set_simulation_keys(study_file, {"t_end": 2 * study.simulation.t_end, "sub_windows": 2}, dry_run=True)
+    store = StudyStore(study, study_file)
+    # one extension of a study at a time: each stage locks the study itself, and this lock keeps a
+    # second `bha extend` from editing the file between another's rounds
+    with study_lock(store.data_dir, store.data_dir / EXTEND_LOCK, "bha extend", log):
+        return _rounds(study, study_file, max_t_end, run_round, log)
+
+
+def _rounds(study, study_file, max_t_end: float, run_round, log) -> list[ExtensionRound]:
+    rounds: list[ExtensionRound] = []
+    while True:
+        tables = run_round(study)
+        if "rates" not in tables:
+            raise ConfigError("simulation", "this study reports no rates (no scenario cases or envelope): there "
+                              "is nothing to make stationary", str(study_file))
+        simulation = study.simulation
+        stuck = not_stationary(tables["rates"])
+        rounds.append(ExtensionRound(simulation.t_end, simulation.sub_windows, stuck))
+        if not stuck:
+            log(f"every rate is stationary by t_end = {simulation.t_end:g} s")
+            return rounds
+        following = next_horizon(simulation.t_end, simulation.sub_windows, max_t_end)
+        shown = ", ".join(stuck[:4]) + (f" and {len(stuck) - 4} more" if len(stuck) > 4 else "")
+        if following is None:
+            log(f"{len(stuck)} rates are still not stationary by t_end = {simulation.t_end:g} s ({shown}), and no "
+                f"longer horizon of {simulation.t_end / simulation.sub_windows:g} s sub-windows fits under "
+                f"--max-t-end {max_t_end:g} s and {MAX_SUB_WINDOWS} sub-windows")
+            return rounds
+        t_end, sub_windows = following
+        log(f"{len(stuck)} rates not stationary by t_end = {simulation.t_end:g} s ({shown}): raising "
+            f"simulation.t_end to {t_end:g} s and sub_windows to {sub_windows}")
+        if not study.execution.keep_end_states:
+            log("execution.keep_end_states is false: every member starts over from t = 0 (with true, each "
+                "continues from its end state)")
+        window_start = StudyStore(study, study_file).window_start()
+        set_simulation_keys(study_file, {"t_end": t_end, "sub_windows": sub_windows})
+        study = load_study(study_file)
+        moved = StudyStore(study, study_file).window_start()
+        if study.execution.keep_end_states and moved != window_start:
+            log(f"burn_in: auto starts the window at min({DEFAULT_BURN_IN:g} s, t_end / 2): it moves from "
+                f"{window_start:g} s to {moved:g} s, so every member starts over (a fixed burn_in, or "
+                f"t_end >= {2 * DEFAULT_BURN_IN:g} s, continues them)")

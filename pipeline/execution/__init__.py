@@ -1,0 +1,1 @@
+"""Running the simulation: what a worker runs, the batches and the executor, the dask cluster, the rare-event runs, the code fingerprint every result carries, and forked processes for independent pieces of a stage."""

@@ -1,0 +1,1 @@
+"""Reference text: the words (vocabulary), the paper (citation, studies, claims), the data dictionary and the page it writes."""
