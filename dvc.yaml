@@ -31,6 +31,7 @@ stages:
         - pipeline/reference/__init__.py
         - pipeline/reference/data_dictionary.py
         - pipeline/reference/paper.py
+        - pipeline/reference/quantities.py
         - pipeline/reference/vocabulary.py
         - pipeline/model/__init__.py
         - pipeline/model/config_input.py
@@ -75,6 +76,7 @@ stages:
         - pipeline/reference/__init__.py
         - pipeline/reference/data_dictionary.py
         - pipeline/reference/paper.py
+        - pipeline/reference/quantities.py
         - pipeline/reference/vocabulary.py
         - pipeline/model
         # the sequential rules of a design review decide which realizations run
@@ -120,6 +122,7 @@ stages:
         - pipeline/reference/__init__.py
         - pipeline/reference/data_dictionary.py
         - pipeline/reference/paper.py
+        - pipeline/reference/quantities.py
         - pipeline/reference/vocabulary.py
         # a review's worst members are replayed through the kernel, exactly as simulate ran them;
         # the analysis tables' groups run on every core (forking)
@@ -170,6 +173,7 @@ stages:
         - pipeline/reference/__init__.py
         - pipeline/reference/data_dictionary.py
         - pipeline/reference/paper.py
+        - pipeline/reference/quantities.py
         - pipeline/reference/vocabulary.py
         # the report's figures are drawn on every core (forking)
         - pipeline/execution/__init__.py

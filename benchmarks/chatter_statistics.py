@@ -2,9 +2,9 @@
 paired differences of the contact statistics against fixed dt, for adaptive stepping at dt and
 fixed stepping at dt/2, with common random numbers.
 
-Run: ``python -m benchmarks.chatter_statistics [members]`` (default 512; about 2 minutes on 2
-cores). Prints, per rpm, the wall time of each run and per quantity the mean paired difference
-+- its standard error, and the reference's mean and the medians.
+Run: ``python -m benchmarks.chatter_statistics [members]`` (default 512). Prints, per rpm, the
+wall time of each run and per quantity the mean paired difference +- its standard error, and
+the reference's mean and the medians.
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """Brute force for the rare-event verification study: plain Monte Carlo of P(contact after
 burn-in) for a scenario of configs/rare-events.yaml with many more realizations than the study's
 40,000, and the fraction below each subset-simulation level threshold, to check the estimator's
-levels one by one (README, "Small probabilities").
+levels one by one (docs/guide/small-probabilities.md).
 
-    python -m benchmarks.rare_event_brute_force rpm-42 --batches 10     # 200,000 realizations, ~1 min
+    python -m benchmarks.rare_event_brute_force rpm-42 --batches 10     # 200,000 realizations
 
 Realizations are drawn with their own seed name (``brute-force/<scenario>``), independent of the
 study's plain sample.
@@ -24,7 +24,7 @@ from pipeline.study.sampling import replicate_phases
 from pipeline.study.load import load_study
 from pipeline.execution.worker import run_settings
 
-BATCH = 20000  # realizations per kernel call: a few seconds each on 2 threads
+BATCH = 20000  # realizations per kernel call: one call holds a batch's states in memory
 
 
 def main(argv=None) -> int:

@@ -1,9 +1,9 @@
 """The spread of the subset-simulation estimate over seeds, for a scenario of
 configs/rare-events.yaml: its mean against the brute force of benchmarks/rare_event_brute_force.py,
 the empirical coefficient of variation against the one the estimator reports, and the plain
-Monte Carlo realizations that the empirical c.o.v. would need (README, "Small probabilities").
+Monte Carlo realizations that the empirical c.o.v. would need (docs/guide/small-probabilities.md).
 
-    python -m benchmarks.rare_event_seeds f-0.2 --seeds 10      # ~20 s
+    python -m benchmarks.rare_event_seeds f-0.2 --seeds 10
 """
 
 from __future__ import annotations

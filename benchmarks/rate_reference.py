@@ -18,7 +18,7 @@ Then the cost: member-hours and wall time until the 45 rpm onset rate's exact 95
 within +-20 % (relative half-width <= 0.2) with runs of 600 and 300 s, against the cost of the
 window probability to +-0.02 (the design review's precision target).
 
-Run: ``python -m benchmarks.rate_reference [members]`` (default 2048; a few minutes on 2 cores).
+Run: ``python -m benchmarks.rate_reference [members]`` (default 2048).
 """
 
 from __future__ import annotations

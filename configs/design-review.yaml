@@ -4,8 +4,8 @@
 # whirl, P(contact within one hour)) after a burn-in that the stationarity tests find; then each
 # candidate's severity curve over 30-60 rpm at 1 rpm with its safe intervals and unsafe bands at
 # 10, 20 and 30 kN; the window probabilities at the operating point, sampled to +-0.02, stay for
-# reference. The report is reports/design-review.html (`dvc repro report@design-review`); README
-# "A design review in five steps" says how to make one for another BHA.
+# reference. The report is reports/design-review.html (`dvc repro report@design-review`);
+# docs/guide/design-review.md says how to make one for another BHA.
 name: design-review
 seed: 20261215
 bha: configs/bha.yaml
@@ -15,7 +15,7 @@ simulation:
                       # report's first section) do not depend on it once a run is stationary; the
                       # window probabilities (contact within the 100 s after a 20 s start-up) do,
                       # and are kept only for reference. 60 s runs are too short near 44-46 rpm
-                      # (README "Rates per hour"): the tests find no stationary part there
+                      # (docs/guide/rates.md): the tests find no stationary part there
   dt: 1.0e-4          # s, the step near the wall (configs/reproduction.yaml audits it)
   burn_in: auto       # the rates start where the tests find the run stationary; the window of the
                       # *_after_burn_in columns starts at 20 s

@@ -33,7 +33,7 @@ scenarios:
   # every rare event runs 16 independent repeats (seeds of their own): the estimate is their mean,
   # its interval the wider of their spread and the within-run one. 8 were not enough at 0.2 Hz: the
   # spread of 8 estimates is itself uncertain, and the first 8 there sat 1.9x above the mean of 88
-  # other seeds (README, "Small probabilities")
+  # other seeds (docs/guide/small-probabilities.md)
   # the plain Monte Carlo reference: 40,000 per scenario resolves P = 1e-3 to a relative
   # half-width of about 30 % (Wilson, 40 events)
   replicates: 40000

@@ -1,5 +1,5 @@
-# The quick profile: the same kinds of results in about two minutes on a 2-core machine (the
-# README's demo and the pipeline tests). Small M, N and T: its intervals are wide on purpose;
+# The quick profile: the same kinds of results at small sizes (the README's main job; its run
+# time is in the README's table of studies). Small M, N and T: its intervals are wide on purpose;
 # the report's convergence section says how many realizations each target needs.
 name: quick
 seed: 20261213

@@ -12,7 +12,7 @@ simulation:
                       # 1e-4 resolves an impact at 1 m/s in 23 steps per Hertz period
   burn_in: auto       # rates start where the run is found stationary; the *_after_burn_in window at 20 s
                       # (the start-up transient from rest: none touch the wall after 20 s in mud)
-  max_penetration: 2.0e-3  # m: deeper is an integration failure (impact at 5.7 m/s), see README
+  max_penetration: 2.0e-3  # m: deeper is an integration failure (impact at 5.7 m/s), see docs/troubleshooting.md
   stepping: adaptive       # dt near the wall, up to max_step off it (configs/reproduction.yaml audits it)
   max_step: 5.0e-3         # s, see pipeline/model/solver.py DEFAULT_MAX_STEP
   record_per_scenario: 1   # trajectories kept per scenario, drawn in the report

@@ -18,7 +18,7 @@ import pytest
 from filelock import FileLock
 
 from pipeline.model import load_params
-from tests.helpers import STAGES, copy_project, run_stages, write_study
+from tests.helpers import STAGES, copy_project, run_stages, scratch_project, write_study
 
 
 @pytest.fixture(scope="session")
@@ -31,14 +31,10 @@ def mud():
     return load_params(medium="mud")
 
 
-@pytest.fixture
-def project(tmp_path, monkeypatch):
-    """A scratch project (configs/ with the BHA file and the tiny study) as the current
+project = scratch_project(
+    "study-tiny.yaml", """A scratch project (configs/ with the BHA file and the tiny study) as the current
     directory, so that stages write under tmp_path/data and tmp_path/reports. Nothing is run:
-    a refusal that comes before any work is tested here."""
-    write_study(tmp_path)
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
+    a refusal that comes before any work is tested here.""")
 
 
 # ---- finished projects, built once per session ------------------------------------------------

@@ -24,6 +24,21 @@ STAGES = ("sample", "simulate", "analyze", "report")
 
 
 # ---- scratch projects ------------------------------------------------------------------------
+def scratch_project(base: str, doc: str):
+    """A pytest fixture: a scratch project holding the study ``tests/data/<base>`` (:func:`write_study`;
+    nothing run) as the current directory, described by ``doc``."""
+    import pytest
+
+    @pytest.fixture
+    def fixture(tmp_path, monkeypatch):
+        write_study(tmp_path, base)
+        monkeypatch.chdir(tmp_path)
+        return tmp_path
+
+    fixture.__doc__ = doc
+    return fixture
+
+
 def write_study(root: Path, base: str = "study-tiny.yaml", name: str | None = None,
                 edit: Callable[[dict], object] | None = None) -> str:
     """Make ``root`` a scratch project: configs/bha.yaml and the study ``tests/data/<base>``,
@@ -127,20 +142,12 @@ def direct_imports(path, name, modules):
     """The pipeline modules ``path`` (module ``name``) imports, at module level or in functions."""
     import ast
 
+    from pipeline.store.provenance import imported_names
+
     package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
     found = set()
     for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
-                target = ".".join(base + ([node.module] if node.module else []))
-            else:
-                target = node.module or ""
-            if target.startswith("pipeline"):
-                found.add(target)
-                found.update(f"{target}.{alias.name}" for alias in node.names)
-        elif isinstance(node, ast.Import):
-            found.update(alias.name for alias in node.names if alias.name.startswith("pipeline"))
+        found |= imported_names(node, package)
     return {t for t in found if t in modules}
 
 

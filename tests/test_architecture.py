@@ -1,4 +1,4 @@
-"""The architecture the README draws, checked: every stage of dvc.yaml depends on exactly the code
+"""The architecture docs/architecture.md draws, checked: every stage of dvc.yaml depends on exactly the code
 it runs (so a change to that code reruns it, and nothing else does), no import cycle, no stage
 imports another, no module of pipeline/ over 500 lines without a reason at its top, and no
 reference to a file outside the repository."""

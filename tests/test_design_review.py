@@ -31,7 +31,7 @@ from pipeline.execution.batches import part_ranges
 from pipeline.stages.simulate import ChunkTask, run_simulate
 from pipeline.store import StudyStore
 from pipeline.study.load import load_study
-from tests.helpers import REPO, edit_study, one_line_error, quiet, run_stage, run_stages, stamps, write_study
+from tests.helpers import REPO, edit_study, one_line_error, quiet, run_stage, run_stages, scratch_project, stamps, write_study
 
 STUDY = "configs/study-tiny-review.yaml"
 DATA = Path("data/tiny-review")
@@ -41,12 +41,7 @@ SIMULATE_REMEDY = "run `bha simulate --study configs/study-tiny-review.yaml`"
 
 
 # ---- a project with the tiny review, and what a finished run of it holds ---------------------
-@pytest.fixture
-def review(tmp_path, monkeypatch):
-    """A scratch project holding the tiny review (nothing run), as the current directory."""
-    write_study(tmp_path, "study-tiny-review.yaml")
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
+review = scratch_project("study-tiny-review.yaml", "A scratch project holding the tiny review (nothing run), as the current directory.")
 
 
 def variant(name: str, edit) -> str:

@@ -1,5 +1,5 @@
 """The pipeline end to end on the shared finished projects (tests/data studies through all four
-stages, read-only): what every stage writes for the tiny study, the README's pandas example, and
+stages, read-only): what every stage writes for the tiny study, the pandas example of docs/guide/study.md, and
 the reproduction study's claims, crossings, envelope and time-step audit, and their report.
 
 How the results are computed (chunking, schedulers, resume) is tested in test_simulate_results.py;
@@ -19,7 +19,7 @@ def test_every_stage_and_the_readme_example(tiny_finished):
     design = pd.read_parquet(data / "design.parquet")
     assert len(design) == 2 * 12 + 8 * (3 + 2) * 2
     assert {"operation.rpm", "collar.length", "excitation.collision_frequency", "seed"} <= set(design.columns)
-    # the README's pandas example: the results folder as one table, one probability
+    # the pandas example of docs/guide/study.md: the results folder as one table, one probability
     results = pd.read_parquet(data / "results")
     results = results[results.status == "ok"]
     p_contact = results[results.scenario == "air-50rpm"].contacted_after_burn_in.mean()

@@ -23,17 +23,12 @@ from pipeline.model.solver import RunSettings, simulate_ensemble
 from pipeline.stages.simulate import run_simulate
 from pipeline.study.load import load_study
 from pipeline.execution.worker import MarginTask, compute_margins
-from tests.helpers import copy_project, edit_study, quiet, run_stage, store_of, write_study
+from tests.helpers import copy_project, edit_study, quiet, run_stage, scratch_project, store_of
 
 STUDY = "configs/study-tiny-rare.yaml"
 
 
-@pytest.fixture
-def rare(tmp_path, monkeypatch):
-    """A scratch project holding the tiny rare-event study (nothing run), as the current directory."""
-    write_study(tmp_path, "study-tiny-rare.yaml")
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
+rare = scratch_project("study-tiny-rare.yaml", "A scratch project holding the tiny rare-event study (nothing run), as the current directory.")
 
 
 @pytest.fixture

@@ -16,28 +16,13 @@ import pandas as pd
 import pytest
 
 from pipeline.cli.commands import main
-from pipeline.model.params import load_params
-from pipeline.model.solver import RunSettings, simulate_ensemble
 from pipeline.stages import simulate as simulate_stage
 from pipeline.stages.simulate import ChunkTask, task_key
 from pipeline.store import write_table
 from pipeline.store.files import read_table
-from pipeline.store.result_schema import QUANTITY_KINDS, SUB_WINDOW_KINDS
 from tests.helpers import command, data_columns, one_line_error, read_results, run_stages, write_study
 
 STUDY = "configs/study-tiny.yaml"
-
-
-# ---- the schema agrees with what the solver writes --------------------------------------------
-def test_the_schema_names_every_column_the_solver_writes_with_its_kind():
-    settings = RunSettings(t_end=0.2, dt=1e-4, stepping="fixed", sub_windows=4)
-    table = simulate_ensemble(load_params(), [np.array([0.3, 1.0])] * 2, settings, threads=1).quantities
-    sub = {c for c in table.columns if c.startswith("sw")}
-    assert [c for c in table.columns if c not in sub] == list(QUANTITY_KINDS)
-    for column, kind in QUANTITY_KINDS.items():
-        got = "category" if isinstance(table[column].dtype, pd.CategoricalDtype) else table[column].dtype.kind
-        assert got == kind, column
-    assert sub == {f"sw{k:02d}_{name}" for k in range(4) for name in SUB_WINDOW_KINDS}
 
 
 # ---- on receipt: a worker's output is checked before it is written ----------------------------

@@ -115,7 +115,7 @@ def test_a_study_with_more_scenarios_than_dvc_can_show_keeps_them_out_of_the_met
 HOLD_LOCK = """
 import sys, time
 from pipeline.store import StudyStore
-from pipeline.study import load_study
+from pipeline.study.load import load_study
 from pipeline.reference.vocabulary import DASH
 store = StudyStore(load_study(sys.argv[1]), sys.argv[1])
 with store.lock("bha analyze", log=lambda m: None):

@@ -1,7 +1,13 @@
 """The conclusions of a study, in sentences written from its tables: what a design review reads
-first. One row per sentence, with its kind (what it speaks about) and its level (``finding``, or
-``warning`` where a number is not to be trusted as it stands: a precision target missed, a Sobol
-estimate outside [0, 1], failed members).
+first. One row per sentence, with its kind (what it speaks about) and its level (``finding``;
+``note`` for the line said first, what a run of this size can and cannot tell; or ``warning``
+where a number is not to be trusted as it stands: a precision target missed, a Sobol estimate
+outside [0, 1], failed members).
+
+A run whose estimates mostly miss their precision target opens on one scope line (kind
+``scope``): it shows every kind of result, with wide intervals at its size. The Sobol indices that
+are not resolved are said in one sentence for the whole sensitivity design, not one per quantity;
+a resolved quantity has its own sentence.
 
 Contract: :func:`conclusions_table` takes the other analysis tables of the study (as
 :func:`pipeline.analysis.study_tables.analyze_tables` makes them) and returns ``kind, level,
@@ -101,10 +107,13 @@ def _range_sentence(short: str, medium: str, group: pd.DataFrame, labels: dict[s
 
 
 def _sensitivity(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
+    """A sentence per resolved quantity (its ranking), one per constant or undefined quantity, and
+    one sentence for every index of the design that is not resolved (:func:`_unresolved`)."""
     sobol = tables.get("sobol")
     if sobol is None or sobol.empty:
         return []
     out = []
+    unresolved, wild_resolved, estimated, n_base = [], [], 0, None
     for key, rows in sobol.groupby("quantity", sort=False):
         name = quantity(str(key)).label if str(key) in QUANTITIES else str(key)
         status = set(rows["status"].astype(str))
@@ -115,28 +124,100 @@ def _sensitivity(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
         if any(s.startswith("undefined") for s in status):
             out.append(("sensitivity", "warning", f"{name}: the Sobol indices are undefined ({sorted(status)[0]})."))
             continue
+        estimated += 1
         n_base = int(rows["n_base"].iloc[0])
         ranked = rows.sort_values("ST", ascending=False)
         top = ranked.iloc[0]
         top_words = f"{parameter(top['parameter']).label} (ST {top['ST']:.2f} \u00b1 {top['ST_conf']:.2f})"
         rest = [f"{parameter(r['parameter']).label} ({r['ST']:.2f})" for _, r in ranked.iloc[1:3].iterrows()
                 if r["ST"] >= SOBOL_NEGLIGIBLE]
+        wild = rows[rows["ST"].map(outside_unit_interval) | rows["S1"].map(outside_unit_interval)]
         if outside_unit_interval(top["ST"]) or top["ST_conf"] > SOBOL_RESOLVED:
-            text = (f"{name}: the total indices are not resolved at N = {n_base}; the largest estimate is "
-                    f"{top_words}" + (", then " + ", ".join(rest) if rest else "") + ".")
-        else:
-            verb = "dominates" if top["ST"] >= SOBOL_DOMINANT else "matters most"
-            text = f"{name}: {top_words} {verb}" + (", then " + ", ".join(rest) if rest else "") + "."
+            unresolved.append({"quantity": str(key), "name": name, "parameter": str(top["parameter"]),
+                               "largest": top_words + (", then " + ", ".join(rest) if rest else ""),
+                               "wild": _outside_count(wild)})
+            continue
+        verb = "dominates" if top["ST"] >= SOBOL_DOMINANT else "matters most"
+        text = f"{name}: {top_words} {verb}" + (", then " + ", ".join(rest) if rest else "") + "."
         share = rows["aleatory_share"].dropna()
         if len(share):
             text += f" The collision sequence alone explains {share.iloc[0]:.0%} of its variance."
         out.append(("sensitivity", "finding", text))
-        wild = rows[rows["ST"].map(outside_unit_interval) | rows["S1"].map(outside_unit_interval)]
         if len(wild):
-            names = ", ".join(f"{parameter(r.parameter).label} (S1 {r.S1:.2f}, ST {r.ST:.2f})" for r in wild.itertuples())
-            out.append(("sensitivity", "warning", f"{name}: estimates outside [0, 1] for {names}: not resolved at "
-                        f"N = {n_base}; more base points are needed before they mean anything."))
+            wild_resolved.append((name, wild))
+    if unresolved or wild_resolved:
+        out.append(_unresolved(tables, unresolved, wild_resolved, estimated, n_base))
     return out
+
+
+def _unresolved(tables: dict[str, pd.DataFrame], unresolved: list[dict], wild_resolved: list, estimated: int,
+                n_base: int) -> tuple[str, str, str]:
+    """One sentence for the whole Sobol design: which quantities' indices are not resolved at its N
+    (by name unless it is all of them), how many estimates lie outside [0, 1], the base points the
+    targets table gives for each one's largest total index, and where the estimates are shown. A
+    warning where any estimate lies outside [0, 1], a finding otherwise."""
+    parts = []
+    if unresolved:
+        names = [u["name"] for u in unresolved]
+        if estimated == 1:
+            who = f"The Sobol indices of {names[0]} are"
+        elif len(unresolved) == estimated:
+            who = f"The Sobol indices of all {estimated} quantities are"
+        else:
+            who = f"The Sobol indices of {_and(names)} ({len(unresolved)} of {estimated} quantities) are"
+        n_wild = sum(u["wild"] for u in unresolved)
+        lead = f"{who} not resolved at N = {n_base} base points"
+        if n_wild:
+            lead += f" ({n_wild} estimate{'s' if n_wild > 1 else ''} outside [0, 1])"
+        parts.append(lead)
+        if len(unresolved) == 1:
+            parts.append(f"the largest estimate is {unresolved[0]['largest']}")
+        needed = _needed_base_points(tables, [(u["quantity"], u["parameter"]) for u in unresolved], n_base)
+        if needed:
+            low, high = min(needed), max(needed)
+            span = f"{low}" if low == high else f"{low} to {high}"
+            whose = "its largest total index" if len(unresolved) == 1 else "their largest total indices"
+            parts.append(f"the convergence table gives about {span} base points for {whose} to meet the precision "
+                         f"target (half-width {_target(tables):g})")
+        else:
+            parts.append("more base points are needed before they mean anything")
+    if wild_resolved:
+        names = "; ".join(f"{parameter(r.parameter).label} for {name} (S1 {r.S1:.2f}, ST {r.ST:.2f})"
+                          for name, wild in wild_resolved for r in wild.itertuples())
+        if unresolved:
+            parts.append(f"estimates outside [0, 1] are not resolved either: {names}")
+        else:
+            parts.append(f"At N = {n_base} base points, estimates outside [0, 1] are not resolved: {names}; more "
+                         "base points are needed before they mean anything")
+    wild = any(u["wild"] for u in unresolved) or bool(wild_resolved)
+    return ("sensitivity", "warning" if wild else "finding",
+            "; ".join(parts) + "; the estimates and their intervals are in the Sensitivity section.")
+
+
+def _outside_count(rows: pd.DataFrame) -> int:
+    """How many of these rows' S1 and ST estimates lie outside [0, 1]."""
+    return int(rows["S1"].map(outside_unit_interval).sum() + rows["ST"].map(outside_unit_interval).sum())
+
+
+def _and(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def _needed_base_points(tables: dict[str, pd.DataFrame], pairs: list[tuple[str, str]], n_base: int) -> list[int]:
+    """The base points the targets table gives for these (quantity, parameter) total indices, where
+    it gives more than the design has."""
+    targets = tables.get("targets")
+    if targets is None or targets.empty or not {"kind", "quantity", "parameter", "needed_size"} <= set(targets):
+        return []
+    sobol = targets[targets["kind"].astype(str) == "sobol"]
+    found = {(str(r.quantity), str(r.parameter)): r.needed_size for r in sobol.itertuples()}
+    return [int(found[pair]) for pair in pairs
+            if pair in found and not _missing(found[pair]) and int(found[pair]) > n_base]
+
+
+def _target(tables: dict[str, pd.DataFrame]) -> float:
+    targets = tables["targets"]
+    return float(targets.loc[targets["kind"].astype(str) == "sobol", "target"].iloc[0])
 
 
 def _estimate_name(row, labels: dict[str, str]) -> str:
@@ -330,14 +411,39 @@ def _audit(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
     return out
 
 
+def _scope(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
+    """The line said first when most estimates of the targets table miss their precision target:
+    a small run, its sizes, what it shows and what resolves it. None for a run whose estimates
+    mostly meet their targets."""
+    targets = tables.get("targets")
+    if targets is None or targets.empty or "meets_target" not in targets:
+        return []
+    missed = int((~targets["meets_target"].astype(bool)).sum())
+    if 2 * missed <= len(targets):
+        return []
+    sizes = []
+    kinds = targets["kind"].astype(str) if "kind" in targets else pd.Series("", index=targets.index)
+    members = targets.loc[kinds == "probability", "sample_size"].dropna() if "sample_size" in targets else []
+    if len(members):
+        low, high = int(members.min()), int(members.max())
+        sizes.append(f"{low if low == high else f'{low} to {high}'} realizations per scenario")
+    sobol = tables.get("sobol")
+    if sobol is not None and "n_base" in sobol and sobol["n_base"].notna().any():
+        sizes.append(f"N = {int(sobol['n_base'].dropna().iloc[0])} Sobol base points")
+    return [("scope", "note", "A small run" + (f" ({', '.join(sizes)})" if sizes else "") + ": it shows every kind "
+             "of result end to end, but its intervals are wide at this size, most wider than their precision target; "
+             "the same study at the sizes the convergence table gives resolves them.")]
+
+
 def conclusions_table(tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
-    """The study's conclusions: one row per sentence, ``kind, level, text``."""
+    """The study's conclusions: one row per sentence, ``kind, level, text``; the scope line of a
+    small run (:func:`_scope`) first."""
     scenarios = []
     if "scenarios" in tables and "shown" in tables["scenarios"]:
         frame = tables["scenarios"]
         scenarios = frame.loc[frame["shown"].astype(bool), "scenario"].astype(str).tolist()
     labels = scenario_labels(tables.get("scenarios"))
-    rows = (_rates(tables) + _bands(tables) + _headline(tables, scenarios, labels) + _sensitivity(tables)
-            + _paper(tables) + _envelope(tables)
+    rows = (_scope(tables) + _rates(tables) + _bands(tables) + _headline(tables, scenarios, labels)
+            + _sensitivity(tables) + _paper(tables) + _envelope(tables)
             + _audit(tables) + _precision(tables, labels) + _failures(tables))
     return pd.DataFrame(rows, columns=CONCLUSION_COLUMNS)

@@ -97,8 +97,8 @@ def require_columns(results: pd.DataFrame, columns: Sequence[str], what: str) ->
 
 def status_is(status: pd.Series, value: str) -> np.ndarray:
     """One bool per member: its status is ``value`` (a str or categorical column; a missing
-    status is no status). A categorical compares its codes: no string is made per member, which
-    took 5.6 s of the reproduction study's analysis, over 5,000 calls."""
+    status is no status). A categorical compares its codes: no string is made per member (the
+    analysis asks this of every table's members)."""
     if isinstance(status.dtype, pd.CategoricalDtype):
         return (status == value).to_numpy(dtype=bool)
     return (status.astype(str) == value).to_numpy()

@@ -49,9 +49,12 @@ VIEW_SUFFIXES = {"": "estimate", "_low": "ci_low", "_high": "ci_high", "_success
 def median_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
     """Median and its distribution-free (order-statistic) confidence interval.
 
-    The interval is ``[X_(l), X_(n-l+1)]`` (1-based order statistics) with ``l`` the largest
-    index whose coverage ``1 - 2 F(l - 1)``, F the Binomial(n, 1/2) CDF, is at least
-    ``confidence``; for n too small to reach it (n < 6 at 95 %) it is the sample range.
+    The interval is scipy's, ``quantile_test(x, q=median, p=0.5).confidence_interval(confidence)``:
+    ``[X_(l), X_(n-l+1)]`` (1-based order statistics) with ``l`` the smallest k where
+    ``F(k) >= (1 - confidence) / 2``, F the Binomial(n, 1/2) CDF. Where n is too small to reach
+    ``confidence`` (n < 6 at 95 %) scipy leaves a bound NaN and the sample's extreme stands there.
+    At a level where ``(1 - confidence) / 2`` equals F(l) exactly (only levels 1 - m / 2^(n-1),
+    such as 0.375 at n = 4) scipy's upper bound is ``X_(n-l)``, one order statistic lower.
 
     Parameters
     ----------
@@ -62,15 +65,15 @@ def median_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[float
     -------
     (median, low, high) in the unit of ``values``; all NaN for an empty sample.
     """
-    x = np.sort(np.asarray(values, dtype=np.float64))
+    x = np.sort(np.asarray(values, dtype=np.float64))  # which zero of -0.0, 0.0 np.median gives depends on the order
     x = x[np.isfinite(x)]
-    n = x.size
-    if n == 0:
+    if x.size == 0:
         return (math.nan, math.nan, math.nan)
-    alpha = 1.0 - confidence
-    l = int(stats.binom.ppf(alpha / 2.0, n, 0.5))  # smallest l with F(l) >= alpha/2, so F(l-1) < alpha/2
-    l = min(max(l, 1), (n + 1) // 2)
-    return (float(np.median(x)), float(x[l - 1]), float(x[n - l]))
+    median = float(np.median(x))
+    interval = stats.quantile_test(x, q=median, p=0.5).confidence_interval(confidence)
+    low = float(x[0]) if math.isnan(interval.low) else float(interval.low)
+    high = float(x[-1]) if math.isnan(interval.high) else float(interval.high)
+    return (median, low, high)
 
 
 def _scenario_statistics(group: pd.DataFrame, confidence: float) -> dict:

@@ -21,6 +21,7 @@ from typing import Sequence
 from ..execution.cluster import ClusterError
 from ..model.params import DEFAULT_MAX_STEP, ConfigError, load_params, one_line, parse_override, short_repr
 from ..store import StoreError, display_path
+from ..store.atomic import atomic_path
 from .output import output_path, print_summary as _print_summary
 from ..reference.vocabulary import Status
 
@@ -239,13 +240,8 @@ def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
     )
     fig = trajectory_panels(frame, meta["derived"]["collar_clearance"], one_line(title, 200), window=args.window,
                             **trajectory_annotations(meta))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    temporary = out.with_name(f".{out.stem}.tmp-{os.getpid()}{out.suffix}")
-    try:
-        fig.savefig(temporary, dpi=args.dpi)
-        os.replace(temporary, out)
-    finally:
-        temporary.unlink(missing_ok=True)
+    with atomic_path(out, fsync=False) as temporary:  # the format named: the temporary's name ends in .tmp-<pid>
+        fig.savefig(temporary, dpi=args.dpi, format=out.suffix[1:].lower())
     print(f"wrote {display_path(out)}")
     return 0
 

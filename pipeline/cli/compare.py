@@ -5,8 +5,14 @@ loads vega from a CDN).
 A revision is anything git resolves (``HEAD``, ``main``, a commit, a tag), a DVC experiment's name
 (``dvc exp show`` lists them; its ref is ``refs/exps/.../<name>``) or ``workspace`` (the files as
 they are now). What is compared is what git keeps of every study: ``data/<study>/metrics.json`` and
-the plot CSVs under ``data/<study>/plots/`` (README "Data layout"). The large data stay in DVC's
+the plot CSVs under ``data/<study>/plots/`` (docs/guide/study.md, "Data layout"). The large data stay in DVC's
 cache and are not read.
+
+Revisions are resolved and their files read with git itself (rev-parse, refs/exps, ls-tree, show), not
+``dvc.api``: ``metrics_show`` and ``exp_show`` refuse a repository without DVC, and ``DVCFileSystem`` shows
+git's files and DVC's outputs as one tree (listing ``data/`` fails where DVC's cache lacks an output), reads
+the workspace for an empty name and fails inside scmrepo on the name of a tree (``HEAD:data``) instead of
+refusing it.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ import pandas as pd
 from ..model.params import ConfigError
 from ..report.cells import embed_figure
 from ..report.style import figure_style
+from ..store.atomic import write_atomic
 
 WORKSPACE = "workspace"
 
@@ -256,9 +263,4 @@ def compare(root: Path, names: list[str], out: Path, studies: list[str] | None =
         raise ConfigError("REV", "name at least one revision (workspace, HEAD, a commit, an experiment)",
                           "command line")
     revisions = [load_revision(root, name, studies) for name in names]
-    text = render(revisions)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    temporary = out.with_name(f".{out.name}.tmp")
-    temporary.write_text(text, encoding="utf-8")
-    temporary.replace(out)
-    return out
+    return write_atomic(out, render(revisions), fsync=False)

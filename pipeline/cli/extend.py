@@ -19,9 +19,7 @@ interrupted round leaves a consistent file (written whole, by rename) and result
 from __future__ import annotations
 
 import math
-import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -32,6 +30,7 @@ from ..analysis.rates.tables import NOT_STATIONARY_NOTE
 from ..model.config_input import ConfigError
 from ..model.solver import DEFAULT_BURN_IN, MAX_SUB_WINDOWS
 from ..store import StudyStore
+from ..store.atomic import write_atomic
 from ..store.lock import study_lock
 from ..study.load import load_study
 
@@ -113,14 +112,7 @@ def set_simulation_keys(path: str | Path, values: dict[str, object], *, dry_run:
                           "one key per line?); set them by hand", str(path))
     if dry_run:
         return
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w") as out:
-            out.write(edited)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    write_atomic(path, edited, fsync=False)
 
 
 def not_stationary(rates) -> tuple[str, ...]:

@@ -22,9 +22,8 @@ from .worker import MarginOutput, MarginTask, base_params_from_dict, compute_mar
 
 #: Subset simulations (repeats, of one scenario or several) that advance together: each chain
 #: step of all of them is one batch of kernel runs, 16 x N p0 = 1,600 realizations with the
-#: shipped options instead of N p0 = 100 per repeat. One repeat at a time kept one of the two
-#: workers busy and paid a round trip to the workers per 100 realizations: the rare-events
-#: study's simulate stage ran at 15 % of its cores (373 s of wall for 110 core-s of kernel).
+#: shipped options instead of N p0 = 100 per repeat. One repeat at a time keeps most workers
+#: idle and pays a round trip to the workers per N p0 realizations.
 #: Sixteen bound what an interrupted run loses (the repeats in flight) and the points held.
 LOCKSTEP_SEARCHES = 16
 

@@ -2,7 +2,7 @@
 
 A kernel is compiled on its first call and kept in numba's cache (``cache=True``), so only the
 first run of a checkout pays for it (about 10 s per kernel on the project's 2-core machine, see
-the README's "First run"). A run names what it needs as ``(stepping, series)`` pairs
+docs/performance.md, "First run"). A run names what it needs as ``(stepping, series)`` pairs
 (:func:`pipeline.model.kernel.entry_point`); :func:`compile_kernels` compiles exactly those, one
 spawned process per kernel when there are several and more than one core, then loads each from
 the cache the processes wrote. Nothing here changes a number: it only moves the compilation

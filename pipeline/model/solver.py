@@ -370,8 +370,8 @@ def _run_kernel(settings: RunSettings, threads: int | None, member_params, initi
     The members are cut into one contiguous group of whole blocks per thread and each group runs
     the serial kernel (which releases the GIL) in its own thread: the members' arithmetic does
     not depend on the group, so the bits are those of one thread. Numba's own thread pool
-    (``parallel=True``) is not used: on this project's machines its build ran at half the speed
-    per core of the serial one, so two threads were no faster than one.
+    (``parallel=True``) is not used: its build runs slower per core than the serial one, which
+    left nothing to gain from a second thread (docs/performance.md).
     """
     lane_rows = K.N_ADAPTIVE_ROWS if settings.adaptive else K.N_LANE_ROWS
     resume_lanes = np.zeros((lane_rows, 0)) if resume_lanes is None else resume_lanes

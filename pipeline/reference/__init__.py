@@ -1,1 +1,2 @@
-"""Reference text: the words (vocabulary), the paper (citation, studies, claims), the data dictionary and the page it writes."""
+"""Reference text: the registry of the results' quantities, the words (vocabulary), the paper (citation, studies,
+claims), the data dictionary and the page it writes."""

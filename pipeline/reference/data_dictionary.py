@@ -5,8 +5,10 @@ documentation is generated, never written by hand (``python -m pipeline.referenc
 regenerates ``docs/data.md``), and the store can put each column's unit into the Parquet field
 metadata. It is long because it is the whole vocabulary, 35 tables and some 330 column names, in
 one file that both the documentation and the store read. Pure data and two lookups (:func:`column`,
-:func:`unit`); nothing is read or computed
-at import beyond assembling the dicts below, and nothing of the pipeline is imported.
+:func:`unit`); nothing is read or computed at import beyond assembling the dicts below. The results'
+quantities and sub-window families come from :mod:`pipeline.reference.quantities`, the BHA keys from
+``pipeline.model.params.config_keys()``; only their meanings are written here, and the module
+refuses a key without a meaning or a meaning without a key.
 
 - :data:`TABLES`: table name -> :class:`Table` (what one row is, what the table answers, its
   columns in file order). Where a table lives: ``design`` is ``data/<study>/design.parquet``,
@@ -33,6 +35,9 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+
+from ..model.params import config_keys
+from . import quantities
 
 
 @dataclass(frozen=True)
@@ -123,17 +128,22 @@ _DESIGN = {
                               "from."),
 }
 
-#: The BHA keys in schema order (``pipeline.model.params.config_keys()``; kept as data here so
-#: that this module imports nothing of the pipeline).
-BHA_KEYS = (
-    "collar.youngs_modulus", "collar.density", "collar.length", "collar.outer_diameter", "collar.inner_diameter",
-    "collar.eccentricity", "stabilizer.diameter", "borehole.diameter", "operation.weight_on_bit", "operation.rpm",
-    "fluid.density", "fluid.drag_coefficient", "contact.hertz_coefficient", "contact.friction_coefficient",
-    "contact.friction_angle_deg", "excitation.collision_frequency", "model.restoring_law", "initial.x",
-    "initial.y", "initial.vx", "initial.vy",
-)
+#: The BHA keys in schema order (``pipeline.model.params.config_keys()``).
+BHA_KEYS = tuple(config_keys())
 
-_BHA = {
+
+def described_keys(keys, meanings: dict) -> dict:
+    """``meanings`` in the order of ``keys``; ValueError for a key without a meaning or a meaning
+    without a key (the BHA schema and this dictionary must name the same keys)."""
+    without_meaning = [key for key in keys if key not in meanings]
+    without_key = [key for key in meanings if key not in keys]
+    if without_meaning or without_key:
+        raise ValueError(f"data dictionary: BHA keys without a meaning: {without_meaning}; "
+                         f"meanings of no BHA key: {without_key}")
+    return {key: meanings[key] for key in keys}
+
+
+_BHA_MEANINGS = {
     "collar.youngs_modulus": Column("Pa", "Young's modulus E of the collar."),
     "collar.density": Column("kg/m^3", "Density rho_a of the collar steel."),
     "collar.length": Column("m", "Span L of the collar between the two stabilizers."),
@@ -157,52 +167,13 @@ _BHA = {
     "initial.vx": Column("m/s", "Initial x velocity of the collar centre."),
     "initial.vy": Column("m/s", "Initial y velocity of the collar centre."),
 }
+_BHA = described_keys(BHA_KEYS, _BHA_MEANINGS)
 
-_WINDOW = "the analysis window [t_burn, T]"
+#: The per-realization quantities (:mod:`pipeline.reference.quantities`), in results order.
+_QUANTITIES = {entry.name: Column(entry.unit, entry.meaning) for entry in quantities.QUANTITIES}
 
-#: The per-realization quantities (``pipeline.reference.vocabulary.QUANTITIES`` and the kernel's extra
-#: columns), in results order.
-_QUANTITIES = {
-    "r_max": Column("m", "Largest radial displacement r = |(x, y)| of the collar centre over the states of [0, T]."),
-    "x_max": Column("m", "Largest |x| over the states of [0, T]."),
-    "y_max": Column("m", "Largest |y| over the states of [0, T]."),
-    "v_max": Column("m/s", "Largest lateral speed |(vx, vy)| over the states of [0, T]."),
-    "contacted": Column("", "Whether some state of [0, T] touches the wall (r > c_0)."),
-    "contact_time_fraction": Column("1", "Share of the states of [0, T] in contact with the wall."),
-    "impact_count": Column("1", "Contact onsets over [0, T]: states in contact whose previous state was not."),
-    "first_contact_time": Column("s", "Time of the first state in contact; NaN if the collar never touches."),
-    "peak_contact_force": Column("N", "Largest Hertz normal force k_h (r - c_0)^1.5 over [0, T]; 0 without contact."),
-    "r_max_after_burn_in": Column("m", f"Largest radial displacement r over the states of {_WINDOW}."),
-    "contacted_after_burn_in": Column("", f"Whether some state of {_WINDOW} touches the wall."),
-    "contact_time_fraction_after_burn_in": Column("1", f"Share of the states of {_WINDOW} in contact."),
-    "impact_count_after_burn_in": Column("1", f"Contact onsets in {_WINDOW} (a contact under way at t_burn is not "
-                                              "one)."),
-    "first_contact_time_after_burn_in": Column("s", f"Time of the first state of {_WINDOW} in contact; NaN if none."),
-    "peak_contact_force_after_burn_in": Column("N", f"Largest Hertz normal force over the states of {_WINDOW}."),
-    "mean_whirl_speed": Column("rad/s", f"Unwrapped change of the whirl angle theta across {_WINDOW}, divided by "
-                                        "its length (< 0: backward); NaN for a failed member."),
-    "backward_whirl": Column("", "Whether mean_whirl_speed < 0 (the paper's slope criterion); false for a failed "
-                                 "member."),
-    "rolling": Column("", "On the wall at least 90 % of the analysis window and whirling within 5 % of "
-                          "-Omega R_o / c_0."),
-    "status": Column("", "How the member's integration ended: ok, non_finite (the state diverged) or penetration "
-                         "(deeper than simulation.max_penetration into the wall)."),
-    "failure_time": Column("s", "Time of the state at which a failed member failed; NaN for an ok member."),
-    "contact_whirl_speed": Column("rad/s", "Whirl rate d theta/dt averaged over the analysis window's time in "
-                                           "contact; NaN without contact and for a failed member."),
-    "sustained_backward_whirl_time": Column("s", "Start of the first backward-whirling run (d theta/dt < 0) that "
-                                                 "touched the wall and lasted 2 s; NaN if none by T."),
-}
-
-#: The kernel's sub-window columns ``swNN_<family>``: (unit, meaning with {k} for the index).
-SUB_WINDOW_FAMILIES = {
-    "contact_share": ("1", "Share of the time of sub-window {k} on the wall (r > c_0)."),
-    "impacts": ("1", "Contact onsets in sub-window {k}."),
-    "first_contact_time": ("s", "Time, from t = 0, of the first state in contact in sub-window {k}; NaN if none."),
-    "backward_whirl_share": ("1", "Share of the time of sub-window {k} in sustained backward whirl."),
-    "first_backward_whirl_time": ("s", "Time, from t = 0, of the first state in sustained backward whirl in "
-                                       "sub-window {k}; NaN if none."),
-}
+#: The kernel's sub-window families ``swNN_<family>`` (:mod:`pipeline.reference.quantities`).
+_FAMILIES = {family.name: family for family in quantities.SUB_WINDOW_FAMILIES}
 
 
 def _sub_window_name(k: int, family: str) -> str:
@@ -210,13 +181,13 @@ def _sub_window_name(k: int, family: str) -> str:
 
 
 def _sub_window_entry(k: int, family: str) -> Column:
-    unit_text, meaning = SUB_WINDOW_FAMILIES[family]
-    return Column(unit_text, meaning.format(k=k))
+    entry = _FAMILIES[family]
+    return Column(entry.unit, entry.meaning.format(k=k))
 
 
-_SUB_WINDOW_COLUMNS = tuple(_sub_window_name(k, family) for k in range(SUB_WINDOWS) for family in SUB_WINDOW_FAMILIES)
+_SUB_WINDOW_COLUMNS = tuple(_sub_window_name(k, family) for k in range(SUB_WINDOWS) for family in _FAMILIES)
 _SUB_WINDOWS = {_sub_window_name(k, family): _sub_window_entry(k, family)
-                for k in range(SUB_WINDOWS) for family in SUB_WINDOW_FAMILIES}
+                for k in range(SUB_WINDOWS) for family in _FAMILIES}
 
 _TRAJECTORY = {
     "t": Column("s", "Time since the start of the run, t = 0."),
@@ -402,7 +373,8 @@ _TARGETS_AND_TEXT = {
     "needed_size": Column("", "Size that would meet the target by the 1/sqrt(n) law (the current size when met; NaN "
                               "when undefined)."),
     "statement": Column("", "The judgement in one sentence."),
-    "level": Column("", "finding, or warning where a number is not to be trusted as it stands."),
+    "level": Column("", "finding; note (said first: what a run of this size can and cannot tell); or warning "
+                        "where a number is not to be trusted as it stands."),
     "text": Column("", "The sentence, as the report's Conclusions box shows it."),
     "claim_id": Column("", "The claim's identifier (pipeline.reference.paper)."),
     "section": Column("", "Where the paper makes the claim (section, figure)."),
@@ -639,7 +611,7 @@ TABLE_COLUMNS: dict[tuple[str, str], Column] = {
     ("audit", "value"): Column(BY_ROW, "The quantity at this dt and stepping, in its unit (a probability, or the "
                                        "median's quantity)."),
     ("conclusions", "kind"): Column("", "What the sentence speaks about: headline, rates, envelope, precision, "
-                                        "failures, sensitivity, paper or audit."),
+                                        "failures, sensitivity, paper, audit or scope."),
     # rare events
     ("rare_events", "ci_low"): Column("1", "Lower bound: the wider of the within-run lognormal interval and the "
                                            "repeats' (Student t) one."),
@@ -882,7 +854,7 @@ TABLES: dict[str, Table] = {
         ("candidate", "scenario", "criterion", "realization", "value", "replicate", "seed", "command")),
 }
 
-_SUB_WINDOW_PATTERN = re.compile(r"sw(\d{2})_(" + "|".join(SUB_WINDOW_FAMILIES) + r")")
+_SUB_WINDOW_PATTERN = re.compile(r"sw(\d{2})_(" + "|".join(_FAMILIES) + r")")
 
 
 def column(table: str, name: str) -> Column:

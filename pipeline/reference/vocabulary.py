@@ -13,6 +13,9 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
+from . import quantities
+from .quantities import KN, MM
+
 
 class Status(str, Enum):
     """How a member's integration ended (``docs/model.md#7-per-realization-quantities``)."""
@@ -56,11 +59,13 @@ VERDICTS: tuple[str, ...] = tuple(v.value for v in Verdict)
 # ------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Quantity:
-    """A per-realization column of the results.
+    """A per-realization column of the results, as it is shown.
 
-    ``unit`` is the stored (SI) unit, ``display_unit`` and ``scale`` how it is shown
-    (``display = stored * scale``), ``symbol`` the short name in tables and axis labels,
-    ``label`` the long name, ``digits`` the significant digits shown.
+    ``unit`` is the stored unit as the vocabulary spells it (``-`` for a share, ``count``,
+    ``bool``: :func:`pipeline.reference.quantities.unit_word`), ``display_unit`` and ``scale``
+    how it is shown (``display = stored * scale``), ``symbol`` the short name in tables and axis
+    labels, ``label`` the long name, ``digits`` the significant digits shown. The results'
+    quantities are derived from :mod:`pipeline.reference.quantities`.
     """
 
     name: str
@@ -123,49 +128,20 @@ def format_probability(estimate, ci_low, ci_high) -> str:
         return f"{float(estimate):.2f}"
     digits = _probability_digits(float(ci_low), float(ci_high))
     return f"{float(estimate):.{digits}f} [{float(ci_low):.{digits}f}, {float(ci_high):.{digits}f}]"
-MM = 1e3  # m -> mm
-KN = 1e-3  # N -> kN
+
+
 RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 
-_AFTER = " over the analysis window [t_burn, T]"
 
-QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
-    Quantity("r_max", "r_max", "maximum displacement", "max of r = |(x, y)| over the states of [0, T]", "m", "mm", MM,
-             decimals=1),
-    Quantity("x_max", "x_max", "maximum |x|", "max of |x| over the states of [0, T]", "m", "mm", MM, decimals=1),
-    Quantity("y_max", "y_max", "maximum |y|", "max of |y| over the states of [0, T]", "m", "mm", MM, decimals=1),
-    Quantity("v_max", "v_max", "maximum lateral speed", "max of |(vx, vy)| over the states of [0, T]", "m/s",
-             decimals=3),
-    Quantity("contacted", "contacted", "wall contact", "some state of [0, T] has r > c_0", "bool"),
-    Quantity("contact_time_fraction", "contact time fraction", "share of time on the wall",
-             "states with r > c_0 / all states of [0, T]", "-"),
-    Quantity("impact_count", "impacts", "number of impacts", "onsets of r > c_0 (a contact state after one that is not)",
-             "count"),
-    Quantity("first_contact_time", "t_contact", "time of first contact", "time of the first state with r > c_0 (NaN: never)",
-             "s"),
-    Quantity("peak_contact_force", "F_peak", "peak contact force", "max Hertz normal force k_h (r - c_0)^1.5, eq. (22)",
-             "N", "kN", KN),
-    Quantity("r_max_after_burn_in", "r_max (after burn-in)", "maximum displacement after burn-in",
-             "max of r" + _AFTER, "m", "mm", MM),
-    Quantity("contacted_after_burn_in", "contacted (after burn-in)", "wall contact after burn-in",
-             "some state" + _AFTER + " has r > c_0", "bool"),
-    Quantity("contact_time_fraction_after_burn_in", "contact time fraction (after burn-in)",
-             "share of time on the wall after burn-in", "states with r > c_0 / all states" + _AFTER, "-"),
-    Quantity("impact_count_after_burn_in", "impacts (after burn-in)", "number of impacts after burn-in",
-             "onsets of r > c_0" + _AFTER, "count"),
-    Quantity("first_contact_time_after_burn_in", "t_contact (after burn-in)", "first contact after burn-in",
-             "time of the first state with r > c_0" + _AFTER + " (NaN: none)", "s"),
-    Quantity("peak_contact_force_after_burn_in", "F_peak (after burn-in)", "peak contact force after burn-in",
-             "max Hertz normal force" + _AFTER, "N", "kN", KN),
-    Quantity("mean_whirl_speed", "mean whirl speed", "mean whirl speed",
-             "unwrapped change of the whirl angle theta" + _AFTER + " / its length (< 0: backward)", "rad/s"),
-    Quantity("backward_whirl", "backward whirl", "backward whirl", "mean_whirl_speed < 0 (the paper's slope criterion)",
-             "bool"),
-    Quantity("rolling", "rolling", "rolling backward whirl",
-             "on the wall >= 90 % of the window and whirling within 5 % of -Omega R_o / c_0", "bool"),
-    Quantity("status", "status", "status", "ok, non_finite or penetration (docs/model.md section 7)", ""),
-    Quantity("failure_time", "t_failure", "failure time", "time of the state at which a failed member failed", "s"),
-)}
+def _shown(entry: quantities.Quantity) -> Quantity:
+    """The vocabulary's view of a registry entry: its unit spelled for tables and labels."""
+    return Quantity(entry.name, entry.symbol, entry.label, entry.definition,
+                    quantities.unit_word(entry.unit, entry.kind), entry.display_unit, entry.scale, entry.digits,
+                    entry.decimals)
+
+
+#: The per-realization quantities (:mod:`pipeline.reference.quantities`), in results order.
+QUANTITIES: dict[str, Quantity] = {entry.name: _shown(entry) for entry in quantities.QUANTITIES}
 
 #: Derived summary columns of the reproduction tables that are not per-realization quantities.
 SUMMARY_QUANTITIES: dict[str, Quantity] = {q.name: q for q in (

@@ -81,7 +81,7 @@ def _label(tables: Tables, name) -> dict[str, str] | str:
     return labelled(_labels(tables).get(str(name), str(name)), str(name))
 
 
-_LABELS_OF: list = [None, {}]  # the last scenarios table labelled, and its labels (590 cells: 16 s)
+_LABELS_OF: list = [None, {}]  # the last scenarios table labelled, and its labels (labelling a table is slow: done once)
 
 
 def _labels(tables: Tables) -> dict[str, str]:

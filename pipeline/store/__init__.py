@@ -2,8 +2,8 @@
 
 Every stage goes through a :class:`StudyStore`; nothing else opens a file under ``data/``. The
 store owns the layout (:mod:`.layout`), the provenance chain, the schemas (what each file's
-metadata must say), atomic writes and validation on read (:mod:`.files`) and the study lock
-(:mod:`.lock`).
+metadata must say), validation on read (:mod:`.files`), atomic writes (:mod:`.atomic`) and the
+study lock (:mod:`.lock`).
 
 Layout under ``data/<name>/``::
 

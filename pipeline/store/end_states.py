@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import re
 import zipfile
 from pathlib import Path
@@ -23,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .atomic import atomic_path
 from .files import _jsonable, design_hash
 
 STATE_NAME = re.compile(r"states-(\d{7})-(\d{7})\.npz")
@@ -62,16 +62,8 @@ def write_end_states(path: Path, document: dict, groups: list[dict]) -> None:
         described.append({"dt": float(group["dt"]), "stepping": str(group["stepping"])})
     document = {**document, "kind": "end_states", "format": END_STATE_FORMAT, "groups": described}
     arrays["document"] = np.frombuffer(json.dumps(_jsonable(document)).encode(), dtype=np.uint8)
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(temporary, "wb") as handle:
-            np.savez_compressed(handle, **arrays)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    finally:
-        if temporary.exists():
-            temporary.unlink()
+    with atomic_path(path, fsync=True) as temporary, open(temporary, "wb") as handle:
+        np.savez_compressed(handle, **arrays)  # a handle: given a path, numpy would add ".npz"
 
 
 def read_end_state_document(path: Path) -> dict:

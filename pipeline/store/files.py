@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -19,8 +18,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pyarrow.dataset as ds
+import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
+from .atomic import atomic_path, write_atomic
 from .errors import StoreError, StudyLocked, display_path  # noqa: F401 (re-exported)
 
 #: Metadata key of the provenance document in every Parquet file the project writes.
@@ -97,15 +99,8 @@ def write_table(frame: pd.DataFrame, path: str | Path, metadata: dict, units: di
     document = {**metadata, "format": FORMAT_VERSION, "digest": digest}
     table = table.replace_schema_metadata({**(table.schema.metadata or {}),
                                            METADATA_KEY: json.dumps(_jsonable(document)).encode()})
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
+    with atomic_path(path, fsync=True) as temporary:
         pq.write_table(table, temporary, compression="zstd", write_page_checksum=True)
-        with open(temporary, "rb") as handle:
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    finally:
-        if temporary.exists():
-            temporary.unlink()
     return digest
 
 
@@ -134,12 +129,6 @@ def read_table(path: str | Path, kind: str, remedy: str | None = None) -> tuple[
     return frame, meta
 
 
-#: Threads :func:`read_tables` reads files with (pyarrow decodes Parquet without holding the GIL).
-#: Two, the project machine's cores: the design review's 912 parts took 4.0 s on one thread,
-#: 2.1 s on two and 2.5 s on four (a small file's decoding is a few ms, mostly per column).
-READ_THREADS = 2
-
-
 @dataclass(frozen=True)
 class TableSet:
     """Tables of one kind and one schema, verified, as one frame.
@@ -159,16 +148,36 @@ class TableSet:
         return self.frame.iloc[start:stop].reset_index(drop=True)
 
 
-def _read_arrow(path: Path, kind: str) -> tuple[pa.Table, dict] | None:
-    """One file as an Arrow table with its ``bha`` document, or None for anything unusual (which
-    :func:`read_table` then names)."""
+#: How the parts of a set are read: Parquet with its page checksums verified.
+_PARQUET = ds.ParquetFileFormat(default_fragment_scan_options=ds.ParquetFragmentScanOptions(
+    page_checksum_verification=True))
+
+
+def _footer(fragment: ds.ParquetFileFragment, kind: str) -> tuple[pa.Schema, dict] | None:
+    """One file's Arrow schema and ``bha`` document, from its footer (which the fragment keeps for
+    the scan), or None for anything unusual (which :func:`read_table` then names)."""
     try:
-        handle = pq.ParquetFile(path, page_checksum_verification=True)
-        raw = (handle.schema_arrow.metadata or {}).get(METADATA_KEY)
+        schema = fragment.physical_schema
+        raw = (schema.metadata or {}).get(METADATA_KEY)
         meta = json.loads(raw) if raw else {}
-        if meta.get("kind") != kind or meta.get("format") != FORMAT_VERSION:
-            return None
-        return handle.read(), meta
+    except (OSError, pa.ArrowException, ValueError):
+        return None
+    if meta.get("kind") != kind or meta.get("format") != FORMAT_VERSION:
+        return None
+    return schema, meta
+
+
+def _scan(fragments: list[ds.ParquetFileFragment], schema: pa.Schema) -> tuple[pa.Table, list[int]] | None:
+    """The rows of ``fragments`` as one Arrow table (one ``pyarrow.dataset`` of the files, read in
+    their order) and each file's row count; None when a file does not read."""
+    position = {fragment.path: index for index, fragment in enumerate(fragments)}
+    rows, batches = [0] * len(fragments), []
+    try:
+        dataset = ds.FileSystemDataset(fragments, schema, _PARQUET)
+        for tagged in dataset.scanner().scan_batches():  # in the files' order, each batch with its file
+            rows[position[tagged.fragment.path]] += tagged.record_batch.num_rows
+            batches.append(tagged.record_batch)
+        return pa.Table.from_batches(batches, schema=schema), rows
     except (OSError, pa.ArrowException, ValueError):
         return None
 
@@ -176,50 +185,53 @@ def _read_arrow(path: Path, kind: str) -> tuple[pa.Table, dict] | None:
 def read_tables(paths, kind: str) -> tuple[TableSet, list[Path]]:
     """Read and verify many tables written by :func:`write_table` at once.
 
-    The files that share the most common schema come back as one :class:`TableSet`, decoded on
-    :data:`READ_THREADS` threads, concatenated once (one contiguous Arrow buffer per column, not
-    one chunk per file) and hashed once: each file's digest is checked on its own rows, which is
+    The files (distinct paths) that share the most common schema come back as one
+    :class:`TableSet`, read as one ``pyarrow.dataset`` of their fragments (:func:`_scan`; each
+    footer is read once), concatenated once (one contiguous Arrow buffer per column, not one chunk
+    per file) and hashed once: each file's digest is checked on its own rows, which is
     :func:`frame_digest` of that file alone because a row's hash depends only on that row.
 
     Returns the set and the files left out of it (unreadable, another kind or schema, or a file
     whose rows do not verify in the set): read those with :func:`read_table`, which names what
     is wrong with each or verifies it alone.
     """
-    from concurrent.futures import ThreadPoolExecutor
-
     paths = [Path(p) for p in paths]
-    if len(paths) > 1:
-        with ThreadPoolExecutor(READ_THREADS) as pool:
-            loaded = list(pool.map(lambda path: _read_arrow(path, kind), paths))
-    else:
-        loaded = [_read_arrow(path, kind) for path in paths]
+    local = pafs.LocalFileSystem()
+    fragments = [_PARQUET.make_fragment(str(path), filesystem=local) for path in paths]
+    footers = [_footer(fragment, kind) for fragment in fragments]
     schemas: dict[pa.Schema, list[int]] = {}
-    for index, item in enumerate(loaded):
-        if item is not None:
-            schemas.setdefault(item[0].schema.remove_metadata(), []).append(index)
+    for index, footer in enumerate(footers):
+        if footer is not None:
+            schemas.setdefault(footer[0].remove_metadata(), []).append(index)
     members = max(schemas.values(), key=len) if schemas else []
     left_out = [path for index, path in enumerate(paths) if index not in set(members)]
-    if not members:
-        return TableSet(pd.DataFrame(), (), {}, {}), left_out
-    schema = loaded[members[0]][0].schema  # its pandas metadata restores the frame's dtypes
-    joined = pa.concat_tables([loaded[i][0].replace_schema_metadata(schema.metadata) for i in members])
-    frame = joined.combine_chunks().to_pandas()
+    schema = footers[members[0]][0] if members else None  # its pandas metadata restores the frame's dtypes
+    scanned = _scan([fragments[i] for i in members], schema) if members else None
+    if members and scanned is None:  # a file whose pages do not read: the set without it (each file alone)
+        unreadable = [i for i in members if _scan([fragments[i]], schema) is None]
+        left_out += [paths[i] for i in unreadable]
+        members = [i for i in members if i not in unreadable]
+        scanned = _scan([fragments[i] for i in members], schema) if members else None
+    if not members or scanned is None:
+        return TableSet(pd.DataFrame(), (), {}, {}), left_out + [paths[i] for i in members]
+    joined_table, counts = scanned
+    frame = joined_table.replace_schema_metadata(schema.metadata).combine_chunks().to_pandas()
     signature = json.dumps([[str(c), str(t)] for c, t in zip(frame.columns, frame.dtypes)]).encode()
     row_hashes = pd.util.hash_pandas_object(frame, index=False).to_numpy() if len(frame.columns) else None
     keep = np.zeros(len(frame), dtype=bool)
     kept: list[Path] = []
     spans, metadata = {}, {}
     start = kept_rows = 0  # the file's first row in the joined frame, and in the frame kept
-    for index in members:
-        table, meta = loaded[index]
-        stop = start + table.num_rows
+    for index, count in zip(members, counts):
+        meta = footers[index][1]
+        stop = start + count
         values = row_hashes[start:stop].tobytes() if row_hashes is not None else b""
         if _sha(signature, values) == meta.get("digest"):
             keep[start:stop] = True
             kept.append(paths[index])
-            spans[paths[index]] = (kept_rows, kept_rows + table.num_rows)
+            spans[paths[index]] = (kept_rows, kept_rows + count)
             metadata[paths[index]] = meta
-            kept_rows += table.num_rows
+            kept_rows += count
         else:
             left_out.append(paths[index])
         start = stop
@@ -265,20 +277,9 @@ def _reason(exc: BaseException) -> str:
 
 
 def write_text_atomic(path: Path, text: str) -> Path:
-    """Write a text file under a temporary name, flush it and rename it into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(temporary, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
-    return path
+    """Write a text file under a temporary name, flush it, make it readable by all (0644) and
+    rename it into place (:func:`pipeline.store.atomic.write_atomic`)."""
+    return write_atomic(path, text, fsync=True, mode=0o644)
 
 
 # ------------------------------------------------------------------------------------------

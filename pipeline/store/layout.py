@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .atomic import TEMPORARY_MARK, atomic_path, write_atomic
 from .files import (
     FORMAT_VERSION,
     StoreError,
@@ -112,7 +112,7 @@ class StudyStore:
 
     Parameters
     ----------
-    study : the validated :class:`~pipeline.study.Study`.
+    study : the validated :class:`~pipeline.study.schema.Study`.
     study_file : the study file as the user named it, for the commands in messages.
     root : the project root (default: the current directory).
     """
@@ -223,7 +223,7 @@ class StudyStore:
         if self.trajectories_dir.is_dir():
             for path in sorted(self.trajectories_dir.iterdir()):
                 match = TRAJECTORY_NAME.fullmatch(path.name)
-                if path.name.startswith(".") and ".tmp-" in path.name:
+                if path.name.startswith(".") and TEMPORARY_MARK in path.name:
                     scan.leftovers.append(path)
                 elif match:
                     trajectory_files[(int(match[1]), int(match[2]))] = path
@@ -235,7 +235,7 @@ class StudyStore:
             tables = self._read_set([path for path in listing if PART_NAME.fullmatch(path.name)], "results")
             schema_kept = self._schema_kept(tables, design, design_digest)
             for path in listing:
-                if path.name.startswith(".") and ".tmp-" in path.name:
+                if path.name.startswith(".") and TEMPORARY_MARK in path.name:
                     scan.leftovers.append(path)
                     continue
                 match = PART_NAME.fullmatch(path.name)
@@ -455,7 +455,7 @@ class StudyStore:
         t_end = float(self.study.simulation.t_end)
         taken = held.copy()
         for path in sorted(self.end_states_dir.iterdir()):
-            if path.name.startswith(".") and ".tmp-" in path.name:
+            if path.name.startswith(".") and TEMPORARY_MARK in path.name:
                 stale.append((path, "an interrupted write"))
                 continue
             match = STATE_NAME.fullmatch(path.name)
@@ -696,24 +696,19 @@ class StudyStore:
                 path.unlink()
         manifest = {"kind": "analysis", "format": FORMAT_VERSION, **provenance, "tables": digests}
         manifest["digest"] = json_digest(manifest)
-        temporary = self.manifest_path.with_name(f".manifest.json.tmp-{os.getpid()}")
-        temporary.write_text(json.dumps(manifest, indent=2, sort_keys=True))
-        os.replace(temporary, self.manifest_path)
+        write_atomic(self.manifest_path, json.dumps(manifest, indent=2, sort_keys=True), fsync=False)
         return manifest
 
     def write_metrics(self, metrics: dict, plots: dict[str, pd.DataFrame]) -> None:
         """``metrics.json`` and the plot CSVs, for ``dvc metrics`` and ``dvc plots``."""
         self.plots_dir.mkdir(parents=True, exist_ok=True)
         for name, frame in plots.items():
-            temporary = self.plots_dir / f".{name}.csv.tmp-{os.getpid()}"
-            frame.to_csv(temporary, index=False)
-            os.replace(temporary, self.plots_dir / f"{name}.csv")
+            with atomic_path(self.plots_dir / f"{name}.csv", fsync=False) as temporary:
+                frame.to_csv(temporary, index=False)
         for path in self.plots_dir.glob("*.csv"):
             if path.stem not in plots:
                 path.unlink()
-        temporary = self.metrics_path.with_name(f".metrics.json.tmp-{os.getpid()}")
-        temporary.write_text(json.dumps(_jsonable(metrics), indent=2))
-        os.replace(temporary, self.metrics_path)
+        write_atomic(self.metrics_path, json.dumps(_jsonable(metrics), indent=2), fsync=False)
 
     def read_analysis(self, design_digest: str, results_digest: str) -> tuple[dict[str, pd.DataFrame], dict]:
         """The analysis tables the manifest lists, verified to be made from the current

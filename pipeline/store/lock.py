@@ -1,16 +1,15 @@
 """The study lock: one process writes (or reads) a study at a time.
 
-The lock is an ``flock`` on ``data/<name>/.lock``, which the kernel releases when its process
-dies; the file names the holder (command, pid, host, start time). A second process asking for
-the lock is refused with :class:`~pipeline.store.files.StudyLocked` naming the holder; a lock
-file left behind by a process that died still names that process and is taken over with a
-message.
+The lock is a :class:`filelock.FileLock` (an ``flock``) on ``data/<name>/.lock``, which the kernel
+releases when its process dies; the file names the holder (command, pid, host, start time),
+written into it as soon as the lock is taken. A second process asking for the lock is refused
+with :class:`~pipeline.store.files.StudyLocked` naming the holder; a lock file left behind by a
+process that died still names that process and is taken over with a message. The holder
+removes the file (while it still holds the lock) when it finishes.
 """
 
 from __future__ import annotations
 
-import errno
-import fcntl
 import json
 import os
 import socket
@@ -19,7 +18,13 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from filelock import FileLock, Timeout
+
 from .files import StoreError, StudyLocked, display_path
+
+#: Tries to take a free lock whose file the holder before us removed between our opening it and
+#: our locking it (filelock then reports the lock as taken): the file there now is tried again.
+_TRIES = 3
 
 
 def _holder_text(fd: int) -> str:
@@ -35,43 +40,52 @@ def _holder_text(fd: int) -> str:
             f"since {holder.get('since', '?')})")
 
 
+def _holder_of(lock_path: Path) -> str:
+    """The holder named in ``lock_path`` ("" if it names none yet or is gone)."""
+    try:
+        fd = os.open(lock_path, os.O_RDONLY)
+    except OSError:
+        return ""
+    try:
+        return _holder_text(fd)
+    finally:
+        os.close(fd)
+
+
 @contextmanager
 def study_lock(data_dir: Path, lock_path: Path, command: str, log=print) -> Iterator[None]:
     """Hold the lock of the study whose folder is ``data_dir`` while ``command`` runs."""
     data_dir.mkdir(parents=True, exist_ok=True)
-    while True:
-        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            holder = _holder_text(fd)
-            os.close(fd)
-            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise StudyLocked(data_dir, f"is in use by {holder or 'another process'}",
-                                  "wait for it to finish (one process writes a study at a time)") from None
-            raise StoreError(lock_path, f"cannot be locked ({exc.strerror})") from None
-        try:  # the holder before us unlinks the file when it finishes: lock the file that is there
-            same = os.fstat(fd).st_ino == os.stat(lock_path).st_ino
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
-    try:
-        previous = _holder_text(fd)
-        if previous:
-            log(f"taking over the lock of {display_path(data_dir)} left by {previous}: "
-                "that process is no longer running")
+    previous: list[str] = []
+
+    def name_holder(fd: int) -> None:  # runs as soon as filelock has the flock on the file
+        previous.append(_holder_text(fd))
         holder = {"command": command, "pid": os.getpid(), "host": socket.gethostname(),
                   "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
         os.ftruncate(fd, 0)
         os.lseek(fd, 0, os.SEEK_SET)
         os.write(fd, json.dumps(holder).encode())
         os.fsync(fd)
+
+    lock = FileLock(lock_path, mode=0o644, thread_local=False, blocking=False, on_acquired=name_holder)
+    for attempt in range(_TRIES):
+        try:
+            lock.acquire()
+            break
+        except Timeout:
+            if lock_path.exists() or attempt == _TRIES - 1:
+                raise StudyLocked(data_dir, f"is in use by {_holder_of(lock_path) or 'another process'}",
+                                  "wait for it to finish (one process writes a study at a time)") from None
+        except OSError as exc:
+            raise StoreError(lock_path, f"cannot be locked ({exc.strerror})") from None
+    try:
+        if previous[-1]:
+            log(f"taking over the lock of {display_path(data_dir)} left by {previous[-1]}: "
+                "that process is no longer running")
         yield
     finally:
-        try:
+        try:  # before the release: a process waiting on this file then finds it gone and locks the new one
             os.unlink(lock_path)
         except FileNotFoundError:
             pass
-        os.close(fd)
+        lock.release()

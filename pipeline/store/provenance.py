@@ -59,6 +59,24 @@ def _module_path(name: str, root: Path) -> Path | None:
     return None
 
 
+def imported_names(node: ast.AST, package: str) -> set[str]:
+    """The pipeline names an import statement ``node`` of a module in ``package`` names: the module
+    it imports from and each ``module.name`` (``from . import kernel`` imports a module); empty for
+    any other statement or an import from outside the package."""
+    if isinstance(node, ast.ImportFrom):
+        if node.level:
+            base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+            target = ".".join(base + ([node.module] if node.module else []))
+        else:
+            target = node.module or ""
+        if target.split(".")[0] != "pipeline":
+            return set()
+        return {target} | {f"{target}.{alias.name}" for alias in node.names}
+    if isinstance(node, ast.Import):
+        return {alias.name for alias in node.names if alias.name.split(".")[0] == "pipeline"}
+    return set()
+
+
 def _module_level_imports(path: Path, name: str) -> set[str]:
     """The pipeline modules imported by the statements of ``path`` outside any function or class
     (an import inside a function runs only when it is called)."""
@@ -71,17 +89,7 @@ def _module_level_imports(path: Path, name: str) -> set[str]:
                 continue
             if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.dump(node.test):
                 continue  # imports for readers and type checkers only: they never run
-            if isinstance(node, ast.ImportFrom):
-                if node.level:
-                    base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
-                    target = ".".join(base + ([node.module] if node.module else []))
-                else:
-                    target = node.module or ""
-                if target.split(".")[0] == "pipeline":
-                    found.add(target)
-                    found.update(f"{target}.{alias.name}" for alias in node.names)  # "from . import kernel"
-            elif isinstance(node, ast.Import):
-                found.update(alias.name for alias in node.names if alias.name.split(".")[0] == "pipeline")
+            found.update(imported_names(node, package))
             for field in ("body", "orelse", "finalbody", "handlers"):  # if/try blocks at module level
                 inner = getattr(node, field, None)
                 if isinstance(inner, list):

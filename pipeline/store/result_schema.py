@@ -14,21 +14,15 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..model.solver import SUB_WINDOW_COLUMNS, sub_window_column
+from ..model.solver import sub_window_column
+from ..reference.quantities import QUANTITIES, SUB_WINDOW_FAMILIES
 
-#: Quantity columns of a part and their dtype kinds (f float, b bool, i integer, O category of
-#: status): the table of pipeline.model.solver.simulate_ensemble (tests/test_store.py checks the
-#: two agree).
-QUANTITY_KINDS = {
-    "r_max": "f", "x_max": "f", "y_max": "f", "v_max": "f", "contacted": "b", "contact_time_fraction": "f",
-    "impact_count": "i", "first_contact_time": "f", "peak_contact_force": "f", "r_max_after_burn_in": "f",
-    "contacted_after_burn_in": "b", "contact_time_fraction_after_burn_in": "f", "impact_count_after_burn_in": "i",
-    "first_contact_time_after_burn_in": "f", "peak_contact_force_after_burn_in": "f", "mean_whirl_speed": "f",
-    "backward_whirl": "b", "rolling": "b", "status": "category", "failure_time": "f", "contact_whirl_speed": "f",
-    "sustained_backward_whirl_time": "f",
-}
-SUB_WINDOW_KINDS = {"contact_share": "f", "impacts": "i", "first_contact_time": "f", "backward_whirl_share": "f",
-                    "first_backward_whirl_time": "f"}
+#: Quantity columns of a part, in order, and their dtype kinds (f float, b bool, i integer,
+#: category: the status words), from the registry :mod:`pipeline.reference.quantities`
+#: (tests/test_quantities.py checks them against what pipeline.model.solver.simulate_ensemble writes).
+QUANTITY_KINDS = {entry.name: entry.kind for entry in QUANTITIES}
+#: The sub-window families ``swNN_<family>``, in their order within a sub-window, and their kinds.
+SUB_WINDOW_KINDS = {family.name: family.kind for family in SUB_WINDOW_FAMILIES}
 
 #: Quantities every valid ("ok") member has as a finite number (the others may be NaN: no contact,
 #: no whirl in contact, no failure).
@@ -55,7 +49,7 @@ def _kind_ok(series: pd.Series, kind: str) -> bool:
 
 def expected_columns(design_columns, sub_windows: int) -> list[str]:
     """The columns of a part, in order: the design's, the quantities, the sub-window columns."""
-    sub = [sub_window_column(k, name) for k in range(int(sub_windows)) for name in SUB_WINDOW_COLUMNS]
+    sub = [sub_window_column(k, name) for k in range(int(sub_windows)) for name in SUB_WINDOW_KINDS]
     return [*design_columns, *QUANTITY_KINDS, *sub]
 
 

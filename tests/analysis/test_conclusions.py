@@ -252,3 +252,104 @@ def test_a_cov_above_its_target_is_a_warning():
     _, table = _rare_tables([_rare_row("f-0.2", 4.6e-5, 2e-5, 1e-4, cov=0.45, meets=False)])
     warning = table[(table.kind == "precision") & (table.level == "warning")].text.iloc[0]
     assert "1 of 1 small probabilities miss" in warning and "c.o.v. 0.45" in warning and "> target 0.3" in warning
+
+
+# ---- a small run: one sentence for the unresolved Sobol design, the scope line first ----
+#: Four quantities of a quick-sized design (N = 16): wide total indices and estimates outside [0, 1].
+UNRESOLVED = {
+    "r_max": {"collar.length": (0.59, 0.78, 0.43), "operation.rpm": (-0.08, 0.12, 0.13)},
+    "contact_time_fraction_after_burn_in": {"operation.weight_on_bit": (0.58, 2.58, 2.49),
+                                            "contact.friction_coefficient": (-0.56, 1.33, 2.38)},
+    "mean_whirl_speed": {"collar.length": (0.65, 0.77, 0.56), "operation.rpm": (-0.07, 0.47, 0.42)},
+    "contacted_after_burn_in": {"collar.length": (0.50, 0.75, 0.51), "operation.rpm": (-0.29, 0.50, 0.49)},
+}
+#: A resolved quantity: one parameter dominates with a narrow interval, every estimate inside [0, 1].
+RESOLVED = {"operation.rpm": (0.6, 0.7, 0.05), "operation.weight_on_bit": (0.1, 0.2, 0.04)}
+
+
+def _small_run(quantities: dict, members: int = 32, rates: pd.DataFrame | None = None):
+    """The tables of a small run, as the analysis writes them: the Sobol table of ``quantities``,
+    two scenarios of ``members`` realizations each, and the targets table made from them."""
+    from pipeline.analysis.study_tables import targets_table
+
+    sobol = pd.concat([sobol_rows(values, quantity=name, n_base=16) for name, values in quantities.items()],
+                      ignore_index=True)
+    probabilities = pd.DataFrame(probability_rows("air-f1", 2, members) + probability_rows("mud-f1", 0, members))
+    probabilities["half_width"] = (probabilities.ci_high - probabilities.ci_low) / 2
+    probabilities["n_failed"] = 0
+    scenarios = pd.DataFrame({"scenario": ["air-f1", "mud-f1"], "medium": ["air", "mud"], "shown": [True, True]})
+    tables = {"sobol": sobol, "probabilities": probabilities, "scenarios": scenarios,
+              "targets": targets_table(probabilities, sobol, 0.05, 0.95)}
+    if rates is not None:
+        tables["rates"] = rates
+    return tables, conclusions_table(tables)
+
+
+def test_four_unresolved_quantities_are_one_sentence_not_eight():
+    tables, table = _small_run(UNRESOLVED)
+    sensitivity = table[table.kind == "sensitivity"]
+    assert len(sensitivity) == 1, sensitivity.text.tolist()
+    text = sensitivity.text.iloc[0]
+    assert sensitivity.level.iloc[0] == "warning"  # estimates outside [0, 1]: not to be trusted as they stand
+    assert text.startswith("The Sobol indices of all 4 quantities are not resolved at N = 16 base points")
+    wild = sum(int(abs(v - 0.5) > 0.55) for values in UNRESOLVED.values() for s1, st, _ in values.values()
+               for v in (s1, st))
+    assert f"({wild} estimates outside [0, 1])" in text
+    # what resolves them: the base points the targets table gives for each quantity's largest total index
+    sobol_targets = tables["targets"][tables["targets"].kind == "sobol"].set_index(["quantity", "parameter"])
+    largest = [max(values, key=lambda p: values[p][1]) for values in UNRESOLVED.values()]
+    needed = [int(sobol_targets.loc[(name, key), "needed_size"]) for name, key in zip(UNRESOLVED, largest)]
+    assert f"about {min(needed)} to {max(needed)} base points" in text and "half-width 0.05" in text
+    assert "Sensitivity section" in text
+    for name in UNRESOLVED:  # one sentence for the design: no quantity is named on its own
+        assert QUANTITIES[name].label not in text
+
+
+def test_a_resolved_quantity_keeps_its_own_sentence():
+    quantities = {**{k: v for k, v in UNRESOLVED.items() if k != "mean_whirl_speed"}, "mean_whirl_speed": RESOLVED}
+    _, table = _small_run(quantities)
+    sensitivity = table[table.kind == "sensitivity"]
+    assert len(sensitivity) == 2, sensitivity.text.tolist()
+    own = sensitivity.text.iloc[0]
+    assert sensitivity.level.iloc[0] == "finding"
+    assert own.startswith(f"{QUANTITIES['mean_whirl_speed'].label}: rotation speed (ST 0.70 \u00b1 0.05) dominates")
+    design = sensitivity.text.iloc[1]
+    names = [QUANTITIES[k].label for k in quantities if k != "mean_whirl_speed"]
+    assert f"The Sobol indices of {names[0]}, {names[1]} and {names[2]} (3 of 4 quantities) are not resolved" in design
+    assert QUANTITIES["mean_whirl_speed"].label not in design
+
+
+def test_a_small_run_opens_on_its_scope_line_and_a_full_sized_one_does_not():
+    tables, table = _small_run(UNRESOLVED)
+    targets = tables["targets"]
+    assert (~targets.meets_target).sum() * 2 > len(targets)  # most estimates miss their target
+    scope = table.iloc[0]
+    assert scope.kind == "scope" and scope.level == "note"  # first, and not a warning
+    assert "A small run (32 realizations per scenario, N = 16 Sobol base points)" in scope.text
+    assert "every kind of result end to end" in scope.text and "wide at this size" in scope.text
+    assert "the sizes the convergence table gives" in scope.text
+    assert list(table.kind).count("scope") == 1
+    # the precision target the study set is still a warning of its own
+    assert ((table.kind == "precision") & (table.level == "warning")).any()
+    # the same tables with every target met: no scope line
+    met = dict(tables, targets=targets.assign(meets_target=True))
+    assert "scope" not in set(conclusions_table(met).kind)
+    # a run that misses a minority of its targets is not called small
+    some = targets.assign(meets_target=[i >= len(targets) // 2 - 1 for i in range(len(targets))])
+    assert (~some.meets_target).sum() * 2 < len(some)
+    assert "scope" not in set(conclusions_table(dict(tables, targets=some)).kind)
+
+
+def test_a_small_run_keeps_its_non_stationary_rate_warning():
+    note = ("not stationary by t_end: the hazard of wall contact still changes over the last 4 sub-windows; "
+            "extend simulation.t_end to at least 60 s")
+    nan = float("nan")
+    rates = pd.DataFrame({"candidate": ["", ""], "case": ["air-f1", "mud-f1"], "event": ["contact", "contact"],
+                          "exposure": [1.0, 1.0], "stationary": [False, True], "rate_per_hour": [nan, 0.0],
+                          "ci_low": [nan, 0.0], "ci_high": [nan, 20.7], "p_exposure": [nan, 0.0],
+                          "p_exposure_low": [nan, 0.0], "p_exposure_high": [nan, 1.0], "note": [note, ""]})
+    _, table = _small_run(UNRESOLVED, rates=rates)
+    assert table.kind.iloc[0] == "scope"
+    rate_rows = table[table.kind == "rates"]
+    assert list(rate_rows.level) == ["warning", "finding"]
+    assert rate_rows.text.iloc[0] == f"air-f1: no contact rate: {note}."

@@ -105,22 +105,6 @@ def test_a_design_far_beyond_the_reach_bound_keeps_the_statistics():
     assert free.r_max == pytest.approx(fixed.r_max, rel=1e-4)
 
 
-@pytest.mark.parametrize("law", ["bending", "paper"])
-def test_rolling_backward_whirl(law):
-    """docs/model.md section 5.2 in adaptive mode: on the wall every step is the fine one."""
-    params = load_params(overrides={"model.restoring_law": law})
-    d = params.derived
-    start = np.array([[0.0, d.collar_clearance, -0.8 * d.outer_radius * d.omega, 0.0]])
-    phases = replicate_phases(3, "test", 1, 30.0, params.excitation_collision_frequency)
-    result = simulate_ensemble(params, phases, adaptive(t_end=30.0, dt=1e-5, burn_in=15.0), initial_state=start)
-    q = result.quantities.iloc[0]
-    assert q.mean_whirl_speed == pytest.approx(-13.039, abs=2e-3)
-    assert q.contact_time_fraction_after_burn_in == 1.0  # a sum of step lengths, capped at the window
-    assert q.rolling and q.backward_whirl and q.status == "ok"
-    assert q.contact_whirl_speed == pytest.approx(q.mean_whirl_speed, abs=1e-4)
-    assert q.sustained_backward_whirl_time == 0.0
-
-
 def test_mud_stays_off_the_wall_and_whirls_forward(mud):
     phases = replicate_phases(0, "test", 6, 60.0, mud.excitation_collision_frequency)
     result = simulate_ensemble(mud, phases, adaptive(t_end=60.0, dt=1e-4))

@@ -63,14 +63,18 @@ def test_rk4_fourth_order():
     assert all(3.7 < order < 4.3 for order in orders), (errors, orders)
 
 
+@pytest.mark.parametrize("stepping", ["fixed", "adaptive"])
 @pytest.mark.parametrize("law", ["bending", "paper"])
-def test_rolling_backward_whirl(law):
-    """docs/model.md section 6.2: started on the wall moving backwards, the collar locks into rolling."""
+def test_rolling_backward_whirl(law, stepping):
+    """docs/model.md section 6.2: started on the wall moving backwards, the collar locks into rolling
+    (section 5.2 with adaptive steps: on the wall every step is the fine one, and the contact
+    share, a sum of step lengths, is capped at the window)."""
     params = load_params(overrides={"model.restoring_law": law})
     d = params.derived
     start = np.array([[0.0, d.collar_clearance, -0.8 * d.outer_radius * d.omega, 0.0]])
     phases = replicate_phases(3, "test", 1, 30.0, params.excitation_collision_frequency)
-    result = simulate_ensemble(params, phases, RunSettings(t_end=30.0, dt=1e-5, burn_in=15.0), initial_state=start)
+    settings = RunSettings(t_end=30.0, dt=1e-5, burn_in=15.0, stepping=stepping)
+    result = simulate_ensemble(params, phases, settings, initial_state=start)
     q = result.quantities.iloc[0]
     ideal = -d.omega * d.outer_radius / d.collar_clearance
     assert ideal == pytest.approx(-13.0418, abs=1e-4)

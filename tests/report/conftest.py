@@ -55,6 +55,17 @@ class Rendered:
         return self.root / "reports" / f"{self.name}.html"
 
 
+def report_fixture(key: str, base: str, edit: Callable[[dict], Any] | None = None, doc: str | None = None):
+    """A session fixture: :func:`run_study` of ``tests/data/<base>`` (edited by ``edit``) as ``key``."""
+
+    @pytest.fixture(scope="session")
+    def fixture(tmp_path_factory) -> Rendered:
+        return run_study(tmp_path_factory, key, base, edit)
+
+    fixture.__doc__ = doc
+    return fixture
+
+
 def run_study(tmp_path_factory, key: str, base: str, edit: Callable[[dict], Any] | None = None) -> Rendered:
     """``tests/data/<base>`` (edited by ``edit`` and renamed ``key`` when an edit is given) through
     sample, simulate, analyze and report, once per session; its report and the report's inputs,
@@ -153,64 +164,23 @@ def _bare_reproduction(config: dict) -> None:
 # ------------------------------------------------------------------------------------------
 # the plain studies: the keys and files of tiny_finished, review_finished, repro_finished and
 # rare_finished (tests/conftest.py), so that each is built once for the whole suite
-@pytest.fixture(scope="session")
-def tiny_report(tmp_path_factory) -> Rendered:
-    """tests/data/study-tiny.yaml as it is: two scenarios, a Sobol design, no failure."""
-    return run_study(tmp_path_factory, "tiny", "study-tiny.yaml")
-
-
-@pytest.fixture(scope="session")
-def review_report(tmp_path_factory) -> Rendered:
-    """tests/data/study-tiny-review.yaml as it is: candidates, precision sampling, an envelope."""
-    return run_study(tmp_path_factory, "tiny-review", "study-tiny-review.yaml")
-
-
-@pytest.fixture(scope="session")
-def rare_report(tmp_path_factory) -> Rendered:
-    """tests/data/study-tiny-rare.yaml as it is: a subset-simulation estimate beside a plain one."""
-    return run_study(tmp_path_factory, "tiny-rare", "study-tiny-rare.yaml")
-
-
-@pytest.fixture(scope="session")
-def repro_report(tmp_path_factory) -> Rendered:
-    """tests/data/study-tiny-repro.yaml as it is: sweeps, a regime grid and a time-step audit."""
-    return run_study(tmp_path_factory, "tinyrepro", "study-tiny-repro.yaml")
+tiny_report = report_fixture("tiny", "study-tiny.yaml",
+                             doc="tests/data/study-tiny.yaml as it is: two scenarios, a Sobol design, no failure.")
+review_report = report_fixture("tiny-review", "study-tiny-review.yaml",
+                               doc="tests/data/study-tiny-review.yaml as it is: candidates, precision sampling, an envelope.")
+rare_report = report_fixture("tiny-rare", "study-tiny-rare.yaml",
+                             doc="tests/data/study-tiny-rare.yaml as it is: a subset-simulation estimate beside a plain one.")
+repro_report = report_fixture("tinyrepro", "study-tiny-repro.yaml",
+                              doc="tests/data/study-tiny-repro.yaml as it is: sweeps, a regime grid and a time-step audit.")
 
 
 # the variants, each built once per session
-@pytest.fixture(scope="session")
-def constant_report(tmp_path_factory) -> Rendered:
-    """A mud design where contacted_after_burn_in is constant next to a varying r_max."""
-    return run_study(tmp_path_factory, "tinyconstant", "study-tiny.yaml",
-                     _mud_design(["r_max", "contacted_after_burn_in"]))
-
-
-@pytest.fixture(scope="session")
-def all_constant_report(tmp_path_factory) -> Rendered:
-    """The same mud design with contacted_after_burn_in as its only Sobol quantity."""
-    return run_study(tmp_path_factory, "tinyallconstant", "study-tiny.yaml", _mud_design(["contacted_after_burn_in"]))
-
-
-@pytest.fixture(scope="session")
-def penetration_report(tmp_path_factory) -> Rendered:
-    return run_study(tmp_path_factory, "tinypenetration", "study-tiny.yaml", _penetrating)
-
-
-@pytest.fixture(scope="session")
-def no_sensitivity_report(tmp_path_factory) -> Rendered:
-    return run_study(tmp_path_factory, "tinynosensitivity", "study-tiny.yaml", _without_sensitivity)
-
-
-@pytest.fixture(scope="session")
-def escaped_report(tmp_path_factory) -> Rendered:
-    return run_study(tmp_path_factory, "tinyescaped", "study-tiny.yaml", _hostile_scenario)
-
-
-@pytest.fixture(scope="session")
-def long_name_report(tmp_path_factory) -> Rendered:
-    return run_study(tmp_path_factory, "tinylongname", "study-tiny.yaml", _long_scenario_name)
-
-
-@pytest.fixture(scope="session")
-def bare_repro_report(tmp_path_factory) -> Rendered:
-    return run_study(tmp_path_factory, "tinyreprobare", "study-tiny-repro.yaml", _bare_reproduction)
+constant_report = report_fixture("tinyconstant", "study-tiny.yaml", _mud_design(["r_max", "contacted_after_burn_in"]),
+                                 doc="A mud design where contacted_after_burn_in is constant next to a varying r_max.")
+all_constant_report = report_fixture("tinyallconstant", "study-tiny.yaml", _mud_design(["contacted_after_burn_in"]),
+                                     doc="The same mud design with contacted_after_burn_in as its only Sobol quantity.")
+penetration_report = report_fixture("tinypenetration", "study-tiny.yaml", _penetrating)
+no_sensitivity_report = report_fixture("tinynosensitivity", "study-tiny.yaml", _without_sensitivity)
+escaped_report = report_fixture("tinyescaped", "study-tiny.yaml", _hostile_scenario)
+long_name_report = report_fixture("tinylongname", "study-tiny.yaml", _long_scenario_name)
+bare_repro_report = report_fixture("tinyreprobare", "study-tiny-repro.yaml", _bare_reproduction)

@@ -11,7 +11,6 @@ import pytest
 
 from pipeline.reference.data_dictionary import TABLES, column
 from pipeline.reference.data_docs import markdown, table_columns
-from pipeline.reference.vocabulary import QUANTITIES
 from tests.helpers import REPO
 
 STUDIES = ["tiny_report", "review_report", "rare_report", "repro_report"]
@@ -40,15 +39,9 @@ def test_every_column_the_stages_write_is_in_the_dictionary_with_its_unit_in_the
             column(name, field.name)
 
 
-def test_the_dictionary_agrees_with_the_units_the_code_states():
-    """The per-realization quantities' SI units (pipeline.reference.vocabulary.QUANTITIES) and the rates'
-    (pipeline.analysis.rates.tables.RATE_COLUMN_UNITS) are the dictionary's."""
-    physical = {"m", "m/s", "s", "N", "rad/s"}
-    for name, quantity in QUANTITIES.items():
-        if quantity.unit in physical:
-            assert column("results", name).unit == quantity.unit, name
-        elif quantity.unit == "-":  # a share of time
-            assert column("results", name).unit == "1", name
+def test_the_dictionary_gives_the_rates_the_units_the_rates_code_states():
+    """The rates' units (pipeline.analysis.rates.tables.RATE_COLUMN_UNITS states them in words) are
+    the dictionary's."""
     rates = {"rate_per_hour": "1/h", "ci_low": "1/h", "ci_high": "1/h", "mean_time_to_event_hours": "h",
              "exposure": "h", "exposure_hours": "h", "burn_in_s": "s", "t_end_s": "s", "rpm": "rpm",
              "weight_on_bit": "N", "p_exposure": "1"}
@@ -59,7 +52,7 @@ def test_the_dictionary_agrees_with_the_units_the_code_states():
 def test_a_notebook_question_is_one_line(review_report):
     """Three questions a reviewer asks of the tables in a notebook (which verdict for one
     candidate at one speed, the median of a quantity, the members that whirled backward), each
-    one documented line (README, "Your own review")."""
+    one documented line (docs/guide/design-review.md, "Your own review")."""
     analysis = review_report.root / "data" / review_report.name / "analysis"
     verdicts = pd.read_parquet(analysis / "verdicts.parquet")
     row = verdicts.query("candidate == 'stabilizer-310' and rpm == 55 and event == 'contact'")

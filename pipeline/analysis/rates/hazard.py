@@ -482,7 +482,7 @@ def _hotelling_zero_mean_p_value(contrasts: np.ndarray) -> float | None:
     t2 = n * float(np.sum(along[~degenerate] ** 2 / eigenvalues[~degenerate]))
     f_statistic = (n - rank) / (rank * (n - 1)) * t2
     # F(rank, n - rank) survival function, as stats.f.sf evaluates it (special.fdtrc) without
-    # that wrapper's argument checks: 11,690 calls in the reproduction study's analysis
+    # that wrapper's argument checks (the stationarity test runs once per scenario and window)
     return float(special.fdtrc(rank, n - rank, f_statistic))
 
 

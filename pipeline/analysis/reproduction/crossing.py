@@ -49,7 +49,7 @@ def _logistic_nll(theta: np.ndarray, z: np.ndarray, k: np.ndarray, n: np.ndarray
     # -log L = sum k log(1 + e^-eta) + (n - k) log(1 + e^eta)
     value = float(np.sum(k * np.logaddexp(0.0, -eta) + (n - k) * np.logaddexp(0.0, eta)))
     # 1 / (1 + e^-eta), stable: the function stats.logistic.cdf evaluates, without that wrapper's
-    # argument checks (70 % of the bootstrap's refits, 41,062 calls in the reproduction study)
+    # argument checks, which dominated the bootstrap's refits
     p = special.expit(eta)
     residual = n * p - k
     grad = np.array([residual.sum(), (residual * z).sum()])

@@ -18,8 +18,8 @@ Compilation. Each kernel has two entry points, ``integrate_ensemble*`` and
 r cos(alpha)); :func:`entry_point` names the one a run needs, so a run compiles one function.
 numba's own inlining (``inline="always"``) copies a callee's IR into its caller before LLVM
 sees it, and its cost grows faster than the caller: with the stage bodies inlined at every call
-site and for every flag combination (8 copies in the fixed kernel, 32 in the adaptive one), a
-cold compile took 35 s and 165 s. Now only what a lane loop must see whole to vectorize is
+site and for every flag combination, a cold compile grows with the copies (CHANGELOG.md has
+the times before and after). Now only what a lane loop must see whole to vectorize is
 inlined (the force evaluation, the stage body, the observation of a state); every other helper
 is a plain call. The RK4 stages share one call site, ``last`` decided at run time (LLVM turns the
 loop-invariant flag into selects), and only ``series`` and ``contact`` stay literals, so each

@@ -1,0 +1,49 @@
+"""One file written whole or not at all, for every writer of the project's files.
+
+The file is written under a temporary name in its own folder, ``.<name>.tmp-<pid>`` (the name
+the store's scans recognise as an interrupted write), optionally flushed to disk, then renamed
+into place (``os.replace``), so a reader sees either the old file or the whole new one; the
+temporary is removed when the write fails. No numpy, pandas or pyarrow here: the command line
+may import it without the store's machinery.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+#: What the name of a temporary holds (``.<name>.tmp-<pid>``).
+TEMPORARY_MARK = ".tmp-"
+
+
+@contextmanager
+def atomic_path(path: str | Path, *, fsync: bool, mode: int | None = None) -> Iterator[Path]:
+    """A temporary path beside ``path`` for a writer that takes a path (``pq.write_table``,
+    ``savefig``, ``to_csv``). When the block ends normally the temporary is flushed to disk
+    (``fsync``), given the permissions ``mode`` (when given) and renamed to ``path``; when it
+    raises, the temporary is removed and ``path`` is left as it was."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}{TEMPORARY_MARK}{os.getpid()}")
+    try:
+        yield temporary
+        if fsync:
+            with open(temporary, "rb") as handle:
+                os.fsync(handle.fileno())
+        if mode is not None:
+            os.chmod(temporary, mode)
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
+
+
+def write_atomic(path: str | Path, data: str | bytes, *, fsync: bool = True, mode: int | None = None) -> Path:
+    """Write ``data`` (text as UTF-8, or bytes) to ``path`` through :func:`atomic_path`; returns ``path``."""
+    with atomic_path(path, fsync=fsync, mode=mode) as temporary:
+        if isinstance(data, str):
+            temporary.write_text(data, encoding="utf-8")
+        else:
+            temporary.write_bytes(data)
+    return Path(path)
