@@ -138,9 +138,26 @@ def test_the_floor_check_refuses_an_upward_import():
         floor_of("pipeline.somewhere_new")
 
 
+def root_problems(root: Path) -> list[str]:
+    """What is wrong with the package root ``root``: a module other than ``__init__`` and
+    ``__main__``, or a package on no floor of :data:`FLOORS`."""
+    problems = [f"{p.name} is a module at the root" for p in sorted(root.glob("*.py"))
+                if p.name not in ("__init__.py", "__main__.py")]
+    floors = {prefix.split(".")[1] for floor in FLOORS for prefix in floor if prefix.count(".") == 1}
+    problems += [f"{p.name}/ is on no floor" for p in sorted(root.iterdir())
+                 if p.is_dir() and (p / "__init__.py").exists() and p.name not in floors]
+    return problems
+
+
 def test_the_package_root_holds_only_its_init_main_and_packages():
-    root = REPO / "pipeline"
-    modules = sorted(p.name for p in root.glob("*.py"))
-    assert modules == ["__init__.py", "__main__.py"], modules
-    assert {p.name for p in root.iterdir() if p.is_dir() and (p / "__init__.py").exists()} == {
-        prefix.split(".")[1] for floor in FLOORS for prefix in floor if prefix.count(".") == 1 and "__" not in prefix}
+    assert root_problems(REPO / "pipeline") == []
+
+
+def test_the_root_check_refuses_a_module_and_a_package_on_no_floor(tmp_path):
+    for name in ("__init__.py", "__main__.py", "worker.py"):
+        (tmp_path / name).write_text("")
+    (tmp_path / "helpers").mkdir()
+    (tmp_path / "helpers" / "__init__.py").write_text("")
+    (tmp_path / "model").mkdir()
+    (tmp_path / "model" / "__init__.py").write_text("")
+    assert root_problems(tmp_path) == ["worker.py is a module at the root", "helpers/ is on no floor"]

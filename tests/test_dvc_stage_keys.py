@@ -25,3 +25,24 @@ def test_every_stage_runs_each_study_of_the_one_list_under_its_own_name():
     for key in studies:
         metrics = [next(iter(m)) for m in resolved[f"analyze@{key}"]["metrics"]]
         assert metrics == [f"data/{key}/metrics.json"], metrics
+
+
+def test_a_malformed_study_list_names_no_stage_and_never_crashes(tmp_path):
+    # what bha reads of a dvc.yaml a user broke: DVC refuses the file itself, and bha's check of
+    # the BHA deps must neither crash on it nor invent stages
+    cases = {
+        "undefined variable": "vars:\n  - other: {a: 1}\nstages:\n  s:\n    foreach: ${studies}\n    do: {cmd: x}\n",
+        "vars not a list": "vars: 5\nstages:\n  s:\n    foreach: ${studies}\n    do: {cmd: x}\n",
+        "a path below a leaf": "vars:\n  - studies: 3\nstages:\n  s:\n    foreach: ${studies.quick}\n    do: {cmd: x}\n",
+        "top level a list": "- stages\n",
+        "stages a list": "stages: [a, b]\n",
+        "not UTF-8": b"stages:\n  s: {cmd: \xff}\n",
+    }
+    for what, text in cases.items():
+        path = tmp_path / "dvc.yaml"
+        path.write_bytes(text if isinstance(text, bytes) else text.encode())
+        assert dvc_stages(path) == {}, what
+    # and the same file with the variable defined names the stage of each study (the check can pass)
+    path.write_text("vars:\n  - studies: {q: {study: q.yaml}}\nstages:\n  s:\n    foreach: ${studies}\n"
+                    "    do:\n      cmd: bha s --study ${item.study}\n")
+    assert dvc_stages(path) == {"s@q": {"cmd": "bha s --study q.yaml"}}

@@ -84,3 +84,15 @@ def test_the_data_dictionary_describes_exactly_the_bha_schemas_keys():
         data_dictionary.described_keys(config_keys(), {k: v for k, v in meanings.items() if k != "initial.vy"})
     with pytest.raises(ValueError, match=r"meanings of no BHA key: \['collar.colour'\]"):
         data_dictionary.described_keys(config_keys(), {**meanings, "collar.colour": meanings["collar.length"]})
+
+
+def test_the_sobol_quantities_are_numeric_results_columns_and_a_word_is_refused():
+    from pipeline.reference.quantities import SOBOL_QUANTITIES, sobol_quantities
+    from pipeline.study.schema import SOBOL_QUANTITIES as SCHEMA_SOBOL
+
+    assert SCHEMA_SOBOL is SOBOL_QUANTITIES  # the study schema takes the registry's list
+    assert {"r_max", "contacted_after_burn_in", "impact_count"} <= set(SOBOL_QUANTITIES)
+    with pytest.raises(ValueError, match="status"):
+        sobol_quantities(("r_max", "status"))  # a category has no replicate mean
+    with pytest.raises(ValueError, match="r_maximum"):
+        sobol_quantities(("r_maximum",))  # not a results column

@@ -240,7 +240,7 @@ def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
     )
     fig = trajectory_panels(frame, meta["derived"]["collar_clearance"], one_line(title, 200), window=args.window,
                             **trajectory_annotations(meta))
-    with atomic_path(out, fsync=False) as temporary:  # the format named: the temporary's name ends in .tmp-<pid>
+    with atomic_path(out, fsync=False) as temporary:  # the format named: the temporary's name ends in .tmp-<pid>-<thread>
         fig.savefig(temporary, dpi=args.dpi, format=out.suffix[1:].lower())
     print(f"wrote {display_path(out)}")
     return 0

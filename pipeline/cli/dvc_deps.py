@@ -40,7 +40,8 @@ def _file_vars(tree: dict) -> dict:
     """The variables a ``dvc.yaml`` defines in its own top-level ``vars`` (dicts; a file name among
     them, such as ``params.yaml``, is DVC's to read and defines nothing here)."""
     found: dict = {}
-    for entry in tree.get("vars") or []:
+    entries = tree.get("vars") or []
+    for entry in entries if isinstance(entries, list) else [entries]:
         if isinstance(entry, dict):
             found.update(entry)
     return found
@@ -63,8 +64,10 @@ def dvc_stages(path: Path) -> dict[str, dict]:
     resolved} of a ``dvc.yaml``; an unreadable file has none."""
     try:
         tree = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-    except (OSError, yaml.YAMLError):
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
         return {}
+    if not isinstance(tree, dict) or not isinstance(tree.get("stages") or {}, dict):
+        return {}  # not a pipeline: DVC refuses it on its own
     stages = {}
     variables = _file_vars(tree)
     for name, stage in (tree.get("stages") or {}).items():

@@ -171,6 +171,26 @@ QUANTITIES: tuple[Quantity, ...] = checked((
              "start of the first run with d theta/dt < 0 that touched the wall and lasted 2 s (NaN: none by T)"),
 ))
 
+def sobol_quantities(names: tuple[str, ...]) -> tuple[str, ...]:
+    """``names`` checked as quantities a Sobol analysis can take: registry quantities whose replicate
+    mean is a number (float, integer or boolean columns; not the status)."""
+    kinds = {q.name: q.kind for q in QUANTITIES}
+    wrong = [name for name in names if kinds.get(name) not in ("f", "i", "b")]
+    if wrong:
+        raise ValueError(f"Sobol quantities must be numeric or boolean results columns: {wrong}")
+    return names
+
+
+#: Quantities the Sobol analysis can be asked for (``analysis.sobol_quantities``: replicate means of
+#: these columns). The times and the whirl rate in contact are left out: NaN for every member
+#: that never touches, they have no replicate mean over a design that mostly stays off the wall.
+SOBOL_QUANTITIES = sobol_quantities((
+    "r_max", "x_max", "y_max", "v_max", "contact_time_fraction", "contact_time_fraction_after_burn_in",
+    "mean_whirl_speed", "contacted", "contacted_after_burn_in", "backward_whirl", "rolling",
+    "impact_count", "peak_contact_force",
+))
+
+
 #: The sub-window families, in the order of their columns within one sub-window.
 SUB_WINDOW_FAMILIES: tuple[SubWindowFamily, ...] = checked((
     SubWindowFamily("contact_share", "1", "f", "Share of the time of sub-window {k} on the wall (r > c_0)."),

@@ -1,6 +1,6 @@
 """One file written whole or not at all, for every writer of the project's files.
 
-The file is written under a temporary name in its own folder, ``.<name>.tmp-<pid>`` (the name
+The file is written under a temporary name in its own folder, ``.<name>.tmp-<pid>-<thread>`` (the name
 the store's scans recognise as an interrupted write), optionally flushed to disk, then renamed
 into place (``os.replace``), so a reader sees either the old file or the whole new one; the
 temporary is removed when the write fails. No numpy, pandas or pyarrow here: the command line
@@ -10,11 +10,13 @@ may import it without the store's machinery.
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-#: What the name of a temporary holds (``.<name>.tmp-<pid>``).
+#: What the name of a temporary holds (``.<name>.tmp-<pid>-<thread>``: two writers of one file,
+#: in two processes or two threads, never share a temporary).
 TEMPORARY_MARK = ".tmp-"
 
 
@@ -26,7 +28,7 @@ def atomic_path(path: str | Path, *, fsync: bool, mode: int | None = None) -> It
     raises, the temporary is removed and ``path`` is left as it was."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.name}{TEMPORARY_MARK}{os.getpid()}")
+    temporary = path.with_name(f".{path.name}{TEMPORARY_MARK}{os.getpid()}-{threading.get_ident()}")
     try:
         yield temporary
         if fsync:

@@ -30,6 +30,7 @@ from pydantic import (
 
 from ..model.params import DEFAULT_MAX_STEP, ConfigError, _suggest, short_repr
 from ..reference.paper import ROLES, Role
+from ..reference.quantities import SOBOL_QUANTITIES
 
 
 def project_root() -> Path:
@@ -43,12 +44,6 @@ AUDIT_GROUP = "audit"
 #: The group of the envelope's scenarios (one per candidate, weight on bit and lattice speed).
 ENVELOPE_GROUP = "envelope"
 
-#: Quantities the Sobol analysis can be asked for (replicate means of these columns).
-SOBOL_QUANTITIES = (
-    "r_max", "x_max", "y_max", "v_max", "contact_time_fraction", "contact_time_fraction_after_burn_in",
-    "mean_whirl_speed", "contacted", "contacted_after_burn_in", "backward_whirl", "rolling",
-    "impact_count", "peak_contact_force",
-)
 
 
 class _Section(BaseModel):
