@@ -187,20 +187,55 @@ def _end_times(rows: pd.DataFrame, t_end: float) -> np.ndarray:
 def first_event_rate(study, rows: pd.DataFrame, event: str, confidence: float,
                      settings: RunSettings | None = None) -> tuple[dict, np.ndarray, int]:
     """The onset rate of ``event`` (a key of :data:`FIRST_EVENTS`) over one scenario's members
-    ``rows``: the hazard of its first occurrence since t = 0 after the burn-in, among the members
-    still free of it there (left truncation). Returns (the rate row, (the first occurrences and
-    end times of those members), the burn-in's sub-window index).
+    ``rows``: :func:`onset_rate` of their first occurrences, at the study's horizon, sub-windows
+    and burn-in. Returns (the rate row, (the first occurrences and end times of the members at
+    risk after the burn-in), the burn-in's sub-window index).
 
     The row holds ``members, events, exposure_hours, rate_per_hour, ci_low, ci_high, burn_in_s,
     t_end_s, sub_windows_tested, p_stationary, stationary, exposure, note``; without a
     stationary part the rate and its interval are NaN and the note says why."""
     settings = settings or _settings(study, rows)
     bounds = settings.sub_window_bounds
-    K = len(bounds) - 1
     t_end = float(study.simulation.t_end)
-    end_time = _end_times(rows, t_end)
     column, words = FIRST_EVENTS[event]
-    first = first_occurrence(_matrix(rows, column, K))
+    first = first_occurrence(_matrix(rows, column, len(bounds) - 1))
+    row, at_risk, shown = onset_rate(first, _end_times(rows, t_end), bounds, confidence,
+                                     study.simulation.window_start, settings.burn_in_time,
+                                     words.split(" (")[0], t_end)
+    head = {"event": event, **{key: row.pop(key) for key in ROW_HEAD}, "t_end_s": t_end,
+            "sub_windows_tested": row.pop("sub_windows_tested"), "p_stationary": row.pop("p_stationary"),
+            "stationary": row.pop("stationary"), "exposure": float(study.operation.exposure)}
+    return {**head, **row}, at_risk, shown
+
+
+#: The first columns of a rate row, in the order the rates table has them.
+ROW_HEAD = ("members", "events", "exposure_hours", "burn_in_s")
+
+
+def onset_rate(first: np.ndarray, end_time: np.ndarray, bounds: np.ndarray, confidence: float,
+               fixed: float | None = None, earliest: float = 0.0, words: str = "event",
+               t_end: float | None = None) -> tuple[dict, tuple[np.ndarray, np.ndarray], int]:
+    """The onset rate per hour of an event from its first occurrences: the hazard of the first
+    occurrence since t = 0 after the burn-in, among the members still free of it there (left
+    truncation), with its exact interval, or no rate where no stationary part is found.
+
+    Parameters
+    ----------
+    first : (n, K) array, each member's first occurrence time (s) in its sub-window, NaN elsewhere
+        (:func:`first_occurrence`).
+    end_time : (n,) array, s: each member's observed end (T, or its failure time: censored there).
+    bounds : (K + 1,) array, s: the sub-window boundaries, 0 to T.
+    confidence : level of the interval.
+    fixed : a fixed burn-in, s (``simulation.window_start``); None: the automatic one, from the
+        first boundary at or after ``earliest`` (s) on.
+    words : the event in words, for the note.
+    t_end : the horizon T, s, for the note (default ``bounds[-1]``).
+
+    Returns (the row ``members, events, exposure_hours, rate_per_hour, ci_low, ci_high, burn_in_s,
+    sub_windows_tested, p_stationary, stationary, note``; (the first occurrences and end times of
+    the members at risk after the burn-in); the burn-in's sub-window index).
+    """
+    K = len(bounds) - 1
 
     def at_risk(k: int) -> tuple[np.ndarray, np.ndarray]:
         """The members still free of the event at bounds[k] (left truncation): their first
@@ -213,24 +248,24 @@ def first_event_rate(study, rows: pd.DataFrame, event: str, confidence: float,
         table = hazard.segment_hazard(first_k, bounds, end_k, k)
         return hazard.hazard_trend_p_value(table.events, table.exposure)
 
-    fixed = study.simulation.window_start
-    start, p = _choose_burn_in(p_value_at, bounds, fixed, settings.burn_in_time)
+    start, p = _choose_burn_in(p_value_at, bounds, fixed, earliest)
     shown = start if start is not None else (max(K - MIN_SUB_WINDOWS, 0) if fixed is None
                                              else min(_first_boundary_at_or_after(bounds, fixed), K - 1))
     first_free, end_free = at_risk(shown)
     table = hazard.segment_hazard(first_free, bounds, end_free, shown)
     hours = table.total_exposure / hazard.SECONDS_PER_HOUR
-    row = {"event": event, "members": table.members, "events": table.total_events, "exposure_hours": hours,
-           "burn_in_s": float(bounds[shown]), "t_end_s": t_end, "sub_windows_tested": K - shown,
-           "p_stationary": p, "stationary": start is not None, "exposure": float(study.operation.exposure)}
+    row = {"members": table.members, "events": table.total_events, "exposure_hours": hours,
+           "burn_in_s": float(bounds[shown]), "sub_windows_tested": K - shown,
+           "p_stationary": p, "stationary": start is not None}
+    t_end = float(bounds[-1]) if t_end is None else float(t_end)
     if start is None:
         row.update(rate_per_hour=math.nan, ci_low=math.nan, ci_high=math.nan, note=(
-            _not_stationary_note(t_end, f"hazard of {words.split(' (')[0]}") if math.isfinite(p)
+            _not_stationary_note(t_end, f"hazard of {words}") if math.isfinite(p)
             else "too few sub-windows after the fixed burn-in to check stationarity"))
     elif not hours > 0:
         already = bool(np.isfinite(hazard.first_event_after(first, 0)).any())
         row.update(rate_per_hour=math.nan, ci_low=math.nan, ci_high=math.nan, note=(
-            f"every member had its first {words.split(' (')[0]} before the burn-in at {bounds[shown]:g} s: the onset "
+            f"every member had its first {words} before the burn-in at {bounds[shown]:g} s: the onset "
             "is faster than the sub-windows resolve" if already else "no member-time at risk after the burn-in"))
         row["all_before_burn_in"] = already
     else:
