@@ -4,21 +4,22 @@ against the window probability.
 For the paper's BHA in air (20 kN, f = 1 Hz) at several speeds, the onset rate of wall contact
 (how often a collar that has not touched since the start-up first touches, per hour):
 
-- **the study's way**: runs of 60 s (``members``) and of 300 s (``members // 4``) with 12
-  sub-windows, the rate after the automatic burn-in by
-  :func:`pipeline.analysis.rates.tables.scenario_rates`;
-- **the reference**: ``members // 4`` runs of 600 s, the rate after 120 s computed without the
-  sub-window or hazard code, from the kernel's whole-run ``first_contact_time`` in plain numpy;
-  beside it P(first contact within t of the 20 s start-up) and -ln(1 - P) / t at several t
-  (equal for a constant hazard: the issue's reading of a window probability);
-- **the window probability** P(contact within the 40 s after a 20 s start-up), the number the
-  design review read before.
+- **the study's way**, as configs/design-review.yaml runs it: ``members // 4`` runs of 600 s with
+  12 sub-windows whose members retire at their first contact after the burn-in
+  (``envelope.rates_only``), the rate after the automatic burn-in by
+  :func:`pipeline.analysis.rates.tables.scenario_rates`; beside it the review's former way, runs of
+  120 s with 6 sub-windows (``members // 2``);
+- **the references**: ``members // 4`` runs of 600 s, the rate after 120 s, and ``members // 4``
+  runs of 1,200 s, the rate after 300 s, each on its own collision sequences and run to T (no
+  retirement), computed without the sub-window or hazard code from the kernel's whole-run
+  ``first_contact_time`` in plain numpy; beside them P(first contact within t of the 20 s
+  start-up) and -ln(1 - P) / t at several t (equal for a constant hazard).
 
-Then the cost: member-hours and wall time until the 45 rpm onset rate's exact 95 % interval is
-within +-20 % (relative half-width <= 0.2) with runs of 600 and 300 s, against the cost of the
-window probability to +-0.02 (the design review's precision target).
+With ``--cost``, then the cost: member-hours and wall time until the 45 rpm onset rate's exact 95 %
+interval is within +-20 % with runs of 600 and 300 s, against the cost of the window probability
+to +-0.02 (the design review's former precision target).
 
-Run: ``python -m benchmarks.rate_reference [members]`` (default 2048).
+Run: ``python -m benchmarks.rate_reference [members] [--cost]`` (default 2048).
 """
 
 from __future__ import annotations
@@ -49,9 +50,11 @@ class _Study:
         self.operation = type("Operation", (), {"exposure": 1.0})()
 
 
-def _run(params, name: str, members: int, t_end: float, burn_in: float, sub_windows: int, seed: int = 22):
+def _run(params, name: str, members: int, t_end: float, burn_in: float, sub_windows: int, seed: int = 22,
+         retire_at: str = "never"):
     phases = replicate_phases(seed, name, members, t_end, params.excitation_collision_frequency)
-    settings = RunSettings(t_end=t_end, dt=1e-4, burn_in=burn_in, stepping="adaptive", sub_windows=sub_windows)
+    settings = RunSettings(t_end=t_end, dt=1e-4, burn_in=burn_in, stepping="adaptive", sub_windows=sub_windows,
+                           retire_at=retire_at)
     start = time.perf_counter()
     table = simulate_ensemble(params, phases, settings, threads=2).quantities
     return table, time.perf_counter() - start
@@ -88,9 +91,10 @@ def survival_rates(table, start: float, horizons) -> list[tuple[float, float]]:
     return out
 
 
-def study_rate(params, name: str, members: int, t_end: float, sub_windows: int = 12) -> tuple[str, float]:
+def study_rate(params, name: str, members: int, t_end: float, sub_windows: int = 12,
+               retire_at: str = "never") -> tuple[str, float]:
     """The study's way: ``t_end`` s runs, ``sub_windows`` sub-windows, burn-in auto; (text, rate)."""
-    table, wall = _run(params, name, members, t_end, min(20.0, t_end / 2), sub_windows)
+    table, wall = _run(params, name, members, t_end, min(20.0, t_end / 2), sub_windows, retire_at=retire_at)
     rates, _, _ = scenario_rates(_Study(t_end, sub_windows), table, 0.95)
     contact = next(r for r in rates if r["event"] == "contact")
     if not contact["stationary"]:
@@ -114,25 +118,28 @@ def members_for_precision(params, t_end: float, start: float, batch: int, limit:
     return members, members * t_end / 3600.0, wall, rate, low, high
 
 
-def main(members: int = 2048) -> None:
+def main(members: int = 2048, cost: bool = False) -> None:
     base = load_params("configs/bha.yaml")
     horizons = (40.0, 100.0, 200.0, 400.0, 580.0)
-    print("onset rate of wall contact per hour [95 %]; window P = P(contact within the 40 s after a 20 s start-up)")
+    print("onset rate of wall contact per hour [95 %]")
     for rpm in SPEEDS:
         params = with_overrides(base, {"operation.rpm": rpm}, source="rate reference")
-        short_text, _ = study_rate(params, f"short-{rpm:g}", members, 60.0)
-        review_text, _ = study_rate(params, f"review-{rpm:g}", members // 2, 120.0, 6)
-        medium_text, _ = study_rate(params, f"medium-{rpm:g}", members // 4, 300.0)
+        review_text, _ = study_rate(params, f"review-{rpm:g}", members // 4, 600.0, 12, retire_at="contact")
+        former_text, _ = study_rate(params, f"former-{rpm:g}", members // 2, 120.0, 6)
         long, long_wall = _run(params, f"long-{rpm:g}", members // 4, 600.0, 20.0, 1)
         rate, low, high, events, hours = reference_rate(long, 120.0, 600.0)
-        survival = survival_rates(long, 20.0, horizons)
-        window = survival[0][0]
-        print(f"{rpm:g} rpm: window P (600 s runs) = {window:.3f}; study T = 60 s: {short_text}; "
-              f"T = 120 s (6 sub-windows, as configs/design-review.yaml): {review_text}; "
-              f"T = 300 s: {medium_text}; reference, 600 s runs after 120 s: {rate:.3g} [{low:.3g}, {high:.3g}] "
-              f"({events} onsets, {hours:.1f} member-hours, {long_wall:.0f} s)", flush=True)
-        print("   P(first contact within t of the start-up), -ln(1 - P)/t per hour: "
+        longer, longer_wall = _run(params, f"longer-{rpm:g}", members // 4, 1200.0, 20.0, 1, seed=25)
+        rate2, low2, high2, events2, hours2 = reference_rate(longer, 300.0, 1200.0)
+        survival = survival_rates(longer, 20.0, horizons)
+        print(f"{rpm:g} rpm: study (600 s, 12 sub-windows, rates_only, as configs/design-review.yaml): {review_text}; "
+              f"former (120 s, 6 sub-windows): {former_text}; reference 600 s runs after 120 s: {rate:.3g} "
+              f"[{low:.3g}, {high:.3g}] ({events} onsets, {hours:.1f} member-hours, {long_wall:.0f} s); "
+              f"reference 1200 s runs after 300 s: {rate2:.3g} [{low2:.3g}, {high2:.3g}] ({events2} onsets, "
+              f"{hours2:.1f} member-hours, {longer_wall:.0f} s)", flush=True)
+        print("   P(first contact within t of the start-up), -ln(1 - P)/t per hour (1200 s runs): "
               + "; ".join(f"t = {t:g} s: {p:.2f}, {r:.3g}" for t, (p, r) in zip(horizons, survival)), flush=True)
+    if not cost:
+        return
 
     print("\ncost at 45 rpm: members until the onset rate's 95 % interval is within +-20 %")
     params = with_overrides(base, {"operation.rpm": 45.0}, source="rate reference")
@@ -153,4 +160,5 @@ def main(members: int = 2048) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 2048)
+    arguments = [a for a in sys.argv[1:] if a != "--cost"]
+    main(int(arguments[0]) if arguments else 2048, cost="--cost" in sys.argv[1:])

@@ -1,25 +1,24 @@
 # A design review: the paper's BHA (configs/bha.yaml) as the baseline against three candidates, a
 # 309 and a 310 mm stabilizer and a 19 m span, on the same collision sequences (common random numbers).
 # Its first answers are rates per hour of drilling (onsets of wall contact and of sustained backward
-# whirl, P(contact within one hour)) after a burn-in that the stationarity tests find; then each
-# candidate's severity curve over 30-60 rpm at 1 rpm with its safe intervals and unsafe bands at
-# 10, 20 and 30 kN; the window probabilities at the operating point, sampled to +-0.02, stay for
-# reference. The report is reports/design-review.html (`dvc repro report@design-review`);
+# whirl, P(contact within one hour)) after a burn-in that the stationarity tests find, from runs of
+# ten minutes; then each candidate's severity curve over 30-60 rpm at 1 rpm with its safe intervals
+# and unsafe bands at 10, 20 and 30 kN; the window probabilities stay for reference. The report is reports/design-review.html (`dvc repro report@design-review`);
 # docs/guide/design-review.md says how to make one for another BHA.
 name: design-review
 seed: 20261215
 bha: configs/bha.yaml
 
 simulation:
-  t_end: 120.0        # s, the paper's horizon. The rates per hour (analysis/rates.parquet, the
-                      # report's first section) do not depend on it once a run is stationary; the
-                      # window probabilities (contact within the 100 s after a 20 s start-up) do,
-                      # and are kept only for reference. 60 s runs are too short near 44-46 rpm
-                      # (docs/guide/rates.md): the tests find no stationary part there
+  t_end: 600.0        # s: ten minutes. The rates per hour (analysis/rates.parquet, the report's first
+                      # section) need a stationary part; near 44-46 rpm the contact hazard still moves
+                      # for 100-200 s after the start-up, and the automatic burn-in must end by T/3, so
+                      # 120 s runs answered for their first minutes (docs/guide/rates.md). The window
+                      # probabilities (contact within the 580 s after a 20 s start-up) stay for reference
   dt: 1.0e-4          # s, the step near the wall (configs/reproduction.yaml audits it)
   burn_in: auto       # the rates start where the tests find the run stationary; the window of the
                       # *_after_burn_in columns starts at 20 s
-  sub_windows: 6      # 20 s sub-windows: the stationarity tests compare them. At 45 rpm and f = 1 Hz
+  sub_windows: 12     # 50 s sub-windows: the stationarity tests compare them. At 45 rpm and f = 1 Hz
                       # the contact hazard beats with the 4 s period of 1 Hz - 0.75 Hz, so a
                       # sub-window must hold several beats or the beat reads as a trend
   max_penetration: 2.0e-3
@@ -33,7 +32,7 @@ execution:
 
 analysis:
   confidence: 0.95
-  target_half_width: 0.02   # the precision rule's half-width below: one target per study
+  target_half_width: 0.02   # of the window probabilities in the convergence table (for reference)
   bootstrap: 200
   # the paper's BHA in air: law bending, no member failed in the full study
   max_failed_fraction: 0.01
@@ -53,10 +52,11 @@ candidates:
 
 scenarios:
   replicates: 400     # unused: every case samples to the precision below
-  # batches of 256 until the Wilson 95 % half-width of each event is at most 0.02 (about 2400
-  # replicates at P = 0.5), at most 4096 per candidate and case
-  precision: {half_width: 0.02, max_replicates: 4096, batch: 256,
-              events: [contact_after_burn_in, backward_whirl_in_contact]}
+  # batches of 64 until the exact 95 % interval of the contact onset rate is within +-25 % of the
+  # rate (about 61 onsets: 64 members at the baseline's 8 per hour, about 300 at 1.5 per hour), at
+  # most 1024 per candidate and case: a case without a contact stops there, its rate below about
+  # 0.02 per hour (170 member-hours)
+  precision: {relative_half_width: 0.25, rate_events: [contact], max_replicates: 1024, batch: 64}
   cases:
     operating-point: {medium: air}                   # 45 rpm, 20 kN, f = 1 Hz (the BHA file's)
     rpm-48:          {medium: air, set: {operation: {rpm: 48.0}}}  # 3 rpm faster: most members touch
@@ -67,12 +67,13 @@ envelope:
   # the severity curve: every lattice speed's first-contact rate per hour after the burn-in, with
   # the rpm bands above one first contact per hour of drilling shaded (no assumption that risk
   # rises with rpm). A point without contacts is safe once its exact upper bound is below 1/h:
-  # about 5 member-hours (Bonferroni over the four looks), about 200 members of 120 s
+  # about 5 member-hours (Bonferroni over the four looks), 34 members of 600 s
   target: {event: contact, rate_per_hour: 1.0}
   rpm: {low: 30.0, high: 60.0, resolution: 1.0}
   weight_on_bit: [10000.0, 20000.0, 30000.0]
-  batch: 64           # replicates per look at a lattice point
-  max_replicates: 256 # four looks; undecided points are classified by their estimate
+  batch: 16           # replicates per look at a lattice point
+  max_replicates: 64  # four looks; undecided points are classified by their estimate
+  rates_only: true    # a member stops at its first contact after the burn-in: the point's rate needs no more
   operating_point: {rpm: 45.0, weight_on_bit: 20000.0}
 
 sweeps: {}

@@ -418,6 +418,13 @@ HOSTILE = {
                                                                  target={"event": "contact", "rate_per_hour": 1.0}),
                             "envelope", "method: bisection needs a probability target"),
     "unknown method": (_set(["envelope", "method"], "golden-section"), "envelope.method", "'curve' or 'bisection'"),
+    "rates only of a probability": (_set(["envelope", "rates_only"], True), "envelope",
+                                    "rates_only: true needs a rate target"),
+    "rates only with fixed steps": (lambda tree: (tree["simulation"].update(stepping="fixed"), tree["envelope"].update(
+        rates_only=True, target={"event": "contact", "rate_per_hour": 1.0})), "<study>",
+        "envelope.rates_only: true needs simulation.stepping: adaptive"),
+    "rates only not a boolean": (_set(["envelope", "rates_only"], "sometimes"), "envelope.rates_only",
+                                 "valid boolean"),
     "boolean weight on bit": (_set(["envelope", "weight_on_bit"], [True]), "envelope.weight_on_bit.0",
                               "not a boolean"),
     "candidates with nothing to compare on": (

@@ -56,6 +56,10 @@ TAMPERED = {
     "a time past t_end": (_set("first_contact_time", 99.0), "first_contact_time outside [0, t_end = 3 s]"),
     "a float count": (lambda t: t.assign(impact_count=t["impact_count"].astype(float)), "impact_count is float64"),
     "a sub-window share above 1": (_set("sw03_contact_share", 2.0), "sw03_contact_share outside [0, 1]"),
+    "retired before its contact": (_set("retired_time", 1e-6), "retired before its first contact after the burn-in"),
+    "retired with an r_max": (lambda t: t.assign(retired_time=t["first_contact_time_after_burn_in"].fillna(1.0)).assign(
+        first_contact_time_after_burn_in=t["first_contact_time_after_burn_in"].fillna(1.0)),
+        "has a r_max for a member that retired at its onset"),
 }
 
 

@@ -36,6 +36,8 @@ class ChunkTask:
     # continue the members from these end states instead of starting at t = 0: the simulation
     # section they were saved under and their groups (pipeline.store.end_states)
     resume: dict | None = None
+    # {design group: the onset its members retire at} (Study.retire_at); other groups run to t_end
+    retire_at: dict | None = None
 
 
 @dataclass
@@ -51,9 +53,10 @@ class ChunkOutput:
     continued_from: float | None = None  # the horizon the members continued from, s
 
 
-def run_settings(simulation: dict, dt: float | None = None, stepping: str | None = None) -> RunSettings:
+def run_settings(simulation: dict, dt: float | None = None, stepping: str | None = None,
+                 retire_at: str = "never") -> RunSettings:
     """The kernel settings of a study's simulation section, at step ``dt`` with ``stepping``
-    (default its own).
+    (default its own), its members retiring at ``retire_at``.
 
     The trajectory decimation is kept in time, not in steps, when a scenario runs at another
     step (the time-step audit).
@@ -65,7 +68,7 @@ def run_settings(simulation: dict, dt: float | None = None, stepping: str | None
                        max_penetration=simulation["max_penetration"], record_every=every,
                        stepping=stepping or simulation.get("stepping", "fixed"),
                        max_step=simulation.get("max_step", DEFAULT_MAX_STEP),
-                       sub_windows=simulation.get("sub_windows", 1))
+                       sub_windows=simulation.get("sub_windows", 1), retire_at=retire_at)
 
 
 def member_params(base: BhaParams, row: pd.Series, parameter_columns: list[str]) -> BhaParams:
@@ -110,27 +113,32 @@ def compute_chunk(task: ChunkTask) -> ChunkOutput:
     record = np.flatnonzero(rows["record"].to_numpy())
     dts = rows["dt"].to_numpy()
     steppings = rows["stepping"].astype(str).to_numpy()
+    retiring = task.retire_at or {}
+    retire = np.array([retiring.get(group, "never") for group in rows["group"].astype(str)], dtype=object)
     pieces, trajectories = [], {}
     start = time.perf_counter()
     recorded_positions = set(record.tolist())
     saved = {}
     if task.resume is not None:
-        saved = {(float(g["dt"]), str(g["stepping"])): g for g in task.resume["groups"]}
+        saved = {(float(g["dt"]), str(g["stepping"]), str(g.get("retire_at", "never"))): g
+                 for g in task.resume["groups"]}
     end_states = [] if task.keep_state else None
-    # one kernel call per time step and stepping scheme (only the time-step audit mixes them)
-    for dt, stepping in sorted(set(zip(dts.tolist(), steppings.tolist()))):
-        index = np.flatnonzero((dts == dt) & (steppings == stepping))
+    # one kernel call per time step, stepping scheme (only the time-step audit mixes them) and
+    # onset of retirement (a chunk that straddles the envelope's first points)
+    for dt, stepping, retire_at in sorted(set(zip(dts.tolist(), steppings.tolist(), retire.tolist()))):
+        index = np.flatnonzero((dts == dt) & (steppings == stepping) & (retire == retire_at))
         local_record = [k for k, i in enumerate(index) if int(i) in recorded_positions]
         group_members = [members[i] for i in index]
-        settings = run_settings(task.simulation, dt, stepping)
+        settings = run_settings(task.simulation, dt, stepping, retire_at)
         if task.resume is None:
             result = simulate_ensemble(group_members, [phases[i] for i in index], settings, record=local_record,
                                        threads=1, keep_state=task.keep_state)
         else:
-            result = _continue_group(task, saved, dt, stepping, index, rows, group_members, local_record,
-                                     [phases[i] for i in index], settings)
+            result = _continue_group(task, saved, dt, stepping, retire_at, index, rows, group_members,
+                                     local_record, [phases[i] for i in index], settings)
         if end_states is not None:
-            end_states.append({"dt": dt, "stepping": stepping, "positions": index, "lanes": result.state.lanes,
+            end_states.append({"dt": dt, "stepping": stepping, "retire_at": retire_at, "positions": index,
+                               "lanes": result.state.lanes,
                                "segments": result.state.segments, "trajectories": result.state.trajectories})
         pieces.append(result.quantities.set_axis(index))
         for k in local_record:
@@ -152,15 +160,16 @@ def compute_chunk(task: ChunkTask) -> ChunkOutput:
     return ChunkOutput(task.first, task.last, table, recorded, kernel_seconds, end_states, continued_from)
 
 
-def _continue_group(task: ChunkTask, saved: dict, dt: float, stepping: str, index: np.ndarray, rows: pd.DataFrame,
-                    members: list[BhaParams], record: list[int], phases: list[np.ndarray], settings: RunSettings):
+def _continue_group(task: ChunkTask, saved: dict, dt: float, stepping: str, retire_at: str, index: np.ndarray,
+                    rows: pd.DataFrame, members: list[BhaParams], record: list[int], phases: list[np.ndarray],
+                    settings: RunSettings):
     """Continue one kernel call's members from their saved end states to the task's horizon."""
-    group = saved.get((float(dt), str(stepping)))
+    group = saved.get((float(dt), str(stepping), str(retire_at)))
     if group is None or not np.array_equal(np.asarray(group["positions"]), index):
         raise ValueError(f"the end states of realizations {task.first}..{task.last} hold no kernel call at "
-                         f"dt = {dt:g} s, {stepping} stepping, for these members")
+                         f"dt = {dt:g} s, {stepping} stepping, retiring at {retire_at}, for these members")
     earlier = task.resume["simulation"]
-    old_settings = run_settings(earlier, dt, stepping)
+    old_settings = run_settings(earlier, dt, stepping, retire_at)
     old_phases = [phases_from_seed(rows.loc[i, "seed"], earlier["t_end"], p.excitation_collision_frequency)
                   for i, p in zip(index, members)]
     state = rebuild_state(old_settings, members, old_phases, record, group["lanes"], group["segments"],

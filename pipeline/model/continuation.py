@@ -100,7 +100,7 @@ def continue_ensemble(state: ContinuationState, phases: Sequence[np.ndarray], t_
 
 #: The run settings that decide the arithmetic before the earlier horizon: a continuation must
 #: keep them (the summary options ``rolling_*`` may change, they act after the kernel).
-CONTINUATION_KEYS = ("dt", "stepping", "max_step", "max_penetration", "record_every", "burn_in_time")
+CONTINUATION_KEYS = ("dt", "stepping", "max_step", "max_penetration", "record_every", "burn_in_time", "retire_at")
 
 
 def check_continuable(old: RunSettings, new: RunSettings) -> None:

@@ -48,6 +48,16 @@ def sub_window_column(k: int, name: str) -> str:
     return f"sw{k:02d}_{name}"
 
 
+#: What a member may retire at, and the kernel's code for it (:mod:`pipeline.model.kernel.layout`).
+RETIRE_EVENTS = {"never": K.RETIRE_NEVER, "contact": K.RETIRE_CONTACT, "backward_whirl": K.RETIRE_BACKWARD_WHIRL}
+
+#: The float columns a retired member cannot give (they would need the run after its onset): NaN
+#: for it. Its counts (``impact_count*``, ``swNN_impacts``) and flags cover [0, retired_time] only;
+#: its sub-windows after the one that holds retired_time are empty (not observed).
+INCOMPLETE_WHEN_RETIRED = ("r_max", "x_max", "y_max", "v_max", "contact_time_fraction", "peak_contact_force",
+                           "r_max_after_burn_in", "contact_time_fraction_after_burn_in",
+                           "peak_contact_force_after_burn_in", "mean_whirl_speed", "contact_whirl_speed")
+
 #: Default burn-in (docs/model.md section 7): from rest at the centre the first beats of the free
 #: vibration reach nearly twice the steady orbit; measured, none touch the wall after 20 s.
 DEFAULT_BURN_IN = 20.0
@@ -75,6 +85,12 @@ class RunSettings:
     stepping : ``"fixed"`` or ``"adaptive"`` (:data:`STEPPING_SCHEMES`); with ``adaptive``, ``dt``
         is the step near the wall and ``max_step`` the step off it.
     max_step : longest adaptive step, s (at least ``dt``).
+    retire_at : ``"never"``, or the onset at which every member stops once the analysis window is
+        open (:data:`RETIRE_EVENTS`, adaptive stepping only): ``"contact"`` (the first state on the
+        wall at or after the burn-in) or ``"backward_whirl"`` (the first state of sustained
+        backward whirl there, which comes after a contact). A retired member's onsets, its time
+        at risk and its window's ``contacted_after_burn_in`` are those of a full run, bit for
+        bit; what would need the rest of the run is missing (:data:`INCOMPLETE_WHEN_RETIRED`).
     sub_windows : number K of equal sub-windows of [0, T] over which the kernel also counts
         contacts, impacts and sustained backward whirl (:attr:`sub_window_bounds`; the analysis
         tests stationarity on them and measures rates after any of their boundaries).
@@ -90,10 +106,16 @@ class RunSettings:
     stepping: str = "fixed"
     max_step: float = DEFAULT_MAX_STEP
     sub_windows: int = 1
+    retire_at: str = "never"
 
     def __post_init__(self) -> None:
         if self.stepping not in STEPPING_SCHEMES:
             raise ValueError(f"stepping must be one of {', '.join(STEPPING_SCHEMES)}, got {self.stepping!r}")
+        if self.retire_at not in RETIRE_EVENTS:
+            raise ValueError(f"retire_at must be one of {', '.join(RETIRE_EVENTS)}, got {self.retire_at!r}")
+        if self.retire_at != "never" and self.stepping != "adaptive":
+            raise ValueError(f"retire_at = {self.retire_at!r} needs adaptive stepping: the fixed kernel runs "
+                             "every member of a block to T")
         for name in ("t_end", "dt", "max_penetration", "rolling_tolerance", "rolling_contact_fraction", "max_step"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -340,13 +362,18 @@ def _integrate(members, phases, settings: RunSettings, record, member_params, in
                                   phase_h_sin=h_sin, phase_h_cos=h_cos, record=tuple(record), lanes=end_lanes,
                                   segments=segments.copy(), trajectories=trajectories.copy())
     quantities = quantities[:, :n]
-    table = pd.concat([summarize(quantities, members, settings),
-                       summarize_sub_windows(segments[:, :, :n], settings)], axis=1)
+    summary = summarize(quantities, members, settings)
+    retired_time = summary["retired_time"].to_numpy()
+    table = pd.concat([summary, summarize_sub_windows(segments[:, :, :n], settings,
+                                                      retired_time if np.isfinite(retired_time).any() else None)],
+                      axis=1)
     final = quantities[[K.Q_FINAL_X, K.Q_FINAL_Y, K.Q_FINAL_VX, K.Q_FINAL_VY]].T.copy()
     traj = {}
     for slot, i in enumerate(record):
         rows = trajectories[slot]
         failed_at = quantities[K.Q_FAILURE_TIME, i]
+        retired_at = quantities[K.Q_RETIRED_TIME, i] if settings.adaptive else -1.0
+        failed_at = retired_at if retired_at >= 0.0 else failed_at  # a retired one: none after its onset
         if failed_at >= 0.0:  # a failed member is frozen: no rows after its failing state
             if settings.adaptive:
                 rows = rows[: int(math.floor(failed_at / settings.record_interval * (1 + 1e-12))) + 1]
@@ -405,7 +432,7 @@ def _run_kernel(settings: RunSettings, threads: int | None, member_params, initi
             kernel(*arrays, float(settings.dt), float(settings.max_step), float(settings.t_end),
                    float(settings.burn_in_time), float(settings.max_penetration), float(settings.record_interval),
                    part_slot, part_quantities, part_trajectories, np.ascontiguousarray(settings.sub_window_bounds[:-1]),
-                   part_segments, part_resume, part_end)
+                   part_segments, part_resume, part_end, np.int64(RETIRE_EVENTS[settings.retire_at]))
         else:
             kernel(*arrays, float(settings.dt), settings.n_steps, settings.n_burn, float(settings.max_penetration),
                    int(settings.record_every), part_slot, part_quantities, part_trajectories,
@@ -475,16 +502,26 @@ def summarize(quantities: np.ndarray, members: Sequence[BhaParams], settings: Ru
             "failure_time": np.where(q[K.Q_FAILURE_TIME] >= 0, q[K.Q_FAILURE_TIME], np.nan),
             "contact_whirl_speed": contact_whirl,
             "sustained_backward_whirl_time": sustained,
+            "retired_time": (np.where(q[K.Q_RETIRED_TIME] >= 0, q[K.Q_RETIRED_TIME], np.nan) if settings.adaptive
+                             else np.full(q.shape[1], np.nan)),
         }
     )
+    retired = table["retired_time"].notna().to_numpy()
+    if retired.any():  # missing, not guessed: the rest of the run was not integrated
+        table.loc[retired, list(INCOMPLETE_WHEN_RETIRED)] = np.nan
+        table.loc[retired, "backward_whirl"] = False
+        table.loc[retired, "rolling"] = False
     return table
 
 
-def summarize_sub_windows(segments: np.ndarray, settings: RunSettings) -> pd.DataFrame:
+def summarize_sub_windows(segments: np.ndarray, settings: RunSettings,
+                          retired_time: np.ndarray | None = None) -> pd.DataFrame:
     """The kernel's sub-window accumulators ``segments`` (N_SEGMENT_ROWS, K, n) as the columns
     ``swNN_*`` of :data:`SUB_WINDOW_COLUMNS`: time shares of each sub-window (fixed stepping:
     states over the sub-window's states, the state at T in the last; adaptive: time over its
-    length), impact counts, and first-event times in s (NaN: none in that sub-window)."""
+    length), impact counts, and first-event times in s (NaN: none in that sub-window).
+    ``retired_time`` (n,) s, NaN where a member was not retired: its shares of the sub-windows
+    that end after it are NaN."""
     K_windows = int(settings.sub_windows)
     if settings.adaptive:
         length = np.diff(settings.sub_window_bounds)
@@ -492,9 +529,14 @@ def summarize_sub_windows(segments: np.ndarray, settings: RunSettings) -> pd.Dat
         starts = settings.sub_window_start_steps
         length = np.diff(np.append(starts, settings.n_steps + 1)).astype(np.float64)  # states
     columns = {}
+    # a retired member's shares of the sub-windows it did not see to their end: NaN
+    complete = (np.ones((K_windows, segments.shape[2]), dtype=bool) if retired_time is None
+                else ~(settings.sub_window_bounds[1:, None] > retired_time[None, :]))
     for k in range(K_windows):
         contact = np.minimum(segments[K.S_CONTACT, k] / length[k], 1.0)  # a sum of steps: rounding
         backward = np.minimum(segments[K.S_BACKWARD, k] / length[k], 1.0)
+        contact = np.where(complete[k], contact, np.nan)
+        backward = np.where(complete[k], backward, np.nan)
         first = segments[K.S_FIRST_CONTACT, k]
         first_backward = segments[K.S_FIRST_BACKWARD, k]
         columns[sub_window_column(k, "contact_share")] = contact

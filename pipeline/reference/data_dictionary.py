@@ -297,6 +297,9 @@ _RATES = {
                             "of it there that are still free at t."),
     "fitted": Column("1", "The constant-hazard curve exp(-rate (t - burn_in_s)) of the scenario's rate (NaN "
                           "without a rate)."),
+    "survival_low": Column("1", "Lower end of the pointwise interval of survival at analysis.confidence "
+                                "(Greenwood's variance on the log-log scale, scipy.stats.ecdf)."),
+    "survival_high": Column("1", "Upper end of the pointwise interval of survival at analysis.confidence."),
 }
 
 _COMPARISON = {
@@ -742,8 +745,10 @@ TABLES: dict[str, Table] = {
     "rate_survival": Table(
         "scenario x onset event x survival step",
         "Kaplan-Meier survival of the onsets after the burn-in beside the constant-hazard curve of the rate: whether "
-        "the hazard is constant (cases only, not envelope points).",
-        ("scenario", "candidate", "case", "event", "t", "survival", "fitted", "burn_in_s")),
+        "the hazard is constant, with its pointwise band, for every case and envelope point (an onset whose members "
+        "retired at another one has none).",
+        ("scenario", "candidate", "case", "rpm", "weight_on_bit", "event", "t", "survival", "survival_low",
+         "survival_high", "fitted", "burn_in_s")),
     "points": Table(
         "scenario",
         "Per generated scenario of the reproduction study: the scenario columns, member counts and quantiles of the "

@@ -169,6 +169,13 @@ QUANTITIES: tuple[Quantity, ...] = checked((
              "none by T.",
              "t_sustained", "onset of sustained backward whirl",
              "start of the first run with d theta/dt < 0 that touched the wall and lasted 2 s (NaN: none by T)"),
+    Quantity("retired_time", "s", "f",
+             "Time the member stopped at its first onset after the burn-in (an envelope point with rates_only: its "
+             "onsets and time at risk are complete; r_max, the shares, the peak forces and the whirl speeds are NaN, "
+             "its counts and flags cover [0, retired_time], and its sub-windows after this time were not observed); "
+             "NaN for a member that ran to T or failed.",
+             "t_retired", "time the member retired",
+             "stop at the first onset after the burn-in (rates_only); NaN: ran to T"),
 ))
 
 def sobol_quantities(names: tuple[str, ...]) -> tuple[str, ...]:

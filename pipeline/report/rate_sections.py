@@ -110,20 +110,24 @@ def _thinned(curve: pd.DataFrame) -> pd.DataFrame:
     return pd.concat([thinned, curve.iloc[[-1]]]).drop_duplicates(subset="t", keep="last")
 
 
-def survival_figure(survival: pd.DataFrame, event: str = "contact"):
-    """Log-survival of the first ``event`` after the burn-in against time, one panel per case and
-    one line per candidate, with the constant-hazard fit exp(-rate (t - b)) dashed."""
+def survival_figure(survival: pd.DataFrame, event: str = "contact", panel: str = "case"):
+    """Log-survival of the first ``event`` after the burn-in against time, one panel per value of
+    ``panel`` (a case, or a point's title) and one line per candidate, with its pointwise
+    Kaplan-Meier band shaded and the constant-hazard fit exp(-rate (t - b)) dashed."""
     rows = survival[survival["event"] == event]
-    cases = list(dict.fromkeys(rows["case"]))[:MAX_SURVIVAL_PANELS]
+    cases = list(dict.fromkeys(rows[panel]))[:MAX_SURVIVAL_PANELS]
     columns = min(2, len(cases))
     lines = -(-len(cases) // columns)
     with figure_style():
         fig, axes = plt.subplots(lines, columns, figsize=(min(MAX_WIDTH, 3.3 * columns + 0.6), 2.9 * lines + 0.5),
                                  layout="constrained", squeeze=False)
         for ax, case in zip(axes.flat, cases):
-            for candidate, curve in rows[rows["case"] == case].groupby("candidate", sort=False):
+            for candidate, curve in rows[rows[panel] == case].groupby("candidate", sort=False):
                 curve = _thinned(curve.sort_values("t"))
                 line, = ax.step(curve["t"], curve["survival"], where="post", label=candidate or case)
+                if "survival_low" in curve and curve["survival_low"].notna().any():
+                    ax.fill_between(curve["t"], curve["survival_low"], curve["survival_high"], step="post",
+                                    color=line.get_color(), alpha=0.15, linewidth=0)
                 if curve["fitted"].notna().any():
                     ax.plot(curve["t"], curve["fitted"], "--", color=line.get_color(), linewidth=1)
                 ax.axvline(curve["burn_in_s"].iloc[0], color=line.get_color(), linewidth=0.6, alpha=0.5)
@@ -136,6 +140,31 @@ def survival_figure(survival: pd.DataFrame, event: str = "contact"):
             ax.set_visible(False)
         axes.flat[0].legend(loc="lower left", fontsize="small")
     return fig
+
+
+def _near_band_survival(survival: pd.DataFrame | None, bands: pd.DataFrame | None) -> pd.DataFrame | None:
+    """The envelope points' survival rows at the speeds in an unsafe band or one lattice step
+    beside it, titled "<rpm> rpm, <wob> kN"; None when there are none."""
+    if survival is None or bands is None or bands.empty or "rpm" not in survival:
+        return None
+    points = survival[(survival["case"] == "envelope") & (survival["event"] == "contact")]
+    unsafe = bands[bands["kind"] != "safe"]
+    if points.empty or unsafe.empty:
+        return None
+    speeds = np.sort(points["rpm"].unique())
+    step = float(np.min(np.diff(speeds))) if len(speeds) > 1 else 0.0
+    keep = np.zeros(len(points), dtype=bool)
+    for band in unsafe.itertuples():
+        keep |= ((points["candidate"].to_numpy() == band.candidate)
+                 & (points["weight_on_bit"].to_numpy() == band.weight_on_bit)
+                 & (points["rpm"].to_numpy() >= band.rpm_from - step * 1.001)
+                 & (points["rpm"].to_numpy() <= band.rpm_to + step * 1.001))
+    near = points[keep].copy()
+    if near.empty:
+        return None
+    near = near.sort_values(["weight_on_bit", "rpm"], kind="stable")
+    near["point"] = [f"{rpm:g} rpm, {wob / 1e3:g} kN" for rpm, wob in zip(near["rpm"], near["weight_on_bit"])]
+    return near
 
 
 def curve_measure(curve: pd.DataFrame) -> tuple[str, str]:
@@ -226,7 +255,7 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
     hours = float(operation.get("exposure", rates["exposure"].iloc[0]))
     cases = rates[rates["case"] != "envelope"]
     section: dict[str, Any] = {"enabled": True, "exposure_words": exposure_words(hours), "lines": [],
-                               "table": None, "ratios": None, "shares": None, "survival": None, "curve": None,
+                               "table": None, "ratios": None, "shares": None, "survival": None, "band_survival": None, "curve": None,
                                "bands": None, "more": ""}
     contact = cases[cases["event"] == "contact"]
     if len(cases) > MAX_RATE_ROWS:  # many scenarios: contact rows of the first ones only
@@ -254,13 +283,22 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
         if len(shares):
             section["shares"] = _shares_table(shares)
     survival = table(tables, "rate_survival")
-    if survival is not None and (survival["event"] == "contact").any():
+    evidence = ("Kaplan-Meier, censored at T and at failures, with its pointwise 95 % band shaded, on a log scale: "
+                "a constant hazard is a straight line, and the dashed line is exp(-rate (t - b)) with the rate in the "
+                "table. A curve that bends away from its line is a rate that still changes.")
+    at_cases = survival[survival["case"] != "envelope"] if survival is not None and "case" in survival else None
+    if at_cases is not None and (at_cases["event"] == "contact").any():
         section["survival"] = embed_figure(
-            lambda: survival_figure(survival),
-            "Survival of the first wall contact after the burn-in (Kaplan-Meier, censored at T and at failures) on a "
-            "log scale: a constant hazard is a straight line, and the dashed line is exp(-rate (t - b)) with the "
-            "rate in the table. A curve that bends away from its line is a rate that still changes.",
+            lambda: survival_figure(at_cases),
+            "Survival of the first wall contact after the burn-in for every candidate and case: " + evidence,
             "log-survival of first-contact times against time")
+    near = _near_band_survival(survival, table(tables, "envelope_bands"))
+    if near is not None:
+        section["band_survival"] = embed_figure(
+            lambda: survival_figure(near, panel="point"),
+            "Survival of the first wall contact after the burn-in at the envelope's speeds in or next to an unsafe "
+            f"band (at most {MAX_SURVIVAL_PANELS} panels, the operating weight on bit first): " + evidence,
+            "log-survival of first-contact times at the speeds of the unsafe bands")
     envelope = study.get("envelope") or {}
     curve, bands = table(tables, "envelope_curve"), table(tables, "envelope_bands")
     if curve is not None:

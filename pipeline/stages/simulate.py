@@ -103,6 +103,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
         base = load_params(study.bha_path).to_dict()
         simulation = study.model_dump(mode="json")["simulation"]
         keep_states = bool(study.execution.keep_end_states)
+        retire = study.retire_at()  # {design group: onset}: the envelope's members with rates_only
         lineage = store.lineage(design, base)
         continuations, stale = store.scan_end_states(design, lineage, held)
         continuations, unfit = _fit_continuations(continuations, design, simulation)
@@ -165,18 +166,19 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
         def tasks_for(ranges):
             if keep_states:  # one end-state file per part: a task per part
                 return [ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
-                                  keep_state=True) for first, last in ranges]
+                                  keep_state=True, retire_at=retire) for first, last in ranges]
             tasks = []
             # synchronous runs one task at a time: nothing waits on a batch, so it may reach the target
             parallel = 1 if scheduler == "synchronous" else workers or os.cpu_count() or 1
             for batch in batch_ranges(ranges, parallel):
                 first, last = batch[0][0], batch[-1][1]
                 if len(batch) == 1:
-                    tasks.append(ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity()))
+                    tasks.append(ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
+                                           retire_at=retire))
                     continue
                 positions = np.concatenate([np.arange(a, b + 1) for a, b in batch])
                 tasks.append(BatchTask(first, last, design.iloc[positions], base, simulation, code_identity(),
-                                       parts=tuple(batch)))
+                                       retire_at=retire, parts=tuple(batch)))
                 batched[(first, last)] = tuple(batch)
             return tasks
 
@@ -184,7 +186,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
         try:
             with _Executor(scheduler, workers, progress, scheduler_timeout, named_by, log, identity,
                            study.execution.security()) as execute:
-                first_round = _continuation_tasks(continuations, design, base, simulation, keep_states)
+                first_round = _continuation_tasks(continuations, design, base, simulation, keep_states, retire)
                 while ranges or first_round:
                     rounds += 1
                     chunks += len(ranges) + len(first_round)
@@ -247,7 +249,7 @@ def _fit_continuations(continuations: list, design: pd.DataFrame, simulation: di
 
 
 def _continuation_tasks(continuations: list, design: pd.DataFrame, base: dict, simulation: dict,
-                        keep_states: bool) -> list[ChunkTask]:
+                        keep_states: bool, retire: dict | None = None) -> list[ChunkTask]:
     """One task per end-state file: its members continue from their saved states."""
     tasks = []
     for first, last, path, document in continuations:
@@ -256,7 +258,8 @@ def _continuation_tasks(continuations: list, design: pd.DataFrame, base: dict, s
         except ValueError as exc:
             raise StoreError(path, str(exc), "remove it: its realizations then start over") from None
         tasks.append(ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
-                               keep_state=keep_states, resume={"simulation": document["simulation"], "groups": groups}))
+                               keep_state=keep_states, resume={"simulation": document["simulation"], "groups": groups},
+                               retire_at=retire))
     return tasks
 
 

@@ -59,7 +59,8 @@ def write_end_states(path: Path, document: dict, groups: list[dict]) -> None:
     for k, group in enumerate(groups):
         for name in ("positions", "lanes", "segments", "trajectories"):
             arrays[f"g{k}_{name}"] = np.asarray(group[name])
-        described.append({"dt": float(group["dt"]), "stepping": str(group["stepping"])})
+        described.append({"dt": float(group["dt"]), "stepping": str(group["stepping"]),
+                          "retire_at": str(group.get("retire_at", "never"))})
     document = {**document, "kind": "end_states", "format": END_STATE_FORMAT, "groups": described}
     arrays["document"] = np.frombuffer(json.dumps(_jsonable(document)).encode(), dtype=np.uint8)
     with atomic_path(path, fsync=True) as temporary, open(temporary, "wb") as handle:

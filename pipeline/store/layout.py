@@ -170,11 +170,18 @@ class StudyStore:
         """Hold the study's lock while ``command`` runs (:func:`pipeline.store.lock.study_lock`)."""
         return study_lock(self.data_dir, self.lock_path, command, log)
 
+    def hashed_simulation(self) -> dict:
+        """What of the study decides how its members run: the simulation section, and the groups
+        whose members retire at an onset (``envelope.rates_only``; absent when none do, so that a
+        study without it keeps its design hash)."""
+        simulation = self.study.model_dump(mode="json")["simulation"]
+        retire = self.study.retire_at()
+        return {**simulation, "retire_at": retire} if retire else simulation
+
     # ---- design ----
     def write_design(self, design: pd.DataFrame, base_params: dict) -> str:
         """Write the design with its study hash and design hash; returns the design hash."""
-        simulation = self.study.model_dump(mode="json")["simulation"]
-        digest = design_hash(design, simulation, base_params)
+        digest = design_hash(design, self.hashed_simulation(), base_params)
         write_table(design, self.design_path, {
             "kind": "design", "design_hash": digest, "study_hash": self.study_hash(),
             "sampling": self.sampling_content(), "study": self.study.model_dump(mode="json")})
@@ -435,8 +442,7 @@ class StudyStore:
 
     def lineage(self, design: pd.DataFrame, base_params: dict) -> str:
         """The design hash of this study with its horizon taken out (:func:`lineage_hash`)."""
-        simulation = self.study.model_dump(mode="json")["simulation"]
-        return lineage_hash(design, simulation, self.window_start(), base_params)
+        return lineage_hash(design, self.hashed_simulation(), self.window_start(), base_params)
 
     def end_state_path(self, first: int, last: int) -> Path:
         return self.end_states_dir / state_name(first, last)

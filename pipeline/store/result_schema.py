@@ -35,7 +35,8 @@ FRACTIONS = ("contact_time_fraction", "contact_time_fraction_after_burn_in")
 NON_NEGATIVE = ("r_max", "x_max", "y_max", "v_max", "peak_contact_force", "r_max_after_burn_in",
                 "peak_contact_force_after_burn_in", "impact_count", "impact_count_after_burn_in")
 #: Times that lie in [0, t_end] where they are numbers.
-TIMES = ("first_contact_time", "first_contact_time_after_burn_in", "failure_time", "sustained_backward_whirl_time")
+TIMES = ("first_contact_time", "first_contact_time_after_burn_in", "failure_time", "sustained_backward_whirl_time",
+         "retired_time")
 
 #: Slack on [0, t_end] for event times (s): a float sum of steps may end a few ulps past T.
 TIME_SLACK = 1e-9
@@ -98,10 +99,19 @@ def result_problem(table: pd.DataFrame, rows: pd.DataFrame, t_end: float, sub_wi
     if not status.isin(known).all():
         return f"has a status outside {sorted(known)}"
     ok = (status == "ok").to_numpy()
-    for column in FINITE_WHEN_OK:
+    retired_time = table["retired_time"].to_numpy(dtype=np.float64)
+    retired = np.isfinite(retired_time)
+    if (retired & ~ok).any():
+        return "has a member that both failed and retired at an onset"
+    first_after = table["first_contact_time_after_burn_in"].to_numpy(dtype=np.float64)
+    if (retired & ~(retired_time >= first_after)).any():  # NaN (no contact) fails too
+        return "has a member retired before its first contact after the burn-in"
+    for column in FINITE_WHEN_OK:  # a retired member's are missing: it did not run to T
         values = table[column].to_numpy(dtype=np.float64)
-        if not np.isfinite(values[ok]).all():
+        if not np.isfinite(values[ok & ~retired]).all():
             return f"has a non-finite {column} in a member whose status is ok"
+        if np.isfinite(values[retired]).any():
+            return f"has a {column} for a member that retired at its onset (the rest of its run was not integrated)"
     for column in FRACTIONS + tuple(c for c in kinds if c.endswith("_share")):
         values = table[column].to_numpy(dtype=np.float64)
         values = values[np.isfinite(values)]

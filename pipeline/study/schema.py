@@ -430,6 +430,10 @@ class Envelope(_Section):
     batch: int = Field(128, ge=1)  # replicates per look at a point
     max_replicates: int = Field(512, ge=1)  # the last look at a point
     operating_point: OperatingPoint | None = None  # marked on the chart
+    # a point asks of a member only its first onset of the rate target's event: with this, the
+    # kernel stops the member there (after the burn-in) and its lane takes the next member; what
+    # the rest of the run would give (r_max, shares, impacts after the onset) is missing
+    rates_only: bool = False
 
     @field_validator("event")
     @classmethod
@@ -480,6 +484,9 @@ class Envelope(_Section):
     def _batch_fits(self):
         if self.batch > self.max_replicates:
             raise ValueError(f"batch = {self.batch} must not exceed max_replicates = {self.max_replicates}")
+        if self.rates_only and not isinstance(self.target, RateTarget):
+            raise ValueError("rates_only: true needs a rate target {event, rate_per_hour}: a probability target "
+                             "reads the whole window of every member")
         if self.method == "bisection" and isinstance(self.target, RateTarget):
             raise ValueError("method: bisection needs a probability target; a rate target's envelope is the "
                              "rpm curve (method: curve), which assumes nothing about how the rate varies with rpm")
@@ -721,6 +728,9 @@ class Study(_Section):
         if (not (self.scenarios.cases or self.sweeps or self.grids or self.audit or self.envelope)
                 and self.sensitivity is None):
             raise ValueError("the study has no scenarios, sweeps, grids, audit, envelope or sensitivity design")
+        if self.envelope is not None and self.envelope.rates_only and self.simulation.stepping != "adaptive":
+            raise ValueError("envelope.rates_only: true needs simulation.stepping: adaptive (the fixed kernel runs "
+                             "every member of a block to t_end)")
         if self.candidates is not None and not (self.scenarios.cases or self.envelope):
             raise ValueError("candidates are compared on scenarios.cases and the envelope: give at least one")
         seen: dict[str, str] = {}
@@ -733,6 +743,14 @@ class Study(_Section):
                                      "a role names one part of the paper")
                 seen[group.role] = f"{kind}.{name}"
         return self
+
+    def retire_at(self) -> dict[str, str]:
+        """{design group: the onset its members retire at} (:class:`pipeline.model.RunSettings`'s
+        ``retire_at``): the envelope's points with ``envelope.rates_only``; every other group runs
+        its members to t_end."""
+        if self.envelope is not None and self.envelope.rates_only:
+            return {ENVELOPE_GROUP: self.envelope.target.event}
+        return {}
 
     def expanded_scenarios(self) -> list[ScenarioSpec]:
         """Every scenario of the study: the named cases, then sweeps, grids and the audit."""

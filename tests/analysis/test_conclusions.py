@@ -341,7 +341,7 @@ def test_a_small_run_opens_on_its_scope_line_and_a_full_sized_one_does_not():
 
 
 def test_a_small_run_keeps_its_non_stationary_rate_warning():
-    note = ("not stationary by t_end: the hazard of wall contact still changes over the last 4 sub-windows; "
+    note = ("not stationary by t_end: the hazard of wall contact still changes over the last two thirds of the run; "
             "extend simulation.t_end to at least 60 s")
     nan = float("nan")
     rates = pd.DataFrame({"candidate": ["", ""], "case": ["air-f1", "mud-f1"], "event": ["contact", "contact"],

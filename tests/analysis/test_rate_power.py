@@ -4,10 +4,10 @@ draws the onsets and calls the analyze stage's :func:`onset_rate`), not assumed.
 What these protect: on a constant hazard the procedure keeps its false alarm (reading "not
 stationary") near its 5 % and its interval covers the rate; on a hazard still rising for ten
 minutes (the 44 rpm shape: 1.4 to 4.6 per hour over 20-620 s) a rate must either read "not
-stationary" or cover the rate it settles at, in at least 95 of 100 seeds. A fixed horizon of
-120 s or 600 s cannot: the burn-in finds a "stationary" part inside the ramp and the interval
-misses the late rate. That is the defect the horizon chosen by the answer is to remove; the
-strict xfail below turns into a failure the day it is removed, so that this file is updated.
+stationary" or cover the rate it settles at, in at least 95 of 100 seeds. At 120 s it cannot:
+the ramp passes the test and the interval misses the late rate, which is why the design review
+runs 600 s. At 600 s it can because an automatic burn-in ends by T / 3 (MIN_STATIONARY_SHARE;
+without that rule 70 of 100 seeds missed): the last test fails if the rule is weakened.
 """
 
 import pytest
@@ -42,8 +42,7 @@ def test_a_120_s_horizon_cannot_see_a_hazard_rising_for_ten_minutes():
     assert counts["misses"] >= 90, counts
 
 
-@pytest.mark.xfail(strict=True, reason="a fixed 600 s horizon still misses the late rate in about 70 of 100 "
-                                       "seeds (benchmarks/rate_power.py); the horizon chosen by the answer "
-                                       "is not built yet")
 def test_a_hazard_rising_for_ten_minutes_reads_not_stationary_or_covers_the_late_rate():
+    # at the design review's horizon of 600 s the stationary part must cover the last two thirds
+    # of the run (MIN_STATIONARY_SHARE): the ramp, still rising at T, reads "not stationary"
     assert caught_or_covered(outcomes("rising", 600.0, 12, 2048, SEEDS))

@@ -66,7 +66,8 @@ RATE_COLUMNS = ["scenario", "candidate", "case", "rpm", "weight_on_bit", "medium
                 "sub_windows_tested", "p_stationary", "stationary", "note"]
 SHARE_COLUMNS = ["scenario", "candidate", "case", "rpm", "weight_on_bit", "medium", "share", "members", "value",
                  "ci_low", "ci_high", "burn_in_s", "p_stationary", "stationary", "note"]
-SURVIVAL_COLUMNS = ["scenario", "candidate", "case", "event", "t", "survival", "fitted", "burn_in_s"]
+SURVIVAL_COLUMNS = ["scenario", "candidate", "case", "rpm", "weight_on_bit", "event", "t", "survival", "survival_low", "survival_high",
+                    "fitted", "burn_in_s"]
 COMPARISON_COLUMNS = ["candidate", "baseline", "case", "event", "rate_candidate", "rate_baseline", "ratio",
                       "ci_low", "ci_high", "events_candidate", "events_baseline", "verdict", "note"]
 
@@ -119,29 +120,51 @@ def _first_boundary_at_or_after(bounds: np.ndarray, time: float) -> int:
     return int(np.searchsorted(bounds[:-1], time - 1e-9 * max(time, 1.0), side="left"))
 
 
+#: The least share of the horizon that the stationary part must cover: an automatic burn-in ends
+#: by T / 3. Without it the search tries ever later boundaries until the test, with ever fewer
+#: events, passes inside a transient: on a hazard rising from 1.4 to 4.6 per hour over 20-620 s
+#: (the 44 rpm shape), 600 s runs of 2048 members passed in the last 200 s and missed the late
+#: rate in 70 of 100 seeds; held to the last two thirds they read "not stationary" in 100 of 100,
+#: while a constant hazard's false alarm stays at 2-5 of 100 (``python -m benchmarks.rate_power``;
+#: tests/analysis/test_rate_power.py). A transient longer than T / 3 then asks for a longer run.
+MIN_STATIONARY_SHARE = 2.0 / 3.0
+
+
+def last_auto_burn_in(bounds: np.ndarray, first: int) -> int:
+    """Index of the latest boundary an automatic burn-in may take: the last one at or before
+    T (1 - MIN_STATIONARY_SHARE), at least ``first``, at most K - MIN_SUB_WINDOWS."""
+    K = len(bounds) - 1
+    latest = bounds[-1] * (1.0 - MIN_STATIONARY_SHARE)
+    last = int(np.searchsorted(bounds[:-1], latest + 1e-9 * max(latest, 1.0), side="right")) - 1
+    return max(min(last, K - MIN_SUB_WINDOWS), first)
+
+
 def _choose_burn_in(p_value_at, bounds: np.ndarray, fixed: float | None,
-                    earliest: float = 0.0) -> tuple[int | None, float]:
-    """(start index or None, its p-value): the auto burn-in, or the check at a fixed one.
+                    earliest: float = 0.0) -> tuple[int | None, float, int]:
+    """(start index or None, its p-value, the index a table shows): the auto burn-in, or the
+    check at a fixed one.
 
     ``auto`` tries the boundaries from the first one at or after ``earliest`` (the start-up
-    window, min(20 s, T/2)): from rest the first beats of the free vibration reach nearly twice
-    the steady orbit (docs/model.md section 7), and with few events a test cannot tell them from
-    a stationary part, so no rate starts inside them (at 45 rpm a 120 s study with 400 members
-    passed at 10 s and read 5.3 per hour against 7.3 from 600 s runs). Where fewer than
-    MIN_SUB_WINDOWS sub-windows follow that boundary, the last MIN_SUB_WINDOWS are tried."""
+    window, min(20 s, T/2)) to :func:`last_auto_burn_in`: from rest the first beats of the free
+    vibration reach nearly twice the steady orbit (docs/model.md section 7), and with few events
+    a test cannot tell them from a stationary part, so no rate starts inside them (at 45 rpm a
+    120 s study with 400 members passed at 10 s and read 5.3 per hour against 7.3 from 600 s
+    runs). Where fewer than MIN_SUB_WINDOWS sub-windows follow that boundary, the last
+    MIN_SUB_WINDOWS are tried. Without a pass the table shows the last boundary tried."""
     K = len(bounds) - 1
     if fixed is None:
         first = max(min(_first_boundary_at_or_after(bounds, earliest), K - MIN_SUB_WINDOWS), 0)
-        found = hazard.auto_burn_in(lambda k: p_value_at(k + first), K - first, MIN_SUB_WINDOWS,
-                                    STATIONARITY_ALPHA)
+        last = last_auto_burn_in(bounds, first)
+        found = hazard.auto_burn_in(lambda k: p_value_at(k + first), last - first + MIN_SUB_WINDOWS,
+                                    MIN_SUB_WINDOWS, STATIONARITY_ALPHA)
         if found is None:
-            return None, p_value_at(K - MIN_SUB_WINDOWS)
-        return found + first, p_value_at(found + first)
+            return None, p_value_at(last), last
+        return found + first, p_value_at(found + first), found + first
     start = _first_boundary_at_or_after(bounds, fixed)
     if K - start < 2:  # fewer than two sub-windows left: nothing to compare
-        return None, math.nan
+        return None, math.nan, min(start, K - 1)
     p = p_value_at(start)
-    return (start if p >= STATIONARITY_ALPHA else None), p
+    return (start if p >= STATIONARITY_ALPHA else None), p, start
 
 
 def _count_p_value(per_member: np.ndarray) -> float:
@@ -163,7 +186,7 @@ NOT_STATIONARY_NOTE = "not stationary by t_end"
 
 
 def _not_stationary_note(t_end: float, what: str) -> str:
-    return (f"{NOT_STATIONARY_NOTE}: the {what} still changes over the last {MIN_SUB_WINDOWS} sub-windows; "
+    return (f"{NOT_STATIONARY_NOTE}: the {what} still changes over the last two thirds of the run; "
             f"extend simulation.t_end to at least {2 * t_end:g} s")
 
 
@@ -248,9 +271,7 @@ def onset_rate(first: np.ndarray, end_time: np.ndarray, bounds: np.ndarray, conf
         table = hazard.segment_hazard(first_k, bounds, end_k, k)
         return hazard.hazard_trend_p_value(table.events, table.exposure)
 
-    start, p = _choose_burn_in(p_value_at, bounds, fixed, earliest)
-    shown = start if start is not None else (max(K - MIN_SUB_WINDOWS, 0) if fixed is None
-                                             else min(_first_boundary_at_or_after(bounds, fixed), K - 1))
+    start, p, shown = _choose_burn_in(p_value_at, bounds, fixed, earliest)
     first_free, end_free = at_risk(shown)
     table = hazard.segment_hazard(first_free, bounds, end_free, shown)
     hours = table.total_exposure / hazard.SECONDS_PER_HOUR
@@ -286,6 +307,32 @@ def first_occurrence(segment_first: np.ndarray) -> np.ndarray:
     return out
 
 
+def retirement(study, rows: pd.DataFrame) -> str:
+    """The onset a scenario's members retired at (``Study.retire_at`` of its design group), or
+    ``"never"`` when none did (then every member ran to T, whatever the study asked)."""
+    if "retired_time" not in rows or not rows["retired_time"].notna().any():
+        return "never"
+    groups = rows["group"].astype(str).unique() if "group" in rows else ()
+    retiring = study.retire_at()
+    found = {retiring.get(group, "never") for group in groups} or {"never"}
+    if len(found) > 1:
+        raise ValueError(f"a scenario's members retire at different onsets: {sorted(found)}")
+    return found.pop()
+
+
+def measured_when_retired(event: str, retire_at: str) -> bool:
+    """Whether the onset of ``event`` is complete for members that retire at ``retire_at``:
+    always when they run to T; the contact onset also when they retire at sustained backward
+    whirl, which needs a contact first."""
+    return retire_at == "never" or event == retire_at or (event == "contact" and retire_at == "backward_whirl")
+
+
+def _retired_note(retire_at: str) -> str:
+    words = FIRST_EVENTS[retire_at][1].split(" (")[0]
+    return (f"not measured: the members retire at their first {words} after the burn-in (envelope.rates_only), "
+            "so the rest of their runs was not integrated")
+
+
 def scenario_rates(study, rows: pd.DataFrame, confidence: float) -> tuple[list[dict], list[dict], list[dict]]:
     """The rate rows, share rows and survival rows of one scenario's members."""
     settings = _settings(study, rows)
@@ -296,24 +343,33 @@ def scenario_rates(study, rows: pd.DataFrame, confidence: float) -> tuple[list[d
     fixed = study.simulation.window_start
     ok = status_is(rows["status"], "ok")
     rate_rows, share_rows, survival_rows = [], [], []
+    retire_at = retirement(study, rows)
 
     for event in FIRST_EVENTS:
         row, (first, end_free), shown = first_event_rate(study, rows, event, confidence, settings)
+        if not measured_when_retired(event, retire_at):
+            row.update(rate_per_hour=math.nan, ci_low=math.nan, ci_high=math.nan, stationary=False,
+                       note=_retired_note(retire_at))
+            rate_rows.append(row)
+            continue
         rate_rows.append(row)
-        survival_rows.extend(_survival_rows(event, first, bounds, end_free, shown, row["rate_per_hour"]))
+        survival_rows.extend(_survival_rows(event, first, bounds, end_free, shown, row["rate_per_hour"], confidence))
 
     # impacts: a recurrent count, per member and second of each sub-window (ok members only)
     impacts = _matrix(rows[ok], "impacts", K) / np.diff(bounds)
-    start, p = _choose_burn_in(lambda k: _count_p_value(impacts[:, k:]), bounds, fixed, settings.burn_in_time)
-    shown = start if start is not None else max(K - MIN_SUB_WINDOWS, 0)
+    retired = retire_at != "never"  # then the counts after the onsets are missing: nothing to test
+    start, p, shown = ((None, math.nan, 0) if retired else
+                       _choose_burn_in(lambda k: _count_p_value(impacts[:, k:]), bounds, fixed, settings.burn_in_time))
     lengths = np.diff(bounds)[shown:]
     per_member = (impacts[:, shown:] * lengths).sum(axis=1) / lengths.sum() * hazard.SECONDS_PER_HOUR
-    mean, low, high = _member_interval(per_member, confidence)
+    mean, low, high = _member_interval(per_member, confidence) if not retired else (math.nan,) * 3
     row = {"event": IMPACT_EVENT, "members": int(ok.sum()), "events": int((impacts[:, shown:] * lengths).sum().round()),
            "exposure_hours": float(ok.sum() * lengths.sum() / hazard.SECONDS_PER_HOUR), "burn_in_s": float(bounds[shown]),
            "t_end_s": t_end, "sub_windows_tested": K - shown, "p_stationary": p, "stationary": start is not None,
            "exposure": exposure_hours}
-    if start is None:
+    if retired:
+        row.update(rate_per_hour=math.nan, ci_low=math.nan, ci_high=math.nan, note=_retired_note(retire_at))
+    elif start is None:
         row.update(rate_per_hour=math.nan, ci_low=math.nan, ci_high=math.nan,
                    note=_missing_note(p, t_end, "impact rate", int(ok.sum())))
     else:
@@ -322,19 +378,19 @@ def scenario_rates(study, rows: pd.DataFrame, confidence: float) -> tuple[list[d
 
     for share, column in SHARES.items():
         values = _matrix(rows[ok], column, K)
-        start, p = _choose_burn_in(lambda k, v=values: _count_p_value(v[:, k:]), bounds, fixed,
-                                   settings.burn_in_time)
-        shown = start if start is not None else max(K - MIN_SUB_WINDOWS, 0)
+        start, p, shown = ((None, math.nan, 0) if retired else
+                           _choose_burn_in(lambda k, v=values: _count_p_value(v[:, k:]), bounds, fixed,
+                                           settings.burn_in_time))
         lengths = np.diff(bounds)[shown:]
         per_member = (values[:, shown:] * lengths).sum(axis=1) / lengths.sum()
-        mean, low, high = _member_interval(per_member, confidence)
+        mean, low, high = _member_interval(per_member, confidence) if not retired else (math.nan,) * 3
         stationary = start is not None
         share_rows.append({"share": share, "members": int(ok.sum()), "value": mean if stationary else math.nan,
                            "ci_low": max(low, 0.0) if stationary else math.nan,
                            "ci_high": min(high, 1.0) if stationary else math.nan,
                            "burn_in_s": float(bounds[shown]), "p_stationary": p, "stationary": stationary,
-                           "note": "" if stationary else _missing_note(p, t_end, share.replace("_", " "),
-                                                                       int(ok.sum()))})
+                           "note": "" if stationary else _retired_note(retire_at) if retired
+                           else _missing_note(p, t_end, share.replace("_", " "), int(ok.sum()))})
 
     for row in rate_rows:
         if row.pop("all_before_burn_in", False):  # every member had it: certain within any exposure
@@ -350,10 +406,11 @@ def scenario_rates(study, rows: pd.DataFrame, confidence: float) -> tuple[list[d
 
 
 def _survival_rows(event: str, first: np.ndarray, bounds: np.ndarray, end_time: np.ndarray, start: int,
-                   rate_per_hour: float) -> list[dict]:
+                   rate_per_hour: float, confidence: float = 0.95) -> list[dict]:
     """Kaplan-Meier survival of the onset after ``bounds[start]`` of the members still free of it
     there (``first`` and ``end_time`` are theirs; scipy.stats.ecdf with right-censored data), at
-    its steps, with the constant-hazard curve exp(-rate (t - b))."""
+    its steps, with its pointwise ``confidence`` band (Greenwood's variance on the log-log scale,
+    which keeps the band inside [0, 1]) and the constant-hazard curve exp(-rate (t - b))."""
     b = float(bounds[start])
     t1 = hazard.first_event_after(first, start)
     observed = end_time > b
@@ -361,13 +418,18 @@ def _survival_rows(event: str, first: np.ndarray, bounds: np.ndarray, end_time: 
         return []
     times = np.where(np.isfinite(t1) & (t1 <= end_time), t1, end_time)[observed] - b
     happened = (np.isfinite(t1) & (t1 <= end_time))[observed]
-    rows = [{"event": event, "t": b, "survival": 1.0, "burn_in_s": b}]
+    rows = [{"event": event, "t": b, "survival": 1.0, "survival_low": 1.0, "survival_high": 1.0, "burn_in_s": b}]
     if happened.any():
         data = stats.CensoredData(uncensored=times[happened], right=times[~happened])
         curve = stats.ecdf(data).sf
-        for q, s in zip(curve.quantiles, curve.probabilities):
-            rows.append({"event": event, "t": b + float(q), "survival": float(s), "burn_in_s": b})
-    rows.append({"event": event, "t": float(bounds[-1]), "survival": rows[-1]["survival"], "burn_in_s": b})
+        with np.errstate(divide="ignore", invalid="ignore"):  # log-log at S = 1 or 0: scipy's NaN
+            band = curve.confidence_interval(confidence, method="log-log")
+        for q, s, low, high in zip(curve.quantiles, curve.probabilities, band.low.probabilities,
+                                   band.high.probabilities):
+            rows.append({"event": event, "t": b + float(q), "survival": float(s), "survival_low": float(low),
+                         "survival_high": float(high), "burn_in_s": b})
+    last = rows[-1]
+    rows.append({**last, "t": float(bounds[-1])})
     for row in rows:
         row["fitted"] = (math.exp(-rate_per_hour * (row["t"] - b) / hazard.SECONDS_PER_HOUR)
                          if math.isfinite(rate_per_hour) else math.nan)
@@ -397,8 +459,9 @@ def rate_tables(study, results: pd.DataFrame, base_params) -> dict[str, pd.DataF
         rate_rows, share_rows, survival_rows = scenario_rates(study, rows, confidence)
         rates += [{**identity, **row} for row in rate_rows]
         shares += [{**identity, **row} for row in share_rows]
-        if identity["case"] != ENVELOPE_GROUP:  # the figure shows cases; envelope points are many
-            survival += [{**{k: identity[k] for k in ("scenario", "candidate", "case")}, **row} for row in survival_rows]
+        # every point's curve: the report shows the cases' and those of the speeds in or near a band
+        survival += [{**{k: identity[k] for k in ("scenario", "candidate", "case", "rpm", "weight_on_bit")}, **row}
+                     for row in survival_rows]
     tables = {"rates": pd.DataFrame(rates, columns=RATE_COLUMNS),
               "stationary_shares": pd.DataFrame(shares, columns=SHARE_COLUMNS),
               "rate_survival": pd.DataFrame(survival, columns=SURVIVAL_COLUMNS)}

@@ -34,6 +34,7 @@ from .layout import (
     Q_REJECTED_STEPS,
     Q_R_MAX,
     Q_R_MAX_WINDOW,
+    Q_RETIRED_TIME,
     Q_STATUS,
     Q_STEPS,
     Q_SUSTAINED_BACKWARD,
@@ -43,6 +44,8 @@ from .layout import (
     Q_X_MAX,
     Q_Y_MAX,
     RESYNC_STEPS,
+    RETIRE_BACKWARD_WHIRL,
+    RETIRE_CONTACT,
     ROW_COLLAR_CLEARANCE,
     ROW_COLLISION_FREQUENCY,
     ROW_DAMPING,
@@ -145,7 +148,9 @@ A_SEG_BACKWARD_TIME, A_SEG_FIRST_BACKWARD, A_IN_SUSTAINED = _A + 89, _A + 90, _A
 A_SEG_INDEX, A_SEG_END = _A + 92, _A + 93
 # continuation: 1 once the lane's buffer was saved for a continued run; 1 in the step that saves it
 A_END_SAVED, A_SAVE_NOW = _A + 94, _A + 95
-N_ADAPTIVE_ROWS = _A + 96
+# retirement at an onset: the member's RETIRE_* code; the time it retired, s (-1: not retired)
+A_RETIRE_EVENT, A_RETIRED = _A + 96, _A + 97
+N_ADAPTIVE_ROWS = _A + 98
 
 
 @njit(inline="always", error_model="numpy")
@@ -273,7 +278,13 @@ def _adaptive_observe(L, j, t_end, max_penetration):
     L[A_IN_CONTACT, j] = (1.0 if touching else 0.0) if folded else L[A_IN_CONTACT, j]
     L[A_PREV_X, j] = x if folded else L[A_PREV_X, j]
     L[A_PREV_Y, j] = y if folded else L[A_PREV_Y, j]
-    return 1 if fails | (active & (t >= t_end)) else 0
+    # retirement at the first onset in the window (RETIRE_*): the member is done at this state
+    code = L[A_RETIRE_EVENT, j]
+    onset = (touching & (code == RETIRE_CONTACT)) | (qualifies & (code == RETIRE_BACKWARD_WHIRL))
+    retires = onset & (L[A_WINDOW_OPEN, j] > 0.0) & (t < t_end)
+    L[A_RETIRED, j] = t if retires else L[A_RETIRED, j]
+    L[A_DONE, j] = 1.0 if retires else L[A_DONE, j]
+    return 1 if fails | retires | (active & (t >= t_end)) else 0
 
 
 #: :func:`_adaptive_observe` as a call, for the one observation of a member's start: inlined
@@ -379,9 +390,9 @@ def _adaptive_record(trajectories, slot, row, L, j, s):
 @njit
 def _adaptive_load(L, j, i, member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
                    dt, max_step, t_burn, t_end, max_penetration, record_slot, trajectories,
-                   segment_starts):
+                   segment_starts, retire_event):
     """Start member ``i`` in lane ``j`` at t = 0: parameters, state, phase 0, the accumulators,
-    the state at t = 0 observed (and recorded)."""
+    what it retires at, the state at t = 0 observed (and recorded)."""
     for row in range(N_PARAM_ROWS):
         L[row, j] = member_params[row, i]
     for row in range(N_PARAM_ROWS, N_ADAPTIVE_ROWS):
@@ -397,6 +408,8 @@ def _adaptive_load(L, j, i, member_params, initial_state, phase_h_sin_beta, phas
     L[A_SUSTAINED, j] = -1.0
     L[A_SEG_FIRST, j] = -1.0
     L[A_SEG_FIRST_BACKWARD, j] = -1.0
+    L[A_RETIRE_EVENT, j] = retire_event
+    L[A_RETIRED, j] = -1.0
     _adaptive_enter_segment(L, j, segment_starts)  # A_T = 0 and A_SEG_INDEX = 0: the first one
     L[A_PREV_X, j] = x
     L[A_PREV_Y, j] = y
@@ -431,7 +444,7 @@ def _adaptive_resume(L, j, i, resume_lanes, phase_h_sin_beta, phase_h_cos_beta, 
     for row in range(N_ADAPTIVE_ROWS):
         L[row, j] = resume_lanes[row, i]
     L[A_MEMBER, j] = i
-    if L[A_ALIVE, j] == 0.0:
+    if L[A_ALIVE, j] == 0.0 or L[A_RETIRED, j] >= 0.0:  # failed or retired: nothing more to run
         L[A_DONE, j] = 1.0
         return
     _adaptive_switch_phase(L, j, int(L[A_PHASE, j]), phase_h_sin_beta, phase_h_cos_beta, i)
@@ -491,12 +504,13 @@ def _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts, 
     quantities[Q_REJECTED_STEPS, i] = L[A_REJECTED, j]
     quantities[Q_WHIRL_IN_CONTACT, i] = L[A_WHIRL_IN_CONTACT, j]
     quantities[Q_SUSTAINED_BACKWARD, i] = L[A_SUSTAINED, j]
+    quantities[Q_RETIRED_TIME, i] = L[A_RETIRED, j]
 
 
 @njit(error_model="numpy")
 def _integrate(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta, dt, max_step,
                t_end, t_burn, max_penetration, record_interval, record_slot, quantities,
-               trajectories, segment_starts, segments, resume_lanes, end_lanes, series):
+               trajectories, segment_starts, segments, resume_lanes, end_lanes, retire_event, series):
     """:func:`integrate_ensemble_adaptive`; ``series`` as for the fixed kernel's ``_integrate``."""
     n_members = member_params.shape[1]
     n_records = trajectories.shape[1]
@@ -520,7 +534,7 @@ def _integrate(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
             else:
                 _adaptive_load(L, j, queued, member_params, initial_state, phase_h_sin_beta,
                                phase_h_cos_beta, dt, max_step, t_burn, t_end, max_penetration,
-                               record_slot, trajectories, segment_starts)
+                               record_slot, trajectories, segment_starts, retire_event)
             queued += 1
             if L[A_DONE, j] > 0.0:
                 _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts, end_lanes)
@@ -722,7 +736,7 @@ def _integrate(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
                     else:
                         _adaptive_load(L, j, queued, member_params, initial_state, phase_h_sin_beta,
                                        phase_h_cos_beta, dt, max_step, t_burn, t_end,
-                                       max_penetration, record_slot, trajectories, segment_starts)
+                                       max_penetration, record_slot, trajectories, segment_starts, retire_event)
                     queued += 1
                     if L[A_DONE, j] > 0.0:
                         _adaptive_finish(L, j, quantities, t_burn, t_end, segments, segment_starts,
@@ -744,7 +758,7 @@ def _integrate(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
 def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta,
                                 dt, max_step, t_end, t_burn, max_penetration, record_interval,
                                 record_slot, quantities, trajectories, segment_starts, segments,
-                                resume_lanes, end_lanes):
+                                resume_lanes, end_lanes, retire_event):
     """Advance every member from t = 0 (or from its saved state) to ``t_end`` with classical RK4
     on its own clock.
 
@@ -773,10 +787,12 @@ def integrate_ensemble_adaptive(member_params, initial_state, phase_h_sin_beta, 
         member's buffer at the start of the first step whose length the horizon ``t_end``
         decided: up to there the single longer run takes the same steps, so a continuation from
         it repeats that run's arithmetic exactly. A member that failed keeps its failing state.
+    retire_event : int, RETIRE_* (:mod:`.layout`): the onset at which every member stops, once the
+        analysis window is open (its time in ``Q_RETIRED_TIME``); RETIRE_NEVER runs all to T.
     """
     _integrate(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta, dt, max_step,
                t_end, t_burn, max_penetration, record_interval, record_slot, quantities,
-               trajectories, segment_starts, segments, resume_lanes, end_lanes, False)
+               trajectories, segment_starts, segments, resume_lanes, end_lanes, retire_event, False)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -784,9 +800,9 @@ def integrate_ensemble_adaptive_series(member_params, initial_state, phase_h_sin
                                        phase_h_cos_beta, dt, max_step, t_end, t_burn,
                                        max_penetration, record_interval, record_slot, quantities,
                                        trajectories, segment_starts, segments, resume_lanes,
-                                       end_lanes):
+                                       end_lanes, retire_event):
     """:func:`integrate_ensemble_adaptive` for an ensemble whose every member has sin^2(beta) <=
     ``SERIES_MAX_SIN2`` (see :func:`pipeline.model.kernel.fixed.integrate_ensemble_series`)."""
     _integrate(member_params, initial_state, phase_h_sin_beta, phase_h_cos_beta, dt, max_step,
                t_end, t_burn, max_penetration, record_interval, record_slot, quantities,
-               trajectories, segment_starts, segments, resume_lanes, end_lanes, True)
+               trajectories, segment_starts, segments, resume_lanes, end_lanes, retire_event, True)

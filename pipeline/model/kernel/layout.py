@@ -54,7 +54,17 @@ Q_REJECTED_STEPS = 24  # long steps redone with dt
 # rows written by both kernels
 Q_WHIRL_IN_CONTACT = 25  # whirl rate summed over the window in contact: per state (fixed, rad/s), times h (adaptive, rad)
 Q_SUSTAINED_BACKWARD = 26  # start of the first sustained backward-whirl run (SUSTAINED_BACKWARD_WHIRL), s (-1: none)
-N_QUANTITY_ROWS = 27
+Q_RETIRED_TIME = 27  # adaptive: time the member retired at its onset (RETIRE_*), s (-1: it ran to T or failed)
+N_QUANTITY_ROWS = 28
+
+# ---- what a member may retire at (the adaptive kernel's ``retire_event``) ----
+# A member asked only for its first onsets stops at the first one after the analysis window opens
+# (t >= t_burn): its onset times, its time at risk and the window's "contacted" are then complete,
+# and nothing after the onset is integrated. Sustained backward whirl needs a run that touched the
+# wall, so its onset comes after the first contact: retiring at it keeps both onsets.
+RETIRE_NEVER = 0
+RETIRE_CONTACT = 1  # at the first state in contact (r > c_0) in the window
+RETIRE_BACKWARD_WHIRL = 2  # at the first state of sustained backward whirl in the window
 
 # ---- rows of the output array ``segments`` (shape (N_SEGMENT_ROWS, n_sub_windows, n_members)) ----
 # The run [0, T] is cut into sub-windows; a state belongs to the sub-window that holds its time

@@ -1,0 +1,122 @@
+"""Members that retire at their first onset (``RunSettings.retire_at``, ``envelope.rates_only``).
+
+What these protect: a retired member's onsets, its time at risk and its window's "contacted" are
+those of the same member run to T, bit for bit, so every onset rate is the full run's; a member
+that does not retire is the full run's in every column; what the retired member cannot give is
+NaN, not a guess; a continuation of a retiring run equals the longer retiring run; and what
+cannot retire (fixed stepping, an unknown onset, a continuation that changes it) is refused.
+"""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline.analysis.rates.tables import first_occurrence, onset_rate
+from pipeline.model import RunSettings, load_params, simulate_ensemble
+from pipeline.model.continuation import check_continuable, continue_ensemble
+from pipeline.model.params import with_overrides
+from pipeline.model.solver import INCOMPLETE_WHEN_RETIRED, sub_window_column
+from pipeline.study.sampling import replicate_phases
+
+T_END, MEMBERS, K = 160.0, 64, 8  # 20 s sub-windows
+#: 46 rpm: about half the members touch within 160 s (the band's lower edge), so both kinds occur
+RPM = 46.0
+
+
+@pytest.fixture(scope="module")
+def runs():
+    base = with_overrides(load_params("configs/bha.yaml"), {"operation.rpm": RPM}, source="test")
+    phases = replicate_phases(7, "retire", MEMBERS, T_END, base.excitation_collision_frequency)
+    out = {}
+    for retire in ("never", "contact", "backward_whirl"):
+        settings = RunSettings(t_end=T_END, dt=1e-4, stepping="adaptive", max_step=5e-3, sub_windows=K,
+                               burn_in=20.0, retire_at=retire)
+        out[retire] = simulate_ensemble(base, phases, settings, threads=1)
+    return base, phases, out
+
+
+def _firsts(table: pd.DataFrame, name: str) -> np.ndarray:
+    return first_occurrence(table[[sub_window_column(k, name) for k in range(K)]].to_numpy())
+
+
+def test_both_kinds_of_member_occur(runs):
+    _, _, out = runs
+    retired = out["contact"].quantities["retired_time"].notna()
+    assert 5 <= retired.sum() <= MEMBERS - 5, retired.sum()  # otherwise the comparisons below are empty
+    assert out["never"].quantities["retired_time"].isna().all()
+
+
+@pytest.mark.parametrize("retire", ["contact", "backward_whirl"])
+def test_onsets_and_time_at_risk_are_the_full_runs_bit_for_bit(runs, retire):
+    _, _, out = runs
+    full, short = out["never"].quantities, out[retire].quantities
+    for column in ("first_contact_time", "first_contact_time_after_burn_in", "contacted",
+                   "contacted_after_burn_in", "status", "failure_time"):
+        assert full[column].equals(short[column]), column
+    assert np.array_equal(_firsts(full, "first_contact_time"), _firsts(short, "first_contact_time"), equal_nan=True)
+    if retire == "backward_whirl":
+        assert full["sustained_backward_whirl_time"].equals(short["sustained_backward_whirl_time"])
+        assert np.array_equal(_firsts(full, "first_backward_whirl_time"),
+                              _firsts(short, "first_backward_whirl_time"), equal_nan=True)
+    # so the onset rate (events, exposure, burn-in, interval) is the full run's, bit for bit
+    bounds = RunSettings(t_end=T_END, dt=1e-4, sub_windows=K).sub_window_bounds
+    rows = [onset_rate(_firsts(t, "first_contact_time"), np.full(MEMBERS, T_END), bounds, 0.95, None, 20.0)[0]
+            for t in (full, short)]
+    assert rows[0].keys() == rows[1].keys()
+    for key, value in rows[0].items():
+        same = value == rows[1][key] or (isinstance(value, float) and math.isnan(value) and math.isnan(rows[1][key]))
+        assert same, (key, value, rows[1][key])
+    assert rows[0]["events"] > 0
+
+
+def test_a_member_that_does_not_retire_is_the_full_run_in_every_column(runs):
+    _, _, out = runs
+    full, short = out["never"].quantities, out["contact"].quantities
+    kept = short["retired_time"].isna().to_numpy()
+    for column in full.columns:
+        if column != "retired_time":
+            assert full.loc[kept, column].equals(short.loc[kept, column]), column
+
+
+def test_a_retired_member_stops_at_its_onset_and_gives_nothing_it_did_not_see(runs):
+    _, _, out = runs
+    short = out["contact"].quantities
+    retired = short[short["retired_time"].notna()]
+    # it retires at its first contact in the window: the onset the envelope asks for
+    assert (retired["retired_time"] == retired["first_contact_time_after_burn_in"]).all()
+    assert (retired["retired_time"] >= 20.0).all()
+    for column in INCOMPLETE_WHEN_RETIRED:
+        assert retired[column].isna().all(), column
+    for k in range(K):  # shares of a sub-window it did not see to its end: missing
+        end = (k + 1) * T_END / K
+        unseen = retired["retired_time"] < end
+        assert retired.loc[unseen, sub_window_column(k, "contact_share")].isna().all()
+        assert retired.loc[~unseen, sub_window_column(k, "contact_share")].notna().all()
+    # and it cost fewer steps than running to T
+    assert out["contact"].steps["steps"].sum() < out["never"].steps["steps"].sum()
+
+
+def test_a_continued_retiring_run_is_the_longer_retiring_run(runs):
+    base, _, out = runs
+    phases = replicate_phases(7, "retire", MEMBERS, T_END, base.excitation_collision_frequency)
+    shorter = RunSettings(t_end=T_END / 2, dt=1e-4, stepping="adaptive", max_step=5e-3, sub_windows=K // 2,
+                          burn_in=20.0, retire_at="contact")
+    half = simulate_ensemble(base, phases, shorter, threads=1, keep_state=True)
+    longer = continue_ensemble(half.state, phases, t_end=T_END, sub_windows=K, threads=1)
+    direct = out["contact"].quantities
+    pd.testing.assert_frame_equal(longer.quantities, direct, check_exact=True)
+
+
+def test_what_cannot_retire_is_refused():
+    with pytest.raises(ValueError, match="needs adaptive stepping"):
+        RunSettings(t_end=10.0, dt=1e-4, stepping="fixed", retire_at="contact")
+    with pytest.raises(ValueError, match="retire_at must be one of"):
+        RunSettings(t_end=10.0, dt=1e-4, stepping="adaptive", retire_at="impact")
+    old = RunSettings(t_end=10.0, dt=1e-4, burn_in=2.0, stepping="adaptive", sub_windows=2, retire_at="contact")
+    new = RunSettings(t_end=20.0, dt=1e-4, burn_in=2.0, stepping="adaptive", sub_windows=4, retire_at="never")
+    with pytest.raises(ValueError, match="retire_at"):
+        check_continuable(old, new)
+    check_continuable(old, RunSettings(t_end=20.0, dt=1e-4, burn_in=2.0, stepping="adaptive", sub_windows=4,
+                                       retire_at="contact"))
