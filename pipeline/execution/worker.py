@@ -15,7 +15,7 @@ import pandas as pd
 
 from .cluster import ClusterError, code_identity, worker_address
 from ..model.params import DEFAULT_MAX_STEP, MEDIUM_PRESETS, BhaParams, params_from_tree, with_overrides
-from ..model.continuation import continue_ensemble, rebuild_state
+from ..model.continuation import continue_ensemble, phase_digest, rebuild_state
 from ..model.solver import RunSettings, simulate_ensemble
 from ..study.sampling import DESIGN_COLUMNS, phases_from_seed
 
@@ -51,6 +51,7 @@ class ChunkOutput:
     kernel_seconds: float
     end_states: list[dict] | None = None  # per kernel call, as pipeline.store.end_states writes them
     continued_from: float | None = None  # the horizon the members continued from, s
+    started_over: str | None = None  # why saved end states were not continued (their members ran from t = 0)
 
 
 def run_settings(simulation: dict, dt: float | None = None, stepping: str | None = None,
@@ -116,6 +117,7 @@ def compute_chunk(task: ChunkTask) -> ChunkOutput:
     retiring = task.retire_at or {}
     retire = np.array([retiring.get(group, "never") for group in rows["group"].astype(str)], dtype=object)
     pieces, trajectories = [], {}
+    started_over = None
     start = time.perf_counter()
     recorded_positions = set(record.tolist())
     saved = {}
@@ -134,10 +136,16 @@ def compute_chunk(task: ChunkTask) -> ChunkOutput:
             result = simulate_ensemble(group_members, [phases[i] for i in index], settings, record=local_record,
                                        threads=1, keep_state=task.keep_state)
         else:
-            result = _continue_group(task, saved, dt, stepping, retire_at, index, rows, group_members,
-                                     local_record, [phases[i] for i in index], settings)
+            try:
+                result = _continue_group(task, saved, dt, stepping, retire_at, index, rows, group_members,
+                                         local_record, [phases[i] for i in index], settings)
+            except OtherPhases as exc:  # the saved run is not this design's: start these members over
+                started_over = str(exc)
+                result = simulate_ensemble(group_members, [phases[i] for i in index], settings, record=local_record,
+                                           threads=1, keep_state=task.keep_state)
         if end_states is not None:
             end_states.append({"dt": dt, "stepping": stepping, "retire_at": retire_at, "positions": index,
+                               "phase_digest": phase_digest(result.state.phase_h_sin, result.state.phase_h_cos),
                                "lanes": result.state.lanes,
                                "segments": result.state.segments, "trajectories": result.state.trajectories})
         pieces.append(result.quantities.set_axis(index))
@@ -157,7 +165,12 @@ def compute_chunk(task: ChunkTask) -> ChunkOutput:
             frames.append(frame)
         recorded = pd.concat(frames, ignore_index=True)
     continued_from = None if task.resume is None else float(task.resume["simulation"]["t_end"])
-    return ChunkOutput(task.first, task.last, table, recorded, kernel_seconds, end_states, continued_from)
+    return ChunkOutput(task.first, task.last, table, recorded, kernel_seconds, end_states, continued_from,
+                       started_over)
+
+
+class OtherPhases(ValueError):
+    """Saved end states whose phases are not the ones the design rows give: their members start over."""
 
 
 def _continue_group(task: ChunkTask, saved: dict, dt: float, stepping: str, retire_at: str, index: np.ndarray,
@@ -174,6 +187,9 @@ def _continue_group(task: ChunkTask, saved: dict, dt: float, stepping: str, reti
                   for i, p in zip(index, members)]
     state = rebuild_state(old_settings, members, old_phases, record, group["lanes"], group["segments"],
                                       group["trajectories"])
+    if phase_digest(state.phase_h_sin, state.phase_h_cos) != group.get("phase_digest"):
+        raise OtherPhases("its members were run on other collision phases than their design rows give now (a "
+                          "continuation must extend the same sequences)")
     return continue_ensemble(state, phases, settings=settings, threads=1, keep_state=task.keep_state)
 
 

@@ -145,6 +145,21 @@ def _phases_before(settings: RunSettings, frequency: float) -> int:
     return int(last_start * frequency + K.PHASE_INDEX_GUARD) + 1
 
 
+def phase_digest(h_sin: np.ndarray, h_cos: np.ndarray) -> str:
+    """A digest of a run's packed phase arrays (``ContinuationState.phase_h_sin``, ``phase_h_cos``):
+    kept beside saved end states, it lets a continuation check that the phases it rebuilt from
+    the design are the ones the saved run used (rebuilt phases compared with themselves prove
+    nothing)."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for array in (h_sin, h_cos):
+        array = np.ascontiguousarray(array, dtype=np.float64)
+        digest.update(repr(array.shape).encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()[:32]
+
+
 def _check_phase_prefix(state: ContinuationState, h_sin: np.ndarray, h_cos: np.ndarray) -> None:
     """Refuse a continuation whose phases differ from the earlier run's before its horizon."""
     old_sin, old_cos = state.phase_h_sin, state.phase_h_cos

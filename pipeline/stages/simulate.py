@@ -155,6 +155,9 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
                                      part.end_states)
                 elif part.continued_from is not None:  # continued, its end states not kept: the old ones are spent
                     store.remove(state_path)
+                if part.started_over is not None:
+                    log(f"not continuing {display_path(state_path)}: {part.started_over}; realizations "
+                        f"{part.first}..{part.last} started over")
                 held[part.first:part.last + 1] = True
                 if sequential:
                     arrived.append(table)
@@ -238,13 +241,18 @@ def _fit_continuations(continuations: list, design: pd.DataFrame, simulation: di
     for first, last, path, document in continuations:
         rows = design.iloc[first:last + 1]
         try:
+            _, groups = read_end_states(path)  # every array against its digest, and the states
+        except ValueError as exc:
+            unfit.append((path, str(exc)))
+            continue
+        try:
             for dt, stepping in sorted(set(zip(rows["dt"].tolist(), rows["stepping"].astype(str).tolist()))):
                 check_continuable(run_settings(document["simulation"], dt, stepping),
                                   run_settings(simulation, dt, stepping))
         except (ValueError, KeyError, TypeError) as exc:
             unfit.append((path, f"cannot be continued ({exc})"))
             continue
-        fit.append((first, last, path, document))
+        fit.append((first, last, path, {**document, "groups_read": groups}))
     return fit, unfit
 
 
@@ -253,10 +261,7 @@ def _continuation_tasks(continuations: list, design: pd.DataFrame, base: dict, s
     """One task per end-state file: its members continue from their saved states."""
     tasks = []
     for first, last, path, document in continuations:
-        try:
-            _, groups = read_end_states(path)
-        except ValueError as exc:
-            raise StoreError(path, str(exc), "remove it: its realizations then start over") from None
+        groups = document["groups_read"]  # read and checked by _fit_continuations
         tasks.append(ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
                                keep_state=keep_states, resume={"simulation": document["simulation"], "groups": groups},
                                retire_at=retire))

@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..model.kernel import adaptive as A, fixed as F
+from ..model.kernel.layout import ROW_COLLAR_CLEARANCE
 from .atomic import atomic_path
 from .files import _jsonable, design_hash
 
@@ -31,8 +33,27 @@ STATE_NAME = re.compile(r"states-(\d{7})-(\d{7})\.npz")
 #: that keeps the sub-window length (``burn_in`` enters the lineage as the window start it gives).
 HORIZON_KEYS = ("t_end", "sub_windows", "burn_in")
 
-#: Format of the end-state files; a file of another format is not continued.
-END_STATE_FORMAT = 1
+#: Format of the end-state files; a file of another format is not continued. Format 2 holds the
+#: digest of its arrays and of each kernel call's phases in its document.
+END_STATE_FORMAT = 2
+
+#: The arrays of each kernel call that an end-state file keeps.
+ARRAY_NAMES = ("positions", "lanes", "segments", "trajectories")
+
+
+def arrays_digest(groups: list[dict]) -> str:
+    """A digest of every array of ``groups`` (names, dtypes, shapes and bytes, in order): kept in
+    the document, it ties the arrays to what was run, so that arrays edited afterwards (even in a
+    zip rewritten with valid checksums) are refused instead of continued."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for k, group in enumerate(groups):
+        for name in ARRAY_NAMES:
+            array = np.ascontiguousarray(group[name])
+            digest.update(f"g{k}_{name}:{array.dtype.str}:{array.shape}".encode())
+            digest.update(array.tobytes())
+    return digest.hexdigest()
 
 
 def state_name(first: int, last: int) -> str:
@@ -57,11 +78,13 @@ def write_end_states(path: Path, document: dict, groups: list[dict]) -> None:
     arrays = {}
     described = []
     for k, group in enumerate(groups):
-        for name in ("positions", "lanes", "segments", "trajectories"):
+        for name in ARRAY_NAMES:
             arrays[f"g{k}_{name}"] = np.asarray(group[name])
         described.append({"dt": float(group["dt"]), "stepping": str(group["stepping"]),
-                          "retire_at": str(group.get("retire_at", "never"))})
-    document = {**document, "kind": "end_states", "format": END_STATE_FORMAT, "groups": described}
+                          "retire_at": str(group.get("retire_at", "never")),
+                          "phase_digest": str(group.get("phase_digest", ""))})
+    document = {**document, "kind": "end_states", "format": END_STATE_FORMAT, "groups": described,
+                "arrays_digest": arrays_digest(groups)}
     arrays["document"] = np.frombuffer(json.dumps(_jsonable(document)).encode(), dtype=np.uint8)
     with atomic_path(path, fsync=True) as temporary, open(temporary, "wb") as handle:
         np.savez_compressed(handle, **arrays)  # a handle: given a path, numpy would add ".npz"
@@ -80,16 +103,63 @@ def read_end_state_document(path: Path) -> dict:
 
 
 def read_end_states(path: Path) -> tuple[dict, list[dict]]:
-    """The document and the groups of an end-state file, every array read and CRC-checked."""
+    """The document and the groups of an end-state file, every array read, CRC-checked and
+    checked against the digest its document holds, and each kernel call's lane buffers checked
+    for what a run can leave (:func:`saved_state_problem`)."""
     document = read_end_state_document(path)
     groups = []
     try:
         with np.load(io.BytesIO(Path(path).read_bytes()), allow_pickle=False) as data:
             for k, described in enumerate(document["groups"]):
                 group = dict(described)
-                for name in ("positions", "lanes", "segments", "trajectories"):
+                for name in ARRAY_NAMES:
                     group[name] = data[f"g{k}_{name}"]
                 groups.append(group)
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError) as exc:
         raise ValueError(f"is not a readable end-state file ({type(exc).__name__})") from None
+    if document.get("arrays_digest") != arrays_digest(groups):
+        raise ValueError("holds arrays that do not match the digest of its document (changed after bha wrote it)")
+    simulation = document.get("simulation") or {}
+    for group in groups:
+        try:
+            problem = saved_state_problem(group["lanes"], str(group["stepping"]), float(document["t_end"]),
+                                          float(simulation["max_penetration"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            problem = f"an unreadable description ({type(exc).__name__})"
+        if problem is not None:
+            raise ValueError(f"holds no state a run can leave: {problem}")
     return document, groups
+
+
+def saved_state_problem(lanes: np.ndarray, stepping: str, t_end: float, max_penetration: float) -> str | None:
+    """What makes saved lane buffers impossible for a run to ``t_end`` (s), in words, or None.
+
+    Checked per member, with the kernel's own rows: the member index of each column; for a member
+    that has not failed, a finite state, its clock (adaptive) inside [0, t_end], and its position
+    no deeper beyond the wall than ``max_penetration`` (the kernel fails a member there). A digest
+    proves the file unchanged since it was written; these prove the arrays could come from a run.
+    """
+    lanes = np.asarray(lanes, dtype=np.float64)
+    adaptive = stepping == "adaptive"
+    rows = A.N_ADAPTIVE_ROWS if adaptive else F.N_LANE_ROWS
+    if lanes.ndim != 2 or lanes.shape[0] != rows:
+        return f"lane buffers of shape {lanes.shape}, the {stepping} kernel keeps {rows} rows per member"
+    x_row, y_row, alive_row = (A.A_X, A.A_Y, A.A_ALIVE) if adaptive else (F.L_X, F.L_Y, F.L_ALIVE)
+    alive = lanes[alive_row] > 0.0
+    state = lanes[x_row:x_row + 4]
+    if not np.isfinite(state[:, alive]).all():
+        return f"a non-finite state in a member that had not failed (column {int(np.argmax(~np.isfinite(state[:, alive]).all(0)))})"
+    if adaptive:
+        if not np.array_equal(lanes[A.A_MEMBER], np.arange(lanes.shape[1])):  # each column its own member
+            return "lane buffers out of member order"
+        clock = lanes[A.A_T]
+        if not ((clock >= 0.0) & (clock <= t_end)).all():
+            bad = int(np.argmax(~((clock >= 0.0) & (clock <= t_end))))
+            return f"member {bad}'s clock at {float(clock[bad]):g} s, outside the earlier run's [0, {t_end:g}] s"
+    radius = np.hypot(lanes[x_row], lanes[y_row])
+    depth = radius - lanes[ROW_COLLAR_CLEARANCE]
+    if (depth[alive] > max_penetration).any():
+        bad = int(np.flatnonzero(alive & (depth > max_penetration))[0])
+        return (f"member {bad} {depth[bad] * 1e3:.3g} mm beyond the wall without having failed (the kernel fails "
+                f"a member at {max_penetration * 1e3:g} mm)")
+    return None

@@ -38,7 +38,7 @@ from .files import (
 )
 from .provenance import code_fingerprint
 from .result_schema import result_problem
-from .end_states import STATE_NAME, lineage_hash, read_end_state_document, state_name
+from .end_states import END_STATE_FORMAT, STATE_NAME, lineage_hash, read_end_state_document, state_name
 from .lock import study_lock
 
 
@@ -476,7 +476,9 @@ class StudyStore:
             horizon = document.get("t_end")
             if not (0 <= first <= last < len(design)) or document.get("first") != first or document.get("last") != last:
                 reason = "its range is not in the design"
-            elif document.get("format") != 1 or document.get("lineage") != lineage:
+            elif document.get("format") != END_STATE_FORMAT:
+                reason = f"is of end-state format {document.get('format')!r}, this bha writes {END_STATE_FORMAT}"
+            elif document.get("lineage") != lineage:
                 reason = "belongs to another design (not only another horizon)"
                 length = float(self.study.simulation.t_end) / int(self.study.simulation.sub_windows)
                 if document.get("sub_window_length") not in (None, length):

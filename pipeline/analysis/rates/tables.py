@@ -25,6 +25,10 @@ sub-window boundary after which the check passes (at least ``MIN_SUB_WINDOWS`` s
 a number takes the first boundary at or after it and only checks. Where no boundary passes, the
 row says "not stationary by t_end", names the horizon to extend to, and holds no rate.
 
+This module is long because the onset rates, the impact rate, the time shares and the survival
+curves share one burn-in search and one rule for members that retired at an onset, and must be
+read (and changed) together.
+
 Contract: :func:`rate_tables` takes the study, the per-realization results (with the kernel's
 ``swNN_*`` sub-window columns) and the base BHA parameters and returns the tables; pure
 functions of tables.
