@@ -11,7 +11,9 @@ so every earlier bound, stays the same), and runs again, up to ``--max-t-end``. 
 the longer horizon from the start, bit for bit.
 
 The study file stays the record of what the results are: the rule edits exactly the two keys, in
-place, keeping every other line and comment, and checks the edit by reading the file back. An
+place, found through the YAML nodes, keeping every other byte (comments, line endings), the file's
+mode and a symbolic link to it, and checks the edit by reading the file back. A file it cannot
+edit (read-only, flow style, an anchored value) is refused before the first round. An
 interrupted round leaves a consistent file (written whole, by rename) and results the next
 ``bha extend`` or ``bha simulate`` goes on from.
 """
@@ -19,7 +21,8 @@ interrupted round leaves a consistent file (written whole, by rename) and result
 from __future__ import annotations
 
 import math
-import re
+import os
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -66,53 +69,111 @@ def _scalar(value) -> str:
     return yaml.safe_dump(value).splitlines()[0]
 
 
+def editable_target(path: str | Path) -> Path:
+    """The file an edit of ``path`` writes: the file a symbolic link points to (the link stays a
+    link), refused (ConfigError) where it is not a regular file, has no write permission in its
+    mode (read-only: refused even for root, who could write it), or sits in a folder where no
+    file can be renamed into place."""
+    source = str(path)
+    target = Path(os.path.realpath(path))
+    if not target.is_file():
+        raise ConfigError("<file>", "is not a regular file bha can edit", source)
+    mode = stat.S_IMODE(target.stat().st_mode)
+    if not mode & (stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH) or not os.access(target, os.W_OK):
+        raise ConfigError("<file>", f"is read-only (mode {mode:04o}): bha extend edits simulation.t_end in it; "
+                          "make it writable, or raise t_end by hand", source)
+    if not os.access(target.parent, os.W_OK | os.X_OK):
+        raise ConfigError("<file>", f"lies in {target.parent}, where bha cannot write the edited file (it writes a "
+                          "temporary file there and renames it into place)", source)
+    return target
+
+
 def set_simulation_keys(path: str | Path, values: dict[str, object], *, dry_run: bool = False) -> None:
     """Set keys of the top-level ``simulation:`` block of a study file in place.
 
-    Each key's line keeps its indentation and trailing comment; a key that is not there is added
-    after the block's last key. The file is written whole (temporary file, then rename) and read
-    back: the result must parse to the old tree with exactly these keys changed, or it is not
-    written. A ``simulation`` in flow style (``simulation: {t_end: 8}``) is refused. ``dry_run``:
-    check that the edit can be made, and write nothing.
+    The keys are found through the YAML nodes (a key spelled ``"t_end"`` or ``t_end :`` is the
+    same key), and only each value's own characters are replaced, so every other byte stays: the
+    indentation, trailing comments, the line endings (CRLF stays CRLF). A key that is not there is
+    added after the block's last key, with the file's line ending. A symbolic link is followed (the
+    file it points to is edited, the link stays) and the file keeps its mode. The file is written
+    whole (temporary file, then rename) and read back: the result must parse, without a duplicate
+    key, to the old tree with exactly these keys changed, or it is not written. A ``simulation``
+    in flow style (``simulation: {t_end: 8}``) is refused. ``dry_run``: make every check the
+    edit would make, including the writability of the file, and write nothing.
     """
-    path = Path(path)
-    text = path.read_text()
-    before = yaml.safe_load(text)
-    lines = text.splitlines(keepends=True)
-    start = next((i for i, line in enumerate(lines) if re.match(r"simulation:\s*(#.*)?$", line.rstrip("\n"))), None)
-    if start is None:
-        raise ConfigError("simulation", "bha extend edits t_end in a block 'simulation:' with one key per line; "
-                          "this file has none", str(path))
-    end = start + 1
-    while end < len(lines) and (not lines[end].strip() or lines[end].startswith((" ", "\t", "#"))):
-        end += 1
-    keys = [i for i in range(start + 1, end) if re.match(r"[ \t]+[A-Za-z_]", lines[i])]
-    if not keys:
-        raise ConfigError("simulation", "the simulation block has no keys to edit", str(path))
-    indent = re.match(r"[ \t]+", lines[keys[0]]).group(0)
-    last = keys[-1]
-    for key, value in values.items():
-        pattern = re.compile(rf"^{re.escape(indent)}{re.escape(key)}:[ \t]*([^#\n]*?)([ \t]*#.*)?(\n?)$")
-        found = next((i for i in keys if pattern.match(lines[i])), None)
-        if found is None:
-            last += 1
-            lines.insert(last, f"{indent}{key}: {_scalar(value)}\n")
-            keys.append(last)
-        else:
-            match = pattern.match(lines[found])
-            lines[found] = f"{indent}{key}: {_scalar(value)}{match.group(2) or ''}{match.group(3)}"
-    edited = "".join(lines)
+    source = str(path)
+    target = editable_target(path)
     try:
-        after = yaml.safe_load(edited)
-    except yaml.YAMLError:  # the edit broke the file (e.g. removed an anchor a later key names)
-        after = None
+        text = target.read_bytes().decode("utf-8")
+        before = yaml.safe_load(text)
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except (UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise ConfigError("<file>", f"cannot be edited: it is not valid UTF-8 YAML ({type(exc).__name__})", source) from None
+    block = _simulation_node(root)
+    if block is None:
+        raise ConfigError("simulation", "bha extend edits t_end in a block 'simulation:' with one key per line; "
+                          "this file has none", source)
+    if not isinstance(block, yaml.MappingNode) or not block.value:
+        raise ConfigError("simulation", "the simulation block has no keys to edit", source)
+    newline = "\r\n" if "\r\n" in text else "\n"
+    indent = " " * block.value[0][0].start_mark.column
+    replacements = []  # (start, end, text), applied from the end
+    for key, value in values.items():
+        found = [node for key_node, node in block.value if isinstance(key_node, yaml.ScalarNode)
+                 and key_node.value == key]
+        if found:
+            node = found[0]
+            if not isinstance(node, yaml.ScalarNode):
+                raise ConfigError(f"simulation.{key}", "is not a plain value bha can replace; set it by hand", source)
+            replacements.append((node.start_mark.index, node.end_mark.index, _scalar(value)))
+        else:  # after the line that holds the end of the block's last value
+            end = block.value[-1][1].end_mark.index
+            line_end = text.find("\n", end)
+            at = len(text) if line_end < 0 else line_end + 1
+            lead = newline if line_end < 0 and not text.endswith("\n") else ""
+            replacements.append((at, at, f"{lead}{indent}{key}: {_scalar(value)}{newline}"))
+    edited = text
+    for start, end, piece in sorted(replacements, key=lambda r: (r[0], r[1]), reverse=True):
+        edited = edited[:start] + piece + edited[end:]
     expected = {**before, "simulation": {**before["simulation"], **values}}
-    if after != expected:
+    if _parsed_without_duplicates(edited) != expected:
         raise ConfigError("simulation", "could not edit t_end and sub_windows in place (is the block written "
-                          "one key per line?); set them by hand", str(path))
+                          "one key per line?); set them by hand", source)
     if dry_run:
         return
-    write_atomic(path, edited, fsync=False)
+    write_atomic(target, edited.encode("utf-8"), fsync=False, mode=stat.S_IMODE(target.stat().st_mode))
+
+
+def _simulation_node(root):
+    """The value node of the top-level key ``simulation`` (None when there is none)."""
+    if not isinstance(root, yaml.MappingNode):
+        return None
+    for key_node, value in root.value:
+        if isinstance(key_node, yaml.ScalarNode) and key_node.value == "simulation":
+            if isinstance(value, yaml.MappingNode) and value.flow_style:
+                return None
+            return value
+    return None
+
+
+def _parsed_without_duplicates(text: str):
+    """The tree of ``text``, or None where it does not parse or a mapping holds a key twice
+    (PyYAML keeps the last; bha's study loader refuses the file)."""
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError:  # the edit broke the file (e.g. removed an anchor a later key names)
+        return None
+    pending = [root]
+    while pending:
+        node = pending.pop()
+        if isinstance(node, yaml.MappingNode):
+            keys = [k.value for k, _ in node.value if isinstance(k, yaml.ScalarNode)]
+            if len(keys) != len(set(keys)):
+                return None
+            pending.extend(v for _, v in node.value)
+        elif isinstance(node, yaml.SequenceNode):
+            pending.extend(node.value)
+    return yaml.safe_load(text)
 
 
 def not_stationary(rates) -> tuple[str, ...]:
