@@ -58,25 +58,39 @@ class Revision:
     commit: str
     metrics: dict[str, dict] = field(default_factory=dict)
     plots: dict[str, dict[str, pd.DataFrame]] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)  # plot files it keeps that the page cannot draw, and why
 
 
 def _git(root: Path, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=60)
 
 
+#: Where git looks up a short ref name (gitrevisions(7)), in its order; a name found in more than
+#: one of them (a tag and a branch, say) is ambiguous, and git would pick one without a word.
+SHORT_REF_PLACES = ("refs/{}", "refs/tags/{}", "refs/heads/{}", "refs/remotes/{}", "refs/remotes/{}/HEAD")
+
+
 def resolve(root: Path, name: str) -> str:
-    """The commit of ``name`` (a git revision or a DVC experiment's name); ConfigError otherwise."""
+    """The commit of ``name`` (a git revision or a DVC experiment's name); ConfigError otherwise,
+    also where the name is ambiguous: two refs of that short name (a tag and a branch), or a ref
+    and a DVC experiment, or two experiments. A full name (``refs/tags/v1``) or a commit is never
+    ambiguous."""
     if name == WORKSPACE:
         return WORKSPACE
+    refs = _git(root, "for-each-ref", "--format=%(refname) %(objectname)")
+    all_refs = dict(line.split(" ", 1) for line in refs.stdout.splitlines() if " " in line)
+    named = [] if name.startswith("refs/") else [
+        ref for ref in (place.format(name) for place in SHORT_REF_PLACES) if ref in all_refs]
+    experiments = [ref for ref in all_refs if ref.startswith("refs/exps/") and ref.rsplit("/", 1)[-1] == name]
+    candidates = named + experiments
+    if len(candidates) > 1:
+        raise ConfigError("REV", f"{name!r} is ambiguous: it names {', '.join(candidates)}; give one of these full "
+                          "names (or the commit) instead", "command line")
     done = _git(root, "rev-parse", "--verify", "--quiet", f"{name}^{{commit}}")
     if done.returncode == 0:
         return done.stdout.strip()
-    refs = _git(root, "for-each-ref", "--format=%(refname) %(objectname)", "refs/exps")
-    matches = [line.split()[1] for line in refs.stdout.splitlines() if line.split()[0].rsplit("/", 1)[-1] == name]
-    if len(matches) == 1:
-        return matches[0]
-    if len(matches) > 1:
-        raise ConfigError("REV", f"{name!r} names {len(matches)} DVC experiments: give the commit instead", "command line")
+    if experiments:
+        return all_refs[experiments[0]].strip()
     raise ConfigError("REV", f"{name!r} is neither a git revision nor a DVC experiment of this repository "
                       "(git log, dvc exp show)", "command line")
 
@@ -90,13 +104,72 @@ def _files(root: Path, commit: str) -> list[str]:
             if line.endswith("/metrics.json") or ("/plots/" in line and line.endswith(".csv"))]
 
 
-def _read(root: Path, commit: str, path: str) -> str:
+#: The most bytes a kept file may have: metrics.json and plot CSVs are a few kB.
+MAX_KEPT_BYTES = 16 << 20
+
+
+def _read(root: Path, commit: str, path: str, name: str) -> str | None:
+    """The text of ``path`` at ``commit``; None where it is not UTF-8 (the caller says so)."""
     if commit == WORKSPACE:
-        return (root / path).read_text(encoding="utf-8")
-    done = _git(root, "show", f"{commit}:{path}")
-    if done.returncode != 0:
-        raise ConfigError("REV", f"cannot read {path} at {commit[:12]}: {done.stderr.strip()}", "command line")
-    return done.stdout
+        raw = (root / path).read_bytes()[:MAX_KEPT_BYTES + 1]
+    else:
+        done = subprocess.run(["git", "-C", str(root), "show", f"{commit}:{path}"], capture_output=True, timeout=60)
+        if done.returncode != 0:
+            raise ConfigError("REV", f"cannot read {path} at {name}: {done.stderr.decode(errors='replace').strip()}",
+                              "command line")
+        raw = done.stdout
+    if len(raw) > MAX_KEPT_BYTES:
+        raise ConfigError("REV", f"{path} at {name} is larger than {MAX_KEPT_BYTES >> 20} MiB: not a file bha keeps",
+                          "command line")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+
+
+def _metrics(text: str | None, path: str, name: str) -> dict:
+    """A metrics.json's object, or ConfigError naming the file and the revision."""
+    if text is None:
+        raise ConfigError("REV", f"{path} at {name} is not UTF-8 text", "command line")
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ConfigError("REV", f"{path} at {name} is not JSON: {exc}", "command line") from None
+    except RecursionError:
+        raise ConfigError("REV", f"{path} at {name} nests too deep to be a metrics file", "command line") from None
+    if not isinstance(value, dict):
+        raise ConfigError("REV", f"{path} at {name} holds a JSON {type(value).__name__}, not the object of "
+                          "metrics bha writes", "command line")
+    try:
+        flatten(value)
+    except RecursionError:
+        raise ConfigError("REV", f"{path} at {name} nests too deep to be a metrics file", "command line") from None
+    return value
+
+
+#: The columns each drawn plot needs: (any type, numeric).
+PLOT_COLUMNS = {**{plot: ((series,), (x, y)) for plot, (x, y, series, _) in CURVES.items()},
+                **{plot: (("label",), ("estimate", "low", "high")) for plot in INTERVALS}}
+
+
+def _plot(text: str | None, path: str, name: str) -> tuple[pd.DataFrame | None, str | None]:
+    """(the plot's table, None), or (None, why the page cannot draw it); (None, None) for an empty file."""
+    if text is None:
+        return None, f"{path} at {name} is not UTF-8 text: not drawn"
+    try:
+        frame = pd.read_csv(io.StringIO(text))
+    except pd.errors.EmptyDataError:
+        return None, None  # an empty plot file (a study without that plot)
+    except (pd.errors.ParserError, ValueError) as exc:
+        return None, f"{path} at {name} is not a CSV table ({type(exc).__name__}): not drawn"
+    named, numeric = PLOT_COLUMNS.get(Path(path).stem, ((), ()))
+    missing = [column for column in (*named, *numeric) if column not in frame.columns]
+    if missing:
+        return None, f"{path} at {name} lacks the column{'s' if len(missing) > 1 else ''} {', '.join(missing)}: not drawn"
+    bad = [column for column in numeric if not pd.api.types.is_numeric_dtype(frame[column])]
+    if bad:
+        return None, f"{path} at {name} has column{'s' if len(bad) > 1 else ''} {', '.join(bad)} not numeric: not drawn"
+    return frame, None
 
 
 def load_revision(root: Path, name: str, studies: list[str] | None = None) -> Revision:
@@ -108,17 +181,15 @@ def load_revision(root: Path, name: str, studies: list[str] | None = None) -> Re
         study = parts[1]
         if studies and study not in studies:
             continue
-        text = _read(root, commit, path)
+        text = _read(root, commit, path, name)
         if parts[-1] == "metrics.json":
-            try:
-                revision.metrics[study] = json.loads(text)
-            except json.JSONDecodeError as exc:
-                raise ConfigError("REV", f"{path} at {name} is not JSON: {exc}", "command line") from None
+            revision.metrics[study] = _metrics(text, path, name)
         else:
-            try:
-                revision.plots.setdefault(study, {})[Path(path).stem] = pd.read_csv(io.StringIO(text))
-            except (pd.errors.ParserError, pd.errors.EmptyDataError):
-                continue  # an empty plot file (a study without that plot)
+            frame, note = _plot(text, path, name)
+            if note is not None:
+                revision.notes.append(note)
+            if frame is not None:
+                revision.plots.setdefault(study, {})[Path(path).stem] = frame
     if not revision.metrics:
         wanted = f" for {', '.join(studies)}" if studies else ""
         raise ConfigError("REV", f"{name} keeps no data/<study>/metrics.json{wanted}: nothing to compare",
@@ -231,6 +302,9 @@ def render(revisions: list[Revision]) -> str:
              f"<style>{STYLE}</style></head><body><main><h1>Comparison of {len(revisions)} revisions</h1>",
              "<p>Every study's metrics (<code>data/&lt;study&gt;/metrics.json</code>) and plot CSVs as each revision "
              "keeps them; a highlighted row differs between revisions.</p>"]
+    notes = [note for r in revisions for note in r.notes]
+    if notes:
+        parts.append("<p>Not drawn:</p><ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in notes) + "</ul>")
     for study in studies:
         rows = metric_rows(revisions, study)
         changed = sum(r["changed"] for r in rows)
