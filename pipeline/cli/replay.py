@@ -26,6 +26,7 @@ def replay_command(args: argparse.Namespace) -> int:
     from ..store import StudyStore, write_trajectory_file
     from ..study.load import load_study
     from ..execution.worker import member_params, run_settings
+    from ..stages.sample import check_design_memory
 
     given = [flag for flag, value in (("--config", args.config), ("--set", args.overrides), ("--phi", args.phi),
                                       ("--seed", args.seed), ("--initial", args.initial), ("--t-end", args.t_end),
@@ -40,7 +41,12 @@ def replay_command(args: argparse.Namespace) -> int:
                           "realization column)", "command line")
     study = load_study(args.study)
     base = load_params(study.bha_path)
-    design = build_design(study, base, source=str(args.study))
+    store = StudyStore(study, args.study)
+    if store.design_path.exists():  # the design as drawn; a study changed since is refused as by every stage
+        design, _ = store.read_design()
+    else:  # never sampled: drawn here, after the memory check bha sample makes
+        check_design_memory(study, args.study)
+        design = build_design(study, base, source=str(args.study))
     if not 0 <= args.realization < len(design):
         raise ConfigError("--realization", f"{args.realization} is not a row of the design: it has realizations "
                           f"0 to {len(design) - 1}", "command line")
@@ -48,7 +54,9 @@ def replay_command(args: argparse.Namespace) -> int:
     parameter_columns = [c for c in design.columns if c not in DESIGN_COLUMNS]
     params = member_params(base, row, parameter_columns)
     simulation = study.model_dump(mode="json")["simulation"]
-    settings = run_settings(simulation, float(row["dt"]), str(row["stepping"]))
+    # as simulate ran it: an envelope member with rates_only stops at its first contact after the burn-in
+    settings = run_settings(simulation, float(row["dt"]), str(row["stepping"]),
+                            study.retire_at().get(str(row["group"]), "never"))
     if args.every is not None:
         settings = dataclasses.replace(settings, record_every=args.every)
     default = Path("data") / study.name / "replays" / f"realization-{args.realization}.parquet"
@@ -61,7 +69,7 @@ def replay_command(args: argparse.Namespace) -> int:
     where = ", ".join(f"{k} {row[k]}" for k in ("scenario", "candidate", "replicate") if str(row[k]) != "")
     print(f"realization {args.realization} of {study.name} ({where}): wrote {display_path(out)} "
           f"({len(result.trajectories[0])} rows, every {settings.record_every} steps)")
-    stored = StudyStore(study, args.study).stored_result(args.realization)
+    stored = store.stored_result(args.realization)
     if stored is None:
         print("no stored result of this realization to compare with (not simulated yet, or not needed by the "
               "study's sequential rules)")
