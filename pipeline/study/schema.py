@@ -9,7 +9,9 @@ here, and splitting them would scatter the one place a user reads to learn the f
 
 from __future__ import annotations
 
+import collections
 import math
+import weakref
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -58,7 +60,7 @@ def _items(item, **constraints):
 
 def _distinct(value, what: str = "values"):
     """Refuse repeated items (they would make repeated scenarios or columns)."""
-    repeated = sorted({str(v) for v in value if list(value).count(v) > 1})
+    repeated = sorted(str(v) for v, count in collections.Counter(value).items() if count > 1)
     if repeated:
         raise ValueError(f"{what} must be distinct; repeated: {', '.join(repeated)}")
     return value
@@ -707,6 +709,11 @@ class Operation(_Section):
     exposure: float = Field(1.0, gt=0, allow_inf_nan=False)
 
 
+#: Each live study's expanded scenarios, by the study's id (:meth:`Study.expanded_scenarios`):
+#: beside the model, not in it, so that two equal studies still compare equal.
+_EXPANDED: dict[int, list] = {}
+
+
 class Study(_Section):
     name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_-]*$")  # outputs go to data/<name>/, reports/<name>.html
     seed: int = Field(ge=0)
@@ -753,7 +760,18 @@ class Study(_Section):
         return {}
 
     def expanded_scenarios(self) -> list[ScenarioSpec]:
-        """Every scenario of the study: the named cases, then sweeps, grids and the audit."""
+        """Every scenario of the study: the named cases, then sweeps, grids and the audit.
+
+        Expanded once per study object (a frozen model: it cannot change) and kept beside it, so
+        that the stages and tables that ask again cost nothing; a new list each call."""
+        kept = _EXPANDED.get(id(self))
+        if kept is None:
+            kept = self._expand()
+            _EXPANDED[id(self)] = kept
+            weakref.finalize(self, _EXPANDED.pop, id(self), None)
+        return list(kept)
+
+    def _expand(self) -> list[ScenarioSpec]:
         M, dt = self.scenarios.replicates, self.simulation.dt
         specs = []
         for candidate, design in self.candidate_overrides().items():
@@ -816,8 +834,8 @@ class Study(_Section):
                             f"envelope/wob={wob:g}", ENVELOPE_GROUP, "operation.rpm", float(rpm),
                             "operation.weight_on_bit", wob, candidate=candidate,
                             sequence=f"envelope/{prefix}wob={wob:g}"))
-        names = [spec.name for spec in specs]
-        duplicates = sorted({n for n in names if names.count(n) > 1})
+        counts = collections.Counter(spec.name for spec in specs)  # linear: a grid has tens of thousands
+        duplicates = sorted(name for name, count in counts.items() if count > 1)
         if duplicates:
             raise ConfigError("scenarios", f"duplicate scenario names {duplicates}", None)
         return specs
