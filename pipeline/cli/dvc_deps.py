@@ -7,8 +7,9 @@ sample builds the design from them), so a file missing from a stage's deps can b
 the project's ``dvc.yaml`` (its ``foreach`` items resolved as DVC does for ``${item.*}`` and
 ``${key}``), finds the stages whose command runs this study file, and names every BHA file of the
 study that is not among their deps. The stage commands refuse such a study
-(:func:`check_dvc_deps`). Outside a DVC project (no dvc.yaml), or for a study no stage runs, there
-is nothing to check.
+(:func:`check_dvc_deps`), and so they refuse a study file that lacks a key a stage lists among its
+params (:func:`missing_params`): DVC would stop at that stage after the earlier ones ran. Outside
+a DVC project (no dvc.yaml), or for a study no stage runs, there is nothing to check.
 """
 
 from __future__ import annotations
@@ -140,6 +141,47 @@ def undeclared_inputs(study, study_file, root: Path, command: str | None = None)
     return missing
 
 
+def _listed_params(stage: dict, study_file: str) -> list[str]:
+    """The keys of ``study_file`` a stage lists among its ``params`` (``- FILE: [keys]``)."""
+    keys = []
+    for entry in stage.get("params") or []:
+        if isinstance(entry, dict):
+            for file, names in entry.items():
+                if Path(str(file)).as_posix() == study_file and isinstance(names, list):
+                    keys += [str(name) for name in names]
+    return keys
+
+
+def _has_key(tree, dotted: str) -> bool:
+    node = tree
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return False
+        node = node[part]
+    return True
+
+
+def missing_params(study_file, root: Path) -> list[tuple[str, str]]:
+    """(key, stage) for every key that a stage of ``root/dvc.yaml`` running ``study_file`` lists in
+    its params and the study file does not have: DVC stops at that stage ("Parameters ... are
+    missing"), after the earlier stages ran, although bha gives the section its defaults."""
+    dvc_yaml = root / "dvc.yaml"
+    if not dvc_yaml.is_file():
+        return []
+    try:
+        relative = Path(study_file).resolve().relative_to(root.resolve()).as_posix()
+    except ValueError:
+        return []
+    stages = [(name, stage) for name, stage in dvc_stages(dvc_yaml).items() if _runs_study(stage, relative, None)]
+    if not stages:
+        return []
+    from ..model.config_input import read_yaml_mapping
+
+    tree = read_yaml_mapping(study_file)
+    return [(key, name) for name, stage in stages for key in _listed_params(stage, relative)
+            if not _has_key(tree, key)]
+
+
 def check_dvc_deps(study, study_file, root: Path, command: str | None = None) -> None:
     """Refuse (:class:`ConfigError`, naming the key, the file and the stage) a study that reads a
     BHA file that the DVC stage of ``bha <command>`` (every stage, when None) does not depend on."""
@@ -150,3 +192,11 @@ def check_dvc_deps(study, study_file, root: Path, command: str | None = None) ->
         raise ConfigError(key, f"{file} is read by this study but is not a dependency of {stage} in dvc.yaml, so "
                           f"`dvc repro` would not rerun it when {file} changes; add it to that stage's deps{more}",
                           str(study_file))
+    absent = missing_params(study_file, root)  # every stage of the study: DVC would stop at a later one
+    if absent:
+        key, stage = absent[0]
+        more = f" (and {len(absent) - 1} more: {', '.join(sorted({k for k, _ in absent[1:]}))})" if len(absent) > 1 else ""
+        raise ConfigError(key, f"is listed in the params of {stage} in dvc.yaml, but this study file does not have "
+                          f"it: `dvc repro` would stop there with \"Parameters are missing\" after the earlier stages "
+                          f"ran; write the section (`{key.split('.')[0]}: {{}}` keeps bha's defaults) or drop it from "
+                          f"that stage's params{more}", str(study_file))
