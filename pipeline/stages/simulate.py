@@ -43,6 +43,7 @@ from ..store import StoreError, StudyStore, display_path
 from ..store.end_states import read_end_states, write_end_states
 from ..store.files import joined
 from ..store.result_schema import result_problem
+from ..model.config_input import ConfigError
 
 #: Schedulers that run in this process instead of on a dask cluster.
 LOCAL_SCHEDULERS = ("threads", "synchronous")
@@ -80,6 +81,11 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
         if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
     store = StudyStore(study, study_file)
+    chosen, _ = scheduler_address(scheduler, study.execution.scheduler)
+    if study.execution.tls is not None and not str(chosen or "").startswith("tls://"):
+        where = f"the scheduler {chosen}" if chosen else "a LocalCluster on this machine"
+        raise ConfigError("execution.tls", f"is set, but this run uses {where}: the TLS files apply to a tls:// "
+                          "scheduler only; pass --scheduler tls://host:port, or remove execution.tls", str(study_file))
     with store.lock("bha simulate", log=log):
         design, meta = store.read_design()
         digest = meta["design_hash"]

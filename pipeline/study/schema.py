@@ -185,6 +185,39 @@ class Tls(_Section):
             raise ValueError(f"no such file: {short_repr(value)}")
         return str(Path(value).expanduser())
 
+    @field_validator("ca_file")
+    @classmethod
+    def _a_ca(cls, value):
+        """The SSL context a connection would build, built now: a file that is not PEM is refused
+        here by its key, not at connect time as "no dask scheduler answered"."""
+        import ssl
+
+        try:
+            ssl.create_default_context(cafile=value)
+        except (ssl.SSLError, OSError, ValueError) as exc:
+            raise ValueError(f"{short_repr(value)} is not a PEM certificate authority ({_ssl_words(exc)})") from None
+        return value
+
+    @field_validator("key")
+    @classmethod
+    def _a_pair(cls, value, info):
+        import ssl
+
+        cert = info.data.get("cert")
+        if cert is None:
+            return value  # the cert's own error is reported
+        try:
+            ssl.create_default_context().load_cert_chain(certfile=cert, keyfile=value)
+        except (ssl.SSLError, OSError, ValueError) as exc:
+            raise ValueError(f"{short_repr(cert)} and {short_repr(value)} are not a PEM certificate and its private "
+                             f"key ({_ssl_words(exc)})") from None
+        return value
+
+
+def _ssl_words(exc: Exception) -> str:
+    """An ssl error in a few words (its reason, e.g. PEM_LIB, KEY_VALUES_MISMATCH)."""
+    return str(getattr(exc, "reason", None) or exc.__class__.__name__)
+
 
 class Execution(_Section):
     chunk_size: int = Field(128, ge=1)  # realizations per Parquet part and dask task
@@ -201,6 +234,13 @@ class Execution(_Section):
     @classmethod
     def _scheduler(cls, value):
         return check_scheduler(value)
+
+    @model_validator(mode="after")
+    def _tls_needs_tls(self):
+        if self.tls is not None and self.scheduler is not None and not self.scheduler.startswith("tls://"):
+            raise ValueError(f"tls is set but scheduler is {short_repr(self.scheduler)}: the TLS files apply to a "
+                             "tls:// scheduler (tls://host:8786); use that address, or remove tls")
+        return self
 
     def security(self):
         """The ``distributed.Security`` of :attr:`tls`, or None."""

@@ -1,0 +1,79 @@
+"""``execution.tls`` checked at load, where its key can be named.
+
+What these protect: files that exist but are not PEM (a CA, a certificate, a key, or a key of
+another certificate) are refused by bha at load with the key's name, instead of failing at
+connect time as "no dask scheduler answered"; TLS files with a tcp:// scheduler are refused at
+load, and with a LocalCluster (no tls:// scheduler anywhere) by simulate before it runs; valid
+files pass.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pipeline.cli.commands import main
+from tests.helpers import edit_study, one_line_error, run_stage
+
+STUDY = "configs/study-tiny.yaml"
+
+
+@pytest.fixture(scope="module")
+def pems(tmp_path_factory):
+    """Two throw-away TLS identities (distributed.Security.temporary) as PEM files."""
+    from distributed import Security
+
+    folder = tmp_path_factory.mktemp("pems")
+    out = {}
+    for who in ("a", "b"):
+        security = Security.temporary()
+        for name, pem in (("ca", security.tls_ca_file), ("cert", security.tls_client_cert),
+                          ("key", security.tls_client_key)):
+            path = folder / f"{who}-{name}.pem"
+            path.write_text(pem)
+            out[f"{who}-{name}"] = str(path)
+    junk = folder / "junk.pem"
+    junk.write_text("this is not a certificate\n")
+    out["junk"] = str(junk)
+    return out
+
+
+def _tls(pems, ca="a-ca", cert="a-cert", key="a-key", scheduler=None):
+    def edit(tree):
+        tree["execution"].update(tls={"ca_file": pems[ca], "cert": pems[cert], "key": pems[key]},
+                                 scheduler=scheduler)
+    return edit
+
+
+@pytest.mark.parametrize("files, key, words", [
+    (dict(ca="junk"), "execution.tls.ca_file", "is not a PEM certificate authority"),
+    (dict(cert="junk"), "execution.tls.key", "are not a PEM certificate and its private key"),
+    (dict(key="junk"), "execution.tls.key", "are not a PEM certificate and its private key"),
+    (dict(key="b-key"), "execution.tls.key", "KEY_VALUES_MISMATCH"),
+])
+def test_files_that_are_not_pem_are_refused_at_load_by_key(project, capsys, pems, files, key, words):
+    edit_study(STUDY, _tls(pems, **files))
+    assert main(["sample", "--study", STUDY]) == 2
+    err = one_line_error(capsys)
+    assert key in err and words in err, err
+    assert not Path("data/tiny").exists()
+
+
+def test_tls_with_a_tcp_scheduler_is_refused_at_load(project, capsys, pems):
+    edit_study(STUDY, _tls(pems, scheduler="tcp://127.0.0.1:8786"))
+    assert main(["sample", "--study", STUDY]) == 2
+    err = one_line_error(capsys)
+    assert "execution" in err and "apply to a tls:// scheduler" in err, err
+
+
+def test_tls_with_a_local_cluster_is_refused_by_simulate_before_it_runs(project, capsys, pems):
+    edit_study(STUDY, _tls(pems))
+    assert run_stage("sample", STUDY) == 0  # valid files load
+    capsys.readouterr()
+    assert main(["simulate", "--study", STUDY, "--no-progress"]) == 2
+    err = one_line_error(capsys)
+    assert "execution.tls" in err and "LocalCluster" in err, err
+    assert not list(Path("data/tiny").glob("results/part-*"))
+    assert main(["simulate", "--study", STUDY, "--scheduler", "tcp://127.0.0.1:1", "--no-progress"]) == 2
+    assert "the scheduler tcp://127.0.0.1:1" in one_line_error(capsys)
