@@ -2,9 +2,9 @@
 
 What these protect: files that exist but are not PEM (a CA, a certificate, a key, or a key of
 another certificate) are refused by bha at load with the key's name, instead of failing at
-connect time as "no dask scheduler answered"; TLS files with a tcp:// scheduler are refused at
-load, and with a LocalCluster (no tls:// scheduler anywhere) by simulate before it runs; valid
-files pass.
+connect time as "no dask scheduler answered"; TLS files with a tcp:// scheduler or a LocalCluster
+(no tls:// address from the study or --scheduler) are refused by simulate before it connects or
+runs anything; valid files pass.
 """
 
 from __future__ import annotations
@@ -60,11 +60,15 @@ def test_files_that_are_not_pem_are_refused_at_load_by_key(project, capsys, pems
     assert not Path("data/tiny").exists()
 
 
-def test_tls_with_a_tcp_scheduler_is_refused_at_load(project, capsys, pems):
-    edit_study(STUDY, _tls(pems, scheduler="tcp://127.0.0.1:8786"))
-    assert main(["sample", "--study", STUDY]) == 2
+def test_tls_with_a_tcp_scheduler_is_refused_before_connecting(project, capsys, pems):
+    # the scheduler may come from --scheduler, so the run decides; it refuses before any connection
+    edit_study(STUDY, _tls(pems, scheduler="tcp://127.0.0.1:1"))
+    assert run_stage("sample", STUDY) == 0
+    capsys.readouterr()
+    assert main(["simulate", "--study", STUDY, "--no-progress"]) == 2
     err = one_line_error(capsys)
-    assert "execution" in err and "apply to a tls:// scheduler" in err, err
+    assert "execution.tls" in err and "the scheduler tcp://127.0.0.1:1" in err and "tls://" in err, err
+    assert "not a dask scheduler" not in err and "answered" not in err
 
 
 def test_tls_with_a_local_cluster_is_refused_by_simulate_before_it_runs(project, capsys, pems):

@@ -235,13 +235,6 @@ class Execution(_Section):
     def _scheduler(cls, value):
         return check_scheduler(value)
 
-    @model_validator(mode="after")
-    def _tls_needs_tls(self):
-        if self.tls is not None and self.scheduler is not None and not self.scheduler.startswith("tls://"):
-            raise ValueError(f"tls is set but scheduler is {short_repr(self.scheduler)}: the TLS files apply to a "
-                             "tls:// scheduler (tls://host:8786); use that address, or remove tls")
-        return self
-
     def security(self):
         """The ``distributed.Security`` of :attr:`tls`, or None."""
         if self.tls is None:
