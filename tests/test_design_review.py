@@ -423,6 +423,8 @@ HOSTILE = {
     "rates only with fixed steps": (lambda tree: (tree["simulation"].update(stepping="fixed"), tree["envelope"].update(
         rates_only=True, target={"event": "contact", "rate_per_hour": 1.0})), "<study>",
         "envelope.rates_only: true needs simulation.stepping: adaptive"),
+    "an empty nested set": (_set(["candidates", "designs", "stabilizer-310", "set"], {"stabilizer": {}}),
+                            "candidates.designs.stabilizer-310.set", "'stabilizer' is an empty mapping and sets nothing"),
     "rates only not a boolean": (_set(["envelope", "rates_only"], "sometimes"), "envelope.rates_only",
                                  "valid boolean"),
     "boolean weight on bit": (_set(["envelope", "weight_on_bit"], [True]), "envelope.weight_on_bit.0",

@@ -275,3 +275,18 @@ def test_fewer_repeats_remove_the_extra_files_and_keep_the_others(rare_copy):
     assert not _repeat_paths()[2].exists()
     assert run_stage("analyze", STUDY) == 0
     assert len(pd.read_parquet("data/tiny-rare/analysis/rare_event_repeats.parquet")) == 2
+
+
+def test_files_in_rare_events_that_bha_did_not_write_are_left_alone(rare_copy):
+    # the README's promise: bha removes only files it wrote; a user's notes there survive a rerun,
+    # also one named like a repeat, while bha's own stale repeat is still removed
+    folder = Path("data/tiny-rare/rare_events")
+    mine = [folder / "rare-notes.parquet", folder / "rare-ds-309-0123abcd-r07.parquet", folder / "rare-x.txt"]
+    pd.DataFrame({"a": [1]}).to_parquet(mine[0])
+    pd.DataFrame({"a": [2]}).to_parquet(mine[1])  # a repeat's name, but no bha metadata
+    mine[2].write_text("mine")
+    edit_study(STUDY, lambda tree: tree["scenarios"]["cases"]["ds-309"]["rare_event"].update(repeats=2))
+    assert run_stage("sample", STUDY) == 0
+    run_simulate(load_study(STUDY), STUDY, progress=False, log=quiet)
+    assert all(path.exists() for path in mine)
+    assert not _repeat_paths()[2].exists()  # bha's third repeat, no longer asked for

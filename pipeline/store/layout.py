@@ -31,6 +31,7 @@ from .files import (
     file_digest,
     json_digest,
     TableSet,
+    read_metadata,
     read_table,
     read_tables,
     write_table,
@@ -105,6 +106,19 @@ class Results:
 def results_hash(parts: list[PartInfo]) -> str:
     """Digest of the results: the ranges and content digests of the parts, in order."""
     return json_digest([[p.first, p.last, p.digest] for p in sorted(parts, key=lambda p: p.first)])
+
+
+#: The name of a rare-event file bha writes (:meth:`StudyStore.rare_event_path`).
+RARE_NAME = re.compile(r"rare-[A-Za-z0-9_.-]+-[0-9a-f]{8}-r\d{2}\.parquet")
+
+
+def _written_by_bha(path: Path, kind: str) -> bool:
+    """Whether ``path`` carries the metadata bha writes for a table of ``kind`` (an unreadable or
+    foreign file does not)."""
+    try:
+        return read_metadata(path).get("kind") == kind
+    except Exception:  # noqa: BLE001 - any unreadable file is simply not bha's
+        return False
 
 
 class StudyStore:
@@ -580,6 +594,7 @@ class StudyStore:
         return Results(frame.reset_index(drop=True), results_hash(used), used)
 
     # ---- rare-event estimates (subset simulation), one file per scenario and repeat ----
+    # (RARE_NAME below: the names rare_event_path gives)
     def rare_event_path(self, scenario: str, repeat: int = 0) -> Path:
         slug = re.sub(r"[^A-Za-z0-9_.-]", "_", scenario)
         return self.rare_events_dir / f"rare-{slug}-{json_digest(scenario)[:8]}-r{int(repeat):02d}.parquet"
@@ -627,8 +642,10 @@ class StudyStore:
         scenario gone, a file from before repeats); returns what was removed."""
         if not self.rare_events_dir.is_dir():
             return []
-        stale = [p for p in sorted(self.rare_events_dir.glob("rare-*.parquet")) if p not in keep]
-        for path in stale:
+        stale = [p for p in sorted(self.rare_events_dir.glob("rare-*.parquet"))
+                 if p not in keep and RARE_NAME.fullmatch(p.name) and p.is_file() and not p.is_symlink()
+                 and _written_by_bha(p, "rare_event")]
+        for path in stale:  # a file bha did not write (another name, no bha metadata) is left alone
             path.unlink()
         return stale
 

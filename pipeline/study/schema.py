@@ -76,6 +76,9 @@ def dotted_overrides(value: Any, what: str = "set") -> Any:
     flat: dict[str, Any] = {}
     for key, item in value.items():
         if isinstance(item, Mapping):
+            if not item:  # {stabilizer: {}}: nothing set, the baseline under another name
+                raise ValueError(f"{what}: '{key}' is an empty mapping and sets nothing; give its keys "
+                                 f"({key}: {{diameter: 0.31}}) or leave it out")
             for inner, leaf in dotted_overrides(item, what).items():
                 name = f"{key}.{inner}"
                 if name in flat:
