@@ -96,7 +96,8 @@ def test_end_states_of_other_phases_are_not_continued(first_half, capsys, refere
     _rewrite(tampered, change_document=other_phases)
     _edit(STUDY, t_end=3.0, sub_windows=12)
     out = _run(capsys)
-    assert f"not continuing data/tiny/end_states/{tampered.name}: its members were run on other collision phases" in out, out
+    expected = f"not continuing data/tiny/end_states/{tampered.name}: its members were run on other collision phases"
+    assert expected in out, out
     pd.testing.assert_frame_equal(_results(first_half), reference, check_exact=True)
 
 

@@ -165,7 +165,8 @@ def _plot(text: str | None, path: str, name: str) -> tuple[pd.DataFrame | None, 
     named, numeric = PLOT_COLUMNS.get(Path(path).stem, ((), ()))
     missing = [column for column in (*named, *numeric) if column not in frame.columns]
     if missing:
-        return None, f"{path} at {name} lacks the column{'s' if len(missing) > 1 else ''} {', '.join(missing)}: not drawn"
+        plural = "s" if len(missing) > 1 else ""
+        return None, f"{path} at {name} lacks the column{plural} {', '.join(missing)}: not drawn"
     bad = [column for column in numeric if not pd.api.types.is_numeric_dtype(frame[column])]
     if bad:
         return None, f"{path} at {name} has column{'s' if len(bad) > 1 else ''} {', '.join(bad)} not numeric: not drawn"

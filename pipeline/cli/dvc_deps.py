@@ -195,7 +195,8 @@ def check_dvc_deps(study, study_file, root: Path, command: str | None = None) ->
     absent = missing_params(study_file, root)  # every stage of the study: DVC would stop at a later one
     if absent:
         key, stage = absent[0]
-        more = f" (and {len(absent) - 1} more: {', '.join(sorted({k for k, _ in absent[1:]}))})" if len(absent) > 1 else ""
+        others = sorted({k for k, _ in absent[1:]})
+        more = f" (and {len(absent) - 1} more: {', '.join(others)})" if len(absent) > 1 else ""
         raise ConfigError(key, f"is listed in the params of {stage} in dvc.yaml, but this study file does not have "
                           f"it: `dvc repro` would stop there with \"Parameters are missing\" after the earlier stages "
                           f"ran; write the section (`{key.split('.')[0]}: {{}}` keeps bha's defaults) or drop it from "

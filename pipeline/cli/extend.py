@@ -108,7 +108,8 @@ def set_simulation_keys(path: str | Path, values: dict[str, object], *, dry_run:
         before = yaml.safe_load(text)
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except (UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise ConfigError("<file>", f"cannot be edited: it is not valid UTF-8 YAML ({type(exc).__name__})", source) from None
+        raise ConfigError("<file>", f"cannot be edited: it is not valid UTF-8 YAML ({type(exc).__name__})",
+                          source) from None
     block = _simulation_node(root)
     if block is None:
         raise ConfigError("simulation", "bha extend edits t_end in a block 'simulation:' with one key per line; "

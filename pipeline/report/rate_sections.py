@@ -255,7 +255,8 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
     hours = float(operation.get("exposure", rates["exposure"].iloc[0]))
     cases = rates[rates["case"] != "envelope"]
     section: dict[str, Any] = {"enabled": True, "exposure_words": exposure_words(hours), "lines": [],
-                               "table": None, "ratios": None, "shares": None, "survival": None, "band_survival": None, "curve": None,
+                               "table": None, "ratios": None, "shares": None, "survival": None, "band_survival": None,
+                               "curve": None,
                                "bands": None, "more": ""}
     contact = cases[cases["event"] == "contact"]
     if len(cases) > MAX_RATE_ROWS:  # many scenarios: contact rows of the first ones only

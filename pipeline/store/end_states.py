@@ -148,7 +148,7 @@ def saved_state_problem(lanes: np.ndarray, stepping: str, t_end: float, max_pene
     alive = lanes[alive_row] > 0.0
     state = lanes[x_row:x_row + 4]
     if not np.isfinite(state[:, alive]).all():
-        return f"a non-finite state in a member that had not failed (column {int(np.argmax(~np.isfinite(state[:, alive]).all(0)))})"
+        return "a non-finite state in a member that had not failed"
     if adaptive:
         if not np.array_equal(lanes[A.A_MEMBER], np.arange(lanes.shape[1])):  # each column its own member
             return "lane buffers out of member order"

@@ -70,7 +70,8 @@ RATE_COLUMNS = ["scenario", "candidate", "case", "rpm", "weight_on_bit", "medium
                 "sub_windows_tested", "p_stationary", "stationary", "note"]
 SHARE_COLUMNS = ["scenario", "candidate", "case", "rpm", "weight_on_bit", "medium", "share", "members", "value",
                  "ci_low", "ci_high", "burn_in_s", "p_stationary", "stationary", "note"]
-SURVIVAL_COLUMNS = ["scenario", "candidate", "case", "rpm", "weight_on_bit", "event", "t", "survival", "survival_low", "survival_high",
+SURVIVAL_COLUMNS = ["scenario", "candidate", "case", "rpm", "weight_on_bit", "event", "t", "survival", "survival_low",
+                    "survival_high",
                     "fitted", "burn_in_s"]
 COMPARISON_COLUMNS = ["candidate", "baseline", "case", "event", "rate_candidate", "rate_baseline", "ratio",
                       "ci_low", "ci_high", "events_candidate", "events_baseline", "verdict", "note"]
