@@ -110,12 +110,13 @@ def _thinned(curve: pd.DataFrame) -> pd.DataFrame:
     return pd.concat([thinned, curve.iloc[[-1]]]).drop_duplicates(subset="t", keep="last")
 
 
-def survival_figure(survival: pd.DataFrame, event: str = "contact", panel: str = "case"):
+def survival_figure(survival: pd.DataFrame, event: str = "contact", panel: str = "case",
+                    max_panels: int = MAX_SURVIVAL_PANELS):
     """Log-survival of the first ``event`` after the burn-in against time, one panel per value of
     ``panel`` (a case, or a point's title) and one line per candidate, with its pointwise
     Kaplan-Meier band shaded and the constant-hazard fit exp(-rate (t - b)) dashed."""
     rows = survival[survival["event"] == event]
-    cases = list(dict.fromkeys(rows[panel]))[:MAX_SURVIVAL_PANELS]
+    cases = list(dict.fromkeys(rows[panel]))[:max_panels]
     columns = min(2, len(cases))
     lines = -(-len(cases) // columns)
     with figure_style():
@@ -142,29 +143,37 @@ def survival_figure(survival: pd.DataFrame, event: str = "contact", panel: str =
     return fig
 
 
-def _near_band_survival(survival: pd.DataFrame | None, bands: pd.DataFrame | None) -> pd.DataFrame | None:
-    """The envelope points' survival rows at the speeds in an unsafe band or one lattice step
-    beside it, titled "<rpm> rpm, <wob> kN"; None when there are none."""
+#: Most panels of the figure of survival at the envelope's band edges (six rows of two).
+MAX_BAND_PANELS = 12
+
+
+def _near_band_survival(survival: pd.DataFrame | None, bands: pd.DataFrame | None,
+                        operating_wob: float | None = None) -> pd.DataFrame | None:
+    """The envelope points' survival rows at the edges of the unsafe bands: each band's first and
+    last lattice speed and the speed beside each (where the rate settles decides the band), at
+    the operating weight on bit when a band lies there, titled "<rpm> rpm, <wob> kN"; None when
+    there are none. At most MAX_BAND_PANELS speeds, lowest weight on bit and speed first."""
     if survival is None or bands is None or bands.empty or "rpm" not in survival:
         return None
     points = survival[(survival["case"] == "envelope") & (survival["event"] == "contact")]
     unsafe = bands[bands["kind"] != "safe"]
+    if operating_wob is not None and (unsafe["weight_on_bit"] == operating_wob).any():
+        unsafe = unsafe[unsafe["weight_on_bit"] == operating_wob]
     if points.empty or unsafe.empty:
         return None
     speeds = np.sort(points["rpm"].unique())
     step = float(np.min(np.diff(speeds))) if len(speeds) > 1 else 0.0
     keep = np.zeros(len(points), dtype=bool)
+    rpm, wob, candidate = (points[c].to_numpy() for c in ("rpm", "weight_on_bit", "candidate"))
     for band in unsafe.itertuples():
-        keep |= ((points["candidate"].to_numpy() == band.candidate)
-                 & (points["weight_on_bit"].to_numpy() == band.weight_on_bit)
-                 & (points["rpm"].to_numpy() >= band.rpm_from - step * 1.001)
-                 & (points["rpm"].to_numpy() <= band.rpm_to + step * 1.001))
-    near = points[keep].copy()
+        edges = (band.rpm_from - step, band.rpm_from, band.rpm_to, band.rpm_to + step)
+        near = np.any([np.isclose(rpm, edge, rtol=0, atol=1e-9 + 1e-3 * step) for edge in edges], axis=0)
+        keep |= (candidate == band.candidate) & (wob == band.weight_on_bit) & near
+    near = points[keep].sort_values(["weight_on_bit", "rpm"], kind="stable").copy()
     if near.empty:
         return None
-    near = near.sort_values(["weight_on_bit", "rpm"], kind="stable")
-    near["point"] = [f"{rpm:g} rpm, {wob / 1e3:g} kN" for rpm, wob in zip(near["rpm"], near["weight_on_bit"])]
-    return near
+    near["point"] = [f"{r:g} rpm, {w / 1e3:g} kN" for r, w in zip(near["rpm"], near["weight_on_bit"])]
+    return near[near["point"].isin(list(dict.fromkeys(near["point"]))[:MAX_BAND_PANELS])]
 
 
 def curve_measure(curve: pd.DataFrame) -> tuple[str, str]:
@@ -293,13 +302,15 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
             lambda: survival_figure(at_cases),
             "Survival of the first wall contact after the burn-in for every candidate and case: " + evidence,
             "log-survival of first-contact times against time")
-    near = _near_band_survival(survival, table(tables, "envelope_bands"))
+    operating = (study.get("envelope") or {}).get("operating_point") or {}
+    near = _near_band_survival(survival, table(tables, "envelope_bands"), operating.get("weight_on_bit"))
     if near is not None:
         section["band_survival"] = embed_figure(
-            lambda: survival_figure(near, panel="point"),
-            "Survival of the first wall contact after the burn-in at the envelope's speeds in or next to an unsafe "
-            f"band (at most {MAX_SURVIVAL_PANELS} panels, the operating weight on bit first): " + evidence,
-            "log-survival of first-contact times at the speeds of the unsafe bands")
+            lambda: survival_figure(near, panel="point", max_panels=MAX_BAND_PANELS),
+            "Survival of the first wall contact after the burn-in at the edges of the unsafe bands (each band's "
+            "first and last speed and the speed beside each, at the operating weight on bit; one line per "
+            "candidate whose band it is): " + evidence,
+            "log-survival of first-contact times at the edges of the unsafe bands")
     envelope = study.get("envelope") or {}
     curve, bands = table(tables, "envelope_curve"), table(tables, "envelope_bands")
     if curve is not None:
