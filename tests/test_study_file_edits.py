@@ -112,3 +112,17 @@ def test_an_extended_quoted_key_still_loads_as_a_study(extend_project):  # noqa:
     before = load_study(STUDY).simulation.t_end
     set_simulation_keys(path, {"t_end": 2 * before, "sub_windows": 2 * load_study(STUDY).simulation.sub_windows})
     assert load_study(STUDY).simulation.t_end == 2 * before  # no duplicate key: the study loader accepts it
+
+
+def test_extend_while_a_stage_of_the_same_study_runs_is_refused_and_edits_nothing(extend_project, capsys):  # noqa: F811
+    """`dvc repro` (a stage holding the study's lock) and `bha extend` of one study at once: the
+    extension's first round is refused by the lock, naming the stage, before the file is edited."""
+    from pipeline.store.layout import StudyStore
+
+    text = Path(STUDY).read_text()
+    store = StudyStore(load_study(STUDY), STUDY)
+    with store.lock("bha simulate (dvc repro)", log=lambda *_: None):
+        assert main(["extend", "--study", STUDY, "--max-t-end", "16", "--no-progress"]) == 2
+        err = one_line_error(capsys)
+        assert "bha simulate (dvc repro)" in err, err
+    assert Path(STUDY).read_text() == text
