@@ -59,7 +59,12 @@ scenarios:
   precision: {relative_half_width: 0.25, rate_events: [contact], max_replicates: 1024, batch: 64}
   cases:
     operating-point: {medium: air}                   # 45 rpm, 20 kN, f = 1 Hz (the BHA file's)
-    rpm-48:          {medium: air, set: {operation: {rpm: 48.0}}}  # 3 rpm faster: most members touch
+    # 3 rpm faster: most members touch before the burn-in and stay on the wall, where steps are
+    # finest, so +-25 % would take 400-900 members of ten minutes; 128 answer "far above 1 per hour"
+    rpm-48:
+      medium: air
+      set: {operation: {rpm: 48.0}}
+      precision: {relative_half_width: 0.25, rate_events: [contact], max_replicates: 128, batch: 64}
     mud:             {medium: mud}
 
 envelope:
