@@ -19,9 +19,11 @@ import pyarrow.parquet as pq
 FOLDERS = ("design.parquet", "results", "trajectories", "rare_events")
 
 
-def compare_study(before: Path, after: Path) -> tuple[list[str], int]:
-    """(differences in words, columns compared) of one study's folders ``before`` and ``after``."""
-    problems, compared = [], 0
+def compare_study(before: Path, after: Path) -> tuple[list[str], int, set[str]]:
+    """(differences in words, columns compared, columns only after) of one study's folders
+    ``before`` and ``after``. A column only after is new, not a moved number: it is listed, and
+    the columns both have are compared; a column gone after is a difference."""
+    problems, compared, added = [], 0, set()
     for folder in FOLDERS:
         pattern = folder if folder.endswith(".parquet") else f"{folder}/*.parquet"
         old = {p.name: p for p in before.glob(pattern)}
@@ -30,15 +32,16 @@ def compare_study(before: Path, after: Path) -> tuple[list[str], int]:
         problems += [f"{folder}: {name} only after" for name in sorted(set(new) - set(old))]
         for name in sorted(set(old) & set(new)):
             a, b = pq.read_table(old[name]), pq.read_table(new[name])
-            if a.column_names != b.column_names:
-                problems.append(f"{folder}/{name}: columns {a.column_names} before, {b.column_names} after")
-                continue
-            for column in a.column_names:
+            gone = [c for c in a.column_names if c not in b.column_names]
+            if gone:
+                problems.append(f"{folder}/{name}: columns {gone} gone after")
+            added |= {c for c in b.column_names if c not in a.column_names}
+            for column in [c for c in a.column_names if c in b.column_names]:
                 compared += 1
                 x, y = a[column].combine_chunks(), b[column].combine_chunks()
                 if x.type != y.type or not x.equals(y):
                     problems.append(f"{folder}/{name}: column {column} differs")
-    return problems, compared
+    return problems, compared, added
 
 
 def main(argv: list[str]) -> int:
@@ -49,9 +52,10 @@ def main(argv: list[str]) -> int:
     studies = argv[2:] or sorted(p.name for p in before.iterdir() if p.is_dir())
     failed, total = False, 0
     for study in studies:
-        problems, compared = compare_study(before / study, after / study)
+        problems, compared, added = compare_study(before / study, after / study)
         total += compared
-        print(f"{study}: {compared} columns compared, {len(problems)} differ")
+        print(f"{study}: {compared} columns compared, {len(problems)} differ"
+              + (f"; new columns after: {', '.join(sorted(added))}" if added else ""))
         for problem in problems:
             print(f"  {problem}")
         failed |= bool(problems)

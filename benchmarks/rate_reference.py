@@ -1,7 +1,8 @@
 """Rates per hour against an independent long-run reference, and what a rate to +-20 % costs
 against the window probability.
 
-For the paper's BHA in air (20 kN, f = 1 Hz) at several speeds, the onset rate of wall contact
+For the paper's BHA in air (20 kN, f = 1 Hz) at several speeds, and the design review's 309 mm
+stabilizer at 45 rpm, the onset rate of wall contact
 (how often a collar that has not touched since the start-up first touches, per hour):
 
 - **the study's way**, as configs/design-review.yaml runs it: ``members // 4`` runs of 600 s with
@@ -38,6 +39,8 @@ from pipeline.model.params import with_overrides
 from pipeline.study.sampling import replicate_phases
 
 SPEEDS = (44.0, 45.0, 46.0, 47.0)  # rpm: below the band where most collars touch at once (48 rpm)
+#: The design review's 309 mm candidate at the operating point: its hazard climbs for 100 s.
+CANDIDATE = ("stabilizer-309 at 45 rpm", 45.0, {"stabilizer.diameter": 0.309})
 
 
 class _Study:
@@ -122,8 +125,8 @@ def main(members: int = 2048, cost: bool = False) -> None:
     base = load_params("configs/bha.yaml")
     horizons = (40.0, 100.0, 200.0, 400.0, 580.0)
     print("onset rate of wall contact per hour [95 %]")
-    for rpm in SPEEDS:
-        params = with_overrides(base, {"operation.rpm": rpm}, source="rate reference")
+    for label, rpm, overrides in [(f"{rpm:g} rpm", rpm, {}) for rpm in SPEEDS] + [CANDIDATE]:
+        params = with_overrides(base, {"operation.rpm": rpm, **overrides}, source="rate reference")
         review_text, _ = study_rate(params, f"review-{rpm:g}", members // 4, 600.0, 12, retire_at="contact")
         former_text, _ = study_rate(params, f"former-{rpm:g}", members // 2, 120.0, 6)
         long, long_wall = _run(params, f"long-{rpm:g}", members // 4, 600.0, 20.0, 1)
@@ -131,7 +134,7 @@ def main(members: int = 2048, cost: bool = False) -> None:
         longer, longer_wall = _run(params, f"longer-{rpm:g}", members // 4, 1200.0, 20.0, 1, seed=25)
         rate2, low2, high2, events2, hours2 = reference_rate(longer, 300.0, 1200.0)
         survival = survival_rates(longer, 20.0, horizons)
-        print(f"{rpm:g} rpm: study (600 s, 12 sub-windows, rates_only, as configs/design-review.yaml): {review_text}; "
+        print(f"{label}: study (600 s, 12 sub-windows, rates_only, as configs/design-review.yaml): {review_text}; "
               f"former (120 s, 6 sub-windows): {former_text}; reference 600 s runs after 120 s: {rate:.3g} "
               f"[{low:.3g}, {high:.3g}] ({events} onsets, {hours:.1f} member-hours, {long_wall:.0f} s); "
               f"reference 1200 s runs after 300 s: {rate2:.3g} [{low2:.3g}, {high2:.3g}] ({events2} onsets, "

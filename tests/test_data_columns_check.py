@@ -1,6 +1,6 @@
 """The check that a change moved no number (``python -m benchmarks.data_columns``): it passes on
-two equal stores whatever their file bytes, and refuses a changed value, a lost part, a lost
-column and a changed type."""
+two equal stores whatever their file bytes, lists a new column while still comparing the shared
+ones, and refuses a changed value, a lost part, a lost column and a changed type."""
 
 import shutil
 
@@ -25,8 +25,18 @@ def test_equal_columns_pass_though_the_files_record_another_fingerprint(tmp_path
     part = after / "results" / "part-0.parquet"
     pq.write_table(pq.read_table(part).replace_schema_metadata({"bha": '{"kernel": "new"}'}), part)
     assert part.read_bytes() != (before / "results" / "part-0.parquet").read_bytes()
-    assert compare_study(before, after) == ([], 6)
+    assert compare_study(before, after) == ([], 6, set())
     assert main([str(tmp_path / "before"), str(tmp_path / "after")]) == 0
+
+
+def test_a_new_column_is_listed_and_the_shared_ones_still_compared(tmp_path):
+    before, after = study(tmp_path / "before"), study(tmp_path / "after")
+    part = after / "results" / "part-0.parquet"
+    pq.write_table(pq.read_table(part).append_column("retired_time", pa.array([None, None], pa.float64())), part)
+    assert compare_study(before, after) == ([], 6, {"retired_time"})
+    pq.write_table(pa.table({"realization": [0, 1], "r_max": [0.5, 0.02], "retired_time": [1.0, 2.0]}), part)
+    problems, _, _ = compare_study(before, after)
+    assert problems == ["results/part-0.parquet: column r_max differs"]
 
 
 def test_a_changed_value_a_lost_part_a_lost_column_and_a_new_type_are_refused(tmp_path):
@@ -42,7 +52,7 @@ def test_a_changed_value_a_lost_part_a_lost_column_and_a_new_type_are_refused(tm
         after = tmp_path / what
         shutil.copytree(before, after)
         change(after)
-        problems, _ = compare_study(before, after)
+        problems, _, _ = compare_study(before, after)
         assert problems, what
     data_before, data_after = tmp_path / "data-before", tmp_path / "data-after"
     shutil.copytree(before, data_before / "s")

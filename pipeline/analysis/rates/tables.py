@@ -37,6 +37,7 @@ functions of tables.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -427,10 +428,14 @@ def _survival_rows(event: str, first: np.ndarray, bounds: np.ndarray, end_time: 
     if happened.any():
         data = stats.CensoredData(uncensored=times[happened], right=times[~happened])
         curve = stats.ecdf(data).sf
-        with np.errstate(divide="ignore", invalid="ignore"):  # log-log at S = 1 or 0: scipy's NaN
+        with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
+            # the log-log band is undefined where S is 1 or 0 (scipy says so and gives NaN): there
+            # the band is the point itself
+            warnings.simplefilter("ignore", RuntimeWarning)
             band = curve.confidence_interval(confidence, method="log-log")
-        for q, s, low, high in zip(curve.quantiles, curve.probabilities, band.low.probabilities,
-                                   band.high.probabilities):
+        lows = np.where(np.isnan(band.low.probabilities), curve.probabilities, band.low.probabilities)
+        highs = np.where(np.isnan(band.high.probabilities), curve.probabilities, band.high.probabilities)
+        for q, s, low, high in zip(curve.quantiles, curve.probabilities, lows, highs):
             rows.append({"event": event, "t": b + float(q), "survival": float(s), "survival_low": float(low),
                          "survival_high": float(high), "burn_in_s": b})
     last = rows[-1]
