@@ -46,11 +46,16 @@ CANDIDATE = ("stabilizer-309 at 45 rpm", 45.0, {"stabilizer.diameter": 0.309})
 class _Study:
     """The study keys :func:`scenario_rates` reads: burn-in auto, 12 sub-windows, 1 h exposure."""
 
-    def __init__(self, t_end: float, sub_windows: int):
+    def __init__(self, t_end: float, sub_windows: int, retire_at: str = "never"):
+        self._retire_at = retire_at
         self.simulation = type("Simulation", (), {"t_end": t_end, "dt": 1e-4, "window_start": None,
                                                   "stepping": "adaptive", "max_step": 5e-3,
                                                   "sub_windows": sub_windows})()
         self.operation = type("Operation", (), {"exposure": 1.0})()
+
+    def retire_at(self) -> dict[str, str]:
+        """As ``Study.retire_at``: the benchmark's members are one group, ``envelope``."""
+        return {"envelope": self._retire_at} if self._retire_at != "never" else {}
 
 
 def _run(params, name: str, members: int, t_end: float, burn_in: float, sub_windows: int, seed: int = 22,
@@ -98,7 +103,8 @@ def study_rate(params, name: str, members: int, t_end: float, sub_windows: int =
                retire_at: str = "never") -> tuple[str, float]:
     """The study's way: ``t_end`` s runs, ``sub_windows`` sub-windows, burn-in auto; (text, rate)."""
     table, wall = _run(params, name, members, t_end, min(20.0, t_end / 2), sub_windows, retire_at=retire_at)
-    rates, _, _ = scenario_rates(_Study(t_end, sub_windows), table, 0.95)
+    table["group"] = "envelope"
+    rates, _, _ = scenario_rates(_Study(t_end, sub_windows, retire_at), table, 0.95)
     contact = next(r for r in rates if r["event"] == "contact")
     if not contact["stationary"]:
         return f"not stationary ({wall:.0f} s)", math.nan
