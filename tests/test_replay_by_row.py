@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pipeline.stages.sample as sample_stage
+import pipeline.study.load as size
 from pipeline.cli.commands import main
 from tests.helpers import edit_study, one_line_error, run_stages, write_study
 
@@ -20,7 +20,7 @@ STUDY = "configs/study-tiny.yaml"
 
 def test_a_design_too_large_for_the_memory_is_refused_before_it_is_built(project, capsys, monkeypatch):
     edit_study(STUDY, lambda t: t["sensitivity"].update(n=2 ** 21))  # 20,971,544 realizations
-    monkeypatch.setattr(sample_stage, "available_memory", lambda: 24 * 2 ** 30)
+    monkeypatch.setattr(size, "available_memory", lambda: 24 * 2 ** 30)
     capsys.readouterr()
     assert main(["trajectory", "--study", STUDY, "--realization", "0"]) == 2
     err = one_line_error(capsys)

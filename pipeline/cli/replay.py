@@ -26,7 +26,7 @@ def replay_command(args: argparse.Namespace) -> int:
     from ..store import StudyStore, write_trajectory_file
     from ..study.load import load_study
     from ..execution.worker import member_params, run_settings
-    from ..stages.sample import check_design_memory
+    from ..study.load import check_design_memory
 
     given = [flag for flag, value in (("--config", args.config), ("--set", args.overrides), ("--phi", args.phi),
                                       ("--seed", args.seed), ("--initial", args.initial), ("--t-end", args.t_end),

@@ -1,7 +1,9 @@
 """Loading a study file: the schema, then the rules that need the whole study or its BHA file
 (the BHA keys a section names, the time step, the physics of every parameter point, the analysis
 window). Every error is a :class:`~pipeline.model.params.ConfigError` naming the study file, the
-key path as the file writes it and the rule, raised before anything runs.
+key path as the file writes it and the rule, raised before anything runs. At its end, the check
+that building a study's design fits in this machine's memory (:func:`check_design_memory`), which
+``bha sample`` and ``bha trajectory --study`` make before they build one.
 """
 
 from __future__ import annotations
@@ -304,3 +306,48 @@ def _check_time_step(study: Study, base, source: str) -> None:
 def study_as_dict(study: Study) -> dict:
     """The validated study as plain data (for metadata, hashes and the report)."""
     return study.model_dump(mode="json")
+
+
+# ---- how large the study's design is: the check bha sample and bha trajectory --study make first ----
+#: Peak memory of building a design, bytes per realization: 634 MB peak RSS for 163,864
+#: realizations (the tiny study with sensitivity.n = 16384), of which about 200 MB is the
+#: interpreter and its libraries: (634 - 200) MB / 163,864 = 2.65 kB, rounded up.
+DESIGN_BYTES_PER_REALIZATION = 2800
+
+#: What the process itself takes before the design (interpreter, numpy, pandas, numba), bytes.
+BASE_BYTES = 250 * 2**20
+
+
+def design_size(study) -> tuple[int, int]:
+    """(scenario realizations, Sobol realizations) of the study's design, without building it:
+    the replicates of every expanded scenario, and N (D + 2) R for a first-order Saltelli design."""
+    scenarios = sum(spec.replicates for spec in study.expanded_scenarios())
+    sensitivity = study.sensitivity
+    sobol = 0 if sensitivity is None else sensitivity.n * (len(sensitivity.parameters) + 2) * sensitivity.replicates
+    return scenarios, sobol
+
+
+def available_memory() -> int | None:
+    """Bytes this machine can give a process now (MemAvailable of /proc/meminfo), or None."""
+    try:
+        for line in open("/proc/meminfo", encoding="ascii"):
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_design_memory(study, study_file, available: int | None = None) -> None:
+    """Refuse, before any memory is spent, a design whose building would not fit in memory."""
+    available = available_memory() if available is None else available
+    if available is None:
+        return
+    scenarios, sobol = design_size(study)
+    need = (scenarios + sobol) * DESIGN_BYTES_PER_REALIZATION + BASE_BYTES
+    if need > available:
+        key = "sensitivity.n" if sobol >= scenarios else "scenarios"
+        raise ConfigError(key, f"the design has {scenarios + sobol:,} realizations ({scenarios:,} scenario, "
+                          f"{sobol:,} Sobol); building it takes about {need / 2**30:.1f} GiB "
+                          f"({DESIGN_BYTES_PER_REALIZATION / 1e3:g} kB each, measured), more than the "
+                          f"{available / 2**30:.1f} GiB this machine has available: use fewer", str(study_file))
