@@ -122,10 +122,13 @@ def survival_figure(survival: pd.DataFrame, event: str = "contact", panel: str =
     with figure_style():
         fig, axes = plt.subplots(lines, columns, figsize=(min(MAX_WIDTH, 3.3 * columns + 0.6), 2.9 * lines + 0.5),
                                  layout="constrained", squeeze=False)
+        # one colour per candidate in every panel, so that a panel of another candidate reads right
+        colours = {name: f"C{k % 10}" for k, name in enumerate(dict.fromkeys(rows["candidate"]))}
         for ax, case in zip(axes.flat, cases):
             for candidate, curve in rows[rows[panel] == case].groupby("candidate", sort=False):
                 curve = _thinned(curve.sort_values("t"))
-                line, = ax.step(curve["t"], curve["survival"], where="post", label=candidate or case)
+                line, = ax.step(curve["t"], curve["survival"], where="post", label=candidate or case,
+                                color=colours[candidate])
                 if "survival_low" in curve and curve["survival_low"].notna().any():
                     ax.fill_between(curve["t"], curve["survival_low"], curve["survival_high"], step="post",
                                     color=line.get_color(), alpha=0.15, linewidth=0)
@@ -139,7 +142,8 @@ def survival_figure(survival: pd.DataFrame, event: str = "contact", panel: str =
             ax.set_ylabel(f"P(no {EVENT_WORDS[event]} since the burn-in)")
         for ax in list(axes.flat)[len(cases):]:
             ax.set_visible(False)
-        axes.flat[0].legend(loc="lower left", fontsize="small")
+        for ax in list(axes.flat)[:len(cases)] if panel != "case" else axes.flat[:1]:
+            ax.legend(loc="lower left", fontsize="small")  # a point's panel names its own candidates
     return fig
 
 
