@@ -115,17 +115,26 @@ def study_inputs(study) -> dict[str, Path]:
     return inputs
 
 
+def _project_study(study_file, root: Path) -> tuple[Path, str] | None:
+    """(``root/dvc.yaml``, the study file relative to ``root``), or None outside a DVC project or
+    for a study file outside it."""
+    dvc_yaml = root / "dvc.yaml"
+    if not dvc_yaml.is_file():
+        return None
+    try:
+        return dvc_yaml, Path(study_file).resolve().relative_to(root.resolve()).as_posix()
+    except ValueError:
+        return None
+
+
 def undeclared_inputs(study, study_file, root: Path, command: str | None = None) -> list[tuple[str, str, str]]:
     """(key, file, stage) for every BHA file of ``study`` that a stage of ``root/dvc.yaml`` running
     ``bha <command>`` (any, when None) on ``study_file`` does not list among its deps (a folder dep
     that holds it counts)."""
-    dvc_yaml = root / "dvc.yaml"
-    if not dvc_yaml.is_file():
+    found = _project_study(study_file, root)
+    if found is None:
         return []
-    try:
-        relative = Path(study_file).resolve().relative_to(root.resolve()).as_posix()
-    except ValueError:
-        return []
+    dvc_yaml, relative = found
     missing = []
     for name, stage in dvc_stages(dvc_yaml).items():
         if not _runs_study(stage, relative, command):
@@ -165,13 +174,10 @@ def missing_params(study_file, root: Path) -> list[tuple[str, str]]:
     """(key, stage) for every key that a stage of ``root/dvc.yaml`` running ``study_file`` lists in
     its params and the study file does not have: DVC stops at that stage ("Parameters ... are
     missing"), after the earlier stages ran, although bha gives the section its defaults."""
-    dvc_yaml = root / "dvc.yaml"
-    if not dvc_yaml.is_file():
+    found = _project_study(study_file, root)
+    if found is None:
         return []
-    try:
-        relative = Path(study_file).resolve().relative_to(root.resolve()).as_posix()
-    except ValueError:
-        return []
+    dvc_yaml, relative = found
     stages = [(name, stage) for name, stage in dvc_stages(dvc_yaml).items() if _runs_study(stage, relative, None)]
     if not stages:
         return []
