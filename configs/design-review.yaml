@@ -10,17 +10,23 @@ seed: 20261215
 bha: configs/bha.yaml
 
 simulation:
-  t_end: 600.0        # s: ten minutes. The rates per hour (analysis/rates.parquet, the report's first
-                      # section) need a stationary part; near 44-46 rpm the contact hazard still moves
-                      # for 100-200 s after the start-up, and the automatic burn-in must end by T/3, so
-                      # 120 s runs answered for their first minutes (docs/guide/rates.md). The window
-                      # probabilities (contact within the 580 s after a 20 s start-up) stay for reference
+  t_end: 600.0        # s: the full runs of the cases (the window comparisons, medians and worst
+                      # members of the report), ten minutes each
   dt: 1.0e-4          # s, the step near the wall (configs/reproduction.yaml audits it)
-  burn_in: auto       # the rates start where the tests find the run stationary; the window of the
-                      # *_after_burn_in columns starts at 20 s
-  sub_windows: 12     # 50 s sub-windows: the stationarity tests compare them. At 45 rpm and f = 1 Hz
-                      # the contact hazard beats with the 4 s period of 1 Hz - 0.75 Hz, so a
-                      # sub-window must hold several beats or the beat reads as a trend
+  burn_in: auto       # the full runs' rates start where the stationarity tests find them stationary;
+                      # the window of the *_after_burn_in columns starts at 20 s
+  sub_windows: 12     # 50 s sub-windows: the rate tests compare them. At 45 rpm and f = 1 Hz the
+                      # contact hazard beats with the 4 s period of 1 Hz - 0.75 Hz, so a sub-window
+                      # must hold several beats or the beat reads as a trend
+  # the rate members (the envelope's speeds, the cases' rate members) run to 1600 s: their rates
+  # are read over [800, 1600] s and checked against [400, 800] s; while the two disagree, twice
+  # the members, then 3200 s (their members run again); where most members touch before the
+  # late half, the same members are read at 800, 400 or 200 s (pipeline/analysis/rates/settled.py).
+  # Near the edges the hazard still rises for 600-800 s after the start-up, which a late half from
+  # 800 s leaves behind (docs/guide/rates.md)
+  rate_horizon: 1600.0
+  min_rate_horizon: 200.0
+  max_rate_horizon: 3200.0
   max_penetration: 2.0e-3
   stepping: adaptive
   max_step: 5.0e-3
@@ -51,34 +57,33 @@ candidates:
     span-19: {set: {collar: {length: 19.0}}}          # stabilizers 2 m closer
 
 scenarios:
-  replicates: 400     # unused: every case samples to the precision below
-  # batches of 64 until the exact 95 % interval of the contact onset rate is within +-25 % of the
-  # rate (about 61 onsets: 64 members at the baseline's 8 per hour, about 300 at 1.5 per hour), at
-  # most 1024 per candidate and case: a case without a contact stops there, its rate below about
-  # 0.02 per hour (170 member-hours)
-  precision: {relative_half_width: 0.25, rate_events: [contact], max_replicates: 1024, batch: 64}
+  replicates: 64      # full runs of 600 s per candidate and case: the window comparisons (for reference)
+  # the verdicts' rates: rate members (they stop at their first sustained backward whirl, after a
+  # contact) in batches of 64 until the exact 95 % interval of the contact onset rate is within
+  # +-25 % of the rate (about 61 onsets), at most 256 per candidate and case, at a horizon where
+  # both onset rates have settled: a case without a contact stops at 256, its rate below about
+  # 0.07 per hour (57 member-hours)
+  precision: {relative_half_width: 0.25, rate_events: [contact], max_replicates: 256, batch: 64}
   cases:
     operating-point: {medium: air}                   # 45 rpm, 20 kN, f = 1 Hz (the BHA file's)
-    # 3 rpm faster: most members touch before the burn-in and stay on the wall, where steps are
-    # finest, so +-25 % would take 400-900 members of ten minutes; 128 answer "far above 1 per hour"
-    rpm-48:
-      medium: air
-      set: {operation: {rpm: 48.0}}
-      precision: {relative_half_width: 0.25, rate_events: [contact], max_replicates: 128, batch: 64}
+    rpm-48: {medium: air, set: {operation: {rpm: 48.0}}}  # 3 rpm faster
     mud:             {medium: mud}
 
 envelope:
   medium: air
-  # the severity curve: every lattice speed's first-contact rate per hour after the burn-in, with
-  # the rpm bands above one first contact per hour of drilling shaded (no assumption that risk
-  # rises with rpm). A point without contacts is safe once its exact upper bound is below 1/h:
-  # about 5 member-hours (Bonferroni over the four looks), 34 members of 600 s
+  # the severity curve: every lattice speed's first-contact rate per hour where its hazard has
+  # settled, the edges where it crosses one first contact per hour of drilling, each with its
+  # interval, and the safe ranges and unsafe bands between them (no assumption that risk rises with
+  # rpm). A speed without contacts is safe once its exact upper bound is below 1/h (Bonferroni over
+  # the four looks): 32 members of 1600 s (7 member-hours)
   target: {event: contact, rate_per_hour: 1.0}
   rpm: {low: 30.0, high: 60.0, resolution: 1.0}
   weight_on_bit: [10000.0, 20000.0, 30000.0]
-  batch: 16           # replicates per look at a lattice point
-  max_replicates: 64  # four looks; undecided points are classified by their estimate
-  rates_only: true    # a member stops at its first contact after the burn-in: the point's rate needs no more
+  batch: 16           # members per first look at a speed
+  max_replicates: 64  # four first looks; a speed still straddling the target there is undecided
+  edge_resolution: 0.5     # rpm: the speeds beside an edge get twice their members until its interval is +-0.5 rpm
+  edge_max_replicates: 256 # members a speed may take for its edge
+  rates_only: true    # a member stops at its first contact after the burn-in: the speed's rate needs no more
   operating_point: {rpm: 45.0, weight_on_bit: 20000.0}
 
 sweeps: {}

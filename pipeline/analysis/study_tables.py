@@ -23,6 +23,7 @@ from . import audit, conclusions, convergence, identity, probabilities, sobol, s
 from .reproduction import claims, crossing
 from .envelope import table as envelope
 from .review.tables import design_review_tables
+from .review.sequential import plan_realizations, settled_views
 from .rare_events.tables import rare_event_tables
 
 #: The per-scenario sections of a report show at most this many scenarios: a reproduction study
@@ -259,11 +260,15 @@ def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFra
         pieces, join_reproduction = reproduction_pieces(study, results, scenario_table.drop(columns="shown"),
                                                         probability_table)
         groups += [("crossings", pieces[0]), ("reproduction", pieces[1])]
+    settled = None
     if design is not None:
+        if plan is None and (design["sequence"].astype(str) != "").any():
+            plan = plan_realizations(study, design, results, parallel=True)  # once, for both groups below
+        settled = settled_views(plan) if plan is not None else None
         groups.append(("design_review", lambda: design_review_tables(study, design, results, plan)))
     if rare_estimates:
         groups.append(("rare_events", lambda: rare_event_tables(study, results, rare_estimates, base_params)))
-    groups.append(("rates", lambda: rate_tables(study, results, base_params)))
+    groups.append(("rates", lambda: rate_tables(study, results, base_params, settled)))
     # the longest groups are handed out first, so that the short ones fill the other cores
     longest_first = sorted(range(len(groups)), key=lambda i: LONGEST_GROUPS.index(groups[i][0])
                            if groups[i][0] in LONGEST_GROUPS else len(LONGEST_GROUPS))

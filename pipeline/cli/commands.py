@@ -291,8 +291,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                        chunk_size=args.chunk_size, progress=not args.no_progress,
                        scheduler_timeout=args.scheduler_timeout)
     sequential = run["realizations_needed"] < run["realizations"]
-    print(f"simulated {run['realizations_run']} of {run['realizations_needed']} realizations"
+    again = run.get("realizations_run_longer", 0)
+    print(f"simulated {run['realizations_run'] - again} of {run['realizations_needed']} realizations"
           + (f" (of {run['realizations']} drawn)" if sequential else "")
+          + (f" and ran {again} held ones again to a longer horizon" if again else "")
           + f" in {run['wall_seconds']:.1f} s ({run['chunks_run']} chunks"
           + (f" in {run['tasks_run']} tasks" if run.get("tasks_run", run["chunks_run"]) != run["chunks_run"] else "")
           + (f" in {run['rounds']} rounds" if sequential else "")

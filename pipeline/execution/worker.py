@@ -54,10 +54,19 @@ class ChunkOutput:
     started_over: str | None = None  # why saved end states were not continued (their members ran from t = 0)
 
 
+def simulation_at(simulation: dict, horizon: float, reported_sub_windows: int) -> dict:
+    """A study's simulation section for members run to ``horizon`` (s): the sub-window count that
+    keeps the sub-window length, and the sub-window columns every part of the study has."""
+    length = float(simulation["t_end"]) / int(simulation["sub_windows"])
+    return {**simulation, "t_end": float(horizon), "sub_windows": int(round(float(horizon) / length)),
+            "reported_sub_windows": int(reported_sub_windows)}
+
+
 def run_settings(simulation: dict, dt: float | None = None, stepping: str | None = None,
                  retire_at: str = "never") -> RunSettings:
-    """The kernel settings of a study's simulation section, at step ``dt`` with ``stepping``
-    (default its own), its members retiring at ``retire_at``.
+    """The kernel settings of a study's simulation section (as :func:`simulation_at` gives it for a
+    horizon), at step ``dt`` with ``stepping`` (default its own), its members retiring at
+    ``retire_at``.
 
     The trajectory decimation is kept in time, not in steps, when a scenario runs at another
     step (the time-step audit).
@@ -69,7 +78,8 @@ def run_settings(simulation: dict, dt: float | None = None, stepping: str | None
                        max_penetration=simulation["max_penetration"], record_every=every,
                        stepping=stepping or simulation.get("stepping", "fixed"),
                        max_step=simulation.get("max_step", DEFAULT_MAX_STEP),
-                       sub_windows=simulation.get("sub_windows", 1), retire_at=retire_at)
+                       sub_windows=simulation.get("sub_windows", 1), retire_at=retire_at,
+                       reported_sub_windows=simulation.get("reported_sub_windows"))
 
 
 def member_params(base: BhaParams, row: pd.Series, parameter_columns: list[str]) -> BhaParams:

@@ -94,6 +94,10 @@ class RunSettings:
     sub_windows : number K of equal sub-windows of [0, T] over which the kernel also counts
         contacts, impacts and sustained backward whirl (:attr:`sub_window_bounds`; the analysis
         tests stationarity on them and measures rates after any of their boundaries).
+    reported_sub_windows : the sub-window columns of the result table (None: ``sub_windows``):
+        a study whose rate members run to longer horizons than others keeps one set of columns
+        for all; the sub-windows after T hold what a sub-window nobody observed holds (shares and
+        first times NaN, no impacts), as those after a retired member's onset do.
     """
 
     t_end: float
@@ -107,6 +111,7 @@ class RunSettings:
     max_step: float = DEFAULT_MAX_STEP
     sub_windows: int = 1
     retire_at: str = "never"
+    reported_sub_windows: int | None = None
 
     def __post_init__(self) -> None:
         if self.stepping not in STEPPING_SCHEMES:
@@ -132,6 +137,11 @@ class RunSettings:
                 or not 1 <= self.sub_windows <= min(MAX_SUB_WINDOWS, self.n_steps)):
             raise ValueError(f"sub_windows must be an integer in 1..{min(MAX_SUB_WINDOWS, self.n_steps)}, "
                              f"got {self.sub_windows!r}")
+        reported = self.reported_sub_windows
+        if reported is not None and (isinstance(reported, bool) or int(reported) != reported
+                                     or not self.sub_windows <= reported <= MAX_SUB_WINDOWS):
+            raise ValueError(f"reported_sub_windows must be an integer in {self.sub_windows}..{MAX_SUB_WINDOWS}, "
+                             f"got {reported!r}")
 
     @property
     def adaptive(self) -> bool:
@@ -504,6 +514,7 @@ def summarize(quantities: np.ndarray, members: Sequence[BhaParams], settings: Ru
             "sustained_backward_whirl_time": sustained,
             "retired_time": (np.where(q[K.Q_RETIRED_TIME] >= 0, q[K.Q_RETIRED_TIME], np.nan) if settings.adaptive
                              else np.full(q.shape[1], np.nan)),
+            "horizon": np.full(q.shape[1], float(settings.t_end)),
         }
     )
     retired = table["retired_time"].notna().to_numpy()
@@ -545,6 +556,13 @@ def summarize_sub_windows(segments: np.ndarray, settings: RunSettings,
         columns[sub_window_column(k, "backward_whirl_share")] = backward
         columns[sub_window_column(k, "first_backward_whirl_time")] = np.where(first_backward >= 0, first_backward,
                                                                               np.nan)
+    n = segments.shape[2]
+    for k in range(K_windows, int(settings.reported_sub_windows or K_windows)):  # after T: not observed
+        columns[sub_window_column(k, "contact_share")] = np.full(n, np.nan)
+        columns[sub_window_column(k, "impacts")] = np.zeros(n, dtype=np.int64)
+        columns[sub_window_column(k, "first_contact_time")] = np.full(n, np.nan)
+        columns[sub_window_column(k, "backward_whirl_share")] = np.full(n, np.nan)
+        columns[sub_window_column(k, "first_backward_whirl_time")] = np.full(n, np.nan)
     return pd.DataFrame(columns)
 
 

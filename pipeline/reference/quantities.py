@@ -176,6 +176,11 @@ QUANTITIES: tuple[Quantity, ...] = checked((
              "NaN for a member that ran to T or failed.",
              "t_retired", "time the member retired",
              "stop at the first onset after the burn-in (rates_only); NaN: ran to T"),
+    Quantity("horizon", "s", "f",
+             "The horizon T the member was integrated to: simulation.t_end, or for a rate member (an envelope point, "
+             "a case's rate member) the horizon its rate needed to settle (simulation.rate_horizon doubled up to "
+             "simulation.max_rate_horizon); its sub-windows after T were not observed.",
+             "T", "horizon", "the time the member was integrated to"),
 ))
 
 def sobol_quantities(names: tuple[str, ...]) -> tuple[str, ...]:

@@ -192,6 +192,13 @@ EVENTS: dict[str, Event] = {e.name: e for e in (
 #: matters for drilling (on the wall).
 HEADLINE_EVENTS: tuple[str, ...] = ("contact_after_burn_in", "backward_whirl_in_contact")
 
+#: The onsets whose rates per hour are measured, in words: the kernel records, per sub-window, the
+#: first state of each (``swNN_first_contact_time``, ``swNN_first_backward_whirl_time``).
+ONSET_EVENTS: dict[str, str] = {
+    "contact": "wall contact (r > c_0)",
+    "backward_whirl": "sustained backward whirl (a backward run of 2 s that touched the wall)",
+}
+
 
 # ------------------------------------------------------------------------------------------
 # BHA parameters (the dotted keys of configs/bha.yaml)

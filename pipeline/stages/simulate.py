@@ -37,27 +37,32 @@ from ..model.compilation import compile_kernels, series_allowed
 from ..model.continuation import check_continuable
 from ..store.provenance import code_fingerprint
 # the worker's side: re-exported, so that the stage's tasks and their functions are found here
-from ..execution.worker import ChunkOutput, ChunkTask, compute_chunk, member_params, run_settings  # noqa: F401
+from ..execution.worker import (  # noqa: F401
+    ChunkOutput, ChunkTask, compute_chunk, member_params, run_settings, simulation_at)
 from ..execution.batches import BatchTask, batch_ranges, realizations_of, split_output
 from ..store import StoreError, StudyStore, display_path
 from ..store.end_states import read_end_states, write_end_states
 from ..store.files import joined
-from ..store.result_schema import result_problem
+from ..store.result_schema import ResultShape, result_problem
 from ..model.config_input import ConfigError
 
 #: Schedulers that run in this process instead of on a dask cluster.
 LOCAL_SCHEDULERS = ("threads", "synchronous")
 
 
-def plan_ranges(missing: np.ndarray, chunk_size: int) -> list[tuple[int, int]]:
-    """Cut sorted realization numbers into runs of consecutive numbers, each in pieces of at
-    most ``chunk_size``: the (first, last) ranges of the parts to compute."""
+def plan_ranges(missing: np.ndarray, chunk_size: int, keys: np.ndarray | None = None) -> list[tuple[int, int]]:
+    """Cut sorted realization numbers into runs of consecutive numbers (that share a ``keys``
+    value, one per design row, when given), each in pieces of at most ``chunk_size``: the
+    (first, last) ranges of the parts to compute."""
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be a positive integer, got {chunk_size}")
     ranges = []
     if missing.size == 0:
         return ranges
-    breaks = np.flatnonzero(np.diff(missing) != 1) + 1
+    apart = np.diff(missing) != 1
+    if keys is not None:
+        apart |= keys[missing[1:]] != keys[missing[:-1]]
+    breaks = np.flatnonzero(apart) + 1
     for run in np.split(missing, breaks):
         for start in range(0, run.size, chunk_size):
             piece = run[start:start + chunk_size]
@@ -65,11 +70,21 @@ def plan_ranges(missing: np.ndarray, chunk_size: int) -> list[tuple[int, int]]:
     return ranges
 
 
+def part_keys(design: pd.DataFrame, horizon: np.ndarray, rate_groups: set[str]) -> np.ndarray:
+    """What no part may mix (:func:`plan_ranges`' ``keys``): the horizon its members run to, and
+    for a rate member its scenario, so that a rule that asks one speed or case for a longer
+    horizon continues (or reruns) the parts of that one alone."""
+    rate = design["group"].astype(str).isin(sorted(rate_groups)).to_numpy()
+    scenario = np.where(rate, design["scenario"].astype(str).to_numpy(), "")
+    return np.char.add(np.char.add(np.char.mod("%.17g", np.nan_to_num(horizon, nan=-1.0)), "|"),
+                       scenario.astype(str))
+
+
 def run_simulate(study, study_file, *, scheduler: str | None = None, workers: int | None = None,
                  chunk_size: int | None = None, progress: bool = True, log=print,
                  scheduler_timeout: float = 10.0) -> dict:
-    """Simulate every realization of the design that the results do not hold; returns the
-    run summary.
+    """Simulate every realization of the design that the results do not hold (at the horizon
+    its rule asks for); returns the run summary.
 
     ``scheduler``: None (the study's ``execution.scheduler``, else a dask LocalCluster on all
     cores), the address of a running dask.distributed scheduler (``tcp://host:8786``),
@@ -104,14 +119,16 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             store.remove(path)
         for path in scan.ignored:
             log(f"ignoring {display_path(path)}: not written by bha")
-        held = np.zeros(len(design), dtype=bool)
-        held[scan.covered()] = True
+        held_horizon = scan.held_horizons(len(design))
+        parts = {part.first: part.last for part in scan.parts}  # the current parts' ranges
         base = load_params(study.bha_path).to_dict()
+        shape = ResultShape.of(study)
         simulation = study.model_dump(mode="json")["simulation"]
+        t_end = float(simulation["t_end"])
         keep_states = bool(study.execution.keep_end_states)
-        retire = study.retire_at()  # {design group: onset}: the envelope's members with rates_only
+        retire = study.retire_at()  # {design group: onset}: the envelope's and the cases' rate members
         lineage = store.lineage(design, base)
-        continuations, stale = store.scan_end_states(design, lineage, held)
+        continuations, stale = store.scan_end_states(design, lineage, held_horizon)
         continuations, unfit = _fit_continuations(continuations, design, simulation)
         for path, reason in stale + unfit:
             log(f"removing {display_path(path)}: {reason}")
@@ -122,49 +139,57 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
         if continuations:
             horizons = sorted({document["t_end"] for *_, document in continuations})
             log(f"{int(continuing.sum())} realizations continue from their end states at "
-                f"{', '.join(f'{h:g}' for h in horizons)} s to {simulation['t_end']:g} s "
-                f"({len(continuations)} parts)")
+                f"{', '.join(f'{h:g}' for h in horizons)} s to {t_end:g} s ({len(continuations)} parts)")
         sequential = bool((design["sequence"].astype(str) != "").any())
         results = store.read_held_results(design, digest) if sequential else None
-        needed = _needed(study, design, results) if sequential else np.ones(len(design), dtype=bool)
-        ranges = plan_ranges(np.flatnonzero(needed & ~held & ~continuing), chunk_size)
-        log(f"{len(design)} realizations: {int(held.sum())} held by {len(scan.parts)} parts, "
-            f"{int((needed & ~held & ~continuing).sum())} to run in {len(ranges)} chunks of up to {chunk_size}"
+        needed, horizon = (_needed(study, design, results) if sequential
+                           else (np.ones(len(design), dtype=bool), np.full(len(design), t_end)))
+        keys = part_keys(design, horizon, shape.rate_groups)
+        missing = needed & ~np.isfinite(held_horizon) & ~continuing
+        ranges = _with_horizon(plan_ranges(np.flatnonzero(missing), chunk_size, keys), horizon)
+        longer = _longer(parts, needed, horizon, held_horizon)
+        log(f"{len(design)} realizations: {int(np.isfinite(held_horizon).sum())} held by {len(scan.parts)} parts, "
+            f"{int(missing.sum())} to run in {len(ranges)} chunks of up to {chunk_size}"
+            + (f", {sum(b - a + 1 for a, b, _ in longer)} to run to a longer horizon" if longer else "")
             + (" (a sequential design: more follow as its rules ask)" if sequential else ""))
 
         start = time.perf_counter()
-        kernel_seconds, written, rounds, chunks, tasks_run, rare = 0.0, 0, 0, 0, 0, 0
+        kernel_seconds, written, again, rounds, chunks, tasks_run, rare = 0.0, 0, 0, 0, 0, 0, 0
         arrived: list[pd.DataFrame] = []
 
         batched: dict[tuple[int, int], tuple] = {}  # (first, last) of a batch in flight -> its parts
+        sent: dict[tuple[int, int], dict] = {}  # (first, last) of a part in flight -> its simulation section
 
         def accept(output: ChunkOutput) -> None:
-            nonlocal kernel_seconds, written
-            parts = split_output(output, batched.pop((output.first, output.last), None))
-            for part in parts:  # checked on receipt, every part before any is written
-                problem = result_problem(part.table, design.iloc[part.first:part.last + 1],
-                                         float(simulation["t_end"]), int(simulation["sub_windows"]))
+            nonlocal kernel_seconds, written, again
+            pieces = split_output(output, batched.pop((output.first, output.last), None))
+            for part in pieces:  # checked on receipt, every part before any is written
+                problem = result_problem(part.table, design.iloc[part.first:part.last + 1], shape)
                 if problem is not None:
                     raise ClusterError(f"the results a worker returned for realizations {part.first}..{part.last} "
                                        f"{problem} (pipeline/store/result_schema.py); nothing of it is written")
-            for part in parts:
+            for part in pieces:
                 table = part.table.copy()
                 table["design_hash"] = digest
+                ran = sent.pop((part.first, part.last))
                 store.write_part(digest, part.first, part.last, table, part.trajectories)
                 state_path = store.end_state_path(part.first, part.last)
                 if part.end_states is not None:  # after the part: a state never outlives its part's write
                     write_end_states(state_path, {"first": part.first, "last": part.last, "lineage": lineage,
-                                                  "t_end": simulation["t_end"], "design_hash": digest,
-                                                  "kernel": code_fingerprint(), "simulation": simulation,
+                                                  "t_end": ran["t_end"], "design_hash": digest,
+                                                  "kernel": code_fingerprint(), "simulation": ran,
                                                   "window_start": store.window_start(),
-                                                  "sub_window_length": simulation["t_end"] / simulation["sub_windows"]},
+                                                  "sub_window_length": ran["t_end"] / ran["sub_windows"]},
                                      part.end_states)
-                elif part.continued_from is not None:  # continued, its end states not kept: the old ones are spent
+                elif state_path.exists():  # continued or rerun without its end states kept: the old ones are spent
                     store.remove(state_path)
                 if part.started_over is not None:
                     log(f"not continuing {display_path(state_path)}: {part.started_over}; realizations "
                         f"{part.first}..{part.last} started over")
-                held[part.first:part.last + 1] = True
+                if np.isfinite(held_horizon[part.first:part.last + 1]).any():
+                    again += part.last - part.first + 1
+                held_horizon[part.first:part.last + 1] = float(ran["t_end"])
+                parts[part.first] = part.last
                 if sequential:
                     arrived.append(table)
                 written += part.last - part.first + 1
@@ -172,49 +197,83 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
 
         identity = f"{digest[:16]}-{code_fingerprint()}"  # in every task key: no two studies or codes share one
 
+        def at(horizon_s: float) -> dict:
+            return simulation_at(simulation, horizon_s, shape.reported_sub_windows)
+
         def tasks_for(ranges):
-            if keep_states:  # one end-state file per part: a task per part
-                return [ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
-                                  keep_state=True, retire_at=retire) for first, last in ranges]
+            """Fresh tasks for ``(first, last, horizon)`` ranges: per horizon, consecutive parts
+            gathered into shared kernel calls."""
             tasks = []
-            # synchronous runs one task at a time: nothing waits on a batch, so it may reach the target
-            parallel = 1 if scheduler == "synchronous" else workers or os.cpu_count() or 1
-            for batch in batch_ranges(ranges, parallel):
-                first, last = batch[0][0], batch[-1][1]
-                if len(batch) == 1:
-                    tasks.append(ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
-                                           retire_at=retire))
+            groups: dict[float, list] = {}
+            for first, last, horizon_s in ranges:
+                groups.setdefault(float(horizon_s), []).append((first, last))
+            for horizon_s, group in groups.items():
+                section = at(horizon_s)
+                for first, last in group:
+                    sent[(first, last)] = section
+                if keep_states:  # one end-state file per part: a task per part
+                    tasks += [ChunkTask(first, last, design.iloc[first:last + 1], base, section, code_identity(),
+                                        keep_state=True, retire_at=retire) for first, last in group]
                     continue
-                positions = np.concatenate([np.arange(a, b + 1) for a, b in batch])
-                tasks.append(BatchTask(first, last, design.iloc[positions], base, simulation, code_identity(),
-                                       retire_at=retire, parts=tuple(batch)))
-                batched[(first, last)] = tuple(batch)
+                # synchronous runs one task at a time: nothing waits on a batch, so it may reach the target
+                parallel = 1 if scheduler == "synchronous" else workers or os.cpu_count() or 1
+                for batch in batch_ranges(group, parallel):
+                    first, last = batch[0][0], batch[-1][1]
+                    if len(batch) == 1:
+                        tasks.append(ChunkTask(first, last, design.iloc[first:last + 1], base, section,
+                                               code_identity(), retire_at=retire))
+                        continue
+                    positions = np.concatenate([np.arange(a, b + 1) for a, b in batch])
+                    tasks.append(BatchTask(first, last, design.iloc[positions], base, section, code_identity(),
+                                           retire_at=retire, parts=tuple(batch)))
+                    batched[(first, last)] = tuple(batch)
             return tasks
+
+        def longer_tasks(longer):
+            """Held parts a rule asks to run longer: continued from their end states where they are
+            kept (exact), else run again from t = 0 to the longer horizon (the same numbers)."""
+            tasks, fresh = [], []
+            for first, last, horizon_s in longer:
+                resumed = _resume(store, first, last, design, float(held_horizon[first]), horizon_s, at)
+                if resumed is None:
+                    fresh.append((first, last, horizon_s))
+                    continue
+                section = at(horizon_s)
+                sent[(first, last)] = section
+                tasks.append(ChunkTask(first, last, design.iloc[first:last + 1], base, section, code_identity(),
+                                       keep_state=keep_states, resume=resumed, retire_at=retire))
+            return tasks + tasks_for(fresh)
 
         finished = False
         try:
             with _Executor(scheduler, workers, progress, scheduler_timeout, named_by, log, identity,
                            study.execution.security()) as execute:
-                first_round = _continuation_tasks(continuations, design, base, simulation, keep_states, retire)
-                while ranges or first_round:
+                first_round = _continuation_tasks(continuations, design, base, at(t_end), keep_states, retire)
+                for first, last, _, _ in continuations:
+                    sent[(first, last)] = at(t_end)
+                while ranges or longer or first_round:
                     rounds += 1
-                    chunks += len(ranges) + len(first_round)
-                    round_tasks = first_round + tasks_for(ranges)
+                    round_tasks = first_round + longer_tasks(longer) + tasks_for(ranges)
+                    chunks += len(ranges) + len(first_round) + len(longer)
                     tasks_run += len(round_tasks)
                     execute(round_tasks, accept)
                     first_round = []
                     if not sequential:
                         break
-                    results = joined([results, *arrived])  # one buffer per column: the plan selects rows
+                    results = joined([_current(results, arrived)])
                     arrived.clear()
-                    needed = _needed(study, design, results)
-                    ranges = plan_ranges(np.flatnonzero(needed & ~held), chunk_size)
-                    if ranges:
-                        log(f"round {rounds} done: the sequential rules ask for "
-                            f"{int((needed & ~held).sum())} more realizations")
+                    needed, horizon = _needed(study, design, results)
+                    keys = part_keys(design, horizon, shape.rate_groups)
+                    missing = needed & ~np.isfinite(held_horizon)
+                    ranges = _with_horizon(plan_ranges(np.flatnonzero(missing), chunk_size, keys), horizon)
+                    longer = _longer(parts, needed, horizon, held_horizon)
+                    if ranges or longer:
+                        log(f"round {rounds} done: the sequential rules ask for {int(missing.sum())} more "
+                            "realizations" + (f" and {sum(b - a + 1 for a, b, _ in longer)} to run to a longer "
+                                              "horizon" if longer else ""))
                 from ..execution.rare_events import run_rare_events
 
-                rare = run_rare_events(study, store, design, digest, execute, base, simulation, chunk_size, log)
+                rare = run_rare_events(study, store, design, digest, execute, base, at(t_end), chunk_size, log)
             finished = True
         finally:
             run = {
@@ -222,6 +281,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
                 "realizations": int(len(design)),
                 "realizations_needed": int(needed.sum()),
                 "realizations_run": int(written),
+                "realizations_run_longer": int(again),  # of them, held before and run again to a longer horizon
                 "rare_event_realizations": int(rare),
                 "chunks_run": chunks,
                 "tasks_run": tasks_run,  # chunks gathered into shared kernel calls (pipeline/execution/batches.py)
@@ -236,8 +296,58 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             }
             if rounds or rare:
                 store.log_run(run)
-        store.complete_parts(design, digest, needed)  # never report complete what the disk does not hold
+        # never report complete what the disk does not hold
+        store.complete_parts(design, digest, needed, horizon if sequential else None)
     return run
+
+
+def _with_horizon(ranges: list[tuple[int, int]], horizon: np.ndarray) -> list[tuple[int, int, float]]:
+    """Each range with the horizon its rows run to (one per range: :func:`part_keys`)."""
+    return [(first, last, float(horizon[first])) for first, last in ranges]
+
+
+def _longer(parts: dict[int, int], needed: np.ndarray, horizon: np.ndarray,
+            held_horizon: np.ndarray) -> list[tuple[int, int, float]]:
+    """The held parts (first, last, the horizon to run them to) that hold a needed realization at a
+    shorter horizon than its rule asks for."""
+    short = needed & np.isfinite(held_horizon) & (held_horizon < horizon * (1 - 1e-9))
+    out = []
+    for first in sorted(parts):
+        last = parts[first]
+        if short[first:last + 1].any():
+            out.append((first, last, float(np.nanmax(np.where(needed[first:last + 1], horizon[first:last + 1],
+                                                               np.nan)))))
+    return out
+
+
+def _current(results: pd.DataFrame | None, arrived: list[pd.DataFrame]) -> pd.DataFrame:
+    """The held results with the parts that arrived replacing the rows they rewrote (a part run
+    to a longer horizon replaces its earlier rows)."""
+    if not arrived:
+        return results if results is not None else pd.DataFrame(columns=["realization"])
+    new = pd.concat(arrived, ignore_index=True)
+    if results is None or not len(results):
+        return new
+    kept = results[~results["realization"].isin(new["realization"])]
+    return pd.concat([kept, new], ignore_index=True).sort_values("realization", kind="stable").reset_index(drop=True)
+
+
+def _resume(store, first: int, last: int, design: pd.DataFrame, held: float, horizon: float, at) -> dict | None:
+    """What continues part first..last from its kept end states to ``horizon`` (s), or None when
+    it has none that fit (then it runs again from t = 0)."""
+    path = store.end_state_path(first, last)
+    if not path.exists():
+        return None
+    try:
+        document, groups = read_end_states(path)
+        if float(document["t_end"]) != held:
+            return None
+        rows = design.iloc[first:last + 1]
+        for dt, stepping in sorted(set(zip(rows["dt"].tolist(), rows["stepping"].astype(str).tolist()))):
+            check_continuable(run_settings(document["simulation"], dt, stepping), run_settings(at(horizon), dt, stepping))
+    except (ValueError, KeyError, TypeError):
+        return None
+    return {"simulation": document["simulation"], "groups": groups}
 
 
 def _fit_continuations(continuations: list, design: pd.DataFrame, simulation: dict) -> tuple[list, list]:
@@ -363,11 +473,13 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def _needed(study, design: pd.DataFrame, results: pd.DataFrame | None) -> np.ndarray:
-    """The design rows a sequential design needs now (pipeline/analysis/review/sequential.py)."""
+def _needed(study, design: pd.DataFrame, results: pd.DataFrame | None) -> tuple[np.ndarray, np.ndarray]:
+    """The design rows a sequential design needs now, and the horizon each must be held at
+    (pipeline/analysis/review/sequential.py)."""
     from ..analysis.review.sequential import plan_realizations
 
-    return plan_realizations(study, design, results).needed
+    plan = plan_realizations(study, design, results)
+    return plan.needed, plan.horizon
 
 
 def task_key(identity: str, task: ChunkTask) -> str:

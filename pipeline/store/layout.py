@@ -38,7 +38,7 @@ from .files import (
     write_text_atomic,
 )
 from .provenance import code_fingerprint
-from .result_schema import result_problem
+from .result_schema import ResultShape, result_problem
 from .end_states import END_STATE_FORMAT, STATE_NAME, lineage_hash, read_end_state_document, state_name
 from .lock import study_lock
 
@@ -72,6 +72,7 @@ class PartInfo:
     last: int  # last realization, inclusive
     digest: str
     trajectories: Path | None  # its trajectory file, when it has recorded members
+    horizon: float = math.nan  # s: the horizon its members were integrated to
 
     @property
     def size(self) -> int:
@@ -92,6 +93,13 @@ class ResultsScan:
         if not self.parts:
             return np.empty(0, dtype=np.int64)
         return np.concatenate([np.arange(p.first, p.last + 1) for p in self.parts])
+
+    def held_horizons(self, n: int) -> np.ndarray:
+        """(n,) s: the horizon each realization is held at (NaN: not held)."""
+        held = np.full(n, np.nan)
+        for part in self.parts:
+            held[part.first:part.last + 1] = part.horizon
+        return held
 
 
 @dataclass(frozen=True)
@@ -267,7 +275,7 @@ class StudyStore:
                         scan.ignored.append(path)
                     continue
                 first, last = int(match[1]), int(match[2])
-                reason, digest = self._check_part(path, first, last, n, design, design_digest, schema_kept)
+                reason, digest, horizon = self._check_part(path, first, last, n, design, design_digest, schema_kept)
                 wanted = recorded[(recorded >= first) & (recorded <= last)]
                 trajectory = trajectory_files.get((first, last))
                 if reason is None and len(wanted):
@@ -278,7 +286,7 @@ class StudyStore:
                 if reason is not None:
                     scan.rejected.append((path, reason))
                     continue
-                candidates.append(PartInfo(path, first, last, digest, trajectory if len(wanted) else None))
+                candidates.append(PartInfo(path, first, last, digest, trajectory if len(wanted) else None, horizon))
         taken = np.zeros(n, dtype=bool)
         for part in sorted(candidates, key=lambda p: (p.first, -p.size)):
             if taken[part.first:part.last + 1].any():
@@ -338,10 +346,8 @@ class StudyStore:
         :func:`result_problem` call instead of one per part). Empty when any of them breaks a
         rule: each part is then judged alone, and the one that breaks it is named. Identities,
         not paths: a part rewritten since its set was read is judged alone."""
-        simulation = self.study.simulation
-        t_end, sub_windows = float(simulation.t_end), int(simulation.sub_windows)
-        key = (tuple(self._identity(path, "results") for path in tables.paths), len(design), design_digest,
-               t_end, sub_windows)
+        shape = ResultShape.of(self.study)
+        key = (tuple(self._identity(path, "results") for path in tables.paths), len(design), design_digest, shape)
         if key in self._schema_sets:
             return self._schema_sets[key]
         kept: list[Path] = []
@@ -361,7 +367,7 @@ class StudyStore:
             take = np.concatenate(rows)
             frame = tables.frame if len(take) == len(tables.frame) else tables.frame.iloc[take]
             asked = design.iloc[tables.frame["realization"].to_numpy()[take]]
-            if result_problem(frame, asked, t_end, sub_windows, design_digest) is None:
+            if result_problem(frame, asked, shape, design_digest) is None:
                 outcome = frozenset(self._set_identity[path] for path in kept)
         self._schema_sets[key] = outcome
         return outcome
@@ -387,12 +393,12 @@ class StudyStore:
         return frame.sort_values("realization").reset_index(drop=True)
 
     def _check_part(self, path: Path, first: int, last: int, n: int, design: pd.DataFrame,
-                    design_digest: str, schema_kept: frozenset = frozenset()) -> tuple[str | None, str]:
+                    design_digest: str, schema_kept: frozenset = frozenset()) -> tuple[str | None, str, float]:
         try:
             stat = path.stat()
-            simulation = self.study.simulation  # the results schema checks against it
+            # the results schema checks against the study's horizons
             key = (str(path), stat.st_ino, stat.st_size, stat.st_mtime_ns, first, last, n, design_digest,
-                   float(simulation.t_end), int(simulation.sub_windows))
+                   ResultShape.of(self.study))
         except OSError:
             key = None
         if key is not None and key in self._part_checks:
@@ -405,32 +411,33 @@ class StudyStore:
 
     def _judge_part(self, path: Path, first: int, last: int, n: int, design: pd.DataFrame,
                     design_digest: str, identity: tuple | None = None,
-                    schema_kept: bool = False) -> tuple[str | None, str]:
-        """Why the part at ``path`` is not usable, or None, and its digest. ``identity``: the
-        file's identity it is judged by; ``schema_kept``: the rows of that identity passed
-        :func:`result_problem` already, checked with their set (:meth:`_schema_kept`)."""
+                    schema_kept: bool = False) -> tuple[str | None, str, float]:
+        """Why the part at ``path`` is not usable, or None, its digest and its horizon (the one
+        every member of it reaches, s). ``identity``: the file's identity it is judged by;
+        ``schema_kept``: the rows of that identity passed :func:`result_problem` already, checked
+        with their set (:meth:`_schema_kept`)."""
         if not (0 <= first <= last < n):
-            return f"realizations {first}..{last} are not in the design (0..{n - 1})", ""
+            return f"realizations {first}..{last} are not in the design (0..{n - 1})", "", math.nan
         try:
             frame, meta = self._read_verified(path, "results", key=identity)
         except StoreError as exc:
-            return exc.problem, ""
+            return exc.problem, "", math.nan
         if meta.get("design_hash") != design_digest:
-            return f"was computed for design {meta.get('design_hash')}, the current design is {design_digest}", ""
+            return (f"was computed for design {meta.get('design_hash')}, the current design is {design_digest}", "",
+                    math.nan)
         if meta.get("kernel") != code_fingerprint():
             return (f"was computed by other simulation code (kernel {meta.get('kernel')}, this one is "
-                    f"{code_fingerprint()})"), ""
+                    f"{code_fingerprint()})"), "", math.nan
         if meta.get("first") != first or meta.get("last") != last:
-            return "its metadata does not match its name", ""
+            return "its metadata does not match its name", "", math.nan
         expected = design["realization"].to_numpy()[first:last + 1]
         if "realization" not in frame or not np.array_equal(frame["realization"].to_numpy(), expected):
-            return f"does not hold exactly realizations {first}..{last}", ""
-        simulation = self.study.simulation
-        problem = None if schema_kept else result_problem(frame, design.iloc[first:last + 1], float(simulation.t_end),
-                                                          int(simulation.sub_windows), design_digest)
+            return f"does not hold exactly realizations {first}..{last}", "", math.nan
+        problem = None if schema_kept else result_problem(frame, design.iloc[first:last + 1],
+                                                          ResultShape.of(self.study), design_digest)
         if problem is not None:
-            return f"{problem} (the results schema, pipeline/store/result_schema.py)", ""
-        return None, meta["digest"]
+            return f"{problem} (the results schema, pipeline/store/result_schema.py)", "", math.nan
+        return None, meta["digest"], float(frame["horizon"].min())
 
     def _check_trajectories(self, path: Path, first: int, last: int, wanted: np.ndarray, design_digest: str) -> str | None:
         try:
@@ -461,18 +468,22 @@ class StudyStore:
     def end_state_path(self, first: int, last: int) -> Path:
         return self.end_states_dir / state_name(first, last)
 
-    def scan_end_states(self, design: pd.DataFrame, lineage: str, held: np.ndarray
+    def scan_end_states(self, design: pd.DataFrame, lineage: str, held_horizon: np.ndarray
                         ) -> tuple[list[tuple[int, int, Path, dict]], list[tuple[Path, str]]]:
         """Judge every end-state file against the current study: (continuable, stale).
 
-        Continuable: of this lineage and kernel, a shorter horizon than the study's, a range of
-        the design that no current part holds and no other continuable file overlaps. A file of
-        the current horizon whose part is held is kept (neither list); anything else is stale,
-        with the reason."""
+        ``held_horizon``: the horizon each realization's part holds it at (NaN: not held,
+        :meth:`ResultsScan.held_horizons`). A file whose part is held at the horizon the file was
+        saved at is current and kept (neither list): a rule may ask to continue it (a rate
+        member's longer horizon). Continuable: of this lineage and kernel, a shorter horizon than
+        the study's t_end, a range of the design that no current part holds and no other
+        continuable file overlaps (the study's t_end was raised). Anything else is stale, with
+        the reason."""
         continuable, stale = [], []
         if not self.end_states_dir.is_dir():
             return continuable, stale
         t_end = float(self.study.simulation.t_end)
+        held = np.isfinite(held_horizon)
         taken = held.copy()
         for path in sorted(self.end_states_dir.iterdir()):
             if path.name.startswith(".") and TEMPORARY_MARK in path.name:
@@ -488,13 +499,14 @@ class StudyStore:
                 stale.append((path, str(exc)))
                 continue
             horizon = document.get("t_end")
-            if not (0 <= first <= last < len(design)) or document.get("first") != first or document.get("last") != last:
+            in_design = 0 <= first <= last < len(design)
+            if not in_design or document.get("first") != first or document.get("last") != last:
                 reason = "its range is not in the design"
             elif document.get("format") != END_STATE_FORMAT:
                 reason = f"is of end-state format {document.get('format')!r}, this bha writes {END_STATE_FORMAT}"
             elif document.get("lineage") != lineage:
                 reason = "belongs to another design (not only another horizon)"
-                length = float(self.study.simulation.t_end) / int(self.study.simulation.sub_windows)
+                length = self.study.simulation.sub_window_length
                 if document.get("sub_window_length") not in (None, length):
                     reason = (f"has sub-windows of {document['sub_window_length']:g} s, the study {length:g} s "
                               f"(raise simulation.sub_windows with t_end to continue)")
@@ -503,11 +515,14 @@ class StudyStore:
                               f"{self.window_start():g} s")
             elif document.get("kernel") != code_fingerprint():
                 reason = "was saved by other simulation code"
-            elif not isinstance(horizon, (int, float)) or horizon > t_end:
-                reason = f"ends at {horizon} s, after the study's horizon {t_end:g} s"
-            elif horizon == t_end:
-                if held[first:last + 1].all():
+            elif not isinstance(horizon, (int, float)):
+                reason = f"names no horizon ({horizon!r})"
+            elif held[first:last + 1].all():
+                if (held_horizon[first:last + 1] == horizon).all():
                     continue  # the end states of a current part
+                reason = (f"was saved at {horizon:g} s, its part holds its members at "
+                          f"{np.nanmin(held_horizon[first:last + 1]):g} s")
+            elif horizon >= t_end:
                 reason = "its part is gone"
             elif taken[first:last + 1].any():
                 reason = "its realizations are held already"
@@ -535,14 +550,17 @@ class StudyStore:
                         {"kind": "trajectories", "design_hash": design_digest, "first": first, "last": last})
         # the part is written last: its presence marks the range complete
         path = self.results_dir / self.part_name(first, last)
+        horizon = float(table["horizon"].min()) if "horizon" in table and len(table) else math.nan
         digest = write_table(table, path, {"kind": "results", "design_hash": design_digest, "first": first,
-                                           "last": last, "rows": len(table), "kernel": code_fingerprint()})
-        return PartInfo(path, first, last, digest, trajectory_path)
+                                           "last": last, "rows": len(table), "kernel": code_fingerprint(),
+                                           "horizon": horizon})
+        return PartInfo(path, first, last, digest, trajectory_path, horizon)
 
     def complete_parts(self, design: pd.DataFrame, design_digest: str,
-                       needed: np.ndarray | None = None) -> list[PartInfo]:
+                       needed: np.ndarray | None = None, horizon: np.ndarray | None = None) -> list[PartInfo]:
         """The parts, refusing anything but a verified set that holds every realization of the
-        design (or every one ``needed`` marks, for a sequential design)."""
+        design (or every one ``needed`` marks, for a sequential design, each at least at the
+        ``horizon`` its rule asks for)."""
         remedy = self.command("simulate")
         if not self.results_dir.is_dir():
             raise StoreError(self.results_dir, "does not exist", remedy)
@@ -558,6 +576,11 @@ class StudyStore:
             what = "the design's" if needed is None else "the sequential rules' (pipeline/analysis/review/sequential.py)"
             raise StoreError(self.results_dir, f"holds {int((wanted & held).sum())} of {what} "
                              f"{int(wanted.sum())} realizations", remedy)
+        if horizon is not None:
+            short = wanted & ~(scan.held_horizons(len(design)) >= np.asarray(horizon) * (1 - 1e-9))
+            if short.any():
+                raise StoreError(self.results_dir, f"holds {int(short.sum())} of the sequential rules' realizations "
+                                 "at a shorter horizon than they ask for", remedy)
         return scan.parts
 
     def read_held_results(self, design: pd.DataFrame, design_digest: str) -> pd.DataFrame:
@@ -577,16 +600,17 @@ class StudyStore:
         """All results of the design, verified and complete, with their results hash.
 
         ``plan``: for a sequential design, a function of the held results returning
-        ``(needed, done)`` (one bool per design row, and whether its rules are finished): the
-        results must hold every needed realization of finished rules, and only those are read.
+        ``(needed, horizon, done)`` (one bool per design row, the horizon each needed row must be
+        held at, and whether its rules are finished): the results must hold every needed
+        realization of finished rules at its horizon, and only those are read.
         """
         remedy = self.command("simulate")
         if plan is None:
             parts = self.complete_parts(design, design_digest)
             return Results(self._results_frame(parts, remedy), results_hash(parts), parts)
         held = self.read_held_results(design, design_digest)
-        needed, done = plan(held)
-        parts = self.complete_parts(design, design_digest, needed)
+        needed, horizon, done = plan(held)
+        parts = self.complete_parts(design, design_digest, needed, horizon)
         if not done:
             raise StoreError(self.results_dir, "holds realizations its sequential rules have not finished with", remedy)
         frame = held[needed[held["realization"].to_numpy(dtype=np.int64)]]

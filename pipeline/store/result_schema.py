@@ -11,6 +11,8 @@ rejects such a part (and simulate recomputes it).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
@@ -34,7 +36,7 @@ FINITE_WHEN_OK = ("r_max", "x_max", "y_max", "v_max", "contact_time_fraction", "
 FRACTIONS = ("contact_time_fraction", "contact_time_fraction_after_burn_in")
 NON_NEGATIVE = ("r_max", "x_max", "y_max", "v_max", "peak_contact_force", "r_max_after_burn_in",
                 "peak_contact_force_after_burn_in", "impact_count", "impact_count_after_burn_in")
-#: Times that lie in [0, t_end] where they are numbers.
+#: Times that lie in [0, T] of their member where they are numbers (T its horizon).
 TIMES = ("first_contact_time", "first_contact_time_after_burn_in", "failure_time", "sustained_backward_whirl_time",
          "retired_time")
 
@@ -48,13 +50,51 @@ def _kind_ok(series: pd.Series, kind: str) -> bool:
     return series.dtype.kind == kind or (kind == "i" and series.dtype.kind == "u")
 
 
+@dataclass(frozen=True)
+class ResultShape:
+    """What a study's results rows may be: the horizon each was integrated to (``t_end``, or for
+    a rate member one of the rate horizons) and the sub-window columns every part has (those of
+    the longest horizon; a row's sub-windows after its own horizon hold nothing observed)."""
+
+    t_end: float
+    rate_horizons: tuple[float, ...]
+    rate_groups: frozenset[str]
+    sub_window_length: float
+    reported_sub_windows: int
+
+    @classmethod
+    def of(cls, study) -> "ResultShape":
+        simulation = study.simulation
+        rate = study.has_rate_members
+        return cls(float(simulation.t_end), simulation.rate_horizons() if rate else (),
+                   frozenset(study.rate_groups()), simulation.sub_window_length,
+                   simulation.reported_sub_windows(rate))
+
+    @property
+    def longest(self) -> float:
+        return max((float(self.t_end), *self.rate_horizons))
+
+    def horizon_problem(self, groups: np.ndarray, horizons: np.ndarray) -> str | None:
+        """Why some row's horizon is not one its group's members may have, or None."""
+        rate = np.isin(groups, list(self.rate_groups))
+        allowed_rate = np.isin(horizons, np.asarray(self.rate_horizons, dtype=np.float64))
+        bad = np.flatnonzero(~np.where(rate, allowed_rate, horizons == self.t_end))
+        if not len(bad):
+            return None
+        i = bad[0]
+        if rate[i]:
+            return (f"has a rate member integrated to {horizons[i]:g} s, which is none of the rate horizons "
+                    f"({', '.join(f'{h:g}' for h in self.rate_horizons)} s)")
+        return f"has a member integrated to {horizons[i]:g} s, not to the study's t_end = {self.t_end:g} s"
+
+
 def expected_columns(design_columns, sub_windows: int) -> list[str]:
     """The columns of a part, in order: the design's, the quantities, the sub-window columns."""
     sub = [sub_window_column(k, name) for k in range(int(sub_windows)) for name in SUB_WINDOW_KINDS]
     return [*design_columns, *QUANTITY_KINDS, *sub]
 
 
-def result_problem(table: pd.DataFrame, rows: pd.DataFrame, t_end: float, sub_windows: int,
+def result_problem(table: pd.DataFrame, rows: pd.DataFrame, shape: ResultShape,
                    design_hash: str | None = None) -> str | None:
     """The first rule ``table`` (a part, or a chunk a worker returned) breaks, in words, or None.
 
@@ -62,10 +102,10 @@ def result_problem(table: pd.DataFrame, rows: pd.DataFrame, t_end: float, sub_wi
     ----------
     table : the part's rows, in realization order.
     rows : the design rows it was asked for (same order).
-    t_end : the study's horizon, s.
-    sub_windows : the study's sub-window count.
+    shape : the horizons and sub-window columns the study's rows may have (:class:`ResultShape`).
     design_hash : when given, the column ``design_hash`` must hold it in every row (a part on disk).
     """
+    sub_windows = shape.reported_sub_windows
     wanted = expected_columns(rows.columns, sub_windows) + (["design_hash"] if design_hash is not None else [])
     missing = [c for c in wanted if c not in table.columns]
     if missing:
@@ -92,6 +132,20 @@ def result_problem(table: pd.DataFrame, rows: pd.DataFrame, t_end: float, sub_wi
     for column, kind in kinds.items():
         if not _kind_ok(table[column], kind):
             return f"column {column} is {table[column].dtype}, not of kind {kind}"
+    horizons = table["horizon"].to_numpy(dtype=np.float64)
+    groups = rows["group"].astype(str).to_numpy() if "group" in rows else np.full(len(rows), "")
+    problem = shape.horizon_problem(groups, horizons)
+    if problem is not None:
+        return problem
+    # a row's sub-windows after its horizon: nothing observed
+    own = np.rint(horizons / shape.sub_window_length).astype(np.int64)
+    for k in range(int(own.min()) if len(own) else sub_windows, sub_windows):
+        after = own <= k
+        for name in SUB_WINDOW_KINDS:
+            values = table[sub_window_column(k, name)].to_numpy()
+            empty = values == 0 if name == "impacts" else np.isnan(values.astype(np.float64))
+            if (after & ~empty).any():
+                return f"has {sub_window_column(k, name)} observed after a member's horizon"
     status = table["status"].astype(str)
     from ..reference.vocabulary import Status
 
@@ -123,7 +177,7 @@ def result_problem(table: pd.DataFrame, rows: pd.DataFrame, t_end: float, sub_wi
             return f"has a negative {column}"
     for column in TIMES + tuple(c for c in kinds if c.endswith("_time") and c.startswith("sw")):
         values = table[column].to_numpy(dtype=np.float64)
-        values = values[np.isfinite(values)]
-        if ((values < -TIME_SLACK) | (values > t_end + TIME_SLACK)).any():
-            return f"has {column} outside [0, t_end = {t_end:g} s]"
+        known = np.isfinite(values)
+        if ((values[known] < -TIME_SLACK) | (values[known] > horizons[known] + TIME_SLACK)).any():
+            return f"has {column} outside [0, T] of its member (T its horizon)"
     return None

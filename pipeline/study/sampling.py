@@ -31,8 +31,9 @@ from ..model.kernel import PHASE_INDEX_GUARD
 #: Columns every design carries (then one column per varying dotted BHA key).
 #: ``candidate`` names the candidate design of a design-review study ("" otherwise); ``sequence``
 #: the sequential unit a row belongs to ("" when every replicate of its scenario runs; else
-#: ``precision/<scenario>`` or ``envelope/<candidate>/wob=<N>``, whose rows run only as far as
-#: :mod:`pipeline.analysis.review.sequential` asks).
+#: ``precision/<scenario>``, ``rates/<scenario>`` or ``envelope/<candidate>/wob=<N>``, whose rows
+#: run only as far as :mod:`pipeline.analysis.review.sequential` asks, and, for rate members, to
+#: the horizon it asks).
 DESIGN_COLUMNS = ("realization", "kind", "scenario", "group", "sample_index", "replicate", "seed", "medium", "dt",
                   "stepping", "record", "candidate", "sequence")
 
@@ -116,7 +117,7 @@ def build_design(study, base_params, source: str = "study design") -> pd.DataFra
     physical range raises ConfigError naming ``source`` (the study file) and the sample.
     """
     from ..model.params import MEDIUM_PRESETS, ConfigError, with_overrides
-    from .schema import ENVELOPE_GROUP
+    from .schema import ENVELOPE_GROUP, RATE_GROUP
 
     rows: list[dict] = []
 
@@ -133,8 +134,10 @@ def build_design(study, base_params, source: str = "study design") -> pd.DataFra
     for spec in study.expanded_scenarios():
         values = point_values(spec.medium, spec.overrides, f"scenarios: scenario '{spec.name}'")
         for replicate in range(spec.replicates):
-            # the envelope's points are a kind of their own: the scenario tables do not list them
-            kind = "envelope" if spec.group == ENVELOPE_GROUP else "scenario"
+            # the envelope's points and the cases' rate members are kinds of their own: the
+            # scenario tables do not list them (and the rate members draw other dice than the
+            # case's full runs)
+            kind = {ENVELOPE_GROUP: "envelope", RATE_GROUP: "rate"}.get(spec.group, "scenario")
             rows.append({"kind": kind, "scenario": spec.name, "group": spec.group, "sample_index": -1,
                          "replicate": replicate, "medium": spec.medium, "dt": spec.dt,
                          "stepping": spec.stepping or study.simulation.stepping,

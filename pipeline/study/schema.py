@@ -95,6 +95,13 @@ def dotted_overrides(value: Any, what: str = "set") -> Any:
 #: test, and a trend over fewer points than four says little.
 MIN_SUB_WINDOWS = 4
 
+#: A rate horizon is a multiple of this many sub-windows: the settled rule reads [T/2, T] and
+#: checks it against [T/4, T/2] (pipeline/analysis/rates/settled.py, SUB_WINDOW_MULTIPLE).
+SETTLED_SUB_WINDOW_MULTIPLE = 4
+
+#: The group of the cases' rate members (one sequence per candidate and case with a rate target).
+RATE_GROUP = "rates"
+
 Law = Literal["bending", "paper"]
 Stepping = Literal["fixed", "adaptive"]
 
@@ -119,6 +126,17 @@ class Simulation(_Section):
     # or "fixed" (every step dt: the paper's method, and the reference)
     stepping: Stepping = "adaptive"
     max_step: float = Field(DEFAULT_MAX_STEP, gt=0, allow_inf_nan=False)  # s, see solver.DEFAULT_MAX_STEP
+    # s: the first horizon of the rate members (the envelope's points and the cases' rate
+    # members, which stop at their first onset): their rates are read over the late half of it
+    # (pipeline/analysis/rates/settled.py). None: t_end
+    rate_horizon: float | None = Field(None, gt=0, allow_inf_nan=False)
+    # s: the longest: a rate member's horizon doubles from rate_horizon while the late half of its
+    # run disagrees with the quarter before (its members continued). None: rate_horizon
+    max_rate_horizon: float | None = Field(None, gt=0, allow_inf_nan=False)
+    # s: the shortest horizon a rate is read at: where most members touch before the late half of
+    # rate_horizon, the same members are read at a half, a quarter, ... of it, down to this
+    # (pipeline/analysis/rates/settled.py, longest_view). None: rate_horizon
+    min_rate_horizon: float | None = Field(None, gt=0, allow_inf_nan=False)
 
     @field_validator("max_step")
     @classmethod
@@ -154,10 +172,65 @@ class Simulation(_Section):
                              f"compares at least {MIN_SUB_WINDOWS} sub-windows, got {value}")
         return value
 
+    @model_validator(mode="after")
+    def _rate_horizons(self):
+        if self.rate_horizon is None and self.max_rate_horizon is None and self.min_rate_horizon is None:
+            return self
+        from ..model.solver import MAX_SUB_WINDOWS
+
+        length = self.sub_window_length
+        first = self.rate_horizon if self.rate_horizon is not None else self.t_end
+        name = "rate_horizon" if self.rate_horizon is not None else "t_end"
+        shortest = self.min_rate_horizon if self.min_rate_horizon is not None else first
+        quarters = shortest / (SETTLED_SUB_WINDOW_MULTIPLE * length)
+        if abs(quarters - round(quarters)) > 1e-9 * max(1.0, quarters) or round(quarters) < 1:
+            which = "min_rate_horizon" if self.min_rate_horizon is not None else name
+            raise ValueError(f"{which} = {shortest:g} s must be a whole number of {SETTLED_SUB_WINDOW_MULTIPLE} "
+                             f"sub-windows ({SETTLED_SUB_WINDOW_MULTIPLE} x {length:g} s), so that the quarter and "
+                             "the half of each rate horizon fall on sub-window boundaries")
+        longest = self.max_rate_horizon if self.max_rate_horizon is not None else first
+        for low, high, words in ((shortest, first, f"{name} = {first:g} s must be min_rate_horizon = {shortest:g} s"),
+                                 (first, longest, f"max_rate_horizon = {longest:g} s must be {name} = {first:g} s")):
+            doublings = math.log2(high / low)
+            if high < low or abs(doublings - round(doublings)) > 1e-9:
+                raise ValueError(f"{words} times a power of two (the horizons double): "
+                                 f"{', '.join(f'{low * 2 ** k:g}' for k in range(4))}, ...")
+        if longest / length > MAX_SUB_WINDOWS + 1e-9:
+            raise ValueError(f"max_rate_horizon = {longest:g} s holds {longest / length:g} sub-windows of {length:g} s: "
+                             f"at most {MAX_SUB_WINDOWS}")
+        return self
+
     @property
     def window_start(self) -> float | None:
         """The start of the *_after_burn_in window in s (None: the solver's default)."""
         return None if self.burn_in == "auto" else float(self.burn_in)
+
+    @property
+    def sub_window_length(self) -> float:
+        """The length of a sub-window, s (t_end / sub_windows; every horizon keeps it)."""
+        return float(self.t_end) / int(self.sub_windows)
+
+    def rate_horizons(self) -> tuple[float, ...]:
+        """The horizons of the rate members, s: min_rate_horizon doubled up to max_rate_horizon
+        (the members start at rate_horizon, :meth:`first_rate_level`; None of the three: t_end)."""
+        first = float(self.rate_horizon if self.rate_horizon is not None else self.t_end)
+        shortest = float(self.min_rate_horizon if self.min_rate_horizon is not None else first)
+        longest = float(self.max_rate_horizon if self.max_rate_horizon is not None else first)
+        levels = [shortest]
+        while 2 * levels[-1] <= longest * (1 + 1e-12):
+            levels.append(2 * levels[-1])
+        return tuple(levels)
+
+    def first_rate_level(self) -> int:
+        """The index in :meth:`rate_horizons` of the horizon every rate member starts at."""
+        first = float(self.rate_horizon if self.rate_horizon is not None else self.t_end)
+        return int(np.argmin([abs(h - first) for h in self.rate_horizons()]))
+
+    def reported_sub_windows(self, rate_members: bool) -> int:
+        """The sub-window columns of every results part: those of the longest horizon any
+        member may run to (the rate horizons' when the study has rate members)."""
+        longest = max(float(self.t_end), self.rate_horizons()[-1]) if rate_members else float(self.t_end)
+        return int(round(longest / self.sub_window_length))
 
 
 #: The schedulers bha knows by name; anything else must be a dask scheduler address.
@@ -472,6 +545,13 @@ class Envelope(_Section):
     # kernel stops the member there (after the burn-in) and its lane takes the next member; what
     # the rest of the run would give (r_max, shares, impacts after the onset) is missing
     rates_only: bool = False
+    # a rate target's edges (pipeline/analysis/envelope/rate_envelope.py): the half-width, rpm, to
+    # which each edge's interval is refined by adding members beside it, the most members a speed
+    # may take for it (default four times max_replicates), and the onsets whose edges are read
+    # (default the target's event)
+    edge_resolution: float = Field(0.5, gt=0, allow_inf_nan=False)
+    edge_max_replicates: int | None = Field(None, ge=1)
+    edge_events: _items(StrictStr, min_length=1) | None = None
 
     @field_validator("event")
     @classmethod
@@ -518,10 +598,48 @@ class Envelope(_Section):
                 raise ValueError(f"{key} is an axis of the envelope, not a fixed value")
         return value
 
+    @field_validator("edge_events")
+    @classmethod
+    def _onsets(cls, value):
+        from ..reference.vocabulary import ONSET_EVENTS
+
+        for name in value:
+            if name not in ONSET_EVENTS:
+                raise ValueError(f"'{name}' is not an onset the members record (an edge is where the rate of an "
+                                 f"onset crosses the target): {', '.join(ONSET_EVENTS)}"
+                                 f"{_suggest(name, list(ONSET_EVENTS))}")
+        return _distinct(value, "edge_events")
+
+    @property
+    def is_rate(self) -> bool:
+        return isinstance(self.target, RateTarget)
+
+    @property
+    def edge_budget(self) -> int:
+        """The most members one speed takes (its first looks' and its edge's)."""
+        return self.edge_max_replicates if self.edge_max_replicates is not None else 4 * self.max_replicates
+
+    def onsets(self) -> tuple[str, ...]:
+        """The onsets whose edges are read (a rate target's)."""
+        return self.edge_events if self.edge_events is not None else (self.target.event,)
+
+    def retires_at(self) -> str:
+        """The onset a member stops at with rates_only: the target's, or sustained backward whirl
+        when an edge of it is read (a whirl on the wall comes after a contact, so both onsets are
+        whole by then)."""
+        return "backward_whirl" if "backward_whirl" in self.onsets() else self.target.event
+
     @model_validator(mode="after")
     def _batch_fits(self):
         if self.batch > self.max_replicates:
             raise ValueError(f"batch = {self.batch} must not exceed max_replicates = {self.max_replicates}")
+        edge_keys = sorted({"edge_resolution", "edge_max_replicates", "edge_events"} & self.model_fields_set)
+        if edge_keys and not isinstance(self.target, RateTarget):
+            raise ValueError(f"{', '.join(edge_keys)}: edges are read for a rate target {{event, rate_per_hour}}, "
+                             "this envelope's target is a probability")
+        if self.edge_budget < self.max_replicates:
+            raise ValueError(f"edge_max_replicates = {self.edge_budget} is smaller than the first looks' "
+                             f"max_replicates = {self.max_replicates}: a speed's edge budget holds its first looks")
         if self.rates_only and not isinstance(self.target, RateTarget):
             raise ValueError("rates_only: true needs a rate target {event, rate_per_hour}: a probability target "
                              "reads the whole window of every member")
@@ -774,6 +892,11 @@ class Study(_Section):
         if self.envelope is not None and self.envelope.rates_only and self.simulation.stepping != "adaptive":
             raise ValueError("envelope.rates_only: true needs simulation.stepping: adaptive (the fixed kernel runs "
                              "every member of a block to t_end)")
+        if self.rate_cases() and self.simulation.stepping != "adaptive":
+            raise ValueError(f"the rate targets of {', '.join(self.rate_cases())} (relative_half_width) run rate "
+                             "members that stop at their first onset: they need simulation.stepping: adaptive")
+        if self.has_rate_members:
+            self._check_rate_horizon()
         if self.candidates is not None and not (self.scenarios.cases or self.envelope):
             raise ValueError("candidates are compared on scenarios.cases and the envelope: give at least one")
         seen: dict[str, str] = {}
@@ -789,11 +912,59 @@ class Study(_Section):
 
     def retire_at(self) -> dict[str, str]:
         """{design group: the onset its members retire at} (:class:`pipeline.model.RunSettings`'s
-        ``retire_at``): the envelope's points with ``envelope.rates_only``; every other group runs
-        its members to t_end."""
+        ``retire_at``): the envelope's points with ``envelope.rates_only``, and the cases' rate
+        members, which retire at sustained backward whirl (their contact and whirl onsets are both
+        whole then); every other group runs its members to t_end."""
+        retire = {}
         if self.envelope is not None and self.envelope.rates_only:
-            return {ENVELOPE_GROUP: self.envelope.target.event}
-        return {}
+            retire[ENVELOPE_GROUP] = self.envelope.retires_at()
+        if self.rate_cases():
+            retire[RATE_GROUP] = "backward_whirl"
+        return retire
+
+    def rate_cases(self) -> list[str]:
+        """The cases whose onset rates are sampled on rate members (a precision with
+        ``relative_half_width``)."""
+        return [name for name, case in self.scenarios.cases.items()
+                if (case.precision or self.scenarios.precision) is not None
+                and (case.precision or self.scenarios.precision).relative_half_width is not None]
+
+    @property
+    def has_rate_members(self) -> bool:
+        """Whether some members are rate members: a rate-target envelope's points or a case's rate
+        members (their horizons are :meth:`Simulation.rate_horizons`)."""
+        return bool(self.rate_cases()) or (self.envelope is not None and self.envelope.is_rate)
+
+    def rate_groups(self) -> set[str]:
+        """The design groups of the rate members."""
+        groups = {RATE_GROUP} if self.rate_cases() else set()
+        if self.envelope is not None and self.envelope.is_rate:
+            groups.add(ENVELOPE_GROUP)
+        return groups
+
+    def _check_rate_horizon(self) -> None:
+        """The first rate horizon splits into quarters of whole sub-windows, and an envelope's edge
+        resolution is one its budget can reach."""
+        simulation = self.simulation
+        shortest, first = simulation.rate_horizons()[0], simulation.rate_horizons()[simulation.first_rate_level()]
+        quarters = shortest / (SETTLED_SUB_WINDOW_MULTIPLE * simulation.sub_window_length)
+        if abs(quarters - round(quarters)) > 1e-9 * max(1.0, quarters) or round(quarters) < 1:
+            key = "simulation.rate_horizon" if simulation.rate_horizon is not None else "simulation.t_end"
+            raise ValueError(f"{key} = {shortest:g} s, the shortest horizon of the rate members, must be a whole number of "
+                             f"{SETTLED_SUB_WINDOW_MULTIPLE} sub-windows ({SETTLED_SUB_WINDOW_MULTIPLE} x "
+                             f"{simulation.sub_window_length:g} s): the rates are read over its late half and "
+                             "checked against the quarter before")
+        envelope = self.envelope
+        if envelope is not None and envelope.is_rate:
+            from ..analysis.envelope.edges import finest_half_width
+
+            finest = finest_half_width(envelope.edge_budget, first, envelope.target.rate_per_hour,
+                                       self.analysis.confidence)
+            if envelope.edge_resolution < finest:
+                raise ValueError(f"envelope.edge_resolution = {envelope.edge_resolution:g} rpm is finer than "
+                                 f"{envelope.edge_budget} members a speed can give at {first:g} s: about "
+                                 f"+-{finest:.2g} rpm even at the steepest edge; raise envelope.edge_max_replicates "
+                                 "or ask for a coarser resolution")
 
     def expanded_scenarios(self) -> list[ScenarioSpec]:
         """Every scenario of the study: the named cases, then sweeps, grids and the audit.
@@ -814,12 +985,24 @@ class Study(_Section):
             prefix = f"{candidate}/" if candidate else ""
             for name, case in self.scenarios.cases.items():
                 precision = case.precision or self.scenarios.precision
+                # full runs: to the window target (half_width) or M; a rate target is sampled on
+                # rate members of their own (below)
+                window = (precision.model_copy(update={"relative_half_width": None})
+                          if precision is not None and precision.half_width is not None else None)
                 # the seed name is the case's, whatever the candidate: common random numbers
                 specs.append(ScenarioSpec(
                     prefix + name, case.medium, {**design, **case.set},
-                    precision.max_replicates if precision else M, self.simulation.record_per_scenario, dt, name,
-                    candidate=candidate, sequence=f"precision/{prefix}{name}" if precision else "",
-                    precision=precision, rare_event=case.rare_event))
+                    window.max_replicates if window else M, self.simulation.record_per_scenario, dt, name,
+                    candidate=candidate, sequence=f"precision/{prefix}{name}" if window else "",
+                    precision=window, rare_event=case.rare_event))
+                if precision is not None and precision.relative_half_width is not None:
+                    # members that stop at their first sustained backward whirl (after a contact),
+                    # run to a horizon where both onset rates have settled: the verdicts' rates
+                    rates = precision.model_copy(update={"half_width": None})
+                    specs.append(ScenarioSpec(
+                        f"{RATE_GROUP}/{prefix}{name}", case.medium, {**design, **case.set}, precision.max_replicates,
+                        0, dt, name, RATE_GROUP, candidate=candidate, sequence=f"{RATE_GROUP}/{prefix}{name}",
+                        precision=rates))
         for group, sweep in self.sweeps.items():
             short = sweep.axis.parameter.split(".")[-1]
             for medium in sweep.media:
@@ -864,7 +1047,7 @@ class Study(_Section):
                         specs.append(ScenarioSpec(
                             f"envelope/{prefix}wob={wob:g}/rpm={rpm:g}", envelope.medium,
                             {**design, **envelope.set, "operation.rpm": float(rpm), "operation.weight_on_bit": wob},
-                            envelope.max_replicates, 0, dt,
+                            envelope.edge_budget if envelope.is_rate else envelope.max_replicates, 0, dt,
                             # one sequence per weight on bit for every candidate and speed: the
                             # search compares neighbouring speeds and candidates on the same dice
                             f"envelope/wob={wob:g}", ENVELOPE_GROUP, "operation.rpm", float(rpm),

@@ -44,8 +44,10 @@ import pandas as pd
 from scipy import stats
 
 from ...model.solver import RunSettings, sub_window_column
+from ...reference.vocabulary import ONSET_EVENTS
 from ...study.schema import ENVELOPE_GROUP, MIN_SUB_WINDOWS
 from . import hazard
+from .settled import SettledRate, longest_view, settled_rate
 from ..probabilities import status_is
 
 #: Significance level of every stationarity check: a run is called stationary after a boundary
@@ -55,8 +57,8 @@ STATIONARITY_ALPHA = 0.05
 #: The first events a rate is reported for, with the kernel's sub-window column of their first
 #: state and the words of a table.
 FIRST_EVENTS = {
-    "contact": ("first_contact_time", "wall contact (r > c_0)"),
-    "backward_whirl": ("first_backward_whirl_time", "sustained backward whirl (a backward run of 2 s that touched the wall)"),
+    "contact": ("first_contact_time", ONSET_EVENTS["contact"]),
+    "backward_whirl": ("first_backward_whirl_time", ONSET_EVENTS["backward_whirl"]),
 }
 
 #: The recurrent quantities: per-member values per second in each sub-window.
@@ -235,6 +237,29 @@ def first_event_rate(study, rows: pd.DataFrame, event: str, confidence: float,
             "sub_windows_tested": row.pop("sub_windows_tested"), "p_stationary": row.pop("p_stationary"),
             "stationary": row.pop("stationary"), "exposure": float(study.operation.exposure)}
     return {**head, **row}, at_risk, shown
+
+
+def onsets_at(rows: pd.DataFrame, event: str, horizon: float, sub_window_length: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Members viewed at ``horizon`` (s, at most their own): (their first occurrences of ``event``
+    in the sub-windows of [0, horizon], (n, K); their observed ends, (n,): the horizon, or the time a
+    member failed before it; the sub-window bounds, (K + 1,)). A member integrated further than
+    ``horizon`` reads exactly as it would have at ``horizon``: its sub-windows before it are those
+    of that run (continuation is exact, pipeline/model/continuation.py), and a failure after it is
+    not one yet."""
+    K = int(round(float(horizon) / float(sub_window_length)))
+    bounds = np.arange(K + 1, dtype=np.float64) * (float(horizon) / K)  # as RunSettings.sub_window_bounds
+    first = first_occurrence(_matrix(rows, FIRST_EVENTS[event][0], K))
+    failure = rows["failure_time"].to_numpy(dtype=np.float64)
+    failed_before = ~status_is(rows["status"], "ok") & (failure <= horizon)
+    end = np.where(failed_before, failure, float(horizon))
+    return first, end, bounds
+
+
+def settled_reading(rows: pd.DataFrame, event: str, horizon: float, sub_window_length: float,
+                    confidence: float) -> "SettledRate":
+    """:func:`pipeline.analysis.rates.settled.settled_rate` of ``rows`` viewed at ``horizon``."""
+    return settled_rate(*onsets_at(rows, event, horizon, sub_window_length), confidence)
 
 
 #: The first columns of a rate row, in the order the rates table has them.
@@ -456,17 +481,94 @@ def _identity(study, name: str, rows: pd.DataFrame, base_params) -> dict:
             "medium": str(rows["medium"].iloc[0])}
 
 
-def rate_tables(study, results: pd.DataFrame, base_params) -> dict[str, pd.DataFrame]:
+def settled_rows(study, rows: pd.DataFrame, horizon: float, path: str, events, confidence: float
+                 ) -> tuple[list[dict], list[dict]]:
+    """The rate rows and survival rows of rate members ``rows`` (the first members of a scenario,
+    in replicate order) read by the settled rule at ``horizon``: each onset of ``events`` over the
+    late half [T/2, T], checked against [T/4, T/2] (:mod:`pipeline.analysis.rates.settled`);
+    ``path`` says how the horizon and the members came about (the row's note)."""
+    length = study.simulation.sub_window_length
+    exposure_hours = float(study.operation.exposure)
+    levels = [h for h in study.simulation.rate_horizons() if h <= horizon * (1 + 1e-12)]
+    rate_rows, survival_rows = [], []
+    for event in events:
+        # read where its rule read it: the longest horizon whose late half keeps a quarter at risk
+        level, _ = longest_view(lambda v, e=event: settled_reading(rows, e, levels[v], length, confidence),
+                                len(levels) - 1, len(rows))
+        first, end, bounds = onsets_at(rows, event, levels[level], length)
+        got = settled_rate(first, end, bounds, confidence)
+        K = len(bounds) - 1
+        row = {"event": event, "members": got.members, "events": got.events, "exposure_hours": got.exposure_hours,
+               "burn_in_s": got.burn_in_s, "t_end_s": got.t_end_s, "sub_windows_tested": K - K // 4,
+               "p_stationary": got.p_settled, "stationary": got.settled, "exposure": exposure_hours}
+        words = FIRST_EVENTS[event][1].split(" (")[0]
+        if got.all_before_burn_in:
+            note = (f"every member had its first {words} before the burn-in at {got.burn_in_s:g} s: the onset is "
+                    "faster than the horizon resolves")
+            row.update(rate_per_hour=math.nan, ci_low=math.nan, ci_high=math.nan, p_exposure=1.0, p_exposure_low=1.0,
+                       p_exposure_high=1.0, mean_time_to_event_hours=math.nan)
+        elif not got.settled:
+            note = (f"not settled by the longest horizon it could be read at, {got.t_end_s:g} s: the hazard "
+                    f"{got.trend_words()} (p = {got.p_settled:.2g})")
+            row.update(rate_per_hour=math.nan, ci_low=math.nan, ci_high=math.nan, p_exposure=math.nan,
+                       p_exposure_low=math.nan, p_exposure_high=math.nan, mean_time_to_event_hours=math.nan)
+        elif not got.exposure_hours > 0:
+            note = "no member-time at risk after the burn-in"
+            row.update(rate_per_hour=math.nan, ci_low=math.nan, ci_high=math.nan, p_exposure=math.nan,
+                       p_exposure_low=math.nan, p_exposure_high=math.nan, mean_time_to_event_hours=math.nan)
+        else:
+            note = ""
+            row.update(rate_per_hour=got.rate_per_hour, ci_low=got.ci_low, ci_high=got.ci_high,
+                       mean_time_to_event_hours=1.0 / got.rate_per_hour if got.rate_per_hour > 0 else math.nan,
+                       **{name: float(hazard.exposure_probability(value, exposure_hours)) for name, value in
+                          (("p_exposure", got.rate_per_hour), ("p_exposure_low", got.ci_low),
+                           ("p_exposure_high", got.ci_high))})
+        row["note"] = "; ".join(text for text in (note, f"settled at {horizon:g} s after: {path}" if path else "")
+                                if text)
+        rate_rows.append(row)
+        start = K // 2
+        free = ~(hazard.first_event_after(first, 0) < bounds[start]) if len(first) else np.zeros(0, dtype=bool)
+        if got.settled:
+            survival_rows.extend(_survival_rows(event, first[free], bounds, end[free], start, row["rate_per_hour"],
+                                                confidence))
+    return rate_rows, survival_rows
+
+
+def rate_tables(study, results: pd.DataFrame, base_params, settled: dict | None = None) -> dict[str, pd.DataFrame]:
     """``rates``, ``stationary_shares`` and ``rate_survival`` of every scenario, and in a design
-    review ``rate_comparison`` (every candidate against the baseline, case by case)."""
+    review ``rate_comparison`` (every candidate against the baseline, case by case).
+
+    ``settled``: {scenario of rate members: (horizon s, members, the scenario whose rows they
+    give, path)} (:func:`pipeline.analysis.review.sequential.settled_views`): those scenarios' onset
+    rates are read by the settled rule from their first ``members`` members at that horizon, and a
+    case's replace the onset rows its full runs would give (its impact rate and time shares stay
+    the full runs')."""
     confidence = study.analysis.confidence
-    members = results[results["kind"].astype(str).isin(["scenario", ENVELOPE_GROUP])]
+    settled = settled or {}
+    members = results[results["kind"].astype(str).isin(["scenario", ENVELOPE_GROUP, "rate"])]
     if not len(members) or sub_window_column(0, "impacts") not in members.columns:
         return {}
     rates, shares, survival = [], [], []
+    read: dict[str, tuple[list[dict], list[dict]]] = {}  # the scenario a rate reading is for -> its rows
     for name, rows in members.groupby("scenario", sort=False, observed=True):
+        if str(name) not in settled:
+            continue
+        horizon, count, shown, path = settled[str(name)]
+        ordered = rows.sort_values("replicate").iloc[:count]
+        events = [e for e in FIRST_EVENTS if measured_when_retired(e, retirement(study, ordered))]
+        read[shown] = settled_rows(study, ordered, horizon, path, events, confidence)
+    for name, rows in members.groupby("scenario", sort=False, observed=True):
+        if str(name) in settled and settled[str(name)][2] != str(name):
+            continue  # a case's rate members: read with the case below
         identity = _identity(study, str(name), rows, base_params)
-        rate_rows, share_rows, survival_rows = scenario_rates(study, rows, confidence)
+        if str(name) in read and str(name) in settled:  # rate members of their own (an envelope point)
+            rate_rows, survival_rows = read[str(name)]
+            share_rows = []
+        else:
+            rate_rows, share_rows, survival_rows = scenario_rates(study, rows, confidence)
+            if str(name) in read:  # a case with rate members: their onset rates, its full runs' others
+                onset_rows, survival_rows = read[str(name)]
+                rate_rows = onset_rows + [row for row in rate_rows if row["event"] not in FIRST_EVENTS]
         rates += [{**identity, **row} for row in rate_rows]
         shares += [{**identity, **row} for row in share_rows]
         # every point's curve: the report shows the cases' and those of the speeds in or near a band

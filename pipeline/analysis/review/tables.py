@@ -4,10 +4,10 @@ precision-sampled scenario stopped.
 
 Contract: :func:`design_review_tables` takes the study, its design and the results the
 sequential rules needed (:mod:`pipeline.analysis.review.sequential`) and returns the tables
-``comparison`` (probabilities), ``comparison_medians``, ``envelope_curve`` and ``envelope_bands``
-(the rpm curve, of rates or of probabilities) or ``envelope`` and ``envelope_points`` (a
-bisection's), and ``precision`` (each only when the study has what it needs). Pure functions of
-tables.
+``comparison`` (probabilities), ``comparison_medians``, ``envelope_curve``, ``envelope_edges``
+(a rate target's) and ``envelope_bands`` (the rpm curve, of rates or of probabilities) or
+``envelope`` and ``envelope_points`` (a bisection's), and ``precision`` (each only when the study
+has what it needs). Pure functions of tables.
 """
 
 from __future__ import annotations
@@ -26,7 +26,8 @@ from .paired import (
 )
 from ..probabilities import event_outcomes, ok_mask
 from ...study.schema import RateTarget
-from ..envelope.rate_curve import CURVE_COLUMNS, PROBABILITY, RATE, RateCurve, curve_columns
+from ..envelope.rate_curve import PROBABILITY, RateCurve, curve_columns
+from ..envelope.rate_envelope import RateEnvelope, ranges
 from .sequential import plan_realizations
 
 #: The events a comparison reports: contact at all, contact after the start-up transient and the
@@ -51,17 +52,32 @@ ENVELOPE_COLUMNS = ["candidate", "weight_on_bit", "rpm_limit", "rpm_low", "rpm_h
                     "realizations", "note"]
 POINT_COLUMNS = ["candidate", "weight_on_bit", "rpm", "replicates", "trials", "successes", "p_hat", "low", "high",
                  "classification", "basis"]
-CURVE_TABLE_COLUMNS = ["candidate", "weight_on_bit", "event", "target_per_hour", *CURVE_COLUMNS]
+#: One row per lattice speed of a rate target's envelope: its settled reading at its horizon (the
+#: interval at the first looks' Bonferroni level, which classified it) and how it was classified.
+CURVE_TABLE_COLUMNS = ["candidate", "weight_on_bit", "event", "target_per_hour", "rpm", "replicates", "horizon_s",
+                       "events", "exposure_hours", "rate_per_hour", "ci_low", "ci_high", "burn_in_s", "p_settled",
+                       "stationary", "classification", "basis", "path"]
 #: The curve table of a probability target: P(event) per lattice speed with its Wilson interval.
 PROBABILITY_CURVE_TABLE_COLUMNS = ["candidate", "weight_on_bit", "event", "target_probability",
                                    *curve_columns(PROBABILITY)]
-#: One row per safe interval or unsafe band of an rpm curve (rpm; bounds None at the lattice's end);
-#: a probability target's table has target_probability in place of target_per_hour.
-BAND_COLUMNS = ["candidate", "weight_on_bit", "event", "target_per_hour", "kind", "rpm_from", "rpm_to",
+#: One row per edge of a rate target's envelope: where the rate crosses the target, with its
+#: interval (pipeline/analysis/envelope/edges.py), and how far its refinement came.
+EDGE_COLUMNS = ["candidate", "weight_on_bit", "event", "target_per_hour", "side", "edge_rpm", "edge_low",
+                "edge_high", "open_low", "open_high", "below", "above", "points", "window", "members", "events",
+                "exposure_hours", "horizon_s", "slope_per_rpm", "lack_of_fit_p", "basis", "status", "consistent",
+                "note"]
+#: One row per safe range or unsafe band of a rate target's envelope: between edges (their
+#: estimates and intervals) or the lattice's ends.
+RANGE_COLUMNS = ["candidate", "weight_on_bit", "event", "target_per_hour", "kind", "rpm_from", "rpm_to", "from_low",
+                 "from_high", "to_low", "to_high", "open_below", "open_above", "certain", "note"]
+#: One row per safe interval or unsafe band of a probability target's curve (rpm; bounds None at the
+#: lattice's end).
+BAND_COLUMNS = ["candidate", "weight_on_bit", "event", "target_probability", "kind", "rpm_from", "rpm_to",
                 "bound_below", "bound_above", "open_below", "open_above", "certain"]
 PRECISION_COLUMNS = ["candidate", "scenario", "events", "half_width_target", "replicates", "max_replicates",
                      "look", "stopped", "achieved_half_width", "rate_events", "relative_half_width_target",
-                     "achieved_relative_half_width", "rate_stopped"]
+                     "rate_members", "rate_max_members", "rate_horizon_s", "achieved_relative_half_width",
+                     "rate_stopped", "rate_path"]
 
 
 def _case_rows(results: pd.DataFrame, candidate: str, case: str) -> pd.DataFrame:
@@ -121,74 +137,141 @@ def comparison_tables(study, results: pd.DataFrame) -> dict[str, pd.DataFrame]:
 
 
 def sequential_tables(study, design: pd.DataFrame, results: pd.DataFrame, plan=None) -> dict[str, pd.DataFrame]:
-    """The envelope (one row per candidate and weight on bit), its evaluated points and the
-    precision table, from the decisions the sequential rules reach on ``results`` (``plan``:
+    """The envelope (its points, and a rate target's edges and ranges; a bisection's limits) and
+    the precision table, from the decisions the sequential rules reach on ``results`` (``plan``:
     those decisions when the caller has them, :meth:`.sequential.ResultsPlan.decided_for`)."""
     plan = plan if plan is not None else plan_realizations(study, design, results)
-    envelope_rows, point_rows, precision_rows, curve_rows, band_rows = [], [], [], [], []
+    envelope_rows, point_rows, curve_rows, band_rows, edge_rows = [], [], [], [], []
+    precision: dict[tuple[str, str], dict] = {}
     for decision in plan.sequences:
-        if decision.kind == "envelope" and isinstance(decision.decision, RateCurve):
+        key = {"candidate": decision.candidate, "weight_on_bit": decision.weight_on_bit}
+        if decision.kind == "envelope" and isinstance(decision.decision, dict):
+            lattice = study.envelope.rpm
+            for event, found in decision.decision.items():
+                head = {**key, "event": event, "target_per_hour": found.target}
+                curve_rows += _curve_rows(head, found)
+                edge_rows += _edge_rows(head, found)
+                band_rows += [{**head, **band} for band in ranges(found, lattice.low, lattice.high)]
+        elif decision.kind == "envelope" and isinstance(decision.decision, RateCurve):
             curve = decision.decision
-            key = {"candidate": decision.candidate, "weight_on_bit": decision.weight_on_bit}
-            target_column = curve.measure.target_column
-            event = study.envelope.target.event if curve.measure == RATE else study.envelope.event
-            curve_rows += [{**key, "event": event, target_column: curve.target, **row}
-                           for row in curve.table().to_dict("records")]
+            head = {**key, "event": study.envelope.event, "target_probability": curve.target}
+            curve_rows += [{**head, **row} for row in curve.table().to_dict("records")]
             for kind, intervals in (("unsafe", curve.bands), ("safe", curve.safe)):
                 for band in intervals:
-                    band_rows.append({**key, "event": event, target_column: curve.target, "kind": kind,
-                                      "rpm_from": band["low"], "rpm_to": band["high"],
+                    band_rows.append({**head, "kind": kind, "rpm_from": band["low"], "rpm_to": band["high"],
                                       "bound_below": band["low_bound"], "bound_above": band["high_bound"],
                                       "open_below": band["open_low"], "open_above": band["open_high"],
                                       "certain": band["certain"]})
         elif decision.kind == "envelope":
             search = decision.decision
-            envelope_rows.append({"candidate": decision.candidate, "weight_on_bit": decision.weight_on_bit,
-                                  "rpm_limit": search.rpm_limit, "rpm_low": search.rpm_low,
+            envelope_rows.append({**key, "rpm_limit": search.rpm_limit, "rpm_low": search.rpm_low,
                                   "rpm_high": search.rpm_high, "target": search.target,
                                   "event": study.envelope.event, "realizations": search.realizations,
                                   "note": search.note})
             for point in search.evaluated:
-                point_rows.append({"candidate": decision.candidate, "weight_on_bit": decision.weight_on_bit,
-                                   "rpm": point.rpm, "replicates": point.replicates, "trials": point.trials,
+                point_rows.append({**key, "rpm": point.rpm, "replicates": point.replicates, "trials": point.trials,
                                    "successes": point.successes, "p_hat": point.p_hat, "low": point.low,
                                    "high": point.high, "classification": point.classification,
                                    "basis": point.basis})
         else:
-            stop = decision.decision
-            spec_name = decision.scenario
-            case = spec_name.split("/", 1)[1] if decision.candidate else spec_name
-            precision = (study.scenarios.cases[case].precision or study.scenarios.precision)
-            rate_stop = decision.rate_decision
-            replicates = max(d.replicates_needed for d in (stop, rate_stop) if d is not None)
-            precision_rows.append({
-                "candidate": decision.candidate, "scenario": case,
-                "events": ", ".join(precision.events) if stop is not None else "",
-                "half_width_target": precision.half_width if stop is not None else math.nan,
-                "replicates": replicates, "max_replicates": precision.max_replicates,
-                "look": max(d.look for d in (stop, rate_stop) if d is not None),
-                "stopped": stop.reason if stop is not None else "",
-                "achieved_half_width": max(stop.half_widths.values()) if stop is not None and stop.half_widths
-                else math.nan,
-                "rate_events": ", ".join(precision.rate_events) if rate_stop is not None else "",
-                "relative_half_width_target": precision.relative_half_width if rate_stop is not None else math.nan,
-                "achieved_relative_half_width": max(rate_stop.half_widths.values())
-                if rate_stop is not None and rate_stop.half_widths else math.nan,
-                "rate_stopped": rate_stop.reason if rate_stop is not None else ""})
+            case = decision.scenario.split("/", 1)[1] if decision.candidate else decision.scenario
+            row = precision.setdefault((decision.candidate, case), _precision_row(study, decision.candidate, case))
+            target = study.scenarios.cases[case].precision or study.scenarios.precision
+            if decision.kind == "precision":
+                stop = decision.decision
+                row.update(events=", ".join(target.events), half_width_target=target.half_width,
+                           replicates=stop.replicates_needed, look=stop.look, stopped=stop.reason,
+                           achieved_half_width=max(stop.half_widths.values()) if stop.half_widths else math.nan)
+            else:
+                rule = decision.decision
+                row.update(rate_events=", ".join(target.rate_events),
+                           relative_half_width_target=target.relative_half_width, rate_members=rule.members,
+                           rate_max_members=target.max_replicates, rate_horizon_s=rule.horizon,
+                           achieved_relative_half_width=max(rule.half_widths.values()) if rule.half_widths
+                           else math.nan, rate_stopped=rule.reason, rate_path=rule.path)
     tables = {}
     if study.envelope is not None and study.envelope.method == "curve":
-        rate = isinstance(study.envelope.target, RateTarget)
-        bands = BAND_COLUMNS if rate else [c.replace("target_per_hour", "target_probability") for c in BAND_COLUMNS]
-        tables["envelope_curve"] = pd.DataFrame(curve_rows, columns=CURVE_TABLE_COLUMNS if rate
-                                                else PROBABILITY_CURVE_TABLE_COLUMNS)
-        tables["envelope_bands"] = pd.DataFrame(band_rows, columns=bands).astype(
-            {"bound_below": float, "bound_above": float})
+        if study.envelope.is_rate:
+            tables["envelope_curve"] = pd.DataFrame(curve_rows, columns=CURVE_TABLE_COLUMNS)
+            tables["envelope_edges"] = pd.DataFrame(_consistency(edge_rows), columns=EDGE_COLUMNS)
+            tables["envelope_bands"] = pd.DataFrame(band_rows, columns=RANGE_COLUMNS)
+        else:
+            tables["envelope_curve"] = pd.DataFrame(curve_rows, columns=PROBABILITY_CURVE_TABLE_COLUMNS)
+            tables["envelope_bands"] = pd.DataFrame(band_rows, columns=BAND_COLUMNS).astype(
+                {"bound_below": float, "bound_above": float})
     elif study.envelope is not None:
         tables["envelope"] = pd.DataFrame(envelope_rows, columns=ENVELOPE_COLUMNS)
         tables["envelope_points"] = pd.DataFrame(point_rows, columns=POINT_COLUMNS)
-    if precision_rows:
-        tables["precision"] = pd.DataFrame(precision_rows, columns=PRECISION_COLUMNS)
+    if precision:
+        tables["precision"] = pd.DataFrame(list(precision.values()), columns=PRECISION_COLUMNS)
     return tables
+
+
+def _precision_row(study, candidate: str, case: str) -> dict:
+    """A case's precision row before its rules fill it: its full runs fixed at M unless a window
+    target samples them."""
+    target = study.scenarios.cases[case].precision or study.scenarios.precision
+    return {"candidate": candidate, "scenario": case, "events": "", "half_width_target": math.nan,
+            "replicates": study.scenarios.replicates, "max_replicates": target.max_replicates, "look": 0,
+            "stopped": "", "achieved_half_width": math.nan, "rate_events": "", "relative_half_width_target": math.nan,
+            "rate_members": 0, "rate_max_members": 0, "rate_horizon_s": math.nan,
+            "achieved_relative_half_width": math.nan, "rate_stopped": "", "rate_path": ""}
+
+
+def _curve_rows(head: dict, found: RateEnvelope) -> list[dict]:
+    rows = []
+    for point in found.points:
+        r = point.reading
+        rows.append({**head, "rpm": point.rpm, "replicates": point.state.members, "horizon_s": point.horizon,
+                     "events": r.events, "exposure_hours": r.exposure_hours, "rate_per_hour": r.rate_per_hour,
+                     "ci_low": r.ci_low, "ci_high": r.ci_high, "burn_in_s": r.burn_in_s, "p_settled": r.p_settled,
+                     "stationary": r.settled, "classification": point.classification, "basis": point.basis,
+                     "path": point.path})
+    return rows
+
+
+def _edge_rows(head: dict, found: RateEnvelope) -> list[dict]:
+    points = {p.rpm: p for p in found.points}
+    rows = []
+    for edge in found.edges:
+        fit = edge.fit
+        window = [points[r] for r in edge.window]
+        rows.append({**head, "side": edge.side, "edge_rpm": edge.edge_rpm, "edge_low": edge.edge_low,
+                     "edge_high": edge.edge_high, "open_low": bool(fit.open_low) if fit else True,
+                     "open_high": bool(fit.open_high) if fit else True, "below": edge.below, "above": edge.above,
+                     "points": len(edge.window), "window": ", ".join(f"{r:g}" for r in edge.window),
+                     "members": sum(p.state.members for p in window),
+                     "events": fit.events if fit else 0, "exposure_hours": fit.exposure_hours if fit else 0.0,
+                     "horizon_s": max((p.horizon for p in window), default=math.nan),
+                     "slope_per_rpm": fit.slope_per_rpm if fit else math.nan,
+                     "lack_of_fit_p": fit.lack_of_fit_p if fit else math.nan, "basis": fit.basis if fit else "",
+                     "status": edge.status, "consistent": True, "note": edge.note})
+    return rows
+
+
+def _consistency(rows: list[dict]) -> list[dict]:
+    """Each edge against the same candidate's, onset's and side's edge nearest it at the next
+    lower weight on bit: more weight on bit lowers the bending stiffness and with it the critical
+    speeds, so an edge may stay or move down as the weight rises, not up. An edge whose interval
+    lies wholly above the other's is marked ``consistent = False`` and its note says so."""
+    out = [dict(row) for row in rows]
+    by_key: dict[tuple, list[dict]] = {}
+    for row in out:
+        by_key.setdefault((row["candidate"], row["event"], row["side"]), []).append(row)
+    for group in by_key.values():
+        weights = sorted({row["weight_on_bit"] for row in group})
+        for lower, higher in zip(weights, weights[1:]):
+            before = [row for row in group if row["weight_on_bit"] == lower and math.isfinite(row["edge_rpm"])]
+            for row in (r for r in group if r["weight_on_bit"] == higher and math.isfinite(r["edge_rpm"])):
+                if not before:
+                    continue
+                other = min(before, key=lambda r: abs(r["edge_rpm"] - row["edge_rpm"]))
+                if row["edge_low"] > other["edge_high"]:
+                    row["consistent"] = False
+                    row["note"] += (f"; it lies above the edge at {lower / 1e3:g} kN, {other['edge_rpm']:.1f} "
+                                    f"[{other['edge_low']:.1f}, {other['edge_high']:.1f}] rpm, beyond both intervals: "
+                                    "more weight on bit lowers the stiffness, so the edge should stay or move down")
+    return out
 
 
 def design_review_tables(study, design: pd.DataFrame, results: pd.DataFrame, plan=None) -> dict[str, pd.DataFrame]:

@@ -278,10 +278,15 @@ def _adaptive_observe(L, j, t_end, max_penetration):
     L[A_IN_CONTACT, j] = (1.0 if touching else 0.0) if folded else L[A_IN_CONTACT, j]
     L[A_PREV_X, j] = x if folded else L[A_PREV_X, j]
     L[A_PREV_Y, j] = y if folded else L[A_PREV_Y, j]
-    # retirement at the first onset in the window (RETIRE_*): the member is done at this state
+    # retirement at the first onset in the window (RETIRE_*): the member is done at this state.
+    # At sustained backward whirl only once it has touched the wall in the window (A_FIRST, reset
+    # when the window opens): a whirl that began before the window qualifies on every later state,
+    # and retiring there would lose the window's first contact. A failing state never retires:
+    # the failure is what the member reports.
     code = L[A_RETIRE_EVENT, j]
-    onset = (touching & (code == RETIRE_CONTACT)) | (qualifies & (code == RETIRE_BACKWARD_WHIRL))
-    retires = onset & (L[A_WINDOW_OPEN, j] > 0.0) & (t < t_end)
+    onset = (touching & (code == RETIRE_CONTACT)) | (
+        qualifies & (code == RETIRE_BACKWARD_WHIRL) & (L[A_FIRST, j] >= 0.0))
+    retires = onset & (L[A_WINDOW_OPEN, j] > 0.0) & (t < t_end) & (not fails)
     L[A_RETIRED, j] = t if retires else L[A_RETIRED, j]
     L[A_DONE, j] = 1.0 if retires else L[A_DONE, j]
     return 1 if fails | retires | (active & (t >= t_end)) else 0
