@@ -5,9 +5,9 @@ What it is for: :mod:`pipeline.analysis.envelope.rate_envelope` reads an edge an
 from the lattice speeds around a crossing. Here the members' first onsets are drawn from a known
 hazard, rate(rpm, t) = target exp(slope (rpm - crossing)) g(t), and the rule is replayed on them
 exactly as the simulate and analyze stages replay it on a study's results: the design review's
-lattice (30-60 rpm at 1 rpm), first looks of 16 members up to 64, members run to 1600 s (3200 s
-where a rate has not settled, read at 800, 400 or 200 s where most touch before the late half)
-with 50 s sub-windows, edges refined to +-0.5 rpm with at most 256 members a speed, target 1 per
+lattice (30-60 rpm at 1 rpm), first looks of 16 members up to 64, members run to 1600 s (3200 and
+6400 s where a rate has not settled, read at 800 or 400 s where most touch before the late half)
+with 100 s sub-windows, edges refined to +-0.5 rpm with at most 256 members a speed, target 1 per
 hour. ``g`` is 1 (a settled hazard) or a start-up ramp from 0 at 20 s to 1 at 700 s (a hazard
 still rising for ten minutes, as at the design review's edges). The crossing of each seed is
 drawn uniformly in [41, 42) rpm, so that it falls anywhere between two lattice speeds. One
@@ -32,8 +32,8 @@ from pipeline.analysis.rates.settled import settled_rate
 SECONDS_PER_HOUR = 3600.0
 LATTICE = tuple(float(r) for r in range(30, 61))
 TARGET = 1.0  # per hour
-SUB_WINDOW = 50.0  # s
-HORIZONS = horizon_levels(200.0, 3200.0)
+SUB_WINDOW = 100.0  # s
+HORIZONS = horizon_levels(400.0, 6400.0)
 FIRST_LEVEL = HORIZONS.index(1600.0)
 STUDY = dict(batch=16, max_replicates=64, edge_resolution=0.5, edge_max_replicates=256)
 #: The start-up ramps: g(t), the share of the settled hazard at t (s).
@@ -46,7 +46,7 @@ SLOPES = (0.7, 1.0, 1.2)
 
 def onset_times(rng: np.random.Generator, members: int, t_max: float, rate_per_hour) -> np.ndarray:
     """(members,) first onsets, s, of the hazard ``rate_per_hour(t)`` (NaN after ``t_max``), by
-    inverting the cumulative hazard on a grid of 0.08 s (at 3200 s): far finer than a sub-window."""
+    inverting the cumulative hazard on a grid of 0.16 s (at 6400 s): far finer than a sub-window."""
     grid = np.linspace(0.0, t_max, 40001)
     h = rate_per_hour(grid) / SECONDS_PER_HOUR
     cumulative = np.concatenate([[0.0], np.cumsum((h[1:] + h[:-1]) / 2 * np.diff(grid))])

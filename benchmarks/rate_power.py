@@ -17,7 +17,8 @@ analyze stage's own procedures:
 2. :func:`pipeline.analysis.rates.precision.settled_precision`, the settled rule of the rate
    members (the design review's cases and envelope points): members run to 1600 s, the rate read
    over the late half and checked against the quarter before; while they disagree, twice the
-   members once, then 3200 s (:mod:`pipeline.analysis.rates.settled`), on the ramps of an edge:
+   members once, then twice the horizon, up to 6400 s (:mod:`pipeline.analysis.rates.settled`), on
+   the ramps of an edge:
 
    - ``rising to 800 s``: 0 at 20 s rising linearly to 1 per hour at 800 s, flat after (a hazard
      still rising for ten minutes after the start-up, as at the design review's edges);
@@ -91,11 +92,11 @@ SETTLE_HAZARDS = {
     "falling to 250 s": (lambda t: np.where(t < 20.0, 0.0, np.interp(t, [20.0, 250.0], [10.0, 0.8])), 0.8),
     "constant": (lambda t: np.full_like(np.asarray(t, dtype=float), 1.0), 1.0),
 }
-#: The settled rule as the design review runs it: 50 s sub-windows, members to 1600 s, read at
-#: 200-3200 s (configs/design-review.yaml's simulation.min/rate/max_rate_horizon).
-SUB_WINDOW = 50.0
-SETTLE_HORIZONS = (200.0, 400.0, 800.0, 1600.0, 3200.0)
-SETTLE_FIRST = 3
+#: The settled rule as the design review runs it: 100 s sub-windows, members to 1600 s, read at
+#: 400-6400 s (configs/design-review.yaml's simulation.min/rate/max_rate_horizon).
+SUB_WINDOW = 100.0
+SETTLE_HORIZONS = (400.0, 800.0, 1600.0, 3200.0, 6400.0)
+SETTLE_FIRST = 2
 #: The onsets the settled rate's late half holds at the first horizon, at the settled rate.
 ONSETS = (25, 50, 100)
 

@@ -15,18 +15,18 @@ simulation:
   dt: 1.0e-4          # s, the step near the wall (configs/reproduction.yaml audits it)
   burn_in: auto       # the full runs' rates start where the stationarity tests find them stationary;
                       # the window of the *_after_burn_in columns starts at 20 s
-  sub_windows: 12     # 50 s sub-windows: the rate tests compare them. At 45 rpm and f = 1 Hz the
+  sub_windows: 6      # 100 s sub-windows: the rate tests compare them. At 45 rpm and f = 1 Hz the
                       # contact hazard beats with the 4 s period of 1 Hz - 0.75 Hz, so a sub-window
-                      # must hold several beats or the beat reads as a trend
+                      # must hold many beats or the beat reads as a trend
   # the rate members (the envelope's speeds, the cases' rate members) run to 1600 s: their rates
   # are read over [800, 1600] s and checked against [400, 800] s; while the two disagree, twice
-  # the members, then 3200 s (their members run again); where most members touch before the
-  # late half, the same members are read at 800, 400 or 200 s (pipeline/analysis/rates/settled.py).
-  # Near the edges the hazard still rises for 600-800 s after the start-up, which a late half from
-  # 800 s leaves behind (docs/guide/rates.md)
+  # the members, then twice the horizon, up to 6400 s (64 sub-windows; their members run again);
+  # where most members touch before the late half, the same members are read at 800 or 400 s
+  # (pipeline/analysis/rates/settled.py). Near the edges the hazard rises for 600-800 s after the
+  # start-up, and at some speeds for an hour (docs/guide/rates.md)
   rate_horizon: 1600.0
-  min_rate_horizon: 200.0
-  max_rate_horizon: 3200.0
+  min_rate_horizon: 400.0
+  max_rate_horizon: 6400.0
   max_penetration: 2.0e-3
   stepping: adaptive
   max_step: 5.0e-3

@@ -20,6 +20,7 @@ import math
 
 import pandas as pd
 
+from .envelope.rate_envelope import edge_words, range_words
 from ..reference.vocabulary import (
     EVENTS,
     HEADLINE_EVENTS,
@@ -380,10 +381,14 @@ def _bands(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
     if bands is None or bands.empty:
         return []
     out = []
+    edged = "to_low" in bands  # a rate target's ranges end at edges with intervals
     for (candidate, wob), rows in bands.groupby(["candidate", "weight_on_bit"], sort=False):
         def spans(kind):
             parts = []
             for row in rows[rows["kind"] == kind].sort_values("rpm_from").itertuples():
+                if edged:
+                    parts.append(range_words(row) + (f" ({row.note})" if row.note else ""))
+                    continue
                 span = f"{row.rpm_from:g}" if row.rpm_from == row.rpm_to else f"{row.rpm_from:g}-{row.rpm_to:g}"
                 parts.append(span + (" (open)" if row.open_below or row.open_above else ""))
             return ", ".join(parts) or "none"
@@ -395,6 +400,15 @@ def _bands(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
             criterion = f"{EVENTS[event].short if event in EVENTS else event} <= {rows['target_probability'].iloc[0]:g}"
         out.append(("envelope", "finding", f"{name}{wob / 1e3:g} kN: safe ({criterion}) "
                     f"at {spans('safe')} rpm; not safe at {spans('unsafe')} rpm."))
+    edges = tables.get("envelope_edges")
+    if edges is not None and not edges.empty:
+        for row in edges[~edges["consistent"].astype(bool)].itertuples():
+            out.append(("envelope", "warning", f"{row.candidate or 'the design'}'s {row.side} edge at "
+                        f"{row.weight_on_bit / 1e3:g} kN, {edge_words(row.edge_rpm, row.edge_low, row.edge_high)} rpm: "
+                        f"{row.note.rsplit('; ', 1)[-1]}."))
+        for row in edges[edges["status"] != "resolved"].itertuples():
+            out.append(("envelope", "note", f"{row.candidate or 'the design'} at {row.weight_on_bit / 1e3:g} kN: edge "
+                        f"{edge_words(row.edge_rpm, row.edge_low, row.edge_high)} rpm, {row.status}: {row.note}."))
     return out
 
 

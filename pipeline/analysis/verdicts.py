@@ -75,7 +75,7 @@ def verdict_table(rates: pd.DataFrame, comparison: pd.DataFrame | None, baseline
         other = compared.get((r.candidate, r.case, r.event))
         if other is not None:
             row.update(ratio=other.ratio, ratio_low=other.ci_low, ratio_high=other.ci_high, verdict=other.verdict,
-                       note=other.note or r.note)
+                       note="; ".join(text for text in (other.note, r.note) if text))
         rows.append(row)
     return pd.DataFrame(rows, columns=VERDICT_COLUMNS)
 

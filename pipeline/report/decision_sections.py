@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.patches import Circle, Rectangle
 
+from ..analysis.envelope.rate_envelope import range_words
 from ..reference.vocabulary import DASH
 from .cells import HtmlTable, embed_figure, is_missing, labelled, table
 from .style import figure_style
@@ -126,6 +127,10 @@ def verdict_cell(row) -> list[Any]:
     else:
         ratio = f"\u00d7{row.ratio:.3g} [{row.ratio_low:.3g}, {row.ratio_high:.3g}]: {row.verdict}"
     lines = [rate, ratio]
+    path = str(row.note).split("settled at ", 1)
+    if len(path) == 2 and " s after: " in path[1]:  # the rate's horizon and members came about by a path: say which
+        horizon, why = path[1].split(" s after: ", 1)
+        lines.append(labelled(f"settled at {horizon} s", f"settled at {horizon} s after: {why}"))
     if not is_missing(row.p_exposure):
         lines.append(f"P({row.exposure:g} h) {row.p_exposure:.2f} [{row.p_exposure_low:.2f}, "
                      f"{row.p_exposure_high:.2f}]")
@@ -151,6 +156,9 @@ def verdict_html(verdicts: pd.DataFrame, event: str = DECISION_EVENT) -> HtmlTab
 def _spans(rows: pd.DataFrame, kind: str) -> str:
     parts = []
     for row in rows[rows["kind"] == kind].sort_values("rpm_from").itertuples():
+        if hasattr(row, "to_low"):  # a rate target's: each end an edge with its interval
+            parts.append(range_words(row) + (f" ({row.note})" if row.note else ""))
+            continue
         span = f"{row.rpm_from:g}" if row.rpm_from == row.rpm_to else f"{row.rpm_from:g}-{row.rpm_to:g}"
         # a band the looks could not decide is classified by its estimate: say so
         parts.append(span if getattr(row, "certain", True) else f"{span} (by estimate)")
@@ -173,13 +181,22 @@ def window_words(rates: pd.DataFrame | None, settings: Mapping[str, Any]) -> str
         burn = float(settings.get("burn_in", float("nan")))
         return (f"Probabilities count events in the {t_end - burn:g} s after a {burn:g} s start-up of each "
                 f"{t_end:g} s run: a share of short runs, not a rate per hour of drilling.")
-    burn = rates["burn_in_s"].astype(float)
     exposure = float(rates["exposure"].iloc[0])
-    span = f"{burn.min():g} s" if burn.min() == burn.max() else f"{burn.min():g}-{burn.max():g} s"
+    shown = rates[(rates["case"] != "envelope") & (rates["event"] == "contact")]
+    shown = shown if len(shown) else rates
+    burn, horizon = shown["burn_in_s"].astype(float), shown["t_end_s"].astype(float)
+
+    def spread(values) -> str:
+        return f"{values.min():g} s" if values.min() == values.max() else f"{values.min():g}-{values.max():g} s"
+
+    chance = (f"P({exposure:g} h) = 1 - exp(-rate x {exposure:g} h) is the chance of at least one contact in "
+              f"{exposure:g} h of drilling at that point while the rate holds.")
+    if (horizon != t_end).any():  # rate members: read where the hazard has settled
+        return (f"Rates count first wall contacts per hour of drilling over the late half of each case's horizon "
+                f"({spread(horizon)}; from {spread(burn)}), where the hazard has settled: it is checked against the "
+                "quarter before, and a case whose two disagree gets more members, then twice the horizon. " + chance)
     return (f"Rates count first wall contacts per hour of drilling in each {t_end:g} s run after a start-up "
-            f"transient that the stationarity tests remove ({span}); P({exposure:g} h) = 1 - exp(-rate x "
-            f"{exposure:g} h) is the chance of at least one contact in {exposure:g} h of drilling at that point "
-            "while the rate holds.")
+            f"transient that the stationarity tests remove ({spread(burn)}); " + chance)
 
 
 def bha_schematic(designs: pd.DataFrame):

@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from ..analysis.envelope.rate_envelope import range_words
 from ..reference.vocabulary import DASH, EVENTS
 from .cells import HtmlTable, embed_figure, is_missing, labelled, num, table
 from .review_sections import VERDICT_COLOURS
@@ -170,8 +171,14 @@ def _near_band_survival(survival: pd.DataFrame | None, bands: pd.DataFrame | Non
     keep = np.zeros(len(points), dtype=bool)
     rpm, wob, candidate = (points[c].to_numpy() for c in ("rpm", "weight_on_bit", "candidate"))
     for band in unsafe.itertuples():
-        edges = (band.rpm_from - step, band.rpm_from, band.rpm_to, band.rpm_to + step)
-        near = np.any([np.isclose(rpm, edge, rtol=0, atol=1e-9 + 1e-3 * step) for edge in edges], axis=0)
+        if hasattr(band, "to_low"):  # a rate target's band ends at edges: the speeds on both sides of each
+            ends = [x for x, is_open in ((band.rpm_from, band.open_below), (band.rpm_to, band.open_above))
+                    if not is_open]
+            near = np.any([np.abs(rpm - x) < step * (1 + 1e-9) for x in ends], axis=0) if ends else \
+                np.zeros(len(rpm), dtype=bool)
+        else:
+            edges = (band.rpm_from - step, band.rpm_from, band.rpm_to, band.rpm_to + step)
+            near = np.any([np.isclose(rpm, edge, rtol=0, atol=1e-9 + 1e-3 * step) for edge in edges], axis=0)
         keep |= (candidate == band.candidate) & (wob == band.weight_on_bit) & near
     near = points[keep].sort_values(["weight_on_bit", "rpm"], kind="stable").copy()
     if near.empty:
@@ -215,6 +222,7 @@ def rpm_curve_figure(curve: pd.DataFrame, bands: pd.DataFrame | None, operating_
         step = float(np.min(np.diff(np.sort(curve["rpm"].unique())))) if curve["rpm"].nunique() > 1 else 1.0
         for ax, wob in zip(axes.flat, wobs):
             here = curve[curve["weight_on_bit"] == wob]
+            colours = {}
             for candidate, rows in here.groupby("candidate", sort=False):
                 rows = rows.sort_values("rpm")
                 rpm = rows["rpm"].to_numpy(dtype=float)
@@ -222,18 +230,30 @@ def rpm_curve_figure(curve: pd.DataFrame, bands: pd.DataFrame | None, operating_
                 low, high = rows["ci_low"].to_numpy(dtype=float), rows["ci_high"].to_numpy(dtype=float)
                 shown = np.where(rate > 0, rate, bottom)
                 line, = ax.plot(rpm, shown, "o-", markersize=3, label=candidate or "design")
-                ax.vlines(rpm, np.maximum(np.nan_to_num(low, nan=bottom), bottom),
-                          np.minimum(np.nan_to_num(high, nan=top), top), color=line.get_color(), alpha=0.45)
+                colours[candidate] = line.get_color()
+                known = np.isfinite(high)  # no bar where no rate could be read (a cross marks it)
+                ax.vlines(rpm[known], np.maximum(np.nan_to_num(low[known], nan=bottom), bottom),
+                          np.minimum(high[known], top), color=line.get_color(), alpha=0.45)
                 missing = ~np.isfinite(rate)
                 ax.plot(rpm[missing], np.full(missing.sum(), top / 1.5), "x", color=line.get_color())
             if bands is not None:
                 unsafe = bands[(bands["weight_on_bit"] == wob) & (bands["kind"] == "unsafe")]
+                edged = "to_low" in bands
                 for band in unsafe.itertuples():
-                    ax.axvspan(band.rpm_from - step / 2, band.rpm_to + step / 2, color="#d62828", alpha=0.07,
-                               linewidth=0)
+                    # a rate target's band runs between edges (their intervals hatched), in its
+                    # candidate's colour; a probability target's covers its lattice speeds
+                    colour = colours.get(band.candidate, "#d62828") if edged else "#d62828"
+                    pad = 0.0 if edged else step / 2
+                    ax.axvspan(band.rpm_from - pad, band.rpm_to + pad, color=colour, alpha=0.06, linewidth=0)
+                    if edged:
+                        for is_open, low, high in ((band.open_below, band.from_low, band.from_high),
+                                                   (band.open_above, band.to_low, band.to_high)):
+                            if not is_open:
+                                ax.axvspan(low, high, facecolor="none", edgecolor=colour, hatch="////",
+                                           alpha=0.5, linewidth=0)
                     for flag, x in ((band.open_below, band.rpm_from), (band.open_above, band.rpm_to)):
                         if flag:
-                            ax.annotate("open", (x, top / 3), fontsize="x-small", ha="center", color="#d62828")
+                            ax.annotate("open", (x, top / 3), fontsize="x-small", ha="center", color=colour)
             ax.axhline(target, color="black", linewidth=0.8, linestyle=":")
             if operating_point and float(operating_point.get("weight_on_bit", math.nan)) == float(wob):
                 ax.axvline(float(operating_point["rpm"]), color="black", linewidth=1.2, label="operating point")
@@ -248,6 +268,13 @@ def rpm_curve_figure(curve: pd.DataFrame, bands: pd.DataFrame | None, operating_
 
 
 def _bands_table(bands: pd.DataFrame) -> HtmlTable:
+    if "to_low" in bands:  # a rate target's: ranges between edges, each with its interval
+        out = HtmlTable(["candidate", "WOB (kN)", "kind", "rpm (each edge with its 95 % interval)", "certain", "note"],
+                        [False, True, False, False, False, False])
+        for row in bands.itertuples():
+            out.add([row.candidate or DASH, f"{row.weight_on_bit / 1e3:g}", row.kind, range_words(row),
+                     num(bool(row.certain)), row.note or DASH], "miss" if row.kind == "unsafe" else "")
+        return out
     out = HtmlTable(["candidate", "WOB (kN)", "kind", "rpm", "bounded by", "certain"],
                     [False, True, False, False, False, False])
     for row in bands.itertuples():
@@ -323,10 +350,12 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
         event = str(curve["event"].iloc[0])
         if value == "rate_per_hour":
             what = (f"The {EVENT_WORDS[event]} rate per hour against rotation speed at every lattice speed of the "
-                    "envelope, with its exact Poisson interval at the look where it was decided (bars; Bonferroni "
-                    "over the looks). A zero rate sits on the axis' floor and a cross marks a point whose rate is not "
-                    "stationary by t_end. ")
-            limit = f"rate is not known to stay at or below the target of {target:g} per hour"
+                    "envelope, read where its hazard has settled (over the late half of the horizon in the "
+                    "envelope's curve table), with its exact Poisson interval at the Bonferroni level of the first "
+                    "looks (bars). A zero rate sits on the axis' floor and a cross marks a speed whose rate did not "
+                    "settle by the longest horizon or whose members all touched before the late half. ")
+            limit = (f"rate lies above the target of {target:g} per hour, between the edges where it crosses it "
+                     "(hatched: each edge's 95 % interval)")
         else:
             what = (f"{_severity_label(curve)} against rotation speed at every lattice speed of the envelope, with "
                     "its Wilson interval at the look where it was decided (bars; Bonferroni over the looks): a "
@@ -335,8 +364,9 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
             limit = f"probability is not known to stay at or below the target of {target:g}"
         section["curve"] = embed_figure(
             lambda: rpm_curve_figure(curve, bands, envelope.get("operating_point")),
-            what + f"Shaded: the rpm bands where a candidate's {limit} (dotted); nothing assumes that risk rises with "
-            "rpm, and 'open' marks a band that reaches the lattice's edge.", _curve_alt(curve, bands))
+            what + f"Shaded: the rpm bands where a candidate's {limit} (dotted line: the target); nothing assumes "
+            "that risk rises with rpm, and 'open' marks a band that reaches the lattice's edge.",
+            _curve_alt(curve, bands))
     if bands is not None:
         section["bands"] = _bands_table(bands)
     return section
@@ -349,7 +379,8 @@ def _curve_alt(curve: pd.DataFrame, bands: pd.DataFrame | None) -> str:
     parts = []
     for (candidate, wob), rows in bands.groupby(["candidate", "weight_on_bit"], sort=False):
         safe = rows[rows["kind"] == "safe"].sort_values("rpm_from")
-        spans = ", ".join(f"{r.rpm_from:g}" if r.rpm_from == r.rpm_to else f"{r.rpm_from:g}-{r.rpm_to:g}"
+        spans = ", ".join(range_words(r) if hasattr(r, "to_low") else
+                          f"{r.rpm_from:g}" if r.rpm_from == r.rpm_to else f"{r.rpm_from:g}-{r.rpm_to:g}"
                           for r in safe.itertuples()) or "none"
         parts.append(f"{candidate or 'design'} at {wob / 1e3:g} kN safe at {spans} rpm")
     return "severity against rotation speed: " + "; ".join(parts)

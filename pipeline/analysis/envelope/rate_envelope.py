@@ -391,7 +391,10 @@ def _beside(edge: Edge) -> tuple[float, ...]:
 
 def _edge(side, below, above, used, left_out, fit, points, resolution, budget, clamped=False) -> Edge:
     words = {RISING: "rises", FALLING: "falls"}[side]
-    missing = "".join(f"; {r:g} rpm left out: {why}" for r, why in left_out)
+    reasons: dict[str, list[str]] = {}
+    for r, why in left_out:
+        reasons.setdefault(why, []).append(f"{r:g}")
+    missing = "".join(f"; {', '.join(speeds)} rpm left out ({why})" for why, speeds in reasons.items())
     if fit is None:
         return Edge(side, below, above, used, left_out, None, NO_FIT,
                     f"the rate {words} through the target between {below:g} and {above:g} rpm; fewer than two "
@@ -403,8 +406,8 @@ def _edge(side, below, above, used, left_out, fit, points, resolution, budget, c
         status, what = OPEN, (f"the interval reaches {fit.edge_low if fit.open_low else fit.edge_high:g} rpm, the "
                               "end of the lattice")
     elif clamped and fit.half_width > resolution and fit.edge_rpm in (fit.rpm[0], fit.rpm[-1]):
-        status, what = BOUNDED, (f"between {fit.edge_low:.3g} and {fit.edge_high:.3g} rpm: the crossing lies beyond the "
-                                 "fitted speeds, next to one with no rate to fit, so more members there cannot narrow it")
+        status, what = BOUNDED, (f"it lies beyond the fitted speeds, before {fit.edge_high if fit.edge_rpm == fit.rpm[-1] else fit.edge_low:g} "
+                                 "rpm, which has no rate to fit: more members cannot narrow it")
     elif fit.half_width <= resolution:
         status, what = RESOLVED, f"+-{fit.half_width:.2f} rpm (asked: +-{resolution:g})"
     elif all(n >= budget for n in members.values()):
@@ -412,11 +415,10 @@ def _edge(side, below, above, used, left_out, fit, points, resolution, budget, c
                                 f"{' and '.join(f'{r:g}' for r in beside)} rpm (asked: +-{resolution:g})")
     else:
         status, what = OPEN, f"+-{fit.half_width:.2f} rpm so far"
-    basis = "the straight log-rate" if fit.basis == "log-linear" else (
-        f"the two speeds beside it (the straight log-rate over {len(used)} speeds did not fit, "
-        f"p = {fit.lack_of_fit_p:.2g})")
-    note = (f"the rate {words} through the target between {below:g} and {above:g} rpm; {what}; from {basis} over "
-            f"{', '.join(f'{r:g}' for r in fit.rpm)} rpm{missing}")
+    basis = (f"a straight log-rate over {', '.join(f'{r:g}' for r in fit.rpm)} rpm" if fit.basis == "log-linear"
+             else f"{fit.rpm[0]:g} and {fit.rpm[-1]:g} rpm alone (a straight log-rate over {len(used)} speeds did not "
+                  f"fit, p = {fit.lack_of_fit_p:.2g})")
+    note = f"{what}; from {basis}{missing}"
     return Edge(side, below, above, used, left_out, fit, status, note)
 
 
@@ -467,3 +469,16 @@ def _rate_words(point: RatePoint) -> str:
         return "no rate"
     return (f"{r.rate_per_hour:.3g} [{r.ci_low:.3g}, {r.ci_high:.3g}] per hour at {point.horizon:g} s"
             + ("" if r.settled else ", still moving"))
+
+
+def edge_words(estimate: float, low: float, high: float) -> str:
+    """An edge in words: its estimate and interval to a tenth of an rpm ("41.4 [41.0, 41.8]")."""
+    return f"{estimate:.1f} [{low:.1f}, {high:.1f}]"
+
+
+def range_words(row) -> str:
+    """A safe range or unsafe band of ``envelope_bands`` (a row with the :func:`ranges` fields) in
+    words: "30 - 41.4 [41.0, 41.8]", each end an edge with its interval or the lattice's end."""
+    start = f"{row.rpm_from:g}" if row.open_below else edge_words(row.rpm_from, row.from_low, row.from_high)
+    end = f"{row.rpm_to:g}" if row.open_above else edge_words(row.rpm_to, row.to_low, row.to_high)
+    return f"{start} - {end}"

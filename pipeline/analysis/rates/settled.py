@@ -177,12 +177,21 @@ MORE_MEMBERS, LONGER_HORIZON, GIVE_UP = "more members", "longer horizon", "not s
 MIN_SHARE_OF_EXPOSURE = 0.5
 
 
+#: A longer horizon than :func:`longest_view`'s first choice is read instead when that choice has
+#: not settled and the longer one has, provided its late half still holds this share of the best
+#: member-time at risk (a hazard still rising at T/4..T/2 is read later, as long as members are
+#: left to read it from).
+MIN_SHARE_LATER = 0.1
+
+
 def longest_view(read, level: int, members: int) -> tuple[int, SettledRate | None]:
-    """(v, the reading at horizon level v): the longest level v <= ``level`` whose late half holds
-    at least :data:`MIN_SHARE_OF_EXPOSURE` of the largest member-time at risk any level <= ``level``
-    gives (level 0 when none holds any). ``read(v)``: the reading of the same ``members`` viewed
-    at level v (a member integrated further reads at a shorter horizon exactly as a run to it
-    would), or None when they are not held; then (level, None)."""
+    """(v, the reading at horizon level v) of a rate whose members ran to level ``level``: the
+    longest level v <= ``level`` whose late half holds at least :data:`MIN_SHARE_OF_EXPOSURE` of
+    the largest member-time at risk any level <= ``level`` gives (level 0 when none holds any);
+    where that reading has not settled, the shortest longer level that has and still holds
+    :data:`MIN_SHARE_LATER` of it. ``read(v)``: the reading of the same ``members`` viewed at
+    level v (a member integrated further reads at a shorter horizon exactly as a run to it would),
+    or None when they are not held; then (level, None)."""
     readings = []
     for v in range(level, -1, -1):
         got = read(v)
@@ -192,10 +201,16 @@ def longest_view(read, level: int, members: int) -> tuple[int, SettledRate | Non
         if got.members == members:  # nobody touched before this late half: no shorter one holds more
             break
     best = max(got.exposure_hours for _, got in readings)
+    chosen = readings[-1]
     for v, got in readings:  # longest first
         if best > 0 and got.exposure_hours >= MIN_SHARE_OF_EXPOSURE * best:
-            return v, got
-    return readings[-1]
+            chosen = (v, got)
+            break
+    if not chosen[1].settled:
+        for v, got in reversed(readings):  # shortest first
+            if v > chosen[0] and got.settled and got.exposure_hours >= MIN_SHARE_LATER * best:
+                return v, got
+    return chosen
 
 
 def next_step(members: int, retried: bool, max_members: int, horizon: float, max_horizon: float,
