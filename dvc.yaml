@@ -85,7 +85,9 @@ stages:
         - pipeline/analysis/probabilities.py
         - pipeline/analysis/sobol.py
         - pipeline/analysis/envelope/__init__.py
+        - pipeline/analysis/envelope/edges.py
         - pipeline/analysis/envelope/rate_curve.py
+        - pipeline/analysis/envelope/rate_envelope.py
         - pipeline/analysis/envelope/search.py
         - pipeline/analysis/rates
         - pipeline/analysis/review/__init__.py
@@ -184,7 +186,9 @@ stages:
         - pipeline/analysis/sobol.py
         - pipeline/analysis/summary.py
         - pipeline/analysis/envelope/__init__.py
+        - pipeline/analysis/envelope/edges.py
         - pipeline/analysis/envelope/rate_curve.py
+        - pipeline/analysis/envelope/rate_envelope.py
         - pipeline/analysis/envelope/search.py
         - pipeline/analysis/rates
         - pipeline/analysis/review

@@ -8,7 +8,7 @@ exactly as the simulate and analyze stages replay it on a study's results: the d
 lattice (30-60 rpm at 1 rpm), first looks of 16 members up to 64, members run to 1600 s (3200 and
 6400 s where a rate has not settled, read at 800 or 400 s where most touch before the late half)
 with 100 s sub-windows, edges refined to +-0.5 rpm with at most 256 members a speed, target 1 per
-hour. ``g`` is 1 (a settled hazard) or a start-up ramp from 0 at 20 s to 1 at 700 s (a hazard
+hour. ``g`` is 1 (a settled hazard) or a start-up ramp from 0 at 20 s to 1 at 800 s (a hazard
 still rising for ten minutes, as at the design review's edges). The crossing of each seed is
 drawn uniformly in [41, 42) rpm, so that it falls anywhere between two lattice speeds. One
 ``default_rng(seed)`` per seed and speed: a member's onset is the same at every horizon, as a
@@ -39,7 +39,7 @@ STUDY = dict(batch=16, max_replicates=64, edge_resolution=0.5, edge_max_replicat
 #: The start-up ramps: g(t), the share of the settled hazard at t (s).
 RAMPS = {
     "settled": lambda t: np.where(t < 20.0, 0.0, 1.0),
-    "ramp to 700 s": lambda t: np.interp(t, [20.0, 700.0], [0.0, 1.0]),
+    "ramp to 800 s": lambda t: np.interp(t, [20.0, 800.0], [0.0, 1.0]),
 }
 SLOPES = (0.7, 1.0, 1.2)
 

@@ -110,10 +110,13 @@ def store_of(study_file: str) -> StudyStore:
 
 
 def read_results(study_file: str) -> pd.DataFrame:
-    """The complete, verified results of a study (the store refuses anything else)."""
+    """The complete, verified results of a study (the store refuses anything else); of a
+    sequential design, the realizations its rules needed."""
+    from pipeline.analysis.review.sequential import results_plan
+
     store = store_of(study_file)
     design, meta = store.read_design()
-    return store.read_results(design, meta["design_hash"]).frame
+    return store.read_results(design, meta["design_hash"], results_plan(store.study, design)).frame
 
 
 def data_columns(frame: pd.DataFrame) -> pd.DataFrame:

@@ -241,7 +241,10 @@ def _precision(tables: dict[str, pd.DataFrame], labels: dict[str, str]) -> list[
     relative = (targets["kind"].astype(str) == "rare_event" if "kind" in targets
                 else pd.Series(False, index=targets.index))
     out = _relative_precision(targets[relative], labels)
-    targets = targets[~relative]
+    rates = (targets["kind"].astype(str) == "rate" if "kind" in targets
+             else pd.Series(False, index=targets.index))
+    out += _rate_precision(targets[rates])
+    targets = targets[~relative & ~rates]
     if targets.empty:
         return out
     missed = targets[~targets["meets_target"].astype(bool)]
@@ -255,6 +258,25 @@ def _precision(tables: dict[str, pd.DataFrame], labels: dict[str, str]) -> list[
                    f"{worst['half_width']:.2g}"
                    + (f", about {int(worst['needed_size'])} needed" if not _missing(worst.get("needed_size")) else "")
                    + ".")]
+
+
+def _rate_precision(targets: pd.DataFrame) -> list[tuple[str, str, str]]:
+    """One sentence on the cases' rates, judged by their relative half-width; a rate without an
+    onset is not a miss of it (no relative width describes it), its bound is."""
+    if targets.empty:
+        return []
+    bounded = targets["statement"].astype(str).str.contains("no onset")
+    judged = targets[~bounded]
+    missed = judged[~judged["meets_target"].astype(bool)]
+    target = float(targets["target"].iloc[0])
+    head = (f"{len(judged) - len(missed)} of {len(judged)} case rates with onsets are known to +-{target:.0%} "
+            f"(the verdicts' rates)" + (f"; {int(bounded.sum())} without an onset are bounded above" if bounded.any()
+                                        else ""))
+    if missed.empty:
+        return [("precision", "finding", head + ".")]
+    worst = missed.sort_values("half_width", ascending=False).iloc[0]
+    return [("precision", "warning", f"{head}; the widest: {worst['estimate']}, +-{worst['half_width']:.0%} "
+             f"({worst['statement'].split(' (', 1)[-1].rstrip(')')}).")]
 
 
 def _relative_precision(targets: pd.DataFrame, labels: dict[str, str]) -> list[tuple[str, str, str]]:
@@ -432,8 +454,10 @@ def _scope(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
     targets = tables.get("targets")
     if targets is None or targets.empty or "meets_target" not in targets:
         return []
+    if "kind" in targets:  # the window probabilities and Sobol indices of a small run, not a review's rates
+        targets = targets[targets["kind"].astype(str).isin(["probability", "sobol"])]
     missed = int((~targets["meets_target"].astype(bool)).sum())
-    if 2 * missed <= len(targets):
+    if targets.empty or 2 * missed <= len(targets):
         return []
     sizes = []
     kinds = targets["kind"].astype(str) if "kind" in targets else pd.Series("", index=targets.index)

@@ -77,8 +77,42 @@ def scenarios_table(study) -> pd.DataFrame:
     return frame
 
 
+def rate_target_rows(precision: pd.DataFrame | None, rates: pd.DataFrame | None) -> list[dict]:
+    """One targets row per case whose onset rates are sampled on rate members: its contact rate's
+    relative half-width against the case's relative_half_width (what the verdicts read; a rate
+    without an onset has no relative width and says how far below it is known to lie)."""
+    if precision is None or rates is None or "rate_members" not in precision:
+        return []
+    rows = []
+    for row in precision[precision["rate_members"] > 0].itertuples():
+        scenario = f"{row.candidate}/{row.scenario}" if row.candidate else row.scenario
+        for event in str(row.rate_events).split(", "):
+            rate = rates[(rates["scenario"] == scenario) & (rates["event"] == event)]
+            if rate.empty:
+                continue
+            r = rate.iloc[0]
+            width = float(row.achieved_relative_half_width)
+            meets = bool(width <= row.relative_half_width_target)
+            if r["events"] == 0 and math.isfinite(r["ci_high"]):
+                statement = (f"{int(row.rate_members)} rate members, no onset: the rate is below {r['ci_high']:.2g} "
+                             "per hour, which no relative precision describes")
+            elif math.isfinite(width):
+                statement = (f"{int(row.rate_members)} rate members give a 95 % half-width of {width:.0%} of the rate "
+                             f"{'<=' if meets else '>'} target {row.relative_half_width_target:.0%}"
+                             + ("" if meets else f" ({row.rate_stopped})"))
+            else:
+                statement = f"{int(row.rate_members)} rate members: {r['note'] or row.rate_stopped}"
+            rows.append({"kind": "rate", "scenario": scenario, "event": event,
+                         "estimate": f"{event} rate per hour in {scenario}", "value": float(r["rate_per_hour"]),
+                         "sample_size": int(row.rate_members), "half_width": width,
+                         "target": float(row.relative_half_width_target), "meets_target": meets,
+                         "needed_size": math.nan, "statement": statement})
+    return rows
+
+
 def targets_table(probability_table: pd.DataFrame | None, sobol_table: pd.DataFrame | None, target: float,
-                  confidence: float, rare_events: pd.DataFrame | None = None) -> pd.DataFrame:
+                  confidence: float, rare_events: pd.DataFrame | None = None,
+                  rate_rows: list[dict] | None = None) -> pd.DataFrame:
     """One row per headline estimate: its half-width against the target, the size that would
     meet it and a sentence (:func:`pipeline.analysis.convergence.meets_target`). Sobol rows whose
     quantity is constant or undefined say so instead.
@@ -86,8 +120,12 @@ def targets_table(probability_table: pd.DataFrame | None, sobol_table: pd.DataFr
     A probability that a scenario also estimates by subset simulation (``rare_events``) is judged
     by that estimate's relative precision instead: kind ``rare_event``, ``half_width`` its c.o.v.
     and ``target`` the scenario's ``rare_event.target_cov`` (an absolute half-width of 0.05 says
-    nothing of a probability of 1e-5)."""
-    parts = []
+    nothing of a probability of 1e-5).
+
+    A case whose rates are sampled on rate members (``rate_rows``, :func:`rate_target_rows`) is
+    judged by its rates' relative precision instead: its window probabilities are for reference."""
+    parts = [pd.DataFrame(rate_rows)] if rate_rows else []
+    rated = {row["scenario"] for row in rate_rows or ()}
     rare_keys = set()
     if rare_events is not None and len(rare_events):
         rows = []
@@ -107,7 +145,8 @@ def targets_table(probability_table: pd.DataFrame | None, sobol_table: pd.DataFr
                          "statement": statement})
         parts.append(pd.DataFrame(rows))
     if probability_table is not None and len(probability_table):
-        headline = probability_table[probability_table["event"].isin(HEADLINE_EVENTS)]
+        headline = probability_table[probability_table["event"].isin(HEADLINE_EVENTS)
+                                     & ~probability_table["scenario"].isin(sorted(rated))]
         covered = [(str(a), str(b)) in rare_keys for a, b in zip(headline["scenario"], headline["event"])]
         headline = headline[~np.asarray(covered, dtype=bool)] if len(headline) else headline
         if len(headline):
@@ -288,7 +327,8 @@ def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFra
         tables["verdicts"] = verdicts.verdict_table(tables["rates"], tables.get("rate_comparison"),
                                                     study.candidates.baseline)
     tables["targets"] = targets_table(tables.get("probabilities"), tables.get("sobol"), options.target_half_width,
-                                      options.confidence, tables.get("rare_events"))
+                                      options.confidence, tables.get("rare_events"),
+                                      rate_target_rows(tables.get("precision"), tables.get("rates")))
     tables["conclusions"] = conclusions.conclusions_table(tables)
     known = identity.scenario_identity(study, base_params, study.simulation.t_end - burn_in_used(study.simulation))
     return {name: identity.with_identity(name, table, known) for name, table in tables.items()}
@@ -337,6 +377,13 @@ def metrics(tables: dict[str, pd.DataFrame]) -> dict:
     if "claims" in tables:
         claims = tables["claims"]
         out["claims_agree"] = {law: int((rows.verdict == "agrees").sum()) for law, rows in claims.groupby("law")}
+    edges = tables.get("envelope_edges")
+    if edges is not None and not edges.empty:  # a rate target's edges, each with its interval in the table
+        for (candidate, wob), rows in edges.groupby(["candidate", "weight_on_bit"], sort=False):
+            for k, row in enumerate(rows.sort_values("edge_rpm").itertuples()):
+                if math.isfinite(row.edge_rpm):
+                    name = f"{candidate or 'design'}_wob{wob:g}" + (f"_{k + 1}" if len(rows) > 1 else "")
+                    out.setdefault("edge_rpm", {})[name] = round(float(row.edge_rpm), 2)
     if "envelope" in tables and "rpm_limit" in tables["envelope"]:  # a design review's (not the grid's)
         for row in tables["envelope"].itertuples():
             if math.isfinite(row.rpm_limit):

@@ -74,8 +74,11 @@ def verdict_table(rates: pd.DataFrame, comparison: pd.DataFrame | None, baseline
                "members": r.members, "events": r.events, "note": r.note}
         other = compared.get((r.candidate, r.case, r.event))
         if other is not None:
+            # the comparison's note, or the rate's; and how the rate's horizon came about, when it did
+            path = r.note[r.note.find("settled at "):] if "settled at " in str(r.note) else ""
+            note = other.note or r.note
             row.update(ratio=other.ratio, ratio_low=other.ci_low, ratio_high=other.ci_high, verdict=other.verdict,
-                       note="; ".join(text for text in (other.note, r.note) if text))
+                       note=note if path in note else f"{note}; {path}")
         rows.append(row)
     return pd.DataFrame(rows, columns=VERDICT_COLUMNS)
 

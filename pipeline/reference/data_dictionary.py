@@ -571,9 +571,70 @@ TABLE_COLUMNS: dict[tuple[str, str], Column] = {
     ("precision", "scenario"): _CASE_NOT_SCENARIO,
     ("precision", "events"): Column("", "The events whose Wilson half-width the stopping rule watched, "
                                         "comma-separated ('' without the rule)."),
-    ("precision", "replicates"): Column("", "Replicates the scenario ran to: the stop of the stricter rule."),
+    ("precision", "replicates"): Column("", "Full runs of the case: where the Wilson half-width rule stopped, or "
+                                            "scenarios.replicates without it."),
+    ("precision", "rate_members"): Column("", "Rate members the case's rates read (they stop at their first sustained "
+                                              "backward whirl): where the relative rule stopped."),
+    ("precision", "rate_max_members"): Column("", "The most rate members the case may take (its max_replicates)."),
+    ("precision", "rate_horizon_s"): Column("s", "The horizon the rate members ran to: simulation.rate_horizon, "
+                                                 "doubled while a rate had not settled."),
+    ("precision", "rate_path"): Column("", "How the rate members' number and horizon came about: each time a rate "
+                                           "read 'not settled' (the hazard, the windows compared, the p-value) and "
+                                           "what it got then ('' for the plain looks)."),
     # the envelope of a design review
-    ("envelope_curve", "replicates"): Column("", "Replicates at the speed's final look."),
+    ("envelope_curve", "replicates"): Column("", "Members the speed's rate read: its final look, or the members its "
+                                                 "edge's refinement gave it."),
+    ("envelope_curve", "horizon_s"): Column("s", "The horizon the speed's rate was read at: its late half [T/2, T] "
+                                                 "(a rate target's; the members may have run further)."),
+    ("envelope_curve", "p_settled"): Column("1", "p-value of the check: the late half's onset rate against the "
+                                                 "quarter's before, the exact conditional test."),
+    ("envelope_curve", "path"): Column("", "How the speed's members and horizon came about when its rate read 'not "
+                                           "settled' ('' for the plain looks)."),
+    ("envelope_edges", "weight_on_bit"): Column("N", "The weight on bit of the curve."),
+    ("envelope_edges", "event"): Column("", "The onset whose rate crosses the target (contact, backward_whirl)."),
+    ("envelope_edges", "side"): Column("", "rising (the rate rises through the target as rpm rises: a safe range "
+                                           "ends here) or falling (an unsafe band ends here)."),
+    ("envelope_edges", "edge_rpm"): Column("rpm", "The speed where the onset rate crosses the target: the "
+                                                  "maximum-likelihood crossing of the log-linear Poisson fit."),
+    ("envelope_edges", "edge_low"): Column("rpm", "Lower end of the edge's 95 % profile-likelihood interval (a speed "
+                                                  "beyond the fitted ones that bounds it, or the lattice's end)."),
+    ("envelope_edges", "edge_high"): Column("rpm", "Upper end of the edge's interval."),
+    ("envelope_edges", "open_low"): Column("", "The interval reaches the lattice's low end: the crossing may lie "
+                                               "below it."),
+    ("envelope_edges", "open_high"): Column("", "The interval reaches the lattice's high end."),
+    ("envelope_edges", "below"): Column("rpm", "The speed known on the low side of the target (by its interval) "
+                                               "next to the crossing."),
+    ("envelope_edges", "above"): Column("rpm", "The speed known on the high side of the target next to the crossing."),
+    ("envelope_edges", "points"): Column("", "Speeds fitted."),
+    ("envelope_edges", "window"): Column("rpm", "The speeds fitted, comma-separated."),
+    ("envelope_edges", "members"): Column("", "Members of the fitted speeds, in all."),
+    ("envelope_edges", "events"): Column("", "Onsets in their late halves, in all."),
+    ("envelope_edges", "exposure_hours"): Column("h", "Member-hours at risk in their late halves, in all."),
+    ("envelope_edges", "horizon_s"): Column("s", "The longest horizon a fitted speed's rate was read at."),
+    ("envelope_edges", "slope_per_rpm"): Column("1/rpm", "The fitted slope of the log-rate against rpm."),
+    ("envelope_edges", "lack_of_fit_p"): Column("1", "p-value of the straight log-rate against the fitted speeds "
+                                                     "(deviance, chi-square with speeds - 2 degrees of freedom); NaN "
+                                                     "with two speeds."),
+    ("envelope_edges", "basis"): Column("", "log-linear (one line through the fitted speeds) or two points (the line "
+                                            "did not fit: the two speeds beside the crossing alone)."),
+    ("envelope_edges", "status"): Column("", "resolved (within +-envelope.edge_resolution), budget reached (the "
+                                             "speeds beside it hold envelope.edge_max_replicates), bounded (the "
+                                             "crossing lies next to a speed with no rate to fit: more members cannot "
+                                             "narrow it), open (it reaches the lattice's end) or no fit."),
+    ("envelope_edges", "consistent"): Column("", "False where the edge lies above the same candidate's and side's "
+                                                 "edge at the next lower weight on bit beyond both intervals: more "
+                                                 "weight on bit lowers the stiffness, so an edge can stay or move "
+                                                 "down, not up."),
+    ("envelope_edges", "note"): Column("", "How far the refinement came, what the edge was read from and which "
+                                           "speeds were left out and why."),
+    ("envelope_bands", "from_low"): Column("rpm", "Lower end of the interval of the edge the range starts at (NaN at "
+                                                  "the lattice's end)."),
+    ("envelope_bands", "from_high"): Column("rpm", "Upper end of the interval of the edge the range starts at."),
+    ("envelope_bands", "to_low"): Column("rpm", "Lower end of the interval of the edge the range ends at (NaN at "
+                                                "the lattice's end)."),
+    ("envelope_bands", "to_high"): Column("rpm", "Upper end of the interval of the edge the range ends at."),
+    ("envelope_bands", "note"): Column("", "The speeds inside the range that are undecided or not settled, with "
+                                           "their rates: the range does not break at them."),
     ("envelope_curve", "ci_low"): Column("1/h", "Lower bound of the rate's exact Poisson interval at the "
                                                 "look-corrected level 1 - (1 - confidence) / looks."),
     ("envelope_curve", "ci_high"): Column("1/h", "Upper bound of the rate's exact Poisson interval at the "
@@ -794,25 +855,38 @@ TABLES: dict[str, Table] = {
          "events_candidate", "events_baseline", "verdict", "note")),
     "precision": Table(
         "candidate x case",
-        "Where each precision-sampled scenario stopped and why: the Wilson half-width rule and the relative rate "
-        "rule (the rate_* columns, empty where the study sets no relative_half_width).",
+        "Where each precision-sampled case stopped and why: the full runs' Wilson half-width rule (events .. "
+        "achieved_half_width, empty without it) and the rate members' relative rule at a settled horizon (the "
+        "rate_* columns, empty where the case sets no relative_half_width).",
         ("candidate", "scenario", "events", "half_width_target", "replicates", "max_replicates", "look", "stopped",
-         "achieved_half_width", "rate_events", "relative_half_width_target", "achieved_relative_half_width",
-         "rate_stopped")),
+         "achieved_half_width", "rate_events", "relative_half_width_target", "rate_members", "rate_max_members",
+         "rate_horizon_s", "achieved_relative_half_width", "rate_stopped", "rate_path")),
     "envelope_curve": Table(
         "candidate x weight on bit x lattice rpm",
-        "The severity curve of the envelope: every lattice speed's onset rate and interval at its final look, and "
-        "its classification. With a probability target the rate columns are trials, successes, p_hat, ci_low, "
-        "ci_high and target_probability replaces target_per_hour (the tiny review's in the tests).",
+        "The severity curve of the envelope: every lattice speed's settled onset rate, its interval at the first "
+        "looks' level and its classification (safe, unsafe, undecided, not settled). With a probability target the "
+        "rate columns are trials, successes, p_hat, ci_low, ci_high and target_probability replaces target_per_hour "
+        "(the tiny review's in the tests).",
         ("candidate", "weight_on_bit", "event", "target_per_hour", "target_probability", "rpm", "replicates",
-         "trials", "successes", "p_hat", "events", "exposure_hours", "rate_per_hour", "ci_low", "ci_high",
-         "burn_in_s", "stationary", "classification", "basis")),
+         "horizon_s", "trials", "successes", "p_hat", "events", "exposure_hours", "rate_per_hour", "ci_low", "ci_high",
+         "burn_in_s", "p_settled", "stationary", "classification", "basis", "path")),
+    "envelope_edges": Table(
+        "candidate x weight on bit x event x edge",
+        "Each speed where a rate target's onset rate crosses the target, with its 95 % interval, read from the "
+        "speeds around it by a Poisson regression of their onsets (log-rate linear in rpm, member-hours as offset) "
+        "and refined by members added beside it (pipeline/analysis/envelope/edges.py, rate_envelope.py).",
+        ("candidate", "weight_on_bit", "event", "target_per_hour", "side", "edge_rpm", "edge_low", "edge_high",
+         "open_low", "open_high", "below", "above", "points", "window", "members", "events", "exposure_hours",
+         "horizon_s", "slope_per_rpm", "lack_of_fit_p", "basis", "status", "consistent", "note")),
     "envelope_bands": Table(
         "candidate x weight on bit x band",
-        "The safe rpm intervals and unsafe bands of each curve, with the lattice speeds that bound them and whether "
-        "they are open at the lattice's end (target_probability replaces target_per_hour for a probability target).",
+        "The safe rpm ranges and unsafe bands of each curve. A rate target's run between its edges (rpm_from and "
+        "rpm_to the edges' estimates, from_/to_low and _high their intervals) or the lattice's ends; a probability "
+        "target's cover lattice speeds, bounded by the speeds beside them (bound_below, bound_above), and "
+        "target_probability replaces target_per_hour.",
         ("candidate", "weight_on_bit", "event", "target_per_hour", "target_probability", "kind", "rpm_from", "rpm_to",
-         "bound_below", "bound_above", "open_below", "open_above", "certain")),
+         "from_low", "from_high", "to_low", "to_high", "bound_below", "bound_above", "open_below", "open_above",
+         "certain", "note")),
     "envelope_points": Table(
         "candidate x weight on bit x evaluated rpm",
         "A bisection envelope's evaluated speeds (envelope.method: bisection only; none on disk).",

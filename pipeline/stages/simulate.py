@@ -16,7 +16,12 @@ A rerun reuses every realization a verified part already holds, whatever the chu
 and now, and computes only the rest; a part is deleted only when the store proves it unusable
 (unreadable, of another design, overlapping), and the message names it. A member's numbers do
 not depend on its chunk, the chunk size, the worker or the scheduler, so the results are the
-same bit for bit however the study is split.
+same bit for bit however the study is split. Where a sequential rule asks for held rate members
+at a longer horizon, their parts run again to it (continued from their end states where those
+are kept) and are replaced whole.
+
+The module is long because the rounds, the parts they run again to a longer horizon and the
+executor that runs them must agree on which part holds which realizations at which horizon.
 """
 
 from __future__ import annotations
@@ -586,10 +591,3 @@ class _Executor:
                     future.cancel()
         finally:
             bar.close()
-
-
-def _execute(tasks: list[ChunkTask], scheduler: str | None, workers: int | None, progress: bool, accept,
-             scheduler_timeout: float = 10.0, named_by: str = "--scheduler", log=print) -> None:
-    """Run the tasks once (:class:`_Executor` for one list)."""
-    with _Executor(scheduler, workers, progress, scheduler_timeout, named_by, log) as execute:
-        execute(tasks, accept)

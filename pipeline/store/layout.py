@@ -522,6 +522,8 @@ class StudyStore:
                     continue  # the end states of a current part
                 reason = (f"was saved at {horizon:g} s, its part holds its members at "
                           f"{np.nanmin(held_horizon[first:last + 1]):g} s")
+            elif horizon > t_end and horizon not in self.study.simulation.rate_horizons():
+                reason = f"ends at {horizon} s, after the study's horizon {t_end:g} s"
             elif horizon >= t_end:
                 reason = "its part is gone"
             elif taken[first:last + 1].any():

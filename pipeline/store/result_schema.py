@@ -178,6 +178,7 @@ def result_problem(table: pd.DataFrame, rows: pd.DataFrame, shape: ResultShape,
     for column in TIMES + tuple(c for c in kinds if c.endswith("_time") and c.startswith("sw")):
         values = table[column].to_numpy(dtype=np.float64)
         known = np.isfinite(values)
-        if ((values[known] < -TIME_SLACK) | (values[known] > horizons[known] + TIME_SLACK)).any():
-            return f"has {column} outside [0, T] of its member (T its horizon)"
+        outside = known & ((values < -TIME_SLACK) | (values > horizons + TIME_SLACK))
+        if outside.any():
+            return f"has {column} outside [0, t_end = {horizons[np.argmax(outside)]:g} s] (its member's horizon)"
     return None

@@ -102,6 +102,24 @@ SETTLED_SUB_WINDOW_MULTIPLE = 4
 #: The group of the cases' rate members (one sequence per candidate and case with a rate target).
 RATE_GROUP = "rates"
 
+#: The steepest edge an envelope's edge resolution is checked against, per rpm of log-rate: near
+#: the design review's edges the rate grows 2-3x per rpm (0.7-1.1 per rpm), and a jump of 0.42 to
+#: 3.4 per hour between 42 and 43 rpm (2.1 per rpm) was the steepest of its 600 s curves.
+STEEPEST_SLOPE = 3.0
+
+
+def finest_half_width(members: int, horizon: float, target: float, confidence: float = 0.95) -> float:
+    """The narrowest interval an edge can have with ``members`` members at each of the two speeds
+    beside it, rpm (pipeline/analysis/envelope/edges.py): both at the target rate over the late
+    half of the first horizon (``members x horizon / 2`` member-seconds each, so d onsets each), the
+    edge midway, and the slope :data:`STEEPEST_SLOPE`: ``z sqrt(1 / (2 d)) / slope`` (the delta
+    method on the log-rate interpolated between them). A resolution below it cannot be reached."""
+    from scipy import stats
+
+    onsets = members * horizon / 2.0 / 3600.0 * target
+    z = float(stats.norm.ppf(0.5 + confidence / 2.0))
+    return z * math.sqrt(1.0 / (2.0 * onsets)) / STEEPEST_SLOPE
+
 Law = Literal["bending", "paper"]
 Stepping = Literal["fixed", "adaptive"]
 
@@ -956,8 +974,6 @@ class Study(_Section):
                              "checked against the quarter before")
         envelope = self.envelope
         if envelope is not None and envelope.is_rate:
-            from ..analysis.envelope.edges import finest_half_width
-
             finest = finest_half_width(envelope.edge_budget, first, envelope.target.rate_per_hour,
                                        self.analysis.confidence)
             if envelope.edge_resolution < finest:

@@ -12,15 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.analysis.envelope.edges import (
-    BASIS_LINE,
-    BASIS_PAIR,
-    FALLING,
-    RISING,
-    STEEPEST_SLOPE,
-    fit_edge,
-    finest_half_width,
-)
+from pipeline.analysis.envelope.edges import BASIS_LINE, BASIS_PAIR, FALLING, RISING, fit_edge
+from pipeline.study.schema import STEEPEST_SLOPE, finest_half_width
 
 RPM = np.array([40.0, 41.0, 42.0, 43.0])
 EXPOSURE = np.array([60.0, 40.0, 25.0, 12.0])  # member-hours at risk: fewer where members touch sooner

@@ -46,3 +46,25 @@ def test_a_hazard_rising_for_ten_minutes_reads_not_stationary_or_covers_the_late
     # at the design review's horizon of 600 s the stationary part must cover the last two thirds
     # of the run (MIN_STATIONARY_SHARE): the ramp, still rising at T, reads "not stationary"
     assert caught_or_covered(outcomes("rising", 600.0, 12, 2048, SEEDS))
+
+
+# ---- the settled rule of the rate members, on the ramps of an edge ------------------------------
+from benchmarks.rate_power import ONSETS, SETTLE_HAZARDS, settle_outcomes  # noqa: E402
+
+#: The share of seeds the settled rule's interval must cover the settled rate in, per ramp.
+COVERS_AT_LEAST = 90
+
+
+@pytest.mark.parametrize("hazard", ["rising to 800 s", "falling to 250 s", "constant"])
+@pytest.mark.parametrize("onsets", ONSETS)
+def test_the_settled_rule_covers_the_rate_a_ramp_settles_at(hazard, onsets):
+    counts = settle_outcomes(hazard, onsets, SEEDS)
+    assert counts["covers"] >= COVERS_AT_LEAST, counts
+    if hazard == "constant":  # the first check's false alarm stays at its 5 %
+        assert counts["alarms"] <= 5, counts
+
+
+def test_the_automatic_burn_in_misses_the_ramp_the_settled_rule_covers():
+    # the refused case: the full runs' rule at 600 s, on the same members, misses the rising ramp
+    counts = settle_outcomes("rising to 800 s", 50, SEEDS)
+    assert counts["auto_misses"] >= 50 and counts["covers"] >= COVERS_AT_LEAST, counts

@@ -1,100 +1,93 @@
-"""Sampling until a rate per hour is known to +-X %: on constructed onset times of known
-hazard, the rule stops at the first look where the exact Poisson interval (computed here from
-scipy's chi-square quantiles, independently of the project's code) is narrow enough, stops early
-where more members cannot help, runs to the maximum where no onset happens, and the option is
-refused in one line where it makes no sense."""
+"""Sampling a case's onset rates until they are known to +-X % (``settled_precision``): on
+constructed onset times of known hazard, the rule stops at the first look where the exact Poisson
+interval of the late half (computed here from scipy's chi-square quantiles and a count of its own,
+independently of the project's code) is narrow enough, asks for the same members when replayed on
+more, stops where every member touches before the late half, runs to the maximum where no onset
+happens, and the option is refused in one line where it makes no sense. (The settle path is in
+tests/analysis/test_settled.py.)"""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
-import pandas as pd
 import pytest
 from pydantic import ValidationError
 from scipy.stats import chi2
 
+from benchmarks.rate_power import first_matrix
 from pipeline.analysis.review.paired import precision_looks
-from pipeline.analysis.rates.precision import rate_precision_stop, relative_half_width
+from pipeline.analysis.rates.precision import relative_half_width, settled_precision
+from pipeline.analysis.rates.settled import settled_rate
 from pipeline.study.schema import Precision
 
-HORIZON = 100.0  # s, every member's end
-HAZARD = 0.01  # onsets per s (36 per hour)
+HORIZON = 1600.0  # s, the members' horizon; the rate is read over [800, 1600] s
+HORIZONS = (HORIZON,)
+HAZARD = 10.0 / 3600.0  # onsets per s (10 per hour)
 
 
-def _members(n: int, hazard: float = HAZARD, seed: int = 5) -> pd.DataFrame:
+def _onsets(n: int, hazard: float = HAZARD, seed: int = 5) -> np.ndarray:
     onsets = np.random.default_rng(seed).exponential(1.0 / hazard, n)
-    return pd.DataFrame({"onset": np.where(onsets < HORIZON, onsets, np.nan)})
+    return np.where(onsets < HORIZON, onsets, np.nan)
 
 
-def _exact_interval(events: int, seconds: float, confidence: float = 0.95) -> tuple[float, float, float]:
-    """Garwood's interval for a Poisson rate, per hour."""
+def _reader(onsets: np.ndarray):
+    def read(event, horizon, members):
+        if members > len(onsets):
+            return None
+        bounds = np.arange(0.0, horizon + 50.0, 100.0)
+        return settled_rate(first_matrix(onsets[:members], bounds), np.full(members, horizon), bounds)
+    return read
+
+
+def _late_interval(onsets: np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
+    """Garwood's interval of the onsets in [800, 1600] s among the members free at 800 s, per hour."""
+    free = ~(onsets < 800.0)
+    late = onsets[free]
+    events = int(np.isfinite(late).sum())
+    hours = float((np.where(np.isfinite(late), late, HORIZON) - 800.0).sum()) / 3600.0
     a = 1.0 - confidence
-    low = chi2.ppf(a / 2, 2 * events) / 2 if events else 0.0
-    high = chi2.ppf(1 - a / 2, 2 * events + 2) / 2
-    hours = seconds / 3600.0
-    return events / hours, low / hours, high / hours
-
-
-def _rate_of(stationary=True, before=False):
-    def rate_of(prefix: pd.DataFrame, event: str) -> dict:
-        onset = prefix["onset"].to_numpy()
-        events = int(np.isfinite(onset).sum())
-        seconds = float(np.where(np.isfinite(onset), onset, HORIZON).sum())
-        rate, low, high = _exact_interval(events, seconds)
-        return {"rate_per_hour": rate, "ci_low": low, "ci_high": high, "stationary": stationary,
-                "all_before_burn_in": before}
-    return rate_of
+    low = chi2.ppf(a / 2, 2 * events) / (2 * hours) if events else 0.0
+    high = chi2.ppf(1 - a / 2, 2 * events + 2) / (2 * hours)
+    return events / hours, low, high
 
 
 def test_it_stops_at_the_first_look_whose_exact_interval_is_narrow_enough():
-    members = _members(4096)
+    onsets = _onsets(4096)
     target, batch, maximum = 0.2, 64, 4096
-    decision = rate_precision_stop(members, _rate_of(), ["contact"], target, batch, maximum)
-    assert decision.decided and decision.reason == "relative half-width met"
-    # the first look meeting it, found here by brute force over the looks
-    for n in precision_looks(batch, maximum):
-        rate, low, high = _exact_interval(*_events_and_seconds(members.iloc[:n]))
+    decision = settled_precision(_reader(onsets), ("contact",), ("contact",), target, batch, maximum, HORIZONS)
+    assert decision.done and decision.reason == "relative half-width met"
+    for n in precision_looks(batch, maximum):  # the first look meeting it, by brute force
+        rate, low, high = _late_interval(onsets[:n])
         if (high - low) / (2 * rate) <= target:
             break
-    assert decision.replicates_needed == n
-    # +-20 % needs about (1.96 / 0.2)^2 = 96 onsets; 36 per hour over at most 100 s each
-    events, _ = _events_and_seconds(members.iloc[:n])
-    assert 90 <= events <= 130
-    assert decision.half_widths["contact"] <= target
-
-
-def _events_and_seconds(prefix):
-    onset = prefix["onset"].to_numpy()
-    return int(np.isfinite(onset).sum()), float(np.where(np.isfinite(onset), onset, HORIZON).sum())
+    assert decision.members == n
+    got = decision.readings["contact"]
+    assert (got.rate_per_hour, got.ci_low, got.ci_high) == pytest.approx(_late_interval(onsets[:n]), rel=1e-9)
 
 
 def test_a_replay_on_more_members_gives_the_same_stop():
-    members = _members(4096)
-    first = rate_precision_stop(members.iloc[:1000], _rate_of(), ["contact"], 0.2, 64, 4096)
-    again = rate_precision_stop(members, _rate_of(), ["contact"], 0.2, 64, 4096)
-    assert first.decided and (first.replicates_needed, first.look) == (again.replicates_needed, again.look)
+    onsets = _onsets(4096)
+    first = settled_precision(_reader(onsets), ("contact",), ("contact",), 0.2, 64, 4096, HORIZONS)
+    held = settled_precision(_reader(onsets[:first.members]), ("contact",), ("contact",), 0.2, 64, 4096, HORIZONS)
+    assert (held.members, held.horizon, held.reason) == (first.members, first.horizon, first.reason)
 
 
 def test_it_waits_for_the_next_look():
-    decision = rate_precision_stop(_members(100), _rate_of(), ["contact"], 0.05, 64, 4096)
-    assert not decision.decided and decision.replicates_needed == 128
+    decision = settled_precision(_reader(_onsets(100)), ("contact",), ("contact",), 0.05, 64, 4096, HORIZONS)
+    assert not decision.done and decision.members == 128 and "waiting" in decision.reason
 
 
-def test_a_rate_that_is_not_stationary_stops_at_once_and_says_what_helps():
-    decision = rate_precision_stop(_members(4096), _rate_of(stationary=False), ["contact"], 0.2, 64, 4096)
-    assert decision.decided and decision.replicates_needed == 64
-    assert "not stationary by t_end" in decision.reason and "longer t_end" in decision.reason
-
-
-def test_onsets_before_the_burn_in_stop_at_once():
-    decision = rate_precision_stop(_members(4096), _rate_of(before=True), ["contact"], 0.2, 64, 4096)
-    assert decision.decided and decision.replicates_needed == 64 and "before the burn-in" in decision.reason
+def test_onsets_before_the_late_half_stop_at_once():
+    onsets = np.full(128, 10.0)  # every member touches at 10 s
+    decision = settled_precision(_reader(onsets), ("contact",), ("contact",), 0.2, 64, 4096, HORIZONS)
+    assert decision.done and decision.members == 64 and "before the burn-in" in decision.reason
 
 
 def test_no_onset_at_all_runs_to_the_maximum_and_says_it_missed():
-    decision = rate_precision_stop(_members(512, hazard=1e-9), _rate_of(), ["contact"], 0.2, 64, 512)
-    assert decision.decided and decision.replicates_needed == 512
+    decision = settled_precision(_reader(_onsets(512, hazard=1e-12)), ("contact",), ("contact",), 0.2, 64, 512,
+                                 HORIZONS)
+    assert decision.done and decision.members == 512
     assert decision.reason == "maximum reached (missed: contact)" and decision.missed == ("contact",)
     assert math.isinf(decision.half_widths["contact"])
 
@@ -108,7 +101,7 @@ def test_relative_half_width(rate, low, high, expected):
 @pytest.mark.parametrize("target", [0.0, 1.0, -0.1])
 def test_a_target_outside_zero_one_is_refused(target):
     with pytest.raises(ValueError, match="relative_half_width must lie in"):
-        rate_precision_stop(_members(10), _rate_of(), ["contact"], target, 8, 64)
+        settled_precision(_reader(_onsets(10)), ("contact",), ("contact",), target, 8, 64, HORIZONS)
 
 
 @pytest.mark.parametrize("options, needle", [

@@ -120,3 +120,48 @@ def test_what_cannot_retire_is_refused():
         check_continuable(old, new)
     check_continuable(old, RunSettings(t_end=20.0, dt=1e-4, burn_in=2.0, stepping="adaptive", sub_windows=4,
                                        retire_at="contact"))
+
+
+def _schema_problem(quantities: pd.DataFrame, t_end: float, sub_windows: int, group: str = "envelope"):
+    """:func:`result_problem` of a kernel's table, as the simulate stage checks a worker's part."""
+    from pipeline.store.result_schema import ResultShape, result_problem
+
+    rows = pd.DataFrame({"group": [group] * len(quantities)})
+    table = pd.concat([rows, quantities], axis=1)
+    shape = ResultShape(t_end, (t_end,), frozenset({group}), t_end / sub_windows, sub_windows)
+    return result_problem(table, rows, shape)
+
+
+def test_a_whirl_that_began_before_the_window_retires_only_after_the_windows_first_contact():
+    # 58 rpm, a 6 s burn-in: most members whirl backward on the wall before the window opens; the
+    # first backward-whirl state of the window came before its first contact, and retiring there
+    # lost the window's contact (34 of 64 members read contacted_after_burn_in False)
+    base = with_overrides(load_params("configs/bha.yaml"), {"operation.rpm": 58.0}, source="test")
+    phases = replicate_phases(7, "retire", MEMBERS, 40.0, base.excitation_collision_frequency)
+    out = {}
+    for retire in ("never", "backward_whirl"):
+        settings = RunSettings(t_end=40.0, dt=1e-4, stepping="adaptive", max_step=5e-3, sub_windows=4, burn_in=6.0,
+                               retire_at=retire)
+        out[retire] = simulate_ensemble(base, phases, settings, threads=1).quantities
+    full, short = out["never"], out["backward_whirl"]
+    assert short["retired_time"].notna().sum() >= MEMBERS // 2
+    for column in ("contacted_after_burn_in", "first_contact_time_after_burn_in", "sustained_backward_whirl_time",
+                   "first_contact_time", "status"):
+        assert full[column].equals(short[column]), column
+    retired = short[short["retired_time"].notna()]
+    assert (retired["retired_time"] >= retired["first_contact_time_after_burn_in"]).all()
+    assert _schema_problem(short, 40.0, 4) is None  # the kernel's own rows pass the results schema
+
+
+def test_a_member_that_fails_where_it_first_touches_fails_and_does_not_retire():
+    base = with_overrides(load_params("configs/bha.yaml"), {"operation.rpm": RPM}, source="test")
+    phases = replicate_phases(7, "retire", MEMBERS, T_END, base.excitation_collision_frequency)
+    # 1 um: a member whose first contact comes after the window opens fails at that very state
+    # (the kernel had marked 13 of these 64 both failed and retired, which the schema refuses)
+    settings = RunSettings(t_end=T_END, dt=1e-4, stepping="adaptive", max_step=5e-3, sub_windows=2, burn_in=20.0,
+                           max_penetration=1e-6, retire_at="contact")
+    table = simulate_ensemble(base, phases, settings, threads=1).quantities
+    failed = table["status"].astype(str) != "ok"
+    assert failed.sum() >= 10 and table["retired_time"].notna().sum() >= 5  # both kinds occur
+    assert table.loc[failed, "retired_time"].isna().all()  # failure wins
+    assert _schema_problem(table, T_END, 2) is None

@@ -63,23 +63,6 @@ _NEWTON_STEPS = 60
 BASIS_LINE = "log-linear"
 BASIS_PAIR = "two points"
 
-#: The steepest edge an edge resolution is checked against, per rpm of log-rate: near the design
-#: review's edges the rate grows 2-3x per rpm (0.7-1.1 per rpm), and a jump of 0.42 to 3.4 per
-#: hour between 42 and 43 rpm (2.1 per rpm) was the steepest of its 600 s curves.
-STEEPEST_SLOPE = 3.0
-
-
-def finest_half_width(members: int, horizon: float, target: float, confidence: float = 0.95) -> float:
-    """The narrowest interval an edge can have with ``members`` members at each of the two speeds
-    beside it, rpm: both at the target rate over the late half of the first horizon (``members x
-    horizon / 2`` member-seconds each, so d onsets each), the edge midway, and the slope
-    :data:`STEEPEST_SLOPE`: ``z sqrt(1 / (2 d)) / slope`` (the delta method on the log-rate
-    interpolated between them). A resolution below it cannot be reached."""
-    onsets = members * horizon / 2.0 / 3600.0 * target
-    z = float(stats.norm.ppf(0.5 + confidence / 2.0))
-    return z * math.sqrt(1.0 / (2.0 * onsets)) / STEEPEST_SLOPE
-
-
 @dataclass(frozen=True)
 class EdgeFit:
     """An edge and its interval.
@@ -208,16 +191,22 @@ def fit_edge(rpm, events, exposure_hours, target: float, side: str = RISING,
         raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
     fit = _fit(rpm, events, exposure, target, side, confidence)
     if len(rpm) >= 3 and fit.lack_of_fit_p < LACK_OF_FIT_ALPHA:
-        pair = _pair_beside(rpm, fit.edge_rpm)
+        pair = _pair_beside(rpm, events / exposure, target, side, fit.edge_rpm)
         two = _fit(rpm[pair], events[pair], exposure[pair], target, side, confidence)
         return EdgeFit(two.side, two.edge_rpm, two.edge_low, two.edge_high, two.open_low, two.open_high,
                        two.slope_per_rpm, two.rpm, two.events, two.exposure_hours, fit.lack_of_fit_p, BASIS_PAIR)
     return fit
 
 
-def _pair_beside(rpm: np.ndarray, edge: float) -> np.ndarray:
-    """The indices of the two neighbouring points whose span holds ``edge`` (the end pair when it
-    lies on or beyond an end)."""
+def _pair_beside(rpm: np.ndarray, rates: np.ndarray, target: float, side: str, edge: float) -> np.ndarray:
+    """The indices of the two neighbouring points whose rates cross the target the way ``side``
+    says (below, then above for a rising edge), the pair nearest ``edge`` (the line's estimate)
+    when several do; where none does (noise), the pair whose span holds ``edge``."""
+    below = rates <= target if side == RISING else rates > target
+    crossing = np.flatnonzero(below[:-1] & ~below[1:])
+    if len(crossing):
+        lower = int(crossing[np.argmin(np.abs((rpm[crossing] + rpm[crossing + 1]) / 2 - edge))])
+        return np.array([lower, lower + 1])
     upper = int(np.clip(np.searchsorted(rpm, edge, side="right"), 1, len(rpm) - 1))
     return np.array([upper - 1, upper])
 

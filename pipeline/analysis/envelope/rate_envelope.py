@@ -258,30 +258,41 @@ def search_rate_envelope(lattice: Sequence[float], read: Reader, target: float, 
                   for rpm in lattice}
         edges = _edges(lattice, points, target, confidence, edge_resolution, edge_max_replicates)
         settling: dict[float, PointState] = {}  # window speeds that read not settled: their next state
+        raised: dict[float, PointState] = {}  # window speeds behind the longest horizon of their edge
         refining: dict[float, PointState] = {}  # the speeds beside an unresolved edge: twice the members
         for edge in edges:
-            for rpm in edge.window + tuple(r for r, _ in edge.left_out):
+            speeds = edge.window + tuple(r for r, _ in edge.left_out)
+            for rpm in speeds:
                 point = points[rpm]
                 if not point.reading.settled and rpm not in settling:
                     following = settle(rpm, point.state, point.reading, horizons.index(point.horizon))
                     if following is not None:
                         settling[rpm] = following
+            # an edge's speeds are read at one horizon: where one needed a longer one to settle, the
+            # others run to it too (rates of two horizons are not one curve while a hazard still moves)
+            top = max(points[r].state.level for r in speeds)
+            for rpm in speeds:
+                if points[rpm].state.level < top and rpm not in settling:
+                    raised[rpm] = PointState(top, points[rpm].state.members, False)
             if edge.status in (RESOLVED, BUDGET, BOUNDED) or edge.fit is None:
                 continue
             for rpm in _beside(edge):
                 state = points[rpm].state
                 if state.members < edge_max_replicates:
                     refining[rpm] = replace(state, members=min(2 * state.members, edge_max_replicates))
-        if not (settling or refining):
+        if not (settling or raised or refining):
             return RateEnvelope(True, {}, states, tuple(points[r] for r in lattice), tuple(edges), target, horizons,
                                 look_confidence, edge_resolution, edge_max_replicates)
         for rpm, state in settling.items():
             paths[rpm] = paths[rpm] + [_settle_words(points[rpm].reading, state, horizons)]
             states[rpm] = state
+        for rpm, state in raised.items():
+            paths[rpm] = paths[rpm] + [f"run to {horizons[state.level]:g} s with the other speeds of its edge"]
+            states[rpm] = state
         for rpm, state in refining.items():
-            if rpm not in settling:  # a speed being settled waits for its reading first
+            if rpm not in settling and rpm not in raised:  # a speed whose horizon moves waits for its reading
                 states[rpm] = _larger(states[rpm], state)
-        missing = {rpm: (horizons[states[rpm].level], states[rpm].members) for rpm in {**settling, **refining}
+        missing = {rpm: (horizons[states[rpm].level], states[rpm].members) for rpm in {**settling, **raised, **refining}
                    if read(rpm, horizons[states[rpm].level], states[rpm].members, look_confidence) is None}
         if missing:
             return RateEnvelope(False, missing, states, (), (), target, horizons, look_confidence, edge_resolution,

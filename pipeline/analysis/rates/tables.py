@@ -561,14 +561,11 @@ def rate_tables(study, results: pd.DataFrame, base_params, settled: dict | None 
         if str(name) in settled and settled[str(name)][2] != str(name):
             continue  # a case's rate members: read with the case below
         identity = _identity(study, str(name), rows, base_params)
-        if str(name) in read and str(name) in settled:  # rate members of their own (an envelope point)
-            rate_rows, survival_rows = read[str(name)]
-            share_rows = []
-        else:
-            rate_rows, share_rows, survival_rows = scenario_rates(study, rows, confidence)
-            if str(name) in read:  # a case with rate members: their onset rates, its full runs' others
-                onset_rows, survival_rows = read[str(name)]
-                rate_rows = onset_rows + [row for row in rate_rows if row["event"] not in FIRST_EVENTS]
+        rate_rows, share_rows, survival_rows = scenario_rates(study, rows, confidence)
+        if str(name) in read:  # rate members (its own, or a case's): their settled onset rates
+            onset_rows, survival_rows = read[str(name)]
+            measured = {row["event"] for row in onset_rows}
+            rate_rows = onset_rows + [row for row in rate_rows if row["event"] not in measured]
         rates += [{**identity, **row} for row in rate_rows]
         shares += [{**identity, **row} for row in share_rows]
         # every point's curve: the report shows the cases' and those of the speeds in or near a band

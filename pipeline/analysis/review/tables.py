@@ -254,7 +254,7 @@ def _consistency(rows: list[dict]) -> list[dict]:
     lower weight on bit: more weight on bit lowers the bending stiffness and with it the critical
     speeds, so an edge may stay or move down as the weight rises, not up. An edge whose interval
     lies wholly above the other's is marked ``consistent = False`` and its note says so."""
-    out = [dict(row) for row in rows]
+    out = [{**row, "consistent": row.get("consistent", True)} for row in rows]
     by_key: dict[tuple, list[dict]] = {}
     for row in out:
         by_key.setdefault((row["candidate"], row["event"], row["side"]), []).append(row)
