@@ -5,11 +5,12 @@ For the paper's BHA in air (20 kN, f = 1 Hz) at several speeds, and the design r
 stabilizer at 45 rpm, the onset rate of wall contact
 (how often a collar that has not touched since the start-up first touches, per hour):
 
-- **the study's way**, as configs/design-review.yaml runs it: ``members // 4`` runs of 600 s with
-  12 sub-windows whose members retire at their first contact after the burn-in
-  (``envelope.rates_only``), the rate after the automatic burn-in by
-  :func:`pipeline.analysis.rates.tables.scenario_rates`; beside it the review's former way, runs of
-  120 s with 6 sub-windows (``members // 2``);
+- **the automatic burn-in's way**, as configs/design-review.yaml ran it before its rates were read
+  by the settled rule (pipeline/analysis/rates/settled.py, whose own measurement is
+  ``python -m benchmarks.rate_power``): ``members // 4`` runs of 600 s with 12 sub-windows whose
+  members retire at their first contact after the burn-in (``envelope.rates_only``), the rate after
+  the automatic burn-in by :func:`pipeline.analysis.rates.tables.scenario_rates`; beside it the
+  review's way before that, runs of 120 s with 6 sub-windows (``members // 2``);
 - **the references**: ``members // 4`` runs of 600 s, the rate after 120 s, and ``members // 4``
   runs of 1,200 s, the rate after 300 s, each on its own collision sequences and run to T (no
   retirement), computed without the sub-window or hazard code from the kernel's whole-run

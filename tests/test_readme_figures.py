@@ -62,9 +62,18 @@ def test_the_design_review_rates_are_the_committed_ones(label, key):
         assert _agrees(ratio, metrics["rate_ratio_contact"]["stabilizer-309_operating-point"]), ratio
 
 
-def test_the_design_reviews_realization_count_is_the_committed_one():
-    count = _metrics("design-review")["realizations"]
-    quoted = {int(n.replace(",", "")) for n in re.findall(r"(\d{2},\d{3}) (?:of the 144,384 )?realizations", REVIEW)}
-    assert count in quoted and len(quoted) >= 1
-    for number in re.findall(r"simulate ran (\d{2},\d{3})", REVIEW):
-        assert int(number.replace(",", "")) == count
+def test_the_design_reviews_edges_are_the_committed_ones():
+    """Every edge the guide's table quotes is the committed metrics' edge at the digit it prints,
+    and the README's two are too."""
+    edges = _metrics("design-review")["edge_rpm"]
+    for label, candidate in (("paper-bha (baseline)", "paper-bha"), ("stabilizer-309", "stabilizer-309"),
+                             ("stabilizer-310", "stabilizer-310"), ("span-19", "span-19")):
+        quoted = re.findall(r"(\d+\.\d) \[", _row(label, REVIEW)[4])
+        assert len(quoted) == 3, (label, quoted)
+        for estimate, wob in zip(quoted, (10000, 20000, 30000)):
+            assert _agrees(estimate, edges[f"{candidate}_wob{wob}"]), (label, wob, estimate)
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    for words, key in (("BHA is safe", "paper-bha_wob20000"), ("310 mm stabilizer below", "stabilizer-310_wob20000")):
+        estimate = re.search(re.escape(words) + r"[^\d]*(\d+\.\d) rpm|" + re.escape(words) + r" (\d+\.\d)", readme)
+        assert estimate is not None, words
+        assert _agrees(next(g for g in estimate.groups() if g), edges[key]), (words, estimate.group(0))
