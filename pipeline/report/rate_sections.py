@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ..analysis.envelope.rate_envelope import range_words
+from ..analysis.envelope.rate_envelope import edge_words, range_words
 from ..reference.vocabulary import DASH, EVENTS
 from .cells import HtmlTable, embed_figure, is_missing, labelled, num, table
 from .review_sections import VERDICT_COLOURS
@@ -228,12 +228,15 @@ def rpm_curve_figure(curve: pd.DataFrame, bands: pd.DataFrame | None, operating_
                 rpm = rows["rpm"].to_numpy(dtype=float)
                 rate = rows[value].to_numpy(dtype=float)
                 low, high = rows["ci_low"].to_numpy(dtype=float), rows["ci_high"].to_numpy(dtype=float)
-                shown = np.where(rate > 0, rate, bottom)
+                # a zero on the floor; no point where no rate could be read (a cross at the top marks it)
+                shown = np.where(np.isnan(rate), np.nan, np.where(rate > 0, rate, bottom))
                 line, = ax.plot(rpm, shown, "o-", markersize=3, label=candidate or "design")
                 colours[candidate] = line.get_color()
-                known = np.isfinite(high)  # no bar where no rate could be read (a cross marks it)
+                known = np.isfinite(high) & (rate > 0)  # a bar for a rate, its upper bound alone for a zero
                 ax.vlines(rpm[known], np.maximum(np.nan_to_num(low[known], nan=bottom), bottom),
                           np.minimum(high[known], top), color=line.get_color(), alpha=0.45)
+                zero = np.isfinite(high) & (rate == 0)
+                ax.plot(rpm[zero], np.minimum(high[zero], top), "v", markersize=3, color=line.get_color(), alpha=0.6)
                 missing = ~np.isfinite(rate)
                 ax.plot(rpm[missing], np.full(missing.sum(), top / 1.5), "x", color=line.get_color())
             if bands is not None:
@@ -296,8 +299,8 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
     cases = rates[rates["case"] != "envelope"]
     section: dict[str, Any] = {"enabled": True, "exposure_words": exposure_words(hours), "lines": [],
                                "table": None, "ratios": None, "shares": None, "survival": None, "band_survival": None,
-                               "curve": None,
-                               "bands": None, "more": ""}
+                               "curve": None, "edges": None,
+                               "bands": None, "bands_words": "", "more": ""}
     contact = cases[cases["event"] == "contact"]
     if len(cases) > MAX_RATE_ROWS:  # many scenarios: contact rows of the first ones only
         kept = contact.head(MAX_RATE_ROWS)
@@ -352,8 +355,9 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
             what = (f"The {EVENT_WORDS[event]} rate per hour against rotation speed at every lattice speed of the "
                     "envelope, read where its hazard has settled (over the late half of the horizon in the "
                     "envelope's curve table), with its exact Poisson interval at the Bonferroni level of the first "
-                    "looks (bars). A zero rate sits on the axis' floor and a cross marks a speed whose rate did not "
-                    "settle by the longest horizon or whose members all touched before the late half. ")
+                    "looks (bars). A zero rate sits on the axis' floor with its upper bound marked (a triangle), and "
+                    "a cross marks a speed whose rate did not settle by the longest horizon or whose members all "
+                    "touched before the late half. ")
             limit = (f"rate lies above the target of {target:g} per hour, between the edges where it crosses it "
                      "(hatched: each edge's 95 % interval)")
         else:
@@ -369,7 +373,32 @@ def rate_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any]) -
             _curve_alt(curve, bands))
     if bands is not None:
         section["bands"] = _bands_table(bands)
+        section["bands_words"] = (
+            "Safe ranges and unsafe bands per candidate and weight on bit, between the edges above (each end an "
+            "edge's estimate with its 95 % interval) or the lattice's ends; a range never ends at one undecided or "
+            "unsettled speed, which its note names. \"certain\": every speed in it is known on its side by its "
+            "interval." if "to_low" in bands else
+            "Safe rpm intervals and unsafe bands per candidate and weight on bit: a band's true edge lies between its "
+            "last lattice speed and the speed that bounds it; \"open\" means it reaches the end of the lattice and "
+            "may go on beyond it. \"certain\": every speed in it is confidently above the target, not merely "
+            "undecided.")
+    edges = table(tables, "envelope_edges")
+    if edges is not None and not edges.empty:
+        section["edges"] = _edges_table(edges)
     return section
+
+
+def _edges_table(edges: pd.DataFrame) -> HtmlTable:
+    out = HtmlTable(["candidate", "WOB (kN)", "edge (rpm) [95 %]", "side", "speeds fitted", "members", "onsets",
+                     "read at (s)", "refinement", "consistent with the weight on bit"],
+                    [False, True, False, False, False, True, True, True, False, False])
+    for row in edges.itertuples():
+        out.add([row.candidate or DASH, f"{row.weight_on_bit / 1e3:g}",
+                 edge_words(row.edge_rpm, row.edge_low, row.edge_high) if math.isfinite(row.edge_rpm) else DASH,
+                 row.side, row.window, f"{row.members}", f"{row.events}", f"{row.horizon_s:g}",
+                 labelled(row.status, row.note), "yes" if row.consistent else labelled("no", row.note)],
+                "" if row.consistent else "miss")
+    return out
 
 
 def _curve_alt(curve: pd.DataFrame, bands: pd.DataFrame | None) -> str:
