@@ -1,10 +1,12 @@
 # A design review: the paper's BHA (configs/bha.yaml) as the baseline against three candidates, a
 # 309 and a 310 mm stabilizer and a 19 m span, on the same collision sequences (common random numbers).
-# Its first answers are rates per hour of drilling (onsets of wall contact and of sustained backward
-# whirl, P(contact within one hour)) after a burn-in that the stationarity tests find, from runs of
-# ten minutes; then each candidate's severity curve over 30-60 rpm at 1 rpm with its safe intervals
-# and unsafe bands at 10, 20 and 30 kN; the window probabilities stay for reference. The report is reports/design-review.html (`dvc repro report@design-review`);
-# docs/guide/design-review.md says how to make one for another BHA.
+# Its answers are rates per hour of drilling (onsets of wall contact and of sustained backward whirl,
+# P(contact within one hour)) read where the hazard has settled, from rate members that run 1600 s
+# or longer; then each candidate's severity curve over 30-60 rpm at 1 rpm, the edges where its rate
+# crosses the target (with 95 % intervals) and the safe ranges between them at 10, 20 and 30 kN; the
+# window probabilities of ten-minute runs stay for reference. The report is
+# reports/design-review.html (`dvc repro report@design-review`); docs/guide/design-review.md says how
+# to make one for another BHA.
 name: design-review
 seed: 20261215
 bha: configs/bha.yaml
