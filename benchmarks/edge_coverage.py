@@ -29,7 +29,8 @@ import numpy as np
 from pipeline.analysis.envelope.rate_envelope import horizon_levels, search_rate_envelope
 from pipeline.analysis.rates.settled import settled_rate
 
-SECONDS_PER_HOUR = 3600.0
+from .rate_power import first_matrix, onset_times
+
 LATTICE = tuple(float(r) for r in range(30, 61))
 TARGET = 1.0  # per hour
 SUB_WINDOW = 100.0  # s
@@ -42,26 +43,6 @@ RAMPS = {
     "ramp to 800 s": lambda t: np.interp(t, [20.0, 800.0], [0.0, 1.0]),
 }
 SLOPES = (0.7, 1.0, 1.2)
-
-
-def onset_times(rng: np.random.Generator, members: int, t_max: float, rate_per_hour) -> np.ndarray:
-    """(members,) first onsets, s, of the hazard ``rate_per_hour(t)`` (NaN after ``t_max``), by
-    inverting the cumulative hazard on a grid of 0.16 s (at 6400 s): far finer than a sub-window."""
-    grid = np.linspace(0.0, t_max, 40001)
-    h = rate_per_hour(grid) / SECONDS_PER_HOUR
-    cumulative = np.concatenate([[0.0], np.cumsum((h[1:] + h[:-1]) / 2 * np.diff(grid))])
-    unit = rng.exponential(size=members)
-    return np.where(unit <= cumulative[-1], np.interp(unit, cumulative, grid), np.nan)
-
-
-def first_matrix(onsets: np.ndarray, bounds: np.ndarray) -> np.ndarray:
-    """(n, K): each member's onset in its sub-window of ``bounds``, NaN elsewhere and after T."""
-    K = len(bounds) - 1
-    first = np.full((len(onsets), K), np.nan)
-    seen = np.isfinite(onsets) & (onsets <= bounds[-1])
-    column = np.clip(np.searchsorted(bounds, onsets[seen], side="right") - 1, 0, K - 1)
-    first[np.flatnonzero(seen), column] = onsets[seen]
-    return first
 
 
 def reader(seed: int, slope: float, crossing: float, ramp):

@@ -52,19 +52,8 @@ HAZARDS = {
 
 def first_onsets(rng: np.random.Generator, members: int, bounds: np.ndarray, rate_per_hour) -> np.ndarray:
     """(members, K): each member's first onset (s) in its sub-window of ``bounds``, NaN elsewhere,
-    drawn from the hazard ``rate_per_hour(t)`` by inverting its cumulative hazard on a fine grid."""
-    t_end = float(bounds[-1])
-    grid = np.linspace(0.0, t_end, 20001)  # 0.06 s steps at T = 1200 s: far finer than a sub-window
-    hazard = rate_per_hour(grid) / SECONDS_PER_HOUR
-    cumulative = np.concatenate([[0.0], np.cumsum((hazard[1:] + hazard[:-1]) / 2 * np.diff(grid))])
-    unit = rng.exponential(size=members)
-    onset = np.where(unit <= cumulative[-1], np.interp(unit, cumulative, grid), np.nan)
-    K = len(bounds) - 1
-    first = np.full((members, K), np.nan)
-    seen = np.isfinite(onset)
-    column = np.clip(np.searchsorted(bounds, onset[seen], side="right") - 1, 0, K - 1)
-    first[np.flatnonzero(seen), column] = onset[seen]
-    return first
+    drawn from the hazard ``rate_per_hour(t)`` (0.06 s grid steps at T = 1200 s)."""
+    return first_matrix(onset_times(rng, members, float(bounds[-1]), rate_per_hour, grid_points=20001), bounds)
 
 
 def outcomes(hazard: str, t_end: float, sub_windows: int, members: int, seeds: int = 100,
@@ -101,10 +90,12 @@ SETTLE_FIRST = 2
 ONSETS = (25, 50, 100)
 
 
-def onset_times(rng: np.random.Generator, members: int, t_max: float, rate_per_hour) -> np.ndarray:
+def onset_times(rng: np.random.Generator, members: int, t_max: float, rate_per_hour,
+                grid_points: int = 40001) -> np.ndarray:
     """(members,) each member's first onset, s (NaN after ``t_max``), from the hazard
-    ``rate_per_hour(t)`` by inverting its cumulative hazard on a grid far finer than a sub-window."""
-    grid = np.linspace(0.0, t_max, 40001)
+    ``rate_per_hour(t)`` by inverting its cumulative hazard on a grid of ``grid_points`` over
+    [0, t_max] (0.16 s steps at 6400 s: far finer than a sub-window)."""
+    grid = np.linspace(0.0, t_max, grid_points)
     hazard = rate_per_hour(grid) / SECONDS_PER_HOUR
     cumulative = np.concatenate([[0.0], np.cumsum((hazard[1:] + hazard[:-1]) / 2 * np.diff(grid))])
     unit = rng.exponential(size=members)

@@ -71,6 +71,17 @@ def edit_study(study_file: str | Path, edit: Callable[[dict], object]) -> None:
     path.write_text(yaml.safe_dump(tree, sort_keys=False))
 
 
+def setting(path, value) -> Callable[[dict], None]:
+    """An edit for :func:`write_study` / :func:`edit_study` that sets the key at ``path`` (a
+    sequence of keys, outermost first) to ``value``."""
+    def edit(tree):
+        node = tree
+        for key in path[:-1]:
+            node = node[key]
+        node[path[-1]] = value
+    return edit
+
+
 def run_stage(stage: str, study_file: str, *extra: str) -> int:
     """``bha <stage> --study <study_file> [extra]`` in this process (progress bars off), as the
     command line runs it; returns the exit status."""

@@ -31,7 +31,7 @@ from pipeline.execution.batches import part_ranges
 from pipeline.stages.simulate import ChunkTask, run_simulate
 from pipeline.store import StudyStore
 from pipeline.study.load import load_study
-from tests.helpers import REPO, edit_study, one_line_error, quiet, run_stage, run_stages, scratch_project, stamps, write_study
+from tests.helpers import REPO, edit_study, one_line_error, quiet, run_stage, run_stages, scratch_project, setting, stamps, write_study
 
 STUDY = "configs/study-tiny-review.yaml"
 DATA = Path("data/tiny-review")
@@ -383,61 +383,52 @@ def test_a_second_simulate_is_refused_while_one_runs(review, reference, capsys, 
 
 
 # ---- 5. hostile study files -------------------------------------------------------------------
-def _set(path, value):
-    def edit(tree):
-        node = tree
-        for key in path[:-1]:
-            node = node[key]
-        node[path[-1]] = value
-    return edit
-
-
 HOSTILE = {
-    "baseline not a design": (_set(["candidates", "baseline"], "paper-bhaa"), "candidates", "baseline 'paper-bhaa'"),
-    "unknown BHA key": (_set(["candidates", "designs", "stabilizer-310", "set"], {"stabilizer.diamter": 0.31}),
+    "baseline not a design": (setting(["candidates", "baseline"], "paper-bhaa"), "candidates", "baseline 'paper-bhaa'"),
+    "unknown BHA key": (setting(["candidates", "designs", "stabilizer-310", "set"], {"stabilizer.diamter": 0.31}),
                         "candidates.designs.stabilizer-310.set.stabilizer.diamter", "unknown BHA key"),
     "restoring law in a candidate": (
-        _set(["candidates", "designs", "stabilizer-310", "set"], {"model.restoring_law": "paper"}),
+        setting(["candidates", "designs", "stabilizer-310", "set"], {"model.restoring_law": "paper"}),
         "candidates.designs.stabilizer-310.set.model.restoring_law", "laws"),
-    "batch above max": (_set(["scenarios", "precision", "batch"], 200), "scenarios.precision",
+    "batch above max": (setting(["scenarios", "precision", "batch"], 200), "scenarios.precision",
                         "batch = 200 must not exceed max_replicates = 96"),
-    "half-width 0.7": (_set(["scenarios", "precision", "half_width"], 0.7), "scenarios.precision.half_width",
+    "half-width 0.7": (setting(["scenarios", "precision", "half_width"], 0.7), "scenarios.precision.half_width",
                        "less than 0.5"),
-    "unknown event": (_set(["scenarios", "precision", "events"], ["nonsense"]), "scenarios.precision.events",
+    "unknown event": (setting(["scenarios", "precision", "events"], ["nonsense"]), "scenarios.precision.events",
                       "unknown event 'nonsense'"),
-    "rpm low above high": (_set(["envelope", "rpm"], {"low": 56.0, "high": 40.0, "resolution": 2.0}),
+    "rpm low above high": (setting(["envelope", "rpm"], {"low": 56.0, "high": 40.0, "resolution": 2.0}),
                            "envelope.rpm", "must be smaller than high"),
-    "rpm low equal high": (_set(["envelope", "rpm"], {"low": 40.0, "high": 40.0, "resolution": 2.0}),
+    "rpm low equal high": (setting(["envelope", "rpm"], {"low": 40.0, "high": 40.0, "resolution": 2.0}),
                            "envelope.rpm", "must be smaller than high"),
-    "resolution not dividing": (_set(["envelope", "rpm", "resolution"], 3.0), "envelope.rpm",
+    "resolution not dividing": (setting(["envelope", "rpm", "resolution"], 3.0), "envelope.rpm",
                                 "whole number of resolution"),
-    "rpm fixed in the envelope": (_set(["envelope", "set"], {"operation.rpm": 50.0}), "envelope.set",
+    "rpm fixed in the envelope": (setting(["envelope", "set"], {"operation.rpm": 50.0}), "envelope.set",
                                   "operation.rpm is an axis of the envelope"),
-    "target 1.5": (_set(["envelope", "target"], 1.5), "envelope.target", "less than 1"),
+    "target 1.5": (setting(["envelope", "target"], 1.5), "envelope.target", "less than 1"),
     "bisection of a rate": (lambda tree: tree["envelope"].update(method="bisection",
                                                                  target={"event": "contact", "rate_per_hour": 1.0}),
                             "envelope", "method: bisection needs a probability target"),
-    "unknown method": (_set(["envelope", "method"], "golden-section"), "envelope.method", "'curve' or 'bisection'"),
-    "rates only of a probability": (_set(["envelope", "rates_only"], True), "envelope",
+    "unknown method": (setting(["envelope", "method"], "golden-section"), "envelope.method", "'curve' or 'bisection'"),
+    "rates only of a probability": (setting(["envelope", "rates_only"], True), "envelope",
                                     "rates_only: true needs a rate target"),
     "rates only with fixed steps": (lambda tree: (tree["simulation"].update(stepping="fixed"), tree["envelope"].update(
         rates_only=True, target={"event": "contact", "rate_per_hour": 1.0})), "<study>",
         "envelope.rates_only: true needs simulation.stepping: adaptive"),
-    "an empty nested set": (_set(["candidates", "designs", "stabilizer-310", "set"], {"stabilizer": {}}),
+    "an empty nested set": (setting(["candidates", "designs", "stabilizer-310", "set"], {"stabilizer": {}}),
                             "candidates.designs.stabilizer-310.set",
                             "'stabilizer' is an empty mapping and sets nothing"),
-    "rates only not a boolean": (_set(["envelope", "rates_only"], "sometimes"), "envelope.rates_only",
+    "rates only not a boolean": (setting(["envelope", "rates_only"], "sometimes"), "envelope.rates_only",
                                  "valid boolean"),
-    "boolean weight on bit": (_set(["envelope", "weight_on_bit"], [True]), "envelope.weight_on_bit.0",
+    "boolean weight on bit": (setting(["envelope", "weight_on_bit"], [True]), "envelope.weight_on_bit.0",
                               "not a boolean"),
     "candidates with nothing to compare on": (
         lambda tree: (tree["scenarios"].update(cases={}), tree.pop("envelope"),
                       tree.update(sensitivity={"n": 8, "replicates": 2, "parameters": {
                           "collar.length": {"distribution": "uniform", "low": 20.0, "high": 22.0}}})),
         "<study>", "candidates are compared on scenarios.cases and the envelope"),
-    "candidate BHA outside configs": (_set(["candidates", "designs", "stabilizer-310"], {"bha": "../etc/passwd"}),
+    "candidate BHA outside configs": (setting(["candidates", "designs", "stabilizer-310"], {"bha": "../etc/passwd"}),
                                       "candidates.designs.stabilizer-310.bha", "must name a file inside configs/"),
-    "candidate BHA absolute": (_set(["candidates", "designs", "stabilizer-310"], {"bha": "/etc/passwd"}),
+    "candidate BHA absolute": (setting(["candidates", "designs", "stabilizer-310"], {"bha": "/etc/passwd"}),
                                "candidates.designs.stabilizer-310.bha", "must name a file inside configs/"),
 }
 
@@ -458,7 +449,7 @@ def test_a_hostile_study_is_refused_naming_the_key(review, capsys, label):
 
 
 def test_a_candidate_may_not_fix_an_operating_axis(review):
-    variant("hostile", _set(["candidates", "designs", "stabilizer-310", "set", "operation.rpm"], 80.0))
+    variant("hostile", setting(["candidates", "designs", "stabilizer-310", "set", "operation.rpm"], 80.0))
     with pytest.raises(ConfigError) as caught:
         load_study("configs/hostile.yaml")
     assert "operation.rpm" in caught.value.key
@@ -468,14 +459,14 @@ def test_a_candidate_bha_file_with_another_law_is_refused(review):
     text = Path("configs/bha.yaml").read_text().replace("restoring_law: bending", "restoring_law: paper")
     assert "restoring_law: paper" in text
     Path("configs/bha-paper.yaml").write_text(text)
-    variant("hostile", _set(["candidates", "designs", "stabilizer-310"], {"bha": "configs/bha-paper.yaml"}))
+    variant("hostile", setting(["candidates", "designs", "stabilizer-310"], {"bha": "configs/bha-paper.yaml"}))
     with pytest.raises(ConfigError) as caught:
         load_study("configs/hostile.yaml")
     assert caught.value.key == "candidates.designs.stabilizer-310.bha" and "restoring_law" in caught.value.rule
 
 
 def test_a_missing_candidate_bha_file_names_the_key(review):
-    variant("hostile", _set(["candidates", "designs", "stabilizer-310"], {"bha": "configs/nope.yaml"}))
+    variant("hostile", setting(["candidates", "designs", "stabilizer-310"], {"bha": "configs/nope.yaml"}))
     with pytest.raises(ConfigError) as caught:
         load_study("configs/hostile.yaml")
     assert caught.value.key == "candidates.designs.stabilizer-310.bha", str(caught.value)
@@ -594,7 +585,7 @@ def test_a_bisection_checks_its_assumption_at_first_depth(review):
     (all in envelope_points with at least one look), and the envelope row says whether the check
     held; where it held, the bisection's calls are ordered (safe below unsafe) and the limit is
     the largest safe speed below the first unsafe one."""
-    edit_study(STUDY, _set(["envelope", "method"], "bisection"))
+    edit_study(STUDY, setting(["envelope", "method"], "bisection"))
     run_stages(STUDY)
     run = collect()
     envelope, points = run.tables["envelope"], run.tables["envelope_points"]
@@ -655,7 +646,7 @@ def test_a_rate_precision_target_runs_at_least_the_probability_rule_and_reports_
     """``precision: {relative_half_width}`` beside ``half_width``: each case runs at least the
     replicates the probability rule alone ran (the two rules combine by the larger count), the
     precision table says where and why the rate rule stopped, and the report shows it."""
-    edit_study(STUDY, _set(["scenarios", "precision"], {"half_width": 0.1, "relative_half_width": 0.5,
+    edit_study(STUDY, setting(["scenarios", "precision"], {"half_width": 0.1, "relative_half_width": 0.5,
                                                          "max_replicates": 96, "batch": 32}))
     run_stages(STUDY)
     run = collect()

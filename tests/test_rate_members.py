@@ -34,6 +34,7 @@ from tests.helpers import (
     one_line_error,
     read_results,
     run_stages,
+    setting,
 )
 
 BASE = "study-tiny-rates.yaml"
@@ -179,15 +180,6 @@ def test_an_analyze_while_simulate_holds_the_study_is_refused(rates_copy, capsys
         holder.wait(timeout=30)
 
 
-def _set(path, value):
-    def edit(tree):
-        node = tree
-        for key in path[:-1]:
-            node = node[key]
-        node[path[-1]] = value
-    return edit
-
-
 @pytest.mark.parametrize("path, value, needle", [
     (("envelope", "edge_resolution"), 0.0, "edge_resolution"),
     (("envelope", "edge_resolution"), 0.01, "is finer than 128 members a speed can give"),
@@ -206,7 +198,7 @@ def test_bad_rate_settings_are_refused_in_one_line(tmp_path, monkeypatch, capsys
     from tests.test_study_refusals import refused
 
     monkeypatch.chdir(tmp_path)
-    edit = _set(path, value)
+    edit = setting(path, value)
     if path == ("envelope", "target"):  # a probability target: the rate-only keys must go with it
         def edit(tree):
             tree["envelope"]["target"] = value
