@@ -299,21 +299,29 @@ def test_a_rate_envelope_through_the_pipeline_gives_bands_and_the_rpm_figure(tmp
     analysis = folder / "data" / key / "analysis"
     curve = pd.read_parquet(analysis / "envelope_curve.parquet")
     bands = pd.read_parquet(analysis / "envelope_bands.parquet")
+    edges = pd.read_parquet(analysis / "envelope_edges.parquet")
     assert not (analysis / "envelope.parquet").exists()  # no bisection: nothing assumes monotonicity
     lattice = np.arange(40.0, 56.0 + 1e-9, 2.0)
     for (candidate, wob), rows in curve.groupby(["candidate", "weight_on_bit"]):
         assert np.array_equal(np.sort(rows["rpm"].to_numpy()), lattice)  # every lattice speed
-        mine = bands[(bands["candidate"] == candidate) & (bands["weight_on_bit"] == wob)]
-        covered = sorted(r for b in mine.itertuples() for r in lattice if b.rpm_from <= r <= b.rpm_to)
-        assert covered == list(lattice)  # safe intervals and bands partition the lattice
+        mine = bands[(bands["candidate"] == candidate) & (bands["weight_on_bit"] == wob)].sort_values("rpm_from")
+        # the ranges and bands tile the lattice end to end, meeting at the edges, kinds alternating
+        assert mine["rpm_from"].iloc[0] == lattice[0] and mine["rpm_to"].iloc[-1] == lattice[-1]
+        assert np.array_equal(mine["rpm_to"].to_numpy()[:-1], mine["rpm_from"].to_numpy()[1:])
+        assert (mine["kind"].to_numpy()[1:] != mine["kind"].to_numpy()[:-1]).all()
+        # each meeting point is an edge of the edges table, inside its own interval
+        for end in mine.iloc[:-1].itertuples():
+            edge = edges[(edges["candidate"] == candidate) & (edges["weight_on_bit"] == wob)
+                         & (edges["edge_rpm"] == end.rpm_to)]
+            assert len(edge) == 1 and end.to_low <= end.rpm_to <= end.to_high
         safe = rows[(rows["classification"] == "safe") & (rows["basis"] == "interval")]
         assert len(safe) and (safe["ci_high"] <= 200.0).all()
-        # a speed safe only by its estimate at max_replicates is never in a safe interval
+        # a speed not known safe by its interval is never inside a safe range (at most at its edge)
         guessed = rows[rows["basis"] != "interval"]["rpm"]
-        in_safe = [r for b in mine[mine["kind"] == "safe"].itertuples() for r in guessed if b.rpm_from <= r <= b.rpm_to]
+        in_safe = [r for b in mine[mine["kind"] == "safe"].itertuples() for r in guessed if b.rpm_from <= r < b.rpm_to]
         assert in_safe == []
     html = (folder / "reports" / f"{key}.html").read_text()
-    assert 'id="rates-rpm"' in html and "Safe rpm intervals and unsafe bands" in html
+    assert 'id="rates-rpm"' in html and "Safe ranges and unsafe bands per candidate" in html
 
 
 # ---- tried as a hostile user ----------------------------------------------------------------
