@@ -114,7 +114,7 @@ def test_plot_trajectory_inputs_and_outputs(project, capsys):
             "unreadable")
     pd.DataFrame({"a": [1, 2]}).to_parquet("data/foreign.parquet")
     refused(capsys, ["plot-trajectory", "data/foreign.parquet", "--out", "reports/x.png"], "not a trajectory")
-    refused(capsys, ["plot-trajectory", "data", "--out", "reports/t.png"], "data", "not a file")
+    refused(capsys, ["plot-trajectory", "data", "--out", "reports/t.png"], "data", "not a regular file")
     refused(capsys, ["plot-trajectory", "data/t.parquet", "--out", "reports/t.xyz"], "--out", ".png")
     refused(capsys, ["plot-trajectory", "data/t.parquet", "--out", "reports/t.png", "--dpi", "0"], "--dpi")
     refused(capsys, ["plot-trajectory", "data/t.parquet", "--out", "/tmp/elsewhere.png"], "--out", "inside")

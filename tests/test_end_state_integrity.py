@@ -21,7 +21,7 @@ import pandas as pd
 import pytest
 
 from pipeline.model.kernel import adaptive as A
-from pipeline.store.end_states import ARRAY_NAMES, arrays_digest
+from pipeline.store.end_states import ARRAY_NAMES, DIGEST_KEY, content_digest
 from tests.test_continuation_study import _edit, _results, _run, first_half, long_study, reference  # noqa: F401
 
 STUDY = "configs/study-tiny.yaml"
@@ -39,7 +39,7 @@ def _rewrite(path, change_lanes=None, change_document=None, keep_digest=True):
     if change_document is not None:
         change_document(document)
     if not keep_digest:
-        document["arrays_digest"] = arrays_digest(groups)
+        document[DIGEST_KEY] = content_digest(document, groups)
     for k, group in enumerate(groups):
         for name in ARRAY_NAMES:
             arrays[f"g{k}_{name}"] = group[name]
@@ -65,9 +65,15 @@ def _beyond_the_wall(lanes):
     lanes[A.A_X, 0] = 0.05  # 5 cm from the centre: far beyond any clearance, yet not failed
 
 
+def _other_phases(document):
+    document["groups"][0]["phase_digest"] = "0" * 32
+
+
 CASES = {
     "an edited state, the zip's checksums valid": (dict(change_lanes=_nudge_position),
-                                                  "holds arrays that do not match the digest of its document"),
+                                                  "holds a document or arrays that do not match its digest"),
+    "an edited document, the zip's checksums valid": (dict(change_document=_other_phases),
+                                                     "holds a document or arrays that do not match its digest"),
     "a clock past the earlier horizon, digest recomputed": (
         dict(change_lanes=_clock_past_horizon, keep_digest=False), "member 0's clock at 99 s"),
     "a member beyond the wall, digest recomputed": (
@@ -89,11 +95,7 @@ def test_a_tampered_end_state_is_refused_by_name_and_its_members_start_over(firs
 
 def test_end_states_of_other_phases_are_not_continued(first_half, capsys, reference):
     tampered = _first_state(first_half)
-
-    def other_phases(document):
-        document["groups"][0]["phase_digest"] = "0" * 32
-
-    _rewrite(tampered, change_document=other_phases)
+    _rewrite(tampered, change_document=_other_phases, keep_digest=False)  # consistent: only the phases tell
     _edit(STUDY, t_end=3.0, sub_windows=12)
     out = _run(capsys)
     expected = f"not continuing data/tiny/end_states/{tampered.name}: its members were run on other collision phases"
@@ -108,4 +110,38 @@ def test_an_untouched_file_passes_every_check(first_half, capsys, reference):
     out = _run(capsys)
     assert "removing data/tiny/end_states" not in out and "not continuing" not in out, out
     assert f"{len(reference)} realizations continue from their end states at 2 s to 3 s" in out, out
+    pd.testing.assert_frame_equal(_results(first_half), reference, check_exact=True)
+
+
+def _raw(path):
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {name: data[name] for name in data.files}
+    return json.loads(bytes(arrays.pop("document")).decode()), arrays
+
+
+@pytest.mark.parametrize("swapped_arrays, reason", [
+    (("lanes",), "the saved lanes of 16 of 16 members hold other parameters than the design gives them"),
+    (("lanes", "segments", "trajectories"), "the saved trajectories have shape"),
+])
+def test_end_states_of_other_members_are_not_continued(first_half, capsys, reference, swapped_arrays, reason):
+    """Another part's arrays under this part's document, with its phase digests and a recomputed
+    digest (as two candidates' files swapped would look where they share their collision phases):
+    the parameter rows the saved lanes carry tell, or the arrays' shapes, and the members start
+    over (a shape was an internal error before)."""
+    files = sorted((first_half / "data" / "tiny" / "end_states").glob("states-*.npz"))
+    target, target_arrays = _raw(files[0])
+    donor_path = next(p for p in files[1:] if all(
+        _raw(p)[1][f"g{k}_lanes"].shape == target_arrays[f"g{k}_lanes"].shape for k in range(len(target["groups"])))
+        and len(_raw(p)[0]["groups"]) == len(target["groups"]))
+    _, donor_arrays = _raw(donor_path)
+    swapped = {name: (donor_arrays[name] if name.split("_", 1)[1] in swapped_arrays else array)
+               for name, array in target_arrays.items()}
+    groups = [{name: swapped[f"g{k}_{name}"] for name in ARRAY_NAMES} for k in range(len(target["groups"]))]
+    target[DIGEST_KEY] = content_digest(target, groups)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **swapped, document=np.frombuffer(json.dumps(target).encode(), dtype=np.uint8))
+    files[0].write_bytes(buffer.getvalue())
+    _edit(STUDY, t_end=3.0, sub_windows=12)
+    out = _run(capsys)
+    assert f"not continuing data/tiny/end_states/{files[0].name}: {reason}" in out, out
     pd.testing.assert_frame_equal(_results(first_half), reference, check_exact=True)

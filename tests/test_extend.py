@@ -32,6 +32,7 @@ STUDY = "configs/study-tiny.yaml"
     (32.0, 48, 32.0, None),  # at the limit: nothing fits
     (4.0, 8, 7.0, (7.0, 14)),  # as many 0.5 s sub-windows as fit under 7 s (fewer than twice 8)
     (4.0, 6, 4.5, None),  # not one more 2/3 s sub-window fits
+    (4.0, 6, 7.0, (6.0, 9)),  # 10 of 2/3 s would end at 6.666... s, whose tenth is not 4/6 to the bit
     (60.0, 60, 1000.0, (99.0, MAX_SUB_WINDOWS)),  # the kernel's most sub-windows
     (120.0, 12, 240.0, (240.0, 24)),  # the design review's horizon doubled
 ])
@@ -39,7 +40,7 @@ def test_the_next_horizon_keeps_the_sub_window_length(t_end, sub_windows, most, 
     got = next_horizon(t_end, sub_windows, most)
     assert got == expected
     if got is not None:
-        assert got[0] / got[1] == pytest.approx(t_end / sub_windows, rel=1e-12)
+        assert got[0] / got[1] == t_end / sub_windows  # to the bit: the end states continue only so
 
 
 # ---- the in-place edit -----------------------------------------------------------------------
@@ -76,6 +77,8 @@ def test_the_edit_keeps_every_other_line_and_comment(tmp_path):
     ("name: demo\nsimulation:\n", "no keys to edit"),
     ("name: demo\nexecution:\n  chunk_size: 4\n", "block 'simulation:'"),
     ("name: demo\nsimulation:\n  t_end: &h 8.0\n  burn_in: *h\n", "set them by hand"),  # an anchor: refused
+    # a merge: the merged t_end would stay beside the one written
+    ("name: demo\nbase: &b {t_end: 8.0}\nsimulation:\n  <<: *b\n  dt: 1.0e-4\n", "merges another mapping"),
 ])
 def test_a_file_the_edit_cannot_handle_is_refused_and_left_alone(tmp_path, text, message):
     path = tmp_path / "study.yaml"
@@ -156,6 +159,16 @@ def test_extend_doubles_until_the_limit_continuing_every_member(extend_copy, cap
     else:
         assert code == 0 and "stationary after 4 s -> 8 s" in captured.out
     assert len(_results()) == 104 and (_results()["status"] == "ok").all()
+
+
+def test_a_limit_between_sub_windows_stops_at_a_horizon_that_continues(extend_copy, capsys):
+    """--max-t-end 7 s with 2/3 s sub-windows: the last round runs to 6 s in 9 (not to 6.666667 s,
+    whose sub-windows differ in the last bit and discarded every end state), continuing them all."""
+    main(["extend", "--study", STUDY, "--max-t-end", "7", "--no-progress"])
+    out = capsys.readouterr().out
+    assert "raising simulation.t_end to 6 s and sub_windows to 9" in out, out
+    assert "104 realizations continue from their end states at 4 s to 6 s" in out, out
+    assert "removing data/tiny/end_states" not in out, out
 
 
 def test_extend_stops_at_once_and_leaves_the_file_alone_where_the_rates_are_stationary(extend_project, capsys):

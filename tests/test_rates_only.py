@@ -4,8 +4,11 @@ the real stages.
 What this protects: the envelope's answer (its curve, bands and every point's contact rate) is the
 one of the same study run to T, bit for bit, while the kernel integrates less; the envelope's
 backward-whirl rates and time shares, which need the rest of the runs, say so instead of giving a
-number; and switching rates_only changes the design hash, so parts of one are never reused for the
-other.
+number; switching rates_only changes the design hash, so parts of one are never reused for the
+other; and a backward-whirl target retires its members at their first sustained whirl after the
+window's first contact, so a whirl begun before the burn-in loses no contact (at 58 rpm, with the
+window from 6 s, most members whirl on the wall before it opens: simulate stopped at the results
+schema there, and the members read no contact after the burn-in).
 """
 
 import json
@@ -86,3 +89,24 @@ def test_what_retired_members_cannot_give_is_not_measured(both):
 
 def test_rates_only_is_part_of_the_design_hash(both):
     assert both[False][0] != both[True][0]
+
+
+def test_a_backward_whirl_target_runs_and_keeps_the_windows_first_contact(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    columns = ("first_contact_time_after_burn_in", "contacted_after_burn_in", "sustained_backward_whirl_time",
+               "status")
+    runs = {}
+    for rates_only in (False, True):
+        def edit(tree, rates_only=rates_only):
+            tree["scenarios"]["cases"] = {}
+            tree["simulation"]["burn_in"] = 6.0
+            tree["envelope"].update(target={"event": "backward_whirl", "rate_per_hour": 60.0}, rates_only=rates_only,
+                                    rpm={"low": 56.0, "high": 60.0, "resolution": 2.0})
+        name = f"whirl-{rates_only}".lower()
+        run_stages(write_study(Path.cwd(), "study-tiny-review.yaml", name=name, edit=edit), "sample", "simulate")
+        runs[rates_only] = pd.read_parquet(Path("data") / name / "results").sort_values("realization")
+    retired = runs[True]["retired_time"].notna().to_numpy()
+    assert retired.sum() >= 5
+    for column in columns:
+        assert runs[True][column].reset_index(drop=True).equals(runs[False][column].reset_index(drop=True)), column
+    assert (runs[True].loc[retired, "contacted_after_burn_in"]).all()

@@ -128,10 +128,14 @@ def test_a_tls_scheduler_is_used_with_the_studys_certificates_and_refused_withou
     assert data_columns(read_results(STUDY)).equals(reference)
 
 
-def test_tls_files_that_do_not_exist_are_refused_at_load(project, capsys):
+def test_tls_files_missing_here_stop_only_the_stage_that_connects(tiny_copy, capsys):
+    """A study made on a cluster, analyzed and reported on a laptop without its TLS files."""
     edit_study(STUDY, lambda tree: tree["execution"].update(
         tls={"ca_file": "/nonexistent/ca.pem", "cert": "c.pem", "key": "k.pem"}))
-    assert main(["sample", "--study", STUDY]) == 2
+    for stage in ("sample", "analyze", "report"):
+        assert main([stage, "--study", STUDY]) == 0, stage
+    capsys.readouterr()
+    assert main(["simulate", "--study", STUDY, "--scheduler", "tls://127.0.0.1:1", "--no-progress"]) == 2
     err = one_line_error(capsys)
     assert "execution.tls.ca_file" in err and "no such file" in err, err
 

@@ -312,7 +312,8 @@ def test_a_directory_in_the_way_of_a_part(project, capsys):
     capsys.readouterr()
     assert main(["simulate", "--study", STUDY, "--no-progress"]) == 2
     err = one_line_error(capsys)
-    assert "part-0000000-0000015.parquet: is not a file" in err and "remove it" in err
+    assert "part-0000000-0000015.parquet: is a folder, not a regular file, which bha does not remove" in err, err
+    assert "remove it" in err
 
 
 @pytest.mark.parametrize("damage", ["garbage", "edited", "table missing"])
@@ -330,15 +331,6 @@ def test_a_damaged_analysis_is_refused_by_the_report(tiny_copy, capsys, damage):
     assert main(["report", "--study", STUDY]) == 2
     err = one_line_error(capsys)
     assert "run `bha analyze --study configs/study-tiny.yaml`" in err
-
-
-def test_files_bha_did_not_write_are_left_alone(tiny_copy):
-    note = Path("data/tiny/results/NOTES.txt")
-    note.write_text("mine")
-    messages = []
-    run_simulate(load_study(STUDY), STUDY, progress=False, log=messages.append)
-    assert note.read_text() == "mine" and any("ignoring data/tiny/results/NOTES.txt" in m for m in messages)
-    assert len(read_results(STUDY)) == 104
 
 
 # ---- 6. failed members per scenario ------------------------------------------------------------

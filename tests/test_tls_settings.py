@@ -1,10 +1,11 @@
-"""``execution.tls`` checked at load, where its key can be named.
+"""``execution.tls`` checked where a connection is made, by its key.
 
-What these protect: files that exist but are not PEM (a CA, a certificate, a key, or a key of
-another certificate) are refused by bha at load with the key's name, instead of failing at
-connect time as "no dask scheduler answered"; TLS files with a tcp:// scheduler or a LocalCluster
-(no tls:// address from the study or --scheduler) are refused by simulate before it connects or
-runs anything; valid files pass.
+What these protect: files that are missing, not PEM (a CA, a certificate, a key, or a key of
+another certificate) or an encrypted key are refused by simulate on a tls:// scheduler with the
+key's name before it connects (instead of "no dask scheduler answered", or OpenSSL's passphrase
+prompt), while sample, analyze and report, which connect to nothing, run on a machine without the
+files; TLS files with a tcp:// scheduler or a LocalCluster (no tls:// address from the study or
+--scheduler) are refused by simulate before it connects or runs anything; valid files pass.
 """
 
 from __future__ import annotations
@@ -36,6 +37,14 @@ def pems(tmp_path_factory):
     junk = folder / "junk.pem"
     junk.write_text("this is not a certificate\n")
     out["junk"] = str(junk)
+    from cryptography.hazmat.primitives import serialization
+
+    key = serialization.load_pem_private_key(Path(out["a-key"]).read_bytes(), password=None)
+    encrypted = folder / "a-key-encrypted.pem"
+    encrypted.write_bytes(key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
+                                            serialization.BestAvailableEncryption(b"secret")))
+    out["a-key-encrypted"] = str(encrypted)
+    out["missing"] = str(folder / "no-such.pem")
     return out
 
 
@@ -51,13 +60,18 @@ def _tls(pems, ca="a-ca", cert="a-cert", key="a-key", scheduler=None):
     (dict(cert="junk"), "execution.tls.key", "are not a PEM certificate and its private key"),
     (dict(key="junk"), "execution.tls.key", "are not a PEM certificate and its private key"),
     (dict(key="b-key"), "execution.tls.key", "KEY_VALUES_MISMATCH"),
+    (dict(key="a-key-encrypted"), "execution.tls.key", "is an encrypted private key"),
+    (dict(ca="missing"), "execution.tls.ca_file", "no such file"),
 ])
-def test_files_that_are_not_pem_are_refused_at_load_by_key(project, capsys, pems, files, key, words):
+def test_bad_files_are_refused_by_key_where_a_connection_is_made(project, capsys, pems, files, key, words):
     edit_study(STUDY, _tls(pems, **files))
-    assert main(["sample", "--study", STUDY]) == 2
+    assert main(["sample", "--study", STUDY]) == 0  # sample connects to nothing
+    capsys.readouterr()
+    # a closed port: the check comes before any connection (and no prompt: stdin is not read)
+    assert main(["simulate", "--study", STUDY, "--scheduler", "tls://127.0.0.1:1", "--no-progress"]) == 2
     err = one_line_error(capsys)
-    assert key in err and words in err, err
-    assert not Path("data/tiny").exists()
+    assert key in err and words in err and STUDY in err, err
+    assert not list(Path("data/tiny").glob("results/part-*"))
 
 
 def test_tls_with_a_tcp_scheduler_is_refused_before_connecting(project, capsys, pems):

@@ -415,8 +415,13 @@ def metrics(tables: dict[str, pd.DataFrame]) -> dict:
     return out
 
 
+#: Every plot CSV :func:`plot_tables` may write (``data/<study>/plots/<name>.csv``).
+PLOT_NAMES = frozenset({"convergence_probability", "sobol", "rate_curve", "rates", "rate_ratio", "rare_events"})
+
+
 def plot_tables(tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
-    """The CSV files ``dvc plots`` draws (their columns stay as they are: a plot template reads them)."""
+    """The CSV files ``dvc plots`` draws (their columns stay as they are: a plot template reads them);
+    their names are among :data:`PLOT_NAMES`."""
     plots = {}
     if "convergence_probability" in tables:
         conv = tables["convergence_probability"]

@@ -22,7 +22,7 @@ from ..execution.cluster import ClusterError
 from ..model.params import DEFAULT_MAX_STEP, ConfigError, load_params, one_line, parse_override, short_repr
 from ..store import StoreError, display_path
 from ..store.atomic import atomic_path
-from .output import output_path, print_summary as _print_summary
+from .output import check_recording, output_path, print_summary as _print_summary
 from ..reference.vocabulary import Status
 
 EXIT_BAD_INPUT = 2
@@ -31,11 +31,6 @@ EXIT_INTERRUPTED = 130
 #: Most RK4 steps one ``bha trajectory`` or ``bha bench`` member may take: 10^9 steps is
 #: 10^5 s at dt = 1e-4 s, some minutes of one core; a larger count is a mistyped --dt or --t-end.
 MAX_STEPS = 10**9
-
-#: Most memory a recorded trajectory may take, bytes: its rows (t_end / dt / every) times the
-#: kernel's record (5 floats) and the table's 9 columns, with a copy (about 200 bytes a row).
-MAX_TRAJECTORY_BYTES = 2 << 30
-TRAJECTORY_ROW_BYTES = 8 * (5 + 2 * 9 + 2)
 
 #: Image formats ``bha plot-trajectory`` writes, by file suffix.
 IMAGE_SUFFIXES = (".png", ".svg", ".pdf")
@@ -185,12 +180,7 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     if args.dt > largest:
         raise ConfigError("--dt", f"{args.dt:g} s cannot resolve the Hertz contact of an impact at 1 m/s: "
                           f"use dt <= {largest:.3g} s", "command line")
-    rows = int(round(steps)) // args.every + 1
-    if rows * TRAJECTORY_ROW_BYTES > MAX_TRAJECTORY_BYTES:
-        need = rows * TRAJECTORY_ROW_BYTES / 2**30
-        raise ConfigError("--every", f"recording {rows:.3g} rows needs about {need:.3g} GiB, more than "
-                          f"{MAX_TRAJECTORY_BYTES >> 30} GiB: record every {math.ceil(args.every * need / 2)} steps "
-                          "or fewer seconds", "command line")
+    check_recording(int(round(steps)) // args.every + 1, args.every)
     try:
         settings = RunSettings(t_end=args.t_end, dt=args.dt, burn_in=args.burn_in, record_every=args.every,
                                stepping=args.stepping, max_step=args.max_step)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import html
 import io
 import json
+import re
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +34,7 @@ from ..model.params import ConfigError
 from ..report.cells import embed_figure
 from ..report.style import figure_style
 from ..store.atomic import write_atomic
+from ..store.files import file_problem
 
 WORKSPACE = "workspace"
 
@@ -70,21 +72,34 @@ def _git(root: Path, *args: str) -> subprocess.CompletedProcess:
 SHORT_REF_PLACES = ("refs/{}", "refs/tags/{}", "refs/heads/{}", "refs/remotes/{}", "refs/remotes/{}/HEAD")
 
 
+#: Where a revision expression's ref name ends (gitrevisions(7)): ``name~2``, ``name^0``,
+#: ``name^{commit}``, ``name@{1}``, ``name:path``. None of these may stand in a ref name
+#: (git-check-ref-format(1)), so the name before the first of them is the ref git looks up.
+REVISION_SUFFIX = re.compile(r"[~^:]|@\{")
+
+
 def resolve(root: Path, name: str) -> str:
     """The commit of ``name`` (a git revision or a DVC experiment's name); ConfigError otherwise,
     also where the name is ambiguous: two refs of that short name (a tag and a branch), or a ref
-    and a DVC experiment, or two experiments. A full name (``refs/tags/v1``) or a commit is never
-    ambiguous."""
-    if name == WORKSPACE:
-        return WORKSPACE
+    and a DVC experiment, or two experiments, or ``workspace`` where a ref has that name; and the
+    same for the ref a revision expression starts from (``twin~0`` where ``twin`` is a tag and a
+    branch), which git would resolve to one of them without a word. A full name
+    (``refs/tags/v1``) or a commit is never ambiguous."""
     refs = _git(root, "for-each-ref", "--format=%(refname) %(objectname)")
     all_refs = dict(line.split(" ", 1) for line in refs.stdout.splitlines() if " " in line)
-    named = [] if name.startswith("refs/") else [
-        ref for ref in (place.format(name) for place in SHORT_REF_PLACES) if ref in all_refs]
-    experiments = [ref for ref in all_refs if ref.startswith("refs/exps/") and ref.rsplit("/", 1)[-1] == name]
+    base = REVISION_SUFFIX.split(name, maxsplit=1)[0]
+    named = [] if base.startswith("refs/") or not base else [
+        ref for ref in (place.format(base) for place in SHORT_REF_PLACES) if ref in all_refs]
+    if name == WORKSPACE:
+        if named:
+            raise ConfigError("REV", f"'{WORKSPACE}' names the working tree and also {', '.join(named)}; give the "
+                              "full name (or the commit) for the ref", "command line")
+        return WORKSPACE
+    experiments = [ref for ref in all_refs if ref.startswith("refs/exps/") and ref.rsplit("/", 1)[-1] == base]
     candidates = named + experiments
     if len(candidates) > 1:
-        raise ConfigError("REV", f"{name!r} is ambiguous: it names {', '.join(candidates)}; give one of these full "
+        what = repr(name) if base == name else f"{name!r} starts from {base!r}, which"
+        raise ConfigError("REV", f"{what} is ambiguous: it names {', '.join(candidates)}; give one of these full "
                           "names (or the commit) instead", "command line")
     done = _git(root, "rev-parse", "--verify", "--quiet", f"{name}^{{commit}}")
     if done.returncode == 0:
@@ -111,7 +126,11 @@ MAX_KEPT_BYTES = 16 << 20
 def _read(root: Path, commit: str, path: str, name: str) -> str | None:
     """The text of ``path`` at ``commit``; None where it is not UTF-8 (the caller says so)."""
     if commit == WORKSPACE:
-        raw = (root / path).read_bytes()[:MAX_KEPT_BYTES + 1]
+        problem = file_problem(root / path, MAX_KEPT_BYTES)  # a pipe, a device, a link to one: never opened
+        if problem is not None:
+            raise ConfigError("REV", f"{path} in the workspace {problem}: not a file bha keeps", "command line")
+        with open(root / path, "rb") as handle:  # at most the bound, should the file grow meanwhile
+            raw = handle.read(MAX_KEPT_BYTES + 1)
     else:
         done = subprocess.run(["git", "-C", str(root), "show", f"{commit}:{path}"], capture_output=True, timeout=60)
         if done.returncode != 0:
@@ -147,6 +166,14 @@ def _metrics(text: str | None, path: str, name: str) -> dict:
     return value
 
 
+#: The most a page draws of one plot CSV of one revision, so that its cost stays bounded (a page
+#: of the shipped studies draws a few hundred rows in seconds): the rows of a curve, its lines, and
+#: the rows of an interval plot (each a row of the figure, 0.35 inch high per revision). Beyond
+#: them a plot is not drawn, and the page and the terminal say so with its size.
+MAX_CURVE_ROWS = 20_000
+MAX_CURVE_LINES = 64
+MAX_INTERVAL_ROWS = 100
+
 #: The columns each drawn plot needs: (any type, numeric).
 PLOT_COLUMNS = {**{plot: ((series,), (x, y)) for plot, (x, y, series, _) in CURVES.items()},
                 **{plot: (("label",), ("estimate", "low", "high")) for plot in INTERVALS}}
@@ -170,6 +197,15 @@ def _plot(text: str | None, path: str, name: str) -> tuple[pd.DataFrame | None, 
     bad = [column for column in numeric if not pd.api.types.is_numeric_dtype(frame[column])]
     if bad:
         return None, f"{path} at {name} has column{'s' if len(bad) > 1 else ''} {', '.join(bad)} not numeric: not drawn"
+    plot = Path(path).stem
+    if plot in CURVES:
+        lines = frame[CURVES[plot][2]].nunique()
+        if len(frame) > MAX_CURVE_ROWS or lines > MAX_CURVE_LINES:
+            return None, (f"{path} at {name} has {len(frame):,} rows in {lines:,} lines, more than the "
+                          f"{MAX_CURVE_ROWS:,} rows and {MAX_CURVE_LINES} lines a comparison draws: not drawn")
+    elif plot in INTERVALS and len(frame) > MAX_INTERVAL_ROWS:
+        return None, (f"{path} at {name} has {len(frame):,} rows, more than the {MAX_INTERVAL_ROWS} a comparison "
+                      "draws: not drawn")
     return frame, None
 
 
@@ -256,11 +292,11 @@ def _interval_figure(revisions: list[Revision], study: str, plot: str):
     with figure_style():
         fig, ax = plt.subplots(figsize=(7.5, 0.8 + 0.35 * len(labels) * len(frames)), layout="constrained")
         step = 0.8 / max(len(frames), 1)
-        for k, (name, frame) in enumerate(frames):
-            for row in frame.itertuples():
-                yi = labels.index(row.label) + k * step
-                ax.plot([row.low, row.high], [yi, yi], color=f"C{k}", linewidth=2)
-                ax.plot([row.estimate], [yi], "o", color=f"C{k}", label=name if row.Index == 0 else None)
+        row_of = {label: index for index, label in enumerate(labels)}
+        for k, (name, frame) in enumerate(frames):  # one artist per kind and revision, not one per row
+            yi = frame["label"].map(row_of).to_numpy(dtype=float) + k * step
+            ax.hlines(yi, frame["low"], frame["high"], color=f"C{k}", linewidth=2)
+            ax.plot(frame["estimate"], yi, "o", color=f"C{k}", label=name)
         ax.set_yticks(np.arange(len(labels)) + 0.4 - step / 2, labels)
         ax.invert_yaxis()
         if plot == "rare_events":
@@ -332,10 +368,13 @@ def render(revisions: list[Revision]) -> str:
     return "".join(parts)
 
 
-def compare(root: Path, names: list[str], out: Path, studies: list[str] | None = None) -> Path:
-    """Load every revision, render the page and write it to ``out`` (atomically)."""
+def compare(root: Path, names: list[str], out: Path, studies: list[str] | None = None, log=print) -> Path:
+    """Load every revision, render the page and write it to ``out`` (atomically); ``log`` is told
+    each plot the page does not draw, and why."""
     if len(names) < 1:
         raise ConfigError("REV", "name at least one revision (workspace, HEAD, a commit, an experiment)",
                           "command line")
     revisions = [load_revision(root, name, studies) for name in names]
+    for note in (note for revision in revisions for note in revision.notes):
+        log(f"not drawn: {note.removesuffix(': not drawn')}")
     return write_atomic(out, render(revisions), fsync=False)

@@ -14,6 +14,10 @@ a DVC project (no dvc.yaml), or for a study no stage runs, there is nothing to c
 
 from __future__ import annotations
 
+import argparse
+import contextlib
+import io
+import os
 import re
 import shlex
 from pathlib import Path
@@ -21,6 +25,10 @@ from pathlib import Path
 import yaml
 
 from ..model.params import ConfigError
+from ..store.files import file_problem
+
+#: The most bytes of a dvc.yaml read (the project's is a few kB; a study file may be 1 MiB).
+MAX_DVC_YAML_BYTES = 1 << 20
 
 _ITEM = re.compile(r"\$\{\s*item\.([A-Za-z0-9_-]+)\s*\}")
 _KEY = re.compile(r"\$\{\s*key\s*\}")
@@ -63,6 +71,8 @@ def _resolve_var(value, variables: dict):
 def dvc_stages(path: Path) -> dict[str, dict]:
     """{stage name (``simulate@quick``): its definition with ``${item.*}`` and ``${key}``
     resolved} of a ``dvc.yaml``; an unreadable file has none."""
+    if file_problem(path, MAX_DVC_YAML_BYTES) is not None:  # a pipe or a device: DVC refuses it on its own
+        return {}
     try:
         tree = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
     except (OSError, UnicodeDecodeError, yaml.YAMLError):
@@ -89,20 +99,107 @@ def _dep_paths(stage: dict) -> list[str]:
     return [next(iter(d)) if isinstance(d, dict) else str(d) for d in deps]
 
 
-def _runs_study(stage: dict, study_file: str, command: str | None) -> bool:
-    """Does the stage run ``bha <command> --study <study_file>`` (any bha command when None)?"""
+#: The shell's operators between simple commands of a stage's ``cmd`` (``a && b``, ``a; b``).
+_SHELL_OPERATORS = {"&&", "||", ";", "|", "&", ";;", "(", ")"}
+_ENV_ASSIGNMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*=.*")
+
+
+class _Unresolved(Exception):
+    """A stage command that names the study file in a form this check does not read."""
+
+
+def _simple_commands(line: str) -> list[list[str]]:
+    """The words of each simple command of a shell line (split at ``&&``, ``||``, ``;``, ``|``)."""
+    lexer = shlex.shlex(line, posix=True, punctuation_chars=True)
+    lexer.whitespace_split = True
+    commands, words = [], []
+    for token in lexer:
+        if token in _SHELL_OPERATORS:
+            commands.append(words)
+            words = []
+        else:
+            words.append(token)
+    return [*commands, words]
+
+
+def _bha_arguments(words: list[str]) -> list[str] | None:
+    """The arguments after the program of a ``bha`` command line (``bha ...``, ``.../bha ...``,
+    ``python -m pipeline ...``, after any ``VAR=value``), or None for another program."""
+    while words and _ENV_ASSIGNMENT.fullmatch(words[0]):
+        words = words[1:]
+    if words and Path(words[0]).name == "bha":
+        return words[1:]
+    if len(words) >= 3 and re.fullmatch(r"python(\d+(\.\d+)?)?", Path(words[0]).name) and words[1:3] == ["-m", "pipeline"]:
+        return words[3:]
+    return None
+
+
+def _study_parser() -> argparse.ArgumentParser:
+    """What a stage command's arguments say to this check: the bha command and its ``--study``, read
+    by argparse as the command line reads them (``--study FILE``, ``--study=FILE``, an
+    abbreviation such as ``--stud``); every other argument is the command's own."""
+    parser = argparse.ArgumentParser(prog="bha", add_help=False, exit_on_error=False)
+    parser.add_argument("command")
+    parser.add_argument("--study")
+    return parser
+
+
+def _mentions(words: list[str], study_file: str) -> bool:
+    return any(study_file in word or os.path.normpath(word.rpartition("=")[2]) == study_file for word in words)
+
+
+def _invocations(stage: dict, study_file: str) -> list[tuple[str, str]]:
+    """(bha command, study file as the project sees it) of every bha command line of a stage,
+    its arguments read by argparse (:func:`_study_parser`). A command line that names ``study_file`` but does not parse,
+    or names it through another program (a script, ``make``), raises :class:`_Unresolved`."""
+    parser = _study_parser()
+    wdir = str(stage.get("wdir") or ".")
     commands = stage.get("cmd") or []
+    found = []
     for line in commands if isinstance(commands, list) else [commands]:
         try:
-            words = shlex.split(str(line))
+            simple = _simple_commands(str(line))
         except ValueError:
-            continue
-        if command is not None and words[1:2] != [command]:
-            continue
-        for flag, value in zip(words, words[1:]):
-            if flag == "--study" and Path(value).as_posix() == study_file:
-                return True
-    return False
+            if study_file not in str(line):
+                continue
+            raise _Unresolved(f"runs {str(line)!r}, which names {study_file} but is not a shell line this check "
+                              "can split") from None
+        for words in simple:
+            arguments = _bha_arguments(words)
+            if arguments is None:
+                if _mentions(words, study_file):
+                    raise _Unresolved(f"runs {' '.join(words)!r}, which names {study_file} through another program "
+                                      "than bha")
+                continue
+            try:
+                with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+                    parsed, _ = parser.parse_known_args(arguments)
+            except (SystemExit, argparse.ArgumentError):
+                if not _mentions(words, study_file):
+                    continue
+                raise _Unresolved(f"runs {' '.join(words)!r}, which names {study_file} but does not parse as a bha "
+                                  "command line") from None
+            study = getattr(parsed, "study", None)
+            if study is not None:
+                found.append((parsed.command, os.path.normpath(os.path.join(wdir, str(study)))))
+    return found
+
+
+def _stages_running(dvc_yaml: Path, study_file: str, command: str | None) -> list[tuple[str, dict]]:
+    """(name, stage) of every stage of ``dvc_yaml`` that runs ``bha <command> --study <study_file>``
+    (any bha command when None); ConfigError naming the stage whose command names the study file
+    in a form this check cannot read (DVC's deps of such a stage could not be checked)."""
+    running = []
+    for name, stage in dvc_stages(dvc_yaml).items():
+        try:
+            invocations = _invocations(stage, study_file)
+        except _Unresolved as exc:
+            raise ConfigError("dvc.yaml", f"stage {name} {exc}: write its command as `bha <command> --study "
+                              f"{study_file}` (or `python -m pipeline ...`), so that bha can check the stage's deps "
+                              "and params against the study", str(dvc_yaml)) from None
+        if any(study == study_file and command in (None, ran) for ran, study in invocations):
+            running.append((name, stage))
+    return running
 
 
 def study_inputs(study) -> dict[str, Path]:
@@ -136,9 +233,7 @@ def undeclared_inputs(study, study_file, root: Path, command: str | None = None)
         return []
     dvc_yaml, relative = found
     missing = []
-    for name, stage in dvc_stages(dvc_yaml).items():
-        if not _runs_study(stage, relative, command):
-            continue
+    for name, stage in _stages_running(dvc_yaml, relative, command):
         deps = [d.rstrip("/") for d in _dep_paths(stage)]
         for key, path in study_inputs(study).items():
             try:
@@ -178,7 +273,7 @@ def missing_params(study_file, root: Path) -> list[tuple[str, str]]:
     if found is None:
         return []
     dvc_yaml, relative = found
-    stages = [(name, stage) for name, stage in dvc_stages(dvc_yaml).items() if _runs_study(stage, relative, None)]
+    stages = _stages_running(dvc_yaml, relative, None)
     if not stages:
         return []
     from ..model.config_input import read_yaml_mapping

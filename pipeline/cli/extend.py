@@ -40,6 +40,9 @@ from ..study.load import load_study
 #: The lock file of a running ``bha extend`` in the study's data folder (beside the stages' .lock).
 EXTEND_LOCK = ".extend.lock"
 
+#: The tag YAML gives a merge key (``<<: *defaults``).
+MERGE_TAG = "tag:yaml.org,2002:merge"
+
 #: Relative slack when counting whole sub-windows under --max-t-end (binary residue of t_end / K).
 _WINDOW_SLACK = 1e-9
 
@@ -53,15 +56,45 @@ class ExtensionRound:
     not_stationary: tuple[str, ...]
 
 
-def next_horizon(t_end: float, sub_windows: int, max_t_end: float) -> tuple[float, int] | None:
-    """The next horizon (s) and sub-window count: twice the sub-windows of the same length, or as
-    many as fit under ``max_t_end`` and MAX_SUB_WINDOWS; None when not one more fits."""
+def next_horizon(t_end: float, sub_windows: int, max_t_end: float,
+                 continues: Callable[[float, int], bool] | None = None) -> tuple[float, int] | None:
+    """The next horizon (s) and sub-window count: twice the sub-windows of the same length, or the
+    most that fit under ``max_t_end`` and MAX_SUB_WINDOWS; None when not one more fits. Only a
+    count whose horizon gives the sub-window length to the last bit is taken, and one that
+    ``continues(horizon, count)`` accepts (the end states of a horizon continue only where the
+    longer run's sub-windows begin with the earlier ones, :func:`check_continuable`): 2/3 s
+    sub-windows of 8 s run to 12 s in 18, not to 10.666667 s in 16."""
     window = t_end / sub_windows
     fitting = math.floor(max_t_end / window * (1.0 + _WINDOW_SLACK))
-    count = min(2 * sub_windows, fitting, MAX_SUB_WINDOWS)
-    if count <= sub_windows:
-        return None
-    return float(round(count * window, 9)), int(count)  # 1e-9 s: the residue of count * window
+    for count in range(min(2 * sub_windows, fitting, MAX_SUB_WINDOWS), sub_windows, -1):
+        horizon = t_end * count / sub_windows
+        if horizon / count != window or horizon > max_t_end * (1.0 + _WINDOW_SLACK):
+            continue
+        if continues is None or continues(float(horizon), int(count)):
+            return float(horizon), int(count)
+    return None
+
+
+def _continues(study) -> Callable[[float, int], bool]:
+    """Whether the study's members at its step and stepping continue from ``t_end`` to a horizon
+    of ``count`` sub-windows (:func:`pipeline.model.continuation.check_continuable`)."""
+    from ..execution.worker import run_settings
+    from ..model.continuation import check_continuable
+
+    simulation = study.model_dump(mode="json")["simulation"]
+    earlier = run_settings(simulation)
+
+    def continues(horizon: float, count: int) -> bool:
+        try:
+            # the window start is the earlier one: where burn_in: auto moves it, every member starts
+            # over whatever the sub-windows (the rounds say so), so only the sub-windows are asked here
+            check_continuable(earlier, run_settings({**simulation, "t_end": horizon, "sub_windows": count,
+                                                     "burn_in": earlier.burn_in_time}))
+        except ValueError:
+            return False
+        return True
+
+    return continues
 
 
 def _scalar(value) -> str:
@@ -116,6 +149,10 @@ def set_simulation_keys(path: str | Path, values: dict[str, object], *, dry_run:
                           "this file has none", source)
     if not isinstance(block, yaml.MappingNode) or not block.value:
         raise ConfigError("simulation", "the simulation block has no keys to edit", source)
+    if any(key_node.tag == MERGE_TAG for key_node, _ in block.value):
+        # a key of the merged mapping would stay beside the one written here: two horizons in one file
+        raise ConfigError("simulation", "merges another mapping (<<:), whose keys bha extend cannot edit in place; "
+                          "write the simulation keys out", source)
     newline = "\r\n" if "\r\n" in text else "\n"
     indent = " " * block.value[0][0].start_mark.column
     replacements = []  # (start, end, text), applied from the end
@@ -219,7 +256,7 @@ def _rounds(study, study_file, max_t_end: float, run_round, log) -> list[Extensi
         if not stuck:
             log(f"every rate is stationary by t_end = {simulation.t_end:g} s")
             return rounds
-        following = next_horizon(simulation.t_end, simulation.sub_windows, max_t_end)
+        following = next_horizon(simulation.t_end, simulation.sub_windows, max_t_end, _continues(study))
         shown = ", ".join(stuck[:4]) + (f" and {len(stuck) - 4} more" if len(stuck) > 4 else "")
         if following is None:
             log(f"{len(stuck)} rates are still not stationary by t_end = {simulation.t_end:g} s ({shown}), and no "

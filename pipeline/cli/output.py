@@ -6,11 +6,13 @@ other.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
 from ..model.params import ConfigError, short_repr
 from ..store import display_path
+from ..store.atomic import name_problem
 
 
 def output_path(text: Path, flag: str, folders: tuple[str, ...], suffixes: tuple[str, ...]) -> Path:
@@ -30,10 +32,29 @@ def output_path(text: Path, flag: str, folders: tuple[str, ...], suffixes: tuple
                           f"got {short_repr(str(text))}", "command line")
     if path.suffix.lower() not in suffixes:
         raise ConfigError(flag, f"must end in {' or '.join(suffixes)}, got {short_repr(str(text))}", "command line")
+    too_long = name_problem(path)
+    if too_long is not None:
+        raise ConfigError(flag, f"{short_repr(str(text))} {too_long}", "command line")
     existing = next(parent for parent in path.parents if parent.exists())
     if not existing.is_dir() or not os.access(existing, os.W_OK):
         raise ConfigError(flag, f"{display_path(existing)} cannot be written", "command line")
     return path
+
+
+#: Most memory a recorded trajectory may take, bytes: its rows (t_end / dt / every) times the
+#: kernel's record (5 floats) and the table's 9 columns, with a copy (about 200 bytes a row).
+MAX_TRAJECTORY_BYTES = 2 << 30
+TRAJECTORY_ROW_BYTES = 8 * (5 + 2 * 9 + 2)
+
+
+def check_recording(rows: int, every: int) -> None:
+    """Refuse (ConfigError naming ``--every``) a recording of ``rows`` rows, one every ``every``
+    steps, that would take more than :data:`MAX_TRAJECTORY_BYTES`, before anything runs."""
+    if rows * TRAJECTORY_ROW_BYTES > MAX_TRAJECTORY_BYTES:
+        need = rows * TRAJECTORY_ROW_BYTES / 2**30
+        raise ConfigError("--every", f"recording {rows:.3g} rows needs about {need:.3g} GiB, more than "
+                          f"{MAX_TRAJECTORY_BYTES >> 30} GiB: record every {math.ceil(every * need / 2)} steps "
+                          "or fewer seconds", "command line")
 
 
 def print_summary(summary: dict, params) -> None:

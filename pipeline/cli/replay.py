@@ -14,7 +14,7 @@ import numpy as np
 from ..model.params import ConfigError, load_params
 from ..reference.vocabulary import Status
 from ..store import display_path
-from .output import output_path, print_summary
+from .output import check_recording, output_path, print_summary
 
 
 def replay_command(args: argparse.Namespace) -> int:
@@ -25,7 +25,8 @@ def replay_command(args: argparse.Namespace) -> int:
     from ..study.sampling import DESIGN_COLUMNS, build_design, phases_from_seed
     from ..store import StudyStore, write_trajectory_file
     from ..study.load import load_study
-    from ..execution.worker import member_params, run_settings
+    from ..execution.worker import member_params, run_settings, simulation_at
+    from ..store.result_schema import ResultShape
     from ..study.load import check_design_memory
 
     given = [flag for flag, value in (("--config", args.config), ("--set", args.overrides), ("--phi", args.phi),
@@ -54,11 +55,15 @@ def replay_command(args: argparse.Namespace) -> int:
     parameter_columns = [c for c in design.columns if c not in DESIGN_COLUMNS]
     params = member_params(base, row, parameter_columns)
     simulation = study.model_dump(mode="json")["simulation"]
-    # as simulate ran it: an envelope member with rates_only stops at its first contact after the burn-in
-    settings = run_settings(simulation, float(row["dt"]), str(row["stepping"]),
-                            study.retire_at().get(str(row["group"]), "never"))
+    stored = store.stored_result(args.realization)
+    # as simulate ran it: to the horizon its part holds (a rate member's may be longer than t_end),
+    # an envelope member with rates_only stopping at its first contact after the burn-in
+    horizon = _horizon(study, row, stored)
+    at = simulation_at(simulation, horizon, ResultShape.of(study).reported_sub_windows)
+    settings = run_settings(at, float(row["dt"]), str(row["stepping"]), study.retire_at().get(str(row["group"]), "never"))
     if args.every is not None:
         settings = dataclasses.replace(settings, record_every=args.every)
+    check_recording(settings.n_records, settings.record_every)  # before anything runs, as plain bha trajectory
     default = Path("data") / study.name / "replays" / f"realization-{args.realization}.parquet"
     out = output_path(args.out or default, "--out", ("data",), (".parquet",))
     phases = phases_from_seed(int(row["seed"]), settings.t_end, params.excitation_collision_frequency)
@@ -69,7 +74,6 @@ def replay_command(args: argparse.Namespace) -> int:
     where = ", ".join(f"{k} {row[k]}" for k in ("scenario", "candidate", "replicate") if str(row[k]) != "")
     print(f"realization {args.realization} of {study.name} ({where}): wrote {display_path(out)} "
           f"({len(result.trajectories[0])} rows, every {settings.record_every} steps)")
-    stored = store.stored_result(args.realization)
     if stored is None:
         print("no stored result of this realization to compare with (not simulated yet, or not needed by the "
               "study's sequential rules)")
@@ -80,6 +84,16 @@ def replay_command(args: argparse.Namespace) -> int:
               "(bha simulate recomputes it)")
     print_summary(summary, params)
     return 0 if summary["status"] == Status.OK.value else 1
+
+
+def _horizon(study, row, stored: dict | None) -> float:
+    """The horizon a member runs to: the one its stored part holds; else the first a rate member's
+    rule reads (``simulation.rate_horizon``), or ``simulation.t_end``."""
+    if stored is not None and np.isfinite(float(stored.get("horizon", np.nan))):
+        return float(stored["horizon"])
+    if str(row["group"]) in study.rate_groups():
+        return float(study.simulation.rate_horizon)
+    return float(study.simulation.t_end)
 
 
 def _same(a, b) -> bool:

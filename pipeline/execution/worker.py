@@ -15,7 +15,7 @@ import pandas as pd
 
 from .cluster import ClusterError, code_identity, worker_address
 from ..model.params import DEFAULT_MAX_STEP, MEDIUM_PRESETS, BhaParams, params_from_tree, with_overrides
-from ..model.continuation import continue_ensemble, phase_digest, rebuild_state
+from ..model.continuation import NotTheSavedRun, continue_ensemble, phase_digest, rebuild_state
 from ..model.solver import RunSettings, simulate_ensemble
 from ..study.sampling import DESIGN_COLUMNS, phases_from_seed
 
@@ -149,7 +149,7 @@ def compute_chunk(task: ChunkTask) -> ChunkOutput:
             try:
                 result = _continue_group(task, saved, dt, stepping, retire_at, index, rows, group_members,
                                          local_record, [phases[i] for i in index], settings)
-            except OtherPhases as exc:  # the saved run is not this design's: start these members over
+            except NotTheSavedRun as exc:  # the saved run is not of these members: start them over
                 started_over = str(exc)
                 result = simulate_ensemble(group_members, [phases[i] for i in index], settings, record=local_record,
                                            threads=1, keep_state=task.keep_state)
@@ -179,10 +179,6 @@ def compute_chunk(task: ChunkTask) -> ChunkOutput:
                        started_over)
 
 
-class OtherPhases(ValueError):
-    """Saved end states whose phases are not the ones the design rows give: their members start over."""
-
-
 def _continue_group(task: ChunkTask, saved: dict, dt: float, stepping: str, retire_at: str, index: np.ndarray,
                     rows: pd.DataFrame, members: list[BhaParams], record: list[int], phases: list[np.ndarray],
                     settings: RunSettings):
@@ -198,7 +194,7 @@ def _continue_group(task: ChunkTask, saved: dict, dt: float, stepping: str, reti
     state = rebuild_state(old_settings, members, old_phases, record, group["lanes"], group["segments"],
                                       group["trajectories"])
     if phase_digest(state.phase_h_sin, state.phase_h_cos) != group.get("phase_digest"):
-        raise OtherPhases("its members were run on other collision phases than their design rows give now (a "
+        raise NotTheSavedRun("its members were run on other collision phases than their design rows give now (a "
                           "continuation must extend the same sequences)")
     return continue_ensemble(state, phases, settings=settings, threads=1, keep_state=task.keep_state)
 

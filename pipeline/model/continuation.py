@@ -30,12 +30,21 @@ from .solver import (
 )
 
 
+class NotTheSavedRun(ValueError):
+    """Saved arrays that are not of these members: of another shape than their run keeps, or run
+    on other parameters or other collision phases than the ones given for them now. A caller
+    starts those members over."""
+
+
 def rebuild_state(settings: RunSettings, members: Sequence[BhaParams], phases: Sequence[np.ndarray],
                   record: Sequence[int], lanes: np.ndarray, segments: np.ndarray,
                   trajectories: np.ndarray) -> ContinuationState:
     """The state of a run from its inputs and its three saved arrays (what a study keeps on
     disk): the members' kernel columns and phase arrays are packed again as the run packed
-    them, and the arrays' shapes are checked against them."""
+    them, the arrays' shapes are checked against them, and the parameter rows the saved lanes
+    carry (the kernel copies them from ``member_params`` when a member starts, and a continuation
+    runs on them) must be the members' own, bit for bit (:class:`NotTheSavedRun` otherwise: the
+    lanes of other members, of another candidate, say, which shares their phases)."""
     members = tuple(members)
     n = len(members)
     padded = -(-n // K.BLOCK_WIDTH) * K.BLOCK_WIDTH
@@ -49,7 +58,15 @@ def rebuild_state(settings: RunSettings, members: Sequence[BhaParams], phases: S
               "trajectories": ((len(record), settings.n_records, K.N_RECORD_COLUMNS), trajectories.shape)}
     for name, (wanted, got) in shapes.items():
         if tuple(wanted) != tuple(got):
-            raise ValueError(f"saved {name} have shape {tuple(got)}, the run needs {tuple(wanted)}")
+            raise NotTheSavedRun(f"the saved {name} have shape {tuple(got)}, these members' run needs "
+                                 f"{tuple(wanted)}: the end states of other members")
+    saved = np.ascontiguousarray(lanes[:K.N_PARAM_ROWS], dtype=np.float64)
+    differ = (saved.view(np.uint64) != member_params.view(np.uint64)).any(axis=0)
+    if differ.any():
+        first = int(np.argmax(differ))
+        raise NotTheSavedRun(f"the saved lanes of {int(differ[:n].sum())} of {n} members hold other parameters than "
+                             f"the design gives them (member {min(first, n - 1)} first): the end states of other "
+                             "members")
     return ContinuationState(settings=settings, members=members, member_params=member_params, phase_h_sin=h_sin,
                              phase_h_cos=h_cos, record=record, lanes=np.ascontiguousarray(lanes, dtype=np.float64),
                              segments=np.ascontiguousarray(segments, dtype=np.float64),

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from ..analysis.study_tables import analyze_tables, failure_verdicts, metrics, plot_tables
+from ..analysis.study_tables import analyze_tables, failure_verdicts, metrics, PLOT_NAMES, plot_tables
 from ..analysis.review.sequential import results_plan
 from ..model.params import load_params
 from ..execution.replay import replay_members
@@ -65,7 +65,7 @@ def run_analyze(study, study_file, log=print) -> dict[str, pd.DataFrame]:
             log(f"replaying {len(worst)} worst member{'s' if len(worst) != 1 else ''} for the report")
             tables["worst_trajectories"] = replay_members(study, design, worst, base)
         store.write_analysis(tables, {"design_hash": digest, "results_hash": results.digest})
-        store.write_metrics(metrics(tables), plot_tables(tables))
+        store.write_metrics(metrics(tables), plot_tables(tables), PLOT_NAMES)
     over = failure_verdicts(tables["failures"], study.analysis.max_failed_fraction)
     if over:
         raise StudyFailed(f"failed members (non-finite or penetrating the wall) above analysis.max_failed_fraction = "

@@ -106,7 +106,11 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
         where = f"the scheduler {chosen}" if chosen else "a LocalCluster on this machine"
         raise ConfigError("execution.tls", f"is set, but this run uses {where}: the TLS files apply to a tls:// "
                           "scheduler only; pass --scheduler tls://host:port, or remove execution.tls", str(study_file))
+    if study.execution.tls is not None:  # before the lock and any work: the files the connection will load
+        study.execution.tls.check(str(study_file))
     with store.lock("bha simulate", log=log):
+        if (problem := store.run_log_problem()) is not None:  # before any work: the run's record goes there
+            raise StoreError(store.run_log_path, problem, "remove it (bha writes the run log itself)")
         design, meta = store.read_design()
         digest = meta["design_hash"]
         scheduler, named_by = scheduler_address(scheduler, study.execution.scheduler)
@@ -123,7 +127,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             log(f"removing {display_path(path)}: {reason}")
             store.remove(path)
         for path in scan.ignored:
-            log(f"ignoring {display_path(path)}: not written by bha")
+            log(f"leaving {display_path(path)} alone: not named like a file bha writes there")
         held_horizon = scan.held_horizons(len(design))
         parts = {part.first: part.last for part in scan.parts}  # the current parts' ranges
         base = load_params(study.bha_path).to_dict()

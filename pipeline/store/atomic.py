@@ -19,6 +19,30 @@ from pathlib import Path
 #: in two processes or two threads, never share a temporary).
 TEMPORARY_MARK = ".tmp-"
 
+#: The characters a temporary's name adds to the file's at most: the dot, the mark, a pid (at most
+#: 7 digits: Linux's pid_max is at most 2^22), a dash and a thread id (at most 20 digits: 64 bits).
+TEMPORARY_EXTRA = 1 + len(TEMPORARY_MARK) + 7 + 1 + 20
+
+
+def name_problem(path: str | Path) -> str | None:
+    """Why ``path`` cannot be written through :func:`atomic_path` on this file system (a folder
+    name or the file name too long, counting the characters its temporary adds), or None; checked
+    before any work, so a long ``--out`` is refused in one line instead of failing at the end."""
+    path = Path(path)
+    existing = next((parent for parent in path.parents if parent.is_dir()), Path("/"))
+    try:
+        longest = os.pathconf(existing, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        longest = 255  # the limit of every common Linux file system
+    for part in path.parent.parts:
+        if len(part.encode()) > longest:
+            return f"has a folder name of {len(part.encode())} bytes, longer than the {longest} this file system allows"
+    room = longest - TEMPORARY_EXTRA
+    if len(path.name.encode()) > room:
+        return (f"has a file name of {len(path.name.encode())} bytes: with the {TEMPORARY_EXTRA} its temporary "
+                f"adds, longer than the {longest} this file system allows (at most {room})")
+    return None
+
 
 @contextmanager
 def atomic_path(path: str | Path, *, fsync: bool, mode: int | None = None) -> Iterator[Path]:

@@ -25,7 +25,7 @@ import pandas as pd
 from ..model.kernel import adaptive as A, fixed as F
 from ..model.kernel.layout import ROW_COLLAR_CLEARANCE
 from .atomic import atomic_path
-from .files import _jsonable, design_hash
+from .files import _jsonable, design_hash, file_problem
 
 STATE_NAME = re.compile(r"states-(\d{7})-(\d{7})\.npz")
 
@@ -33,21 +33,34 @@ STATE_NAME = re.compile(r"states-(\d{7})-(\d{7})\.npz")
 #: that keeps the sub-window length (``burn_in`` enters the lineage as the window start it gives).
 HORIZON_KEYS = ("t_end", "sub_windows", "burn_in")
 
-#: Format of the end-state files; a file of another format is not continued. Format 2 holds the
-#: digest of its arrays and of each kernel call's phases in its document.
-END_STATE_FORMAT = 2
+#: Format of the end-state files; a file of another format is not continued. Format 3 holds, in
+#: its document, one digest of the document itself and of its arrays (format 2: of the arrays only,
+#: so a document edited to name other members passed), and each kernel call's phase digest.
+END_STATE_FORMAT = 3
 
 #: The arrays of each kernel call that an end-state file keeps.
 ARRAY_NAMES = ("positions", "lanes", "segments", "trajectories")
 
+#: The most bytes an end-state file may have, compressed and as its arrays expand: a member keeps
+#: about 1 kB, a recorded one its trajectory rows (tens of MB at most), so 2 GiB is far beyond a
+#: part's, and a file crafted to expand without end is refused before it is expanded.
+MAX_END_STATE_BYTES = 2 << 30
 
-def arrays_digest(groups: list[dict]) -> str:
-    """A digest of every array of ``groups`` (names, dtypes, shapes and bytes, in order): kept in
-    the document, it ties the arrays to what was run, so that arrays edited afterwards (even in a
-    zip rewritten with valid checksums) are refused instead of continued."""
+#: The document key that holds :func:`content_digest`.
+DIGEST_KEY = "content_digest"
+
+
+def content_digest(document: dict, groups: list[dict]) -> str:
+    """A digest of the document (every key but :data:`DIGEST_KEY`) and of every array of
+    ``groups`` (names, dtypes, shapes and bytes, in order): kept in the document, it ties the
+    arrays to the members and the run the document names, so that a file edited afterwards (its
+    arrays, even in a zip rewritten with valid checksums, or its document, to name another part's
+    members) is refused instead of continued."""
     import hashlib
 
     digest = hashlib.sha256()
+    described = {key: value for key, value in document.items() if key != DIGEST_KEY}
+    digest.update(json.dumps(_jsonable(described), sort_keys=True).encode())
     for k, group in enumerate(groups):
         for name in ARRAY_NAMES:
             array = np.ascontiguousarray(group[name])
@@ -83,15 +96,28 @@ def write_end_states(path: Path, document: dict, groups: list[dict]) -> None:
         described.append({"dt": float(group["dt"]), "stepping": str(group["stepping"]),
                           "retire_at": str(group.get("retire_at", "never")),
                           "phase_digest": str(group.get("phase_digest", ""))})
-    document = {**document, "kind": "end_states", "format": END_STATE_FORMAT, "groups": described,
-                "arrays_digest": arrays_digest(groups)}
-    arrays["document"] = np.frombuffer(json.dumps(_jsonable(document)).encode(), dtype=np.uint8)
+    document = _jsonable({**document, "kind": "end_states", "format": END_STATE_FORMAT, "groups": described})
+    document[DIGEST_KEY] = content_digest(document, groups)
+    arrays["document"] = np.frombuffer(json.dumps(document).encode(), dtype=np.uint8)
     with atomic_path(path, fsync=True) as temporary, open(temporary, "wb") as handle:
         np.savez_compressed(handle, **arrays)  # a handle: given a path, numpy would add ".npz"
 
 
 def read_end_state_document(path: Path) -> dict:
-    """The JSON document of an end-state file (ValueError when it is not one)."""
+    """The JSON document of an end-state file (ValueError when it is not one: also a named pipe,
+    a device or a file that is or expands larger than :data:`MAX_END_STATE_BYTES`, before it is
+    read)."""
+    problem = file_problem(path, MAX_END_STATE_BYTES)
+    if problem is not None:
+        raise ValueError(problem)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            expanded = sum(entry.file_size for entry in archive.infolist())
+    except (OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise ValueError(f"is not a readable end-state file ({type(exc).__name__})") from None
+    if expanded > MAX_END_STATE_BYTES:
+        raise ValueError(f"expands to {expanded:,} bytes, more than the {MAX_END_STATE_BYTES:,} an end-state file "
+                         "may hold")
     try:
         with np.load(path, allow_pickle=False) as data:
             document = json.loads(bytes(data["document"]).decode())
@@ -117,8 +143,8 @@ def read_end_states(path: Path) -> tuple[dict, list[dict]]:
                 groups.append(group)
     except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError) as exc:
         raise ValueError(f"is not a readable end-state file ({type(exc).__name__})") from None
-    if document.get("arrays_digest") != arrays_digest(groups):
-        raise ValueError("holds arrays that do not match the digest of its document (changed after bha wrote it)")
+    if document.get(DIGEST_KEY) != content_digest(document, groups):
+        raise ValueError("holds a document or arrays that do not match its digest (changed after bha wrote it)")
     simulation = document.get("simulation") or {}
     for group in groups:
         try:

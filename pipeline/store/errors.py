@@ -3,6 +3,7 @@ line can catch them and print paths without importing the store's machinery."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 
@@ -23,9 +24,14 @@ class StudyLocked(StoreError):
 
 
 def display_path(path: str | Path) -> str:
-    """``path`` relative to the current directory (the project root) where it lies inside it."""
+    """``path`` relative to the current directory (the project root) where it lies inside it. A
+    link is named as the link, not as what it points to (the name the user sees in the folder)."""
     path = Path(path)
-    try:
-        return str(path.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(path)
+    absolute, here = Path(os.path.abspath(path)), Path.cwd()
+    for inside, base in ((absolute, Path(os.path.abspath(here))), (absolute.parent.resolve() / absolute.name,
+                                                                    here.resolve())):
+        try:
+            return str(inside.relative_to(base))
+        except ValueError:
+            continue
+    return str(path)

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import stat
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +32,34 @@ METADATA_KEY = b"bha"
 
 #: Version of the on-disk format; a file written with another version is not reused.
 FORMAT_VERSION = 2
+
+#: The most bytes a table file bha reads may have. Its largest are results parts (about 1 kB per
+#: member, at most a few thousand members a part) and the design (181 bytes per realization in
+#: memory, 10^7 realizations at the most the machine can hold): 4 GiB is far beyond both, and
+#: stops a link to an endless device long before memory does.
+MAX_TABLE_BYTES = 4 << 30
+
+_FILE_KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe"), (stat.S_ISCHR, "a character device"),
+               (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def file_problem(path: str | Path, max_bytes: int = MAX_TABLE_BYTES) -> str | None:
+    """Why bha will not read ``path`` (in words), or None for a regular file of at most
+    ``max_bytes``. Judged by ``os.stat`` (a link by what it points to), which never blocks: a named
+    pipe or a device is refused before anything opens it, so no stage hangs on one or reads an
+    endless one."""
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        return "does not exist"
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or type(exc).__name__})"
+    if not stat.S_ISREG(info.st_mode):
+        what = next((words for test, words in _FILE_KINDS if test(info.st_mode)), "not a regular file")
+        return f"is {what}, not a regular file" + (" (a link to it)" if os.path.islink(path) else "")
+    if info.st_size > max_bytes:
+        return f"is {info.st_size:,} bytes, more than the {max_bytes:,} bha reads from such a file"
+    return None
 
 def _sha(*chunks: bytes) -> str:
     digest = hashlib.sha256()
@@ -105,7 +135,11 @@ def write_table(frame: pd.DataFrame, path: str | Path, metadata: dict, units: di
 
 
 def read_metadata(path: str | Path) -> dict:
-    """The ``bha`` metadata document of a Parquet file (empty if it has none)."""
+    """The ``bha`` metadata document of a Parquet file (empty if it has none); OSError for what
+    is not a regular file (:func:`file_problem`)."""
+    problem = file_problem(path)
+    if problem is not None:
+        raise OSError(f"{display_path(Path(path))} {problem}")
     schema = pq.read_schema(path)
     raw = (schema.metadata or {}).get(METADATA_KEY)
     return json.loads(raw) if raw else {}
@@ -196,6 +230,8 @@ def read_tables(paths, kind: str) -> tuple[TableSet, list[Path]]:
     is wrong with each or verifies it alone.
     """
     paths = [Path(p) for p in paths]
+    unusual = [path for path in paths if file_problem(path) is not None]  # never opened: read_table names them
+    paths = [path for path in paths if path not in unusual]
     local = pafs.LocalFileSystem()
     fragments = [_PARQUET.make_fragment(str(path), filesystem=local) for path in paths]
     footers = [_footer(fragment, kind) for fragment in fragments]
@@ -212,6 +248,7 @@ def read_tables(paths, kind: str) -> tuple[TableSet, list[Path]]:
         left_out += [paths[i] for i in unreadable]
         members = [i for i in members if i not in unreadable]
         scanned = _scan([fragments[i] for i in members], schema) if members else None
+    left_out += unusual
     if not members or scanned is None:
         return TableSet(pd.DataFrame(), (), {}, {}), left_out + [paths[i] for i in members]
     joined_table, counts = scanned
@@ -253,10 +290,9 @@ def joined(frames: list[pd.DataFrame]) -> pd.DataFrame:
 def inspect_table(path: str | Path, kind: str, remedy: str | None = None) -> dict:
     """The metadata of a table file, checked for existence, readability, kind and version."""
     path = Path(path)
-    if not path.exists():
-        raise StoreError(path, "does not exist", remedy)
-    if not path.is_file():
-        raise StoreError(path, "is not a file", remedy)
+    problem = file_problem(path)
+    if problem is not None:
+        raise StoreError(path, problem, remedy)
     try:
         meta = read_metadata(path)
     except (OSError, pa.ArrowException, ValueError) as exc:

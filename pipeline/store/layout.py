@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +30,7 @@ from .files import (
     design_hash,
     display_path,
     file_digest,
+    file_problem,
     json_digest,
     TableSet,
     read_metadata,
@@ -118,6 +120,16 @@ def results_hash(parts: list[PartInfo]) -> str:
 
 #: The name of a rare-event file bha writes (:meth:`StudyStore.rare_event_path`).
 RARE_NAME = re.compile(r"rare-[A-Za-z0-9_.-]+-[0-9a-f]{8}-r\d{2}\.parquet")
+
+
+def distinct(a: float, b: float) -> tuple[str, str]:
+    """``a`` and ``b`` with as few digits as show them different (6 where they are the same):
+    0.666667 and 0.666667 are 0.6666666666666666 and 0.6666666666875."""
+    for digits in range(6, 18):
+        shown = f"{a:.{digits}g}", f"{b:.{digits}g}"
+        if shown[0] != shown[1] or a == b:
+            return shown
+    return repr(a), repr(b)
 
 
 def _written_by_bha(path: Path, kind: str) -> bool:
@@ -268,11 +280,8 @@ class StudyStore:
                     scan.leftovers.append(path)
                     continue
                 match = PART_NAME.fullmatch(path.name)
-                if not match:
-                    if path.name.startswith("part-") and path.name.endswith(".parquet"):
-                        scan.rejected.append((path, "is not named part-FIRST-LAST.parquet (an older layout)"))
-                    else:
-                        scan.ignored.append(path)
+                if not match:  # not a name bha gives a part (a backup, a summary): never removed
+                    scan.ignored.append(path)
                     continue
                 first, last = int(match[1]), int(match[2])
                 reason, digest, horizon = self._check_part(path, first, last, n, design, design_digest, schema_kept)
@@ -508,11 +517,12 @@ class StudyStore:
                 reason = "belongs to another design (not only another horizon)"
                 length = self.study.simulation.sub_window_length
                 if document.get("sub_window_length") not in (None, length):
-                    reason = (f"has sub-windows of {document['sub_window_length']:g} s, the study {length:g} s "
+                    saved, now = distinct(document["sub_window_length"], length)
+                    reason = (f"has sub-windows of {saved} s, the study {now} s "
                               f"(raise simulation.sub_windows with t_end to continue)")
                 elif document.get("window_start") not in (None, self.window_start()):
-                    reason = (f"has its window from {document['window_start']:g} s, the study from "
-                              f"{self.window_start():g} s")
+                    saved, now = distinct(document["window_start"], self.window_start())
+                    reason = f"has its window from {saved} s, the study from {now} s"
             elif document.get("kernel") != code_fingerprint():
                 reason = "was saved by other simulation code"
             elif not isinstance(horizon, (int, float)):
@@ -539,7 +549,9 @@ class StudyStore:
         """Delete a file the caller has proven unusable (the caller says why). Anything that is
         not a plain file (a folder, say) is never removed: it is refused by name."""
         if path.is_symlink() or (path.exists() and not path.is_file()):
-            raise StoreError(path, "is not a file", "remove it (bha removes only files it can prove unusable)")
+            what = "is a link" if path.is_symlink() else (file_problem(path) or "is not a file")
+            raise StoreError(path, f"{what}, which bha does not remove",
+                             "remove it (bha removes only files it can prove unusable)")
         path.unlink(missing_ok=True)
 
     def write_part(self, design_digest: str, first: int, last: int, table: pd.DataFrame,
@@ -701,8 +713,19 @@ class StudyStore:
         """Append one simulate run's record (timings, counts) to ``runs.jsonl``: a log that no
         stage depends on."""
         self.data_dir.mkdir(parents=True, exist_ok=True)
+        problem = self.run_log_problem()
+        if problem is not None:
+            raise StoreError(self.run_log_path, problem, "remove it (bha writes the run log itself)")
         with open(self.run_log_path, "a") as handle:
             handle.write(json.dumps(_jsonable(record)) + "\n")
+
+    def run_log_problem(self) -> str | None:
+        """Why the run log cannot be appended to (a named pipe, a folder, a link), or None: the
+        simulate stage asks before it runs anything."""
+        path = self.run_log_path
+        if os.path.islink(path):
+            return "is a link, not the run log bha writes"
+        return file_problem(path) if os.path.lexists(path) else None
 
     def runs(self, design_digest: str) -> list[dict]:
         """The logged simulate runs of the current design (unreadable lines, and records whose
@@ -742,22 +765,24 @@ class StudyStore:
         for name, table in tables.items():
             digests[name] = write_table(table, self.analysis_dir / f"{name}.parquet",
                                         {"kind": f"analysis/{name}", **provenance}, column_units(name, table.columns))
-        for path in self.analysis_dir.glob("*.parquet"):
-            if path.stem not in tables:
+        for path in self.analysis_dir.glob("*.parquet"):  # a table of an earlier analysis, not a file of the user's
+            if path.stem not in tables and _written_by_bha(path, f"analysis/{path.stem}") and not path.is_symlink():
                 path.unlink()
         manifest = {"kind": "analysis", "format": FORMAT_VERSION, **provenance, "tables": digests}
         manifest["digest"] = json_digest(manifest)
         write_atomic(self.manifest_path, json.dumps(manifest, indent=2, sort_keys=True), fsync=False)
         return manifest
 
-    def write_metrics(self, metrics: dict, plots: dict[str, pd.DataFrame]) -> None:
-        """``metrics.json`` and the plot CSVs, for ``dvc metrics`` and ``dvc plots``."""
+    def write_metrics(self, metrics: dict, plots: dict[str, pd.DataFrame], plot_names: frozenset[str]) -> None:
+        """``metrics.json`` and the plot CSVs, for ``dvc metrics`` and ``dvc plots``. ``plot_names``:
+        every plot CSV an analysis may write; one of those this analysis does not write is removed,
+        any other CSV in the folder (the user's) is left alone."""
         self.plots_dir.mkdir(parents=True, exist_ok=True)
         for name, frame in plots.items():
             with atomic_path(self.plots_dir / f"{name}.csv", fsync=False) as temporary:
                 frame.to_csv(temporary, index=False)
         for path in self.plots_dir.glob("*.csv"):
-            if path.stem not in plots:
+            if path.stem in plot_names and path.stem not in plots and path.is_file() and not path.is_symlink():
                 path.unlink()
         write_atomic(self.metrics_path, json.dumps(_jsonable(metrics), indent=2), fsync=False)
 

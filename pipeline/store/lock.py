@@ -20,7 +20,7 @@ from pathlib import Path
 
 from filelock import FileLock, Timeout
 
-from .files import StoreError, StudyLocked, display_path
+from .files import StoreError, StudyLocked, display_path, file_problem
 
 #: Tries to take a free lock whose file the holder before us removed between our opening it and
 #: our locking it (filelock then reports the lock as taken): the file there now is tried again.
@@ -56,6 +56,11 @@ def _holder_of(lock_path: Path) -> str:
 def study_lock(data_dir: Path, lock_path: Path, command: str, log=print) -> Iterator[None]:
     """Hold the lock of the study whose folder is ``data_dir`` while ``command`` runs."""
     data_dir.mkdir(parents=True, exist_ok=True)
+    if os.path.islink(lock_path) or (os.path.lexists(lock_path) and file_problem(lock_path) is not None):
+        # a lock file bha did not leave: taking it would truncate what a link points to, or block on a pipe
+        what = "is a link" if os.path.islink(lock_path) else file_problem(lock_path).split(",")[0]
+        raise StoreError(lock_path, f"{what}, not the lock file bha writes",
+                         "remove it (bha writes the study's lock file itself)")
     previous: list[str] = []
 
     def name_holder(fd: int) -> None:  # runs as soon as filelock has the flock on the file

@@ -266,7 +266,9 @@ def check_scheduler(value: str | None) -> str | None:
 
 class Tls(_Section):
     """The client's TLS files for a ``tls://`` scheduler (PEM paths; outside the project is fine:
-    certificates often live in ~/.dask)."""
+    certificates often live in ~/.dask). Checked where a connection is made (:meth:`check`, by the
+    simulate stage on a tls:// scheduler), not when the study loads: sample, analyze and report
+    connect to nothing, and run on a machine without the files."""
 
     ca_file: str
     cert: str
@@ -274,38 +276,45 @@ class Tls(_Section):
 
     @field_validator("ca_file", "cert", "key")
     @classmethod
-    def _exists(cls, value):
-        if not Path(value).expanduser().is_file():
-            raise ValueError(f"no such file: {short_repr(value)}")
+    def _a_path(cls, value):
+        if not value.strip() or "\0" in value:
+            raise ValueError(f"must name a file, got {short_repr(value)}")
         return str(Path(value).expanduser())
 
-    @field_validator("ca_file")
-    @classmethod
-    def _a_ca(cls, value):
-        """The SSL context a connection would build, built now: a file that is not PEM is refused
-        here by its key, not at connect time as "no dask scheduler answered"."""
+    def check(self, source: str | None = None) -> None:
+        """Build the SSL context a connection would build, now, and refuse (ConfigError naming the
+        key) a file that is missing, not PEM, or an encrypted private key: OpenSSL would stop at
+        "Enter PEM pass phrase:" on a terminal, and dask's workers cannot be given a passphrase. No
+        prompt is ever shown: the passphrase callback refuses instead. ``source``: the study file, for
+        the message."""
         import ssl
 
+        for key in ("ca_file", "cert", "key"):
+            value = getattr(self, key)
+            if not Path(value).is_file():
+                raise ConfigError(f"execution.tls.{key}", f"no such file: {short_repr(value)}", source)
         try:
-            ssl.create_default_context(cafile=value)
+            ssl.create_default_context(cafile=self.ca_file)
         except (ssl.SSLError, OSError, ValueError) as exc:
-            raise ValueError(f"{short_repr(value)} is not a PEM certificate authority ({_ssl_words(exc)})") from None
-        return value
+            raise ConfigError("execution.tls.ca_file", f"{short_repr(self.ca_file)} is not a PEM certificate "
+                              f"authority ({_ssl_words(exc)})", source) from None
 
-    @field_validator("key")
-    @classmethod
-    def _a_pair(cls, value, info):
-        import ssl
+        class _Encrypted(Exception):
+            pass
 
-        cert = info.data.get("cert")
-        if cert is None:
-            return value  # the cert's own error is reported
+        def refuse_passphrase():
+            raise _Encrypted
+
         try:
-            ssl.create_default_context().load_cert_chain(certfile=cert, keyfile=value)
+            ssl.create_default_context().load_cert_chain(certfile=self.cert, keyfile=self.key,
+                                                         password=refuse_passphrase)
+        except _Encrypted:
+            raise ConfigError("execution.tls.key", f"{short_repr(self.key)} is an encrypted private key (it asks for "
+                              "a passphrase, which a dask client and its workers cannot be given): write it "
+                              "unencrypted, e.g. `openssl pkey -in KEY -out KEY.plain`, readable by you only", source) from None
         except (ssl.SSLError, OSError, ValueError) as exc:
-            raise ValueError(f"{short_repr(cert)} and {short_repr(value)} are not a PEM certificate and its private "
-                             f"key ({_ssl_words(exc)})") from None
-        return value
+            raise ConfigError("execution.tls.key", f"{short_repr(self.cert)} and {short_repr(self.key)} are not a "
+                              f"PEM certificate and its private key ({_ssl_words(exc)})", source) from None
 
 
 def _ssl_words(exc: Exception) -> str:
@@ -333,6 +342,7 @@ class Execution(_Section):
         """The ``distributed.Security`` of :attr:`tls`, or None."""
         if self.tls is None:
             return None
+        self.tls.check()  # before dask loads them: a missing file or an encrypted key in one line, no prompt
         from distributed import Security
 
         return Security(tls_ca_file=self.tls.ca_file, tls_client_cert=self.tls.cert, tls_client_key=self.tls.key,
