@@ -11,7 +11,7 @@ simulation:
   dt: 1.0e-4          # s, the step near the wall, justified by the audit below (law bending
                       # changes by less than its interval at dt/2)
   stepping: adaptive  # dt near the wall, up to max_step off it; the audit compares it with fixed dt
-  max_step: 5.0e-3    # s, see pipeline/model/solver.py DEFAULT_MAX_STEP
+  max_step: 5.0e-3    # s, see pipeline/model/params.py DEFAULT_MAX_STEP
   burn_in: auto       # rates start where the run is found stationary; the *_after_burn_in window at 20 s
   max_penetration: 2.0e-3
   record_per_scenario: 0

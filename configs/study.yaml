@@ -14,7 +14,7 @@ simulation:
                       # (the start-up transient from rest: none touch the wall after 20 s in mud)
   max_penetration: 2.0e-3  # m: deeper is an integration failure (impact at 5.7 m/s), see docs/troubleshooting.md
   stepping: adaptive       # dt near the wall, up to max_step off it (configs/reproduction.yaml audits it)
-  max_step: 5.0e-3         # s, see pipeline/model/solver.py DEFAULT_MAX_STEP
+  max_step: 5.0e-3         # s, see pipeline/model/params.py DEFAULT_MAX_STEP
   record_per_scenario: 1   # trajectories kept per scenario, drawn in the report
   record_every: 50         # steps between trajectory samples (5 ms: 40 per revolution at 45 rpm)
 

@@ -257,3 +257,23 @@ def test_a_second_extend_of_the_same_study_is_refused_while_one_runs(extend_proj
         err = one_line_error(capsys)
         assert "in use by `bha extend (the first)`" in err, err
     assert Path(STUDY).read_text() == text and not Path("data/tiny/design.parquet").exists()
+
+
+@pytest.mark.slow
+def test_the_rates_guides_example_runs_as_written(tmp_path, monkeypatch, capsys):
+    """docs/guide/rates.md's `bha extend` line, read from the page, on a copy of the quick study:
+    every full-run rate is stationary by its t_end, so it stops after one round, exit 0, the file
+    byte for byte as it was (the guide says so)."""
+    import re
+    import shlex
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "guide" / "rates.md").read_text(encoding="utf-8")
+    (line,) = re.findall(r"`(bha extend --study configs/study-quick\.yaml[^`]*)`", page)
+    (tmp_path / "configs").mkdir()
+    for name in ("bha.yaml", "study-quick.yaml"):
+        shutil.copy(Path(__file__).resolve().parents[1] / "configs" / name, tmp_path / "configs" / name)
+    before = (tmp_path / "configs" / "study-quick.yaml").read_bytes()
+    monkeypatch.chdir(tmp_path)
+    assert main(shlex.split(line)[1:]) == 0
+    assert "every rate is stationary by t_end = 200 s" in capsys.readouterr().out
+    assert (tmp_path / "configs" / "study-quick.yaml").read_bytes() == before

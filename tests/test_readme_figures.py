@@ -77,3 +77,12 @@ def test_the_design_reviews_edges_are_the_committed_ones():
         estimate = re.search(re.escape(words) + r"[^\d]*(\d+\.\d) rpm|" + re.escape(words) + r" (\d+\.\d)", readme)
         assert estimate is not None, words
         assert _agrees(next(g for g in estimate.groups() if g), edges[key]), (words, estimate.group(0))
+
+
+def test_the_main_jobs_rate_is_the_committed_one():
+    """The README's answer of the main job (the first-contact rate at the BHA file's operating
+    point) is the quick study's committed rate at the digits it prints."""
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    quoted = re.search(r"first touch the wall per hour of drilling\? (" + NUMBER + r") times", readme)
+    assert quoted is not None
+    assert _agrees(quoted.group(1), _metrics("quick")["rate_contact_per_hour"]["air-f1"]), quoted.group(0)

@@ -1,12 +1,17 @@
 """Installs that reproduce: the tiny study's quantities agree with the stored reference values to
 the stated cross-machine tolerance, the tolerance is far above what machine rounding moves
-and far below what a real change moves, and the quick study (the README's main job) gives the
-committed metrics to their printed digits."""
+and far below what a real change moves, the kernel compiled for an older CPU gives this CPU's
+bits, and the quick study (the README's main job) gives the committed metrics to their printed
+digits."""
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -81,3 +86,42 @@ def test_the_quick_study_gives_the_committed_metrics_to_their_printed_digits(tmp
     run_stages("configs/study-quick.yaml", "sample", "simulate", "analyze")
     made = json.loads((tmp_path / "data" / "quick" / "metrics.json").read_text())
     assert made == json.loads((REPO / "data" / "quick" / "metrics.json").read_text())
+
+
+#: The per-realization quantities of 32 members over 20 s at 47 rpm (about a third touch the wall),
+#: adaptive and fixed steps, as an MD5 of their 17-digit CSV.
+KERNEL_BITS = """
+import hashlib
+from pipeline.model import RunSettings, load_params, simulate_ensemble
+from pipeline.study.sampling import replicate_phases
+params = load_params(overrides={"operation.rpm": 47.0})
+phases = replicate_phases(11, "cpu", 32, 20.0, params.excitation_collision_frequency)
+digests = []
+for stepping in ("adaptive", "fixed"):
+    settings = RunSettings(t_end=20.0, dt=1e-4, burn_in=5.0, stepping=stepping)
+    quantities = simulate_ensemble([params] * 32, phases, settings, threads=1).quantities
+    assert quantities.contacted.sum() >= 8, quantities.contacted.sum()
+    digests.append(hashlib.md5(quantities.to_csv(float_format="%.17g").encode()).hexdigest())
+print(" ".join(digests))
+"""
+
+
+def _kernel_bits(tmp_path, cpu_name: str | None) -> str:
+    environment = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / (cpu_name or "host"))}
+    if cpu_name:
+        environment["NUMBA_CPU_NAME"] = cpu_name  # numba compiles the kernel for that CPU, not this one
+    done = subprocess.run([sys.executable, "-c", KERNEL_BITS], capture_output=True, text=True, env=environment,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.split("\n")[-2]
+
+
+@pytest.mark.slow
+def test_the_kernel_compiled_for_older_cpus_gives_this_cpus_bits(tmp_path):
+    """numba compiles the kernel for the CPU it runs on; compiled for an AVX2 CPU (haswell) and for
+    the baseline x86-64 (SSE2, no FMA), it gives every quantity of members that touch the wall to
+    the last bit, as this CPU's code does (no fast-math: LLVM may not contract or reorder). A
+    one-ulp input moves the same quantities (the test above), so equal digests are not vacuous."""
+    here = _kernel_bits(tmp_path, None)
+    assert _kernel_bits(tmp_path, "haswell") == here
+    assert _kernel_bits(tmp_path, "x86-64") == here

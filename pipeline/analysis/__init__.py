@@ -7,8 +7,13 @@
 - :mod:`.convergence`: interval widths against sample size, and whether a size meets a target.
 - :mod:`.summary`: per-scenario quantiles of generated scenarios and the scenario view that lays
   the probability table beside them.
-- :mod:`.crossing`, :mod:`.envelope`, :mod:`.audit`, :mod:`.claims`: the paper-reproduction
-  capabilities (critical values, operating envelope, time-step audit, verdicts of the claims).
+- :mod:`.rates`: onset rates per hour, their stationarity and the settled rule of the rate members.
+- :mod:`.review`: a design review's paired comparisons, precision sampling and verdicts.
+- :mod:`.envelope`: the operating envelope: its lattice search, severity curve, edges and bands.
+- :mod:`.reproduction`: the paper's studies (critical values, the verdicts of its claims).
+- :mod:`.audit`: the time-step audit; :mod:`.rare_events`: subset-simulation estimates.
+- :mod:`.conclusions`, :mod:`.verdicts`, :mod:`.identity`: the sentences a report leads with,
+  the verdict words, and which study and runs a table came from.
 - :mod:`.study_tables`: every table of a study, the analyze stage's whole computation.
 
 Nothing here reads or writes files, starts dask or plots. Failed members are counted in every

@@ -379,21 +379,39 @@ def _envelope(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
 
 def _rates(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
     """First: the first-contact rate per hour of every case (not the envelope's points), with
-    P(contact within the exposure), or why it has none."""
+    P(contact within the exposure), or why it has none. A case sampled on rate members to a
+    relative precision (the targets table's ``rate`` rows) leads, with its point, the precision
+    reached against its target, its members and the horizon it was read at."""
     rates = tables.get("rates")
     if rates is None or rates.empty:
         return []
-    out = []
+    targets = tables.get("targets")
+    judged = {}
+    if targets is not None and not targets.empty and "kind" in targets:
+        rate_targets = targets[(targets["kind"].astype(str) == "rate") & (targets["event"].astype(str) == "contact")]
+        judged = {row.scenario: row for row in rate_targets.itertuples()}
     rows = rates[(rates["case"] != "envelope") & (rates["event"] == "contact")]
+    first = rows["scenario"].isin(judged) if "scenario" in rows else pd.Series(False, index=rows.index)
+    rows = pd.concat([rows[first], rows[~first]])
+    out = []
     for row in rows.head(12).itertuples():
         who = f"{row.candidate} / {row.case}" if row.candidate else row.case
         hours = f"{row.exposure:g} h"
-        if row.stationary and math.isfinite(row.rate_per_hour):
-            out.append(("rates", "finding", f"{who}: {row.rate_per_hour:.3g} first wall contacts per hour of drilling "
-                        f"[{row.ci_low:.3g}, {row.ci_high:.3g}], P(contact within {hours}) = {row.p_exposure:.2f} "
-                        f"[{row.p_exposure_low:.2f}, {row.p_exposure_high:.2f}]."))
-        else:
+        if not (row.stationary and math.isfinite(row.rate_per_hour)):
             out.append(("rates", "warning", f"{who}: no contact rate: {row.note}."))
+            continue
+        target = judged.get(getattr(row, "scenario", None))
+        where = ""
+        if target is not None:
+            who += f" ({row.rpm:g} rpm, {row.weight_on_bit / 1e3:g} kN, {row.medium})"
+            precision = (f"known to +-{target.half_width:.0%} (target +-{target.target:.0%})"
+                         if math.isfinite(target.half_width) else "no onset, an upper bound")
+            where = (f" {precision}, from {int(row.events)} onsets of {int(target.sample_size)} rate members read over "
+                     f"[{row.burn_in_s:g}, {row.t_end_s:g}] s, where the hazard has settled;")
+        out.append(("rates", "finding" if target is None or target.meets_target else "warning",
+                    f"{who}: {row.rate_per_hour:.3g} first wall contacts per hour of drilling "
+                    f"[{row.ci_low:.3g}, {row.ci_high:.3g}],{where} P(contact within {hours}) = {row.p_exposure:.2f} "
+                    f"[{row.p_exposure_low:.2f}, {row.p_exposure_high:.2f}]."))
     return out
 
 
@@ -448,9 +466,10 @@ def _audit(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
 
 
 def _scope(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
-    """The line said first when most estimates of the targets table miss their precision target:
-    a small run, its sizes, what it shows and what resolves it. None for a run whose estimates
-    mostly meet their targets."""
+    """The line said when most window probabilities and Sobol indices of the targets table miss
+    their precision target: a small run, its sizes, what it shows and what resolves it (said first,
+    or after the rates where rate members answer a case to its precision). None for a run whose
+    estimates mostly meet their targets."""
     targets = tables.get("targets")
     if targets is None or targets.empty or "meets_target" not in targets:
         return []
@@ -468,20 +487,37 @@ def _scope(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
     sobol = tables.get("sobol")
     if sobol is not None and "n_base" in sobol and sobol["n_base"].notna().any():
         sizes.append(f"N = {int(sobol['n_base'].dropna().iloc[0])} Sobol base points")
+    if _answered(tables):
+        return [("scope", "note", "The other numbers come from a small run" + (f" ({', '.join(sizes)})" if sizes
+                                                                                else "")
+                 + ": its rates without a precision target, window probabilities and Sobol indices show every kind of "
+                 "result end to end, with intervals wide at this size, most wider than their precision target; the "
+                 "sizes the convergence table gives resolve them.")]
     return [("scope", "note", "A small run" + (f" ({', '.join(sizes)})" if sizes else "") + ": it shows every kind "
              "of result end to end, but its intervals are wide at this size, most wider than their precision target; "
              "the same study at the sizes the convergence table gives resolves them.")]
 
 
+def _answered(tables: dict[str, pd.DataFrame]) -> bool:
+    """Whether a case's contact rate was sampled on rate members to its relative precision and met it."""
+    targets = tables.get("targets")
+    if targets is None or targets.empty or "kind" not in targets:
+        return False
+    rates = targets[(targets["kind"].astype(str) == "rate") & (targets["event"].astype(str) == "contact")]
+    return bool(rates["meets_target"].astype(bool).any())
+
+
 def conclusions_table(tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
     """The study's conclusions: one row per sentence, ``kind, level, text``; the scope line of a
-    small run (:func:`_scope`) first."""
+    small run (:func:`_scope`) first, unless a case's rate met its precision on rate members: then
+    the rates lead and the scope line follows them."""
     scenarios = []
     if "scenarios" in tables and "shown" in tables["scenarios"]:
         frame = tables["scenarios"]
         scenarios = frame.loc[frame["shown"].astype(bool), "scenario"].astype(str).tolist()
     labels = scenario_labels(tables.get("scenarios"))
-    rows = (_scope(tables) + _rates(tables) + _bands(tables) + _headline(tables, scenarios, labels)
+    opening = _rates(tables) + _scope(tables) if _answered(tables) else _scope(tables) + _rates(tables)
+    rows = (opening + _bands(tables) + _headline(tables, scenarios, labels)
             + _sensitivity(tables) + _paper(tables) + _envelope(tables)
             + _audit(tables) + _precision(tables, labels) + _failures(tables))
     return pd.DataFrame(rows, columns=CONCLUSION_COLUMNS)

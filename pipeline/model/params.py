@@ -32,8 +32,10 @@ MEDIUM_PRESETS: dict[str, dict[str, float]] = {
     "mud": {"fluid.density": 1500.0, "contact.friction_coefficient": 0.1},
 }
 
-#: The package's copy of Table 1 and Table 2 (air), used when no file is given.
-DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "bha.yaml"
+#: What a BHA configuration without a file is called in errors: the schema's defaults below are
+#: Table 1 and Table 2 (air), as configs/bha.yaml of a checkout is (tests/model/test_params.py holds
+#: the two equal, and the tables of docs/paper.md equal to both).
+DEFAULT_SOURCE = "Table 1 and Table 2 (the defaults)"
 
 
 # --------------------------------------------------------------------------------------------
@@ -198,14 +200,14 @@ def parse_override(text: str) -> tuple[str, Any]:
 # --------------------------------------------------------------------------------------------
 #: How a member's steps are chosen: ``fixed`` (every step dt, the paper's method and the reference)
 #: or ``adaptive`` (a long step ``max_step`` off the wall, dt near it, steps ending on every phase
-#: switch; docs/model.md section 4.1 and :func:`pipeline.model.kernel.integrate_ensemble_adaptive`).
+#: switch; docs/model.md section 5.1 and :func:`pipeline.model.kernel.integrate_ensemble_adaptive`).
 STEPPING_SCHEMES = ("fixed", "adaptive")
 
 #: Default long step of adaptive stepping, s. Off the wall the fastest time scale is the bending
 #: mode, sqrt(K_b/m) = 6.85 rad/s at the defaults (the rotation is 4.7 rad/s at 45 rpm): at
 #: 5 ms, omega h = 0.034 and RK4's local error (omega h)^5 / 120 is 4e-10 of the amplitude per
 #: step. An independent two-rate implementation with this step kept every member's contact
-#: outcome and r_max quantiles within 0.02 mm of fixed dt (docs/model.md section 4.1). Sampled
+#: outcome and r_max quantiles within 0.02 mm of fixed dt (docs/model.md section 5). Sampled
 #: designs with a stiffer collar (shorter L) still have omega h < 0.1 for omega < 20 rad/s.
 DEFAULT_MAX_STEP = 5e-3
 
@@ -428,8 +430,8 @@ def load_params(
     Parameters
     ----------
     path
-        YAML file with the sections of ``configs/bha.yaml``; ``None`` uses the package's copy of
-        Table 1 and Table 2 (air).
+        YAML file with the sections of ``configs/bha.yaml``; ``None``: Table 1 and Table 2 (air),
+        the schema's defaults. A key the file leaves out takes its Table 1/2 value.
     medium
         ``"air"`` (the file as it is) or ``"mud"`` (fluid.density 1500 kg/m^3 and
         contact.friction_coefficient 0.1, paper section 3.1.2), applied after the file.
@@ -443,8 +445,8 @@ def load_params(
     ConfigError
         Naming the file (or ``--set``/``--medium``), the key and the rule broken.
     """
-    source = str(path) if path is not None else str(DEFAULT_CONFIG)
-    tree = read_yaml_mapping(path if path is not None else DEFAULT_CONFIG)
+    source = str(path) if path is not None else DEFAULT_SOURCE
+    tree = read_yaml_mapping(path) if path is not None else {}
     tree = {k: (dict(v) if isinstance(v, dict) else v) for k, v in tree.items()}
     if medium not in MEDIUM_PRESETS:
         raise ConfigError(

@@ -57,7 +57,8 @@ class Table:
 BY_ROW = "by row"
 
 #: Sub-window columns ``swNN_<family>`` described for NN = 00 .. SUB_WINDOWS - 1: the most any
-#: study on disk has (``simulation.sub_windows``; the design review has 6). :func:`column` also
+#: study's t_end has (``simulation.sub_windows``; a study's rate members have more, up to their longest
+#: horizon, 64 in the design review). :func:`column` also
 #: answers for a higher NN, which a study with more sub-windows writes.
 SUB_WINDOWS = 12
 
@@ -110,10 +111,10 @@ _IDENTITY = {
 # --------------------------------------------------------------------------------------------
 _DESIGN = {
     "realization": Column("", "The member's number in the study's design (0, 1, ...): its identity in every file."),
-    "kind": Column("", "What drew the row: scenario, sensitivity (the Sobol design) or envelope (a point of the "
-                       "envelope's rpm lattice)."),
+    "kind": Column("", "What drew the row: scenario, sensitivity (the Sobol design), envelope (a point of the "
+                       "envelope's rpm lattice) or rate (a case's rate member)."),
     "group": Column("", "The sweep, grid or audit that generated the scenario ('' for a named case; "
-                        "'sensitivity', 'envelope')."),
+                        "'sensitivity', 'envelope', 'rates' for a case's rate members)."),
     "sample_index": Column("", "The Sobol design point (-1 for scenario rows)."),
     "replicate": Column("", "The member's replicate number in its scenario or Sobol point; replicate k of every "
                             "candidate sees the same collision sequence."),
@@ -122,8 +123,9 @@ _DESIGN = {
     "dt": Column("s", "Time step of the integration (the step within reach of the wall with adaptive stepping)."),
     "stepping": Column("", "How the steps are chosen: adaptive or fixed."),
     "record": Column("", "Whether the member's trajectory is recorded under trajectories/."),
-    "sequence": Column("", "The sequential unit of the row ('' when every replicate runs; precision/<scenario> or "
-                           "envelope/<candidate>/wob=<N>, which run only as far as their rule asks)."),
+    "sequence": Column("", "The sequential unit of the row ('' when every replicate runs; precision/<scenario>, "
+                           "rates/<scenario> or envelope/<candidate>/wob=<N>, which run only as far as their rule "
+                           "asks)."),
     "design_hash": Column("", "Digest of the design rows, simulation settings and base BHA the part was computed "
                               "from."),
 }
@@ -727,8 +729,10 @@ TABLES: dict[str, Table] = {
     "results": Table(
         "realization",
         "What the kernel computed for each member: the design columns, the per-realization quantities, status, and "
-        "the sub-window columns swNN_*: sub-window k is [k T/K, (k + 1) T/K], K = simulation.sub_windows (6 in the "
-        "design review, 12 elsewhere). Sustained backward whirl: from 2 s into a backward run that touched the wall.",
+        "the sub-window columns swNN_*: sub-window k is [k T/K, (k + 1) T/K], K = simulation.sub_windows over [0, t_end]; "
+        "a study with rate members has the columns of its longest rate horizon in sub-windows of the same length "
+        "(64 in the design review: 6400 s in 100 s sub-windows), and a member's sub-windows after its horizon were "
+        "not observed. Sustained backward whirl: from 2 s into a backward run that touched the wall.",
         _DESIGN_COLUMNS + _DESIGN_KEYS + tuple(_QUANTITIES) + _SUB_WINDOW_COLUMNS + ("design_hash",)),
     "trajectories": Table(
         "recorded state of a recorded member",

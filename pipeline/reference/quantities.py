@@ -116,8 +116,11 @@ QUANTITIES: tuple[Quantity, ...] = checked((
              "v_max", "maximum lateral speed", "max of |(vx, vy)| over the states of [0, T]", decimals=3),
     Quantity("contacted", "", "b", "Whether some state of [0, T] touches the wall (r > c_0).",
              "contacted", "wall contact", "some state of [0, T] has r > c_0"),
-    Quantity("contact_time_fraction", "1", "f", "Share of the states of [0, T] in contact with the wall.",
-             "contact time fraction", "share of time on the wall", "states with r > c_0 / all states of [0, T]"),
+    Quantity("contact_time_fraction", "1", "f",
+             "Share of [0, T] in contact with the wall (r > c_0): with adaptive steps the summed length of the steps "
+             "that start in contact over T, with fixed steps the states in contact over all N + 1 states "
+             "(docs/model.md section 7).",
+             "contact time fraction", "share of time on the wall", "time with r > c_0 / T (fixed steps: states)"),
     Quantity("impact_count", "1", "i", "Contact onsets over [0, T]: states in contact whose previous state was not.",
              "impacts", "number of impacts", "onsets of r > c_0 (a contact state after one that is not)"),
     Quantity("first_contact_time", "s", "f", "Time of the first state in contact; NaN if the collar never touches.",
@@ -129,9 +132,11 @@ QUANTITIES: tuple[Quantity, ...] = checked((
              "r_max (after burn-in)", "maximum displacement after burn-in", "max of r" + _AFTER, "mm", MM),
     Quantity("contacted_after_burn_in", "", "b", f"Whether some state of {_WINDOW} touches the wall.",
              "contacted (after burn-in)", "wall contact after burn-in", "some state" + _AFTER + " has r > c_0"),
-    Quantity("contact_time_fraction_after_burn_in", "1", "f", f"Share of the states of {_WINDOW} in contact.",
+    Quantity("contact_time_fraction_after_burn_in", "1", "f",
+             f"Share of {_WINDOW} in contact: with adaptive steps the summed length of the window's steps that "
+             "start in contact over T - t_burn, with fixed steps the window's states in contact over its states.",
              "contact time fraction (after burn-in)", "share of time on the wall after burn-in",
-             "states with r > c_0 / all states" + _AFTER),
+             "time with r > c_0 / (T - t_burn)" + _AFTER + " (fixed steps: states)"),
     Quantity("impact_count_after_burn_in", "1", "i",
              f"Contact onsets in {_WINDOW} (a contact under way at t_burn is not one).",
              "impacts (after burn-in)", "number of impacts after burn-in", "onsets of r > c_0" + _AFTER),
@@ -170,7 +175,8 @@ QUANTITIES: tuple[Quantity, ...] = checked((
              "t_sustained", "onset of sustained backward whirl",
              "start of the first run with d theta/dt < 0 that touched the wall and lasted 2 s (NaN: none by T)"),
     Quantity("retired_time", "s", "f",
-             "Time the member stopped at its first onset after the burn-in (an envelope point with rates_only: its "
+             "Time the member stopped at its first onset after the burn-in (a rate member: an envelope point with "
+             "rates_only stops at its first contact, a case's rate member at its first sustained backward whirl; its "
              "onsets and time at risk are complete; r_max, the shares, the peak forces and the whirl speeds are NaN, "
              "its counts and flags cover [0, retired_time], and its sub-windows after this time were not observed); "
              "NaN for a member that ran to T or failed.",

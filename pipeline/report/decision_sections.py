@@ -191,12 +191,19 @@ def window_words(rates: pd.DataFrame | None, settings: Mapping[str, Any]) -> str
 
     chance = (f"P({exposure:g} h) = 1 - exp(-rate x {exposure:g} h) is the chance of at least one contact in "
               f"{exposure:g} h of drilling at that point while the rate holds.")
-    if (horizon != t_end).any():  # rate members: read where the hazard has settled
-        return (f"Rates count first wall contacts per hour of drilling over the late half of each case's horizon "
-                f"({spread(horizon)}; from {spread(burn)}), where the hazard has settled: it is checked against the "
-                "quarter before, and a case whose two disagree gets more members, then twice the horizon. " + chance)
-    return (f"Rates count first wall contacts per hour of drilling in each {t_end:g} s run after a start-up "
-            f"transient that the stationarity tests remove ({spread(burn)}); " + chance)
+    members = (horizon != t_end).to_numpy()  # rate members: read where the hazard has settled
+    settled = (f"over the late half of {'each' if members.all() else 'its'} case's horizon "
+               f"({spread(horizon[members])}; from {spread(burn[members])}), where the hazard has settled: it is "
+               "checked against the quarter before, and a case whose two disagree gets more members, then twice "
+               "the horizon") if members.any() else ""
+    full_runs = (f"in each {t_end:g} s run after a start-up transient that the stationarity tests remove "
+                 f"({spread(burn[~members])})") if not members.all() else ""
+    if settled and full_runs:
+        named = ", ".join(dict.fromkeys(shown.loc[members, "case"].astype(str)))
+        return (f"Rates count first wall contacts per hour of drilling: {named} on rate members {settled}; the other "
+                f"cases {full_runs}. " + chance)
+    return f"Rates count first wall contacts per hour of drilling {settled or full_runs}" + (
+        ". " if settled else "; ") + chance
 
 
 def bha_schematic(designs: pd.DataFrame):

@@ -174,8 +174,10 @@ def review_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any])
         envelope = None  # the reproduction study's grid envelope (pipeline.report.reproduction_sections)
     if comparison is None and envelope is None and precision is None:
         return {"enabled": False}
-    section: dict[str, Any] = {"enabled": True, "answers": [], "forest": None, "comparison": None, "medians": None,
-                               "envelope": None, "envelope_figure": None, "precision": None}
+    # a study without candidates or envelope that samples to a precision has no review to speak of
+    heading = "Design review" if comparison is not None or envelope is not None else "Sampling to a precision"
+    section: dict[str, Any] = {"enabled": True, "heading": heading, "answers": [], "forest": None, "comparison": None,
+                               "medians": None, "envelope": None, "envelope_figure": None, "precision": None}
     if comparison is not None:
         section["answers"] = scenario_answers(comparison)
         section["forest"] = embed_figure(

@@ -88,16 +88,67 @@ def validate_phase_sequence(phi: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------------------------------
 # Designs: one row per realization.
 # ------------------------------------------------------------------------------------------
+#: Working precision of the design's transforms, bits: IEEE quad's 113 leave 60 bits beyond the 53
+#: of a float64, so the one rounding to float64 at the end is the only one that shows.
+TRANSFORM_PRECISION_BITS = 113
+
+
+def _context(extra_bits: int = 0):
+    """An mpmath context of its own (the global ``mpmath.mp`` is the user's) at the transforms'
+    precision plus ``extra_bits``; float() of its numbers rounds to nearest."""
+    import mpmath
+
+    context = mpmath.MPContext()
+    context.prec = TRANSFORM_PRECISION_BITS + int(extra_bits)
+    return context
+
+
+def log_uniform_quantile(unit: np.ndarray, low: float, high: float) -> np.ndarray:
+    """Inverse CDF of the log-uniform distribution on [low, high]: ``low (high/low)**u`` for the
+    U(0, 1) samples ``unit`` (shape (n,)).
+
+    mpmath's integer arithmetic at 113 bits, rounded once to float64: the same bits on every CPU,
+    where numpy's ``exp`` and ``log`` give other last bits on other vector code.
+    """
+    mp = _context()
+    ln_low, ln_high = mp.log(low), mp.log(high)
+    return np.array([float(mp.exp(ln_low + mp.mpf(u) * (ln_high - ln_low))) for u in np.asarray(unit, float).tolist()],
+                    dtype=np.float64)
+
+
+def truncated_normal_quantile(unit: np.ndarray, mean: float, sd: float, low: float, high: float) -> np.ndarray:
+    """Inverse CDF of the normal distribution N(``mean``, ``sd``) truncated to [low, high], for the
+    U(0, 1) samples ``unit`` (shape (n,)): ``mean + sd Phi^-1(Phi(a) + u (Phi(b) - Phi(a)))`` with
+    a, b the standardized bounds; u = 0 and 1 give the bounds themselves.
+
+    As :func:`log_uniform_quantile`, in mpmath, at 113 bits and as many more as ``2 p - 1`` loses
+    near a tail of mass q (-log2 q bits, where ``Phi^-1`` is taken as ``sqrt 2 erfinv(2 p - 1)``).
+    """
+    def standardized(context, x):
+        return (context.mpf(x) - mean) / sd
+
+    def normal_cdf(context, z):
+        return context.erfc(-z / context.sqrt(2)) / 2
+
+    coarse = _context()
+    smaller_tail = min(normal_cdf(coarse, standardized(coarse, low)), normal_cdf(coarse, -standardized(coarse, high)))
+    mp = _context(extra_bits=max(0, int(-coarse.floor(coarse.log(smaller_tail, 2)))))
+    below_low, below_high = (normal_cdf(mp, standardized(mp, x)) for x in (low, high))  # Phi(a), Phi(b)
+    values = [float(mean + sd * mp.sqrt(2) * mp.erfinv(2 * (below_low + mp.mpf(u) * (below_high - below_low)) - 1))
+              for u in np.asarray(unit, float).tolist()]
+    return np.clip(np.array(values, dtype=np.float64), low, high)  # the last ulp of u = 0 or 1 stays inside
+
+
 def _unit_to_distribution(u: np.ndarray, spec) -> np.ndarray:
-    """Map U(0,1) samples to a parameter distribution by its inverse CDF."""
+    """Map U(0,1) samples to a parameter distribution by its inverse CDF, bit-identically on every
+    CPU: the uniform map is two IEEE operations, the others run in mpmath."""
     kind = spec.distribution
     if kind == "uniform":
         return spec.low + u * (spec.high - spec.low)
     if kind == "loguniform":
-        return np.exp(np.log(spec.low) + u * (np.log(spec.high) - np.log(spec.low)))
+        return log_uniform_quantile(u, spec.low, spec.high)
     if kind == "truncnormal":
-        a, b = (spec.low - spec.mean) / spec.sd, (spec.high - spec.mean) / spec.sd
-        return stats.truncnorm.ppf(u, a, b, loc=spec.mean, scale=spec.sd)
+        return truncated_normal_quantile(u, spec.mean, spec.sd, spec.low, spec.high)
     return np.full_like(u, spec.value)
 
 

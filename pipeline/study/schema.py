@@ -143,7 +143,7 @@ class Simulation(_Section):
     # steps ending on every phase switch; the time-step audit compares it with fixed dt and dt/2)
     # or "fixed" (every step dt: the paper's method, and the reference)
     stepping: Stepping = "adaptive"
-    max_step: float = Field(DEFAULT_MAX_STEP, gt=0, allow_inf_nan=False)  # s, see solver.DEFAULT_MAX_STEP
+    max_step: float = Field(DEFAULT_MAX_STEP, gt=0, allow_inf_nan=False)  # s, see pipeline.model.params.DEFAULT_MAX_STEP
     # s: the first horizon of the rate members (the envelope's points and the cases' rate
     # members, which stop at their first onset): their rates are read over the late half of it
     # (pipeline/analysis/rates/settled.py). None: t_end

@@ -353,3 +353,47 @@ def test_a_small_run_keeps_its_non_stationary_rate_warning():
     rate_rows = table[table.kind == "rates"]
     assert list(rate_rows.level) == ["warning", "finding"]
     assert rate_rows.text.iloc[0] == f"air-f1: no contact rate: {note}."
+
+
+def _operating_point_rates(half_width: float, meets: bool):
+    """Rates of a small run whose air-f1 was sampled on rate members to +-25 % (targets row of kind
+    rate, as the analysis writes it) and whose mud-f1 comes from its full runs."""
+    rates = pd.DataFrame({"scenario": ["mud-f1", "air-f1"], "candidate": ["", ""], "case": ["mud-f1", "air-f1"],
+                          "rpm": [45.0, 45.0], "weight_on_bit": [20000.0, 20000.0], "medium": ["mud", "air"],
+                          "event": ["contact", "contact"], "events": [0, 67], "exposure": [1.0, 1.0],
+                          "stationary": [True, True], "rate_per_hour": [0.0, 8.45], "ci_low": [0.0, 6.55],
+                          "ci_high": [2.77, 10.7], "p_exposure": [0.0, 0.9998], "p_exposure_low": [0.0, 0.9986],
+                          "p_exposure_high": [0.94, 1.0], "burn_in_s": [50.0, 800.0], "t_end_s": [200.0, 1600.0],
+                          "note": ["", ""]})
+    target = pd.DataFrame({"kind": ["rate"], "scenario": ["air-f1"], "event": ["contact"], "value": [8.45],
+                           "sample_size": [512], "half_width": [half_width], "target": [0.25],
+                           "meets_target": [meets], "estimate": ["contact rate per hour in air-f1"],
+                           "statement": ["512 rate members give a 95 % half-width of 25% of the rate"]})
+    return rates, target
+
+
+def test_a_rate_answered_to_its_precision_leads_and_the_small_run_follows():
+    """The main job's first screen: the operating point's settled rate with its precision, members
+    and horizon comes first; the small run's scope line after the rates, saying what it covers."""
+    rates, target = _operating_point_rates(0.247, True)
+    tables, _ = _small_run(UNRESOLVED, rates=rates)
+    tables["targets"] = pd.concat([tables["targets"], target], ignore_index=True)
+    table = conclusions_table(tables)
+    assert list(table.kind[:3]) == ["rates", "rates", "scope"]
+    assert table.text.iloc[0] == (
+        "air-f1 (45 rpm, 20 kN, air): 8.45 first wall contacts per hour of drilling [6.55, 10.7], known to +-25% "
+        "(target +-25%), from 67 onsets of 512 rate members read over [800, 1600] s, where the hazard has settled; "
+        "P(contact within 1 h) = 1.00 [1.00, 1.00].")
+    assert table.level.iloc[0] == "finding"
+    assert table.text.iloc[1].startswith("mud-f1: 0 first wall contacts per hour")
+    assert table.text.iloc[2].startswith("The other numbers come from a small run (32 realizations per scenario")
+
+
+def test_a_rate_that_missed_its_precision_is_a_warning_and_the_scope_line_stays_first():
+    rates, target = _operating_point_rates(0.38, False)
+    tables, _ = _small_run(UNRESOLVED, rates=rates)
+    tables["targets"] = pd.concat([tables["targets"], target], ignore_index=True)
+    table = conclusions_table(tables)
+    assert table.kind.iloc[0] == "scope" and table.text.iloc[0].startswith("A small run")
+    first_rate = table[table.kind == "rates"].iloc[0]
+    assert first_rate.level == "warning" and "known to +-38% (target +-25%)" in first_rate.text

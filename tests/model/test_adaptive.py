@@ -256,7 +256,7 @@ def sobol_points(n: int) -> list[dict]:
 @pytest.mark.parametrize("case", [*AUDIT_CASES, SOBOL_POINTS])
 def test_adaptive_statistics_agree_with_fixed_dt_and_dt_half(case):
     """The time-step audit, on distributions (a short collar is not converged member by member,
-    docs/model.md section 4.1): against fixed dt and fixed dt/2, every probability within its
+    docs/model.md section 5): against fixed dt and fixed dt/2, every probability within its
     paired 95 % interval, every median within 1 % or within the reference's 95 % interval.
     48 members, 40 s, burn-in 10 s."""
     n, t_end = 48, 40.0

@@ -67,7 +67,7 @@ def test_rk4_fourth_order():
 @pytest.mark.parametrize("law", ["bending", "paper"])
 def test_rolling_backward_whirl(law, stepping):
     """docs/model.md section 6.2: started on the wall moving backwards, the collar locks into rolling
-    (section 5.2 with adaptive steps: on the wall every step is the fine one, and the contact
+    (docs/model.md section 5.1 with adaptive steps: on the wall every step is the fine one, and the contact
     share, a sum of step lengths, is capped at the window)."""
     params = load_params(overrides={"model.restoring_law": law})
     d = params.derived

@@ -1,11 +1,13 @@
 """Derived quantities against docs/model.md section 2, and configuration errors that name their key."""
 
 import math
+import re
 
 import pytest
 
 from pipeline.cli.commands import main
 from pipeline.model import ConfigError, config_keys, load_params
+from tests.helpers import REPO
 
 # docs/model.md section 2, to the digits given there (relative tolerance: half a unit in the last digit).
 REFERENCE_AIR = {
@@ -47,7 +49,43 @@ def test_default_file_matches_schema_defaults(air):
     """configs/bha.yaml and the schema's defaults are both Table 1/2: an empty file equals it."""
     from pipeline.model.params import params_from_tree
 
-    assert params_from_tree({}).to_dict() == air.to_dict()
+    assert params_from_tree({}).to_dict() == air.to_dict() == load_params(REPO / "configs" / "bha.yaml").to_dict()
+
+
+def table_disagreements(text: str) -> tuple[list[str], int]:
+    """The keys whose value in a page's Table 1/2 rows (key in backticks in the 4th of six cells,
+    its SI value leading the 5th) or mud-preset rows (key, air, mud) differs from the schema's
+    defaults or MEDIUM_PRESETS; and how many rows were read."""
+    from pipeline.model.params import MEDIUM_PRESETS, params_from_tree
+
+    defaults, mud = params_from_tree({}).to_dict(), MEDIUM_PRESETS["mud"]
+    key = re.compile(r"`([a-z_]+\.[a-z_0-9]+)`")
+    differ, rows = [], 0
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 6 and key.fullmatch(cells[3]):
+            name, value, expected = key.fullmatch(cells[3]).group(1), cells[4], defaults
+        elif len(cells) == 3 and key.fullmatch(cells[0]):
+            name, value, expected = key.fullmatch(cells[0]).group(1), cells[2], mud
+        else:
+            continue
+        rows += 1
+        if float(value.split()[0]) != expected.get(name):
+            differ.append(name)
+    return differ, rows
+
+
+def test_the_papers_tables_in_the_docs_are_the_defaults():
+    """docs/paper.md keeps Table 1/2 and the mud preset once, in the docs, and they are the
+    schema's defaults and MEDIUM_PRESETS, key by key."""
+    differ, rows = table_disagreements((REPO / "docs" / "paper.md").read_text(encoding="utf-8"))
+    assert differ == [] and rows >= 16  # 15 keys of Table 1/2, 2 of the mud preset
+
+
+def test_a_documented_value_that_differs_is_refused():
+    page = ("| Weight on bit | 20 kN | P | `operation.weight_on_bit` | 25000.0 (N) | axial force |\n"
+            "| `fluid.density` | 50 kg/m^3 | 1200 kg/m^3 |\n| `contact.friction_coefficient` | 0.2 | 0.1 |")
+    assert table_disagreements(page) == (["operation.weight_on_bit", "fluid.density"], 3)
 
 
 def test_overrides_and_presets_compose():

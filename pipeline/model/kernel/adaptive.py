@@ -72,7 +72,7 @@ from .layout import (
 # =============================================================================================
 # Adaptive stepping: classical RK4, each member on its own clock with its own step
 # =============================================================================================
-# Off the wall the motion has time scales of 0.4-1.3 s (docs/model.md section 4.1), which RK4
+# Off the wall the motion has time scales of 0.4-1.3 s (docs/model.md section 5), which RK4
 # resolves with steps of milliseconds; only near the wall does the Hertz contact need the fine
 # step ``dt``. So every member chooses its step from its own state before each step:
 #
