@@ -9,6 +9,10 @@ A run whose estimates mostly miss their precision target opens on one scope line
 are not resolved are said in one sentence for the whole sensitivity design, not one per quantity;
 a resolved quantity has its own sentence.
 
+It is long because each kind of sentence (rates, bands, headline, sensitivity, the paper's claims,
+envelope, audit, precision, failures) has a writer of its own over its own table; they share only
+the vocabulary and the scope rule.
+
 Contract: :func:`conclusions_table` takes the other analysis tables of the study (as
 :func:`pipeline.analysis.study_tables.analyze_tables` makes them) and returns ``kind, level,
 text``. It computes no new statistic: every number it writes is read from a table.
