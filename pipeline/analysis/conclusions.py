@@ -389,11 +389,7 @@ def _rates(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
     rates = tables.get("rates")
     if rates is None or rates.empty:
         return []
-    targets = tables.get("targets")
-    judged = {}
-    if targets is not None and not targets.empty and "kind" in targets:
-        rate_targets = targets[(targets["kind"].astype(str) == "rate") & (targets["event"].astype(str) == "contact")]
-        judged = {row.scenario: row for row in rate_targets.itertuples()}
+    judged = {row.scenario: row for row in _contact_rate_targets(tables).itertuples()}
     rows = rates[(rates["case"] != "envelope") & (rates["event"] == "contact")]
     first = rows["scenario"].isin(judged) if "scenario" in rows else pd.Series(False, index=rows.index)
     rows = pd.concat([rows[first], rows[~first]])
@@ -502,13 +498,17 @@ def _scope(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
              "the same study at the sizes the convergence table gives resolves them.")]
 
 
-def _answered(tables: dict[str, pd.DataFrame]) -> bool:
-    """Whether a case's contact rate was sampled on rate members to its relative precision and met it."""
+def _contact_rate_targets(tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """The targets table's rows of the cases' contact rates sampled on rate members (kind ``rate``)."""
     targets = tables.get("targets")
     if targets is None or targets.empty or "kind" not in targets:
-        return False
-    rates = targets[(targets["kind"].astype(str) == "rate") & (targets["event"].astype(str) == "contact")]
-    return bool(rates["meets_target"].astype(bool).any())
+        return pd.DataFrame(columns=["scenario", "meets_target"])
+    return targets[(targets["kind"].astype(str) == "rate") & (targets["event"].astype(str) == "contact")]
+
+
+def _answered(tables: dict[str, pd.DataFrame]) -> bool:
+    """Whether a case's contact rate was sampled on rate members to its relative precision and met it."""
+    return bool(_contact_rate_targets(tables)["meets_target"].astype(bool).any())
 
 
 def conclusions_table(tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
