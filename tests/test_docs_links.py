@@ -1,4 +1,4 @@
-"""Every relative Markdown link in README.md, CHANGELOG.md and docs/**/*.md names a file that exists,
+"""Every relative Markdown link in README.md, CHANGELOG.md, CONTRIBUTING.md and docs/**/*.md names a file that exists,
 a ``file#anchor`` link a heading of that file and a pure ``#anchor`` link a heading of its own page
 (GitHub's slugs: lowercase, punctuation but ``-`` and ``_`` dropped, spaces to ``-``, a repeated
 heading's slug suffixed ``-1``, ``-2``, ...). Web links are not checked."""
@@ -11,7 +11,7 @@ import pytest
 from tests.helpers import REPO
 
 LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
-PAGES = sorted([REPO / "README.md", REPO / "CHANGELOG.md", *(REPO / "docs").rglob("*.md")])
+PAGES = sorted([REPO / "README.md", REPO / "CHANGELOG.md", REPO / "CONTRIBUTING.md", *(REPO / "docs").rglob("*.md")])
 
 
 def _slug(heading: str) -> str:
