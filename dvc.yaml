@@ -82,6 +82,7 @@ stages:
         # the sequential rules of a design review decide which realizations run
         - pipeline/analysis/__init__.py
         - pipeline/analysis/convergence.py
+        - pipeline/analysis/intervals.py
         - pipeline/analysis/probabilities.py
         - pipeline/analysis/sobol.py
         - pipeline/analysis/envelope/__init__.py
@@ -91,8 +92,8 @@ stages:
         - pipeline/analysis/envelope/search.py
         - pipeline/analysis/rates
         - pipeline/analysis/review/__init__.py
-        - pipeline/analysis/review/paired.py
         - pipeline/analysis/review/sequential.py
+        - pipeline/analysis/review/stopping_rule.py
       params:
         - ${item.study}:
             - simulation
@@ -170,6 +171,8 @@ stages:
         - pipeline/report
         - pipeline/study/__init__.py
         - pipeline/study/load.py
+        - pipeline/study/paths.py
+        - pipeline/study/scheduler.py
         - pipeline/study/schema.py
         - pipeline/store
         - pipeline/reference/__init__.py
@@ -182,6 +185,7 @@ stages:
         - pipeline/execution/forking.py
         - pipeline/analysis/__init__.py
         - pipeline/analysis/convergence.py
+        - pipeline/analysis/intervals.py
         - pipeline/analysis/probabilities.py
         - pipeline/analysis/sobol.py
         - pipeline/analysis/summary.py

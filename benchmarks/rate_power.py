@@ -132,7 +132,7 @@ def settle_outcomes(hazard: str, onsets: int, seeds: int = 100, confidence: floa
     for seed in range(seeds):
         onset = onset_times(np.random.default_rng(seed), 4 * n, SETTLE_HORIZONS[-1], rate_per_hour)
 
-        def read(event, horizon, members):
+        def read(event, horizon, members, onset=onset):  # this seed's onsets (called within its iteration)
             bounds = np.arange(0.0, horizon + SUB_WINDOW / 2, SUB_WINDOW)
             return settled_rate(first_matrix(onset[:members], bounds), np.full(members, horizon), bounds, confidence)
 

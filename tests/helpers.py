@@ -9,6 +9,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import yaml
 
@@ -126,8 +127,14 @@ def read_results(study_file: str) -> pd.DataFrame:
     from pipeline.analysis.review.sequential import results_plan
 
     store = store_of(study_file)
-    design, meta = store.read_design()
-    return store.read_results(design, meta["design_hash"], results_plan(store.study, design)).frame
+    design, meta = store.design.read()
+    return store.results.read(design, meta["design_hash"], results_plan(store.study, design)).frame
+
+
+def task_parts(task) -> tuple[tuple[int, int], ...]:
+    """The (first, last) ranges of the parts a simulate task computes: a batch's parts, else the
+    chunk's own range (how the stage splits a task's output, pipeline.execution.batches.split_output)."""
+    return getattr(task, "parts", None) or ((task.first, task.last),)
 
 
 def data_columns(frame: pd.DataFrame) -> pd.DataFrame:
@@ -190,3 +197,31 @@ def one_line_error(capsys) -> str:
     err = capsys.readouterr().err.strip()
     assert "Traceback" not in err and len(err.splitlines()) == 1, err
     return err
+
+
+#: Every refusal is one line of at most this many characters.
+MAX_MESSAGE = 400
+
+
+def refused(capsys, argv, *needles, code=2):
+    """Run ``bha argv``; it must exit with ``code`` and print one bounded line holding every needle
+    (its whole stderr: no traceback, no usage text). The refusal tests of every folder use it."""
+    from pipeline.cli.commands import main
+
+    capsys.readouterr()
+    assert main(argv) == code, argv
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert "Traceback" not in captured.err and len(lines) == 1, captured.err
+    assert len(lines[0]) <= MAX_MESSAGE, lines[0]
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+    return lines[0]
+
+
+def rpm_lattice(low: float, high: float, resolution: float) -> np.ndarray:
+    """The study's rpm lattice (``envelope.rpm`` of a study file, :class:`RpmRange`), as the
+    envelope's search receives it."""
+    from pipeline.study.schema import RpmRange
+
+    return np.array(RpmRange(low=low, high=high, resolution=resolution).points())

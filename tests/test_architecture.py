@@ -1,7 +1,7 @@
 """The architecture docs/architecture.md draws, checked: every stage of dvc.yaml depends on exactly the code
 it runs (so a change to that code reruns it, and nothing else does), no import cycle, no stage
-imports another, no module of pipeline/ over 500 lines without a reason at its top, and no
-reference to a file outside the repository."""
+imports another, no module of pipeline/ over 500 lines without a reason at its top, none over
+600 that is not named with its one job, and no reference to a file outside the repository."""
 
 from pathlib import Path
 
@@ -66,11 +66,54 @@ def test_no_import_cycle_and_no_stage_imports_another():
 
 
 def test_long_modules_say_why_at_their_top():
-    for name, path in MODULES.items():
+    for path in MODULES.values():
         lines = path.read_text().splitlines()
         if len(lines) > 500:
             head = " ".join(lines[:60]).lower()
             assert "long because" in head, f"{path.relative_to(REPO)} has {len(lines)} lines and no reason at its top"
+
+
+#: The modules of more than LONGEST lines, each with the one job that keeps it whole. Anything
+#: else over the bound mixes jobs until shown otherwise: split it, or add it here with its reason.
+ONE_JOB_MODULES = {
+    "pipeline/model/kernel/adaptive.py": "the adaptive RK4 kernel: its lane buffer, step choice, observation, "
+                                         "events and member queue read only a lane's own rows, together",
+    "pipeline/reference/data_dictionary.py": "data: one entry per column of every table the pipeline writes",
+    "pipeline/study/schema.py": "the study file's schema: one small pydantic model per section, the one place "
+                                "a user reads for the file's keys",
+    "pipeline/analysis/rates/hazard.py": "rate statistics: the onset rate, its burn-in tests and comparisons "
+                                         "share one validation of counts and exposures",
+    "pipeline/analysis/rates/tables.py": "the rate tables: onset and impact rates, shares and survival share one "
+                                         "burn-in search and one rule for retired members",
+}
+LONGEST = 600
+
+
+def long_modules(root: Path) -> tuple[list[str], list[str]]:
+    """(modules over LONGEST lines that ONE_JOB_MODULES does not name, names it lists that are
+    not over LONGEST lines) of the package folder ``root``."""
+    lengths = {path.relative_to(root.parent).as_posix(): len(path.read_text().splitlines())
+               for path in pipeline_modules(root).values()}
+    unexplained = sorted(f"{name} ({n} lines)" for name, n in lengths.items() if n > LONGEST and name not in ONE_JOB_MODULES)
+    stale = sorted(name for name in ONE_JOB_MODULES if lengths.get(name, 0) <= LONGEST)
+    return unexplained, stale
+
+
+def test_no_module_over_600_lines_mixes_jobs():
+    unexplained, stale = long_modules(REPO / "pipeline")
+    assert not unexplained, f"modules over {LONGEST} lines not named in ONE_JOB_MODULES: {unexplained}"
+    assert not stale, f"ONE_JOB_MODULES names modules that are no longer long (or gone): {stale}"
+
+
+def test_the_long_module_rule_refuses_a_module_it_does_not_name(tmp_path):
+    """The rule above is not vacuous: a 601-line module it does not name is reported, and so is
+    every named one that is gone."""
+    module = tmp_path / "pipeline" / "grab_bag.py"
+    module.parent.mkdir()
+    module.write_text("x = 1\n" * (LONGEST + 1))
+    unexplained, stale = long_modules(tmp_path / "pipeline")
+    assert unexplained == [f"pipeline/grab_bag.py ({LONGEST + 1} lines)"]
+    assert stale == sorted(ONE_JOB_MODULES)
 
 
 def test_no_reference_outside_the_repository():

@@ -21,17 +21,18 @@ import pytest
 
 from pipeline.analysis.review.tables import COMPARISON_EVENTS, comparison_tables
 from pipeline.analysis.envelope.search import look_schedule
-from pipeline.analysis.review.paired import precision_looks
+from pipeline.analysis.review.stopping_rule import precision_looks
 from pipeline.analysis.probabilities import wilson_interval
 from pipeline.analysis.review.sequential import plan_realizations, results_plan
 from pipeline.model.params import ConfigError, load_params
 from pipeline.study.sampling import build_design
 from pipeline.stages import simulate as simulate_stage
-from pipeline.execution.batches import part_ranges
-from pipeline.stages.simulate import ChunkTask, run_simulate
+from pipeline.execution.worker import ChunkTask
+from pipeline.stages.simulate import run_simulate
 from pipeline.store import StudyStore
 from pipeline.study.load import load_study
-from tests.helpers import REPO, edit_study, one_line_error, quiet, run_stage, run_stages, scratch_project, setting, stamps, write_study
+from tests.helpers import (REPO, edit_study, one_line_error, quiet, run_stage, run_stages, scratch_project, setting,
+                           stamps, task_parts, write_study)
 
 STUDY = "configs/study-tiny-review.yaml"
 DATA = Path("data/tiny-review")
@@ -67,9 +68,9 @@ def collect() -> Run:
     """Read the run of the project in the current directory."""
     study = load_study(STUDY)
     store = StudyStore(study, STUDY)
-    design, meta = store.read_design()
-    held = store.read_held_results(design, meta["design_hash"])
-    results = store.read_results(design, meta["design_hash"], results_plan(study, design)).frame
+    design, meta = store.design.read()
+    held = store.results.read_held(design, meta["design_hash"])
+    results = store.results.read(design, meta["design_hash"], results_plan(study, design)).frame
     analysis = DATA / "analysis"
     tables = {p.stem: pd.read_parquet(p) for p in sorted(analysis.glob("*.parquet"))} if analysis.is_dir() else {}
     runs = [json.loads(line) for line in (DATA / "runs.jsonl").read_text().splitlines()]
@@ -278,7 +279,7 @@ def interrupt_after(monkeypatch, chunks: int) -> list:
     original, calls = simulate_stage.compute_chunk, []
 
     def interrupted(task):
-        calls.append(part_ranges(task))
+        calls.append(task_parts(task))
         if len(calls) > chunks:
             raise KeyboardInterrupt
         return original(task)
@@ -359,7 +360,7 @@ def test_a_second_simulate_is_refused_while_one_runs(review, reference, capsys, 
     def first():
         try:
             run_simulate(load_study(STUDY), STUDY, scheduler="synchronous", progress=False, log=quiet)
-        except BaseException as exc:  # noqa: BLE001 - reported below
+        except BaseException as exc:  # reported below, whatever it is
             failures.append(exc)
 
     thread = threading.Thread(target=first)

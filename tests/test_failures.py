@@ -33,7 +33,7 @@ def test_killed_worker_changes_nothing(project):
     edit_study(STUDY, lambda tree: (tree["simulation"].update(t_end=20.0), tree["execution"].update(chunk_size=8)))
     run_stages(STUDY, "sample")
     study = load_study(STUDY)
-    results_dir = store_of(STUDY).results_dir
+    results_dir = store_of(STUDY).layout.results_dir
     run_simulate(study, STUDY, scheduler="threads", progress=False, log=quiet)
     reference = data_columns(read_results(STUDY))
     shutil.rmtree(results_dir)

@@ -41,9 +41,9 @@ def rare_copy(rare_finished, tmp_path, monkeypatch):
 
 def _estimate(study) -> tuple[pd.DataFrame, dict]:
     store = store_of(STUDY)
-    design, meta = store.read_design()
+    design, meta = store.design.read()
     spec = next(s for s in study.expanded_scenarios() if s.rare_event is not None)
-    return store.read_rare_event(meta["design_hash"], spec.name, spec.rare_event.estimator_options(), 0)
+    return store.rare_events.read(meta["design_hash"], spec.name, spec.rare_event.estimator_options(), 0)
 
 
 def test_the_estimate_is_a_function_of_the_seed_and_survives_a_rerun(rare_copy):
@@ -51,7 +51,7 @@ def test_the_estimate_is_a_function_of_the_seed_and_survives_a_rerun(rare_copy):
     computed again by another scheduler and chunk size to the same bits."""
     study = load_study(STUDY)
     levels, meta = _estimate(study)
-    path = store_of(STUDY).rare_event_path("ds-309")
+    path = store_of(STUDY).rare_events.path("ds-309")
     stamp = (path.stat().st_ino, path.stat().st_mtime_ns)
     # a rerun keeps the verified estimate
     again = run_simulate(study, STUDY, progress=False, log=quiet)
@@ -74,7 +74,7 @@ def test_the_estimate_is_a_function_of_the_seed_and_survives_a_rerun(rare_copy):
 
 def test_a_damaged_or_stale_estimate_is_recomputed_by_simulate_and_refused_by_analyze(rare_copy, capsys):
     study = load_study(STUDY)
-    path = store_of(STUDY).rare_event_path("ds-309")
+    path = store_of(STUDY).rare_events.path("ds-309")
     reference = path.read_bytes()
     path.write_bytes(reference[:300])  # truncated
     shutil.rmtree("data/tiny-rare/analysis")  # simulated, not yet analyzed
@@ -87,10 +87,10 @@ def test_a_damaged_or_stale_estimate_is_recomputed_by_simulate_and_refused_by_an
     assert path.read_bytes() == reference  # recomputed, the same bits
     # an estimate of other options is not this one's
     store = store_of(STUDY)
-    design, meta = store.read_design()
-    assert store.read_rare_event(meta["design_hash"], "ds-309", {"p0": 0.2}, refuse=False) is None
+    design, meta = store.design.read()
+    assert store.rare_events.read(meta["design_hash"], "ds-309", {"p0": 0.2}, refuse=False) is None
     with pytest.raises(Exception) as caught:
-        store.read_rare_event("another-design", "ds-309", study.scenarios.cases["ds-309"].rare_event.estimator_options())
+        store.rare_events.read("another-design", "ds-309", study.scenarios.cases["ds-309"].rare_event.estimator_options())
     assert "design" in str(caught.value)
 
 
@@ -99,7 +99,7 @@ def test_the_limit_state_is_the_kernels_margin_to_the_wall(rare_finished, monkey
     same phases, pi Phi(z)."""
     monkeypatch.chdir(rare_finished)  # reads the design only
     study = load_study(STUDY)
-    design, _ = store_of(STUDY).read_design()
+    design, _ = store_of(STUDY).design.read()
     row = design.iloc[[0]]
     z = np.random.default_rng(5).standard_normal((6, 9))
     phases = np.pi * stats.norm.cdf(z)
@@ -143,8 +143,8 @@ def test_bad_rare_event_options_are_refused_by_name(rare, options, key, words):
 
 def test_an_interrupted_rare_event_leaves_no_estimate_and_the_rerun_gives_the_same(rare_copy, monkeypatch):
     study = load_study(STUDY)
-    reference = store_of(STUDY).rare_event_path("ds-309").read_bytes()
-    store_of(STUDY).rare_event_path("ds-309").unlink()
+    reference = store_of(STUDY).rare_events.path("ds-309").read_bytes()
+    store_of(STUDY).rare_events.path("ds-309").unlink()
     calls = []
 
     def interrupted(task):
@@ -156,10 +156,10 @@ def test_an_interrupted_rare_event_leaves_no_estimate_and_the_rerun_gives_the_sa
     monkeypatch.setattr("pipeline.execution.rare_events.compute_margins", interrupted)
     with pytest.raises(KeyboardInterrupt):
         run_simulate(study, STUDY, scheduler="synchronous", progress=False, log=quiet)
-    assert not store_of(STUDY).rare_event_path("ds-309").exists()
+    assert not store_of(STUDY).rare_events.path("ds-309").exists()
     monkeypatch.setattr("pipeline.execution.rare_events.compute_margins", compute_margins)  # (undo() would also undo the chdir)
     run_simulate(study, STUDY, scheduler="synchronous", progress=False, log=quiet)
-    assert store_of(STUDY).rare_event_path("ds-309").read_bytes() == reference
+    assert store_of(STUDY).rare_events.path("ds-309").read_bytes() == reference
 
 
 def _rare_row(**changes) -> dict:
@@ -193,7 +193,7 @@ def test_the_report_shows_the_ideal_ratio_and_copes_without_it():
 
 
 def _repeat_paths(n=3):
-    return [store_of(STUDY).rare_event_path("ds-309", k) for k in range(n)]
+    return [store_of(STUDY).rare_events.path("ds-309", k) for k in range(n)]
 
 
 def test_repeats_are_independent_and_pooled_by_analyze(rare_copy):
@@ -203,9 +203,9 @@ def test_repeats_are_independent_and_pooled_by_analyze(rare_copy):
 
     study = load_study(STUDY)
     store = store_of(STUDY)
-    digest = store.read_design()[1]["design_hash"]
+    digest = store.design.read()[1]["design_hash"]
     spec = next(s for s in study.expanded_scenarios() if s.rare_event is not None)
-    repeats = store.read_rare_repeats(digest, spec)
+    repeats = store.rare_events.read_repeats(digest, spec)
     seeds = [meta["summary"]["seed"] for _, meta in repeats]
     assert seeds[0] == realization_seed(study.seed, "rare", "ds-309", -1, 0) and len(set(seeds)) == 3
     references = [path.read_bytes() for path in _repeat_paths()]
@@ -259,7 +259,7 @@ def test_an_interrupted_second_repeat_keeps_the_first_and_analyze_waits(rare_cop
     assert _repeat_paths()[1].name in err and "bha simulate" in err
     again = run_simulate(study, STUDY, scheduler="synchronous", progress=False, log=quiet)
     assert [path.read_bytes() for path in _repeat_paths()] == references
-    evaluations = [store_of(STUDY).read_rare_event(store_of(STUDY).read_design()[1]["design_hash"], "ds-309",
+    evaluations = [store_of(STUDY).rare_events.read(store_of(STUDY).design.read()[1]["design_hash"], "ds-309",
                                                    study.scenarios.cases["ds-309"].rare_event.estimator_options(),
                                                    k)[1]["summary"]["evaluations"] for k in (1, 2)]
     assert again["rare_event_realizations"] == sum(evaluations)

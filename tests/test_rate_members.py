@@ -18,7 +18,6 @@ import subprocess
 import time
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
 
@@ -195,7 +194,7 @@ def test_an_analyze_while_simulate_holds_the_study_is_refused(rates_copy, capsys
 ])
 def test_bad_rate_settings_are_refused_in_one_line(tmp_path, monkeypatch, capsys, path, value, needle):
     from tests.helpers import write_study
-    from tests.test_study_refusals import refused
+    from tests.helpers import refused
 
     monkeypatch.chdir(tmp_path)
     edit = setting(path, value)

@@ -22,7 +22,7 @@ from pipeline.study.sampling import phases_from_seed
 from pipeline.study.load import load_study
 from tests.conftest import finished_project
 from tests.helpers import edit_study, run_stages, write_study
-from tests.test_study_refusals import refused
+from tests.helpers import refused
 
 REVIEW = "configs/study-tiny-review.yaml"
 K = 6
@@ -245,7 +245,7 @@ def test_the_curve_finds_both_critical_bands_without_assuming_monotonicity():
     54-56 rpm. Both bands come back, bounded by safe speeds, with the safe intervals between them;
     a bisection would have seen only the ends (30 and 60 rpm, both safe) and called it all safe."""
     from pipeline.analysis.envelope.rate_curve import search_curve
-    from pipeline.analysis.envelope.search import rpm_lattice
+    from tests.helpers import rpm_lattice
 
     lattice = rpm_lattice(30.0, 60.0, 1.0)
     members = _curve_members(lattice, 256, seed=100)

@@ -45,7 +45,7 @@ def both(tmp_path_factory):
             run_stages(study_file, "sample", "simulate", "analyze")
             study = load_study(study_file)
             store = StudyStore(study, study_file)
-            design, meta = store.read_design()
+            design, meta = store.design.read()
             results = pd.read_parquet(Path("data") / name / "results").sort_values("realization")
             tables = {p.stem: pd.read_parquet(p) for p in (Path("data") / name / "analysis").glob("*.parquet")}
             log = [json.loads(line) for line in (Path("data") / name / "runs.jsonl").read_text().splitlines()]

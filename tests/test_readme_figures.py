@@ -5,7 +5,6 @@ them disagree fails here."""
 
 import json
 import re
-from pathlib import Path
 
 import pytest
 from tests.helpers import REPO

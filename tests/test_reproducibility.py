@@ -6,7 +6,6 @@ digits."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil

@@ -52,31 +52,31 @@ GARBAGE = [
 
 
 def _append_to_run_log(store, digest, garbage):
-    with open(store.run_log_path, "a") as handle:
+    with open(store.layout.run_log_path, "a") as handle:
         handle.write((garbage % digest if "%s" in garbage else garbage) + "\n")
 
 
 @pytest.mark.parametrize("garbage", GARBAGE)
 def test_a_garbled_run_log_line_is_dropped_by_the_store(tiny_copy, garbage):
     """Each kind of bad line alone: the store's runs are the good ones, as if it were not there
-    (the report reads the run log only through ``store.runs``)."""
+    (the report reads the run log only through ``store.run_log.runs``)."""
     store = StudyStore(load_study(STUDY), STUDY)
-    digest = store.read_design()[1]["design_hash"]
-    good = store.runs(digest)
+    digest = store.design.read()[1]["design_hash"]
+    good = store.run_log.runs(digest)
     assert len(good) == 1
     _append_to_run_log(store, digest, garbage)
-    assert store.runs(digest) == good
+    assert store.run_log.runs(digest) == good
 
 
 def test_a_garbled_run_log_costs_the_report_only_its_bad_lines(tiny_copy):
     """Every kind of bad line in one log: the report still renders, with the good run's time."""
     store = StudyStore(load_study(STUDY), STUDY)
-    digest = store.read_design()[1]["design_hash"]
-    good = store.runs(digest)
+    digest = store.design.read()[1]["design_hash"]
+    good = store.run_log.runs(digest)
     assert len(good) == 1
     for garbage in GARBAGE:
         _append_to_run_log(store, digest, garbage)
-        assert store.runs(digest) == good
+        assert store.run_log.runs(digest) == good
     Path("reports/tiny.html").unlink()  # the page read below is this report's, not the copied one
     run_stages(STUDY, "report")
     page = Path("reports/tiny.html").read_text()

@@ -116,8 +116,8 @@ def test_an_unknown_tool_is_refused_by_name():
 
 
 #: The packages whose versions decide a number of a study (the fingerprint's numpy, numba and
-#: llvmlite; the design's scipy and SALib; the tables' pandas and pyarrow).
-NUMERICAL = ("numpy", "numba", "llvmlite", "scipy", "SALib", "pandas", "pyarrow")
+#: llvmlite; the design's mpmath and SALib; the analysis's scipy; the tables' pandas and pyarrow).
+NUMERICAL = ("numpy", "numba", "llvmlite", "mpmath", "scipy", "SALib", "pandas", "pyarrow")
 
 
 def _pins() -> dict[str, str]:

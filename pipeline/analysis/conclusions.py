@@ -24,6 +24,7 @@ import math
 
 import pandas as pd
 
+from ..reference.quantities import in_kN
 from .envelope.rate_envelope import edge_words, range_words
 from ..reference.vocabulary import (
     EVENTS,
@@ -361,8 +362,8 @@ def _envelope(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
     if "rpm_limit" in envelope:  # a design review's envelope at the lattice's resolution
         out = []
         for candidate, rows in envelope.groupby("candidate", sort=False):
-            parts = [f"{row.rpm_limit:g} rpm at {row.weight_on_bit / 1e3:g} kN" if math.isfinite(row.rpm_limit)
-                     else f"none at {row.weight_on_bit / 1e3:g} kN" for row in rows.itertuples()]
+            parts = [f"{row.rpm_limit:g} rpm at {in_kN(row.weight_on_bit):g} kN" if math.isfinite(row.rpm_limit)
+                     else f"none at {in_kN(row.weight_on_bit):g} kN" for row in rows.itertuples()]
             name = f"{candidate}: " if candidate else ""
             out.append(("envelope", "finding", f"{name}largest speed with {EVENTS[rows.event.iloc[0]].short} <= "
                         f"{rows.target.iloc[0]:g}: " + ", ".join(parts) + " (intervals in the envelope table)."))
@@ -370,7 +371,7 @@ def _envelope(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
     limits = envelope["rpm_estimate"].dropna()
     wob = envelope["weight_on_bit"]
     target = float(envelope["target"].iloc[0])
-    span = f"{wob.min() / 1e3:g} to {wob.max() / 1e3:g} kN"
+    span = f"{in_kN(wob.min()):g} to {in_kN(wob.max()):g} kN"
     if limits.empty:
         return [("envelope", "warning", f"No rotation speed of the grid keeps {EVENTS['contact_after_burn_in'].short} "
                  f"<= {target:g} at any weight on bit from {span}.")]
@@ -403,7 +404,7 @@ def _rates(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
         target = judged.get(getattr(row, "scenario", None))
         where = ""
         if target is not None:
-            who += f" ({row.rpm:g} rpm, {row.weight_on_bit / 1e3:g} kN, {row.medium})"
+            who += f" ({row.rpm:g} rpm, {in_kN(row.weight_on_bit):g} kN, {row.medium})"
             precision = (f"known to +-{target.half_width:.0%} (target +-{target.target:.0%})"
                          if math.isfinite(target.half_width) else "no onset, an upper bound")
             where = (f" {precision}, from {int(row.events)} onsets of {int(target.sample_size)} rate members read over "
@@ -423,7 +424,7 @@ def _bands(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
     out = []
     edged = "to_low" in bands  # a rate target's ranges end at edges with intervals
     for (candidate, wob), rows in bands.groupby(["candidate", "weight_on_bit"], sort=False):
-        def spans(kind):
+        def spans(kind, rows=rows):
             parts = []
             for row in rows[rows["kind"] == kind].sort_values("rpm_from").itertuples():
                 if edged:
@@ -438,16 +439,16 @@ def _bands(tables: dict[str, pd.DataFrame]) -> list[tuple[str, str, str]]:
             criterion = f"{event} rate <= {rows['target_per_hour'].iloc[0]:g}/h"
         else:
             criterion = f"{EVENTS[event].short if event in EVENTS else event} <= {rows['target_probability'].iloc[0]:g}"
-        out.append(("envelope", "finding", f"{name}{wob / 1e3:g} kN: safe ({criterion}) "
+        out.append(("envelope", "finding", f"{name}{in_kN(wob):g} kN: safe ({criterion}) "
                     f"at {spans('safe')} rpm; not safe at {spans('unsafe')} rpm."))
     edges = tables.get("envelope_edges")
     if edges is not None and not edges.empty:
         for row in edges[~edges["consistent"].astype(bool)].itertuples():
             out.append(("envelope", "warning", f"{row.candidate or 'the design'}'s {row.side} edge at "
-                        f"{row.weight_on_bit / 1e3:g} kN, {edge_words(row.edge_rpm, row.edge_low, row.edge_high)} rpm: "
+                        f"{in_kN(row.weight_on_bit):g} kN, {edge_words(row.edge_rpm, row.edge_low, row.edge_high)} rpm: "
                         f"{row.note.rsplit('; ', 1)[-1]}."))
         for row in edges[edges["status"] != "resolved"].itertuples():
-            out.append(("envelope", "note", f"{row.candidate or 'the design'} at {row.weight_on_bit / 1e3:g} kN: edge "
+            out.append(("envelope", "note", f"{row.candidate or 'the design'} at {in_kN(row.weight_on_bit):g} kN: edge "
                         f"{edge_words(row.edge_rpm, row.edge_low, row.edge_high)} rpm, {row.status}: {row.note}."))
     return out
 

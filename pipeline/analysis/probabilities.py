@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from .intervals import check_confidence
 from ..reference.vocabulary import EVENTS as EVENT_WORDS
 from ..reference.vocabulary import FAILURE_STATUSES as _FAILURES
 from ..reference.vocabulary import Status
@@ -126,8 +127,7 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
     successes, trials = int(successes), int(trials)
     if trials < 0 or successes < 0 or successes > trials:
         raise ValueError(f"need 0 <= successes <= trials, got successes={successes}, trials={trials}")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
+    confidence = check_confidence(confidence)
     if trials == 0:
         return (float("nan"), float("nan"))
     return _wilson_bounds(successes, trials, float(confidence))

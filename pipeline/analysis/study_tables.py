@@ -16,15 +16,17 @@ import math
 import numpy as np
 import pandas as pd
 
+from ..reference.quantities import in_kN
 from ..model.solver import RunSettings
 from ..reference.paper import Role
 from ..reference.vocabulary import HEADLINE_EVENTS
 from . import audit, conclusions, convergence, identity, probabilities, sobol, summary, verdicts
-from .reproduction import claims, crossing
+from .reproduction import claims, crossing, sustained_whirl
 from .envelope import table as envelope
 from .review.tables import design_review_tables
 from .review.sequential import plan_realizations, settled_views
 from .rare_events.tables import rare_event_tables
+from .rates.tables import rate_tables
 
 #: The per-scenario sections of a report show at most this many scenarios: a reproduction study
 #: has hundreds of generated scenarios, which its own sections show by role.
@@ -187,8 +189,8 @@ def reproduction_pieces(study, results: pd.DataFrame, scenarios: pd.DataFrame, p
     crossings (a bootstrap of logistic fits, most of the time) and the rest (envelope, audit,
     the sustained-whirl view the claims read); the claims need both.
 
-    Returns ``(pieces, join)``: ``join([piece() for piece in pieces])`` are the tables of
-    :func:`reproduction_tables`, however the pieces were run."""
+    Returns ``(pieces, join)``: ``join([piece() for piece in pieces])`` are the tables (per-point
+    summary, crossings, envelope, audit, claims), however and wherever the pieces were run."""
     options = study.analysis
     points = summary.point_summary(results, scenarios, confidence=options.confidence)
     view = summary.scenario_view(points, probability_table)
@@ -204,7 +206,7 @@ def reproduction_pieces(study, results: pd.DataFrame, scenarios: pd.DataFrame, p
             out["envelope"] = envelope.operating_envelope(regime, target=ENVELOPE_TARGET)
         if (view["role"].astype(str) == Role.TIME_STEP_AUDIT.value).any():
             out["audit"] = audit.timestep_audit(view)
-        return out, claims.with_sustained_whirl(view, results, t_end, options.confidence)
+        return out, sustained_whirl.with_sustained_whirl(view, results, t_end, options.confidence)
 
     def join(computed) -> dict[str, pd.DataFrame]:
         crossings_table, (tables, claims_view) = computed
@@ -214,13 +216,6 @@ def reproduction_pieces(study, results: pd.DataFrame, scenarios: pd.DataFrame, p
                                               confidence=options.confidence)}
 
     return [crossings, rest], join
-
-
-def reproduction_tables(study, results: pd.DataFrame, scenarios: pd.DataFrame,
-                        probability_table: pd.DataFrame) -> dict[str, pd.DataFrame]:
-    """The paper-reproduction tables: per-point summary, crossings, envelope, audit, claims."""
-    pieces, join = reproduction_pieces(study, results, scenarios, probability_table)
-    return join([piece() for piece in pieces])
 
 
 def sobol_tables(study, results: pd.DataFrame) -> dict[str, pd.DataFrame]:
@@ -244,8 +239,6 @@ def sobol_tables(study, results: pd.DataFrame) -> dict[str, pd.DataFrame]:
                               for q in options.sobol_quantities for p in names], columns=sobol.SOBOL_COLUMNS)
         return {"sobol": table}
 
-
-from .rates.tables import rate_tables  # noqa: E402  (after the tables it builds on)
 
 
 def analyze_tables(study, results: pd.DataFrame, base_params, design: pd.DataFrame | None = None,
@@ -439,7 +432,7 @@ def plot_tables(tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
     curve = tables.get("envelope_curve")
     if curve is not None and "rate_per_hour" in curve and not curve.empty:
         frame = curve[["candidate", "weight_on_bit", "rpm", "rate_per_hour", "ci_low", "ci_high", "classification"]]
-        frame.insert(0, "series", [f"{c or 'design'} at {w / 1e3:g} kN" for c, w in zip(frame.candidate, frame.weight_on_bit)])
+        frame.insert(0, "series", [f"{c or 'design'} at {in_kN(w):g} kN" for c, w in zip(frame.candidate, frame.weight_on_bit)])
         plots["rate_curve"] = frame
     if "verdicts" in tables:
         rows = tables["verdicts"][tables["verdicts"]["event"] == "contact"]

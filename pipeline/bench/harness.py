@@ -34,7 +34,7 @@ import numba
 import numpy as np
 
 from pipeline.model import RunSettings, load_params, simulate_ensemble
-from pipeline.model.solver import summarize
+from pipeline.model.solver import numba_threads, summarize
 from pipeline.study.sampling import replicate_phases
 
 from .baseline_kernel import run_baseline
@@ -141,11 +141,8 @@ def run_bench(realizations: int = 256, t_end: float = 20.0, dt: float = 1e-4, la
 
     def run(kernel: str, n_threads: int):
         if kernel == "baseline":
-            numba.set_num_threads(n_threads)
-            try:
+            with numba_threads(n_threads):
                 return summarize(run_baseline(members, phases, settings[kernel]), members, settings[kernel]), None
-            finally:
-                numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
         result = simulate_ensemble(members, phases, settings[kernel], threads=n_threads)
         return result.quantities, result.steps
 
@@ -420,7 +417,7 @@ def bench_command(args, max_member_steps: float) -> str:
             result = compare_revisions(args.against, realizations=args.realizations, t_end=args.t_end, dt=args.dt,
                                        law=args.law, rpm=args.rpm, repeats=args.repeats, threads=args.threads or 1)
         except ValueError as error:
-            raise ConfigError("--against", str(error), "command line")
+            raise ConfigError("--against", str(error), "command line") from None
         return json.dumps(result) if args.json else format_comparison(result)
     result = run_bench(realizations=args.realizations, t_end=args.t_end, dt=args.dt, law=args.law,
                        repeats=args.repeats, threads=args.threads, scipy_realizations=args.scipy, rpm=args.rpm)

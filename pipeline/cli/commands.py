@@ -19,7 +19,8 @@ from pathlib import Path
 from typing import Sequence
 
 from ..execution.cluster import ClusterError
-from ..model.params import DEFAULT_MAX_STEP, ConfigError, load_params, one_line, parse_override, short_repr
+from ..model.config_input import one_line
+from ..model.params import DEFAULT_MAX_STEP, ConfigError, load_params, parse_override, short_repr
 from ..store import StoreError, display_path
 from ..store.atomic import atomic_path
 from .output import check_recording, output_path, print_summary as _print_summary
@@ -42,7 +43,7 @@ MAX_SEED = 2**64 - 1
 class _Parser(argparse.ArgumentParser):
     """argparse that exits with status 2 and one line, like a configuration error."""
 
-    def error(self, message: str) -> None:  # noqa: D102
+    def error(self, message: str) -> None:
         # prog is "bha" or "bha <command>": the help to see is that parser's
         self.exit(EXIT_BAD_INPUT, f"bha: error: {one_line(message, 300)} (see {self.prog} --help)\n")
 
@@ -109,7 +110,7 @@ def _rpm(text: str) -> float:
 
 
 def _scheduler(text: str) -> str:
-    from ..study.schema import check_scheduler
+    from ..study.scheduler import check_scheduler
 
     try:
         return check_scheduler(text)
@@ -183,7 +184,8 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     check_recording(int(round(steps)) // args.every + 1, args.every)
     try:
         settings = RunSettings(t_end=args.t_end, dt=args.dt, burn_in=args.burn_in, record_every=args.every,
-                               stepping=args.stepping, max_step=args.max_step)
+                               stepping=args.stepping or "adaptive",
+                               max_step=DEFAULT_MAX_STEP if args.max_step is None else args.max_step)
     except ValueError as exc:
         flag = "--max-step" if "max_step" in str(exc) else "--burn-in"
         raise ConfigError(flag, str(exc), "command line") from None
@@ -212,6 +214,7 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
 
 def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
     from ..report.figures import trajectory_annotations, trajectory_panels
+    from ..report.style import matplotlib_defaults
     from ..store import read_trajectory_file
 
     out = output_path(args.out, "--out", ("reports", "data"), IMAGE_SUFFIXES)
@@ -228,10 +231,11 @@ def _cmd_plot_trajectory(args: argparse.Namespace) -> int:
         f"{params.get('excitation.collision_frequency', float('nan')):g} Hz, rho_c = "
         f"{params.get('fluid.density', float('nan')):g} kg/m^3, law {params.get('model.restoring_law', '?')}"
     )
-    fig = trajectory_panels(frame, meta["derived"]["collar_clearance"], one_line(title, 200), window=args.window,
-                            **trajectory_annotations(meta))
-    with atomic_path(out, fsync=False) as temporary:  # the format named: the temporary's name ends in .tmp-<pid>-<thread>
-        fig.savefig(temporary, dpi=args.dpi, format=out.suffix[1:].lower())
+    with matplotlib_defaults():  # the figure of the report, whatever a matplotlibrc here says
+        fig = trajectory_panels(frame, meta["derived"]["collar_clearance"], one_line(title, 200), window=args.window,
+                                **trajectory_annotations(meta))
+        with atomic_path(out, fsync=False) as temporary:  # the format named: the temporary's name ends in .tmp-<pid>-<thread>
+            fig.savefig(temporary, dpi=args.dpi, format=out.suffix[1:].lower())
     print(f"wrote {display_path(out)}")
     return 0
 
@@ -255,7 +259,7 @@ def _study_file(value):
 def _load_study(args: argparse.Namespace):
     """The study of a stage command, refused when DVC would not see an edit of a file it reads."""
     from ..study.load import load_study
-    from ..study.schema import project_root
+    from ..study.paths import project_root
     from .dvc_deps import check_dvc_deps
 
     study = load_study(_study_file(args.study))
@@ -269,7 +273,7 @@ def _cmd_sample(args: argparse.Namespace) -> int:
 
     store, design = run_sample(_load_study(args), args.study)
     counts = design.groupby("kind").size().to_dict()
-    print(f"wrote {display_path(store.design_path)}: {len(design)} realizations "
+    print(f"wrote {display_path(store.layout.design_path)}: {len(design)} realizations "
           f"({', '.join(f'{v} {k}' for k, v in counts.items())})")
     return 0
 
@@ -347,7 +351,7 @@ def _cmd_extend(args: argparse.Namespace) -> int:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare
-    from ..study.schema import project_root
+    from ..study.paths import project_root
 
     out = output_path(args.out, "--out", ("reports",), (".html",))
     written = compare(project_root(), args.revisions, out, args.studies or None)
@@ -388,9 +392,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "are interpolated there)")
     p.add_argument("--burn-in", type=_nonnegative_float, default=None,
                    help="start of the analysis window, s (default min(20, T/2))")
-    p.add_argument("--stepping", choices=["adaptive", "fixed"], default="adaptive",
+    p.add_argument("--stepping", choices=["adaptive", "fixed"], default=None,  # None: not given (a replay refuses it)
                    help="adaptive (default): dt near the wall, up to --max-step off it; fixed: every step dt")
-    p.add_argument("--max-step", type=_positive_float, default=DEFAULT_MAX_STEP,
+    p.add_argument("--max-step", type=_positive_float, default=None,
                    help=f"longest adaptive step, s (default {DEFAULT_MAX_STEP:g})")
     p.add_argument("--out", type=Path, default=None,
                    help="output Parquet file, inside data/ (needed without --study; with it, default "

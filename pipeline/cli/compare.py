@@ -355,12 +355,12 @@ def render(revisions: list[Revision]) -> str:
         present = {p for r in revisions for p in r.plots.get(study, {}) if not r.plots[study][p].empty}
         for plot in CURVES:
             if plot in present:
-                f = embed_figure(lambda: _curve_figure(revisions, study, plot), "", f"{study} {plot} by revision")
+                f = embed_figure(lambda study=study, plot=plot: _curve_figure(revisions, study, plot), "", f"{study} {plot} by revision")
                 parts.append(f"<figure><img src='{f['uri']}' alt='{html.escape(f['alt'])}' width='{f['width']}'>"
                              f"</figure>")
         for plot in INTERVALS:
             if plot in present:
-                f = embed_figure(lambda: _interval_figure(revisions, study, plot), "", f"{study} {plot} by revision")
+                f = embed_figure(lambda study=study, plot=plot: _interval_figure(revisions, study, plot), "", f"{study} {plot} by revision")
                 parts.append(f"<figure><img src='{f['uri']}' alt='{html.escape(f['alt'])}' width='{f['width']}'>"
                              f"</figure>")
         parts.append("</section>")

@@ -4,12 +4,14 @@ What this is for: DVC reruns a stage only when one of its ``deps`` changes. A st
 (``bha:``) and its candidates' BHA files are inputs of every stage (each validates them on load,
 sample builds the design from them), so a file missing from a stage's deps can be edited without
 ``dvc status`` noticing, and the report keeps the old numbers. :func:`undeclared_inputs` reads
-the project's ``dvc.yaml`` (its ``foreach`` items resolved as DVC does for ``${item.*}`` and
-``${key}``), finds the stages whose command runs this study file, and names every BHA file of the
-study that is not among their deps. The stage commands refuse such a study
+the project's ``dvc.yaml`` (its templating resolved by DVC's own code, :func:`dvc_stages`: the
+variables of ``vars`` and ``params.yaml``, ``foreach`` and ``matrix``), finds the stages whose
+command runs this study file, and names every BHA file of the study that is not among their deps. The stage commands refuse such a study
 (:func:`check_dvc_deps`), and so they refuse a study file that lacks a key a stage lists among its
 params (:func:`missing_params`): DVC would stop at that stage after the earlier ones ran. Outside
-a DVC project (no dvc.yaml), or for a study no stage runs, there is nothing to check.
+a DVC project (no dvc.yaml), or for a study no stage runs, there is nothing to check. DVC is
+imported only when a stage command checks its study (``bha --help`` does not load it), and
+reading the stages writes nothing into the project.
 """
 
 from __future__ import annotations
@@ -17,12 +19,11 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import logging
 import os
 import re
 import shlex
 from pathlib import Path
-
-import yaml
 
 from ..model.params import ConfigError
 from ..store.files import file_problem
@@ -30,67 +31,92 @@ from ..store.files import file_problem
 #: The most bytes of a dvc.yaml read (the project's is a few kB; a study file may be 1 MiB).
 MAX_DVC_YAML_BYTES = 1 << 20
 
-_ITEM = re.compile(r"\$\{\s*item\.([A-Za-z0-9_-]+)\s*\}")
-_KEY = re.compile(r"\$\{\s*key\s*\}")
+
+class _ReadOnlyProject:
+    """What DVC's templating (:class:`dvc.parsing.DataResolver`) reads of a ``dvc.repo.Repo``: the
+    file system the vars files are read from and the project's config (its ``parsing`` section).
+
+    Not a ``Repo`` itself because opening one writes: it creates ``.dvc/tmp`` (and ``btime`` in
+    it) and a site cache folder of the project outside it, and may add lines to ``.dvc/.gitignore``.
+    This check runs inside every stage command and must leave the project as it found it, so it
+    reads the config as ``Repo`` does (``.dvc/config``, ``.dvc/config.local``, the user's and the
+    system's) and nothing else."""
+
+    def __init__(self, root: Path):
+        from dvc.config import Config
+        from dvc.fs import LocalFileSystem
+
+        self.fs = LocalFileSystem()
+        dvc_dir = next((str(d / ".dvc") for d in (root, *root.parents) if (d / ".dvc").is_dir()), None)
+        self.config = Config(dvc_dir)  # reads only
 
 
-def _resolve(value, key: str, item: dict):
-    if isinstance(value, str):
-        value = _KEY.sub(key, value)
-        return _ITEM.sub(lambda m: str(item.get(m.group(1), m.group(0))), value)
-    if isinstance(value, list):
-        return [_resolve(v, key, item) for v in value]
-    if isinstance(value, dict):
-        return {_resolve(k, key, item): _resolve(v, key, item) for k, v in value.items()}
-    return value
+def _vars_files(tree: dict, wdir: Path) -> list[Path]:
+    """The files DVC reads variables from for this ``dvc.yaml``: its default ``params.yaml`` and
+    every file named in a ``vars`` list (the file's or a stage's, ``file.yaml:key,...`` as a path)."""
+    files = [wdir / "params.yaml"]
+    stages = [s.get("do", s) for s in (tree.get("stages") or {}).values() if isinstance(s, dict)]
+    for definition in [tree, *(s for s in stages if isinstance(s, dict))]:
+        stage_wdir = definition.get("wdir") if definition is not tree else None
+        base = wdir / stage_wdir if isinstance(stage_wdir, str) and "${" not in stage_wdir else wdir
+        entries = definition.get("vars")
+        files += [base / e.partition(":")[0] for e in (entries if isinstance(entries, list) else []) if isinstance(e, str)]
+    return files
 
 
-def _file_vars(tree: dict) -> dict:
-    """The variables a ``dvc.yaml`` defines in its own top-level ``vars`` (dicts; a file name among
-    them, such as ``params.yaml``, is DVC's to read and defines nothing here)."""
-    found: dict = {}
-    entries = tree.get("vars") or []
-    for entry in entries if isinstance(entries, list) else [entries]:
-        if isinstance(entry, dict):
-            found.update(entry)
-    return found
-
-
-def _resolve_var(value, variables: dict):
-    """``foreach: ${studies}`` (or ``${a.b}``) as the value it names; any other value as it is."""
-    match = re.fullmatch(r"\$\{\s*([\w.-]+)\s*\}", value) if isinstance(value, str) else None
-    if match is None:
-        return value
-    for part in match.group(1).split("."):
-        if not isinstance(variables, dict) or part not in variables:
-            return {}
-        variables = variables[part]
-    return variables
+@contextlib.contextmanager
+def _dvc_quiet():
+    """DVC's log silenced: its warnings while resolving (a variable named ``item`` that a
+    ``foreach`` overrides) are ``dvc repro``'s to print; a stage command's output is bha's own."""
+    log = logging.getLogger("dvc")
+    level = log.level
+    log.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
 
 
 def dvc_stages(path: Path) -> dict[str, dict]:
-    """{stage name (``simulate@quick``): its definition with ``${item.*}`` and ``${key}``
-    resolved} of a ``dvc.yaml``; an unreadable file has none."""
+    """{stage name (``simulate@quick``): its definition as DVC resolves it} of a ``dvc.yaml``.
+
+    DVC's own code reads the file (its YAML parser and the schema ``dvc repro`` checks) and
+    resolves its templating (:class:`dvc.parsing.DataResolver`: ``foreach``, ``matrix``, ``vars``,
+    the variables of ``params.yaml``, ``${item.*}``, ``${key}``, the ``parsing`` config). An
+    unreadable file, one DVC refuses, or a stage DVC cannot resolve (an undefined variable) has no
+    stages: DVC refuses it on its own. Nothing is written (:class:`_ReadOnlyProject`)."""
     if file_problem(path, MAX_DVC_YAML_BYTES) is not None:  # a pipe or a device: DVC refuses it on its own
         return {}
+    from dvc.exceptions import DvcException
+    from dvc.parsing import DataResolver
+    from dvc.schema import COMPILED_MULTI_STAGE_SCHEMA
+    from dvc.utils import strictyaml
+
+    path = Path(path).absolute()
     try:
-        tree = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        tree, _ = strictyaml.load(str(path), COMPILED_MULTI_STAGE_SCHEMA)
+    except (OSError, DvcException):
         return {}
-    if not isinstance(tree, dict) or not isinstance(tree.get("stages") or {}, dict):
-        return {}  # not a pipeline: DVC refuses it on its own
-    stages = {}
-    variables = _file_vars(tree)
-    for name, stage in (tree.get("stages") or {}).items():
-        if not isinstance(stage, dict):
-            continue
-        if "foreach" in stage and isinstance(stage.get("do"), dict):
-            items = _resolve_var(stage["foreach"], variables)
-            pairs = items.items() if isinstance(items, dict) else ((str(v), v) for v in items or [])
-            for key, item in pairs:
-                stages[f"{name}@{key}"] = _resolve(stage["do"], str(key), item if isinstance(item, dict) else {})
-        else:
-            stages[name] = stage
+    if not isinstance(tree, dict):
+        return {}  # an empty file
+    for file in _vars_files(tree, path.parent):  # DVC would open a named pipe there and wait for ever
+        if file.exists() and file_problem(file, MAX_DVC_YAML_BYTES) is not None:
+            return {}
+    with _dvc_quiet():
+        try:
+            resolver = DataResolver(_ReadOnlyProject(path.parent), str(path.parent), tree)
+        except DvcException:  # a vars file DVC cannot load, a broken config
+            return {}
+        stages: dict[str, dict] = {}
+        for group, definition in resolver.definitions.items():
+            try:  # stage by stage, as ``dvc repro <stage>`` resolves only the stage it runs
+                names = definition.get_generated_names() if hasattr(definition, "get_generated_names") else [group]
+                resolved = {}
+                for name in names:
+                    resolved.update(resolver.resolve_one(name))
+            except DvcException:
+                continue
+            stages.update(resolved)
     return stages
 
 
@@ -185,12 +211,14 @@ def _invocations(stage: dict, study_file: str) -> list[tuple[str, str]]:
     return found
 
 
-def _stages_running(dvc_yaml: Path, study_file: str, command: str | None) -> list[tuple[str, dict]]:
-    """(name, stage) of every stage of ``dvc_yaml`` that runs ``bha <command> --study <study_file>``
-    (any bha command when None); ConfigError naming the stage whose command names the study file
-    in a form this check cannot read (DVC's deps of such a stage could not be checked)."""
+def _stages_running(dvc_yaml: Path, study_file: str, command: str | None,
+                    stages: dict[str, dict] | None = None) -> list[tuple[str, dict]]:
+    """(name, stage) of every stage of ``dvc_yaml`` (``stages``: as :func:`dvc_stages` resolved
+    them, resolved here when None) that runs ``bha <command> --study <study_file>`` (any bha
+    command when None); ConfigError naming the stage whose command names the study file in a form
+    this check cannot read (DVC's deps of such a stage could not be checked)."""
     running = []
-    for name, stage in dvc_stages(dvc_yaml).items():
+    for name, stage in (dvc_stages(dvc_yaml) if stages is None else stages).items():
         try:
             invocations = _invocations(stage, study_file)
         except _Unresolved as exc:
@@ -224,16 +252,18 @@ def _project_study(study_file, root: Path) -> tuple[Path, str] | None:
         return None
 
 
-def undeclared_inputs(study, study_file, root: Path, command: str | None = None) -> list[tuple[str, str, str]]:
+def undeclared_inputs(study, study_file, root: Path, command: str | None = None, *,
+                      stages: dict[str, dict] | None = None) -> list[tuple[str, str, str]]:
     """(key, file, stage) for every BHA file of ``study`` that a stage of ``root/dvc.yaml`` running
     ``bha <command>`` (any, when None) on ``study_file`` does not list among its deps (a folder dep
-    that holds it counts)."""
+    that holds it counts). ``stages``: those of ``root/dvc.yaml`` as :func:`dvc_stages` resolved
+    them (resolved here when None)."""
     found = _project_study(study_file, root)
     if found is None:
         return []
     dvc_yaml, relative = found
     missing = []
-    for name, stage in _stages_running(dvc_yaml, relative, command):
+    for name, stage in _stages_running(dvc_yaml, relative, command, stages):
         deps = [d.rstrip("/") for d in _dep_paths(stage)]
         for key, path in study_inputs(study).items():
             try:
@@ -265,35 +295,40 @@ def _has_key(tree, dotted: str) -> bool:
     return True
 
 
-def missing_params(study_file, root: Path) -> list[tuple[str, str]]:
+def missing_params(study_file, root: Path, *, stages: dict[str, dict] | None = None) -> list[tuple[str, str]]:
     """(key, stage) for every key that a stage of ``root/dvc.yaml`` running ``study_file`` lists in
     its params and the study file does not have: DVC stops at that stage ("Parameters ... are
-    missing"), after the earlier stages ran, although bha gives the section its defaults."""
+    missing"), after the earlier stages ran, although bha gives the section its defaults.
+    ``stages``: as for :func:`undeclared_inputs`."""
     found = _project_study(study_file, root)
     if found is None:
         return []
     dvc_yaml, relative = found
-    stages = _stages_running(dvc_yaml, relative, None)
-    if not stages:
+    running = _stages_running(dvc_yaml, relative, None, stages)
+    if not running:
         return []
     from ..model.config_input import read_yaml_mapping
 
     tree = read_yaml_mapping(study_file)
-    return [(key, name) for name, stage in stages for key in _listed_params(stage, relative)
+    return [(key, name) for name, stage in running for key in _listed_params(stage, relative)
             if not _has_key(tree, key)]
 
 
 def check_dvc_deps(study, study_file, root: Path, command: str | None = None) -> None:
     """Refuse (:class:`ConfigError`, naming the key, the file and the stage) a study that reads a
     BHA file that the DVC stage of ``bha <command>`` (every stage, when None) does not depend on."""
-    missing = undeclared_inputs(study, study_file, root, command)
+    found = _project_study(study_file, root)
+    if found is None:
+        return
+    stages = dvc_stages(found[0])  # once: both checks read the same stages
+    missing = undeclared_inputs(study, study_file, root, command, stages=stages)
     if missing:
         key, file, stage = missing[0]
         more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
         raise ConfigError(key, f"{file} is read by this study but is not a dependency of {stage} in dvc.yaml, so "
                           f"`dvc repro` would not rerun it when {file} changes; add it to that stage's deps{more}",
                           str(study_file))
-    absent = missing_params(study_file, root)  # every stage of the study: DVC would stop at a later one
+    absent = missing_params(study_file, root, stages=stages)  # every stage of the study: DVC would stop at a later one
     if absent:
         key, stage = absent[0]
         others = sorted({k for k, _ in absent[1:]})

@@ -239,7 +239,7 @@ def run_extend(study_file: str | Path, max_t_end: float, run_round: Callable[[ob
     store = StudyStore(study, study_file)
     # one extension of a study at a time: each stage locks the study itself, and this lock keeps a
     # second `bha extend` from editing the file between another's rounds
-    with study_lock(store.data_dir, store.data_dir / EXTEND_LOCK, "bha extend", log):
+    with study_lock(store.layout.data_dir, store.layout.data_dir / EXTEND_LOCK, "bha extend", log):
         return _rounds(study, study_file, max_t_end, run_round, log)
 
 
@@ -269,10 +269,10 @@ def _rounds(study, study_file, max_t_end: float, run_round, log) -> list[Extensi
         if not study.execution.keep_end_states:
             log("execution.keep_end_states is false: every member starts over from t = 0 (with true, each "
                 "continues from its end state)")
-        window_start = StudyStore(study, study_file).window_start()
+        window_start = StudyStore(study, study_file).end_states.window_start()
         set_simulation_keys(study_file, {"t_end": t_end, "sub_windows": sub_windows})
         study = load_study(study_file)
-        moved = StudyStore(study, study_file).window_start()
+        moved = StudyStore(study, study_file).end_states.window_start()
         if study.execution.keep_end_states and moved != window_start:
             log(f"burn_in: auto starts the window at min({DEFAULT_BURN_IN:g} s, t_end / 2): it moves from "
                 f"{window_start:g} s to {moved:g} s, so every member starts over (a fixed burn_in, or "

@@ -18,7 +18,7 @@ from ..store.atomic import name_problem
 def output_path(text: Path, flag: str, folders: tuple[str, ...], suffixes: tuple[str, ...]) -> Path:
     """An output file named on the command line, checked before any work: inside one of the
     project's ``folders``, with one of ``suffixes``, not a folder, in a place we can write."""
-    from ..study.schema import project_root
+    from ..study.paths import project_root
 
     if "\0" in str(text):
         raise ConfigError(flag, "the path holds a null byte", "command line")

@@ -31,20 +31,22 @@ def replay_command(args: argparse.Namespace) -> int:
 
     given = [flag for flag, value in (("--config", args.config), ("--set", args.overrides), ("--phi", args.phi),
                                       ("--seed", args.seed), ("--initial", args.initial), ("--t-end", args.t_end),
-                                      ("--dt", args.dt), ("--burn-in", args.burn_in)) if value]
+                                      ("--dt", args.dt), ("--burn-in", args.burn_in), ("--stepping", args.stepping),
+                                      ("--max-step", args.max_step)) if value is not None and value != []]
     if args.medium != "air":
         given.append("--medium")
     if given:
         raise ConfigError(given[0], f"{given[0]} cannot change a replayed member: the study file fixes its BHA, "
-                          "phases, horizon and step (drop it, or run bha trajectory without --study)", "command line")
+                          "phases, horizon, step and stepping (drop it, or run bha trajectory without --study)",
+                          "command line")
     if args.realization is None:
         raise ConfigError("--realization", "which row of the design to replay: --realization N (the design's "
                           "realization column)", "command line")
     study = load_study(args.study)
     base = load_params(study.bha_path)
     store = StudyStore(study, args.study)
-    if store.design_path.exists():  # the design as drawn; a study changed since is refused as by every stage
-        design, _ = store.read_design()
+    if store.layout.design_path.exists():  # the design as drawn; a study changed since is refused as by every stage
+        design, _ = store.design.read()
     else:  # never sampled: drawn here, after the memory check bha sample makes
         check_design_memory(study, args.study)
         design = build_design(study, base, source=str(args.study))
@@ -55,7 +57,7 @@ def replay_command(args: argparse.Namespace) -> int:
     parameter_columns = [c for c in design.columns if c not in DESIGN_COLUMNS]
     params = member_params(base, row, parameter_columns)
     simulation = study.model_dump(mode="json")["simulation"]
-    stored = store.stored_result(args.realization)
+    stored = store.results.stored_row(args.realization)
     # as simulate ran it: to the horizon its part holds (a rate member's may be longer than t_end),
     # an envelope member with rates_only stopping at its first contact after the burn-in
     horizon = _horizon(study, row, stored)

@@ -3,7 +3,7 @@ task, so that their members share the kernel's queue of lanes, and a task's outp
 into the parts it computed, each as a task of that part alone would have returned it.
 
 A member's numbers do not depend on the kernel call it is in, so the parts are the same bytes
-however the round is batched (tests/test_batches.py). The worker runs a batch as any chunk
+however the round is batched (tests/execution/test_batches.py). The worker runs a batch as any chunk
 (:func:`pipeline.execution.worker.compute_chunk` runs whatever rows a task holds, one kernel call per
 stepping), so the code that decides a result, and with it the code fingerprint of every part, is
 the same.
@@ -78,11 +78,6 @@ class BatchTask(ChunkTask):
                              f"{self.first}..{self.last}")
         if len(self.rows) != sum(last - first + 1 for first, last in self.parts):
             raise ValueError(f"a batch of {sum(b - a + 1 for a, b in self.parts)} realizations holds {len(self.rows)} rows")
-
-
-def part_ranges(task) -> tuple[tuple[int, int], ...]:
-    """The (first, last) ranges of the parts a task computes."""
-    return task.parts if isinstance(task, BatchTask) else ((task.first, task.last),)
 
 
 def split_output(output: ChunkOutput, parts: tuple[tuple[int, int], ...] | None = None) -> list[ChunkOutput]:

@@ -76,7 +76,7 @@ def scheduler_address(given: str | None, from_study: str | None) -> tuple[str | 
     value = os.environ.get(SCHEDULER_VARIABLE, "").strip()
     if value:
         from ..model.params import ConfigError
-        from ..study.schema import check_scheduler
+        from ..study.scheduler import check_scheduler
 
         try:
             return check_scheduler(value), SCHEDULER_VARIABLE

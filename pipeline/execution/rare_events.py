@@ -43,10 +43,11 @@ class _Search:
     asked: np.ndarray | None = None  # (n, d) standard normal points
 
 
-def run_rare_events(study, store, design: pd.DataFrame, digest: str, execute, base: dict, simulation: dict,
+def run_rare_events(study, files, design: pd.DataFrame, digest: str, execute, base: dict, simulation: dict,
                     chunk_size: int, log=print) -> int:
     """Subset simulation for every repeat of every scenario with a ``rare_event`` whose verified
-    estimate the store does not hold; returns the number of realizations simulated.
+    estimate ``files`` (the store's :class:`~pipeline.store.rare_events.RareEventFiles`) does not
+    hold; returns the number of realizations simulated.
 
     Each repeat's estimate is a pure function of the study seed, the scenario, its estimator
     options and the repeat index k: its level samples come from one SeedSequence of the
@@ -64,8 +65,8 @@ def run_rare_events(study, store, design: pd.DataFrame, digest: str, execute, ba
     wanted = set()
     for spec in study.expanded_scenarios():
         if spec.rare_event is not None:
-            wanted.update(store.rare_event_path(spec.name, k) for k in range(spec.rare_event.repeats))
-    for path in store.remove_stale_rare_events(wanted):
+            wanted.update(files.path(spec.name, k) for k in range(spec.rare_event.repeats))
+    for path in files.remove_stale(wanted):
         log(f"rare events: removed {path.name} (a repeat or scenario the study no longer has)")
     pending: list[_Search] = []
     for spec in study.expanded_scenarios():
@@ -73,7 +74,7 @@ def run_rare_events(study, store, design: pd.DataFrame, digest: str, execute, ba
             continue
         options = spec.rare_event.estimator_options()
         missing = [k for k in range(spec.rare_event.repeats)
-                   if store.read_rare_event(digest, spec.name, options, k, refuse=False) is None]
+                   if files.read(digest, spec.name, options, k, refuse=False) is None]
         if not missing:
             continue
         row = design[design["scenario"] == spec.name].iloc[[0]]
@@ -107,7 +108,7 @@ def run_rare_events(study, store, design: pd.DataFrame, digest: str, execute, ba
                 search.asked, _ = search.steps.send(margins[offset:offset + count])
                 still.append(search)
             except StopIteration as done:
-                _write(store, digest, search, done.value, log)
+                _write(files, digest, search, done.value, log)
             offset += count
         running = still
     return simulated
@@ -139,14 +140,13 @@ def _margins_of(searches: list[_Search], execute, base: dict, simulation: dict, 
     return margins
 
 
-def _write(store, digest: str, search: _Search, result, log) -> None:
-    """Write one finished repeat's levels and estimate through the store, and say so."""
+def _write(files, digest: str, search: _Search, result, log) -> None:
+    """Write one finished repeat's levels and estimate through the store's rare-event ``files``, and say so."""
     spec = search.spec
     summary = {"probability": result.probability, "cov": result.cov, "ci_low": result.ci_low,
                "ci_high": result.ci_high, "evaluations": int(result.evaluations),
                "reached": bool(result.reached), "levels": len(result.levels), "bias_note": result.bias_note,
                "dimension": search.dimension, "seed": search.seed}
-    store.write_rare_event(digest, spec.name, spec.rare_event.estimator_options(), result.to_frame(), summary,
-                           search.repeat)
+    files.write(digest, spec.name, spec.rare_event.estimator_options(), result.to_frame(), summary, search.repeat)
     log(f"rare event of {spec.name}, repeat {search.repeat}: P = {result.probability:.3g} (c.o.v. "
         f"{result.cov:.2f}) from {result.evaluations} realizations in {len(result.levels)} levels")

@@ -4,7 +4,7 @@ A run made with ``simulate_ensemble(..., keep_state=True)`` returns a :class:`Co
 each member's whole kernel buffer where the run stopped depending on its horizon, and the raw
 sub-window and trajectory arrays. :func:`continue_ensemble` runs the members on from there to a
 longer horizon. The continued run equals the single long run bit for bit, with fixed and with
-adaptive stepping (tests/test_continuation.py): the kernels save the buffer before the horizon
+adaptive stepping (tests/model/test_continuation.py): the kernels save the buffer before the horizon
 changes anything (fixed: at step N before the final state is observed; adaptive: at the start of
 the first step that the horizon shortened), and a continuation that could not equal a long run
 (another step, window, sub-window length or phase sequence) is refused in one line.
@@ -94,7 +94,7 @@ def continue_ensemble(state: ContinuationState, phases: Sequence[np.ndarray], t_
         the same window start, and in the summary options.
 
     Returns the :class:`EnsembleResult` of the single run to ``t_end``: bit for bit the same
-    numbers, with either stepping (tests/test_continuation.py checks both).
+    numbers, with either stepping (tests/model/test_continuation.py checks both).
     """
     old = state.settings
     if settings is None:

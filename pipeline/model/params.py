@@ -16,12 +16,12 @@ import difflib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Any, Callable, Literal, Mapping
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .config_input import MAX_CONFIG_BYTES, ConfigError, one_line, read_yaml_mapping, short_repr
+from .config_input import ConfigError, read_yaml_mapping, short_repr
 
 #: Restoring-force laws (docs/model.md section 4).
 RESTORING_LAWS = ("bending", "paper")
@@ -137,23 +137,36 @@ def explain_type_error(error: Mapping[str, Any]) -> str | None:
     return None
 
 
-def _explain(error: Mapping[str, Any]) -> tuple[str, str]:
-    """Turn one pydantic error into (dotted key, rule) with a suggestion for unknown keys."""
+def explain_validation_error(error: Mapping[str, Any], unknown_key: Callable[[list[str]], str]) -> tuple[str, str]:
+    """Turn one pydantic error into (dotted key, rule), for a BHA file and a study file alike.
+
+    ``unknown_key(loc)`` gives the suggestion for a key the model forbids (its candidates depend
+    on which model the key path reaches); a validator's own message is kept without pydantic's
+    "Value error, " prefix, and the offending input is appended where the message does not
+    already speak of it."""
     loc = [str(part) for part in error["loc"]]
     key = ".".join(loc)
     kind = error["type"]
     if kind == "extra_forbidden":
-        if len(loc) == 1:
-            candidates = list(BhaConfig.model_fields)
-        else:
-            candidates = [k.split(".", 1)[1] for k in config_keys() if k.startswith(loc[0] + ".")]
-        return key, "unknown key" + _suggest(loc[-1], candidates) + _suggest_full(key)
+        return key, "unknown key" + unknown_key(loc)
     if kind == "finite_number":
         return key, f"must be a finite number, got {short_repr(error.get('input'))}"
     typed = explain_type_error(error)
     if typed:
         return key, typed
-    return key, f"{error['msg'][0].lower()}{error['msg'][1:]}, got {short_repr(error.get('input'))}"
+    message = error["msg"].removeprefix("Value error, ")
+    rule = message[0].lower() + message[1:]
+    if kind != "value_error" and "input" in error and not isinstance(error["input"], dict):
+        rule += f", got {short_repr(error['input'])}"
+    return key, rule
+
+
+def _unknown_bha_key(loc: list[str]) -> str:
+    if len(loc) == 1:
+        candidates = list(BhaConfig.model_fields)
+    else:
+        candidates = [k.split(".", 1)[1] for k in config_keys() if k.startswith(loc[0] + ".")]
+    return _suggest(loc[-1], candidates) + _suggest_full(".".join(loc))
 
 
 def _suggest_full(key: str) -> str:
@@ -396,7 +409,7 @@ def params_from_tree(tree: Mapping[str, Any], source: str | None = None,
     try:
         config = BhaConfig.model_validate(dict(tree))
     except ValidationError as exc:
-        key, rule = _explain(exc.errors()[0])
+        key, rule = explain_validation_error(exc.errors()[0], _unknown_bha_key)
         raise ConfigError(key, rule, _origin(key, origins, source)) from None
     flat = {
         f"{section}_{name}": value

@@ -63,6 +63,11 @@ INCOMPLETE_WHEN_RETIRED = ("r_max", "x_max", "y_max", "v_max", "contact_time_fra
 DEFAULT_BURN_IN = 20.0
 
 
+def resolved_burn_in(t_end: float, burn_in: float | None) -> float:
+    """The analysis window's start, s: ``burn_in``, or for None (``auto``) min(DEFAULT_BURN_IN, t_end / 2)."""
+    return min(DEFAULT_BURN_IN, t_end / 2) if burn_in is None else float(burn_in)
+
+
 @dataclass(frozen=True)
 class RunSettings:
     """How one ensemble is integrated and summarized (lifetime: one run).
@@ -72,8 +77,8 @@ class RunSettings:
     t_end : horizon T, s.
     dt : RK4 step, s.
     burn_in : start of the analysis window [t_burn, T], s; ``None`` means
-        ``min(DEFAULT_BURN_IN, t_end / 2)``. Contact quantities are reported over [0, T] and
-        over the window; the mean whirl speed over the window only.
+        ``min(DEFAULT_BURN_IN, t_end / 2)`` (:func:`resolved_burn_in`). Contact quantities are
+        reported over [0, T] and over the window; the mean whirl speed over the window only.
     max_penetration : penetration beyond the wall, m, that marks a member as failed. 2 mm is
         the Hertz penetration of a head-on impact at 5.7 m/s (``delta = (5 m v^2 /
         (4 k_h))^(2/5)`` with m = 3014 kg, k_h = 6.78e11), several times any lateral speed the
@@ -163,7 +168,7 @@ class RunSettings:
 
     @property
     def burn_in_time(self) -> float:
-        return min(DEFAULT_BURN_IN, self.t_end / 2) if self.burn_in is None else float(self.burn_in)
+        return resolved_burn_in(self.t_end, self.burn_in)
 
     @property
     def n_burn(self) -> int:

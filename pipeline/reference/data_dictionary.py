@@ -28,7 +28,6 @@ that decides it.
 
 The definitions follow the code that builds each table (``pipeline/analysis/*.py``,
 ``pipeline/study/sampling.py``, ``pipeline/model/solver.py``) and ``docs/model.md`` sections 7-11.
-This module is long because it is data: one entry per column of some thirty tables.
 """
 
 from __future__ import annotations
@@ -36,7 +35,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from ..model.params import config_keys
+from ..model.params import MEDIUM_PRESETS, config_keys
 from . import quantities
 
 
@@ -95,8 +94,8 @@ _IDENTITY = {
                          "varies it)."),
     "weight_on_bit": Column("N", "Weight on bit of the scenario's members (operation.weight_on_bit; NaN where the "
                                  "Sobol design varies it)."),
-    "medium": Column("", "Circulation medium: air, or mud (its preset sets fluid.density 1500 and "
-                         "contact.friction_coefficient 0.1)."),
+    "medium": Column("", "Circulation medium: air, or mud (its preset sets "
+                         + " and ".join(f"{key} {value:g}" for key, value in MEDIUM_PRESETS["mud"].items()) + ")."),
     "window_s": Column("s", "Length T - t_burn of the analysis window after the burn-in, the window the window "
                             "probabilities count in."),
     "event": Column("", "The event: contact, contact_after_burn_in, backward_whirl, backward_whirl_in_contact or "

@@ -29,6 +29,19 @@ MM = 1e3  # m -> mm
 KN = 1e-3  # N -> kN
 
 
+def in_mm(metres):
+    """A length (m, scalar or array) in millimetres, as every table, sentence and axis shows it."""
+    return metres * MM
+
+
+def in_kN(newtons):
+    """A force (N, scalar or array) in kilonewtons, as every table, sentence and axis shows it.
+    Divides by 1000 rather than multiplying by :data:`KN`: 1e-3 is not a binary fraction, and
+    ``w * 1e-3`` prints differently from ``w / 1e3`` for some weights (19,650 N: 19.65 against
+    19.650000000000002)."""
+    return newtons / 1e3
+
+
 def _check_unit_and_kind(what: str, unit: str, kind: str) -> None:
     if kind not in KINDS:
         raise ValueError(f"{what}: unknown dtype kind {kind!r}; known: {sorted(KINDS)}")

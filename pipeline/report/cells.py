@@ -1,7 +1,8 @@
 """Cells, tables and figures of the HTML report: how a number, a probability, a table and a
 figure become HTML. No analysis happens here: every value comes formatted from a table.
 
-- :func:`num`, :func:`yes_no`, :func:`seconds`, :func:`format_probability`: one cell's text;
+- :func:`num`, :func:`yes_no`, :func:`seconds`: one cell's text (a probability's is
+  :func:`pipeline.reference.vocabulary.format_probability`);
 - :class:`HtmlTable`: what the template's table macro draws;
 - :func:`embed_figure`: a matplotlib figure as a ``data:`` URI, closed as soon as it is embedded,
   so memory does not grow with the number of figures;
@@ -27,8 +28,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from ..analysis.summary import scenario_labels  # noqa: F401 (re-exported: the report's scenario names)
-from ..reference.vocabulary import DASH, format_probability, parameter  # noqa: F401 (format_probability: re-exported)
+from ..reference.vocabulary import DASH
+from .style import matplotlib_defaults
 
 #: CSS pixels per inch: a figure is shown at its own size, ``width_in * CSS_DPI`` pixels wide (an
 #: SVG's natural size is its size in points at 96 px per inch).
@@ -205,18 +206,20 @@ def embed_figure(make: Callable[[], Figure], caption: str, alt: str, fmt: str = 
 
 def _make_and_draw(make: Callable[[], Figure], fmt: str, dpi: float) -> tuple[str, int]:
     """(data URI, display width in px) of the figure ``make`` returns, fitted to the page and
-    closed."""
-    fig = make()
-    try:
-        width_in, height_in = fig.get_size_inches()
-        if width_in * CSS_DPI > MAX_FIGURE_PX:
-            scale = MAX_FIGURE_PX / (width_in * CSS_DPI)
-            fig.set_size_inches(width_in * scale, height_in * scale)
-            width_in = MAX_FIGURE_PX / CSS_DPI
-    except BaseException:
-        plt.close(fig)
-        raise
-    return figure_to_data_uri(fig, fmt, dpi), int(round(width_in * CSS_DPI))
+    closed; made and drawn under :func:`.style.matplotlib_defaults`, whatever the global rcParams
+    of this process hold."""
+    with matplotlib_defaults():
+        fig = make()
+        try:
+            width_in, height_in = fig.get_size_inches()
+            if width_in * CSS_DPI > MAX_FIGURE_PX:
+                scale = MAX_FIGURE_PX / (width_in * CSS_DPI)
+                fig.set_size_inches(width_in * scale, height_in * scale)
+                width_in = MAX_FIGURE_PX / CSS_DPI
+        except BaseException:
+            plt.close(fig)
+            raise
+        return figure_to_data_uri(fig, fmt, dpi), int(round(width_in * CSS_DPI))
 
 
 #: Figures queued and not yet made, inside :func:`drawing_in_parallel` (None outside it): the

@@ -13,14 +13,13 @@ computed here but unit conversions.
 
 from __future__ import annotations
 
-import math
 from typing import Any, Mapping
 
 import matplotlib.pyplot as plt
-import numpy as np
 import pandas as pd
 from matplotlib.patches import Circle, Rectangle
 
+from ..reference.quantities import in_kN, in_mm
 from ..analysis.envelope.rate_envelope import range_words
 from ..reference.vocabulary import DASH
 from .cells import HtmlTable, embed_figure, is_missing, labelled, table
@@ -46,7 +45,7 @@ def _inches(metres: float) -> str:
 
 
 def _length_mm(metres: float) -> str:
-    return f"{metres * 1e3:.4g} mm ({_inches(metres)})"
+    return f"{in_mm(metres):.4g} mm ({_inches(metres)})"
 
 
 #: The quantities of "what was studied": a label, the BHA keys it reads and its text in SI and
@@ -55,15 +54,15 @@ def _geometry_cells(row: Mapping[str, float]) -> dict[str, str]:
     stabilizer = (row["borehole.diameter"] - row["stabilizer.diameter"]) / 2
     collar = (row["borehole.diameter"] - row["collar.outer_diameter"]) / 2
     return {
-        "collar OD / ID": f"{row['collar.outer_diameter'] * 1e3:.4g} / {row['collar.inner_diameter'] * 1e3:.4g} mm "
+        "collar OD / ID": f"{in_mm(row['collar.outer_diameter']):.4g} / {in_mm(row['collar.inner_diameter']):.4g} mm "
                           f"({_inches(row['collar.outer_diameter'])} / {_inches(row['collar.inner_diameter'])})",
         "span between stabilizers": f"{row['collar.length']:.4g} m ({row['collar.length'] / METRE_PER_FOOT:.1f} ft)",
         "stabilizer gauge": _length_mm(row["stabilizer.diameter"]),
         "hole": _length_mm(row["borehole.diameter"]),
-        "radial clearance, stabilizer / collar": f"{stabilizer * 1e3:.3g} / {collar * 1e3:.3g} mm",
-        "weight on bit": f"{row['operation.weight_on_bit'] / 1e3:.4g} kN "
+        "radial clearance, stabilizer / collar": f"{in_mm(stabilizer):.3g} / {in_mm(collar):.3g} mm",
+        "weight on bit": f"{in_kN(row['operation.weight_on_bit']):.4g} kN "
                          f"({row['operation.weight_on_bit'] / NEWTON_PER_KLBF:.3g} klbf)",
-        "mass eccentricity": f"{row['collar.eccentricity'] * 1e3:.3g} mm",
+        "mass eccentricity": f"{in_mm(row['collar.eccentricity']):.3g} mm",
         "collisions": f"every {1 / row['excitation.collision_frequency']:.3g} s",
     }
 
@@ -105,7 +104,7 @@ def reviewed_table(designs: pd.DataFrame) -> HtmlTable:
 
 def _case_heading(rows: pd.DataFrame) -> str:
     row = rows.iloc[0]
-    return f"{row['case']}: {row['rpm']:g} rpm, {row['weight_on_bit'] / 1e3:g} kN, {row['medium']}"
+    return f"{row['case']}: {row['rpm']:g} rpm, {in_kN(row['weight_on_bit']):g} kN, {row['medium']}"
 
 
 def _short_note(note: str) -> str:
@@ -168,7 +167,7 @@ def _spans(rows: pd.DataFrame, kind: str) -> str:
 def safe_speeds_html(bands: pd.DataFrame) -> HtmlTable:
     """Each candidate's safe rotation speeds (rpm) at every weight on bit of the envelope."""
     weights = sorted(bands["weight_on_bit"].unique())
-    out = HtmlTable(["candidate", *[f"safe at {w / 1e3:g} kN (rpm)" for w in weights]], [False] * (1 + len(weights)))
+    out = HtmlTable(["candidate", *[f"safe at {in_kN(w):g} kN (rpm)" for w in weights]], [False] * (1 + len(weights)))
     for candidate, rows in bands.groupby("candidate", sort=False):
         out.add([candidate or "design"] + [_spans(rows[rows["weight_on_bit"] == w], "safe") for w in weights])
     return out
@@ -210,8 +209,8 @@ def bha_schematic(designs: pd.DataFrame):
     """The baseline BHA in its hole: cross-sections at a stabilizer and at mid-span to scale, and
     the span in elevation (radial scale exaggerated)."""
     row = designs.iloc[0]
-    hole, stabilizer = row["borehole.diameter"] * 1e3, row["stabilizer.diameter"] * 1e3
-    outer, inner, length = row["collar.outer_diameter"] * 1e3, row["collar.inner_diameter"] * 1e3, row["collar.length"]
+    hole, stabilizer = in_mm(row["borehole.diameter"]), in_mm(row["stabilizer.diameter"])
+    outer, inner, length = in_mm(row["collar.outer_diameter"]), in_mm(row["collar.inner_diameter"]), row["collar.length"]
     with figure_style("white"):
         fig, axes = plt.subplots(1, 3, figsize=(9.5, 3.3), layout="constrained",
                                  gridspec_kw={"width_ratios": [1, 1, 1.6]})
@@ -256,7 +255,7 @@ def worst_html(worst: pd.DataFrame) -> HtmlTable:
                     [False, False, False, True, True, False])
     for row in worst.itertuples():
         if row.criterion.startswith("peak_contact_force"):
-            criterion, value = "peak contact force after burn-in", f"{row.value / 1e3:.4g} kN"
+            criterion, value = "peak contact force after burn-in", f"{in_kN(row.value):.4g} kN"
         else:
             criterion, value = "time on the wall after burn-in", f"{row.value:.1%}"
         out.add([row.candidate or DASH, row.scenario, criterion, value, str(row.realization), row.command])
@@ -296,7 +295,7 @@ def decision_section(tables: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
         "The studied BHA in its hole. Left and middle: cross-sections to scale, hole (white, in rock), stabilizer "
         "(light grey), collar (dark grey) around its bore. Right: the span between the two stabilizers; the "
         "radial scale is exaggerated against the length. The candidates' differences are in the Conclusions' table of what was studied.",
-        f"schematic of the BHA: a {designs.iloc[0]['collar.outer_diameter'] * 1e3:.4g} mm collar between "
+        f"schematic of the BHA: a {in_mm(designs.iloc[0]['collar.outer_diameter']):.4g} mm collar between "
         f"stabilizers {designs.iloc[0]['collar.length']:.3g} m apart in a "
-        f"{designs.iloc[0]['borehole.diameter'] * 1e3:.4g} mm hole")
+        f"{in_mm(designs.iloc[0]['borehole.diameter']):.4g} mm hole")
     return section

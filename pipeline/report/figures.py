@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-MM = 1e3  # m -> mm for axis labels
+from ..reference.quantities import MM
 
 #: Size of the trajectory figure, inches: a landscape letter page (11 x 8.5 in).
 FIGURE_SIZE = (11.0, 8.5)
@@ -133,11 +133,11 @@ def _finite(value: Any) -> float | None:
 def trajectory_annotations(meta: Mapping[str, Any]) -> dict[str, float | None]:
     """The markers of :func:`trajectory_panels` from a ``bha trajectory`` file's metadata:
     ``burn_in`` (the file's ``settings.burn_in``, or when it is None the run's default,
-    min(20 s, t_end / 2), as ``RunSettings.burn_in_time``), ``first_contact``
+    min(20 s, t_end / 2): :func:`pipeline.model.solver.resolved_burn_in`), ``first_contact``
     (``summary.first_contact_time``, None when the member never touched), ``rpm``
     (``params["operation.rpm"]``), ``rolling_speed`` and ``omega`` (``derived``). A value the
     metadata lacks is None (that element is not drawn)."""
-    from ..model.solver import DEFAULT_BURN_IN
+    from ..model.solver import resolved_burn_in
 
     settings = meta.get("settings") or {}
     summary = meta.get("summary") or {}
@@ -146,7 +146,7 @@ def trajectory_annotations(meta: Mapping[str, Any]) -> dict[str, float | None]:
     burn_in = _finite(settings.get("burn_in"))
     t_end = _finite(settings.get("t_end"))
     if burn_in is None and t_end is not None:
-        burn_in = min(DEFAULT_BURN_IN, t_end / 2)
+        burn_in = resolved_burn_in(t_end, None)
     rpm = _finite(params.get("operation.rpm"))
     return {
         "burn_in": burn_in,

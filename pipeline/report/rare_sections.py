@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from ..reference.quantities import in_mm
 from ..reference.vocabulary import DASH, EVENTS
 from .cells import HtmlTable, embed_figure, is_missing, num, table
 from .style import figure_style, log_ticks
@@ -66,18 +67,18 @@ def levels_figure(levels: pd.DataFrame):
             repeat_ids = list(dict.fromkeys(mine["repeat"])) if "repeat" in mine else [None]
             for k in repeat_ids:
                 one = mine if k is None else mine[mine["repeat"] == k]
-                ax.plot(one["threshold"].to_numpy(dtype=float) * 1e3, one["probability"].to_numpy(dtype=float),
+                ax.plot(in_mm(one["threshold"].to_numpy(dtype=float)), one["probability"].to_numpy(dtype=float),
                         "o-", color=SUBSET, markersize=3, linewidth=0.8, alpha=0.6,
                         label="subset levels, one line per repeat" if k == repeat_ids[0] else None)
             plain = mine[mine["plain_below"] > 0]
             if len(plain):
                 q = plain["plain_probability"].to_numpy(dtype=float)
-                ax.errorbar(plain["threshold"].to_numpy(float) * 1e3, q,
+                ax.errorbar(in_mm(plain["threshold"].to_numpy(float)), q,
                             yerr=[q - plain["plain_ci_low"].to_numpy(float), plain["plain_ci_high"].to_numpy(float) - q],
                             fmt="s", color=PLAIN, markersize=3, linewidth=0.8, label="plain sample below b")
-            bad = mine[mine["agrees"] == False]  # noqa: E712 (None: not checkable)
+            bad = mine[mine["agrees"].eq(False)]  # not None: a level not checkable is not a disagreement
             if len(bad):
-                ax.plot(bad["threshold"].to_numpy(float) * 1e3, bad["probability"].to_numpy(float), "x",
+                ax.plot(in_mm(bad["threshold"].to_numpy(float)), bad["probability"].to_numpy(float), "x",
                         color="#d62828", markersize=10, label="disagrees")
             ax.set_yscale("log")
             log_ticks(ax, "y")
@@ -163,7 +164,7 @@ def rare_section(tables: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
         level_table.collapse_above = 0  # folded: the figure above says it at a glance
         for row in levels.itertuples():
             cells = [row.scenario] + ([num(row.repeat)] if by_repeat else []) + [
-                num(row.level), f"{row.threshold * 1e3:.3f}", num(row.conditional_probability, 3),
+                num(row.level), f"{in_mm(row.threshold):.3f}", num(row.conditional_probability, 3),
                 num(row.acceptance_rate, 2), num(row.gamma, 2), num(row.proposal_spread, 2), f"{row.probability:.3g}"]
             flag = ""
             if check:

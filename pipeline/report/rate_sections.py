@@ -18,10 +18,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from ..reference.quantities import in_kN
 from ..analysis.envelope.rate_envelope import edge_words, range_words
 from ..reference.vocabulary import DASH, EVENTS
 from .cells import HtmlTable, embed_figure, is_missing, labelled, num, table
-from .review_sections import VERDICT_COLOURS
 from .style import MAX_WIDTH, figure_style, log_ticks
 
 EVENT_WORDS = {"contact": "wall contact", "backward_whirl": "sustained backward whirl", "impact": "impacts"}
@@ -64,7 +64,7 @@ def _rates_table(rates: pd.DataFrame) -> HtmlTable:
         # the note's first clause, the whole of it on hover
         note = labelled(row.note.split(":")[0], row.note) if row.note else DASH
         out.add(([row.candidate] if candidates else []) + [
-                 row.case, f"{num(row.rpm)} rpm, {row.weight_on_bit / 1e3:g} kN, {row.medium}",
+                 row.case, f"{num(row.rpm)} rpm, {in_kN(row.weight_on_bit):g} kN, {row.medium}",
                  EVENT_WORDS.get(row.event, row.event), _rate(row.rate_per_hour, row.ci_low, row.ci_high),
                  num(row.mean_time_to_event_hours, 3), p, num(row.burn_in_s, 3),
                  f"{num(row.events)} / {num(row.members)}", note], "" if row.stationary else "miss")
@@ -183,7 +183,7 @@ def _near_band_survival(survival: pd.DataFrame | None, bands: pd.DataFrame | Non
     near = points[keep].sort_values(["weight_on_bit", "rpm"], kind="stable").copy()
     if near.empty:
         return None
-    near["point"] = [f"{r:g} rpm, {w / 1e3:g} kN" for r, w in zip(near["rpm"], near["weight_on_bit"])]
+    near["point"] = [f"{r:g} rpm, {in_kN(w):g} kN" for r, w in zip(near["rpm"], near["weight_on_bit"])]
     return near[near["point"].isin(list(dict.fromkeys(near["point"]))[:MAX_BAND_PANELS])]
 
 
@@ -263,7 +263,7 @@ def rpm_curve_figure(curve: pd.DataFrame, bands: pd.DataFrame | None, operating_
             ax.set_yscale("log")
             log_ticks(ax, "y")
             ax.set_ylim(bottom, top)
-            ax.set_title(f"WOB {wob / 1e3:g} kN")
+            ax.set_title(f"WOB {in_kN(wob):g} kN")
             ax.set_xlabel("rotation speed (rpm)")
         axes.flat[0].set_ylabel(_severity_label(curve))
         axes.flat[0].legend(loc="lower right", fontsize="small")
@@ -275,7 +275,7 @@ def _bands_table(bands: pd.DataFrame) -> HtmlTable:
         out = HtmlTable(["candidate", "WOB (kN)", "kind", "rpm (each edge with its 95 % interval)", "certain", "note"],
                         [False, True, False, False, False, False])
         for row in bands.itertuples():
-            out.add([row.candidate or DASH, f"{row.weight_on_bit / 1e3:g}", row.kind, range_words(row),
+            out.add([row.candidate or DASH, f"{in_kN(row.weight_on_bit):g}", row.kind, range_words(row),
                      num(bool(row.certain)), row.note or DASH], "miss" if row.kind == "unsafe" else "")
         return out
     out = HtmlTable(["candidate", "WOB (kN)", "kind", "rpm", "bounded by", "certain"],
@@ -284,7 +284,7 @@ def _bands_table(bands: pd.DataFrame) -> HtmlTable:
         below = "open" if row.open_below else num(row.bound_below)
         above = "open" if row.open_above else num(row.bound_above)
         span = f"{num(row.rpm_from)}-{num(row.rpm_to)}"
-        out.add([row.candidate or DASH, f"{row.weight_on_bit / 1e3:g}", row.kind, span, f"{below} / {above}",
+        out.add([row.candidate or DASH, f"{in_kN(row.weight_on_bit):g}", row.kind, span, f"{below} / {above}",
                  num(bool(row.certain))], "miss" if row.kind == "unsafe" else "")
     return out
 
@@ -393,7 +393,7 @@ def _edges_table(edges: pd.DataFrame) -> HtmlTable:
                      "read at (s)", "refinement", "consistent with the weight on bit"],
                     [False, True, False, False, False, True, True, True, False, False])
     for row in edges.itertuples():
-        out.add([row.candidate or DASH, f"{row.weight_on_bit / 1e3:g}",
+        out.add([row.candidate or DASH, f"{in_kN(row.weight_on_bit):g}",
                  edge_words(row.edge_rpm, row.edge_low, row.edge_high) if math.isfinite(row.edge_rpm) else DASH,
                  row.side, row.window, f"{row.members}", f"{row.events}", f"{row.horizon_s:g}",
                  labelled(row.status, row.note), "yes" if row.consistent else labelled("no", row.note)],
@@ -411,5 +411,5 @@ def _curve_alt(curve: pd.DataFrame, bands: pd.DataFrame | None) -> str:
         spans = ", ".join(range_words(r) if hasattr(r, "to_low") else
                           f"{r.rpm_from:g}" if r.rpm_from == r.rpm_to else f"{r.rpm_from:g}-{r.rpm_to:g}"
                           for r in safe.itertuples()) or "none"
-        parts.append(f"{candidate or 'design'} at {wob / 1e3:g} kN safe at {spans} rpm")
+        parts.append(f"{candidate or 'design'} at {in_kN(wob):g} kN safe at {spans} rpm")
     return "severity against rotation speed: " + "; ".join(parts)

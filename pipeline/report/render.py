@@ -17,6 +17,7 @@ import jinja2
 import pandas as pd
 import yaml
 
+from ..reference.quantities import in_mm
 from . import study_sections as sections
 from .cells import drawing_in_parallel, plain, table
 from .decision_sections import decision_section
@@ -78,7 +79,7 @@ def build_context(study: Mapping[str, Any], tables: Mapping[str, pd.DataFrame], 
         "decision": decision_section(tables),
         "summary": sections.summary_section(study, tables, scenarios),
         "config_yaml": yaml.safe_dump(plain(config), sort_keys=False, default_flow_style=False, allow_unicode=True),
-        "clearance_mm": float(settings.get("collar_clearance", float("nan"))) * 1e3,
+        "clearance_mm": in_mm(float(settings.get("collar_clearance", float("nan")))),
         "probabilities": sections.probabilities_section(tables, scenarios),
         "distributions": sections.distributions_section(tables, results, scenarios),
         "sensitivity": sections.sensitivity_section(tables),

@@ -76,10 +76,21 @@ def _medium_colour(medium: str, index: int = 0):
     return _MEDIUM_COLOURS.get(medium, sns.color_palette("colorblind", 8)[(index + 4) % 8])
 
 
+def rows_of_role(view: pd.DataFrame | None, role: Role) -> pd.DataFrame | None:
+    """The scenario view's rows that play ``role`` in the paper's claims; None when there are none."""
+    if view is None or "role" not in view:
+        return None
+    rows = view[view["role"].astype(str) == str(role)]
+    return rows if len(rows) else None
+
+
 def _role_rows(view: pd.DataFrame, role: Role) -> pd.DataFrame:
-    rows = view[view["role"].astype(str) == str(role)].copy() if "role" in view else view.iloc[0:0]
-    if rows.empty:
+    """:func:`rows_of_role` for a figure, which cannot be drawn without them: a copy whose law and
+    medium are plain strings."""
+    rows = rows_of_role(view, role)
+    if rows is None:
         raise ValueError(f"no rows of role {str(role)!r} in the scenario view")
+    rows = rows.copy()
     rows["law"] = rows["law"].astype(str)
     rows["medium"] = rows["medium"].astype(str)
     return rows

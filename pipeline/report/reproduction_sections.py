@@ -14,12 +14,14 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
+from ..reference.quantities import in_kN, in_mm
 from ..analysis.summary import scenario_view
 from ..reference.paper import MONTE_CARLO_NOTE, ROLES, Role
 from ..reference.vocabulary import DASH, EVENTS, QUANTITIES, VERDICTS, column_display, law_label, parameter
 from . import reproduction_figures as rf
 from . import study_figures as sf
-from .cells import HtmlTable, embed_figure, format_probability, is_missing, num, table, yes_no
+from ..reference.vocabulary import format_probability
+from .cells import HtmlTable, embed_figure, is_missing, num, table, yes_no
 from .study_sections import settings_of
 
 #: The tables whose presence turns the reproduction sections on.
@@ -38,13 +40,6 @@ R_MAX = QUANTITIES["r_max"]
 
 def _laws_of(frame: pd.DataFrame) -> list[str]:
     return [str(v) for v in sf._ordered([str(v) for v in frame["law"].dropna()], rf.LAWS)]
-
-
-def _role_rows(view: pd.DataFrame | None, role: Role) -> pd.DataFrame | None:
-    if view is None or "role" not in view:
-        return None
-    rows = view[view["role"].astype(str) == str(role)]
-    return rows if len(rows) else None
 
 
 def _key_of(rows: pd.DataFrame, column: str = "parameter"):
@@ -145,7 +140,7 @@ def _discrete_sections(view: pd.DataFrame | None, clearance: float) -> list[dict
     for role, spec in ROLES.items():
         if spec.kind != "study":
             continue
-        rows = _role_rows(view, role)
+        rows = rf.rows_of_role(view, role)
         section: dict[str, Any] = {"group": str(role), "anchor": f"repro-{role.value.replace('_', '-')}",
                                    "heading": spec.heading, "figure": None, "table": None, "paper": spec.finding}
         if rows is not None:
@@ -155,7 +150,7 @@ def _discrete_sections(view: pd.DataFrame | None, clearance: float) -> list[dict
                 lambda rows=rows, role=role: rf.study_bars(rows, role, clearance),
                 f"(a) {P_AFTER} and (b) {P_BACKWARD_CONTACT} per {name}, bars with their "
                 f"95 % Wilson intervals; (c) median maximum displacement r_max with 5-95 % whiskers against the "
-                f"collar-wall clearance c\u2080 = {clearance * 1e3:.1f} mm (red). One bar per restoring law "
+                f"collar-wall clearance c\u2080 = {in_mm(clearance):.1f} mm (red). One bar per restoring law "
                 f"(bending and paper)" + (f" and medium ({', '.join(media)}; the second hatched or hollow)"
                                           if len(media) > 1 else f", {media[0] if media else 'one medium'}")
                 + f", {_sample_text(rows)}. These are Monte Carlo probabilities over random collision "
@@ -181,7 +176,7 @@ def _crossing_table(crossings: pd.DataFrame) -> HtmlTable:
         estimate, low, high, paper = (row.get(c) for c in ("estimate", "low", "high", "paper_value"))
         suffix = f" {unit}" if unit else ""
 
-        def shown(value: Any) -> str:
+        def shown(value: Any, scale: float = scale) -> str:
             return DASH if is_missing(value) else f"{float(value) * scale:.4g}"
 
         if not is_missing(estimate):
@@ -214,7 +209,7 @@ def _sweeps_section(view: pd.DataFrame | None, crossings: pd.DataFrame | None, c
     for role, spec in ROLES.items():
         if spec.kind != "sweep":
             continue
-        rows = _role_rows(view, role)
+        rows = rf.rows_of_role(view, role)
         if rows is None:
             continue
         media = " and ".join(sf._ordered([str(m) for m in rows["medium"].dropna()], rf.MEDIA)) or "each medium"
@@ -222,7 +217,7 @@ def _sweeps_section(view: pd.DataFrame | None, crossings: pd.DataFrame | None, c
             lambda rows=rows, role=role: rf.sweep_panels(rows, role, crossings, clearance),
             f"Sweep of the {spec.heading}, in the style of the paper's figure, one column per restoring law: "
             f"median (line) and 5-95 % band of max|x| and max|y| in {media} against the collar-wall clearance "
-            f"c\u2080 = {clearance * 1e3:.1f} mm (red), and {P_AFTER} with its 95 % Wilson band, "
+            f"c\u2080 = {in_mm(clearance):.1f} mm (red), and {P_AFTER} with its 95 % Wilson band, "
             f"the 0.5 level (dashed), the crossing of 0.5 with its interval (diamond) and the paper's critical "
             f"value (dotted); {_sample_text(rows)}. The curves are Monte Carlo quantiles and probabilities over "
             f"random collision sequences, not the paper's single trajectory per point. {spec.finding}",
@@ -230,7 +225,7 @@ def _sweeps_section(view: pd.DataFrame | None, crossings: pd.DataFrame | None, c
     return {"figures": figures, "crossings": _crossing_table(crossings) if crossings is not None else None}
 
 
-def _envelope_table(envelope: pd.DataFrame) -> HtmlTable:
+def _largest_rpm_table(envelope: pd.DataFrame) -> HtmlTable:
     has_law = "law" in envelope
     out = HtmlTable((["law"] if has_law else []) + ["weight on bit (kN)", "largest rpm, estimate",
                                                       "conservative", "optimistic", "target", "note"],
@@ -238,7 +233,7 @@ def _envelope_table(envelope: pd.DataFrame) -> HtmlTable:
     for _, row in envelope.sort_values("weight_on_bit", kind="stable").iterrows():
         wob = row.get("weight_on_bit")
         out.add(([row.get("law")] if has_law else [])
-                  + [DASH if is_missing(wob) else f"{float(wob) / 1e3:.4g}",
+                  + [DASH if is_missing(wob) else f"{in_kN(float(wob)):.4g}",
                      num(row.get("rpm_estimate"), 3), num(row.get("rpm_conservative"), 3),
                      num(row.get("rpm_optimistic"), 3), num(row.get("target"), 3),
                      DASH if is_missing(row.get("note")) else str(row["note"])])
@@ -246,7 +241,7 @@ def _envelope_table(envelope: pd.DataFrame) -> HtmlTable:
 
 
 def _regime_section(view: pd.DataFrame | None, envelope: pd.DataFrame | None) -> dict[str, Any]:
-    rows = _role_rows(view, Role.REGIME_MAP)
+    rows = rf.rows_of_role(view, Role.REGIME_MAP)
     section: dict[str, Any] = {"heatmap": None, "envelope_figure": None, "envelope": None,
                                "has_regime": rows is not None}
     if rows is not None:
@@ -260,7 +255,7 @@ def _regime_section(view: pd.DataFrame | None, envelope: pd.DataFrame | None) ->
             "trajectory as in the paper.",
             "heatmaps of contact and backward-whirl probabilities over rpm and weight on bit")
     if envelope is not None:
-        section["envelope"] = _envelope_table(envelope)
+        section["envelope"] = _largest_rpm_table(envelope)
         section["envelope_figure"] = embed_figure(
             lambda: rf.envelope_curve(envelope),
             "Operating envelope: the largest rotation speed (rpm) at each weight on bit (kN) for which the "
@@ -348,7 +343,7 @@ def _audit_section(audit: pd.DataFrame | None, view: pd.DataFrame | None) -> dic
             "flat as dt shrinks. The probabilities are Monte Carlo estimates over random collision sequences, "
             "not the paper's single trajectory.",
             "contact probability and median r_max against the time step for both laws")
-    rows = _role_rows(view, Role.TIME_STEP_AUDIT)
+    rows = rf.rows_of_role(view, Role.TIME_STEP_AUDIT)
     if rows is not None:
         out = HtmlTable(["scenario", "law", "medium", "stepping", "dt (s)", "n", P_AFTER, P_CONTACT,
                          f"{R_MAX.symbol} ({R_MAX.shown_unit}): median [5 %, 95 %]"],

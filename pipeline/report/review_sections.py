@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from ..reference.quantities import in_kN
 from ..analysis.review.tables import scenario_answers
 from ..reference.vocabulary import DASH, EVENTS, column_display
 from .decision_sections import VERDICT_COLOURS
@@ -56,7 +57,7 @@ def envelope_chart(envelope: pd.DataFrame, operating_point: Mapping[str, float] 
         conservative = None
         for candidate, rows in envelope.groupby("candidate", sort=False):
             rows = rows.sort_values("weight_on_bit")
-            wob = rows.weight_on_bit.to_numpy() / 1e3
+            wob = in_kN(rows.weight_on_bit.to_numpy())
             line, = ax.plot(wob, rows.rpm_limit, "o-", label=candidate or "design")
             low = rows.rpm_low.to_numpy(dtype=float)
             high = rows.rpm_high.to_numpy(dtype=float)
@@ -69,7 +70,7 @@ def envelope_chart(envelope: pd.DataFrame, operating_point: Mapping[str, float] 
             ax.fill_between(shaded_wob, window[0], conservative, color="#2a9d8f", alpha=0.12, hatch="//",
                             edgecolor="#2a9d8f", linewidth=0, label="safe for every candidate (confident)")
         if operating_point:
-            ax.plot([operating_point["weight_on_bit"] / 1e3], [operating_point["rpm"]], "*", color="black",
+            ax.plot([in_kN(operating_point["weight_on_bit"])], [operating_point["rpm"]], "*", color="black",
                     markersize=14, label="operating point")
         ax.set_ylim(window[0], window[1])
         ax.set_xlabel("weight on bit (kN)")
@@ -96,7 +97,7 @@ def _single_weight_envelope(envelope: pd.DataFrame, operating_point: Mapping[str
             ax.axvline(operating_point["rpm"], color="black", linestyle=":", label="operating speed")
         ax.set_yticks(y, [c or "design" for c in rows["candidate"]])
         ax.set_xlim(window)
-        ax.set_xlabel(f"rotation speed (rpm) at {rows['weight_on_bit'].iloc[0] / 1e3:g} kN")
+        ax.set_xlabel(f"rotation speed (rpm) at {in_kN(rows['weight_on_bit'].iloc[0]):g} kN")
         target = rows.target.iloc[0]
         ax.set_title(f"Largest speed with {EVENTS[rows.event.iloc[0]].short} <= {target:g}")
         ax.legend(loc="lower right", fontsize="small")
@@ -132,11 +133,11 @@ def _median_table(medians: pd.DataFrame) -> HtmlTable:
     return out
 
 
-def _envelope_table(envelope: pd.DataFrame) -> HtmlTable:
+def _rpm_limit_table(envelope: pd.DataFrame) -> HtmlTable:
     out = HtmlTable(["candidate", "weight on bit (kN)", "rpm limit", "confidently safe up to", "confidently unsafe from",
                      "target", "realizations", "note"], [False, True, True, True, True, True, True, False])
     for row in envelope.itertuples():
-        out.add([row.candidate, f"{row.weight_on_bit / 1e3:g}", num(row.rpm_limit), num(row.rpm_low),
+        out.add([row.candidate, f"{in_kN(row.weight_on_bit):g}", num(row.rpm_limit), num(row.rpm_low),
                  num(row.rpm_high), num(row.target), num(row.realizations), row.note or DASH])
     return out
 
@@ -196,7 +197,7 @@ def review_section(tables: Mapping[str, pd.DataFrame], study: Mapping[str, Any])
         options = study.get("envelope") or {}
         rpm = options.get("rpm") or {}
         window = (float(rpm.get("low", np.nanmin(envelope.rpm_limit))), float(rpm.get("high", np.nanmax(envelope.rpm_limit))))
-        section["envelope"] = _envelope_table(envelope)
+        section["envelope"] = _rpm_limit_table(envelope)
         section["envelope_figure"] = embed_figure(
             lambda: envelope_chart(envelope, options.get("operating_point"), window),
             "Operating envelope at the lattice's resolution: at each weight on bit the largest rotation speed whose "

@@ -7,7 +7,7 @@ context: nothing here changes matplotlib's global rcParams for the other figures
 :data:`.style.MAX_WIDTH` wide, so the page shows it at its own size with its fonts (>= 9 pt) as
 drawn; panels that would not fit side by side wrap into rows. The functions that put scenario
 names on an axis or a legend take ``labels`` (scenario -> short label,
-:func:`pipeline.report.cells.scenario_labels`) and fall back to the names.
+:func:`pipeline.analysis.summary.scenario_labels`) and fall back to the names.
 
 The module is long because it holds every figure of the base study's report, and they share the
 label, panel-grid and colour helpers at its top: splitting them would scatter one page's style.
@@ -43,7 +43,7 @@ from ..reference.vocabulary import (
     parameter,
     quantity,
 )
-from .cells import format_probability
+from ..reference.vocabulary import format_probability
 from .style import MAX_WIDTH, SMALL_PT, figure_style, label_width, subplots_wrapped
 
 #: the two events the probability figure shows: steady contact and the whirl that matters

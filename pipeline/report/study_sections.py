@@ -13,20 +13,12 @@ from typing import Any, Mapping
 import pandas as pd
 
 from ..analysis.sobol import outside_unit_interval
+from ..reference.quantities import in_kN, in_mm
 from ..reference.vocabulary import DASH, EVENTS, QUANTITIES, STATUS_MEANINGS, Status, parameter, quantity
 from . import study_figures as sf
-from .cells import (
-    HtmlTable,
-    embed_figure,
-    labelled,
-    scenario_labels,
-    format_probability,
-    is_missing,
-    num,
-    seconds,
-    table,
-    yes_no,
-)
+from ..analysis.summary import scenario_labels
+from ..reference.vocabulary import format_probability
+from .cells import HtmlTable, embed_figure, is_missing, labelled, num, seconds, table, yes_no
 from .figures import DEFAULT_WINDOW, trajectory_panels
 
 MAX_TRAJECTORIES = 6
@@ -272,7 +264,7 @@ def distributions_section(tables: Tables, results: pd.DataFrame, scenarios: list
             f"which spans the parameter ranges, is not shown here): boxes span the quartiles with the "
             f"median, whiskers 1.5 interquartile ranges, dots are members (at most {sf._STRIP_POINTS} per "
             f"scenario). {QUANTITIES['r_max'].axis_label()} with the collar-wall clearance "
-            f"c\u2080 = {clearance * 1e3:.1f} mm in red (right of it: wall contact); "
+            f"c\u2080 = {in_mm(clearance):.1f} mm in red (right of it: wall contact); "
             f"{QUANTITIES['v_max'].label}; {QUANTITIES['contact_time_fraction'].label} over [0, T]; "
             f"{QUANTITIES['mean_whirl_speed'].label} over the analysis window in rad/s and rpm (negative: "
             f"backward whirl); {QUANTITIES['peak_contact_force_after_burn_in'].label} (kN, eq. 22) and "
@@ -488,13 +480,13 @@ def worst_figures(tables: Tables, results: pd.DataFrame) -> list[dict[str, Any]]
     for row in worst[worst["realization"].isin(frames["realization"].unique())
                      & (worst["criterion"] == "peak_contact_force_after_burn_in")].itertuples():
         frame = frames[frames["realization"] == row.realization].sort_values("t")
-        title = f"{row.candidate}: worst member by peak contact force, {row.value / 1e3:.4g} kN (realization {row.realization})"
+        title = f"{row.candidate}: worst member by peak contact force, {in_kN(row.value):.4g} kN (realization {row.realization})"
         markers = _member_markers(results, row.realization, settings_of(tables).get("burn_in"))
         figures.append(embed_figure(
             lambda frame=frame, title=title, markers=markers: trajectory_panels(frame, clearance, title, **markers),
             f"{row.candidate}'s worst member: realization {row.realization} ({row.scenario}, replicate "
             f"{row.replicate}), the largest peak wall force after the burn-in of the design's ok members, "
-            f"{row.value / 1e3:.4g} kN. Replayed exactly by `{row.command}`. Panels as in the figures above.",
+            f"{in_kN(row.value):.4g} kN. Replayed exactly by `{row.command}`. Panels as in the figures above.",
             f"trajectory of {row.candidate}'s worst member, realization {row.realization}: peak contact force "
-            f"{row.value / 1e3:.4g} kN", fmt="png"))
+            f"{in_kN(row.value):.4g} kN", fmt="png"))
     return figures

@@ -7,7 +7,9 @@ and its text with it. Every figure of :mod:`pipeline.report.study_figures` and
 drawn inside :func:`figure_style` (fonts of at least :data:`SMALL_PT`), and lays its panels
 out with :func:`panel_grid`, which wraps them into rows rather than shrinking them.
 
-Nothing here changes matplotlib's global rcParams: :func:`figure_style` is a local context.
+Nothing here changes matplotlib's global rcParams: :func:`figure_style` is a local context, and
+:func:`matplotlib_defaults` is the one a figure is made and drawn in, so that what this process's
+global rcParams hold (a user's matplotlibrc, a theme a caller set) does not reach a figure.
 """
 
 from __future__ import annotations
@@ -59,10 +61,23 @@ CATEGORICAL = sns.color_palette("colorblind")
 
 
 @contextlib.contextmanager
+def matplotlib_defaults() -> Iterator[None]:
+    """matplotlib's own defaults (its ``default`` style) for the block, whatever this process's
+    global rcParams hold: a user's matplotlibrc, a theme set by a caller, or a style another
+    thread left (matplotlib is not thread-safe: two threads' contexts can restore each other's
+    values). A figure is made *and* drawn in it (the font family of a text, path simplification and the SVG
+    and PNG writers' options are read when it is drawn), so each comes out the same in every
+    process. The global rcParams are restored on exit."""
+    with plt.style.context("default"):
+        yield
+
+
+@contextlib.contextmanager
 def figure_style(style: str = "whitegrid") -> Iterator[None]:
     """Seaborn's ``style`` (``whitegrid``, ``white``, ...) and the report's font sizes, for the
-    figures created inside the block only: the global rcParams are restored on exit."""
-    with plt.rc_context(), sns.axes_style(style), plt.rc_context(_RC), \
+    figures created inside the block only, on top of :func:`matplotlib_defaults`: the global
+    rcParams are restored on exit."""
+    with matplotlib_defaults(), sns.axes_style(style), plt.rc_context(_RC), \
             plt.rc_context({"axes.prop_cycle": plt.cycler(color=CATEGORICAL)}):
         yield
 

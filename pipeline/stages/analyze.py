@@ -47,29 +47,29 @@ def run_analyze(study, study_file, log=print) -> dict[str, pd.DataFrame]:
     """The stage: verify, read, analyze, write; raise StudyFailed above the failure threshold."""
     store = StudyStore(study, study_file)
     with store.lock("bha analyze", log=log):
-        design, meta = store.read_design()
+        design, meta = store.design.read()
         digest = meta["design_hash"]
         planner = results_plan(study, design)
-        results = store.read_results(design, digest, planner)
-        store.begin_analysis()
+        results = store.results.read(design, digest, planner)
+        store.analysis.begin()
         # every repeat of every rare-event estimate of this design and code, verified (else: run
         # bha simulate)
-        rare = {spec.name: store.read_rare_repeats(digest, spec)
+        rare = {spec.name: store.rare_events.read_repeats(digest, spec)
                 for spec in study.expanded_scenarios() if spec.rare_event is not None}
         base = load_params(study.bha_path)
         decided = planner.decided_for(results.frame) if planner is not None else None
-        tables = analyze_tables(study, results.frame, base, design, rare, store.study_file, decided)
+        tables = analyze_tables(study, results.frame, base, design, rare, store.layout.study_file, decided)
         worst = worst_to_draw(tables)
         if worst:
             # the kernel replays them exactly (pipeline.execution.replay); the report draws them
             log(f"replaying {len(worst)} worst member{'s' if len(worst) != 1 else ''} for the report")
             tables["worst_trajectories"] = replay_members(study, design, worst, base)
-        store.write_analysis(tables, {"design_hash": digest, "results_hash": results.digest})
-        store.write_metrics(metrics(tables), plot_tables(tables), PLOT_NAMES)
+        store.analysis.write(tables, {"design_hash": digest, "results_hash": results.digest})
+        store.analysis.write_metrics(metrics(tables), plot_tables(tables), PLOT_NAMES)
     over = failure_verdicts(tables["failures"], study.analysis.max_failed_fraction)
     if over:
         raise StudyFailed(f"failed members (non-finite or penetrating the wall) above analysis.max_failed_fraction = "
                           f"{study.analysis.max_failed_fraction:.1%} in {len(over)} of {len(tables['failures'])} "
                           f"groups: {'; '.join(over[:5])}{' ...' if len(over) > 5 else ''}; see "
-                          f"{display_path(store.analysis_dir / 'failures.parquet')}")
+                          f"{display_path(store.layout.analysis_dir / 'failures.parquet')}")
     return tables

@@ -26,12 +26,12 @@ def run_report(study, study_file, log=print):
     """Verify the chain and write the self-contained report; returns its path."""
     store = StudyStore(study, study_file)
     with store.lock("bha report", log=log):
-        design, meta = store.read_design()
+        design, meta = store.design.read()
         digest = meta["design_hash"]
-        results = store.read_results(design, digest, results_plan(study, design))
-        tables, manifest = store.read_analysis(digest, results.digest)
-        trajectories = store.read_trajectories(results.parts)
-        runs = store.runs(digest)
+        results = store.results.read(design, digest, results_plan(study, design))
+        tables, manifest = store.analysis.read(digest, results.digest)
+        trajectories = store.results.read_trajectories(results.parts)
+        runs = store.run_log.runs(digest)
         if runs:
             tables["run"] = pd.DataFrame([{
                 "wall_seconds": sum(r.get("wall_seconds", 0.0) for r in runs),
@@ -44,8 +44,9 @@ def run_report(study, study_file, log=print):
         info["provenance"] = {"design_hash": digest, "results_hash": results.digest,
                               "analysis_digest": manifest["digest"], "study_hash": meta["study_hash"],
                               "generated": time.strftime("%Y-%m-%d %H:%M %Z"), "version": package_version(),
-                              "commit": git_commit(store.root), "command": f"bha report --study {store.study_file}"}
-        return store.write_report(render_report(info, tables, results.frame, trajectories))
+                              "commit": git_commit(store.layout.root),
+                              "command": f"bha report --study {store.layout.study_file}"}
+        return store.report.write(render_report(info, tables, results.frame, trajectories))
 
 
 def package_version() -> str:

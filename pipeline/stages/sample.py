@@ -10,16 +10,10 @@ from __future__ import annotations
 
 import pandas as pd
 
-from ..model.params import ConfigError, load_params
-from ..study import load as size
+from ..model.params import load_params
+from ..study.load import check_design_memory
 from ..study.sampling import build_design
-from ..study.load import DESIGN_BYTES_PER_REALIZATION, BASE_BYTES, available_memory, design_size  # noqa: F401
 from ..store import StudyStore
-
-def check_design_memory(study, study_file, available: int | None = None) -> None:
-    """:func:`pipeline.study.load.check_design_memory` with this stage's view of the memory
-    available (a test stands in a smaller machine by replacing :func:`available_memory` here)."""
-    size.check_design_memory(study, study_file, available_memory() if available is None else available)
 
 
 def run_sample(study, study_file, log=print) -> tuple[StudyStore, pd.DataFrame]:
@@ -28,6 +22,6 @@ def run_sample(study, study_file, log=print) -> tuple[StudyStore, pd.DataFrame]:
     store = StudyStore(study, study_file)
     with store.lock("bha sample", log=log):
         base = load_params(study.bha_path)
-        design = build_design(study, base, source=store.study_file)
-        store.write_design(design, base.to_dict())
+        design = build_design(study, base, source=store.layout.study_file)
+        store.design.write(design, base.to_dict())
     return store, design

@@ -41,19 +41,14 @@ from ..model.params import load_params
 from ..model.compilation import compile_kernels, series_allowed
 from ..model.continuation import check_continuable
 from ..store.provenance import code_fingerprint
-# the worker's side: re-exported, so that the stage's tasks and their functions are found here
-from ..execution.worker import (  # noqa: F401
-    ChunkOutput, ChunkTask, compute_chunk, member_params, run_settings, simulation_at)
+from ..execution.worker import ChunkOutput, ChunkTask, compute_chunk, run_settings, simulation_at
 from ..execution.batches import BatchTask, batch_ranges, realizations_of, split_output
 from ..store import StoreError, StudyStore, display_path
-from ..store.end_states import read_end_states, write_end_states
-from ..store.files import joined
+from ..store.end_states import read_end_states
+from ..store.files import joined, remove_unusable
 from ..store.result_schema import ResultShape, result_problem
+from ..study.scheduler import check_tls
 from ..model.config_input import ConfigError
-
-#: Schedulers that run in this process instead of on a dask cluster.
-LOCAL_SCHEDULERS = ("threads", "synchronous")
-
 
 def plan_ranges(missing: np.ndarray, chunk_size: int, keys: np.ndarray | None = None) -> list[tuple[int, int]]:
     """Cut sorted realization numbers into runs of consecutive numbers (that share a ``keys``
@@ -107,25 +102,25 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
         raise ConfigError("execution.tls", f"is set, but this run uses {where}: the TLS files apply to a tls:// "
                           "scheduler only; pass --scheduler tls://host:port, or remove execution.tls", str(study_file))
     if study.execution.tls is not None:  # before the lock and any work: the files the connection will load
-        study.execution.tls.check(str(study_file))
+        check_tls(study.execution.tls, str(study_file))
     with store.lock("bha simulate", log=log):
-        if (problem := store.run_log_problem()) is not None:  # before any work: the run's record goes there
-            raise StoreError(store.run_log_path, problem, "remove it (bha writes the run log itself)")
-        design, meta = store.read_design()
+        if (problem := store.run_log.problem()) is not None:  # before any work: the run's record goes there
+            raise StoreError(store.layout.run_log_path, problem, "remove it (bha writes the run log itself)")
+        design, meta = store.design.read()
         digest = meta["design_hash"]
         scheduler, named_by = scheduler_address(scheduler, study.execution.scheduler)
         workers = workers if workers is not None else study.execution.workers
         chunk_size = chunk_size if chunk_size is not None else study.execution.chunk_size
 
         # the folders exist after a run, even when nothing is recorded (DVC tracks them)
-        for folder in (store.results_dir, store.trajectories_dir, store.rare_events_dir):
+        for folder in (store.layout.results_dir, store.layout.trajectories_dir, store.layout.rare_events_dir):
             folder.mkdir(parents=True, exist_ok=True)
-        scan = store.scan_results(design, digest)
+        scan = store.results.scan(design, digest)
         for path in scan.leftovers:  # writes interrupted before their rename (we hold the lock)
-            store.remove(path)
+            remove_unusable(path)
         for path, reason in scan.rejected:
             log(f"removing {display_path(path)}: {reason}")
-            store.remove(path)
+            remove_unusable(path)
         for path in scan.ignored:
             log(f"leaving {display_path(path)} alone: not named like a file bha writes there")
         held_horizon = scan.held_horizons(len(design))
@@ -136,12 +131,12 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
         t_end = float(simulation["t_end"])
         keep_states = bool(study.execution.keep_end_states)
         retire = study.retire_at()  # {design group: onset}: the envelope's and the cases' rate members
-        lineage = store.lineage(design, base)
-        continuations, stale = store.scan_end_states(design, lineage, held_horizon)
+        lineage = store.end_states.lineage(design, base)
+        continuations, stale = store.end_states.scan(design, lineage, held_horizon)
         continuations, unfit = _fit_continuations(continuations, design, simulation)
         for path, reason in stale + unfit:
             log(f"removing {display_path(path)}: {reason}")
-            store.remove(path)
+            remove_unusable(path)
         continuing = np.zeros(len(design), dtype=bool)
         for first, last, _, _ in continuations:
             continuing[first:last + 1] = True
@@ -150,7 +145,7 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
             log(f"{int(continuing.sum())} realizations continue from their end states at "
                 f"{', '.join(f'{h:g}' for h in horizons)} s to {t_end:g} s ({len(continuations)} parts)")
         sequential = bool((design["sequence"].astype(str) != "").any())
-        results = store.read_held_results(design, digest) if sequential else None
+        results = store.results.read_held(design, digest) if sequential else None
         needed, horizon = (_needed(study, design, results) if sequential
                            else (np.ones(len(design), dtype=bool), np.full(len(design), t_end)))
         keys = part_keys(design, horizon, shape.rate_groups)
@@ -181,17 +176,13 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
                 table = part.table.copy()
                 table["design_hash"] = digest
                 ran = sent.pop((part.first, part.last))
-                store.write_part(digest, part.first, part.last, table, part.trajectories)
-                state_path = store.end_state_path(part.first, part.last)
+                store.results.write_part(digest, part.first, part.last, table, part.trajectories)
+                state_path = store.end_states.path(part.first, part.last)
                 if part.end_states is not None:  # after the part: a state never outlives its part's write
-                    write_end_states(state_path, {"first": part.first, "last": part.last, "lineage": lineage,
-                                                  "t_end": ran["t_end"], "design_hash": digest,
-                                                  "kernel": code_fingerprint(), "simulation": ran,
-                                                  "window_start": store.window_start(),
-                                                  "sub_window_length": ran["t_end"] / ran["sub_windows"]},
-                                     part.end_states)
+                    store.end_states.write(part.first, part.last, part.end_states, lineage=lineage,
+                                           design_digest=digest, simulation=ran)
                 elif state_path.exists():  # continued or rerun without its end states kept: the old ones are spent
-                    store.remove(state_path)
+                    remove_unusable(state_path)
                 if part.started_over is not None:
                     log(f"not continuing {display_path(state_path)}: {part.started_over}; realizations "
                         f"{part.first}..{part.last} started over")
@@ -282,7 +273,8 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
                                               "horizon" if longer else ""))
                 from ..execution.rare_events import run_rare_events
 
-                rare = run_rare_events(study, store, design, digest, execute, base, at(t_end), chunk_size, log)
+                rare = run_rare_events(study, store.rare_events, design, digest, execute, base, at(t_end),
+                                       chunk_size, log)
             finished = True
         finally:
             run = {
@@ -304,9 +296,9 @@ def run_simulate(study, study_file, *, scheduler: str | None = None, workers: in
                 "at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             }
             if rounds or rare:
-                store.log_run(run)
+                store.run_log.append(run)
         # never report complete what the disk does not hold
-        store.complete_parts(design, digest, needed, horizon if sequential else None)
+        store.results.complete_parts(design, digest, needed, horizon if sequential else None)
     return run
 
 
@@ -344,7 +336,7 @@ def _current(results: pd.DataFrame | None, arrived: list[pd.DataFrame]) -> pd.Da
 def _resume(store, first: int, last: int, design: pd.DataFrame, held: float, horizon: float, at) -> dict | None:
     """What continues part first..last from its kept end states to ``horizon`` (s), or None when
     it has none that fit (then it runs again from t = 0)."""
-    path = store.end_state_path(first, last)
+    path = store.end_states.path(first, last)
     if not path.exists():
         return None
     try:
@@ -385,7 +377,7 @@ def _continuation_tasks(continuations: list, design: pd.DataFrame, base: dict, s
                         keep_states: bool, retire: dict | None = None) -> list[ChunkTask]:
     """One task per end-state file: its members continue from their saved states."""
     tasks = []
-    for first, last, path, document in continuations:
+    for first, last, _, document in continuations:
         groups = document["groups_read"]  # read and checked by _fit_continuations
         tasks.append(ChunkTask(first, last, design.iloc[first:last + 1], base, simulation, code_identity(),
                                keep_state=keep_states, resume={"simulation": document["simulation"], "groups": groups},

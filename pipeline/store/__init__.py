@@ -1,9 +1,14 @@
 """The study's files on disk: the one package that reads and writes ``data/<name>/``.
 
-Every stage goes through a :class:`StudyStore`; nothing else opens a file under ``data/``. The
-store owns the layout (:mod:`.layout`), the provenance chain, the schemas (what each file's
-metadata must say), validation on read (:mod:`.files`), atomic writes (:mod:`.atomic`) and the
-study lock (:mod:`.lock`).
+Every stage goes through a :class:`StudyStore` (:mod:`.study_store`); nothing else opens a file
+under ``data/``. The store holds one room per kind of file, each of which writes its files and
+reads them back verified against the links below: the paths (:mod:`.layout`), the design
+(:mod:`.design`), the results parts and trajectory files (:mod:`.results`, read once per file
+identity by :mod:`.verified`), the end states (:mod:`.end_states`), the rare-event estimates
+(:mod:`.rare_events`), the run log (:mod:`.run_log`), the analysis tables, metrics, plots and
+report (:mod:`.analysis_outputs`). Beside them: the schemas (what each file's metadata must
+say), validation on read (:mod:`.files`), atomic writes (:mod:`.atomic`) and the study lock
+(:mod:`.lock`).
 
 Layout under ``data/<name>/``::
 
@@ -11,6 +16,8 @@ Layout under ``data/<name>/``::
     results/part-FFFFFFF-LLLLLLL.parquet   bha simulate: realizations F..L (inclusive)
     trajectories/trajectories-F-L.parquet  bha simulate: the recorded members of that part
     analysis/*.parquet, analysis/manifest.json, metrics.json, plots/*.csv   bha analyze
+    rare_events/rare-S-D-rNN.parquet       bha simulate: one rare-event estimate per scenario and repeat
+    end_states/states-F-L.npz              bha simulate (execution.keep_end_states): where part F..L stopped
     runs.jsonl                             one line per bha simulate run (timings; a log)
     .lock                                  held by the one process writing the study
 
@@ -52,20 +59,26 @@ if TYPE_CHECKING:  # what the names below are (and what the import graph checks 
         write_table,
         write_trajectory_file,
     )
-    from .layout import SAMPLING_KEYS, PartInfo, Results, ResultsScan, StudyStore, results_hash
+    from .design import SAMPLING_KEYS
+    from .layout import StudyLayout
+    from .results import PartInfo, Results, ResultsScan, results_hash
+    from .study_store import StudyStore
 
 #: every other name of the store and the module it comes from, imported on first use: the
 #: command line needs only the errors, and the files' modules import pandas and pyarrow
 _LAZY = {
     **dict.fromkeys(("FORMAT_VERSION", "METADATA_KEY", "design_hash", "frame_digest", "json_digest", "read_metadata",
                      "read_table", "read_trajectory_file", "write_table", "write_trajectory_file"), ".files"),
-    **dict.fromkeys(("SAMPLING_KEYS", "PartInfo", "Results", "ResultsScan", "StudyStore", "results_hash"), ".layout"),
+    "SAMPLING_KEYS": ".design",
+    "StudyLayout": ".layout",
+    **dict.fromkeys(("PartInfo", "Results", "ResultsScan", "results_hash"), ".results"),
+    "StudyStore": ".study_store",
 }
 
 __all__ = [
     "FORMAT_VERSION", "METADATA_KEY", "SAMPLING_KEYS", "PartInfo", "Results", "ResultsScan", "StoreError",
-    "StudyLocked", "StudyStore", "design_hash", "display_path", "frame_digest", "json_digest", "read_metadata",
-    "read_table", "read_trajectory_file", "results_hash", "write_table", "write_trajectory_file",
+    "StudyLayout", "StudyLocked", "StudyStore", "design_hash", "display_path", "frame_digest", "json_digest",
+    "read_metadata", "read_table", "read_trajectory_file", "results_hash", "write_table", "write_trajectory_file",
 ]
 
 

@@ -8,7 +8,11 @@ kernel's lane buffers, sub-window accumulators and recorded trajectory rows
 continue: the *lineage* (the design hash with the horizon taken out), the horizon, the kernel
 fingerprint and the simulation section they were run with. A file is usable for a later run
 whose lineage and kernel are the same and whose horizon is longer; the continued members then
-equal a single run to the longer horizon bit for bit (tests/test_continuation.py).
+equal a single run to the longer horizon bit for bit (tests/model/test_continuation.py).
+
+:class:`EndStates` is the store's room for them: the window start and lineage a study's files
+record, where a part's file lives, writing one, and which files a longer horizon continues and
+which are stale (:meth:`EndStates.scan`).
 """
 
 from __future__ import annotations
@@ -22,10 +26,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..reference.quantities import in_mm
 from ..model.kernel import adaptive as A, fixed as F
 from ..model.kernel.layout import ROW_COLLAR_CLEARANCE
-from .atomic import atomic_path
+from .atomic import TEMPORARY_MARK, atomic_path
 from .files import _jsonable, design_hash, file_problem
+from .provenance import code_fingerprint
 
 STATE_NAME = re.compile(r"states-(\d{7})-(\d{7})\.npz")
 
@@ -186,6 +192,128 @@ def saved_state_problem(lanes: np.ndarray, stepping: str, t_end: float, max_pene
     depth = radius - lanes[ROW_COLLAR_CLEARANCE]
     if (depth[alive] > max_penetration).any():
         bad = int(np.flatnonzero(alive & (depth > max_penetration))[0])
-        return (f"member {bad} {depth[bad] * 1e3:.3g} mm beyond the wall without having failed (the kernel fails "
-                f"a member at {max_penetration * 1e3:g} mm)")
+        return (f"member {bad} {in_mm(depth[bad]):.3g} mm beyond the wall without having failed (the kernel fails "
+                f"a member at {in_mm(max_penetration):g} mm)")
     return None
+
+
+def distinct(a: float, b: float) -> tuple[str, str]:
+    """``a`` and ``b`` with as few digits as show them different (6 where they are the same):
+    0.666667 and 0.666667 are 0.6666666666666666 and 0.6666666666875."""
+    for digits in range(6, 18):
+        shown = f"{a:.{digits}g}", f"{b:.{digits}g}"
+        if shown[0] != shown[1] or a == b:
+            return shown
+    return repr(a), repr(b)
+
+
+class EndStates:
+    """The end-state files of one study, one per results part: the window start and lineage they
+    record, where a part's file lives, writing one, and which files a longer horizon continues.
+
+    Parameters
+    ----------
+    study : the validated study.
+    layout : its paths (:class:`~pipeline.store.layout.StudyLayout`).
+    design_file : its design (:class:`~pipeline.store.design.DesignFile`), whose simulation
+        section the lineage covers.
+    """
+
+    def __init__(self, study, layout, design_file):
+        self.study = study
+        self.layout = layout
+        self.design_file = design_file
+
+    def window_start(self) -> float:
+        """The start of the study's analysis window, s (``burn_in: auto`` resolved by the solver's
+        rule, :func:`pipeline.model.solver.resolved_burn_in`)."""
+        from ..model.solver import resolved_burn_in
+
+        return resolved_burn_in(float(self.study.simulation.t_end), self.study.simulation.window_start)
+
+    def lineage(self, design: pd.DataFrame, base_params: dict) -> str:
+        """The design hash of this study with its horizon taken out (:func:`lineage_hash`)."""
+        return lineage_hash(design, self.design_file.hashed_simulation(), self.window_start(), base_params)
+
+    def path(self, first: int, last: int) -> Path:
+        return self.layout.end_states_dir / state_name(first, last)
+
+    def write(self, first: int, last: int, groups: list[dict], *, lineage: str, design_digest: str,
+              simulation: dict) -> None:
+        """Write the end states of part first..last (:func:`write_end_states`): ``groups`` as the
+        worker returned them, ``simulation`` the section its task ran (its horizon and sub-windows),
+        ``lineage`` :meth:`lineage`."""
+        write_end_states(self.path(first, last), {"first": first, "last": last, "lineage": lineage,
+                                                  "t_end": simulation["t_end"], "design_hash": design_digest,
+                                                  "kernel": code_fingerprint(), "simulation": simulation,
+                                                  "window_start": self.window_start(),
+                                                  "sub_window_length": simulation["t_end"] / simulation["sub_windows"]},
+                         groups)
+
+    def scan(self, design: pd.DataFrame, lineage: str, held_horizon: np.ndarray
+             ) -> tuple[list[tuple[int, int, Path, dict]], list[tuple[Path, str]]]:
+        """Judge every end-state file against the current study: (continuable, stale).
+
+        ``held_horizon``: the horizon each realization's part holds it at (NaN: not held,
+        :meth:`~pipeline.store.results.ResultsScan.held_horizons`). A file whose part is held at
+        the horizon the file was saved at is current and kept (neither list): a rule may ask to
+        continue it (a rate member's longer horizon). Continuable: of this lineage and kernel, a
+        shorter horizon than the study's t_end, a range of the design that no current part holds
+        and no other continuable file overlaps (the study's t_end was raised). Anything else is
+        stale, with the reason."""
+        continuable, stale = [], []
+        if not self.layout.end_states_dir.is_dir():
+            return continuable, stale
+        t_end = float(self.study.simulation.t_end)
+        held = np.isfinite(held_horizon)
+        taken = held.copy()
+        for path in sorted(self.layout.end_states_dir.iterdir()):
+            if path.name.startswith(".") and TEMPORARY_MARK in path.name:
+                stale.append((path, "an interrupted write"))
+                continue
+            match = STATE_NAME.fullmatch(path.name)
+            if not match:
+                continue
+            first, last = int(match[1]), int(match[2])
+            try:
+                document = read_end_state_document(path)
+            except ValueError as exc:
+                stale.append((path, str(exc)))
+                continue
+            horizon = document.get("t_end")
+            in_design = 0 <= first <= last < len(design)
+            if not in_design or document.get("first") != first or document.get("last") != last:
+                reason = "its range is not in the design"
+            elif document.get("format") != END_STATE_FORMAT:
+                reason = f"is of end-state format {document.get('format')!r}, this bha writes {END_STATE_FORMAT}"
+            elif document.get("lineage") != lineage:
+                reason = "belongs to another design (not only another horizon)"
+                length = self.study.simulation.sub_window_length
+                if document.get("sub_window_length") not in (None, length):
+                    saved, now = distinct(document["sub_window_length"], length)
+                    reason = (f"has sub-windows of {saved} s, the study {now} s "
+                              f"(raise simulation.sub_windows with t_end to continue)")
+                elif document.get("window_start") not in (None, self.window_start()):
+                    saved, now = distinct(document["window_start"], self.window_start())
+                    reason = f"has its window from {saved} s, the study from {now} s"
+            elif document.get("kernel") != code_fingerprint():
+                reason = "was saved by other simulation code"
+            elif not isinstance(horizon, (int, float)):
+                reason = f"names no horizon ({horizon!r})"
+            elif held[first:last + 1].all():
+                if (held_horizon[first:last + 1] == horizon).all():
+                    continue  # the end states of a current part
+                reason = (f"was saved at {horizon:g} s, its part holds its members at "
+                          f"{np.nanmin(held_horizon[first:last + 1]):g} s")
+            elif horizon > t_end and horizon not in self.study.simulation.rate_horizons():
+                reason = f"ends at {horizon} s, after the study's horizon {t_end:g} s"
+            elif horizon >= t_end:
+                reason = "its part is gone"
+            elif taken[first:last + 1].any():
+                reason = "its realizations are held already"
+            else:
+                taken[first:last + 1] = True
+                continuable.append((first, last, path, document))
+                continue
+            stale.append((path, reason))
+        return continuable, stale

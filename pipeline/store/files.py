@@ -25,7 +25,7 @@ import pyarrow.fs as pafs
 import pyarrow.parquet as pq
 
 from .atomic import atomic_path, write_atomic
-from .errors import StoreError, StudyLocked, display_path  # noqa: F401 (re-exported)
+from .errors import StoreError, display_path
 
 #: Metadata key of the provenance document in every Parquet file the project writes.
 METADATA_KEY = b"bha"
@@ -310,6 +310,25 @@ def _reason(exc: BaseException) -> str:
     text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     text = text if len(text) <= 120 else text[:117] + "..."
     return f"truncated or not Parquet: {text}"
+
+
+def written_by_bha(path: Path, kind: str) -> bool:
+    """Whether ``path`` carries the metadata bha writes for a table of ``kind`` (an unreadable or
+    foreign file does not)."""
+    try:
+        return read_metadata(path).get("kind") == kind
+    except Exception:  # any unreadable file is simply not bha's
+        return False
+
+
+def remove_unusable(path: Path) -> None:
+    """Delete a file the caller has proven unusable (the caller says why). Anything that is
+    not a plain file (a folder, say) is never removed: it is refused by name."""
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        what = "is a link" if path.is_symlink() else (file_problem(path) or "is not a file")
+        raise StoreError(path, f"{what}, which bha does not remove",
+                         "remove it (bha removes only files it can prove unusable)")
+    path.unlink(missing_ok=True)
 
 
 def write_text_atomic(path: Path, text: str) -> Path:

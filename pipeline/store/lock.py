@@ -3,7 +3,7 @@
 The lock is a :class:`filelock.FileLock` (an ``flock``) on ``data/<name>/.lock``, which the kernel
 releases when its process dies; the file names the holder (command, pid, host, start time),
 written into it as soon as the lock is taken. A second process asking for the lock is refused
-with :class:`~pipeline.store.files.StudyLocked` naming the holder; a lock file left behind by a
+with :class:`~pipeline.store.errors.StudyLocked` naming the holder; a lock file left behind by a
 process that died still names that process and is taken over with a message. The holder
 removes the file (while it still holds the lock) when it finishes.
 """
@@ -20,7 +20,8 @@ from pathlib import Path
 
 from filelock import FileLock, Timeout
 
-from .files import StoreError, StudyLocked, display_path, file_problem
+from .errors import StoreError, StudyLocked, display_path
+from .files import file_problem
 
 #: Tries to take a free lock whose file the holder before us removed between our opening it and
 #: our locking it (filelock then reports the lock as taken): the file there now is tried again.

@@ -9,6 +9,7 @@ that building a study's design fits in this machine's memory (:func:`check_desig
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -19,38 +20,25 @@ from ..model.params import (
     ConfigError,
     _suggest,
     config_keys,
-    explain_type_error,
+    explain_validation_error,
     read_yaml_mapping,
-    short_repr,
 )
 from .schema import Study, Sweep
 
 
-def _explain(error: dict) -> tuple[str, str]:
-    loc = [str(part) for part in error["loc"]]
-    key = ".".join(loc)
-    if error["type"] == "extra_forbidden":
-        model: Any = Study
-        for part in loc[:-1]:
-            field = model.model_fields.get(part) if hasattr(model, "model_fields") else None
-            if field is None:
-                model = None
-                break
-            annotation = field.annotation
-            model = next((a for a in getattr(annotation, "__args__", (annotation,)) if hasattr(a, "model_fields")), None)
-            if model is None:
-                break
-        candidates = list(model.model_fields) if model is not None else []
-        return key, "unknown key" + _suggest(loc[-1], candidates)
-    typed = explain_type_error(error)
-    if typed:
-        return key, typed
-    message = error["msg"]
-    message = message[len("Value error, "):] if message.startswith("Value error, ") else message
-    rule = message[0].lower() + message[1:]
-    if error["type"] not in ("value_error",) and "input" in error and not isinstance(error["input"], dict):
-        rule += f", got {short_repr(error['input'])}"
-    return key or "<study>", rule
+def _unknown_study_key(loc: list[str]) -> str:
+    """The suggestion for a key the study schema forbids: the fields of the model its path reaches."""
+    model: Any = Study
+    for part in loc[:-1]:
+        field = model.model_fields.get(part) if hasattr(model, "model_fields") else None
+        if field is None:
+            model = None
+            break
+        annotation = field.annotation
+        model = next((a for a in getattr(annotation, "__args__", (annotation,)) if hasattr(a, "model_fields")), None)
+        if model is None:
+            break
+    return _suggest(loc[-1], list(model.model_fields) if model is not None else [])
 
 
 def load_study(path: str | Path) -> Study:
@@ -60,10 +48,11 @@ def load_study(path: str | Path) -> Study:
     try:
         study = Study.model_validate(tree)
     except ValidationError as exc:
-        key, rule = _explain(exc.errors()[0])
+        key, rule = explain_validation_error(exc.errors()[0], _unknown_study_key)
+        key = key or "<study>"
         raise ConfigError(key, rule, source) from None
     try:
-        study.bha_path  # confined to configs/
+        _ = study.bha_path  # the property refuses a BHA file outside configs/
     except ConfigError as exc:
         raise ConfigError(exc.key, exc.rule, source) from None
     keys = set(config_keys())
@@ -205,7 +194,7 @@ def _check_points_physics(study: Study, base, source: str) -> None:
             check(f"audit.cases.{name}", case.medium, case.set, {})
     for candidate, overrides in study.candidate_overrides().items():
         where = f"candidates.designs.{candidate}" if candidate else None
-        for name, case in study.scenarios.cases.items() if where else ():
+        for case in study.scenarios.cases.values() if where else ():
             check(where, case.medium, {**overrides, **case.set}, {})
         if study.envelope is not None:
             envelope = study.envelope
@@ -303,11 +292,6 @@ def _check_time_step(study: Study, base, source: str) -> None:
                           f"1 m/s: use dt <= {largest:.3g} s", source)
 
 
-def study_as_dict(study: Study) -> dict:
-    """The validated study as plain data (for metadata, hashes and the report)."""
-    return study.model_dump(mode="json")
-
-
 # ---- how large the study's design is: the check bha sample and bha trajectory --study make first ----
 #: Peak memory of building a design, bytes per realization: 634 MB peak RSS for 163,864
 #: realizations (the tiny study with sensitivity.n = 16384), of which about 200 MB is the
@@ -328,23 +312,32 @@ def design_size(study) -> tuple[int, int]:
 
 
 def available_memory() -> int | None:
-    """Bytes this machine can give a process now (MemAvailable of /proc/meminfo), or None."""
+    """Bytes this machine can give a process now: psutil's ``available`` (MemAvailable on Linux,
+    free + inactive pages on macOS, the free physical memory on Windows); None where psutil cannot
+    read it (a sandbox or container that hides /proc)."""
+    import psutil  # imported here: only the stages that build a design pay for it
+
     try:
-        for line in open("/proc/meminfo", encoding="ascii"):
-            if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
+        return int(psutil.virtual_memory().available)
+    except (OSError, RuntimeError, psutil.Error):  # an unreadable /proc, or psutil's own failure
+        return None
 
 
-def check_design_memory(study, study_file, available: int | None = None) -> None:
-    """Refuse, before any memory is spent, a design whose building would not fit in memory."""
+def _to_stderr(line: str) -> None:
+    print(line, file=sys.stderr)
+
+
+def check_design_memory(study, study_file, available: int | None = None, log=_to_stderr) -> None:
+    """Refuse, before any memory is spent, a design whose building would not fit in memory
+    (``available``, bytes: what :func:`available_memory` reads unless given). Where the machine's
+    memory cannot be read, ``log`` says so with the design's size, and the design is built."""
     available = available_memory() if available is None else available
-    if available is None:
-        return
     scenarios, sobol = design_size(study)
     need = (scenarios + sobol) * DESIGN_BYTES_PER_REALIZATION + BASE_BYTES
+    if available is None:
+        log(f"bha: warning: the memory available could not be read; the design ({scenarios + sobol:,} "
+            f"realizations, about {need / 2**30:.1f} GiB to build) is built unchecked")
+        return
     if need > available:
         key = "sensitivity.n" if sobol >= scenarios else "scenarios"
         raise ConfigError(key, f"the design has {scenarios + sobol:,} realizations ({scenarios:,} scenario, "

@@ -24,7 +24,6 @@ import zlib
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from ..model.kernel import PHASE_INDEX_GUARD
 

@@ -1,6 +1,7 @@
 """The study schema (``configs/<study>.yaml``): pydantic models of every section, with the rules
-a single section can check itself (types, ranges, distinct items, roles), and the paths a study
-may name. The rules that need the whole study or the BHA file live in :mod:`.load`.
+a single section can check itself (types, ranges, distinct items, roles). The rules that need the
+whole study or the BHA file live in :mod:`.load`; where the paths a study names may lead, in
+:mod:`.paths`; the check of a tls:// scheduler's PEM files, in :mod:`.tls`.
 
 The module is long because the study file is one schema: every section (simulation, scenarios
 and their precision, sweeps, grids, audit, sensitivity, candidates, envelope) is a small model
@@ -33,19 +34,14 @@ from pydantic import (
 from ..model.params import DEFAULT_MAX_STEP, ConfigError, _suggest, short_repr
 from ..reference.paper import ROLES, Role
 from ..reference.quantities import SOBOL_QUANTITIES
-
-
-def project_root() -> Path:
-    """The project a command works in: the current directory (commands, and DVC's stages, run
-    from the repository root). Config paths are resolved against it and confined to it."""
-    return Path.cwd().resolve()
+from .paths import confined_path, project_root
+from .scheduler import check_scheduler, check_tls
 
 #: The group of the audit's scenarios (fixed by the schema's ``audit`` section).
 AUDIT_GROUP = "audit"
 
 #: The group of the envelope's scenarios (one per candidate, weight on bit and lattice speed).
 ENVELOPE_GROUP = "envelope"
-
 
 
 class _Section(BaseModel):
@@ -251,23 +247,10 @@ class Simulation(_Section):
         return int(round(longest / self.sub_window_length))
 
 
-#: The schedulers bha knows by name; anything else must be a dask scheduler address.
-SCHEDULER_WORDS = ("threads", "synchronous")
-SCHEDULER_ADDRESS = re.compile(r"(tcp|tls|ws|wss|inproc|ucx)://\S+")  # fullmatch (a trailing newline fails)
-
-
-def check_scheduler(value: str | None) -> str | None:
-    """A scheduler word or address, or ValueError naming the allowed ones."""
-    if value is None or value in SCHEDULER_WORDS or SCHEDULER_ADDRESS.fullmatch(value):
-        return value
-    raise ValueError(f"must be {' or '.join(repr(w) for w in SCHEDULER_WORDS)} or a dask scheduler address "
-                     f"such as tcp://host:8786, got {short_repr(value)}")
-
-
 class Tls(_Section):
     """The client's TLS files for a ``tls://`` scheduler (PEM paths; outside the project is fine:
-    certificates often live in ~/.dask). Checked where a connection is made (:meth:`check`, by the
-    simulate stage on a tls:// scheduler), not when the study loads: sample, analyze and report
+    certificates often live in ~/.dask). Checked where a connection is made (:func:`.scheduler.check_tls`,
+    by the simulate stage on a tls:// scheduler), not when the study loads: sample, analyze and report
     connect to nothing, and run on a machine without the files."""
 
     ca_file: str
@@ -280,46 +263,6 @@ class Tls(_Section):
         if not value.strip() or "\0" in value:
             raise ValueError(f"must name a file, got {short_repr(value)}")
         return str(Path(value).expanduser())
-
-    def check(self, source: str | None = None) -> None:
-        """Build the SSL context a connection would build, now, and refuse (ConfigError naming the
-        key) a file that is missing, not PEM, or an encrypted private key: OpenSSL would stop at
-        "Enter PEM pass phrase:" on a terminal, and dask's workers cannot be given a passphrase. No
-        prompt is ever shown: the passphrase callback refuses instead. ``source``: the study file, for
-        the message."""
-        import ssl
-
-        for key in ("ca_file", "cert", "key"):
-            value = getattr(self, key)
-            if not Path(value).is_file():
-                raise ConfigError(f"execution.tls.{key}", f"no such file: {short_repr(value)}", source)
-        try:
-            ssl.create_default_context(cafile=self.ca_file)
-        except (ssl.SSLError, OSError, ValueError) as exc:
-            raise ConfigError("execution.tls.ca_file", f"{short_repr(self.ca_file)} is not a PEM certificate "
-                              f"authority ({_ssl_words(exc)})", source) from None
-
-        class _Encrypted(Exception):
-            pass
-
-        def refuse_passphrase():
-            raise _Encrypted
-
-        try:
-            ssl.create_default_context().load_cert_chain(certfile=self.cert, keyfile=self.key,
-                                                         password=refuse_passphrase)
-        except _Encrypted:
-            raise ConfigError("execution.tls.key", f"{short_repr(self.key)} is an encrypted private key (it asks for "
-                              "a passphrase, which a dask client and its workers cannot be given): write it "
-                              "unencrypted, e.g. `openssl pkey -in KEY -out KEY.plain`, readable by you only", source) from None
-        except (ssl.SSLError, OSError, ValueError) as exc:
-            raise ConfigError("execution.tls.key", f"{short_repr(self.cert)} and {short_repr(self.key)} are not a "
-                              f"PEM certificate and its private key ({_ssl_words(exc)})", source) from None
-
-
-def _ssl_words(exc: Exception) -> str:
-    """An ssl error in a few words (its reason, e.g. PEM_LIB, KEY_VALUES_MISMATCH)."""
-    return str(getattr(exc, "reason", None) or exc.__class__.__name__)
 
 
 class Execution(_Section):
@@ -342,7 +285,7 @@ class Execution(_Section):
         """The ``distributed.Security`` of :attr:`tls`, or None."""
         if self.tls is None:
             return None
-        self.tls.check()  # before dask loads them: a missing file or an encrypted key in one line, no prompt
+        check_tls(self.tls)  # before dask loads them: a missing file or an encrypted key in one line, no prompt
         from distributed import Security
 
         return Security(tls_ca_file=self.tls.ca_file, tls_client_cert=self.tls.cert, tls_client_key=self.tls.key,
@@ -380,7 +323,7 @@ class Precision(_Section):
     event's Wilson half-width is at most ``half_width``, and (with ``relative_half_width``) every
     onset rate of ``rate_events`` is known to +-``relative_half_width`` of itself, or until
     ``max_replicates`` are spent. The looks are the fixed schedule batch, 2 batch, ...,
-    max_replicates, so the result is deterministic for a seed (pipeline/analysis/review/paired.py,
+    max_replicates, so the result is deterministic for a seed (pipeline/analysis/review/stopping_rule.py,
     ``precision_stop``; pipeline/analysis/rates/precision.py)."""
 
     half_width: float | None = Field(None, gt=0, lt=0.5)  # of the window probabilities of ``events``
@@ -530,7 +473,8 @@ class RpmRange(_Section):
 
     def points(self) -> list[float]:
         """The lattice low, low + resolution, ..., high (rev/min), rounded to 1e-9 rpm so that
-        40.000000001 prints and compares as 40 (pipeline.analysis.envelope.search.rpm_lattice)."""
+        40.000000001 prints and compares as 40 (far below any speed a rig can hold); the envelope's
+        search (pipeline.analysis.envelope.search) answers to this lattice's spacing."""
         count = int(round((self.high - self.low) / self.resolution))
         return [float(v) for v in np.round(self.low + self.resolution * np.arange(count + 1), 9)]
 
@@ -733,7 +677,17 @@ def _check_role(role: str | None, parameters: tuple[str, ...], allowed: tuple[st
     return role
 
 
-class Sweep(_Section):
+class _Points(_Section):
+    """What a sweep and a grid share: media and laws each named once (the fields themselves are
+    declared by each, in the order of its keys)."""
+
+    @field_validator("media", "laws", check_fields=False)
+    @classmethod
+    def _distinct_items(cls, value, info):
+        return _distinct(value, info.field_name)
+
+
+class Sweep(_Points):
     """One BHA key over a list of values, for each medium and restoring law (a paper study).
 
     ``role`` names the part of the paper the sweep reproduces (:class:`pipeline.reference.paper.Role`):
@@ -748,18 +702,13 @@ class Sweep(_Section):
     replicates: int | None = Field(None, ge=1)  # default scenarios.replicates
     record: int = Field(0, ge=0)  # trajectories kept per point
 
-    @field_validator("media", "laws")
-    @classmethod
-    def _distinct_items(cls, value, info):
-        return _distinct(value, info.field_name)
-
     @model_validator(mode="after")
     def _role_fits(self):
         _check_role(self.role, (self.axis.parameter,), SWEEP_ROLES)
         return self
 
 
-class Grid(_Section):
+class Grid(_Points):
     """Two BHA keys on a grid (the regime map); ``role`` as for a sweep."""
 
     x: Axis
@@ -769,11 +718,6 @@ class Grid(_Section):
     laws: _items(Law, min_length=1) = ("bending",)
     set: dict[str, Any] = Field(default_factory=dict)
     replicates: int | None = Field(None, ge=1)
-
-    @field_validator("media", "laws")
-    @classmethod
-    def _distinct_items(cls, value, info):
-        return _distinct(value, info.field_name)
 
     @model_validator(mode="after")
     def _role_fits(self):
@@ -1110,18 +1054,3 @@ class Study(_Section):
     @property
     def bha_path(self) -> Path:
         return confined_path(self.bha, project_root() / "configs", "bha")
-
-
-def confined_path(text: str, folder: Path, key: str, source: str | None = None) -> Path:
-    """Resolve a path from a config relative to the project root and refuse anything outside
-    ``folder`` (no absolute paths elsewhere, no ``..`` escapes)."""
-    root = project_root()
-    if "\0" in str(text):
-        raise ConfigError(key, f"the path holds a null byte, got {short_repr(text)}", source)
-    path = (root / text).resolve()
-    if folder.resolve() not in path.parents:
-        raise ConfigError(key, f"must name a file inside {folder.resolve().relative_to(root)}/, got {short_repr(text)}",
-                          source)
-    return path
-
-

@@ -2,8 +2,8 @@
 
 1. The 13 rad/s claim read a second time, on the contact whirl speed of the members that enter
    sustained backward whirl: a population built to whirl at -13 rad/s on the wall agrees, one at
-   -3 rad/s disagrees, results without the kernel's new columns read 'not available', and the
-   first reading's row stays what it was.
+   -3 rad/s disagrees, a claims table given no results reads 'not available', and the first
+   reading's row stays what it was.
 2. A crossing the logistic fit puts outside the swept values is 'outside sweep', without a number,
    and every claim on it is 'not testable'; a crossing inside stays 'ok'; a bootstrap bound out of
    all proportion to the sweep is NaN with a note, never a number like 4.5e307.
@@ -15,9 +15,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.analysis.reproduction.claims import CLAIMS, claims_table, sustained_whirl_summary
+from pipeline.analysis.reproduction.claims import CLAIMS, claims_table
 from pipeline.analysis.reproduction.claims import evaluate as evaluate_test
 from pipeline.analysis.reproduction.crossing import BOUND_SPANS, OUTSIDE_SWEEP, crossing, crossings_table
+from pipeline.analysis.reproduction.sustained_whirl import sustained_whirl_summary
 from pipeline.reference.vocabulary import VERDICTS
 from tests.analysis.test_reproduction import members, scenario_table, view_of
 
@@ -28,7 +29,7 @@ def claim(claim_id):
     return next(c for c in CLAIMS if c.claim_id == claim_id)
 
 
-def whirl_population(speed, share=0.4, n=200, seed=0, new_columns=True, frequencies=FREQUENCIES):
+def whirl_population(speed, share=0.4, n=200, seed=0, frequencies=FREQUENCIES):
     """Results and scenario table of the air collision-frequency study (bending law): a share of
     the members enters sustained backward whirl and whirls at ``speed`` +- noise on the wall, the
     others whirl forward (contact whirl speed +3 rad/s or none); every member's mean whirl speed
@@ -41,16 +42,15 @@ def whirl_population(speed, share=0.4, n=200, seed=0, new_columns=True, frequenc
         touched = entered | (rng.random(n) < 0.5)
         columns = {"contacted": touched, "contacted_after_burn_in": touched, "backward_whirl": entered,
                    "mean_whirl_speed": np.where(entered, -2.7 + rng.normal(0, 0.1, n), 4.0)}
-        if new_columns:
-            columns["contact_whirl_speed"] = np.where(entered, speed + rng.normal(0, 0.3, n),
-                                                      np.where(touched, 3.0, np.nan))
-            columns["sustained_backward_whirl_time"] = np.where(entered, rng.uniform(2.0, 20.0, n), np.nan)
+        columns["contact_whirl_speed"] = np.where(entered, speed + rng.normal(0, 0.3, n),
+                                                  np.where(touched, 3.0, np.nan))
+        columns["sustained_backward_whirl_time"] = np.where(entered, rng.uniform(2.0, 20.0, n), np.nan)
         frames.append(members(name, n, **columns))
         rows.append({"scenario": name, "group": "frequency", "medium": "air", "parameter":
                      "excitation.collision_frequency", "value": f})
     failed = members(frames[0]["scenario"].iloc[0], 5, status="non_finite", mean_whirl_speed=np.nan)
-    if new_columns:  # a failed member's numbers must count nowhere
-        failed = failed.assign(contact_whirl_speed=40.0, sustained_backward_whirl_time=1.0)
+    # a failed member's numbers must count nowhere
+    failed = failed.assign(contact_whirl_speed=40.0, sustained_backward_whirl_time=1.0)
     results = pd.concat([*frames, failed], ignore_index=True)
     return results, scenario_table(rows)
 
@@ -103,25 +103,18 @@ def test_one_point_far_from_13_makes_the_claim_disagree():
 def test_the_first_readings_row_is_unchanged_by_the_second():
     results, scenarios = whirl_population(-13.0)
     with_columns = table_of(results, scenarios)
-    old = results.drop(columns=["contact_whirl_speed", "sustained_backward_whirl_time"])
-    without = table_of(old, scenarios)
     no_results = table_of(results, scenarios, with_results=False)
     first = ["backward_whirl_speed" == c for c in with_columns.claim_id]
     others = with_columns.claim_id != "backward_whirl_speed_sustained"
-    for table in (without, no_results):
-        pd.testing.assert_frame_equal(with_columns[others].reset_index(drop=True),
-                                      table[table.claim_id != "backward_whirl_speed_sustained"].reset_index(drop=True))
+    pd.testing.assert_frame_equal(
+        with_columns[others].reset_index(drop=True),
+        no_results[no_results.claim_id != "backward_whirl_speed_sustained"].reset_index(drop=True))
     assert sum(first) == 2
 
 
-@pytest.mark.parametrize("drop", [("contact_whirl_speed", "sustained_backward_whirl_time"),
-                                  ("sustained_backward_whirl_time",), None])
-def test_results_without_the_new_columns_read_not_available(drop):
+def test_a_claims_table_given_no_results_reads_not_available():
     results, scenarios = whirl_population(-13.0)
-    if drop is None:  # no results passed at all
-        table = table_of(results, scenarios, with_results=False)
-    else:
-        table = table_of(results.drop(columns=list(drop)), scenarios)
+    table = table_of(results, scenarios, with_results=False)
     measured, second = verdict(table, "backward_whirl_speed_sustained")
     assert second == "not testable"
     assert measured.startswith("not available")
@@ -155,7 +148,6 @@ def test_sustained_summary_fraction_entry_time_and_speed():
     few = sustained_whirl_summary(results.assign(sustained_backward_whirl_time=[1.0] + [np.nan] * 10), ["A"],
                                   t_end=30.0).iloc[0]
     assert math.isnan(few["sustained_entry_time_q50"]) and few["n_sustained_backward_whirl"] == 1
-    assert sustained_whirl_summary(results.drop(columns="contact_whirl_speed"), ["A"]) is None
 
 
 # ------------------------------------------------------------------------------ crossings outside the sweep

@@ -149,7 +149,7 @@ def test_meets_target_for_sobol(ishigami_design):
     np.testing.assert_allclose(verdict.value, full.ST)
     assert verdict.estimate.tolist() == [f"ST of {p} for y" for p in NAMES]
     assert (verdict.meets_target == (full.ST_conf <= 0.02)).all()
-    for parameter, row in verdict.iterrows():
+    for _, row in verdict.iterrows():
         assert row.statement.startswith("N = 256 base points gives a 95 % bootstrap half-width of ST")
         if not row.meets_target:
             assert row.needed_size == math.ceil(256 * (row.half_width / 0.02) ** 2)

@@ -13,9 +13,9 @@ from pipeline.analysis.envelope.search import (
     BASIS_NO_TRIALS,
     EVALUATED_COLUMNS,
     look_schedule,
-    rpm_lattice,
     search_boundary,
 )
+from tests.helpers import rpm_lattice
 
 TARGET = 0.1
 BATCH = 256
@@ -265,16 +265,16 @@ def test_lattice_values_are_exact():
 
 
 @pytest.mark.parametrize("low, high, resolution, message", [
-    (30.0, 70.0, 0.0, "resolution must be > 0"),
-    (30.0, 70.0, -1.0, "resolution must be > 0"),
-    (70.0, 30.0, 1.0, "low < high"),
-    (30.0, 30.0, 1.0, "low < high"),
+    (30.0, 70.0, 0.0, "greater than 0"),
+    (30.0, 70.0, -1.0, "greater than 0"),
+    (70.0, 30.0, 1.0, "must be smaller than high"),
+    (30.0, 30.0, 1.0, "must be smaller than high"),
     (30.0, math.inf, 1.0, "finite"),
     (math.nan, 70.0, 1.0, "finite"),
     (30.0, 70.0, 0.7, "whole number"),
 ])
 def test_lattice_refuses_bad_windows(low, high, resolution, message):
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ValueError, match=message):  # pydantic's ValidationError is a ValueError
         rpm_lattice(low, high, resolution)
 
 

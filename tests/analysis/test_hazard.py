@@ -2,7 +2,7 @@
 tabulated values and by the simulated coverage of censored first events after a burn-in, the
 hazard table against a brute-force count, the level and power of the stationarity tests (first
 events, and over-dispersed per-member counts), the automatic burn-in on a constructed transient,
-the rate-ratio interval's coverage, the rpm bands of a severity curve, and bad inputs refused."""
+the rate-ratio interval's coverage and its verdict, and bad inputs refused."""
 
 import math
 
@@ -20,13 +20,16 @@ from pipeline.analysis.rates.hazard import (
     hazard_trend_p_value,
     poisson_rate_interval,
     rate_ratio_interval,
-    rate_verdict,
-    safe_intervals,
     segment_hazard,
-    unsafe_bands,
 )
+from pipeline.analysis.intervals import verdict
 
 HOUR = SECONDS_PER_HOUR
+
+
+def rate_verdict(low, high):
+    """What a rate ratio's interval says: the one verdict rule, against a ratio of 1."""
+    return verdict(low, high, null=1.0)
 
 
 def recurrent_first_times(rng, n_members, bounds, hazard, hazard_max):
@@ -333,7 +336,7 @@ def test_auto_burn_in_finds_the_end_of_a_transient():
     for seed in range(100):
         first = recurrent_first_times(np.random.default_rng([41, seed]), n_members, bounds, stepping_down, 4 * lam0)
         end_time = np.full(n_members, bounds[-1])
-        found.append(auto_burn_in(lambda k: hazard_p_value(first, bounds, end_time, k), 12))
+        found.append(auto_burn_in(lambda k, first=first, end_time=end_time: hazard_p_value(first, bounds, end_time, k), 12))
     found = np.array([-1 if k is None else k for k in found])
     assert np.mean(found >= 3) >= 0.9          # at t_c or at most one sub-window before it
     assert np.mean(found <= 6) >= 0.9          # and not far after it
@@ -416,63 +419,6 @@ def test_rate_ratio_edge_cases_and_verdicts():
 
 
 # --------------------------------------------------------------------------------------------
-# Bands of a severity curve
-# --------------------------------------------------------------------------------------------
-
-
-def tight(rate):
-    """A +-5 % interval about each rate."""
-    return 0.95 * rate, 1.05 * rate
-
-
-def test_two_critical_bands_come_back_with_their_ends():
-    rpm = np.arange(30.0, 61.0)
-    rate = np.full(rpm.size, 0.1)
-    rate[(rpm >= 38) & (rpm <= 42)] = 10.0        # a resonance around 40 rpm
-    rate[(rpm >= 54) & (rpm <= 56)] = 10.0        # and one around 55 rpm
-    low, high = tight(rate)
-    low[rpm == 43], high[rpm == 43] = 0.9, 1.2    # straddles the target: uncertain, not safe
-    bands = unsafe_bands(rpm, low, high, target=1.0)
-    assert len(bands) == 2
-    first, second = bands
-    assert (first["low"], first["high"], first["low_bound"], first["high_bound"]) == (38.0, 43.0, 37.0, 44.0)
-    assert not first["certain"] and not first["open_low"] and not first["open_high"]
-    assert (second["low"], second["high"], second["low_bound"], second["high_bound"]) == (54.0, 56.0, 53.0, 57.0)
-    assert second["certain"]
-    safe = safe_intervals(rpm, low, high, target=1.0)
-    assert [(s["low"], s["high"]) for s in safe] == [(30.0, 37.0), (44.0, 53.0), (57.0, 60.0)]
-    assert safe[0]["open_low"] and safe[0]["low_bound"] is None and safe[0]["high_bound"] == 38.0
-    assert safe[-1]["open_high"] and safe[-1]["high_bound"] is None
-
-
-def test_a_band_at_the_lattice_edge_is_open_and_a_monotone_curve_gives_one_band():
-    rpm = np.arange(30.0, 61.0)
-    rate = np.where(rpm <= 32, 5.0, 0.1)
-    (band,) = unsafe_bands(rpm, *tight(rate), target=1.0)
-    assert band["open_low"] and band["low_bound"] is None and band["low"] == 30.0
-    assert band["high"] == 32.0 and band["high_bound"] == 33.0 and not band["open_high"]
-    rising = 0.1 * np.exp((rpm - 30.0) / 5.0)      # crosses 1.0 per hour between 41 and 42 rpm
-    (band,) = unsafe_bands(rpm, *tight(rising), target=1.0)
-    low, high = tight(rising)
-    first_not_safe = rpm[high > 1.0][0]
-    assert band["low"] == first_not_safe and band["low_bound"] == first_not_safe - 1.0
-    assert band["high"] == 60.0 and band["open_high"] and band["high_bound"] is None
-    # a rate exactly at the target is safe; every point safe: no band at all
-    assert unsafe_bands(rpm, np.zeros(rpm.size), np.ones(rpm.size), target=1.0) == []
-
-
-def test_bands_and_safe_intervals_partition_the_lattice():
-    rng = np.random.default_rng(61)
-    rpm = np.sort(rng.uniform(20.0, 80.0, size=50))
-    centre = rng.lognormal(0.0, 1.0, size=50)
-    low, high = centre * 0.7, centre * 1.4
-    high[rng.uniform(size=50) < 0.1] = np.nan       # an unknown bound: not safe
-    runs = unsafe_bands(rpm, low, high, 1.0) + safe_intervals(rpm, low, high, 1.0)
-    covered = sorted(x for run in runs for x in rpm[(rpm >= run["low"]) & (rpm <= run["high"])])
-    np.testing.assert_array_equal(covered, rpm)
-
-
-# --------------------------------------------------------------------------------------------
 # Bad inputs
 # --------------------------------------------------------------------------------------------
 
@@ -500,7 +446,6 @@ def test_bands_and_safe_intervals_partition_the_lattice():
     (lambda: segment_hazard(np.zeros((2, 2)), [0.0, 1.0, 2.0], [2.0, 2.0], 2), "start"),
     (lambda: hazard_trend_p_value([1, 2], [1.0, -1.0]), "exposure"),
     (lambda: count_trend_p_value(np.ones((1, 4))), "per_member"),
-    (lambda: unsafe_bands([1.0, 0.5], [0.0, 0.0], [1.0, 1.0], 1.0), "rpm"),
 ])
 def test_bad_inputs_are_refused_naming_the_argument(call, name):
     with pytest.raises(ValueError, match=name):

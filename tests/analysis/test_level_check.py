@@ -39,9 +39,9 @@ def _runs(limit_state):
     for seed in SEEDS:
         result = subset_simulation(limit_state, 2, samples_per_level=1000, p0=0.1, seed=seed)
         levels = result.levels
-        check = check_levels([l.threshold for l in levels],
-                             np.cumprod([l.conditional_probability for l in levels]),
-                             [l.delta for l in levels], plain)
+        check = check_levels([level.threshold for level in levels],
+                             np.cumprod([level.conditional_probability for level in levels]),
+                             [level.delta for level in levels], plain)
         out.append((result, check, check_summary(check)))
     return out
 
@@ -62,7 +62,7 @@ def test_the_check_flags_the_two_mode_estimates_that_miss_and_no_other():
 
 
 def test_on_one_mode_nothing_is_flagged():
-    for result, check, (checked, disagreeing, note) in _runs(one_mode):
+    for _result, _check, (checked, disagreeing, note) in _runs(one_mode):
         assert checked >= 2 and disagreeing == 0, note
 
 

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from scipy.stats import binomtest
 
-from pipeline.analysis.envelope.search import rpm_lattice
+from tests.helpers import rpm_lattice
 from pipeline.analysis.envelope.rate_curve import PROBABILITY, curve_columns, probability_row, search_curve
 
 TARGET = 0.1

@@ -12,7 +12,7 @@ without that rule 70 of 100 seeds missed): the last test fails if the rule is we
 
 import pytest
 
-from benchmarks.rate_power import outcomes
+from benchmarks.rate_power import ONSETS, outcomes, settle_outcomes
 
 SEEDS = 100
 #: Most outcomes out of 100 seeds that a 5 % rate gives with probability 99 %:
@@ -49,7 +49,6 @@ def test_a_hazard_rising_for_ten_minutes_reads_not_stationary_or_covers_the_late
 
 
 # ---- the settled rule of the rate members, on the ramps of an edge ------------------------------
-from benchmarks.rate_power import ONSETS, SETTLE_HAZARDS, settle_outcomes  # noqa: E402
 
 #: The share of seeds the settled rule's interval must cover the settled rate in, per ramp.
 COVERS_AT_LEAST = 90

@@ -16,7 +16,7 @@ from pydantic import ValidationError
 from scipy.stats import chi2
 
 from benchmarks.rate_power import first_matrix
-from pipeline.analysis.review.paired import precision_looks
+from pipeline.analysis.review.stopping_rule import precision_looks
 from pipeline.analysis.rates.precision import relative_half_width, settled_precision
 from pipeline.analysis.rates.settled import settled_rate
 from pipeline.study.schema import Precision

@@ -356,7 +356,9 @@ def test_timestep_audit_tolerance_is_the_larger_of_002_and_half_width():
                                         audit_row("w", "bending", 1e-4, 0.30, 0.5, 0.04, 0.5, 4.0)]))
     narrow = timestep_audit(pd.DataFrame([audit_row("n", "bending", 2e-4, 0.33, 0.5, 0.04, 0.5, 4.0, half_width=0.01),
                                           audit_row("n", "bending", 1e-4, 0.30, 0.5, 0.04, 0.5, 4.0, half_width=0.01)]))
-    pick = lambda a: a[(a.dt == 2e-4) & (a.quantity == "p_contact_after_burn_in")]["converged"].item()
+    def pick(audit):
+        return audit[(audit.dt == 2e-4) & (audit.quantity == "p_contact_after_burn_in")]["converged"].item()
+
     assert pick(wide) and not pick(narrow)
 
 

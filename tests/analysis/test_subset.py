@@ -65,11 +65,13 @@ def test_nonlinear_limit_states_with_known_answer(case):
     if case == "sphere":  # g = r - |z|: P = P(|Z|^2 >= r^2) = chi2.sf(r^2, d)
         dimension = 10
         r = math.sqrt(chi2.isf(p, dimension))
-        limit_state = lambda z: r - np.linalg.norm(z, axis=1)  # noqa: E731
+        def limit_state(z):
+            return r - np.linalg.norm(z, axis=1)
     else:  # a series system of two orthogonal linear modes: P = 1 - (1 - Phi(-beta))^2
         dimension = 20
         beta = -norm.ppf(1.0 - math.sqrt(1.0 - p))
-        limit_state = lambda z: beta - np.maximum(z[:, 0], z[:, 1])  # noqa: E731
+        def limit_state(z):
+            return beta - np.maximum(z[:, 0], z[:, 1])
     results = runs(limit_state, dimension, seeds=SEEDS // 2)
     mean, se, empirical_cov, reported_cov, coverage = spread(results, p)
     print(f"\n{case}: mean / exact = {mean / p:.4f} (z = {(mean - p) / se:+.2f}), c.o.v. empirical "

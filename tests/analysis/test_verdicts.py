@@ -112,7 +112,7 @@ def test_nested_overrides_are_the_same_study_as_dotted_ones(tmp_path, monkeypatc
     assert nested.candidate_overrides() == dotted.candidate_overrides() == {
         "paper-bha": {}, "stabilizer-310": {"stabilizer.diameter": 0.310}}
     assert nested.scenarios.cases["fast"].set == {"operation.rpm": 55.0}
-    assert StudyStore(nested, nested_path).study_hash() == StudyStore(dotted, dotted_path).study_hash()
+    assert StudyStore(nested, nested_path).design.study_hash() == StudyStore(dotted, dotted_path).design.study_hash()
 
 
 @pytest.mark.parametrize("overrides, needle", [

@@ -79,10 +79,10 @@ def run_study(tmp_path_factory, key: str, base: str, edit: Callable[[dict], Any]
         # the report's inputs, read back as pipeline/stages/report.py reads them
         study = load_study(study_file)
         store = StudyStore(study, study_file)
-        design, meta = store.read_design()
-        results = store.read_results(design, meta["design_hash"], results_plan(study, design))
-        tables, _ = store.read_analysis(meta["design_hash"], results.digest)
-        trajectories = store.read_trajectories(results.parts)
+        design, meta = store.design.read()
+        results = store.results.read(design, meta["design_hash"], results_plan(study, design))
+        tables, _ = store.analysis.read(meta["design_hash"], results.digest)
+        trajectories = store.results.read_trajectories(results.parts)
         info = study.model_dump(mode="json")
     text = (root / "reports" / f"{key}.html").read_text(encoding="utf-8")
     return Rendered(key, root, study_file, config, info, text, seen["drawn"], seen["open_figures"], tables,

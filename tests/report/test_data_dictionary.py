@@ -62,4 +62,4 @@ def test_a_notebook_question_is_one_line(review_report):
     whirled = pd.read_parquet(review_report.root / "data" / review_report.name / "results",
                               filters=[("backward_whirl", "==", True)], columns=["realization", "scenario"])
     results = review_report.results
-    assert sorted(whirled["realization"]) == sorted(results.loc[results["backward_whirl"] == True, "realization"])  # noqa: E712
+    assert sorted(whirled["realization"]) == sorted(results.loc[results["backward_whirl"].astype(bool), "realization"])

@@ -188,6 +188,11 @@ def test_the_worst_member_replays_bit_for_bit(review_report, report_copy, capsys
     (["--realization", "0", "--set", "operation.rpm=50"], "cannot change a replayed member"),
     (["--realization", "0", "--seed", "3"], "cannot change a replayed member"),
     (["--realization", "0", "--medium", "mud"], "cannot change a replayed member"),
+    # the flags whose value is 0 or their default were let through, and the stepping flags ignored
+    (["--realization", "0", "--seed", "0"], "--seed cannot change a replayed member"),
+    (["--realization", "0", "--stepping", "fixed"], "--stepping cannot change a replayed member"),
+    (["--realization", "0", "--stepping", "adaptive"], "--stepping cannot change a replayed member"),
+    (["--realization", "0", "--max-step", "1e-3"], "--max-step cannot change a replayed member"),
 ])
 def test_a_bad_replay_is_refused_by_name(review_report, report_copy, capsys, extra, needle):
     report_copy(review_report)

@@ -17,7 +17,8 @@ import matplotlib.pyplot as plt
 import pandas as pd
 import pytest
 
-from pipeline.report.cells import format_probability, num
+from pipeline.reference.vocabulary import format_probability
+from pipeline.report.cells import num
 from pipeline.report.render import render_report
 from pipeline.report.reproduction_sections import REPRODUCTION_TABLES
 from pipeline.report.study_sections import (
@@ -528,6 +529,24 @@ def test_the_page_is_the_same_drawn_in_parallel_or_alone_and_run_after_run(tiny_
     assert _without_run_stamp(alone) == _without_run_stamp(tiny_report.text)
 
 
+@pytest.mark.slow  # a report stage in a process of its own (about 15 s)
+def test_a_matplotlibrc_in_the_project_changes_no_figure(tiny_report, report_copy):
+    """matplotlib reads a ``matplotlibrc`` in the current folder when it is imported; one that sets
+    another font, thick lines and SVG text as paths leaves the page as it was (it changed every
+    figure before figures were made and drawn under matplotlib's own defaults)."""
+    import subprocess
+    import sys
+
+    project = report_copy(tiny_report)
+    (project / "matplotlibrc").write_text("font.sans-serif: Liberation Sans, DejaVu Sans\nlines.linewidth: 4\n"
+                                          "svg.fonttype: path\naxes.facecolor: black\n")
+    done = subprocess.run([sys.executable, "-m", "pipeline", "report", "--study", "configs/study-tiny.yaml"],
+                          cwd=project, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    page = (project / "reports" / f"{tiny_report.name}.html").read_text(encoding="utf-8")
+    assert _without_run_stamp(page) == _without_run_stamp(tiny_report.text)
+
+
 @pytest.mark.slow  # a forked figure process interrupted or killed, then a report stage again
 @pytest.mark.parametrize("how", ["interrupted", "killed"])
 def test_a_report_stopped_while_its_figures_draw_keeps_the_last_page(tiny_report, report_copy, monkeypatch, capsys,
@@ -569,6 +588,55 @@ def test_a_report_stopped_while_its_figures_draw_keeps_the_last_page(tiny_report
     assert run_stage("report", study_file) == 0
     again = report_path.read_text(encoding="utf-8")
     assert _without_run_stamp(again) == _without_run_stamp(tiny_report.text)
+
+
+def _schematic():
+    """The BHA schematic of the design review (an annotated, constrained layout in seaborn's
+    style): its arrows start at its texts' edges, so it moves with the font its text is set in."""
+    from pipeline.report.decision_sections import bha_schematic
+
+    return bha_schematic(pd.DataFrame([{"borehole.diameter": 0.2159, "stabilizer.diameter": 0.2127,
+                                        "collar.outer_diameter": 0.1334, "collar.inner_diameter": 0.0714,
+                                        "collar.length": 12.0}]))
+
+
+def _titled_line():
+    """A figure made outside any style of the report (as the trajectory figure is)."""
+    fig, ax = plt.subplots(figsize=(3, 2))
+    ax.plot([0, 1, 2], [0, 1, 0], label="r(t)")
+    ax.set_title("c\u2080 = 41.3 mm")
+    ax.legend()
+    return fig
+
+
+@pytest.mark.parametrize("cores", [1, 2], ids=["alone", "forked"])
+def test_a_figure_is_the_same_whatever_the_global_rcparams_hold(monkeypatch, cores):
+    """A report's figure is made and drawn under matplotlib's own defaults: a theme a caller set,
+    another font list, thicker lines, coarser path simplification, or the state two threads'
+    styles left behind (which once turned every later report of a test process to seaborn's
+    fonts) change no byte of it, drawn in this process or in forked ones."""
+    import seaborn as sns
+
+    from pipeline.execution import forking
+    from pipeline.report import cells
+
+    def draw_all() -> list[str]:
+        with cells.drawing_in_parallel():
+            figures = [cells.embed_figure(_schematic, "s", "s"), cells.embed_figure(_titled_line, "l", "l"),
+                       cells.embed_figure(_titled_line, "l", "l", fmt="png")]
+        return [f["uri"] for f in figures]
+
+    monkeypatch.setattr(forking, "cores", lambda: cores)
+    with matplotlib.rc_context():
+        matplotlib.rcdefaults()
+        reference = draw_all()
+    with matplotlib.rc_context():
+        sns.set_theme(style="darkgrid", font_scale=1.4)
+        matplotlib.rcParams.update({"font.sans-serif": ["Liberation Sans", "DejaVu Sans"], "lines.linewidth": 4.0,
+                                    "path.simplify_threshold": 1.0, "figure.dpi": 50, "savefig.facecolor": "red"})
+        changed = draw_all()
+    assert changed == reference
+    assert plt.get_fignums() == []
 
 
 class _RefusesToDraw(matplotlib.artist.Artist):

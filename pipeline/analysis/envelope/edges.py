@@ -42,6 +42,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from ..intervals import check_confidence
+
 RISING, FALLING = "rising", "falling"
 
 #: Largest |slope| of the log-rate the fit explores, per rpm: e^20 between two speeds 1 rpm apart
@@ -187,8 +189,7 @@ def fit_edge(rpm, events, exposure_hours, target: float, side: str = RISING,
     rpm, events, exposure, target = _inputs(rpm, events, exposure_hours, target)
     if side not in (RISING, FALLING):
         raise ValueError(f"side must be {RISING!r} or {FALLING!r}, got {side!r}")
-    if not 0.0 < float(confidence) < 1.0:
-        raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
+    confidence = check_confidence(confidence)
     fit = _fit(rpm, events, exposure, target, side, confidence)
     if len(rpm) >= 3 and fit.lack_of_fit_p < LACK_OF_FIT_ALPHA:
         pair = _pair_beside(rpm, events / exposure, target, side, fit.edge_rpm)

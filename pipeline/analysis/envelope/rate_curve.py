@@ -19,7 +19,7 @@ looked at after ``batch``, ``2 batch``, ... replicates
   the bands (its interval straddles the target).
 
 The result, per candidate and weight on bit, is the safe rpm intervals and the unsafe bands
-(possibly several, :func:`pipeline.analysis.rates.hazard.unsafe_bands`), each with the lattice speeds
+(possibly several, :func:`pipeline.analysis.rates.bands.unsafe_bands`), each with the lattice speeds
 that bound it. Replay contract as in :mod:`.envelope_search`: the caller passes every held
 member of every speed, in replicate order, and gets back the next requests or the answer; a
 decision reads only a fixed prefix, so it never changes when more members arrive.
@@ -34,7 +34,7 @@ from typing import Callable, Mapping, Sequence
 import pandas as pd
 
 from .search import BASIS_ESTIMATE, BASIS_INTERVAL, SAFE, UNSAFE, look_schedule
-from ..rates.hazard import safe_intervals, unsafe_bands
+from ..rates.bands import safe_intervals, unsafe_bands
 from ..probabilities import wilson_interval
 
 NOT_STATIONARY = "not stationary"
@@ -125,7 +125,7 @@ class CurvePoint:
 class RateCurve:
     """The curve (of rates or, by ``measure``, probabilities) after one replay: ``requests``
     (speed -> replicates it must have next) until ``done``; then the points, the unsafe ``bands`` and the ``safe`` intervals (dicts of
-    :func:`pipeline.analysis.rates.hazard.unsafe_bands`), and the realizations the decisions used."""
+    :func:`pipeline.analysis.rates.bands.unsafe_bands`), and the realizations the decisions used."""
 
     done: bool
     requests: dict[float, int]

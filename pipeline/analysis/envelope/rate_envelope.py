@@ -37,7 +37,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..rates.settled import GIVE_UP, LONGER_HORIZON, MORE_MEMBERS, SettledRate, longest_view, next_step
+from ..rates.settled import LONGER_HORIZON, MORE_MEMBERS, SettledRate, longest_view, next_step
 from .edges import FALLING, RISING, EdgeFit, fit_edge
 from .search import look_schedule
 

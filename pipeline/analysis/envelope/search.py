@@ -17,7 +17,8 @@ decision already taken never changes when more outcomes arrive later.
 Assumption: P(event) is non-decreasing in rpm over the window; ``check_first_depth`` checks it
 on one look at every speed before bisecting, and the pipeline always does (bands of critical
 speed break it: :mod:`pipeline.analysis.envelope.rate_curve` is the envelope that assumes nothing, and the
-pipeline's default). The resolution of the answer is the lattice spacing (:func:`rpm_lattice`). Pure functions; no randomness here (the caller's
+pipeline's default). The resolution of the answer is the lattice spacing (the study's
+:meth:`pipeline.study.schema.RpmRange.points`). Pure functions; no randomness here (the caller's
 simulator draws the outcomes).
 
 Caveat (repeated looks): a point is tested at every look until one is decisive, so with the
@@ -43,22 +44,13 @@ from typing import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from ..intervals import check_confidence
 from ..probabilities import wilson_interval
-
-#: Decimals the lattice speeds are rounded to (1e-9 rev/min): removes the binary residue of
-#: ``low + i * resolution`` (40.000000001) while far below any speed a rig can hold.
-LATTICE_DECIMALS = 9
 
 #: After the bisection, how many lattice speeds the search walks below the limit (and above the
 #: first unsafe speed) to find one classified by its interval: bounds the extra cost where P stays
 #: near the target over several speeds, where no number of replicates decides a point anyway.
 BRACKET_STEPS = 4
-
-#: The finest lattice spacing accepted (rev/min): well above the rounding of the lattice speeds.
-MIN_RESOLUTION = 1e-6
-
-#: Relative tolerance when checking that (high - low) is a whole number of resolutions.
-SPAN_TOLERANCE = 1e-9
 
 
 SAFE = "safe"
@@ -79,45 +71,6 @@ EVALUATED_COLUMNS = ["rpm", "replicates", "trials", "successes", "p_hat", "low",
 #: The Wilson bounds of a look (kept once per distinct counts by wilson_interval: the replay
 #: recomputes the same looks on every call).
 _wilson = wilson_interval
-
-
-def rpm_lattice(low: float, high: float, resolution: float) -> np.ndarray:
-    """The candidate rotation speeds ``low, low + resolution, ..., high``.
-
-    Parameters
-    ----------
-    low, high : the window's lowest and highest speed, rev/min, finite, ``low < high``.
-    resolution : the lattice spacing, rev/min, ``>= MIN_RESOLUTION``; ``high - low`` must be a
-        whole number of resolutions. It is the resolution of the search's answer.
-
-    Returns
-    -------
-    float64 array of the speeds (rev/min), increasing, rounded to :data:`LATTICE_DECIMALS`
-    decimals so that e.g. ``rpm_lattice(40, 41, 0.1)[3] == 40.3``.
-
-    Raises
-    ------
-    ValueError
-        On a non-finite argument, ``resolution < MIN_RESOLUTION`` (zero and negative included),
-        ``low >= high`` or a span that is not a multiple of the resolution.
-    """
-    low, high, resolution = float(low), float(high), float(resolution)
-    if not all(math.isfinite(v) for v in (low, high, resolution)):
-        raise ValueError(f"rpm_lattice needs finite low, high, resolution; got {low}, {high}, {resolution}")
-    if resolution <= 0.0:
-        raise ValueError(f"resolution must be > 0 rev/min, got {resolution}")
-    if resolution < MIN_RESOLUTION:
-        raise ValueError(f"resolution must be >= {MIN_RESOLUTION} rev/min, got {resolution}")
-    if low >= high:
-        raise ValueError(f"need low < high, got low={low}, high={high} rev/min")
-    steps = (high - low) / resolution
-    whole = round(steps)
-    if abs(steps - whole) > SPAN_TOLERANCE * max(1.0, steps):
-        raise ValueError(f"high - low = {high - low} rev/min is not a whole number of resolutions "
-                         f"({resolution} rev/min)")
-    speeds = np.round(low + np.arange(whole + 1, dtype=np.float64) * resolution, LATTICE_DECIMALS)
-    speeds[-1] = round(high, LATTICE_DECIMALS)
-    return speeds
 
 
 def look_schedule(batch: int, max_replicates: int) -> tuple[int, ...]:
@@ -342,8 +295,8 @@ def search_boundary(
 
     Parameters
     ----------
-    lattice : the candidate speeds (rev/min), strictly increasing, at least two (see
-        :func:`rpm_lattice`).
+    lattice : the candidate speeds (rev/min), strictly increasing, at least two (the study's
+        :meth:`pipeline.study.schema.RpmRange.points`).
     outcomes : speed (rev/min, exactly a lattice value) -> 1-D array of 0/1/NaN outcomes in
         replicate order, all simulated so far at that speed; missing speeds have none. Outcomes
         beyond what the decisions read, and speeds never probed, are ignored.
@@ -371,8 +324,7 @@ def search_boundary(
     target, confidence = float(target), float(confidence)
     if not 0.0 < target < 1.0:
         raise ValueError(f"target must lie in (0, 1) (a probability), got {target}")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
+    confidence = check_confidence(confidence)
     looks = look_schedule(batch, max_replicates)
     look_confidence = 1.0 - (1.0 - confidence) / len(looks) if adjust_for_looks else confidence
     data = _check_outcomes(outcomes, speeds)

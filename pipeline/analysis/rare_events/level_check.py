@@ -87,7 +87,7 @@ def check_levels(thresholds, probabilities, deltas, plain_margins, confidence: f
 def check_summary(check: pd.DataFrame) -> tuple[int, int, str]:
     """(levels checked, levels that disagree, a note in words)."""
     checked = check[check["checkable"]]
-    disagree = checked[checked["agrees"] == False]  # noqa: E712 (None is not checked)
+    disagree = checked[checked["agrees"].eq(False)]  # None (not checked) is not a disagreement
     if checked.empty:
         return 0, 0, f"no level has {MIN_PLAIN_EVENTS} plain members below its threshold: nothing to check against"
     if disagree.empty:

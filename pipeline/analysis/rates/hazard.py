@@ -18,16 +18,17 @@ which it was observed (``end_time``: T, or its failure time, where it is censore
 - :func:`auto_burn_in`: the earliest boundary after which a check passes with enough sub-windows
   left.
 - :func:`exposure_probability`: P(event within an exposure of H hours) = 1 - exp(-rate H).
-- :func:`rate_ratio_interval`, :func:`rate_verdict`: ratio of two rates with the exact conditional
-  (binomial) interval, and what it says.
-- :func:`unsafe_bands`, :func:`safe_intervals`: the rpm bands where a severity curve (rate per hour
-  against rpm, with intervals) is not known to stay at or below a target, and their complement.
+- :func:`rate_ratio_interval`: ratio of two rates with the exact conditional (binomial) interval;
+  what it says is :func:`pipeline.analysis.intervals.verdict` against 1.
+
+The rpm bands of a severity curve built from these rates are :mod:`pipeline.analysis.rates.bands`'.
 
 Pure functions of numpy arrays: nothing is read or written, and nothing here draws a random number
 (the tests draw theirs from ``numpy.random.default_rng(seed)`` with explicit seeds). Distributions,
-the Clopper-Pearson interval and the G test come from scipy. The module is long because the rate,
-its burn-in test and the comparisons share one validation of counts, exposures and confidence
-levels, and each function states which variant of its method it implements and why.
+the Clopper-Pearson interval and the G test come from scipy; the check of a confidence level is
+:func:`pipeline.analysis.intervals.check_confidence`. The module is long because the rate, its
+burn-in test and the comparisons share one validation of counts and exposures, and each function
+states which variant of its method it implements and why.
 
 One caution on ``segment_first``: the kernel records the first *state* in the event in each
 sub-window, so a member already in contact (or in backward whirl) at b has its first event at
@@ -60,6 +61,8 @@ from typing import Callable
 import numpy as np
 from scipy import optimize, special, stats
 
+from ..intervals import check_confidence, scalar
+
 #: Seconds in an hour: exposures are member-seconds (the kernel's unit), rates are reported per hour.
 SECONDS_PER_HOUR = 3600.0
 
@@ -87,26 +90,9 @@ _CLOPPER_PEARSON_CACHE_SIZE = 1 << 16
 # --------------------------------------------------------------------------------------------
 
 
-def _scalar(value):
-    """A 0-d numpy array as its Python scalar; anything else unchanged."""
-    if isinstance(value, np.ndarray) and value.ndim == 0:
-        return value.item()
-    return value
-
-
-def _check_confidence(confidence) -> float:
-    confidence = _scalar(confidence)
-    if isinstance(confidence, (bool, np.bool_)) or not isinstance(confidence, numbers.Real):
-        raise ValueError(f"confidence must be a number in (0, 1), got {confidence!r}")
-    confidence = float(confidence)
-    if not 0.0 < confidence < 1.0:  # also refuses NaN
-        raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
-    return confidence
-
-
 def _check_events(events, name: str) -> int:
     """``events`` as an int >= 0; an integer-valued float (a sum of a float array) is accepted."""
-    events = _scalar(events)
+    events = scalar(events)
     if isinstance(events, (bool, np.bool_)):
         raise ValueError(f"{name} must be a whole number of events >= 0, got {events!r}")
     if isinstance(events, numbers.Integral):
@@ -122,7 +108,7 @@ def _check_events(events, name: str) -> int:
 
 def _check_exposure(exposure, name: str) -> float:
     """``exposure`` as a finite float > 0 (member-time at risk, in the caller's unit)."""
-    exposure = _scalar(exposure)
+    exposure = scalar(exposure)
     if isinstance(exposure, (bool, np.bool_)) or not isinstance(exposure, numbers.Real):
         raise ValueError(f"{name} must be a finite number > 0 (time at risk), got {exposure!r}")
     exposure = float(exposure)
@@ -132,7 +118,7 @@ def _check_exposure(exposure, name: str) -> float:
 
 
 def _check_start(start, n_windows: int) -> int:
-    start = _scalar(start)
+    start = scalar(start)
     if isinstance(start, (bool, np.bool_)) or not isinstance(start, numbers.Integral):
         raise ValueError(f"start must be an integer sub-window index, got {start!r}")
     start = int(start)
@@ -201,7 +187,7 @@ def poisson_rate_interval(events: int, exposure: float, confidence: float = 0.95
     """
     events = _check_events(events, "events")
     exposure = _check_exposure(exposure, "exposure")
-    confidence = _check_confidence(confidence)
+    confidence = check_confidence(confidence)
     tail = (1.0 - confidence) / 2.0
     low = 0.0 if events == 0 else float(stats.chi2.ppf(tail, 2 * events)) / (2.0 * exposure)
     high = float(stats.chi2.ppf(1.0 - tail, 2 * events + 2)) / (2.0 * exposure)
@@ -266,7 +252,7 @@ class HazardTable:
     def rate_per_hour(self, confidence: float = 0.95) -> tuple[float, float, float]:
         """(rate, low, high): first-event hazard per hour after b with its Garwood interval
         (:func:`poisson_rate_interval`); all NaN when no member-time is at risk."""
-        confidence = _check_confidence(confidence)
+        confidence = check_confidence(confidence)
         hours = self.total_exposure / SECONDS_PER_HOUR
         if not hours > 0.0:
             return math.nan, math.nan, math.nan
@@ -696,7 +682,7 @@ def rate_ratio_interval(events_a, exposure_a, events_b, exposure_b,
     exposure_a = _check_exposure(exposure_a, "exposure_a")
     events_b = _check_events(events_b, "events_b")
     exposure_b = _check_exposure(exposure_b, "exposure_b")
-    confidence = _check_confidence(confidence)
+    confidence = check_confidence(confidence)
     total = events_a + events_b
     if total == 0:
         return math.nan, 0.0, math.inf
@@ -716,126 +702,3 @@ def _clopper_pearson(successes: int, trials: int, confidence: float) -> tuple[fl
     """Exact (Clopper-Pearson) interval (low, high) of ``successes`` in ``trials`` >= 1, from scipy."""
     ci = stats.binomtest(successes, trials).proportion_ci(confidence_level=confidence, method="exact")
     return float(ci.low), float(ci.high)
-
-
-def rate_verdict(low: float, high: float) -> str:
-    """What an interval for a rate ratio (candidate over baseline) says about the candidate.
-
-    Returns
-    -------
-    str
-        ``"safer"`` when the whole interval lies below 1, ``"riskier"`` when it lies above 1,
-        ``"indistinguishable"`` when it contains 1 (a bound equal to 1 counts as containing it),
-        ``"unknown"`` when a bound is NaN.
-
-    Raises
-    ------
-    ValueError
-        ``low > high``.
-    """
-    low, high = float(low), float(high)
-    if math.isnan(low) or math.isnan(high):
-        return "unknown"
-    if low > high:
-        raise ValueError(f"low must not exceed high, got ({low}, {high})")
-    if high < 1.0:
-        return "safer"
-    if low > 1.0:
-        return "riskier"
-    return "indistinguishable"
-
-
-# --------------------------------------------------------------------------------------------
-# Bands of a severity curve
-# --------------------------------------------------------------------------------------------
-
-
-def _severity_points(rpm, ci_low, ci_high, target) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(rpm, safe, unsafe) after validation: safe where ci_high <= target, unsafe where ci_low > target."""
-    rpm = np.asarray(rpm, dtype=float)
-    ci_low = np.asarray(ci_low, dtype=float)
-    ci_high = np.asarray(ci_high, dtype=float)
-    if rpm.ndim != 1 or rpm.size == 0 or ci_low.shape != rpm.shape or ci_high.shape != rpm.shape:
-        raise ValueError(f"rpm, ci_low and ci_high must be 1-D of one non-zero length, got shapes "
-                         f"{rpm.shape}, {ci_low.shape} and {ci_high.shape}")
-    if not np.isfinite(rpm).all() or not (np.diff(rpm) > 0).all():
-        raise ValueError("rpm must be finite and strictly increasing (a sorted lattice)")
-    target = float(target)
-    if not (math.isfinite(target) and target >= 0.0):
-        raise ValueError(f"target must be a finite rate >= 0, got {target}")
-    if (ci_low > ci_high).any():  # NaN compares False: an unknown bound is allowed (and not safe)
-        raise ValueError("ci_low must not exceed ci_high at any rpm")
-    # a rate at the target is acceptable, so safe needs only ci_high <= target; a NaN bound makes
-    # the point neither safe nor unsafe (uncertain)
-    return rpm, ci_high <= target, ci_low > target
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Maximal runs of True in ``mask`` as (first index, last index) pairs."""
-    padded = np.concatenate(([False], mask, [False])).astype(np.int8)
-    change = np.flatnonzero(np.diff(padded))
-    return [(int(first), int(last) - 1) for first, last in zip(change[0::2], change[1::2])]
-
-
-def _bands(rpm: np.ndarray, mask: np.ndarray, certain: np.ndarray) -> list[dict]:
-    bands = []
-    for first, last in _runs(mask):
-        bands.append(dict(
-            low=float(rpm[first]), high=float(rpm[last]),
-            low_bound=float(rpm[first - 1]) if first > 0 else None,
-            high_bound=float(rpm[last + 1]) if last < rpm.size - 1 else None,
-            open_low=first == 0, open_high=last == rpm.size - 1,
-            certain=bool(certain[first:last + 1].all())))
-    return bands
-
-
-def unsafe_bands(rpm, ci_low, ci_high, target: float) -> list[dict]:
-    """rpm bands where a severity curve is not known to stay at or below ``target``.
-
-    Each lattice point is *safe* when its interval's upper bound is at or below the target
-    (``ci_high <= target``), *unsafe* when its lower bound is above it (``ci_low > target``), and
-    *uncertain* otherwise (the interval straddles the target, or a bound is NaN). A band is a
-    maximal run of points that are not safe. No monotonicity is assumed: a curve may have any
-    number of bands (a resonance gives one around each critical speed).
-
-    Parameters
-    ----------
-    rpm : array_like of float, shape (p,)
-        The lattice of rotary speeds, strictly increasing.
-    ci_low, ci_high : array_like of float, shape (p,)
-        Interval of the rate (per hour) at each rpm.
-    target : float
-        Largest acceptable rate per hour, >= 0.
-
-    Returns
-    -------
-    list of dict
-        One per band, in rpm order, with ``low`` and ``high`` (first and last rpm of the band),
-        ``low_bound`` and ``high_bound`` (rpm of the safe point just below and just above, None
-        at the lattice's end: the band's true edge lies between bound and band), ``open_low`` and
-        ``open_high`` (the band touches the lattice's first or last point, so it may extend beyond
-        the lattice), and ``certain`` (every point of the band is unsafe, none merely uncertain).
-
-    Raises
-    ------
-    ValueError
-        Shapes that differ or are empty, rpm not strictly increasing, ``ci_low > ci_high``
-        somewhere, or a target that is not a finite number >= 0.
-    """
-    rpm, safe, unsafe = _severity_points(rpm, ci_low, ci_high, target)
-    return _bands(rpm, ~safe, unsafe)
-
-
-def safe_intervals(rpm, ci_low, ci_high, target: float) -> list[dict]:
-    """rpm intervals where the severity curve is known to stay at or below ``target``.
-
-    The complement of :func:`unsafe_bands`: maximal runs of safe points (``ci_high <= target``),
-    as dicts with the same keys. ``low_bound`` and ``high_bound`` are the rpm of the not-safe
-    point just outside the run (None at the lattice's end), and ``certain`` is always True (a
-    point is called safe only when its whole interval is at or below the target); it is kept so
-    that bands and intervals read alike.
-
-    Parameters and Raises are those of :func:`unsafe_bands`.
-    """
-    rpm, safe, _ = _severity_points(rpm, ci_low, ci_high, target)
-    return _bands(rpm, safe, safe)

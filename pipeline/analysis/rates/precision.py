@@ -4,7 +4,7 @@ they have settled.
 ``scenarios.precision: {relative_half_width: 0.25, rate_events: [contact], ...}`` runs the case's
 *rate members* (they stop at their first sustained backward whirl, which comes after a contact, so
 both onsets are whole) in batches, on the fixed schedule of looks of
-:func:`pipeline.analysis.review.paired.precision_looks`, until each listed onset rate's exact
+:func:`pipeline.analysis.review.stopping_rule.precision_looks`, until each listed onset rate's exact
 interval has a half-width of at most 25 % of the rate. Every look reads the settled rule
 (:func:`pipeline.analysis.rates.settled.settled_rate`) of both onsets, contact and sustained
 backward whirl (the verdict table reads both):
@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
-from ..review.paired import precision_looks
+from ..review.stopping_rule import precision_looks
 from .settled import GIVE_UP, MORE_MEMBERS, SettledRate, longest_view, next_step
 
 
@@ -95,7 +95,7 @@ def settled_precision(read: RateReader, events: Sequence[str], rate_events: Sequ
     widths: dict[str, float] = {}
     while True:
         horizon = horizons[level]
-        views = {event: longest_view(lambda v, e=event: read(e, horizons[v], members), level, members)
+        views = {event: longest_view(lambda v, e=event, m=members: read(e, horizons[v], m), level, members)
                  for event in events}
         readings = {event: got for event, (_, got) in views.items()}
         look = sum(1 for n in looks if n <= members)

@@ -47,6 +47,7 @@ from ...model.solver import RunSettings, sub_window_column
 from ...reference.vocabulary import ONSET_EVENTS
 from ...study.schema import ENVELOPE_GROUP, MIN_SUB_WINDOWS
 from . import hazard
+from ..intervals import verdict
 from .settled import SettledRate, longest_view, settled_rate
 from ..probabilities import status_is
 
@@ -606,7 +607,7 @@ def rate_comparison(study, rates: pd.DataFrame) -> pd.DataFrame:
                 ratio, low, high = hazard.rate_ratio_interval(int(c["events"]), float(c["exposure_hours"]),
                                                               int(b["events"]), float(b["exposure_hours"]),
                                                               confidence)
-                row.update(ratio=ratio, ci_low=low, ci_high=high, verdict=hazard.rate_verdict(low, high),
+                row.update(ratio=ratio, ci_low=low, ci_high=high, verdict=verdict(low, high, null=1.0),
                            note="" if int(c["events"]) + int(b["events"]) else "no event in either")
             rows.append(row)
     return pd.DataFrame(rows, columns=COMPARISON_COLUMNS)

@@ -14,8 +14,8 @@ The paper's 13 rad/s claim is read twice (:data:`CLAIMS` adds the second reading
 mean whirl speed over the whole window of the members in contact (the view's
 ``backward_whirl_speed_q50``), and on the contact whirl speed of the members that enter sustained
 backward whirl (:class:`SustainedBackwardWhirlSpeed`), whose per-scenario numbers
-:func:`sustained_whirl_summary` computes from the per-realization results; results without the
-kernel's ``contact_whirl_speed`` and ``sustained_backward_whirl_time`` make that row 'not available'.
+:func:`pipeline.analysis.reproduction.sustained_whirl.sustained_whirl_summary` computes from the
+per-realization results; a view without them (no results given) makes that row 'not available'.
 
 The module is long because it holds one evaluator per kind of claim test, and they share the
 readers of the view and the verdict rules; split, each part would import the others' helpers.
@@ -37,8 +37,8 @@ from ...reference.paper import CONTACT_LEVEL, CRITICAL_VALUES, ROLES, Role
 from ...reference.vocabulary import EVENTS as EVENT_WORDS
 from ...reference.vocabulary import Verdict, parameter, quantity
 from .crossing import OUTSIDE_SWEEP
-from ..probabilities import first_contact_curve, ok_mask, wilson_interval
-from ..summary import median_interval, rows_of_role
+from .sustained_whirl import with_sustained_whirl
+from ..summary import rows_of_role
 
 CLAIMS_COLUMNS = ["claim_id", "section", "statement", "law", "measured", "verdict"]
 
@@ -423,18 +423,6 @@ def _(test: paper.SpeedBound, view, crossings, law):
 # ------------------------------------------------------------------------------------------
 # the second reading of "backward whirl maintained around 13 rad/s": the members that whirl
 # backward for good, and their whirl rate while on the wall
-#: The result columns it reads (kernel outputs; results of an older kernel lack them).
-SUSTAINED_RESULT_COLUMNS = ("contact_whirl_speed", "sustained_backward_whirl_time")
-
-#: The columns :func:`sustained_whirl_summary` adds to the view, per scenario.
-SUSTAINED_VIEW_COLUMNS = [
-    "n_sustained_members", "n_sustained_backward_whirl",
-    "p_sustained_backward_whirl", "p_sustained_backward_whirl_low", "p_sustained_backward_whirl_high",
-    "sustained_entry_time_q50", "sustained_entry_time_q50_low", "sustained_entry_time_q50_high",
-    "sustained_contact_whirl_speed_q50", "sustained_contact_whirl_speed_q50_low",
-    "sustained_contact_whirl_speed_q50_high", "n_sustained_contact_whirl"]
-
-
 @dataclass(frozen=True)
 class SustainedBackwardWhirlSpeed:
     """The median contact whirl speed of the members that enter sustained backward whirl lies
@@ -443,99 +431,6 @@ class SustainedBackwardWhirlSpeed:
     role: Role = Role.COLLISION_FREQUENCY
     speed: float = paper.BACKWARD_WHIRL_SPEED
     tolerance: float = paper.BACKWARD_WHIRL_TOLERANCE
-
-
-def _first_time_at(curve: pd.DataFrame, column: str, level: float) -> float:
-    """The first t of a step curve at which ``column`` reaches ``level`` (NaN: not by its end)."""
-    reached = curve.loc[curve[column].to_numpy(dtype=np.float64) >= level, "t"]
-    return float(reached.iloc[0]) if len(reached) else math.nan
-
-
-def _sustained_statistics(group: pd.DataFrame, t_end: float | None, confidence: float) -> dict:
-    ok = ok_mask(group) if len(group) else np.zeros(0, dtype=bool)
-    members = group[ok]
-    times = members["sustained_backward_whirl_time"].to_numpy(dtype=np.float64)
-    entered = np.isfinite(times)
-    n, k = int(len(members)), int(entered.sum())
-    low, high = wilson_interval(k, n, confidence)
-    row = {"n_sustained_members": n, "n_sustained_backward_whirl": k,
-           "p_sustained_backward_whirl": k / n if n else math.nan,
-           "p_sustained_backward_whirl_low": low, "p_sustained_backward_whirl_high": high}
-    # the time of entry, right-censored at T (never entered: censored), as for the first contact;
-    # without T, at the latest entry: every censoring time is T, after every entry, so the curve
-    # up to the latest entry is the same
-    latest = float(times[entered].max()) if k else 0.0
-    horizon = float(t_end) if t_end is not None else (latest if latest > 0 else 1.0)
-    curve = first_contact_curve(members.assign(scenario="_", first_contact_time=times), horizon, "_", confidence)
-    median = _first_time_at(curve, "probability", 0.5) if n else math.nan
-    row.update({"sustained_entry_time_q50": median,
-                "sustained_entry_time_q50_low": _first_time_at(curve, "ci_high", 0.5) if n else math.nan,
-                "sustained_entry_time_q50_high": _first_time_at(curve, "ci_low", 0.5) if n else math.nan})
-    speeds = members.loc[entered, "contact_whirl_speed"].to_numpy(dtype=np.float64)
-    speeds = speeds[np.isfinite(speeds)]
-    (row["sustained_contact_whirl_speed_q50"], row["sustained_contact_whirl_speed_q50_low"],
-     row["sustained_contact_whirl_speed_q50_high"]) = median_interval(speeds, confidence)
-    row["n_sustained_contact_whirl"] = int(speeds.size)
-    return row
-
-
-def sustained_whirl_summary(results: pd.DataFrame, scenarios: Sequence[str], t_end: float | None = None,
-                            confidence: float = 0.95) -> pd.DataFrame | None:
-    """Per scenario: who enters sustained backward whirl, when, and how fast it whirls on the wall.
-
-    Parameters
-    ----------
-    results : per-realization results with ``scenario, status, contact_whirl_speed`` (rad/s) and
-        ``sustained_backward_whirl_time`` (s, NaN: never); only ``kind == 'scenario'`` rows (when
-        there is a ``kind`` column) and ok members count.
-    scenarios : the scenario names, in the order of the rows returned.
-    t_end : the horizon T, s, at which the entry time is right-censored; None: the latest entry
-        (the same curve up to it: every censoring time is T, after every entry).
-    confidence : level of the intervals.
-
-    Returns
-    -------
-    None when ``results`` lacks :data:`SUSTAINED_RESULT_COLUMNS` (older results); otherwise one
-    row per scenario with ``scenario`` and :data:`SUSTAINED_VIEW_COLUMNS`:
-
-    - ``n_sustained_members`` ok members, ``n_sustained_backward_whirl`` of them entering
-      sustained backward whirl (``pipeline.model.kernel.SUSTAINED_BACKWARD_WHIRL``);
-    - ``p_sustained_backward_whirl`` with ``_low/_high``: the fraction entering by T, the
-      Kaplan-Meier estimate at T of the entry time right-censored at T (equal to k/n, since every
-      member is followed to T), with the Wilson interval of every probability of the study;
-    - ``sustained_entry_time_q50`` with ``_low/_high``: the Kaplan-Meier median entry time (s) and
-      its interval read off the pointwise Greenwood band, as
-      :func:`~pipeline.analysis.probabilities.first_contact_curve` gives it for the first
-      contact; NaN where the estimate (or band) stays below 0.5 by T (the median lies beyond T);
-    - ``sustained_contact_whirl_speed_q50`` with ``_low/_high`` (rad/s): the median
-      ``contact_whirl_speed`` of the members that entered, with its distribution-free interval
-      (:func:`~pipeline.analysis.summary.median_interval`), and ``n_sustained_contact_whirl``, the
-      number of those with a contact whirl speed (touching the wall in the window).
-    """
-    if results is None or any(c not in results.columns for c in (*SUSTAINED_RESULT_COLUMNS, "scenario", "status")):
-        return None
-    if "kind" in results.columns:
-        results = results[results["kind"].astype(str) == "scenario"]
-    by_name = {str(name): group for name, group in results.groupby(results["scenario"].astype(str), sort=False)}
-    rows = [{"scenario": str(name),
-             **_sustained_statistics(by_name.get(str(name), results.iloc[0:0]), t_end, confidence)}
-            for name in scenarios]
-    return pd.DataFrame(rows, columns=["scenario", *SUSTAINED_VIEW_COLUMNS])
-
-
-def with_sustained_whirl(view: pd.DataFrame, results: pd.DataFrame | None, t_end: float | None = None,
-                         confidence: float = 0.95) -> pd.DataFrame:
-    """``view`` with :data:`SUSTAINED_VIEW_COLUMNS` beside each scenario (from ``results``); the
-    view as it is when ``results`` is None or lacks :data:`SUSTAINED_RESULT_COLUMNS`."""
-    if view is None or "scenario" not in view.columns:
-        return view
-    table = sustained_whirl_summary(results, view["scenario"].astype(str).tolist(), t_end, confidence)
-    if table is None:
-        return view
-    out = view.drop(columns=[c for c in SUSTAINED_VIEW_COLUMNS if c in view.columns])
-    for column in SUSTAINED_VIEW_COLUMNS:
-        out[column] = table[column].to_numpy()
-    return out
 
 
 def _seconds(value: float) -> str:
@@ -549,8 +444,8 @@ def _(test: SustainedBackwardWhirlSpeed, view, crossings, law):
     if rows.empty:
         return f"no air run of role '{test.role}'", NOT_TESTABLE
     if "sustained_contact_whirl_speed_q50" not in rows.columns:
-        return (f"not available: the results lack {', '.join(SUSTAINED_RESULT_COLUMNS)} (a kernel older than the "
-                f"sustained-backward-whirl reading; rerun the simulations)"), NOT_TESTABLE
+        return ("not available: no per-realization results were given to read the members in sustained "
+                "backward whirl from (claims_table's results)"), NOT_TESTABLE
     parts, verdicts = [], []
     for _, row in rows.iterrows():
         point = _point(test.role, row["value"])
@@ -613,8 +508,10 @@ def claims_table(
     laws : restoring laws to evaluate ('bending', 'paper').
     claims : the claims; default :data:`CLAIMS` (the paper's and the second reading of 13 rad/s).
     results : per-realization results; the second reading of the 13 rad/s claim needs their
-        ``contact_whirl_speed`` and ``sustained_backward_whirl_time`` (:func:`with_sustained_whirl`).
-        Without them (None, or older results) that row reads 'not available', 'not testable'.
+        ``contact_whirl_speed`` and ``sustained_backward_whirl_time``
+        (:func:`~pipeline.analysis.reproduction.sustained_whirl.with_sustained_whirl`). None: the
+        view's own sustained-whirl columns, and without them that row reads 'not available', 'not
+        testable'.
     t_end : the horizon T, s (the censoring time of the entry into sustained backward whirl).
     confidence : level of the intervals computed from ``results``.
 

@@ -5,7 +5,7 @@ A design's rows of a *sequence* (column ``sequence`` of the design, :mod:`pipeli
 drawn in full but simulated only as far as a rule asks:
 
 - ``precision/<scenario>``: batches of full runs until every targeted event's Wilson half-width
-  meets the scenario's target (:func:`pipeline.analysis.review.paired.precision_stop`), or its
+  meets the scenario's target (:func:`pipeline.analysis.review.stopping_rule.precision_stop`), or its
   maximum is reached;
 - ``rates/<scenario>``: a case's rate members (they stop at their first sustained backward
   whirl), in batches until each targeted onset rate is known to its relative half-width, at a
@@ -34,13 +34,13 @@ import numpy as np
 import pandas as pd
 
 from ...reference.vocabulary import ONSET_EVENTS
-from ..envelope.search import BoundarySearch, search_boundary
+from ..envelope.search import search_boundary
 from ..envelope.rate_curve import PROBABILITY, probability_row, search_curve
 from ..envelope.rate_envelope import RateEnvelope, search_rate_envelope
 from ..rates.settled import SettledRate
 from ..rates.tables import settled_reading
-from .paired import PrecisionDecision, precision_stop
-from ..rates.precision import RateDecision, settled_precision
+from .stopping_rule import precision_stop
+from ..rates.precision import settled_precision
 from ..probabilities import event_outcomes
 
 #: Tolerance when comparing a held member's horizon with the one a rule asks for (s): horizons are
@@ -280,7 +280,7 @@ def settled_views(plan: Plan) -> dict[str, tuple[float, int, str, str]]:
             views[decision.members] = (rule.horizon, rule.members, decision.scenario, rule.path)
         elif decision.kind == "envelope" and isinstance(decision.decision, dict):
             scenario_of = dict(decision.points)
-            for event, envelope in decision.decision.items():
+            for envelope in decision.decision.values():
                 for rpm, (horizon, members) in envelope.needed().items():
                     name = scenario_of[rpm]
                     path = next((p.path for p in envelope.points if p.rpm == rpm), "")
@@ -300,7 +300,7 @@ def _first_replicates(by_speed: dict[float, pd.DataFrame], counts: dict[float, i
 
 
 class ResultsPlan:
-    """What :meth:`pipeline.store.StudyStore.read_results` needs to read a sequential design's
+    """What :meth:`pipeline.store.results.ResultParts.read` needs to read a sequential design's
     results: called with the held results, it returns ``(needed, horizon, done)``, and it keeps the
     :class:`Plan` it reached, which :meth:`decided_for` hands to the analysis instead of
     replaying the rules a second time (2-3 s a replay in the design review)."""

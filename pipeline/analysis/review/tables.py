@@ -17,15 +17,15 @@ import math
 import numpy as np
 import pandas as pd
 
+from ...reference.quantities import in_kN
 from ...reference.vocabulary import EVENTS as EVENT_WORDS
+from ..intervals import verdict
 from .paired import (
     independent_difference_interval,
     paired_difference_interval,
     paired_median_difference,
-    verdict,
 )
 from ..probabilities import event_outcomes, ok_mask
-from ...study.schema import RateTarget
 from ..envelope.rate_curve import PROBABILITY, RateCurve, curve_columns
 from ..envelope.rate_envelope import RateEnvelope, ranges
 from .sequential import plan_realizations
@@ -268,7 +268,7 @@ def _consistency(rows: list[dict]) -> list[dict]:
                 other = min(before, key=lambda r: abs(r["edge_rpm"] - row["edge_rpm"]))
                 if row["edge_low"] > other["edge_high"]:
                     row["consistent"] = False
-                    row["note"] += (f"; it lies above the edge at {lower / 1e3:g} kN, {other['edge_rpm']:.1f} "
+                    row["note"] += (f"; it lies above the edge at {in_kN(lower):g} kN, {other['edge_rpm']:.1f} "
                                     f"[{other['edge_low']:.1f}, {other['edge_high']:.1f}] rpm, beyond both intervals: "
                                     "more weight on bit lowers the stiffness, so the edge should stay or move down")
     return out

@@ -66,8 +66,8 @@ from .adaptive import (
     integrate_ensemble_adaptive_series,
 )
 from .fixed import N_LANE_ROWS, integrate_ensemble, integrate_ensemble_series
-from .forces import _accelerations, _hertz_force  # noqa: F401 (tests/model/test_equations.py checks the force)
-from .layout import *  # noqa: F401,F403 (the rows and shared constants: the kernels' interface)
+from .forces import _accelerations, _hertz_force  # tests/model/test_equations.py checks the force
+from .layout import *  # the rows and shared constants: the kernels' interface
 
 
 def entry_point(adaptive: bool, series: bool):

@@ -16,9 +16,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipeline.store.layout import StudyStore
+from pipeline.store.results import ResultParts
 from tests.conftest import build_once
-from tests.helpers import copy_project, edit_study, one_line_error, run_stage, run_stages, write_study
+from tests.helpers import edit_study, one_line_error, run_stage, run_stages, write_study
 
 STUDY = "configs/study-tiny.yaml"
 
@@ -59,29 +59,6 @@ def _built(tmp_path_factory, key: str, **simulation) -> Path:
     return build_once(tmp_path_factory, key, build)[0]
 
 
-@pytest.fixture(scope="session")
-def long_study(tmp_path_factory) -> Path:
-    """The tiny study run to 3 s from the start (12 sub-windows of 0.25 s), no end states kept
-    (read-only)."""
-    return _built(tmp_path_factory, "continuation-long-3s", t_end=3.0, sub_windows=12, keep=False)
-
-
-@pytest.fixture(scope="session")
-def reference(long_study) -> pd.DataFrame:
-    assert _states(long_study) == []  # keep_end_states: false keeps none
-    return _results(long_study)
-
-
-@pytest.fixture
-def first_half(tmp_path_factory, tmp_path, monkeypatch) -> Path:
-    """A private copy of the tiny study run to 2 s (8 sub-windows) with its end states kept, as
-    the current directory."""
-    built = _built(tmp_path_factory, "continuation-first-half-2s", t_end=2.0, sub_windows=8)
-    copy_project(built, tmp_path)
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
 def test_a_raised_horizon_continues_every_member_and_equals_the_long_study(first_half, capsys, reference):
     states = _states(first_half)
     assert states and all(name.startswith("states-") for name in states)
@@ -103,7 +80,7 @@ def test_an_interrupted_continuation_resumes_and_still_equals_the_long_study(fir
     _edit(STUDY, t_end=3.0, sub_windows=12)
     assert run_stage("sample", STUDY) == 0
     written = []
-    original = StudyStore.write_part
+    original = ResultParts.write_part
 
     def interrupted(self, *args, **kwargs):
         if len(written) == 3:
@@ -111,9 +88,9 @@ def test_an_interrupted_continuation_resumes_and_still_equals_the_long_study(fir
         written.append(args[1])
         return original(self, *args, **kwargs)
 
-    monkeypatch.setattr(StudyStore, "write_part", interrupted)
+    monkeypatch.setattr(ResultParts, "write_part", interrupted)
     assert run_stage("simulate", STUDY) != 0
-    monkeypatch.setattr(StudyStore, "write_part", original)
+    monkeypatch.setattr(ResultParts, "write_part", original)
     capsys.readouterr()
     assert run_stage("simulate", STUDY) == 0
     out = capsys.readouterr().out

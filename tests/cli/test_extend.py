@@ -18,9 +18,10 @@ from pipeline.cli.commands import main
 from pipeline.cli.extend import next_horizon, not_stationary, set_simulation_keys
 from pipeline.model.config_input import ConfigError
 from pipeline.model.solver import MAX_SUB_WINDOWS
-from pipeline.store.layout import StudyStore
+from pipeline.store.results import ResultParts
 from tests.conftest import build_once
-from tests.helpers import copy_project, edit_study, one_line_error, run_stages, write_study
+from tests.cli.projects import write_extend_study
+from tests.helpers import REPO, copy_project, edit_study, one_line_error, run_stages
 
 STUDY = "configs/study-tiny.yaml"
 
@@ -96,22 +97,6 @@ def test_not_stationary_reads_only_the_notes_a_longer_horizon_helps():
 
 
 # ---- for real, on the tiny study -----------------------------------------------------------
-def write_extend_study(root: Path) -> None:
-    """The tiny study at 4 s in 6 sub-windows, keeping end states, edited as text so that its
-    comments stay (a fixed burn-in keeps the window's start, so each round continues)."""
-    path = Path(root) / write_study(root)
-    text = path.read_text()
-    text = text.replace("execution:\n", "execution:\n  keep_end_states: true\n")
-    text = text.replace("  t_end: 3.0\n", "  t_end: 4.0\n  sub_windows: 6\n")
-    path.write_text(text)
-
-
-@pytest.fixture
-def extend_project(tmp_path, monkeypatch):
-    """The extend study in a scratch project, as the current directory; nothing run."""
-    write_extend_study(tmp_path)
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
 @pytest.fixture(scope="session")
@@ -190,7 +175,7 @@ def test_an_interrupted_round_resumes_to_the_same_results(extend_copy, capsys, m
     """Interrupted in its second round (after one part of the continuation), a rerun of the same
     command ends where an uninterrupted one does: the file already names the longer horizon, the
     parts written are kept, and the rest continue from their end states."""
-    original = StudyStore.write_part
+    original = ResultParts.write_part
     written = []
 
     def interrupted(self, *args, **kwargs):
@@ -200,10 +185,10 @@ def test_an_interrupted_round_resumes_to_the_same_results(extend_copy, capsys, m
             written.append(args[1])
         return original(self, *args, **kwargs)
 
-    monkeypatch.setattr(StudyStore, "write_part", interrupted)
+    monkeypatch.setattr(ResultParts, "write_part", interrupted)
     assert main(["extend", "--study", STUDY, "--max-t-end", "8", "--no-progress"]) == 130  # EXIT_INTERRUPTED
     assert len(written) == 1
-    monkeypatch.setattr(StudyStore, "write_part", original)
+    monkeypatch.setattr(ResultParts, "write_part", original)
     assert yaml.safe_load(Path(STUDY).read_text())["simulation"]["t_end"] == 8.0
     capsys.readouterr()
     main(["extend", "--study", STUDY, "--max-t-end", "8", "--no-progress"])
@@ -267,11 +252,11 @@ def test_the_rates_guides_example_runs_as_written(tmp_path, monkeypatch, capsys)
     import re
     import shlex
 
-    page = (Path(__file__).resolve().parents[1] / "docs" / "guide" / "rates.md").read_text(encoding="utf-8")
+    page = (REPO / "docs" / "guide" / "rates.md").read_text(encoding="utf-8")
     (line,) = re.findall(r"`(bha extend --study configs/study-quick\.yaml[^`]*)`", page)
     (tmp_path / "configs").mkdir()
     for name in ("bha.yaml", "study-quick.yaml"):
-        shutil.copy(Path(__file__).resolve().parents[1] / "configs" / name, tmp_path / "configs" / name)
+        shutil.copy(REPO / "configs" / name, tmp_path / "configs" / name)
     before = (tmp_path / "configs" / "study-quick.yaml").read_bytes()
     monkeypatch.chdir(tmp_path)
     assert main(shlex.split(line)[1:]) == 0

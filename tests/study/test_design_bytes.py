@@ -42,7 +42,7 @@ from pipeline.study.load import load_study
 digests = {}
 for study_file in sys.argv[1:]:
     store, _ = run_sample(load_study(study_file), study_file, log=lambda *a, **k: None)
-    digests[study_file] = hashlib.md5(store.design_path.read_bytes()).hexdigest()
+    digests[study_file] = hashlib.md5(store.layout.design_path.read_bytes()).hexdigest()
 print(json.dumps(digests))
 """
 
@@ -94,7 +94,7 @@ def test_the_comparison_refuses_a_design_one_ulp_away(tmp_path, monkeypatch):
 
     def draw() -> str:
         store, _ = run_sample(load_study(study_file), study_file, log=lambda *a, **k: None)
-        return hashlib.md5(store.design_path.read_bytes()).hexdigest()
+        return hashlib.md5(store.layout.design_path.read_bytes()).hexdigest()
 
     assert draw() == committed
     exact = sampling.log_uniform_quantile

@@ -4,6 +4,8 @@ key, the file and the stage; once it is listed, an edit of it makes `dvc status`
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -72,3 +74,18 @@ def test_a_candidate_bha_file_is_tracked_once_listed(project):
         "diameter: 0.310 ", "diameter: 0.311 "))
     status = run("dvc", "status", "sample@tiny-review").stdout
     assert "sample@tiny-review" in status and "configs/bha-310.yaml" in status, status
+
+
+def test_the_command_line_starts_without_dvc_or_psutil():
+    """``bha --help`` pays for neither library: DVC is imported when a stage command checks its
+    study, psutil when a design is about to be built (start-up: docs/performance.md#start-up-of-a-command)."""
+    probe = ("import sys; import pipeline.cli.commands; import pipeline.cli.entry; "
+             "print(sorted({m.split('.')[0] for m in sys.modules} & {'dvc', 'psutil', 'dask', 'numba'}))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[]", out
+
+
+def test_the_start_up_probe_sees_a_library_the_command_line_imports():
+    """The probe above is not blind: a module that imports dvc at its top is seen."""
+    probe = "import sys; import pipeline.cli.commands; import dvc.repo; print('dvc' in {m.split('.')[0] for m in sys.modules})"
+    assert subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.strip() == "True"

@@ -17,7 +17,8 @@ import pytest
 
 from pipeline.cli.commands import main
 from pipeline.stages import simulate as simulate_stage
-from pipeline.stages.simulate import ChunkTask, task_key
+from pipeline.execution.worker import ChunkTask
+from pipeline.stages.simulate import task_key
 from pipeline.store import write_table
 from pipeline.store.files import read_table
 from tests.helpers import command, data_columns, one_line_error, read_results, run_stages, write_study
@@ -111,7 +112,7 @@ def test_two_studies_on_one_scheduler_keep_their_own_results(tmp_path_factory):
     `bha simulate` processes against one dask scheduler: each holds its own design's seeds and
     the numbers a local run of it gives (before task keys named the design, the second got the
     first's results under the same keys)."""
-    from tests.test_cluster import Cluster
+    from tests.execution.test_cluster import Cluster
 
     def seeded(seed):
         def edit(tree):

@@ -5,7 +5,7 @@ that leave the project or are not files. Each is refused with exit status 2 and 
 bounded length naming the file, the key as the user wrote it, and the rule; random YAML never
 gives a traceback, and the memory bombs stay bounded in a real process.
 
-:func:`refused` and :func:`variant` are the helpers of refusal tests elsewhere too."""
+:func:`variant` is a helper of refusal tests elsewhere too (:func:`tests.helpers.refused` runs them)."""
 
 from __future__ import annotations
 
@@ -22,29 +22,10 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from pipeline.cli.commands import main
 from pipeline.model.params import ConfigError, load_params
-from pipeline.stages.sample import DESIGN_BYTES_PER_REALIZATION, check_design_memory, design_size
 from pipeline.study.load import load_study
-from tests.helpers import REPO, edit_study, one_line_error, write_study
+from tests.helpers import MAX_MESSAGE, REPO, one_line_error, refused, write_study
 
 STUDY = "configs/study-tiny.yaml"
-#: Every message is one line of at most this many characters.
-MAX_MESSAGE = 400
-
-
-def refused(capsys, argv, *needles, code=2):
-    """Run ``bha argv``; it must exit with ``code`` and print one bounded line holding every needle
-    (its whole stderr: no traceback, no usage text)."""
-    capsys.readouterr()
-    assert main(argv) == code, argv
-    captured = capsys.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert "Traceback" not in captured.err and len(lines) == 1, captured.err
-    assert len(lines[0]) <= MAX_MESSAGE, lines[0]
-    for needle in needles:
-        assert needle in lines[0], (needle, lines[0])
-    return lines[0]
-
-
 def variant(edit, text=None, name="variant") -> str:
     """``configs/<name>.yaml`` in the current project: the tiny study changed by ``edit`` (a
     function of the parsed file, through :func:`tests.helpers.write_study`, which names the study
@@ -148,6 +129,9 @@ BAD_STUDIES = [
      "sweeps.s.laws", "at least 1 item"),
     (lambda t: t["sweeps"].update(s={"axis": {"parameter": "operation.rpm", "values": [40.0]},
                                      "media": ["air", "air"]}), "sweeps.s.media", "must be distinct"),
+    (lambda t: t.update(grids={"g": {"x": {"parameter": "operation.rpm", "values": [40.0, 50.0]},
+                                      "y": {"parameter": "operation.weight_on_bit", "values": [2e4]},
+                                      "laws": ["paper", "paper"]}}), "grids.g.laws", "must be distinct"),
     (lambda t: t.update(audit={"cases": {"b": {"medium": "air"}}, "dt_factors": [1.0, 1.0]}), "audit.dt_factors",
      "must be distinct"),
     # paths that leave the project
@@ -198,26 +182,6 @@ def test_a_candidate_name_with_a_trailing_newline_is_refused(project, capsys):
     review = write_study(project, "study-tiny-review.yaml", edit=trailing_newline)
     assert main(["sample", "--study", review]) == 2
     assert "a candidate name must be letters" in one_line_error(capsys)
-
-
-def test_a_design_too_large_for_the_memory_is_refused_before_it_is_built(project, capsys, monkeypatch):
-    """2^21 Sobol base points of 3 parameters, 2 replicates: 20,971,520 realizations, about 59 GB
-    to build at the measured 2.8 kB each; refused on a machine with 24 GiB, naming the numbers."""
-    edit_study(STUDY, lambda t: t["sensitivity"].update(n=2 ** 21))
-    study = load_study(STUDY)
-    scenarios, sobol = design_size(study)
-    assert (scenarios, sobol) == (24, 2 ** 21 * 5 * 2)
-    with pytest.raises(Exception) as caught:
-        check_design_memory(study, STUDY, available=24 * 2 ** 30)
-    assert caught.value.key == "sensitivity.n" and "20,971,544 realizations" in str(caught.value)
-    check_design_memory(study, STUDY, available=(scenarios + sobol) * DESIGN_BYTES_PER_REALIZATION + 2 ** 30)
-    import pipeline.stages.sample as sample_stage
-
-    monkeypatch.setattr(sample_stage, "available_memory", lambda: 24 * 2 ** 30)
-    assert main(["sample", "--study", STUDY]) == 2
-    err = one_line_error(capsys)
-    assert "sensitivity.n" in err and "GiB this machine has available" in err, err
-    assert not Path("data/tiny/design.parquet").exists()
 
 
 # ---- hostile YAML ---------------------------------------------------------------------------------

@@ -75,7 +75,7 @@ def test_two_threads_writing_one_file_never_mix_their_bytes(tmp_path):
         try:
             for _ in range(20):
                 write_atomic(target, versions[name], fsync=False)
-        except Exception as error:  # noqa: BLE001 - reported below
+        except Exception as error:  # reported below, whatever it is
             errors.append(error)
 
     threads = [threading.Thread(target=writer, args=(n,)) for n in versions]

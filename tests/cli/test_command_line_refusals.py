@@ -20,7 +20,7 @@ from pipeline.cli import entry
 from pipeline.cli.commands import main
 from pipeline.model.params import parse_override
 from tests.helpers import command, one_line_error
-from tests.test_study_refusals import MAX_MESSAGE, refused
+from tests.helpers import MAX_MESSAGE, refused
 
 STUDY = "configs/study-tiny.yaml"
 
@@ -120,6 +120,23 @@ def test_plot_trajectory_inputs_and_outputs(project, capsys):
     refused(capsys, ["plot-trajectory", "data/t.parquet", "--out", "/tmp/elsewhere.png"], "--out", "inside")
 
 
+def test_a_matplotlibrc_in_the_project_does_not_change_the_trajectory_figure(project):
+    """matplotlib reads a ``matplotlibrc`` in the current folder at import: the PNG is the same
+    bytes with one that sets another font, thick lines and a black background."""
+    assert main(trajectory()) == 0
+
+    def plot(out: str) -> bytes:
+        done = subprocess.run([*command("bha"), "plot-trajectory", "data/t.parquet", "--out", out],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        return Path(out).read_bytes()
+
+    plain = plot("reports/plain.png")
+    Path("matplotlibrc").write_text("font.sans-serif: Liberation Sans, DejaVu Sans\nlines.linewidth: 4\n"
+                                    "axes.facecolor: black\nfigure.facecolor: black\n")
+    assert plot("reports/configured.png") == plain
+
+
 @pytest.mark.parametrize("window", ["0", "-1", "nan", "inf", "ten"])
 def test_plot_refuses_a_bad_window(project, capsys, window):
     """Refused by argparse before the file is read (it need not exist): exit 2, one line."""
@@ -187,10 +204,23 @@ SUBCOMMANDS = {
 }
 
 
+@pytest.fixture(scope="module")
+def compiled_kernels(tmp_path_factory):
+    """Every kernel ``bha bench`` and ``bha trajectory`` run, compiled before the examples are timed:
+    on a cold numba cache the first ``bha bench`` compiles for about 37 s on 2 cores (measured with
+    ``NUMBA_CACHE_DIR=$(mktemp -d) bha bench --t-end 0.01``), which is numba's compiler, not a hang."""
+    folder = tmp_path_factory.mktemp("compiled")
+    (folder / "data").mkdir()
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(folder)
+        assert main(["bench", "--t-end", "0.01", "--repeats", "1"]) == 0
+        assert main(["trajectory", "--t-end", "0.01", "--dt", "1e-4", "--out", "data/t.parquet"]) == 0
+
+
 @pytest.mark.slow  # 300 examples, some of them valid short runs: about 20 s
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
-def test_random_flags_never_give_a_traceback(project, capsys, data):
+def test_random_flags_never_give_a_traceback(compiled_kernels, project, capsys, data):
     command = data.draw(st.sampled_from(sorted(SUBCOMMANDS)))
     flags = data.draw(st.lists(st.sampled_from(SUBCOMMANDS[command]), max_size=4, unique=True))
     argv = [command] + (["data/t.parquet"] if command == "plot-trajectory" else [])
@@ -209,4 +239,4 @@ def test_random_flags_never_give_a_traceback(project, capsys, data):
     if code == 2:
         lines = [line for line in captured.err.splitlines() if line.strip() and not line.startswith(("usage:", " "))]
         assert len(lines) == 1 and len(lines[0]) <= MAX_MESSAGE, (argv, captured.err)
-    assert time.perf_counter() - start < 30, argv
+    assert time.perf_counter() - start < 30, argv  # a hang, not a slow run: a valid one takes seconds

@@ -19,6 +19,7 @@ from pipeline.stages import analyze as analyze_stage
 from pipeline.analysis.study_tables import failure_verdicts
 from pipeline.stages.simulate import plan_ranges, run_simulate
 from pipeline.store import StudyStore, write_table
+from pipeline.store.results import ResultParts
 from pipeline.study.load import load_study
 from tests.helpers import (REPO, command, data_columns, edit_study, one_line_error, quiet, read_results,
                            run_stages, stamps, store_of)
@@ -61,8 +62,9 @@ def test_parts_of_other_simulation_code_are_recomputed_and_refused_by_analyze(ti
     reused (they were, before: a rerun said "held by N parts" and analyzed the old numbers)."""
     reference = data_columns(read_results(STUDY))
     import pipeline.stages.simulate as simulate_stage
-    import pipeline.store.layout as layout
-    monkeypatch.setattr(layout, "code_fingerprint", lambda: "0123456789abcdef")
+    from pipeline.store import end_states, rare_events, results
+    for room in (results, end_states, rare_events):  # every room that checks the code of what it holds
+        monkeypatch.setattr(room, "code_fingerprint", lambda: "0123456789abcdef")
     monkeypatch.setattr(simulate_stage, "code_fingerprint", lambda: "0123456789abcdef")
     capsys.readouterr()
     assert main(["analyze", "--study", STUDY]) != 0
@@ -217,9 +219,7 @@ def test_a_garbled_lock_file_is_taken_over(project):
 def test_an_interrupted_simulate_keeps_what_it_wrote_and_releases_the_lock(project, monkeypatch):
     """Ctrl-C in the middle of a run (raised while the client writes the third part)."""
     run_stages(STUDY, "sample")
-    from pipeline import store as store_module
-
-    original, calls = store_module.StudyStore.write_part, []
+    original, calls = ResultParts.write_part, []
 
     def interrupted(self, *args, **kwargs):
         calls.append(1)
@@ -228,7 +228,7 @@ def test_an_interrupted_simulate_keeps_what_it_wrote_and_releases_the_lock(proje
         return original(self, *args, **kwargs)
 
     with monkeypatch.context() as patch, pytest.raises(KeyboardInterrupt):
-        patch.setattr(store_module.StudyStore, "write_part", interrupted)
+        patch.setattr(ResultParts, "write_part", interrupted)
         run_simulate(load_study(STUDY), STUDY, scheduler="synchronous", progress=False, log=quiet)
     assert not Path("data/tiny/.lock").exists()
     kept = stamps("data/tiny/results")
@@ -241,7 +241,7 @@ def test_an_interrupted_simulate_keeps_what_it_wrote_and_releases_the_lock(proje
 
 
 def test_an_interrupted_analyze_leaves_no_analysis_the_report_would_show(tiny_copy, capsys, monkeypatch):
-    from pipeline.store import layout as store_module
+    from pipeline.store import analysis_outputs as store_module
 
     calls = []
 
@@ -393,27 +393,28 @@ def test_only_the_store_reads_or_writes_parquet():
 def test_store_paths_are_inside_the_project(project):
     store = StudyStore(load_study(STUDY), STUDY)
     root = Path.cwd().resolve()
-    for path in (store.design_path, store.results_dir, store.analysis_dir, store.lock_path, store.report_path):
+    layout = store.layout
+    for path in (layout.design_path, layout.results_dir, layout.analysis_dir, layout.lock_path, layout.report_path):
         assert root in path.parents
-    assert store_of(STUDY).command("analyze") == "run `bha analyze --study configs/study-tiny.yaml`"
+    assert store_of(STUDY).layout.command("analyze") == "run `bha analyze --study configs/study-tiny.yaml`"
 
 
 def test_a_store_reads_each_part_once_and_again_when_it_changes(tiny_copy, monkeypatch):
     """A store keeps the parts it verified (a sequential design scans the results more than
     once), by file identity: a part rewritten during the store's life, even with the same name
     and size, is read and verified again, so an edit is still caught."""
-    import pipeline.store.layout as layout
+    import pipeline.store.verified as verified
 
     reads = []
-    real, real_many = layout.read_table, layout.read_tables
-    monkeypatch.setattr(layout, "read_table", lambda path, *a, **k: reads.append(Path(path).name) or real(path, *a, **k))
-    monkeypatch.setattr(layout, "read_tables", lambda paths, *a, **k: reads.extend(Path(p).name for p in paths)
+    real, real_many = verified.read_table, verified.read_tables
+    monkeypatch.setattr(verified, "read_table", lambda path, *a, **k: reads.append(Path(path).name) or real(path, *a, **k))
+    monkeypatch.setattr(verified, "read_tables", lambda paths, *a, **k: reads.extend(Path(p).name for p in paths)
                         or real_many(paths, *a, **k))
     study = load_study(STUDY)
     store = StudyStore(study, STUDY)
-    design, meta = store.read_design()
-    first = store.read_results(design, meta["design_hash"])
-    store.read_results(design, meta["design_hash"])
+    design, meta = store.design.read()
+    first = store.results.read(design, meta["design_hash"])
+    store.results.read(design, meta["design_hash"])
     parts = sorted(p.name for p in Path("data/tiny/results").glob("part-*.parquet"))
     assert sorted(n for n in reads if n.startswith("part-")) == parts  # twice asked, once read
     victim = Path("data/tiny/results") / parts[1]
@@ -425,7 +426,7 @@ def test_a_store_reads_each_part_once_and_again_when_it_changes(tiny_copy, monke
     original = pq.read_schema(victim).metadata
     pq.write_table(pa.Table.from_pandas(table, preserve_index=False).replace_schema_metadata(original), victim)
     with pytest.raises(Exception, match="digest"):
-        store.read_results(design, meta["design_hash"])
+        store.results.read(design, meta["design_hash"])
     assert len(first.frame) == len(design)
 
 
@@ -446,8 +447,8 @@ def test_parts_read_together_are_the_parts_read_alone(tiny_copy):
 
     reference = _parts_read_alone()
     store = store_of(STUDY)
-    design, meta = store.read_design()
-    frame = store.read_results(design, meta["design_hash"]).frame
+    design, meta = store.design.read()
+    frame = store.results.read(design, meta["design_hash"]).frame
     assert frame.equals(reference) and (frame.dtypes == reference.dtypes).all()
     for column in frame.columns:
         array = frame[column].array
@@ -464,7 +465,7 @@ def test_parts_read_together_are_the_parts_read_alone(tiny_copy):
     write_table(alone[alone.columns[::-1]], middle, {k: v for k, v in alone_meta.items() if k not in ("digest", "format")})
     tables, left_out = read_tables(paths, "results")
     assert left_out == [middle] and middle not in tables.spans
-    frame = store_of(STUDY).read_results(design, meta["design_hash"]).frame
+    frame = store_of(STUDY).results.read(design, meta["design_hash"]).frame
     assert frame.equals(reference), "a part of another column order is read alone, into the same frame"
 
 
@@ -493,9 +494,9 @@ def test_a_part_rewritten_after_its_set_was_checked_is_judged_alone(tiny_copy, m
     from pipeline.store.files import read_table
 
     store = store_of(STUDY)
-    design, meta = store.read_design()
+    design, meta = store.design.read()
     victim = sorted(Path("data/tiny/results").glob("part-*.parquet"))[2]
-    real = StudyStore._schema_kept
+    real = ResultParts._schema_kept
 
     def then_rewrite(self, *args):
         kept = real(self, *args)
@@ -506,8 +507,8 @@ def test_a_part_rewritten_after_its_set_was_checked_is_judged_alone(tiny_copy, m
         write_table(frame, victim, {k: v for k, v in part_meta.items() if k not in ("digest", "format")})
         return kept
 
-    monkeypatch.setattr(StudyStore, "_schema_kept", then_rewrite)
-    scan = store.scan_results(design, meta["design_hash"])
+    monkeypatch.setattr(ResultParts, "_schema_kept", then_rewrite)
+    scan = store.results.scan(design, meta["design_hash"])
     rejected = {path.name: reason for path, reason in scan.rejected}
     assert list(rejected) == [victim.name] and "contact_time_fraction outside [0, 1]" in rejected[victim.name]
 

@@ -22,7 +22,7 @@ from pipeline.cli.extend import set_simulation_keys
 from pipeline.model.config_input import ConfigError
 from pipeline.study.load import load_study
 from tests.helpers import one_line_error
-from tests.test_extend import STUDY, TEXT, extend_project  # noqa: F401
+from tests.cli.test_extend import STUDY, TEXT
 
 NEW = {"t_end": 16.0, "sub_windows": 24}
 
@@ -95,7 +95,7 @@ def test_the_dry_run_refuses_what_the_real_edit_would_break(tmp_path):
     assert path.read_text() == text
 
 
-def test_extend_refuses_a_read_only_study_before_anything_runs(extend_project, capsys):  # noqa: F811
+def test_extend_refuses_a_read_only_study_before_anything_runs(extend_project, capsys):
     text = Path(STUDY).read_text()
     Path(STUDY).chmod(0o444)
     assert main(["extend", "--study", STUDY, "--max-t-end", "16"]) == 2
@@ -104,7 +104,7 @@ def test_extend_refuses_a_read_only_study_before_anything_runs(extend_project, c
     assert not Path("data").exists() and Path(STUDY).read_text() == text
 
 
-def test_an_extended_quoted_key_still_loads_as_a_study(extend_project):  # noqa: F811
+def test_an_extended_quoted_key_still_loads_as_a_study(extend_project):
     path = Path(STUDY)
     text = path.read_text()
     assert "  t_end: " in text
@@ -114,10 +114,10 @@ def test_an_extended_quoted_key_still_loads_as_a_study(extend_project):  # noqa:
     assert load_study(STUDY).simulation.t_end == 2 * before  # no duplicate key: the study loader accepts it
 
 
-def test_extend_while_a_stage_of_the_same_study_runs_is_refused_and_edits_nothing(extend_project, capsys):  # noqa: F811
+def test_extend_while_a_stage_of_the_same_study_runs_is_refused_and_edits_nothing(extend_project, capsys):
     """`dvc repro` (a stage holding the study's lock) and `bha extend` of one study at once: the
     extension's first round is refused by the lock, naming the stage, before the file is edited."""
-    from pipeline.store.layout import StudyStore
+    from pipeline.store import StudyStore
 
     text = Path(STUDY).read_text()
     store = StudyStore(load_study(STUDY), STUDY)

@@ -68,7 +68,7 @@ def test_an_edit_anywhere_on_the_path_changes_the_fingerprint(tmp_path, module):
 def test_a_new_module_imported_by_the_worker_joins_the_fingerprint(tmp_path):
     root = _copy(tmp_path)
     (root / "execution/newstep.py").write_text("SCALE = 1.0\n")
-    _edit(root / "execution/worker.py", "from ..study.sampling import", "from .newstep import SCALE  # noqa: F401\nfrom ..study.sampling import")
+    _edit(root / "execution/worker.py", "from ..study.sampling import", "from .newstep import SCALE\nfrom ..study.sampling import")
     assert "pipeline.execution.newstep" in result_modules(root)
     before = code_fingerprint.__wrapped__(root)
     (root / "execution/newstep.py").write_text("SCALE = 2.0\n")

@@ -15,7 +15,7 @@ import pytest
 
 from pipeline.cli.commands import main
 from tests.helpers import data_columns, edit_study, one_line_error, read_results, run_stages
-from tests.test_study_refusals import refused
+from tests.helpers import refused
 
 STUDY = "configs/study-tiny.yaml"
 

@@ -22,7 +22,7 @@ import pytest
 
 from pipeline.model.kernel import adaptive as A
 from pipeline.store.end_states import ARRAY_NAMES, DIGEST_KEY, content_digest
-from tests.test_continuation_study import _edit, _results, _run, first_half, long_study, reference  # noqa: F401
+from tests.store.test_continuation_study import _edit, _results, _run
 
 STUDY = "configs/study-tiny.yaml"
 

@@ -127,8 +127,8 @@ def test_workers_without_the_clients_disk_return_every_part(project, cluster, mo
     assert run_stage("sample", STUDY) == 0
     run_simulate(load_study(STUDY), STUDY, workers=2, progress=False, log=quiet)  # a LocalCluster
     reference = data_columns(read_results(STUDY))
-    shutil.rmtree(store_of(STUDY).results_dir)
-    shutil.rmtree(store_of(STUDY).trajectories_dir)
+    shutil.rmtree(store_of(STUDY).layout.results_dir)
+    shutil.rmtree(store_of(STUDY).layout.trajectories_dir)
 
     # the scheduler from the environment (the study file names none); a worker dies mid-study
     monkeypatch.setenv(SCHEDULER_VARIABLE, cluster.address)
@@ -136,17 +136,17 @@ def test_workers_without_the_clients_disk_return_every_part(project, cluster, mo
     killed = []
 
     def log(message: str) -> None:
-        if not killed and store.results_dir.is_dir() and len(list(store.results_dir.glob("part-*.parquet"))) >= 2:
+        if not killed and store.layout.results_dir.is_dir() and len(list(store.layout.results_dir.glob("part-*.parquet"))) >= 2:
             cluster.kill("worker-a")
             killed.append(message)
 
     run = run_simulate(load_study(STUDY), STUDY, progress=True, log=log)
     assert killed, "the study ended before a worker could be killed"
     assert run["scheduler"] == cluster.address and run["finished"]
-    parts = sorted(store.results_dir.glob("part-*.parquet"))
+    parts = sorted(store.layout.results_dir.glob("part-*.parquet"))
     assert len(parts) == run["chunks_run"] == -(-len(reference) // 8)  # every chunk on the client
     assert data_columns(read_results(STUDY)).equals(reference)
-    trajectories = sorted(store.trajectories_dir.glob("*.parquet"))
+    trajectories = sorted(store.layout.trajectories_dir.glob("*.parquet"))
     assert trajectories, "the recorded members' trajectories came back too"
     if UNSHARE:  # the workers saw an empty data/: nothing of theirs is on the client's disk
         assert not list((cluster.root / "worker-a").rglob("*.parquet"))
@@ -169,7 +169,7 @@ def test_a_worker_of_other_code_is_refused_before_and_during_a_run(project, clus
     err = capsys.readouterr().err.strip()
     assert status == 2 and len(err.splitlines()) == 1
     assert "1 of 2 dask workers run other code" in err and code_identity()[1] in err
-    assert not list(store_of(STUDY).results_dir.glob("part-*.parquet"))  # refused before any task
+    assert not list(store_of(STUDY).layout.results_dir.glob("part-*.parquet"))  # refused before any task
 
     # the stale worker leaves; the run starts on the good one and a stale worker joins mid-run
     cluster.kill("stale")
@@ -188,13 +188,13 @@ def test_a_worker_of_other_code_is_refused_before_and_during_a_run(project, clus
     assert type(caught.value).__name__ == "ClusterError" and "runs bha" in str(caught.value)
     assert "late" in str(caught.value) or "tcp://" in str(caught.value)
     # what the good worker finished is on the client, verified; nothing of the stale code is
-    scan = store_of(STUDY).scan_results(*_design(study))
+    scan = store_of(STUDY).results.scan(*_design(study))
     assert not scan.rejected
 
 
 def _design(study):
     store = store_of(STUDY)
-    design, meta = store.read_design()
+    design, meta = store.design.read()
     return design, meta["design_hash"]
 
 
@@ -219,4 +219,4 @@ def test_an_unreachable_scheduler_from_the_environment_is_one_line(project, monk
     err = capsys.readouterr().err.strip()
     assert status == 2 and len(err.splitlines()) == 1
     assert SCHEDULER_VARIABLE in err and "tcp://127.0.0.1:9" in err
-    assert np.size(list(store_of(STUDY).results_dir.glob("part-*"))) == 0
+    assert np.size(list(store_of(STUDY).layout.results_dir.glob("part-*"))) == 0

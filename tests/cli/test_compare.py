@@ -3,10 +3,7 @@ in one offline page, opened in a real headless Chromium; bad revisions are refus
 
 from __future__ import annotations
 
-import json
-import os
 import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -14,41 +11,6 @@ import pytest
 from pipeline.cli.commands import main
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-ENV = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
-       "GIT_COMMITTER_EMAIL": "t@t"}
-
-
-def _git(*args):
-    subprocess.run(["git", *args], check=True, capture_output=True, env=ENV)
-
-
-def _write(metrics: dict, ratio: float) -> None:
-    Path("data/review/plots").mkdir(parents=True, exist_ok=True)
-    Path("data/review/metrics.json").write_text(json.dumps(metrics))
-    Path("data/review/plots/rate_ratio.csv").write_text(
-        f"label,estimate,low,high,verdict\nc / op,{ratio},{ratio / 2},{ratio * 2},safer\n")
-    Path("data/review/plots/rate_curve.csv").write_text(
-        "series,candidate,weight_on_bit,rpm,rate_per_hour,ci_low,ci_high,classification\n"
-        + "".join(f"b at 20 kN,b,20000,{rpm},{rpm / 10 * ratio},0,1,safe\n" for rpm in (40, 41, 42)))
-
-
-@pytest.fixture
-def history(tmp_path, monkeypatch):
-    """A repository with two commits of a study's kept files and a DVC-experiment ref on the second."""
-    monkeypatch.chdir(tmp_path)
-    _git("init", "-q")
-    Path("README").write_text("x")
-    _git("add", "-A")
-    _git("commit", "-qm", "no data yet")
-    _write({"realizations": 100, "rate_ratio_contact": {"c_op": 0.12}}, 0.12)
-    _git("add", "-A")
-    _git("commit", "-qm", "first")
-    _write({"realizations": 100, "rate_ratio_contact": {"c_op": 0.3}}, 0.3)
-    _git("add", "-A")
-    _git("commit", "-qm", "second")
-    _git("update-ref", "refs/exps/ab/cdef0123/tame-kite", "HEAD")
-    _write({"realizations": 200, "rate_ratio_contact": {"c_op": 0.3}}, 0.3)  # the workspace, uncommitted
-    return tmp_path
 
 
 def _compare_page(history) -> Path:

@@ -80,8 +80,8 @@ def test_the_analysis_tables_are_the_same_in_one_process_and_on_two(tiny_finishe
     study_file = "configs/study-tiny.yaml"
     study = load_study(study_file)
     store = StudyStore(study, study_file)
-    design, meta = store.read_design()
-    results = store.read_results(design, meta["design_hash"]).frame
+    design, meta = store.design.read()
+    results = store.results.read(design, meta["design_hash"]).frame
     base = load_params(study.bha_path)
     forked = analyze_tables(study, results, base, design, {}, study_file)
     monkeypatch.setattr(forking, "cores", lambda: 1)

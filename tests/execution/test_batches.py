@@ -12,14 +12,14 @@ import pytest
 
 import pipeline.execution.batches as batches
 import pipeline.stages.simulate as simulate_stage
-from pipeline.execution.batches import BatchTask, batch_ranges, part_ranges, split_output
+from pipeline.execution.batches import BatchTask, batch_ranges, split_output
 from pipeline.execution.cluster import ClusterError
-from pipeline.stages.simulate import ChunkTask, task_key
+from pipeline.stages.simulate import task_key
 from pipeline.study.load import load_study
-from pipeline.execution.worker import ChunkOutput
+from pipeline.execution.worker import ChunkOutput, ChunkTask
 
 from tests.conftest import build_once
-from tests.helpers import quiet, run_stage, write_study
+from tests.helpers import quiet, run_stage, task_parts, write_study
 
 STUDY = "configs/study-tiny.yaml"
 
@@ -68,7 +68,7 @@ def test_a_task_of_several_parts_is_keyed_by_its_ranges():
     assert len(keys) == 3
     assert task_key("aaaa-code", whole) == "chunk-aaaa-code-0-9-fresh"
     assert task_key("aaaa-code", one).startswith("chunk-aaaa-code-0-9-2parts")
-    assert part_ranges(one) == ((0, 4), (5, 9)) and part_ranges(whole) == ((0, 9),)
+    assert task_parts(one) == ((0, 4), (5, 9)) and task_parts(whole) == ((0, 9),)
 
 
 @pytest.mark.parametrize("options, message", [
@@ -137,7 +137,7 @@ def one_task_per_part(tmp_path_factory) -> dict:
 def test_batched_parts_are_the_bytes_of_a_task_per_part(tmp_path, monkeypatch, one_task_per_part):
     calls = []
     original = simulate_stage.compute_chunk
-    monkeypatch.setattr(simulate_stage, "compute_chunk", lambda task: calls.append(part_ranges(task)) or original(task))
+    monkeypatch.setattr(simulate_stage, "compute_chunk", lambda task: calls.append(task_parts(task)) or original(task))
     run = _simulate(_project(tmp_path), monkeypatch, scheduler="synchronous")
     assert len(calls) < len(one_task_per_part) and max(len(parts) for parts in calls) > 1  # really batched
     assert _digests(tmp_path) == one_task_per_part
@@ -161,7 +161,7 @@ def test_an_interrupted_batched_run_keeps_whole_tasks_and_resumes_to_the_same_by
     original = simulate_stage.compute_chunk
 
     def interrupted(task):
-        calls.append(part_ranges(task))
+        calls.append(task_parts(task))
         if len(calls) > 1:
             raise KeyboardInterrupt
         return original(task)

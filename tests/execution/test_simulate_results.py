@@ -34,7 +34,7 @@ def test_results_identical_across_chunking_and_workers(tiny_copy):
         "threads, 2 workers, chunks of 7": dict(scheduler="threads", workers=2, chunk_size=7),
         "threads, 1 worker, chunks of 50": dict(scheduler="threads", workers=1, chunk_size=50),
     }.items():
-        shutil.rmtree(store.results_dir)
+        shutil.rmtree(store.layout.results_dir)
         run_simulate(study, STUDY, progress=False, log=quiet, **kwargs)
         assert data_columns(read_results(STUDY)).equals(reference), label
     # a different seed draws different collision sequences
@@ -42,7 +42,7 @@ def test_results_identical_across_chunking_and_workers(tiny_copy):
     from pipeline.model.params import load_params
     from pipeline.study.sampling import build_design
 
-    assert not np.array_equal(build_design(other, load_params(other.bha_path)).seed, store.read_design()[0].seed)
+    assert not np.array_equal(build_design(other, load_params(other.bha_path)).seed, store.design.read()[0].seed)
 
 
 @pytest.mark.slow
@@ -53,7 +53,7 @@ def test_results_on_a_local_cluster_by_address_are_the_same(tiny_copy):
     store = store_of(STUDY)
     reference = data_columns(read_results(STUDY))
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        shutil.rmtree(store.results_dir)
+        shutil.rmtree(store.layout.results_dir)
         run_simulate(load_study(STUDY), STUDY, scheduler=cluster.scheduler_address, chunk_size=32, progress=False,
                      log=quiet)
     assert data_columns(read_results(STUDY)).equals(reference), "LocalCluster by address, 2 workers, chunks of 32"
@@ -96,7 +96,7 @@ def test_resume_after_sigkill(project):
 def test_corrupt_and_foreign_parts_are_recomputed(tiny_copy):
     store = store_of(STUDY)
     reference = data_columns(read_results(STUDY))
-    parts = sorted(store.results_dir.glob("part-*.parquet"))
+    parts = sorted(store.layout.results_dir.glob("part-*.parquet"))
     parts[1].write_bytes(parts[1].read_bytes()[:500])  # truncated
     pd.DataFrame({"a": [1]}).to_parquet(parts[2])  # foreign: not written by bha
     messages = []
